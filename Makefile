@@ -1,0 +1,40 @@
+# Two commands on a fresh machine: `make run` and `make test`.
+# Each installs only what is missing: SWI-Prolog from the distribution, then
+# the virtual environment with the project installed editable.
+
+PYTHON ?= python3
+VENV   := .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+HOST   ?= 127.0.0.1
+PORT   ?= 8000
+DATA   ?= data
+
+.PHONY: run test bench install swipl clean
+
+install: $(STAMP)
+
+swipl:
+	@command -v swipl >/dev/null 2>&1 || { \
+	  echo "installing swi-prolog-nox (apt)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends swi-prolog-nox; }
+
+$(STAMP): pyproject.toml | swipl
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[test,bench]'
+	@touch $(STAMP)
+
+run: install
+	$(VENV)/bin/tracekb serve --data $(DATA) --host $(HOST) --port $(PORT)
+
+test: install
+	$(PY) -m pytest -q
+
+bench: install
+	$(PY) -m bench.core
+
+clean:
+	rm -rf $(VENV) .pytest_cache

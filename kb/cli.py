@@ -1,0 +1,79 @@
+"""The `tracekb` command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from .errors import QueryError
+
+
+def _open(args: argparse.Namespace):
+    from .knowledge_base import KnowledgeBase
+
+    return KnowledgeBase(data_dir=None if args.memory else args.data, ontologies=args.ontology)
+
+
+def _store_options(parser: argparse.ArgumentParser) -> None:
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--data", default="data", help="data directory (default: ./data)")
+    where.add_argument("--memory", action="store_true", help="keep everything in memory")
+    parser.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="tracekb", description="TraceKB knowledge service")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    ask = commands.add_parser("ask", help="run kb_call(QUERY) and print the JSON answer")
+    ask.add_argument("query")
+    ask.add_argument("--limit", type=int, default=100)
+    ask.add_argument("--as-of", dest="as_of", help="Unix seconds or RFC 3339 time")
+    ask.add_argument("--explain", action="store_true")
+    _store_options(ask)
+
+    for name, help_text in (("tell", "run kb_project(QUERY) durably"), ("untell", "run kb_unproject(QUERY) durably")):
+        sub = commands.add_parser(name, help=help_text)
+        sub.add_argument("query")
+        sub.add_argument("--reason")
+        _store_options(sub)
+
+    serve = commands.add_parser("serve", help="start the HTTP service")
+    serve.add_argument("--data", default="data")
+    serve.add_argument("--memory", action="store_true")
+    serve.add_argument("--host", default="127.0.0.1")
+    serve.add_argument("--port", type=int, default=8000)
+    serve.add_argument("--ontology", action="append", default=[])
+    serve.add_argument("--rules", action="append", default=[])
+
+    args = parser.parse_args(argv)
+    if args.command == "serve":
+        print("tracekb: the HTTP service is not built yet (issue 4); use `tracekb ask/tell/untell`", file=sys.stderr)
+        return 2
+    try:
+        kb = _open(args)
+        try:
+            if args.command == "ask":
+                as_of = args.as_of
+                if as_of is not None:
+                    try:
+                        as_of = float(as_of)
+                    except ValueError:
+                        pass
+                result = kb.ask(args.query, limit=args.limit, as_of=as_of, explain=args.explain)
+            elif args.command == "tell":
+                result = kb.tell(args.query, reason=args.reason)
+            else:
+                result = kb.untell(args.query, reason=args.reason)
+        finally:
+            kb.close()
+    except QueryError as exc:
+        print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
+        return 1
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,342 @@
+"""The knowledge base: TELL, UNTELL and ASK over the Prolog store, journaled.
+
+A TELL is parsed, checked and applied inside Prolog; its concrete changes are
+then committed to the journal, and only after that commit does `tell`
+return.  Concurrent writers are combined: whichever writer holds the commit
+lock applies every pending TELL and commits them with one fsync (group
+commit), while the others wait for their result.  Queries never see a change
+whose journal commit is still in flight, because the engine stays locked
+until the commit is done; a commit that fails reverts the batch in Prolog.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from . import prolog_text, rdf
+from .bridge import PrologBridge
+from .errors import QueryError
+from .journal import Entry, Journal
+
+SNAPSHOT_NAME = "snapshot.kbs"
+JOURNAL_NAME = "journal.sqlite"
+
+_open_lock = threading.Lock()
+_open_instance: "KnowledgeBase | None" = None
+
+
+def parse_time(value: float | int | str) -> float:
+    """Unix seconds from a number or an RFC 3339 string."""
+    if isinstance(value, bool):
+        raise QueryError("type_error", "time must be a number or an RFC 3339 string")
+    if isinstance(value, (int, float)):
+        return float(value)
+    if isinstance(value, str):
+        try:
+            return datetime.fromisoformat(value.replace("Z", "+00:00")).timestamp()
+        except ValueError:
+            raise QueryError("domain_error", f"not an RFC 3339 time: {value!r}") from None
+    raise QueryError("type_error", "time must be a number or an RFC 3339 string")
+
+
+@dataclass
+class _Write:
+    """A pending TELL or UNTELL waiting for its group commit."""
+
+    op: str
+    query: str
+    reason: str | None
+    actor: str
+    done: bool = False
+    result: dict[str, Any] | None = None
+    error: Exception | None = None
+    entry: Entry | None = field(default=None, repr=False)
+
+
+class KnowledgeBase:
+    """An embedded TraceKB store.
+
+    `data_dir=None` keeps everything in memory.  `ontologies` are files whose
+    triples are told with the universal scope when the base opens.  Only one
+    knowledge base can be open per process, because the Prolog store is
+    process-wide.
+    """
+
+    def __init__(
+        self,
+        data_dir: str | os.PathLike[str] | None = None,
+        ontologies: Iterable[str | os.PathLike[str]] = (),
+        rules: Iterable[str | os.PathLike[str]] = (),
+        *,
+        time_limit: float = 5.0,
+        max_query_bytes: int = 1 << 20,
+        snapshot_every: int = 200_000,
+    ) -> None:
+        if list(rules):
+            raise NotImplementedError("rule files are compiled by the reasoning layer (issue 3)")
+        global _open_instance
+        with _open_lock:
+            if _open_instance is not None:
+                raise RuntimeError("another KnowledgeBase is open in this process; close it first")
+            _open_instance = self
+        self.time_limit = float(time_limit)
+        self.max_query_bytes = max_query_bytes
+        self.snapshot_every = snapshot_every
+        self._bridge = PrologBridge()
+        self._commit_lock = threading.Lock()
+        self._pending_lock = threading.Lock()
+        self._pending: list[_Write] = []
+        self._closed = False
+        self._changes_since_snapshot = 0
+        self._bridge.request("clear")
+        self.data_dir = Path(data_dir) if data_dir is not None else None
+        self._journal: Journal | None = None
+        self._seq = 0
+        self._last_time = 0.0
+        try:
+            if self.data_dir is not None:
+                self.data_dir.mkdir(parents=True, exist_ok=True)
+                self._journal = Journal(self.data_dir / JOURNAL_NAME)
+                self._recover()
+            for path in ontologies:
+                self.load_ontology(path)
+        except BaseException:
+            self._release()
+            raise
+
+    # -- public API -------------------------------------------------------
+
+    def tell(self, query: str, reason: str | None = None, actor: str = "local") -> dict[str, Any]:
+        """`kb_project(query)`; returns `{"ok", "tx", "bindings"}` once durable."""
+        return self._write("project", query, reason, actor)
+
+    def untell(self, query: str, reason: str | None = None, actor: str = "local") -> dict[str, Any]:
+        """`kb_unproject(query)`: ends the belief in every matching fact."""
+        return self._write("unproject", query, reason, actor)
+
+    def ask(
+        self,
+        query: str,
+        limit: int = 100,
+        as_of: float | int | str | None = None,
+        explain: bool = False,
+    ) -> dict[str, Any]:
+        """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`."""
+        self._check_open()
+        self._check_query(query)
+        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
+            raise QueryError("type_error", "limit must be a non-negative integer")
+        if as_of is None:
+            view, now = "none", time.time()
+        else:
+            now = parse_time(as_of)
+            view = prolog_text.number(now)
+        request = (
+            f"ask({limit}, {view}, {prolog_text.number(now)}, "
+            f"{'true' if explain else 'false'}, {prolog_text.number(self.time_limit)})"
+        )
+        return self._reply(self._bridge.request(request, query))
+
+    def load_ontology(self, path: str | os.PathLike[str], actor: str = "local") -> dict[str, Any]:
+        """Tells the triples of an RDF/OWL file with the universal scope."""
+        self._check_open()
+        file = Path(path)
+        if not file.is_file():
+            raise QueryError("existence_error", f"no such ontology file: {file}")
+        terms, _ = rdf.load_terms(file)
+        with self._commit_lock, self._bridge_locked():
+            tx_time = self._next_time()
+            reply = self._reply(self._bridge.request(f"load({prolog_text.number(tx_time)})", terms))
+            if reply["count"] == 0:
+                return {"ok": True, "tx": None, "facts": 0}
+            entry = Entry(self._seq + 1, tx_time, actor, "load", "ontology load", str(file), reply["changes"])
+            self._commit([entry])
+            return {"ok": True, "tx": entry.seq, "facts": reply["count"]}
+
+    def statistics(self) -> dict[str, Any]:
+        """Counts of stored records and the journal position."""
+        self._check_open()
+        stats = self._reply(self._bridge.request("statistics"))
+        stats["tx"] = self._seq
+        return stats
+
+    def snapshot(self) -> None:
+        """Writes a snapshot of the store so the next start skips the journal."""
+        self._check_open()
+        if self.data_dir is None:
+            return
+        with self._commit_lock:
+            self._save_snapshot()
+
+    def close(self) -> None:
+        """Writes a snapshot (with a data directory) and releases the store."""
+        if self._closed:
+            return
+        try:
+            if self.data_dir is not None and self._changes_since_snapshot:
+                with self._commit_lock:
+                    self._save_snapshot()
+        finally:
+            self._release()
+
+    def __enter__(self) -> "KnowledgeBase":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- writing ------------------------------------------------------------
+
+    def _write(self, op: str, query: str, reason: str | None, actor: str) -> dict[str, Any]:
+        self._check_open()
+        self._check_query(query)
+        if reason is not None and not isinstance(reason, str):
+            raise QueryError("type_error", "reason must be a string")
+        job = _Write(op, query, reason, actor)
+        with self._pending_lock:
+            self._pending.append(job)
+        with self._commit_lock:
+            if not job.done:
+                with self._pending_lock:
+                    batch, self._pending = self._pending, []
+                self._apply_batch(batch)
+        if job.error is not None:
+            raise job.error
+        assert job.result is not None
+        return job.result
+
+    def _apply_batch(self, batch: list[_Write]) -> None:
+        applied: list[_Write] = []
+        with self._bridge_locked():
+            seq = self._seq
+            for job in batch:
+                tx_time = self._next_time()
+                request = f"tell({job.op}, {prolog_text.number(tx_time)}, {prolog_text.number(self.time_limit)})"
+                reply = self._bridge.request(request, job.query)
+                if "error" in reply:
+                    job.error = QueryError(reply["error"]["type"], reply["error"]["message"])
+                    continue
+                seq += 1
+                job.entry = Entry(seq, tx_time, job.actor, job.op, job.reason, job.query, reply["changes"])
+                job.result = {"ok": True, "tx": seq, "bindings": reply["bindings"]}
+                applied.append(job)
+            try:
+                self._commit([job.entry for job in applied if job.entry is not None])
+            except Exception as exc:
+                for job in reversed(applied):
+                    assert job.entry is not None
+                    self._bridge.request(f"undo({prolog_text.number(job.entry.time)})", job.entry.changes)
+                    job.result = None
+                    job.error = QueryError("system_error", f"journal commit failed: {exc}")
+            for job in batch:
+                job.done = True
+
+    def _commit(self, entries: list[Entry]) -> None:
+        """Makes entries durable (when journaled) and advances the position."""
+        if not entries:
+            return
+        if self._journal is not None:
+            self._journal.append(entries)
+        self._seq = entries[-1].seq
+        self._changes_since_snapshot += sum(e.changes.count("add(") + e.changes.count("end(") for e in entries)
+
+    def _next_time(self) -> float:
+        """Server UTC transaction time, strictly increasing, in whole microseconds."""
+        now = round(time.time(), 6)
+        if now <= self._last_time:
+            now = round(self._last_time + 1e-6, 6)
+        self._last_time = now
+        return now
+
+    # -- recovery -------------------------------------------------------------
+
+    def _recover(self) -> None:
+        assert self._journal is not None and self.data_dir is not None
+        position = 0
+        snapshot = self.data_dir / SNAPSHOT_NAME
+        if snapshot.is_file():
+            reply = self._bridge.request(f"load_snapshot({prolog_text.atom(str(snapshot))})")
+            if "error" in reply:
+                self._bridge.request("clear")
+            else:
+                position = reply["position"]
+        last_seq, last_time = self._journal.last()
+        if position > last_seq:
+            # A snapshot ahead of the journal cannot be trusted: rebuild.
+            self._bridge.request("clear")
+            position = 0
+        replayed = 0
+        for rows in self._journal.entries(after=position):
+            payload = "[" + ",".join(f"tx({prolog_text.number(t)},{changes})" for _, t, changes in rows) + "]"
+            reply = self._reply(self._bridge.request("replay", payload))
+            replayed += reply["replayed"]
+        self._seq = last_seq
+        self._last_time = last_time
+        self._changes_since_snapshot = replayed
+        if replayed >= self.snapshot_every:
+            self._save_snapshot()
+
+    def _save_snapshot(self) -> None:
+        assert self.data_dir is not None
+        path = self.data_dir / SNAPSHOT_NAME
+        with self._bridge_locked():
+            self._reply(self._bridge.request(f"save_snapshot({prolog_text.atom(str(path))}, {self._seq})"))
+        fd = os.open(path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        self._changes_since_snapshot = 0
+
+    # -- helpers --------------------------------------------------------------
+
+    def _bridge_locked(self) -> "_BatchLock":
+        # The bridge's own lock serialises single requests; holding it across
+        # a batch keeps readers out until the batch's journal commit is done.
+        return _BatchLock(self._bridge)
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise QueryError("permission_error", "the knowledge base is closed")
+
+    def _check_query(self, query: str) -> None:
+        if not isinstance(query, str):
+            raise QueryError("type_error", "query must be a string")
+        if len(query.encode("utf-8")) > self.max_query_bytes:
+            raise QueryError("resource_error", f"query text exceeds {self.max_query_bytes} bytes")
+
+    @staticmethod
+    def _reply(reply: dict[str, Any]) -> dict[str, Any]:
+        if "error" in reply:
+            raise QueryError(reply["error"]["type"], reply["error"]["message"])
+        return reply
+
+    def _release(self) -> None:
+        global _open_instance
+        self._closed = True
+        if self._journal is not None:
+            self._journal.close()
+        self._bridge.request("clear")
+        with _open_lock:
+            if _open_instance is self:
+                _open_instance = None
+
+
+class _BatchLock:
+    """Holds the bridge's lock for a batch of requests from one thread."""
+
+    def __init__(self, bridge: PrologBridge) -> None:
+        self._bridge = bridge
+
+    def __enter__(self) -> None:
+        self._bridge.hold()
+
+    def __exit__(self, *exc: object) -> None:
+        self._bridge.release()

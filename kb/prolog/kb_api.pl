@@ -1,0 +1,345 @@
+/*  TraceKB: the request entry point the Python bridge calls.
+*/
+:- module(kb_api,
+          [ tracekb_request/3         % +Request, +Payload, -Reply
+          ]).
+:- use_module(library(lists)).
+:- use_module(library(apply)).
+:- use_module(library(error)).
+:- use_module(library(time)).
+:- use_module(library(http/json)).
+:- use_module(kb_syntax).
+:- use_module(kb_terms).
+:- use_module(kb_store).
+:- use_module(kb_model).
+:- use_module(kb_eval).
+:- use_module(kb_project).
+
+/** <module> Requests across the Python bridge
+
+Each request crosses the bridge once: tracekb_request/3 takes the request
+as term text built by the Python side from trusted values, the payload
+(query text, change lists) as a string, and returns one JSON string.  It
+never throws: errors come back as `{"error": {"type", "message"}}` where
+type is the kind of the Prolog error term (HTTP_API.md).
+
+Requests:
+
+  - ask(Limit, AsOf, Now, Explain, TimeLimit): kb_call of the payload;
+    AsOf is `none` or a transaction time.
+  - tell(Op, Tx, TimeLimit): Op is `project` or `unproject`; replies
+    the bindings and the concrete changes (term text) for the journal.
+  - load(Tx): payload is a list of `t(S,P,O)` and `prefix(P,NS)` terms.
+  - replay: payload is a list of `tx(Time, Changes)`.
+  - undo(Tx): payload is the change list of a transaction to revert.
+  - save_snapshot(File, Position), load_snapshot(File), statistics.
+*/
+
+%! tracekb_request(+Request:string, +Payload:string, -Reply:string) is det.
+
+tracekb_request(RequestText, Payload, Reply) :-
+    catch(request_reply(RequestText, Payload, Dict),
+          E,
+          error_reply(E, Dict)),
+    !,
+    with_output_to(string(Reply),
+                   json_write_dict(current_output, Dict, [width(0)])).
+tracekb_request(_, _, Reply) :-
+    Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}".
+
+request_reply(RequestText, Payload, Dict) :-
+    term_string(Request, RequestText),
+    handle(Request, Payload, Dict).
+
+handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
+    read_query(Text, Query, Bindings),
+    call_with_time_limit(TimeLimit,
+                         ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply)).
+handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
+    read_query(Text, Query, Bindings),
+    call_with_time_limit(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
+handle(load(Tx), Text, _{changes: ChangesText, count: N}) :-
+    term_string(Items, Text, [module(kb_syntax)]),
+    partition([I]>>(I = prefix(_, _)), Items, Prefixes0, Triples),
+    include(register_new_prefix, Prefixes0, Prefixes),
+    new_ctx(now, Tx, cover(Tx, Tx), Ctx),
+    load_triples(Triples, Tx, Ctx, Changes0),
+    append(Prefixes, Changes0, Changes),
+    length(Changes, N),
+    changes_text(Changes, ChangesText).
+handle(replay, Text, _{replayed: N}) :-
+    term_string(Txs, Text),
+    foldl(replay_tx, Txs, 0, N).
+handle(undo(Tx), Text, _{undone: true}) :-
+    term_string(Changes, Text),
+    undo_changes(Tx, Changes).
+handle(save_snapshot(File, Position), _, _{saved: true}) :-
+    save_snapshot(File, Position).
+handle(load_snapshot(File), _, _{position: Position}) :-
+    load_snapshot(File, Position).
+handle(clear, _, _{cleared: true}) :-
+    clear_store,
+    retractall(kb_terms:prefix_(_, _)).
+handle(statistics, _, Stats) :-
+    store_statistics(Stats).
+handle(configure(StackLimit), _, _{configured: true}) :-
+    set_prolog_flag(stack_limit, StackLimit),
+    set_prolog_flag(float_overflow, infinity),
+    set_prolog_flag(float_undefined, nan).
+
+%  A file's prefix that is taken already is not an error: the file's
+%  IRIs are full IRIs anyway.
+
+register_new_prefix(prefix(P, NS)) :-
+    atom(P), atom(NS),
+    \+ kb_prefix(P, _),
+    add_prefix(P, NS).
+
+replay_tx(tx(Tx, Changes), N0, N) :-
+    apply_changes(Tx, Changes),
+    length(Changes, K),
+    N is N0 + K.
+
+%  ASK
+
+ask(Query0, Bindings, Limit, AsOf, Now, Explain, Reply) :-
+    unwrap(kb_call, Query0, Query1, QScope, FScope),
+    expand_term_iris(Query1, Query2),
+    scoped_query(Query2, QScope, Query),
+    check_goal(Query),
+    (   AsOf == none -> View = now ; View = AsOf ),
+    new_ctx(View, Now, cover(Now, Now), Ctx),
+    collect(Query, Ctx, Bindings, Limit, FScope, State),
+    (   Limit =:= 0 -> nb_setarg(2, State, []) ; true ),
+    answer(State, Bindings, Explain, Reply).
+
+%  kb_call(G), kb_call(G, QueryScope), kb_call(G, QueryScope, FactScope)
+%  and the bare G are all accepted.  A scope is an interval [Since,Until].
+
+unwrap(Wrapper, Query, G, QScope, FScope) :-
+    (   compound(Query), compound_name_arguments(Query, Wrapper, Args)
+    ->  (   Args = [G] -> true
+        ;   Args = [G, QScope] -> true
+        ;   Args = [G, QScope, FScope] -> true
+        ;   length(Args, N), existence_error(procedure, Wrapper/N)
+        )
+    ;   G = Query
+    ).
+
+scoped_query(G, QScope, G) :-
+    var(QScope),
+    !.
+scoped_query(G, QScope, G during QScope).
+
+collect(Query, Ctx, Bindings, Limit, FScope, State) :-
+    State = state(0, [], false, [], []),
+    (   Limit > 0
+    ->  (   eval(Query, Ctx, R),
+            record(R, Ctx, Bindings, FScope, State),
+            arg(1, State, N),
+            N >= Limit
+        ->  true
+        ;   true
+        )
+    ;   (   eval(Query, Ctx, R),
+            record(R, Ctx, [], FScope, State),
+            R = r(true, _, _)
+        ->  true
+        ;   true
+        )
+    ).
+
+%  state(Count, Solutions, UnknownSeen, TrueSupport, OtherSupport)
+
+record(r(true, Si-Un, Support), Ctx, Bindings, FScope, State) :-
+    !,
+    set_found(Ctx),
+    (   var(FScope) -> FScope = [Si, Un] ; true ),
+    solution_values(Bindings, Values),
+    arg(2, State, Seen),
+    (   memberchk(Values, Seen)
+    ->  true
+    ;   arg(1, State, N0),
+        N is N0 + 1,
+        nb_setarg(1, State, N),
+        nb_setarg(2, State, [Values|Seen]),
+        add_support(4, State, Support)
+    ).
+record(r(unknown, _, Support), _, _, _, State) :-
+    !,
+    nb_setarg(3, State, true),
+    add_support(5, State, Support).
+record(r(false, _, Support), _, _, _, State) :-
+    add_support(5, State, Support).
+
+add_support(Arg, State, Support) :-
+    arg(Arg, State, Old),
+    length(Old, Len),
+    (   Len >= 200
+    ->  true
+    ;   append(Old, Support, New),
+        nb_setarg(Arg, State, New)
+    ).
+
+solution_values(Bindings, Values) :-
+    maplist(binding_value, Bindings, Values).
+
+binding_value(Name=Value, Name=Value).
+
+answer(state(N, Seen, Unknown, TrueSup, OtherSup), _, Explain, Reply) :-
+    (   N > 0 -> Truth = true
+    ;   Unknown == true -> Truth = unknown
+    ;   Truth = false
+    ),
+    reverse(Seen, Solutions0),
+    maplist(solution_json, Solutions0, Solutions),
+    atom_string(Truth, TruthText),
+    Reply0 = _{truth: TruthText, solutions: Solutions},
+    (   Explain == true
+    ->  (   Truth == true -> Items0 = TrueSup ; Items0 = OtherSup ),
+        explanation(Truth, Items0, Explanation),
+        Reply = Reply0.put(explanation, Explanation)
+    ;   Reply = Reply0
+    ).
+
+solution_json(Values, Dict) :-
+    foldl(add_value, Values, _{}, Dict).
+
+add_value(Name=Value, D0, D) :-
+    value_json(Value, J),
+    D = D0.put(Name, J).
+
+%  Explanations
+
+explanation(Truth, Items0, _{truth: TruthText, because: Items}) :-
+    atom_string(Truth, TruthText),
+    include([I]>>(\+ trivial_item(I, Truth)), Items0, Items1),
+    list_to_set(Items1, Items2),
+    maplist(item_json, Items2, Items).
+
+trivial_item(builtin(_), true).
+
+item_json(fact(S, P, O, Si, Un, TF), _{fact: F, valid: V, believed_since: TF}) :- !,
+    spo_json(S, P, O, F), interval_json(Si, Un, V).
+item_json(negative_fact(S, P, O, Si, Un, TF),
+          _{negative_fact: F, valid: V, believed_since: TF}) :- !,
+    spo_json(S, P, O, F), interval_json(Si, Un, V).
+item_json(closure(S, P, Si, Un, TF), _{closure: _{s: JS, p: JP}, valid: V, believed_since: TF}) :- !,
+    value_json(S, JS), value_json(P, JP), interval_json(Si, Un, V).
+item_json(functional(P), _{functional_property: J}) :- !,
+    value_json(P, J).
+item_json(missing(A), _{missing: Text}) :- !,
+    term_text(A, Text).
+item_json(builtin(G), _{builtin: Text}) :- !,
+    term_text(G, Text).
+item_json(entailed(G), _{entailed: Text}) :- !,
+    term_text(G, Text).
+item_json(not_entailed(G), _{not_entailed: Text}) :- !,
+    term_text(G, Text).
+item_json(naf(G, T), _{naf: Text, truth: TT}) :- !,
+    term_text(G, Text),
+    atom_string(T, TT).
+item_json(event_interval(E, B, U), _{event: JE, interval: V}) :- !,
+    value_json(E, JE), interval_json(B, U, V).
+item_json(Item, _{item: Text}) :-
+    term_text(Item, Text).
+
+spo_json(S, P, O, _{s: JS, p: JP, o: JO}) :-
+    value_json(S, JS), value_json(P, JP), value_json(O, JO).
+
+interval_json(S, U, [JS, JU]) :-
+    time_json(S, JS),
+    time_json(U, JU).
+
+time_json(T, "inf") :- number(T), T =:= inf, !.
+time_json(T, T).
+
+%  Atoms in explanation texts are written with their prefixes.
+
+term_text(T, Text) :-
+    (   acyclic_term(T)
+    ->  compact(T, C),
+        format(string(Text), "~W", [C, [quoted(true), portray(false),
+                                         numbervars(true), spacing(next_argument),
+                                         module(kb_syntax)]])
+    ;   Text = "<cyclic term>"
+    ).
+
+compact(V, V) :- var(V), !.
+compact(A, C) :-
+    atom(A), !,
+    (   kb_prefix(P, NS), atom_concat(NS, L, A), L \== ''
+    ->  C = P:L
+    ;   C = A
+    ).
+compact(T, T) :- atomic(T), !.
+compact(T, C) :-
+    compound_name_arguments(T, N, Args),
+    maplist(compact, Args, CArgs),
+    compound_name_arguments(C, N, CArgs).
+
+%  TELL / UNTELL
+
+tell(Op, Query0, Bindings, Tx, _{bindings: B, changes: ChangesText, count: N}) :-
+    wrapper(Op, Wrapper),
+    unwrap(Wrapper, Query0, Query1, QScope, _),
+    expand_term_iris(Query1, Query2),
+    scoped_query(Query2, QScope, Query),
+    new_ctx(now, Tx, cover(Tx, Tx), Ctx),
+    call(Op, Query, Tx, Ctx, Changes),
+    length(Changes, N),
+    changes_text(Changes, ChangesText),
+    (   Op == project
+    ->  include([_=V]>>ground(V), Bindings, Bound),
+        solution_json(Bound, B)
+    ;   B = _{}
+    ).
+
+wrapper(project, kb_project).
+wrapper(unproject, kb_unproject).
+
+changes_text(Changes, Text) :-
+    format(string(Text), "~k", [Changes]).
+
+%  Errors
+
+error_reply(E, _{error: _{type: Type, message: Message}}) :-
+    error_type(E, Type),
+    error_message(E, Message).
+
+error_type(error(Formal, _), Type) :-
+    nonvar(Formal), !,
+    (   atom(Formal) -> Type = Formal ; functor(Formal, Type, _) ).
+error_type(time_limit_exceeded, time_limit_exceeded) :- !.
+error_type('$aborted', aborted) :- !.
+error_type(_, system_error).
+
+error_message(error(existence_error(procedure, PI), _), Message) :-
+    !,
+    compact(PI, C),
+    format(string(Message), "Unknown procedure: ~q is not a TraceKB query predicate", [C]).
+error_message(E, Message) :-
+    catch(( '$messages':translate_message(E, Lines, []),
+            lines_string(Lines, Message0) ), _, fail),
+    !,
+    Message = Message0.
+error_message(E, Message) :-
+    term_text(E, Message).
+
+lines_string(Lines, String) :-
+    with_output_to(string(Raw), print_lines(Lines)),
+    split_string(Raw, " \t\n", " \t\n", Words0),
+    exclude(==(""), Words0, Words),
+    atomic_list_concat(Words, ' ', Atom),
+    atom_string(Atom, String).
+
+print_lines([]).
+print_lines([H|T]) :-
+    (   H = Fmt-Args -> format(Fmt, Args)
+    ;   H == nl -> write(' ')
+    ;   atom(H) -> format(H)
+    ;   H = ansi(_, Fmt, Args) -> format(Fmt, Args)
+    ;   H = url(Loc) -> write(Loc)
+    ;   true
+    ),
+    print_lines(T).

@@ -1,0 +1,1003 @@
+/*  TraceKB: the three-valued kb_call evaluator.
+*/
+:- module(kb_eval,
+          [ eval/3,                   % +Goal, +Ctx, -Result
+            check_goal/1,             % +Goal
+            new_ctx/4,                % +View, +Now, +Scope, -Ctx
+            ctx_view/2,               % +Ctx, -View
+            ctx_now/2,                % +Ctx, -Now
+            exists_truth/4,           % +Goal, +Ctx, -Truth, -Support
+            time_value/2,             % +Term, -Seconds
+            found/1,                  % +Ctx
+            set_found/1               % +Ctx
+          ]).
+:- use_module(library(lists)).
+:- use_module(library(apply)).
+:- use_module(library(error)).
+:- use_module(kb_terms).
+:- use_module(kb_store).
+:- use_module(kb_model).
+:- use_module(kb_syntax).
+
+/** <module> Three-valued evaluation of kb_call queries
+
+eval(+Goal, +Ctx, -Result) enumerates results `r(Truth, Since-Until,
+Support)` on backtracking, binding Goal's variables for each.  Truth is
+`true`, `false` or `unknown` (QUERY_LANGUAGE.md section 5):
+
+  - an atom yields its true instances, its refuted instances and, unless
+    it is ground and decided, one residual result standing for every
+    other candidate: `false` when a local closure excludes them,
+    `unknown` otherwise;
+  - a conjunction combines its parts with Kleene's strong logic;
+  - the answer to a query is `true` when some result is true, `false`
+    when every result is false and `unknown` otherwise.
+
+Since-Until is the valid-time interval over which a true result holds.
+Support lists what decided the result, for `explain`: facts, negative
+facts, closures, missing atoms and built-in calls.
+
+The context is `ctx(View, Now, Scope, Mode, Found)`: View selects beliefs
+(`now` or a transaction time), Now is the valid-time present, Scope is
+`cover(A, B)` (the fact must hold over all of [A,B]) or `any`, Mode is
+`strict` or `tolerant` (inside the unknown branch of a conjunction an
+instantiation error of a built-in is an unknown, not an error), and Found
+is set once a true solution exists, so unknown branches can be pruned.
+
+Only the predicates listed here are evaluated; everything is checked by
+check_goal/1 before anything runs, and call/N re-checks at run time.
+*/
+
+%! new_ctx(+View, +Now, +Scope, -Ctx) is det.
+
+new_ctx(View, Now, Scope, ctx(View, Now, Scope, strict, found(false))).
+
+ctx_view(ctx(View, _, _, _, _), View).
+ctx_now(ctx(_, Now, _, _, _), Now).
+ctx_scope(ctx(_, _, Scope, _, _), Scope).
+
+with_scope(ctx(V, N, _, M, F), Scope, ctx(V, N, Scope, M, F)).
+tolerant(ctx(V, N, S, _, F), ctx(V, N, S, tolerant, F)).
+fresh(ctx(V, N, S, M, _), ctx(V, N, S, M, found(false))).
+
+%! found(+Ctx) is semidet.
+%! set_found(+Ctx) is det.
+
+found(ctx(_, _, _, _, found(true))).
+set_found(ctx(_, _, _, _, Cell)) :-
+    nb_setarg(1, Cell, true).
+
+universal(0.0-1.0Inf).
+
+%! eval(+Goal, +Ctx, -Result) is nondet.
+
+eval(G, _, _) :-
+    var(G),
+    !,
+    instantiation_error(G).
+eval((A, B), C, R) :-
+    !,
+    eval(A, C, RA),
+    eval_and(RA, B, C, R).
+eval([], _, r(true, I, [])) :-
+    !,
+    universal(I).
+eval([G], C, R) :-
+    !,
+    eval(G, C, R).
+eval([G|Gs], C, R) :-
+    !,
+    eval((G, Gs), C, R).
+eval((Cond -> Then ; Else), C, R) :-
+    !,
+    eval_if(Cond, Then, Else, C, R).
+eval((Cond -> Then), C, R) :-
+    !,
+    eval_if(Cond, Then, fail, C, R).
+eval((A ; B), C, R) :-
+    !,
+    (   eval(A, C, R)
+    ;   eval(B, C, R)
+    ).
+eval(\+ G, C, R) :-
+    !,
+    eval_not(G, C, R).
+eval(not(G), C, R) :-
+    !,
+    eval_not(G, C, R).
+eval(naf(G), C, r(T, I, [naf(G, T0)|S])) :-
+    !,
+    exists_truth(G, C, T0, S),
+    universal(I),
+    (   T0 == true
+    ->  T = false
+    ;   T = true
+    ).
+eval(once(G), C, R) :-
+    !,
+    eval_once(G, C, R).
+eval(ignore(G), C, R) :-
+    !,
+    (   eval_once(G, C, R0),
+        R0 = r(true, _, _)
+    ->  R = R0
+    ;   universal(I),
+        R = r(true, I, [])
+    ).
+eval(limit(N, G), C, R) :-
+    !,
+    must_be(nonneg, N),
+    fresh(C, C1),
+    limit(N, (eval(G, C1, R), R = r(true, _, _))).
+eval(findall(T, G, L), C, R) :-
+    !,
+    fresh(C, C1),
+    findall(T, eval(G, C1, r(true, _, _)), L0),
+    builtin_result(unify_with_occurs_check(L, L0), C, R).
+eval(forall(Cond, Action), C, R) :-
+    !,
+    eval_not((Cond, \+ Action), C, R).
+eval(call(G), C, R) :-
+    !,
+    check_goal(G),
+    eval(G, C, R).
+eval(G, C, R) :-
+    compound(G),
+    compound_name_arguments(G, call, [G0|Extra]),
+    !,
+    must_be(callable, G0),
+    G0 =.. L0,
+    append(L0, Extra, L1),
+    G1 =.. L1,
+    check_goal(G1),
+    eval(G1, C, R).
+eval(true, _, r(true, I, [])) :-
+    !,
+    universal(I).
+eval(fail, _, r(false, I, [])) :-
+    !,
+    universal(I).
+eval(false, _, r(false, I, [])) :-
+    !,
+    universal(I).
+eval(G during Interval, C, R) :-
+    !,
+    eval_during(G, Interval, C, R).
+eval(G since T, C, R) :-
+    !,
+    time_value(T, Since),
+    ctx_now(C, Now),
+    with_scope(C, cover(Since, Now), C1),
+    eval(G, C1, R).
+eval(G until T, C, R) :-
+    !,
+    time_value(T, Until),
+    with_scope(C, cover(Until, Until), C1),
+    eval(G, C1, R).
+eval(G, C, R) :-
+    kb_atom(G),
+    !,
+    eval_atom(G, C, R).
+eval(G, C, R) :-
+    safe_builtin(G),
+    !,
+    builtin_result(G, C, R).
+eval(G, _, _) :-
+    unknown_goal(G).
+
+unknown_goal(M:G) :-
+    callable(G),
+    !,
+    functor(G, Name, Arity),
+    existence_error(procedure, M:Name/Arity).
+unknown_goal(G) :-
+    (   callable(G)
+    ->  functor(G, Name, Arity),
+        existence_error(procedure, Name/Arity)
+    ;   type_error(callable, G)
+    ).
+
+%  Kleene conjunction.  A false first part decides; an unknown one is
+%  only worth following while no true solution is known.
+
+eval_and(r(false, I, S), _, _, r(false, I, S)) :- !.
+eval_and(r(true, IA, SA), B, C, R) :-
+    !,
+    eval(B, C, RB),
+    and_true(RB, IA, SA, R).
+eval_and(r(unknown, _, SA), B, C, r(T, I, S)) :-
+    \+ found(C),
+    tolerant(C, C1),
+    eval(B, C1, RB),
+    RB = r(TB, IB, SB),
+    (   TB == false
+    ->  T = false, I = IB, S = SB
+    ;   T = unknown, universal(I), append(SA, SB, S)
+    ).
+
+and_true(r(false, I, S), _, _, r(false, I, S)) :- !.
+and_true(r(unknown, _, SB), _, _, r(unknown, I, SB)) :-
+    !,
+    universal(I).
+and_true(r(true, IB, SB), IA, SA, R) :-
+    append(SA, SB, S),
+    (   intersect(IA, IB, I)
+    ->  R = r(true, I, S)
+    ;   universal(I),
+        R = r(unknown, I, [disjoint_intervals(IA, IB)|S])
+    ).
+
+intersect(S1-U1, S2-U2, S-U) :-
+    S is max(S1, S2),
+    U is min(U1, U2),
+    S =< U.
+
+%! exists_truth(+Goal, +Ctx, -Truth, -Support) is det.
+%
+%  The truth of Goal as an existentially closed formula: true if some
+%  result is true, false if all are, unknown otherwise.  Goal's
+%  variables stay unbound.
+
+exists_truth(G, C0, T, S) :-
+    fresh(C0, C),
+    State = state(false, []),
+    (   \+ \+ ( eval(G, C, R),
+                note_result(R, State),
+                R = r(true, _, _) )
+    ->  true
+    ;   true
+    ),
+    arg(1, State, T),
+    arg(2, State, S).
+
+note_result(r(true, _, S), State) :-
+    !,
+    nb_setarg(1, State, true),
+    nb_setarg(2, State, S).
+note_result(r(unknown, _, S), State) :-
+    !,
+    nb_setarg(1, State, unknown),
+    arg(2, State, S0),
+    append(S0, S, S1),
+    nb_setarg(2, State, S1).
+note_result(r(false, _, S), State) :-
+    (   arg(1, State, false)
+    ->  arg(2, State, S0),
+        append(S0, S, S1),
+        nb_setarg(2, State, S1)
+    ;   true
+    ).
+
+eval_not(G, C, r(T, I, S)) :-
+    exists_truth(G, C, T0, S),
+    negate(T0, T),
+    universal(I).
+
+negate(true, false).
+negate(false, true).
+negate(unknown, unknown).
+
+eval_once(G, C0, R) :-
+    fresh(C0, C),
+    State = state(false, []),
+    (   eval(G, C, R0),
+        note_result(R0, State),
+        R0 = r(true, _, _)
+    ->  R = R0
+    ;   arg(1, State, T),
+        arg(2, State, S),
+        universal(I),
+        R = r(T, I, S)
+    ).
+
+eval_if(Cond, Then, Else, C0, R) :-
+    fresh(C0, C),
+    State = state(false, []),
+    (   eval(Cond, C, RC),
+        note_result(RC, State),
+        RC = r(true, _, SC)
+    ->  eval(Then, C0, RT),
+        prepend_support(SC, RT, R)
+    ;   arg(1, State, false)
+    ->  eval(Else, C0, R)
+    ;   arg(2, State, S),
+        universal(I),
+        R = r(unknown, I, S)
+    ).
+
+prepend_support(S0, r(T, I, S), r(T, I, S1)) :-
+    append(S0, S, S1).
+
+%  Scopes
+
+eval_during(G, Interval, C, R) :-
+    interval_bounds(Interval, C, Since, Until),
+    (   number(Since), number(Until)
+    ->  with_scope(C, cover(Since, Until), C1),
+        eval(G, C1, R)
+    ;   with_scope(C, any, C1),
+        eval(G, C1, R),
+        bind_interval(R, Since, Until)
+    ).
+
+interval_bounds([S0, U0], _, S, U) :-
+    !,
+    optional_time(S0, S),
+    optional_time(U0, U).
+interval_bounds(Event, C, S, U) :-
+    atom(Event),
+    !,
+    (   event_bounds(Event, C, S0, U0)
+    ->  S = S0,
+        (   var(U0) -> U = 1.0Inf ; U = U0 )
+    ;   existence_error(event_interval, Event)
+    ).
+interval_bounds(Other, _, _, _) :-
+    type_error(interval, Other).
+
+optional_time(T, T) :-
+    var(T),
+    !.
+optional_time(T0, T) :-
+    time_value(T0, T).
+
+bind_interval(r(true, S0-U0, _), S, U) :-
+    !,
+    bind_bound(S, S0, >=),
+    bind_bound(U, U0, =<).
+bind_interval(_, _, _).
+
+bind_bound(V, Fact, _) :-
+    var(V),
+    !,
+    V = Fact.
+bind_bound(Given, Fact, >=) :- Given >= Fact.
+bind_bound(Given, Fact, =<) :- Given =< Fact.
+
+%! time_value(+Term, -Seconds) is det.
+%
+%  A time point: a number of Unix seconds or `inf`.
+
+time_value(T, _) :-
+    var(T),
+    !,
+    instantiation_error(T).
+time_value(inf, 1.0Inf) :- !.
+time_value(T, S) :-
+    number(T),
+    !,
+    S is float(T).
+time_value(T, S) :-
+    literal_value(T, V),
+    !,
+    S is float(V).
+time_value(T, _) :-
+    type_error(time, T).
+
+in_scope(Since, Until, cover(A, B)) :-
+    !,
+    Since =< A,
+    Until >= B.
+in_scope(_, _, any).
+
+%  Atoms over stored facts
+
+%! kb_atom(@Goal) is semidet.
+%
+%  True for the knowledge-base predicates evaluated three-valued.
+
+kb_atom(triple(_, _, _)).
+kb_atom(holds(_, _, _)).
+kb_atom(has_type(_, _)).
+kb_atom(new_iri(_)).
+kb_atom(new_iri(_, _)).
+kb_atom(occurs(_)).
+kb_atom(event_interval(_, _, _)).
+kb_atom(rdf_list(_, _)).
+kb_atom(G) :- terminology_goal(G).
+kb_atom(G) :- allen_relation(G).
+kb_atom(G) :- model_head(G).
+
+eval_atom(triple(S, P, O), C, R) :-
+    !,
+    eval_triple(S, P, O, C, R).
+eval_atom(holds(S, P, O), C, R) :-
+    !,
+    eval_triple(S, P, O, C, R).
+eval_atom(has_type(X, Class), C, R) :-
+    !,
+    iri(rdf:type, Type),
+    eval_triple(X, Type, Class, C, R).
+eval_atom(new_iri(X), C, R) :-
+    !,
+    eval_atom(new_iri(X, tracebot:'Entity'), C, R).
+eval_atom(new_iri(X, Class0), _, r(true, I, [])) :-
+    !,
+    expand_term_iris(Class0, Class),
+    new_iri_for(Class, X),
+    universal(I).
+eval_atom(occurs(E), C, R) :-
+    !,
+    eval_occurs(E, C, R).
+eval_atom(event_interval(E, S, U), C, R) :-
+    !,
+    eval_event_interval(E, S, U, C, R).
+eval_atom(rdf_list(L, Xs), C, R) :-
+    !,
+    ctx_view(C, View),
+    (   rdf_list_items(L, View, Xs0)
+    ->  builtin_result(Xs = Xs0, C, R)
+    ;   universal(I),
+        R = r(unknown, I, [missing(rdf_list(L, Xs))])
+    ).
+eval_atom(G, C, R) :-
+    terminology_goal(G),
+    !,
+    eval_terminology(G, C, R).
+eval_atom(G, C, R) :-
+    allen_relation(G),
+    !,
+    eval_allen(G, C, R).
+eval_atom(G, C, R) :-
+    model_definition(G, Body),
+    eval(Body, C, R).
+
+%! new_iri_for(+Class, -IRI) is det.
+%
+%  A fresh IRI in Class's namespace, named after Class, as KnowRob's
+%  new_iri/2 does.
+
+new_iri_for(Class, X) :-
+    (   nonvar(X)
+    ->  must_be(atom, X)
+    ;   iri_namespace(Class, NS, Local),
+        repeat,
+        random_suffix(Suffix),
+        atomic_list_concat([NS, Local, '_', Suffix], X),
+        \+ stored(pos, X, _, _, _, _, _, now),
+        !
+    ).
+
+iri_namespace(Class, NS, Local) :-
+    (   sub_atom(Class, B, 1, A, '#')
+    ->  B1 is B + 1,
+        sub_atom(Class, 0, B1, _, NS),
+        sub_atom(Class, _, A, 0, Local)
+    ;   NS = '', Local = Class
+    ).
+
+random_suffix(Suffix) :-
+    length(Codes, 10),
+    maplist(random_char, Codes),
+    atom_codes(Suffix, Codes).
+
+random_char(C) :-
+    random_between(0, 61, N),
+    nth0(N, `ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789`, C).
+
+%  triple/3: stored facts plus sub-properties and rdf:type through
+%  sub-classes.  A decided ground atom yields no residual.
+
+eval_triple(S, P, O0, C, R) :-
+    check_resource(S),
+    check_resource(P),
+    normalise_object(P, O0, C, O),
+    (   ground(S-P-O)
+    ->  (   triple_true(S, P, O, C, R)
+        *-> true
+        ;   triple_false(S, P, O, C, R)
+        *-> true
+        ;   triple_residual(S, P, O0, C, R)
+        )
+    ;   (   triple_true(S, P, O, C, R)
+        ;   triple_false(S, P, O, C, R)
+        ;   \+ found(C),
+            triple_residual(S, P, O0, C, R)
+        )
+    ).
+
+check_resource(X) :-
+    (   var(X) -> true
+    ;   atom(X) -> true
+    ;   type_error(resource, X)
+    ).
+
+%  `true`/`false` in object position of a data property are booleans.
+
+normalise_object(P, O, C, B^^T) :-
+    atom(P),
+    (O == true ; O == false),
+    boolean_property(P, C),
+    !,
+    B = O,
+    xsd(boolean, T).
+normalise_object(_, O, _, O).
+
+boolean_property(P, C) :-
+    ctx_view(C, View),
+    (   iri(rdfs:range, Range), xsd(boolean, Bool),
+        stored(pos, P, Range, Bool, _, _, _, View)
+    ->  true
+    ;   iri(rdf:type, Type), iri(owl:'DatatypeProperty', DP),
+        stored(pos, P, Type, DP, _, _, _, View)
+    ).
+
+triple_true(S, P, O, C, r(true, Si-Un, [fact(S, P1, O1, Si, Un, TF)])) :-
+    ctx_view(C, View),
+    ctx_scope(C, Scope),
+    lookup_property(P, P1, View),
+    lookup_object(P1, O, O1, Test, View),
+    stored(pos, S, P1, O1, Si, Un, TF, View),
+    object_test(Test, O1),
+    in_scope(Si, Un, Scope).
+
+lookup_property(P, P, _) :-
+    var(P),
+    !.
+lookup_property(P, P1, View) :-
+    subproperty_of(P1, P, View).
+
+%  lookup_object(+P, +O, -O1, -Test, +View): O1 is the stored object to
+%  look up, Test what it must pass.  rdf:type with a known class also
+%  matches instances of sub-classes; values compare by value.
+
+lookup_object(_, O, O, true, _) :-
+    var(O),
+    !.
+lookup_object(P, O, O1, true, View) :-
+    atom(O),
+    iri(rdf:type, P),
+    !,
+    subclass_of(O1, O, View).
+lookup_object(_, O, _, Test, _) :-
+    value_pattern(O, Test),
+    !.
+lookup_object(_, O, O, true, _).
+
+%  Objects compared by value: numbers and numeric literals, and the
+%  comparison terms =(V) <(V) =<(V) >(V) >=(V).
+
+value_pattern(O, =:=(V)) :-
+    literal_value(O, V),
+    !.
+value_pattern(Cmp, Test) :-
+    compound(Cmp),
+    compound_name_arguments(Cmp, Op, [V0]),
+    comparison_op(Op, Test0),
+    literal_value(V0, V),
+    !,
+    Test =.. [Test0, V].
+
+comparison_op(=,  =:=).
+comparison_op(<,  <).
+comparison_op(=<, =<).
+comparison_op(>,  >).
+comparison_op(>=, >=).
+
+object_test(true, _) :- !.
+object_test(Test, O) :-
+    literal_value(O, V),
+    Test =.. [Op, Ref],
+    Goal =.. [Op, V, Ref],
+    call(Goal).
+
+%  A ground atom is false when an explicit negative fact covers it (also
+%  for a super-property or a super-class), when a closure of S and P
+%  leaves it out, or when a functional property has another value.
+
+triple_false(S, P, O, C, r(false, Si-Un, [negative_fact(S, P1, O1, Si, Un, TF)])) :-
+    ctx_view(C, View),
+    ctx_scope(C, Scope),
+    negated_property(P, P1, View),
+    negated_object(P1, O, O1, View),
+    stored(neg, S, P1, O1, Si, Un, TF, View),
+    in_scope(Si, Un, Scope).
+triple_false(S, P, O, C, r(false, I, [closure(S, P, Si, Un, TF)])) :-
+    nonvar(S), nonvar(P), nonvar(O),
+    closed_in_scope(S, P, C, Si, Un, TF),
+    \+ triple_true(S, P, O, C, _),
+    !,
+    universal(I).
+triple_false(S, P, O, C, r(false, I, [functional(P), fact(S, P, O2, Si, Un, TF)])) :-
+    nonvar(S), nonvar(P), nonvar(O),
+    functional_property(P, C),
+    triple_true(S, P, O2, C, r(true, Si-Un, [fact(_, _, _, _, _, TF)])),
+    \+ same_value(O, O2),
+    !,
+    universal(I).
+
+negated_property(P, P, _) :-
+    var(P),
+    !.
+negated_property(P, Super, View) :-
+    subproperty_of(P, Super, View).
+
+negated_object(P, O, Super, View) :-
+    atom(O),
+    iri(rdf:type, P),
+    !,
+    subclass_of(O, Super, View).
+negated_object(_, O, O, _).
+
+closed_in_scope(S, P, C, Si, Un, TF) :-
+    ctx_view(C, View),
+    ctx_scope(C, Scope),
+    stored(closed, S, P, -, Si, Un, TF, View),
+    in_scope(Si, Un, Scope),
+    !.
+
+functional_property(P, C) :-
+    ctx_view(C, View),
+    iri(rdf:type, Type),
+    iri(owl:'FunctionalProperty', FP),
+    stored(pos, P, Type, FP, _, _, _, View),
+    !.
+
+same_value(A, B) :-
+    A == B,
+    !.
+same_value(A, B) :-
+    literal_value(A, VA),
+    literal_value(B, VB),
+    VA =:= VB.
+
+triple_residual(S, P, O, C, R) :-
+    universal(I),
+    (   nonvar(S), nonvar(P),
+        closed_in_scope(S, P, C, Si, Un, TF)
+    ->  R = r(false, I, [closure(S, P, Si, Un, TF)])
+    ;   R = r(unknown, I, [missing(triple(S, P, O))])
+    ).
+
+%  Terminology is about entailment: two-valued.
+
+terminology_goal(subclass_of(_, _)).
+terminology_goal(subproperty_of(_, _)).
+terminology_goal(is_a(_, _)).
+terminology_goal(is_class(_)).
+terminology_goal(is_individual(_)).
+terminology_goal(is_resource(_)).
+terminology_goal(is_property(_)).
+terminology_goal(is_object_property(_)).
+terminology_goal(is_data_property(_)).
+terminology_goal(is_functional_property(_)).
+terminology_goal(is_transitive_property(_)).
+terminology_goal(is_symmetric_property(_)).
+terminology_goal(has_inverse_property(_, _)).
+terminology_goal(has_equivalent_class(_, _)).
+terminology_goal(same_as(_, _)).
+terminology_goal(disjoint_with(_, _)).
+
+eval_terminology(G, C, R) :-
+    ctx_view(C, View),
+    universal(I),
+    (   terminology(G, View)
+    *-> R = r(true, I, [entailed(G)])
+    ;   R = r(false, I, [not_entailed(G)])
+    ).
+
+terminology(subclass_of(A, B), V) :- subclass_of(A, B, V).
+terminology(subproperty_of(A, B), V) :- subproperty_of(A, B, V).
+terminology(is_a(X, C), V) :-
+    (   nonvar(X), is_class_in(X, V)
+    ->  subclass_of(X, C, V)
+    ;   iri(rdf:type, T),
+        stored(pos, X, T, C0, _, _, _, V),
+        subclass_of(C0, C, V)
+    ).
+terminology(is_class(X), V) :- is_class_in(X, V).
+terminology(is_individual(X), V) :-
+    iri(rdf:type, T),
+    distinct(X, ( stored(pos, X, T, C, _, _, _, V), \+ meta_class(C) )).
+terminology(is_resource(X), V) :-
+    distinct(X, ( stored(pos, X, _, _, _, _, _, V) ; stored(pos, _, _, X, _, _, _, V), atom(X) )).
+terminology(is_property(X), V) :-
+    distinct(X, ( property_class(K), typed(X, K, V) ; stored(pos, _, X, _, _, _, _, V) )).
+terminology(is_object_property(X), V) :- typed(X, owl:'ObjectProperty', V).
+terminology(is_data_property(X), V) :- typed(X, owl:'DatatypeProperty', V).
+terminology(is_functional_property(X), V) :- typed(X, owl:'FunctionalProperty', V).
+terminology(is_transitive_property(X), V) :- typed(X, owl:'TransitiveProperty', V).
+terminology(is_symmetric_property(X), V) :- typed(X, owl:'SymmetricProperty', V).
+terminology(has_inverse_property(P, Q), V) :-
+    iri(owl:inverseOf, Inv),
+    (   stored(pos, P, Inv, Q, _, _, _, V)
+    ;   stored(pos, Q, Inv, P, _, _, _, V)
+    ).
+terminology(has_equivalent_class(A, B), V) :-
+    iri(owl:equivalentClass, Eq),
+    (   stored(pos, A, Eq, B, _, _, _, V)
+    ;   stored(pos, B, Eq, A, _, _, _, V)
+    ).
+terminology(same_as(A, B), V) :-
+    iri(owl:sameAs, Same),
+    (   A = B, nonvar(A)
+    ;   stored(pos, A, Same, B, _, _, _, V)
+    ;   stored(pos, B, Same, A, _, _, _, V)
+    ).
+terminology(disjoint_with(A, B), V) :-
+    iri(owl:disjointWith, Dis),
+    (   nonvar(A)
+    ->  subclass_of(A, A1, V),
+        (   stored(pos, A1, Dis, B1, _, _, _, V)
+        ;   stored(pos, B1, Dis, A1, _, _, _, V)
+        ),
+        subclass_of(B, B1, V)
+    ;   (   stored(pos, A1, Dis, B1, _, _, _, V)
+        ;   stored(pos, B1, Dis, A1, _, _, _, V)
+        ),
+        subclass_of(B, B1, V),
+        subclass_of(A, A1, V)
+    ).
+
+typed(X, Class0, V) :-
+    iri(Class0, Class),
+    iri(rdf:type, T),
+    stored(pos, X, T, Class, _, _, _, V).
+
+is_class_in(X, V) :-
+    nonvar(X),
+    !,
+    (   meta_class(M), typed(X, M, V)
+    ->  true
+    ;   iri(rdfs:subClassOf, Sub),
+        (   stored(pos, X, Sub, _, _, _, _, V)
+        ;   stored(pos, _, Sub, X, _, _, _, V)
+        )
+    ->  true
+    ).
+is_class_in(X, V) :-
+    distinct(X, ( meta_class(M), typed(X, M, V) )).
+
+meta_class(owl:'Class').
+meta_class(rdfs:'Class').
+
+property_class(rdf:'Property').
+property_class(owl:'ObjectProperty').
+property_class(owl:'DatatypeProperty').
+property_class(owl:'AnnotationProperty').
+
+%  rdf_list(+Head, -Items): an RDF collection.
+
+rdf_list_items(L, _, []) :-
+    iri(rdf:nil, L),
+    !.
+rdf_list_items(L, View, [X|Xs]) :-
+    atom(L),
+    iri(rdf:first, First),
+    iri(rdf:rest, Rest),
+    stored(pos, L, First, X, _, _, _, View),
+    !,
+    stored(pos, L, Rest, Next, _, _, _, View),
+    !,
+    rdf_list_items(Next, View, Xs).
+
+%  Events.  An event's interval is dul:hasTimeInterval with
+%  soma:hasIntervalBegin/End, as in KnowRob.  A missing end means the
+%  event is still going on.
+
+event_bounds(E, C, Begin, End) :-
+    ctx_view(C, View),
+    iri(dul:hasTimeInterval, HasI),
+    iri(soma:hasIntervalBegin, HasB),
+    iri(soma:hasIntervalEnd, HasE),
+    stored(pos, E, HasI, I, _, _, _, View),
+    (   stored(pos, I, HasB, B0, _, _, _, View)
+    ->  time_value(B0, Begin)
+    ;   true
+    ),
+    (   stored(pos, I, HasE, E0, _, _, _, View)
+    ->  time_value(E0, End)
+    ;   true
+    ),
+    !.
+
+eval_event_interval(E, S, U, C, R) :-
+    iri(dul:hasTimeInterval, HasI),
+    iri(soma:hasIntervalBegin, HasB),
+    iri(soma:hasIntervalEnd, HasE),
+    with_scope(C, any, C1),
+    eval((triple(E, HasI, I), triple(I, HasB, S), triple(I, HasE, U)), C1, R).
+
+eval_occurs(E, C, R) :-
+    ctx_view(C, View),
+    iri(dul:hasTimeInterval, HasI),
+    (   var(E)
+    ->  distinct(E, stored(pos, E, HasI, _, _, _, _, View))
+    ;   true
+    ),
+    (   event_bounds(E, C, B, U0), number(B)
+    ->  ( var(U0) -> U = 1.0Inf ; U = U0 ),
+        ctx_scope(C, Scope),
+        occurs_result(Scope, E, B, U, R)
+    ;   universal(I),
+        R = r(unknown, I, [missing(occurs(E))])
+    ).
+
+occurs_result(any, E, B, U, r(true, B-U, [event_interval(E, B, U)])) :- !.
+occurs_result(cover(S, T), E, B, U, r(Truth, B-U, [event_interval(E, B, U)])) :-
+    (   B =< T, U >= S
+    ->  Truth = true
+    ;   Truth = false
+    ).
+
+%  Allen relations over events or [Begin, End] intervals.
+
+allen_relation(G) :-
+    compound(G),
+    compound_name_arity(G, Name, 2),
+    allen(Name, _).
+
+allen(interval_before,   before).
+allen(interval_after,    after).
+allen(interval_meets,    meets).
+allen(interval_met_by,   met_by).
+allen(interval_overlaps, overlaps).
+allen(interval_overlapped_by, overlapped_by).
+allen(interval_starts,   starts).
+allen(interval_started_by, started_by).
+allen(interval_during,   during).
+allen(interval_contains, contains).
+allen(interval_finishes, finishes).
+allen(interval_finished_by, finished_by).
+allen(interval_equals,   equals).
+
+eval_allen(G, C, R) :-
+    G =.. [Name, A, B],
+    allen(Name, Rel),
+    universal(I),
+    (   allen_interval(A, C, IA),
+        allen_interval(B, C, IB)
+    ->  (   allen_holds(Rel, IA, IB)
+        ->  R = r(true, I, [allen(Rel, IA, IB)])
+        ;   R = r(false, I, [allen(Rel, IA, IB)])
+        )
+    ;   R = r(unknown, I, [missing(G)])
+    ).
+
+allen_holds(before, _-E1, B2-_) :- E1 < B2.
+allen_holds(after, B1-_, _-E2) :- B1 > E2.
+allen_holds(meets, _-E1, B2-_) :- E1 =:= B2.
+allen_holds(met_by, B1-_, _-E2) :- B1 =:= E2.
+allen_holds(overlaps, B1-E1, B2-E2) :- B1 < B2, E1 > B2, E1 < E2.
+allen_holds(overlapped_by, I1, I2) :- allen_holds(overlaps, I2, I1).
+allen_holds(starts, B1-E1, B2-E2) :- B1 =:= B2, E1 < E2.
+allen_holds(started_by, I1, I2) :- allen_holds(starts, I2, I1).
+allen_holds(during, B1-E1, B2-E2) :- B1 >= B2, E1 =< E2.
+allen_holds(contains, I1, I2) :- allen_holds(during, I2, I1).
+allen_holds(finishes, B1-E1, B2-E2) :- E1 =:= E2, B1 > B2.
+allen_holds(finished_by, I1, I2) :- allen_holds(finishes, I2, I1).
+allen_holds(equals, B1-E1, B2-E2) :- B1 =:= B2, E1 =:= E2.
+
+allen_interval([B0, E0], _, B-E) :-
+    !,
+    time_value(B0, B),
+    time_value(E0, E).
+allen_interval(Event, C, B-E) :-
+    atom(Event),
+    event_bounds(Event, C, B, E),
+    number(B),
+    number(E).
+
+%  Built-ins: closed-world, evaluated by Prolog itself.
+
+builtin_result(G, C, R) :-
+    universal(I),
+    catch(( call_builtin(G)
+          *-> R = r(true, I, [builtin(G)])
+          ;   R = r(false, I, [builtin(G)])
+          ),
+          error(E, Ctx),
+          builtin_error(E, Ctx, G, C, I, R)).
+
+builtin_error(instantiation_error, _, G, ctx(_, _, _, tolerant, _), I,
+              r(unknown, I, [missing(G)])) :-
+    !.
+builtin_error(E, Ctx, _, _, _, _) :-
+    throw(error(E, Ctx)).
+
+call_builtin(X = Y) :- !, unify_with_occurs_check(X, Y).
+call_builtin(G) :- call(G).
+
+%! safe_builtin(@Goal) is semidet.
+%
+%  The closed-world built-ins a query may call: comparison, arithmetic,
+%  type checks, list and text predicates.  None of them reads or writes
+%  files, runs goals given as arguments or changes the database.
+
+safe_builtin(G) :-
+    callable(G),
+    functor(G, Name, Arity),
+    safe_builtin(Name, Arity).
+
+safe_builtin(=, 2).        safe_builtin(\=, 2).
+safe_builtin(==, 2).       safe_builtin(\==, 2).
+safe_builtin(@<, 2).       safe_builtin(@>, 2).
+safe_builtin(@=<, 2).      safe_builtin(@>=, 2).
+safe_builtin(compare, 3).  safe_builtin(is, 2).
+safe_builtin(=:=, 2).      safe_builtin(=\=, 2).
+safe_builtin(<, 2).        safe_builtin(>, 2).
+safe_builtin(=<, 2).       safe_builtin(>=, 2).
+safe_builtin(succ, 2).     safe_builtin(plus, 3).
+safe_builtin(between, 3).
+safe_builtin(var, 1).      safe_builtin(nonvar, 1).
+safe_builtin(atom, 1).     safe_builtin(number, 1).
+safe_builtin(integer, 1).  safe_builtin(float, 1).
+safe_builtin(atomic, 1).   safe_builtin(compound, 1).
+safe_builtin(callable, 1). safe_builtin(is_list, 1).
+safe_builtin(string, 1).   safe_builtin(ground, 1).
+safe_builtin(is_dict, 1).
+safe_builtin(functor, 3).  safe_builtin(arg, 3).
+safe_builtin(=.., 2).      safe_builtin(copy_term, 2).
+safe_builtin(length, 2).   safe_builtin(member, 2).
+safe_builtin(memberchk, 2). safe_builtin(append, 3).
+safe_builtin(append, 2).   safe_builtin(nth0, 3).
+safe_builtin(nth1, 3).     safe_builtin(last, 2).
+safe_builtin(reverse, 2).  safe_builtin(msort, 2).
+safe_builtin(sort, 2).     safe_builtin(sort, 4).
+safe_builtin(keysort, 2).  safe_builtin(list_to_set, 2).
+safe_builtin(sum_list, 2). safe_builtin(sumlist, 2).
+safe_builtin(max_list, 2). safe_builtin(min_list, 2).
+safe_builtin(max_member, 2). safe_builtin(min_member, 2).
+safe_builtin(numlist, 3).  safe_builtin(subtract, 3).
+safe_builtin(intersection, 3). safe_builtin(union, 3).
+safe_builtin(delete, 3).
+safe_builtin(select, 3).   safe_builtin(selectchk, 3).
+safe_builtin(permutation, 2). safe_builtin(flatten, 2).
+safe_builtin(pairs_keys_values, 3). safe_builtin(pairs_keys, 2).
+safe_builtin(pairs_values, 2).
+safe_builtin(atom_concat, 3). safe_builtin(atom_length, 2).
+safe_builtin(atom_chars, 2).  safe_builtin(atom_codes, 2).
+safe_builtin(atom_number, 2). safe_builtin(atom_string, 2).
+safe_builtin(number_codes, 2). safe_builtin(number_string, 2).
+safe_builtin(char_code, 2).   safe_builtin(sub_atom, 5).
+safe_builtin(upcase_atom, 2). safe_builtin(downcase_atom, 2).
+safe_builtin(atomic_list_concat, 2). safe_builtin(atomic_list_concat, 3).
+safe_builtin(string_concat, 3). safe_builtin(string_length, 2).
+safe_builtin(string_chars, 2).  safe_builtin(string_codes, 2).
+safe_builtin(string_to_atom, 2). safe_builtin(sub_string, 5).
+safe_builtin(split_string, 4).  safe_builtin(string_lower, 2).
+safe_builtin(string_upper, 2).  safe_builtin(string_code, 3).
+
+%! check_goal(+Goal) is det.
+%
+%  Raises an error for the first sub-goal of Goal that kb_call does not
+%  evaluate.  Variables are allowed: call/1 checks them when bound.
+
+check_goal(G) :-
+    var(G),
+    !.
+check_goal(G) :-
+    control(G, Subgoals),
+    !,
+    maplist(check_goal, Subgoals).
+check_goal(G) :-
+    (   kb_atom(G)
+    ;   safe_builtin(G)
+    ),
+    !.
+check_goal(G) :-
+    unknown_goal(G).
+
+control((A, B), [A, B]).
+control((A ; B), [A, B]).
+control((A -> B), [A, B]).
+control(\+ A, [A]).
+control(not(A), [A]).
+control(naf(A), [A]).
+control(once(A), [A]).
+control(ignore(A), [A]).
+control(limit(_, A), [A]).
+control(findall(_, A, _), [A]).
+control(forall(A, B), [A, B]).
+control(call(A), [A]).
+control(G, []) :-
+    compound(G),
+    compound_name_arguments(G, call, [_, _|_]).
+control(true, []).
+control(fail, []).
+control(false, []).
+control([], []).
+control([G|Gs], [G|Gs]).
+control(G during _, [G]).
+control(G since _, [G]).
+control(G until _, [G]).

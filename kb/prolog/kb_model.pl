@@ -1,0 +1,119 @@
+/*  TraceKB: RDFS terminology and the DUL/SOMA activity model.
+*/
+:- module(kb_model,
+          [ subclass_of/3,            % ?Sub, ?Super, +View
+            subproperty_of/3,         % ?Sub, ?Super, +View
+            model_definition/2,       % ?Head, -Body
+            model_head/1,             % ?Head
+            iri/2                     % +PrefixedName, -IRI
+          ]).
+:- use_module(library(lists)).
+:- use_module(library(apply)).
+:- use_module(library(ordsets)).
+:- use_module(kb_terms).
+:- use_module(kb_store).
+
+/** <module> Terminology closure and the activity vocabulary
+
+subclass_of/3 and subproperty_of/3 are the reflexive-transitive closures
+of `rdfs:subClassOf` and `rdfs:subPropertyOf` as believed in a view.  They
+are computed from the stored facts at query time, so telling or untelling
+a terminology triple takes effect at once and as-of queries see the
+terminology as it was.  The walks keep a visited set: real ontologies
+contain cycles (TraceBot's Grab and Grasp are subclasses of each other).
+
+model_definition/2 maps the KnowRob activity predicates onto DUL/SOMA
+triples exactly as KnowRob 1.x does; kb_call and kb_project both use it.
+*/
+
+%! iri(+Prefixed, -IRI) is det.
+
+iri(Term, IRI) :-
+    expand_resource(Term, IRI).
+
+%! subclass_of(?Sub, ?Super, +View) is nondet.
+
+subclass_of(Sub, Super, View) :-
+    iri(rdfs:subClassOf, P),
+    rel_closure(P, Sub, Super, View).
+
+%! subproperty_of(?Sub, ?Super, +View) is nondet.
+
+subproperty_of(Sub, Super, View) :-
+    iri(rdfs:subPropertyOf, P),
+    rel_closure(P, Sub, Super, View).
+
+rel_closure(P, X, Y, View) :-
+    nonvar(X),
+    !,
+    walk(up, P, [X], [X], View, All),
+    member(Y, All).
+rel_closure(P, X, Y, View) :-
+    nonvar(Y),
+    !,
+    walk(down, P, [Y], [Y], View, All),
+    member(X, All).
+rel_closure(P, X, Y, View) :-
+    distinct(X, stored(pos, X, P, _, _, _, _, View)),
+    rel_closure(P, X, Y, View).
+
+walk(_, _, [], Visited, _, Visited) :- !.
+walk(Dir, P, Frontier, Visited0, View, Visited) :-
+    findall(N, (member(F, Frontier), step(Dir, P, F, N, View)), Ns0),
+    sort(Ns0, Ns),
+    ord_subtract(Ns, Visited0, New),
+    ord_union(Visited0, New, Visited1),
+    walk(Dir, P, New, Visited1, View, Visited).
+
+step(up, P, X, Y, View) :-
+    stored(pos, X, P, Y, _, _, _, View),
+    atom(Y).
+step(down, P, Y, X, View) :-
+    stored(pos, X, P, Y, _, _, _, View),
+    atom(X).
+
+%! model_definition(?Head, -Body) is nondet.
+%
+%  Body is the triple-level meaning of an activity-model Head.
+
+model_definition(Head, Body) :-
+    model_definition_(Head, Body).
+
+%! model_head(?Head) is nondet.
+
+model_head(Head) :-
+    model_definition_(Head, _).
+
+:- dynamic model_definition_/2.
+
+model_source(is_episode(E),          has_type(E, soma:'Episode')).
+model_source(is_action(A),           has_type(A, dul:'Action')).
+model_source(is_task(T),             has_type(T, dul:'Task')).
+model_source(is_event(E),            has_type(E, dul:'Event')).
+model_source(is_object(O),           has_type(O, dul:'Object')).
+model_source(is_agent(A),            has_type(A, dul:'Agent')).
+model_source(is_situation(S),        has_type(S, dul:'Situation')).
+model_source(is_setting_for(S, X),   triple(S, dul:isSettingFor, X)).
+model_source(executes_task(A, T),    triple(A, dul:executesTask, T)).
+model_source(has_participant(E, O),  triple(E, dul:hasParticipant, O)).
+model_source(has_role(O, R),         triple(O, dul:hasRole, R)).
+model_source(is_performed_by(A, Ag), triple(A, dul:isPerformedBy, Ag)).
+model_source(has_subevent(E, S),     triple(E, dul:hasConstituent, S)).
+model_source(action_status(A, S),    triple(A, soma:hasExecutionState, S)).
+model_source(action_succeeded(A),
+             triple(A, soma:hasExecutionState, soma:'ExecutionState_Succeeded')).
+model_source(action_failed(A),
+             triple(A, soma:hasExecutionState, soma:'ExecutionState_Failed')).
+model_source(has_region(E, R),       triple(E, dul:hasRegion, R)).
+model_source(has_quality(E, Q),      triple(E, dul:hasQuality, Q)).
+model_source(satisfies(S, D),        triple(S, dul:satisfies, D)).
+model_source(has_parameter(A, P),    triple(A, dul:hasParameter, P)).
+model_source(instance_of(X, C),      has_type(X, C)).
+
+load_model :-
+    retractall(model_definition_(_, _)),
+    forall(model_source(Head, Body0),
+           ( expand_term_iris(Body0, Body),
+             assertz(model_definition_(Head, Body)) )).
+
+:- initialization(load_model).

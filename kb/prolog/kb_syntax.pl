@@ -1,0 +1,65 @@
+/*  TraceKB: query syntax.
+*/
+:- module(kb_syntax,
+          [ read_query/3,             % +Text, -Term, -Bindings
+            op(800, xfx, during),
+            op(800, xfx, since),
+            op(800, xfx, until),
+            op(650, xfx, ^^)
+          ]).
+:- use_module(library(error)).
+
+/** <module> Reading query text
+
+Queries are Prolog terms read with read_term/3 under the operators of the
+query language: KnowRob's scope operators `during`, `since` and `until`
+and rdf11's `^^` for typed literals.  Strings in double quotes are
+strings.  Text is read, never consulted, so no directive can run.
+*/
+
+%! read_query(+Text, -Term, -Bindings) is det.
+%
+%  Reads Text as one term.  Bindings is a list Name=Var of the named
+%  variables, without the `_`-prefixed ones.
+%  @error syntax_error(What) when Text is not one term.
+
+read_query(Text, Term, Bindings) :-
+    must_be(string, Text),
+    terminated(Text, Clause),
+    setup_call_cleanup(
+        open_string(Clause, In),
+        read_query_stream(In, Term, Vars),
+        close(In)),
+    exclude(underscore_binding, Vars, Bindings).
+
+read_query_stream(In, Term, Vars) :-
+    read_term(In, Term0,
+              [ variable_names(Vars),
+                syntax_errors(error),
+                double_quotes(string),
+                backquoted_string(false),
+                module(kb_syntax),
+                cycles(false),
+                dotlists(false)
+              ]),
+    (   Term0 == end_of_file
+    ->  syntax_error(empty_query)
+    ;   true
+    ),
+    read_term(In, Rest, [syntax_errors(error), module(kb_syntax)]),
+    (   Rest == end_of_file
+    ->  Term = Term0
+    ;   syntax_error(more_than_one_term)
+    ).
+
+%  The full stop is optional, as in KnowRob's query strings.
+
+terminated(Text, Clause) :-
+    split_string(Text, "", " \t\r\n", [Trimmed]),
+    (   sub_string(Trimmed, _, 1, 0, ".")
+    ->  Clause = Trimmed
+    ;   string_concat(Trimmed, " .", Clause)
+    ).
+
+underscore_binding(Name=_) :-
+    sub_atom(Name, 0, 1, _, '_').

@@ -1,0 +1,75 @@
+"""Reading ontology files with rdflib into facts for the store."""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+import rdflib
+from rdflib.term import BNode, Literal, URIRef
+
+from . import prolog_text
+from .errors import QueryError
+
+_FORMATS = {
+    ".owl": "xml",
+    ".rdf": "xml",
+    ".xml": "xml",
+    ".ttl": "turtle",
+    ".nt": "nt",
+    ".n3": "n3",
+    ".jsonld": "json-ld",
+    ".owx": "owl",
+}
+
+
+def load_terms(path: Path) -> tuple[str, int]:
+    """Parses `path` and returns the Prolog text of its triples and prefixes.
+
+    The text is a list of `prefix(P, NS)` and `t(S, P, O)` terms.  Blank
+    nodes get names derived from the file's content and their order in the
+    graph, so loading the same file again names them the same.
+    """
+    data = path.read_bytes()
+    graph = rdflib.Graph()
+    fmt = _FORMATS.get(path.suffix.lower())
+    try:
+        graph.parse(data=data, format=fmt or rdflib.util.guess_format(str(path)) or "xml")
+    except Exception as exc:  # rdflib raises many types; the user gets one
+        raise QueryError("syntax_error", f"{path.name}: cannot parse: {exc}") from None
+    digest = hashlib.sha256(data).hexdigest()[:12]
+    bnodes: dict[BNode, str] = {}
+
+    def term(node: object) -> str:
+        if isinstance(node, URIRef):
+            return prolog_text.atom(str(node))
+        if isinstance(node, BNode):
+            name = bnodes.setdefault(node, f"_:{digest}_{len(bnodes)}")
+            return prolog_text.atom(name)
+        if isinstance(node, Literal):
+            return literal(node)
+        raise QueryError("type_error", f"unsupported RDF term {node!r}")
+
+    items = [
+        f"prefix({prolog_text.atom(p)},{prolog_text.atom(str(ns))})"
+        for p, ns in graph.namespaces()
+        if p and p not in _RESERVED
+    ]
+    items += [f"t({term(s)},{term(p)},{term(o)})" for s, p, o in graph]
+    return "[" + ",".join(items) + "]", len(graph)
+
+
+_RESERVED = {"rdf", "rdfs", "owl", "xsd", "dul", "soma", "tracebot", "xml", "brick", "csvw",
+             "dc", "dcat", "dcmitype", "dcterms", "dcam", "doap", "foaf", "geo", "odrl", "org",
+             "prof", "prov", "qb", "schema", "sh", "skos", "sosa", "ssn", "time", "vann", "void",
+             "wgs", "vs"}
+
+
+def literal(lit: Literal) -> str:
+    """A literal as query-language text (QUERY_LANGUAGE.md section 1)."""
+    lexical = str(lit)
+    if lit.datatype is None:
+        return prolog_text.string(lexical)
+    if lit.ill_typed:
+        return prolog_text.string(lexical)
+    return f"{prolog_text.atom(lexical)}^^{prolog_text.atom(str(lit.datatype))}"

@@ -1,0 +1,27 @@
+"""Shared fixtures: a real engine, in memory or on a temporary data directory."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from kb import KnowledgeBase
+
+SHARED = Path(__file__).resolve().parents[1].parent / "shared"
+EXTERNAL = SHARED / "ontologies" / "external"
+
+
+@pytest.fixture
+def kb() -> Iterator[KnowledgeBase]:
+    base = KnowledgeBase()
+    try:
+        yield base
+    finally:
+        base.close()
+
+
+@pytest.fixture
+def data_dir(tmp_path: Path) -> Path:
+    return tmp_path / "data"

@@ -1,0 +1,321 @@
+"""The query language against a real engine: QUERY_LANGUAGE.md sections 1-5, 7, 8."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from kb import KnowledgeBase, QueryError
+
+TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
+DUL = "http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#"
+SOMA = "http://www.ease-crc.org/ont/SOMA.owl#"
+XSD = "http://www.w3.org/2001/XMLSchema#"
+
+
+def truth(kb: KnowledgeBase, query: str, **kw) -> str:
+    return kb.ask(query, **kw)["truth"]
+
+
+def values(kb: KnowledgeBase, query: str, var: str) -> list:
+    return [s[var] for s in kb.ask(query)["solutions"]]
+
+
+# -- section 1: terms ---------------------------------------------------------
+
+
+def test_issue_example_round_trip(kb: KnowledgeBase) -> None:
+    r = kb.tell("kb_project([new_iri(A, tracebot:'Grasping'), is_action(A)])")
+    assert r["ok"] is True and r["tx"] == 1
+    iri = r["bindings"]["A"]["@id"]
+    assert iri.startswith(TB + "Grasping_")
+    assert kb.ask("is_action(X)") == {"truth": "true", "solutions": [{"X": {"@id": iri}}]}
+    assert kb.ask("triple(nobody, knows, X)") == {"truth": "unknown", "solutions": []}
+
+
+def test_prefixes_expand_and_unknown_prefix_is_an_error(kb: KnowledgeBase) -> None:
+    kb.tell("triple(tracebot:c1, rdf:type, tracebot:'Canister')")
+    assert truth(kb, f"triple('{TB}c1', rdf:type, '{TB}Canister')") == "true"
+    with pytest.raises(QueryError) as err:
+        kb.ask("triple(nope:c1, P, O)")
+    assert err.value.type == "existence_error"
+    with pytest.raises(QueryError):
+        kb.tell("triple(nope:c1, p, o)")
+
+
+def test_literal_encoding(kb: KnowledgeBase) -> None:
+    kb.tell('[triple(c, name, "canister"), triple(c, n, 3), triple(c, w, 2.5),'
+            " triple(c, f, '5.1'^^xsd:float), triple(c, t, term(foo(bar)))]")
+    sol = kb.ask("[triple(c, name, A), triple(c, n, B), triple(c, w, C), triple(c, f, D), triple(c, t, E)]")
+    assert sol["solutions"] == [{
+        "A": "canister", "B": 3, "C": 2.5,
+        "D": {"@value": "5.1", "@type": XSD + "float"},
+        "E": {"term": "foo(bar)"},
+    }]
+
+
+def test_numbers_compare_by_value_across_xsd_types(kb: KnowledgeBase) -> None:
+    kb.tell("triple(s, level, '0'^^xsd:unsignedInt)")
+    assert truth(kb, "triple(s, level, 0)") == "true"
+    assert truth(kb, "triple(s, level, '0'^^xsd:int)") == "true"
+    assert truth(kb, "triple(s, level, 0.0)") == "true"
+    kb.tell("triple(s, temp, 21.5)")
+    assert truth(kb, "triple(s, temp, >(20))") == "true"
+    assert truth(kb, "triple(s, temp, =<(21))") == "unknown"
+
+
+def test_booleans_of_data_properties(kb: KnowledgeBase) -> None:
+    # The property's type must be known when the value is told.
+    kb.tell("triple(tracebot:hasTruthValue, rdf:type, owl:'DatatypeProperty')")
+    kb.tell("triple(f1, tracebot:hasTruthValue, true)")
+    assert kb.ask("triple(f1, tracebot:hasTruthValue, X)")["solutions"] == [{"X": True}]
+    assert truth(kb, "triple(f1, tracebot:hasTruthValue, true)") == "true"
+
+
+def test_underscore_variables_are_not_returned(kb: KnowledgeBase) -> None:
+    kb.tell("triple(a, p, b)")
+    assert kb.ask("triple(_S, p, X)")["solutions"] == [{"X": {"@id": "b"}}]
+
+
+# -- section 2: predicates ------------------------------------------------------
+
+
+def test_rdfs_entailment_through_subclasses_and_subproperties(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(tracebot:'Grasping', rdfs:subClassOf, dul:'Action'),"
+            " triple(g1, rdf:type, tracebot:'Grasping'),"
+            " triple(sub, rdfs:subPropertyOf, super), triple(x, sub, y)]")
+    assert truth(kb, "is_action(g1)") == "true"
+    assert truth(kb, "has_type(g1, dul:'Action')") == "true"
+    assert truth(kb, "triple(x, super, y)") == "true"
+    assert truth(kb, "subclass_of(tracebot:'Grasping', dul:'Action')") == "true"
+    assert truth(kb, "subclass_of(dul:'Action', tracebot:'Grasping')") == "false"
+
+
+def test_subclass_cycles_terminate(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(grab, rdfs:subClassOf, grasp), triple(grasp, rdfs:subClassOf, grab), triple(i, rdf:type, grab)]")
+    assert truth(kb, "has_type(i, grasp)") == "true"
+    assert sorted(v["@id"] for v in values(kb, "subclass_of(grab, X)", "X")) == ["grab", "grasp"]
+
+
+def test_activity_model_maps_onto_dul_soma_triples(kb: KnowledgeBase) -> None:
+    kb.tell("[executes_task(act, task1), has_participant(act, canister), has_subevent(ep, act),"
+            " action_succeeded(act), is_performed_by(act, robot)]")
+    assert truth(kb, f"triple(act, '{DUL}executesTask', task1)") == "true"
+    assert truth(kb, f"triple(ep, '{DUL}hasConstituent', act)") == "true"
+    assert truth(kb, f"triple(act, '{SOMA}hasExecutionState', '{SOMA}ExecutionState_Succeeded')") == "true"
+    assert truth(kb, "action_status(act, soma:'ExecutionState_Succeeded')") == "true"
+    assert truth(kb, "action_failed(act)") == "unknown"
+
+
+def test_holds_forms_and_property_wrappers(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(a, part, b), triple(b, part, c)]")
+    assert truth(kb, "holds(a, part, b)") == "true"
+    assert truth(kb, "holds(part(a, b))") == "true"
+    assert truth(kb, "holds(dul:hasPart(a, b))") == "unknown"
+
+
+def test_event_intervals_occurs_and_allen_relations(kb: KnowledgeBase) -> None:
+    kb.tell("[event_interval(e1, 10, 20), event_interval(e2, 20, 30), event_interval(e3, 40, 50)]")
+    assert kb.ask("event_interval(e1, B, E)")["solutions"] == [{"B": 10.0, "E": 20.0}]
+    assert truth(kb, "occurs(e1) during [15, 25]") == "true"
+    assert truth(kb, "occurs(e1) during [20, 25]") == "true"   # endpoints included
+    assert truth(kb, "occurs(e1) during [21, 25]") == "false"
+    assert truth(kb, "interval_meets(e1, e2)") == "true"
+    assert truth(kb, "interval_before(e1, e2)") == "false"     # meets is not before
+    assert truth(kb, "interval_before(e1, e3)") == "true"
+    assert truth(kb, "interval_during([12, 18], e1)") == "true"
+    assert truth(kb, "interval_before(e1, unknown_event)") == "unknown"
+
+
+def test_event_end_told_later_replaces_nothing_else(kb: KnowledgeBase) -> None:
+    kb.tell("event_interval(run, 100, _)")
+    assert truth(kb, "occurs(run) during [150, 160]") == "true"
+    kb.tell("event_interval(run, _, 120)")
+    assert kb.ask("event_interval(run, B, E)")["solutions"] == [{"B": 100.0, "E": 120.0}]
+    assert truth(kb, "occurs(run) during [150, 160]") == "false"
+
+
+def test_control_and_builtins(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(a, p, 1), triple(a, p, 2), triple(a, p, 3)]")
+    assert values(kb, "findall(X, triple(a, p, X), L)", "L") == [[1, 2, 3]]
+    assert values(kb, "triple(a, p, X), X > 1", "X") == [2, 3]
+    assert truth(kb, "forall(triple(a, p, X), X < 10)") == "unknown"  # open world: more values may exist
+    assert values(kb, "once(triple(a, p, X))", "X") == [1]
+    assert values(kb, "limit(2, triple(a, p, X))", "X") == [1, 2]
+    assert values(kb, "between(1, 3, X)", "X") == [1, 2, 3]
+    assert values(kb, "atom_length(abc, N)", "N") == [3]
+    assert truth(kb, "call(triple(a, p, 2))") == "true"
+
+
+# -- section 3: valid time -------------------------------------------------------
+
+
+def test_scopes_project_and_query(kb: KnowledgeBase) -> None:
+    kb.tell("triple(f, temp, 20) during [100, 200]")
+    assert truth(kb, "triple(f, temp, 20) during [120, 180]") == "true"
+    assert truth(kb, "triple(f, temp, 20) during [50, 180]") == "unknown"
+    assert kb.ask("triple(f, temp, 20) during [S, U]")["solutions"] == [{"S": 100.0, "U": 200.0}]
+    assert truth(kb, "triple(f, temp, 20) until 150") == "true"
+    assert truth(kb, "triple(f, temp, 20)") == "unknown"        # not now
+
+
+def test_overlapping_projections_merge(kb: KnowledgeBase) -> None:
+    kb.tell("triple(f, on, yes) during [0, 10]")
+    kb.tell("triple(f, on, yes) during [10, 20]")
+    assert kb.ask("triple(f, on, yes) during [S, U]")["solutions"] == [{"S": 0.0, "U": 20.0}]
+
+
+def test_fluent_change_with_since_and_until(kb: KnowledgeBase) -> None:
+    kb.tell("triple(door, state, open) since 100")
+    kb.tell("[triple(door, state, open) until 200, triple(door, state, closed) since 200]")
+    assert kb.ask("triple(door, state, X) until 150")["solutions"] == [{"X": {"@id": "open"}}]
+    assert kb.ask("triple(door, state, X)")["solutions"] == [{"X": {"@id": "closed"}}]
+    assert kb.ask("triple(door, state, open) during [S, U]")["solutions"] == [{"S": 100.0, "U": 200.0}]
+
+
+def test_conjunction_interval_is_the_intersection(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(a, p, b) during [0, 10], triple(c, q, d) during [5, 20], triple(e, r, f) during [30, 40]]")
+    assert kb.ask("[triple(a, p, b), triple(c, q, d)] during [S, U]")["solutions"] == [{"S": 5.0, "U": 10.0}]
+    assert truth(kb, "[triple(a, p, b), triple(e, r, f)] during [S, U]") == "unknown"
+
+
+def test_kb_call_with_scope_arguments(kb: KnowledgeBase) -> None:
+    kb.tell("triple(x, y, z) during [1, 9]")
+    assert truth(kb, "kb_call(triple(x, y, z), [2, 3])") == "true"
+    assert kb.ask("kb_call(triple(x, y, z), [2, 3], FS)")["solutions"] == [{"FS": [1.0, 9.0]}]
+
+
+# -- section 4: transaction time ----------------------------------------------------
+
+
+def test_untell_ends_belief_and_as_of_sees_the_past(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(a, p, b), triple(a, p, c)]")
+    before = time.time()
+    time.sleep(0.01)
+    kb.untell("triple(a, p, _)")
+    assert truth(kb, "triple(a, p, b)") == "unknown"
+    assert len(kb.ask("triple(a, p, X)", as_of=before)["solutions"]) == 2
+    iso = time.strftime("%Y-%m-%dT%H:%M:%S", time.gmtime(before)) + f".{int(before % 1 * 1e6):06d}Z"
+    assert len(kb.ask("triple(a, p, X)", as_of=iso)["solutions"]) == 2
+    assert truth(kb, "triple(a, p, b)", as_of=before - 3600) == "unknown"
+
+
+def test_terminology_changes_apply_to_the_next_query_and_to_as_of(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(i, rdf:type, sub), triple(sub, rdfs:subClassOf, sup)]")
+    assert truth(kb, "has_type(i, sup)") == "true"
+    t = time.time()
+    time.sleep(0.01)
+    kb.untell("triple(sub, rdfs:subClassOf, sup)")
+    assert truth(kb, "has_type(i, sup)") == "unknown"
+    assert truth(kb, "has_type(i, sup)", as_of=t) == "true"
+
+
+# -- section 5: three values -----------------------------------------------------------
+
+
+def test_negative_facts_make_atoms_false(kb: KnowledgeBase) -> None:
+    kb.tell(r"\+ triple(gripper, holds, canister)")
+    assert truth(kb, "triple(gripper, holds, canister)") == "false"
+    assert truth(kb, r"\+ triple(gripper, holds, canister)") == "true"
+    kb.tell("triple(gripper, holds, canister)")     # the newest tell wins
+    assert truth(kb, "triple(gripper, holds, canister)") == "true"
+
+
+def test_negative_type_through_superclass(kb: KnowledgeBase) -> None:
+    kb.tell(r"[triple(bottle, rdfs:subClassOf, container), \+ has_type(x, container)]")
+    assert truth(kb, "has_type(x, bottle)") == "false"
+
+
+def test_local_closure(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(kit, part, a), triple(kit, part, b), closed(triple(kit, part, _))]")
+    assert truth(kb, "triple(kit, part, c)") == "false"
+    assert truth(kb, "triple(kit, part, X), X = c") == "false"
+    assert truth(kb, "triple(other, part, c)") == "unknown"
+
+
+def test_functional_property_refutes_other_values(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(hasColor, rdf:type, owl:'FunctionalProperty'), triple(c1, hasColor, white)]")
+    assert truth(kb, "triple(c1, hasColor, red)") == "false"
+    assert truth(kb, "triple(c2, hasColor, red)") == "unknown"
+
+
+def test_kleene_connectives(kb: KnowledgeBase) -> None:
+    kb.tell(r"[triple(a, p, b), \+ triple(a, p, c)]")
+    t, f, u = "triple(a, p, b)", "triple(a, p, c)", "triple(a, p, d)"
+    assert truth(kb, f"({t}, {u})") == "unknown"
+    assert truth(kb, f"({f}, {u})") == "false"
+    assert truth(kb, f"({u}, {f})") == "false"
+    assert truth(kb, f"({t} ; {u})") == "true"
+    assert truth(kb, f"({f} ; {u})") == "unknown"
+    assert truth(kb, f"({f} ; fail)") == "false"
+    assert truth(kb, rf"\+ {u}") == "unknown"
+    assert truth(kb, f"naf({u})") == "true"
+    assert truth(kb, "X = 1, X > 2") == "false"
+
+
+def test_explanations_name_the_facts(kb: KnowledgeBase) -> None:
+    kb.tell(r"[triple(a, p, b), \+ triple(a, p, c)]")
+    why = kb.ask("triple(a, p, b)", explain=True)["explanation"]
+    assert why["truth"] == "true"
+    assert why["because"][0]["fact"] == {"s": {"@id": "a"}, "p": {"@id": "p"}, "o": {"@id": "b"}}
+    why = kb.ask("triple(a, p, c)", explain=True)["explanation"]
+    assert "negative_fact" in why["because"][0]
+    why = kb.ask("[triple(a, p, b), triple(a, q, z)]", explain=True)["explanation"]
+    assert why["truth"] == "unknown"
+    assert why["because"] == [{"missing": "triple(a, q, z)"}]
+
+
+# -- section 7: projection ------------------------------------------------------------------
+
+
+def test_new_iri_types_the_individual_and_is_unique(kb: KnowledgeBase) -> None:
+    a = kb.tell("new_iri(X, tracebot:'Canister')")["bindings"]["X"]["@id"]
+    b = kb.tell("new_iri(X, tracebot:'Canister')")["bindings"]["X"]["@id"]
+    assert a != b
+    assert truth(kb, f"has_type('{a}', tracebot:'Canister')") == "true"
+
+
+def test_projecting_an_unbound_term_stores_nothing(kb: KnowledgeBase) -> None:
+    before = kb.statistics()["facts"]
+    with pytest.raises(QueryError) as err:
+        kb.tell("[triple(a, b, c), triple(a, b, _)]")
+    assert err.value.type == "instantiation_error"
+    assert kb.statistics()["facts"] == before
+    assert truth(kb, "triple(a, b, c)") == "unknown"
+
+
+def test_non_projectable_goal_is_a_permission_error(kb: KnowledgeBase) -> None:
+    with pytest.raises(QueryError) as err:
+        kb.tell("subclass_of(a, b)")
+    assert err.value.type == "permission_error"
+
+
+def test_untell_negative_facts_and_closures(kb: KnowledgeBase) -> None:
+    kb.tell(r"[\+ triple(a, p, b), closed(triple(k, q, _))]")
+    kb.untell(r"[\+ triple(a, p, b), closed(triple(k, q, _))]")
+    assert truth(kb, "triple(a, p, b)") == "unknown"
+    assert truth(kb, "triple(k, q, z)") == "unknown"
+
+
+def test_solution_limit_and_distinct_solutions(kb: KnowledgeBase) -> None:
+    kb.tell("[" + ", ".join(f"triple(s, p, o{i})" for i in range(20)) + "]")
+    assert len(kb.ask("triple(s, p, X)", limit=5)["solutions"]) == 5
+    assert kb.ask("(triple(s, p, o1) ; triple(s, p, o1))")["solutions"] == [{}]
+    assert kb.ask("triple(s, p, X)", limit=0) == {"truth": "true", "solutions": []}
+
+
+# -- ontologies ------------------------------------------------------------------------------
+
+
+def test_ontology_triples_are_facts_with_the_universal_scope(tmp_path) -> None:
+    ttl = tmp_path / "mini.ttl"
+    ttl.write_text(
+        "@prefix ex: <http://example.org/> .\n"
+        "@prefix rdfs: <http://www.w3.org/2000/01/rdf-schema#> .\n"
+        "ex:Canister rdfs:subClassOf ex:Container .\n"
+        "ex:c1 a ex:Canister ; ex:volume \"2.5\"^^<http://www.w3.org/2001/XMLSchema#decimal> .\n"
+    )
+    with KnowledgeBase(ontologies=[ttl]) as kb:
+        assert truth(kb, "has_type(ex:c1, ex:'Container')") == "true"
+        assert truth(kb, "triple(ex:c1, ex:volume, 2.5) during [0, 1.0e12]") == "true"
