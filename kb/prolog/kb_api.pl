@@ -6,7 +6,7 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(error)).
-:- use_module(library(time)).
+:- use_module(kb_limits).
 :- use_module(library(http/json)).
 :- use_module(kb_syntax).
 :- use_module(kb_terms).
@@ -53,11 +53,11 @@ request_reply(RequestText, Payload, Dict) :-
 
 handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
-    call_with_time_limit(TimeLimit,
+    call_with_deadline(TimeLimit,
                          ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply)).
 handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
-    call_with_time_limit(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
+    call_with_deadline(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
 handle(load(Tx), Text, _{changes: ChangesText, count: N}) :-
     term_string(Items, Text, [module(kb_syntax)]),
     partition([I]>>(I = prefix(_, _)), Items, Prefixes0, Triples),
@@ -318,6 +318,7 @@ error_message(error(existence_error(procedure, PI), _), Message) :-
     !,
     compact(PI, C),
     format(string(Message), "Unknown procedure: ~q is not a TraceKB query predicate", [C]).
+error_message(time_limit_exceeded, "Time limit exceeded") :- !.
 error_message(E, Message) :-
     catch(( '$messages':translate_message(E, Lines, []),
             lines_string(Lines, Message0) ), _, fail),

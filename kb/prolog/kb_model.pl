@@ -46,16 +46,44 @@ subproperty_of(Sub, Super, View) :-
 rel_closure(P, X, Y, View) :-
     nonvar(X),
     !,
-    walk(up, P, [X], [X], View, All),
+    reachable(up, P, X, View, All),
     member(Y, All).
 rel_closure(P, X, Y, View) :-
     nonvar(Y),
     !,
-    walk(down, P, [Y], [Y], View, All),
+    reachable(down, P, Y, View, All),
     member(X, All).
 rel_closure(P, X, Y, View) :-
     distinct(X, stored(pos, X, P, _, _, _, _, View)),
     rel_closure(P, X, Y, View).
+
+%  Closures in the view `now` are cached until the terminology changes;
+%  as-of views are computed afresh.
+
+:- dynamic closure_cache/5.           % Generation, P, Direction, From, All
+
+reachable(Dir, P, X, now, All) :-
+    !,
+    terminology_generation(G),
+    (   closure_cache(G, P, Dir, X, All0)
+    ->  All = All0
+    ;   walk(Dir, P, [X], [X], now, All),
+        cache_closure(G, P, Dir, X, All)
+    ).
+reachable(Dir, P, X, View, All) :-
+    walk(Dir, P, [X], [X], View, All).
+
+cache_closure(G, P, Dir, X, All) :-
+    (   closure_cache(G0, _, _, _, _), G0 \== G
+    ->  retractall(closure_cache(_, _, _, _, _))
+    ;   true
+    ),
+    (   predicate_property(closure_cache(_, _, _, _, _), number_of_clauses(N)),
+        N > 100000
+    ->  retractall(closure_cache(_, _, _, _, _))
+    ;   true
+    ),
+    assertz(closure_cache(G, P, Dir, X, All)).
 
 walk(_, _, [], Visited, _, Visited) :- !.
 walk(Dir, P, Frontier, Visited0, View, Visited) :-

@@ -8,6 +8,7 @@
             save_snapshot/2,          % +File, +Position
             load_snapshot/2,          % +File, -Position
             clear_store/0,
+            terminology_generation/1, % -Generation
             store_statistics/1        % -Dict
           ]).
 :- use_module(library(lists)).
@@ -86,8 +87,10 @@ apply_changes(Tx, Changes) :-
 
 apply_change(Tx, add(Kind, S, P, O, Si, Un)) :-
     record_clause(Kind, S, P, O, Si, Un, Tx, 1.0Inf, Clause),
+    note_terminology(P),
     assertz(Clause).
 apply_change(Tx, end(Kind, S, P, O, Si, Un, TF)) :-
+    note_terminology(P),
     record_clause(Kind, S, P, O, Si, Un, TF, 1.0Inf, Current),
     record_clause(Kind, S, P, O, Si, Un, TF, Tx, Ended),
     (   retract(Current)
@@ -106,9 +109,11 @@ undo_changes(Tx, Changes) :-
     maplist(undo_change(Tx), Reversed).
 
 undo_change(Tx, add(Kind, S, P, O, Si, Un)) :-
+    note_terminology(P),
     record_clause(Kind, S, P, O, Si, Un, Tx, 1.0Inf, Clause),
     ignore(retract(Clause)).
 undo_change(Tx, end(Kind, S, P, O, Si, Un, TF)) :-
+    note_terminology(P),
     record_clause(Kind, S, P, O, Si, Un, TF, Tx, Ended),
     record_clause(Kind, S, P, O, Si, Un, TF, 1.0Inf, Current),
     (   retract(Ended)
@@ -117,9 +122,27 @@ undo_change(Tx, end(Kind, S, P, O, Si, Un, TF)) :-
     ).
 undo_change(_, prefix(_, _)).
 
+%! terminology_generation(-Generation) is det.
+%
+%  A number that changes whenever a current sub-class or sub-property
+%  belief changes, so closures computed for the view `now` can be cached.
+
+terminology_generation(G) :-
+    flag(kb_terminology, G, G).
+
+note_terminology(P) :-
+    (   terminology_property(P)
+    ->  flag(kb_terminology, G, G + 1)
+    ;   true
+    ).
+
+terminology_property('http://www.w3.org/2000/01/rdf-schema#subClassOf').
+terminology_property('http://www.w3.org/2000/01/rdf-schema#subPropertyOf').
+
 %! clear_store is det.
 
 clear_store :-
+    flag(kb_terminology, G, G + 1),
     retractall(fact(_,_,_,_,_,_,_)),
     retractall(neg(_,_,_,_,_,_,_)),
     retractall(closure(_,_,_,_,_,_)).
