@@ -76,7 +76,36 @@ class _Runtime:
         # so Prolog halts without a second engine still attached.
         atexit.register(self._destroy_engine)
 
+    def call(self, request: str, payload: str) -> str:
+        """Calls `kb_api:tracekb_request/3` on the engine; the reply's JSON text."""
+        lib = self.lib
+        req = request.encode("utf-8")
+        data = payload.encode("utf-8")
+        with self.lock:
+            old = ctypes.c_void_p()
+            if lib.PL_set_engine(self.engine, ctypes.byref(old)) != _PL_ENGINE_SET:
+                raise RuntimeError("SWI-Prolog engine is in use")
+            try:
+                fid = lib.PL_open_foreign_frame()
+                t = lib.PL_new_term_refs(3)
+                lib.PL_put_chars(t, self.put_flags, len(req), req)
+                lib.PL_put_chars(t + 1, self.put_flags, len(data), data)
+                ok = lib.PL_call_predicate(None, self.call_flags, self.predicate, t)
+                reply = None
+                if ok:
+                    size = ctypes.c_size_t()
+                    out = ctypes.c_char_p()
+                    if lib.PL_get_nchars(t + 2, ctypes.byref(size), ctypes.byref(out), self.get_flags):
+                        reply = ctypes.string_at(out, size.value).decode("utf-8")
+                lib.PL_discard_foreign_frame(fid)
+            finally:
+                lib.PL_set_engine(None, None)
+        if reply is None:
+            raise RuntimeError(f"Prolog request failed: {request}")
+        return reply
+
     def _destroy_engine(self) -> None:
+        self.call("shutdown", "")
         with self.lock:
             self.lib.PL_destroy_engine.argtypes = [ctypes.c_void_p]
             self.lib.PL_destroy_engine(self.engine)
@@ -106,32 +135,7 @@ class PrologBridge:
 
     def request_text(self, request: str, payload: str = "") -> str:
         """Runs one request; returns the raw JSON text of the reply."""
-        rt = self._rt
-        lib = rt.lib
-        req = request.encode("utf-8")
-        data = payload.encode("utf-8")
-        with rt.lock:
-            old = ctypes.c_void_p()
-            if lib.PL_set_engine(rt.engine, ctypes.byref(old)) != _PL_ENGINE_SET:
-                raise RuntimeError("SWI-Prolog engine is in use")
-            try:
-                fid = lib.PL_open_foreign_frame()
-                t = lib.PL_new_term_refs(3)
-                lib.PL_put_chars(t, rt.put_flags, len(req), req)
-                lib.PL_put_chars(t + 1, rt.put_flags, len(data), data)
-                ok = lib.PL_call_predicate(None, rt.call_flags, rt.predicate, t)
-                reply = None
-                if ok:
-                    size = ctypes.c_size_t()
-                    out = ctypes.c_char_p()
-                    if lib.PL_get_nchars(t + 2, ctypes.byref(size), ctypes.byref(out), rt.get_flags):
-                        reply = ctypes.string_at(out, size.value).decode("utf-8")
-                lib.PL_discard_foreign_frame(fid)
-            finally:
-                lib.PL_set_engine(None, None)
-        if reply is None:
-            raise RuntimeError(f"Prolog request failed: {request}")
-        return reply
+        return self._rt.call(request, payload)
 
     def request(self, request: str, payload: str = "") -> dict[str, Any]:
         """Runs one request and returns the decoded reply."""

@@ -77,6 +77,8 @@ handle(save_snapshot(File, Position), _, _{saved: true}) :-
     save_snapshot(File, Position).
 handle(load_snapshot(File), _, _{position: Position}) :-
     load_snapshot(File, Position).
+handle(shutdown, _, _{stopped: true}) :-
+    stop_watchdog.
 handle(clear, _, _{cleared: true}) :-
     clear_store,
     retractall(kb_terms:prefix_(_, _)).

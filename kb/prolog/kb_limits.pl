@@ -1,7 +1,8 @@
 /*  TraceKB: wall-clock limits for requests.
 */
 :- module(kb_limits,
-          [ call_with_deadline/2      % +Seconds, :Goal
+          [ call_with_deadline/2,     % +Seconds, :Goal
+            stop_watchdog/0
           ]).
 :- use_module(library(error)).
 
@@ -47,10 +48,23 @@ ensure_watchdog :-
     with_mutex(kb_watchdog,
                (   catch(thread_property(kb_watchdog, status(running)), _, fail)
                ->  true
-               ;   thread_create(watch, _, [alias(kb_watchdog), detached(true)])
+               ;   thread_create(watch, _, [alias(kb_watchdog)])
                )).
 
+%! stop_watchdog is det.
+%
+%  Ends the watchdog thread, so that Prolog can halt cleanly.
+
+stop_watchdog :-
+    (   catch(thread_signal(kb_watchdog, throw(stop)), _, fail)
+    ->  catch(thread_join(kb_watchdog, _), _, true)
+    ;   true
+    ).
+
 watch :-
+    catch(watch_loop, stop, true).
+
+watch_loop :-
     repeat,
     sleep(0.01),
     get_time(Now),
