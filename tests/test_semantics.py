@@ -113,6 +113,10 @@ def test_holds_forms_and_property_wrappers(kb: KnowledgeBase) -> None:
     assert truth(kb, "holds(a, part, b)") == "true"
     assert truth(kb, "holds(part(a, b))") == "true"
     assert truth(kb, "holds(dul:hasPart(a, b))") == "unknown"
+    assert sorted(v["@id"] for v in values(kb, "triple(a, transitive(part), X)", "X")) == ["b", "c"]
+    assert truth(kb, "triple(a, reflexive(part), a)") == "true"
+    kb.tell("[triple(i, rdf:type, sub), triple(sub, rdfs:subClassOf, sup)]")
+    assert sorted(v["@id"] for v in values(kb, "triple(i, include_parents(rdf:type), X)", "X")) == ["sub", "sup"]
 
 
 def test_event_intervals_occurs_and_allen_relations(kb: KnowledgeBase) -> None:

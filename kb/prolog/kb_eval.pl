@@ -478,6 +478,10 @@ random_char(C) :-
 %  triple/3: stored facts plus sub-properties and rdf:type through
 %  sub-classes.  A decided ground atom yields no residual.
 
+eval_triple(S, Wrapper, O, C, R) :-
+    property_wrapper(Wrapper),
+    !,
+    eval_wrapped(Wrapper, S, O, C, R).
 eval_triple(S, P, O0, C, R) :-
     check_resource(S),
     check_resource(P),
@@ -495,6 +499,53 @@ eval_triple(S, P, O0, C, R) :-
             triple_residual(S, P, O0, C, R)
         )
     ).
+
+%  Property wrappers, as in KnowRob: transitive(P) follows chains of P,
+%  reflexive(P) adds S itself, include_parents(P) adds the super-classes
+%  of each value.  They yield true instances and an unknown residual.
+
+property_wrapper(transitive(_)).
+property_wrapper(reflexive(_)).
+property_wrapper(include_parents(_)).
+
+eval_wrapped(Wrapper, S, O, C, R) :-
+    (   wrapped_true(Wrapper, S, O, C, R)
+    ;   \+ found(C),
+        universal(I),
+        R = r(unknown, I, [missing(triple(S, Wrapper, O))])
+    ).
+
+wrapped_true(transitive(P), S, O, C, R) :-
+    check_resource(P),
+    (   nonvar(S)
+    ->  chain(P, S, O, C, [S], Support)
+    ;   triple_true(S, P, O1, C, r(true, _, Sup1)),
+        chain_from(P, O1, O, C, [S, O1], Sup1, Support)
+    ),
+    universal(I),
+    R = r(true, I, Support).
+wrapped_true(reflexive(P), S, O, C, R) :-
+    (   nonvar(S), S = O,
+        universal(I),
+        R = r(true, I, [reflexive(P, S)])
+    ;   triple_true(S, P, O, C, R)
+    ).
+wrapped_true(include_parents(P), S, O, C, r(true, I, Sup)) :-
+    triple_true(S, P, O1, C, r(true, I, Sup)),
+    atom(O1),
+    ctx_view(C, View),
+    subclass_of(O1, O, View).
+
+chain(P, S, O, C, Seen, Support) :-
+    triple_true(S, P, O1, C, r(true, _, Sup1)),
+    atom(O1),
+    \+ memberchk(O1, Seen),
+    chain_from(P, O1, O, C, [O1|Seen], Sup1, Support).
+
+chain_from(_, O, O, _, _, Support, Support).
+chain_from(P, O1, O, C, Seen, Sup0, Support) :-
+    chain(P, O1, O, C, Seen, Sup1),
+    append(Sup0, Sup1, Support).
 
 check_resource(X) :-
     (   var(X) -> true

@@ -1,0 +1,31 @@
+"""The `tracekb` command line: JSON on stdout, one clear line and exit 1 on bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+TRACEKB = Path(sys.executable).with_name("tracekb")
+
+
+def tracekb(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(TRACEKB), *args], capture_output=True, text=True, timeout=60)
+
+
+def test_tell_then_ask_through_the_data_directory(data_dir: Path) -> None:
+    told = tracekb("tell", "triple(canister_1, color, \"white\")", "--data", str(data_dir))
+    assert told.returncode == 0, told.stderr
+    assert json.loads(told.stdout)["tx"] == 1
+    asked = tracekb("ask", "triple(canister_1, color, X)", "--data", str(data_dir))
+    assert asked.returncode == 0
+    assert json.loads(asked.stdout) == {"truth": "true", "solutions": [{"X": "white"}]}
+
+
+def test_bad_query_is_one_line_and_exit_1(data_dir: Path) -> None:
+    result = tracekb("ask", "triple(a, b", "--data", str(data_dir))
+    assert result.returncode == 1
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tracekb: syntax_error:")
