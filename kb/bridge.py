@@ -1,15 +1,17 @@
-"""The bridge to SWI-Prolog: one engine, one crossing per request.
+"""The bridge to SWI-Prolog: one crossing per request, one request at a time.
 
 Everything else in the package talks to Prolog through `PrologBridge.request`,
 so swapping pyswip for janus-swi later touches this module only.
 
 pyswip is used to find and initialise libswipl.  Requests do not go through
-pyswip's query objects (which are not safe across threads); they call the
-single entry point `kb_api:tracekb_request/3` through the C interface.  One
-Prolog engine serves all requests.  A lock serialises access and the calling
-thread binds the engine for the duration of its call (`PL_set_engine`), so a
-request costs about 8 µs of bridge overhead instead of the ~70 µs of handing
-it to a dedicated thread through a queue on this 2-core machine.
+pyswip's query objects (which fail with NestedQueryError when several threads
+use them); they call the single entry point `kb_api:tracekb_request/3`
+through the C interface.  A process-wide lock lets one request run at a
+time.  The calling thread runs it on its own Prolog engine, attached the
+first time the thread calls (`PL_thread_attach_engine`), so SWI-Prolog
+knows that thread's C stack and guards it.  Handing each request to one
+dedicated thread through a queue would cost about 70 µs of thread wake-up
+per request on this 2-core machine; the lock costs about 1 µs.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ from typing import Any
 PROLOG_DIR = Path(__file__).parent / "prolog"
 ENTRY_MODULE = PROLOG_DIR / "kb_api.pl"
 
-_PL_ENGINE_SET = 0
 _init_lock = threading.Lock()
 _runtime: "_Runtime | None" = None
 
@@ -42,10 +43,6 @@ class _Runtime:
         prolog = Prolog()
         prolog.consult(str(ENTRY_MODULE).replace("\\", "/"))
 
-        lib.PL_create_engine.restype = ctypes.c_void_p
-        lib.PL_create_engine.argtypes = [ctypes.c_void_p]
-        lib.PL_set_engine.restype = ctypes.c_int
-        lib.PL_set_engine.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_void_p)]
         lib.PL_put_chars.restype = ctypes.c_int
         lib.PL_put_chars.argtypes = [ctypes.c_size_t, ctypes.c_int, ctypes.c_size_t, ctypes.c_char_p]
         lib.PL_get_nchars.restype = ctypes.c_int
@@ -64,51 +61,65 @@ class _Runtime:
         lib.PL_call_predicate.restype = ctypes.c_int
         lib.PL_call_predicate.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_size_t]
 
-        self.engine = lib.PL_create_engine(None)
-        if not self.engine:
-            raise RuntimeError("SWI-Prolog could not create an engine")
+        lib.PL_thread_self.restype = ctypes.c_int
+        lib.PL_thread_attach_engine.restype = ctypes.c_int
+        lib.PL_thread_attach_engine.argtypes = [ctypes.c_void_p]
+        lib.PL_thread_destroy_engine.restype = ctypes.c_int
+        self.local = threading.local()
         self.predicate = lib.PL_predicate(b"tracekb_request", 3, b"kb_api")
         self.put_flags = core.PL_STRING | core.REP_UTF8
         self.get_flags = core.CVT_STRING | core.REP_UTF8 | core.BUF_STACK
         self.call_flags = core.PL_Q_NODEBUG | core.PL_Q_CATCH_EXCEPTION
         self.lock = threading.RLock()
+        self.stack_limit = 1 << 30
         # Runs before pyswip's own exit hook (atexit is last-in, first-out),
-        # so Prolog halts without a second engine still attached.
-        atexit.register(self._destroy_engine)
+        # so Prolog halts with no thread of ours still running.
+        atexit.register(self._shutdown)
 
     def call(self, request: str, payload: str) -> str:
-        """Calls `kb_api:tracekb_request/3` on the engine; the reply's JSON text."""
+        """Calls `kb_api:tracekb_request/3`; returns the reply's JSON text."""
         lib = self.lib
         req = request.encode("utf-8")
         data = payload.encode("utf-8")
         with self.lock:
-            old = ctypes.c_void_p()
-            if lib.PL_set_engine(self.engine, ctypes.byref(old)) != _PL_ENGINE_SET:
-                raise RuntimeError("SWI-Prolog engine is in use")
-            try:
-                fid = lib.PL_open_foreign_frame()
-                t = lib.PL_new_term_refs(3)
-                lib.PL_put_chars(t, self.put_flags, len(req), req)
-                lib.PL_put_chars(t + 1, self.put_flags, len(data), data)
-                ok = lib.PL_call_predicate(None, self.call_flags, self.predicate, t)
-                reply = None
-                if ok:
-                    size = ctypes.c_size_t()
-                    out = ctypes.c_char_p()
-                    if lib.PL_get_nchars(t + 2, ctypes.byref(size), ctypes.byref(out), self.get_flags):
-                        reply = ctypes.string_at(out, size.value).decode("utf-8")
-                lib.PL_discard_foreign_frame(fid)
-            finally:
-                lib.PL_set_engine(None, None)
+            if not getattr(self.local, "ready", False):
+                self._prepare_thread()
+            fid = lib.PL_open_foreign_frame()
+            t = lib.PL_new_term_refs(3)
+            lib.PL_put_chars(t, self.put_flags, len(req), req)
+            lib.PL_put_chars(t + 1, self.put_flags, len(data), data)
+            reply = None
+            if lib.PL_call_predicate(None, self.call_flags, self.predicate, t):
+                size = ctypes.c_size_t()
+                out = ctypes.c_char_p()
+                if lib.PL_get_nchars(t + 2, ctypes.byref(size), ctypes.byref(out), self.get_flags):
+                    reply = ctypes.string_at(out, size.value).decode("utf-8")
+            lib.PL_discard_foreign_frame(fid)
         if reply is None:
             raise RuntimeError(f"Prolog request failed: {request}")
         return reply
 
-    def _destroy_engine(self) -> None:
+    def _prepare_thread(self) -> None:
+        """Gives the calling thread a Prolog engine with the engine flags set."""
+        if self.lib.PL_thread_self() == -1:
+            if self.lib.PL_thread_attach_engine(None) < 0:
+                raise RuntimeError("SWI-Prolog could not attach an engine to this thread")
+            self.local.engine = _ThreadEngine(self.lib)
+        self.local.ready = True
+        self.call(f"configure({int(self.stack_limit)})", "")
+
+    def _shutdown(self) -> None:
         self.call("shutdown", "")
-        with self.lock:
-            self.lib.PL_destroy_engine.argtypes = [ctypes.c_void_p]
-            self.lib.PL_destroy_engine(self.engine)
+
+
+class _ThreadEngine:
+    """Releases a thread's Prolog engine when the thread's locals are freed."""
+
+    def __init__(self, lib: ctypes.CDLL) -> None:
+        self._lib = lib
+
+    def __del__(self) -> None:
+        self._lib.PL_thread_destroy_engine()
 
 
 def _get_runtime() -> _Runtime:
@@ -122,9 +133,8 @@ def _get_runtime() -> _Runtime:
 class PrologBridge:
     """Sends requests to `kb_api:tracekb_request/3` and decodes the JSON reply."""
 
-    def __init__(self, stack_limit: int = 1 << 30) -> None:
+    def __init__(self) -> None:
         self._rt = _get_runtime()
-        self.request(f"configure({int(stack_limit)})")
 
     def hold(self) -> None:
         """Keeps other threads out until `release`; this thread may go on calling."""

@@ -11,7 +11,9 @@ until the commit is done; a commit that fails reverts the batch in Prolog.
 
 from __future__ import annotations
 
+import hashlib
 import os
+import re
 import threading
 import time
 from collections.abc import Iterable
@@ -26,6 +28,9 @@ from .errors import QueryError
 from .journal import Entry, Journal
 
 SNAPSHOT_NAME = "snapshot.kbs"
+SNAPSHOT_DIGEST_NAME = "snapshot.kbs.sha256"
+MAX_NESTING = 1000
+_BRACKETS = re.compile(r"[()\[\]{}]")
 JOURNAL_NAME = "journal.sqlite"
 
 _open_lock = threading.Lock()
@@ -44,6 +49,24 @@ def parse_time(value: float | int | str) -> float:
         except ValueError:
             raise QueryError("domain_error", f"not an RFC 3339 time: {value!r}") from None
     raise QueryError("type_error", "time must be a number or an RFC 3339 string")
+
+
+def nesting_depth(text: str) -> int:
+    """The deepest bracket nesting in text (quotes not excluded: an over-estimate).
+
+    Prolog's reader and writer recurse on the C stack per nesting level, so
+    very deep terms are refused before they reach Prolog.
+    """
+    if text.count("(") + text.count("[") + text.count("{") <= MAX_NESTING:
+        return 0
+    depth = deepest = 0
+    for match in _BRACKETS.finditer(text):
+        if match.group() in "([{":
+            depth += 1
+            deepest = max(deepest, depth)
+        else:
+            depth -= 1
+    return deepest
 
 
 @dataclass
@@ -261,7 +284,7 @@ class KnowledgeBase:
         assert self._journal is not None and self.data_dir is not None
         position = 0
         snapshot = self.data_dir / SNAPSHOT_NAME
-        if snapshot.is_file():
+        if snapshot.is_file() and self._snapshot_intact(snapshot):
             reply = self._bridge.request(f"load_snapshot({prolog_text.atom(str(snapshot))})")
             if "error" in reply:
                 self._bridge.request("clear")
@@ -288,12 +311,23 @@ class KnowledgeBase:
         path = self.data_dir / SNAPSHOT_NAME
         with self._bridge_locked():
             self._reply(self._bridge.request(f"save_snapshot({prolog_text.atom(str(path))}, {self._seq})"))
-        fd = os.open(path, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        _fsync(path)
+        digest_path = self.data_dir / SNAPSHOT_DIGEST_NAME
+        tmp = digest_path.with_suffix(".tmp")
+        tmp.write_text(_file_digest(path) + "\n")
+        _fsync(tmp)
+        tmp.replace(digest_path)
         self._changes_since_snapshot = 0
+
+    def _snapshot_intact(self, snapshot: Path) -> bool:
+        """True when the snapshot's SHA-256 matches the digest written with it."""
+        assert self.data_dir is not None
+        digest_path = self.data_dir / SNAPSHOT_DIGEST_NAME
+        try:
+            expected = digest_path.read_text().strip()
+        except OSError:
+            return False
+        return expected == _file_digest(snapshot)
 
     # -- helpers --------------------------------------------------------------
 
@@ -311,6 +345,8 @@ class KnowledgeBase:
             raise QueryError("type_error", "query must be a string")
         if len(query.encode("utf-8")) > self.max_query_bytes:
             raise QueryError("resource_error", f"query text exceeds {self.max_query_bytes} bytes")
+        if nesting_depth(query) > MAX_NESTING:
+            raise QueryError("resource_error", f"query nests deeper than {MAX_NESTING} brackets")
 
     @staticmethod
     def _reply(reply: dict[str, Any]) -> dict[str, Any]:
@@ -327,6 +363,22 @@ class KnowledgeBase:
         with _open_lock:
             if _open_instance is self:
                 _open_instance = None
+
+
+def _file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with path.open("rb") as f:
+        while chunk := f.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 class _BatchLock:
