@@ -111,9 +111,8 @@ ask(Query0, Bindings, Limit, AsOf, Now, Explain, Reply) :-
     check_goal(Query),
     (   AsOf == none -> View = now ; View = AsOf ),
     new_ctx(View, Now, cover(Now, Now), Ctx),
-    collect(Query, Ctx, Bindings, Limit, FScope, State),
-    (   Limit =:= 0 -> nb_setarg(2, State, []) ; true ),
-    answer(State, Bindings, Explain, Reply).
+    collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State),
+    answer(Solutions, State, Explain, Limit, Reply).
 
 %  kb_call(G), kb_call(G, QueryScope), kb_call(G, QueryScope, FactScope)
 %  and the bare G are all accepted.  A scope is an interval [Since,Until].
@@ -133,72 +132,70 @@ scoped_query(G, QScope, G) :-
     !.
 scoped_query(G, QScope, G during QScope).
 
-collect(Query, Ctx, Bindings, Limit, FScope, State) :-
-    State = state(0, [], false, [], []),
-    (   Limit > 0
-    ->  (   eval(Query, Ctx, R),
-            record(R, Ctx, Bindings, FScope, State),
-            arg(1, State, N),
-            N >= Limit
-        ->  true
-        ;   true
+%! collect(+Query, +Ctx, +Bindings, +Limit, ?FScope, +Explain, -Solutions, -State)
+%
+%  Solutions are the distinct true solutions, at most Limit, as
+%  Values-Support pairs.  State is `state(UnknownSeen, OtherSupport)`,
+%  updated by the results that are not true.  With Limit 0 only the
+%  truth value is computed.
+
+collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
+    State = state(false, []),
+    (   Limit =:= 0
+    ->  (   once(true_solution(Query, Ctx, [], FScope, Explain, State, _, Support))
+        ->  Solutions = [[]-Support]
+        ;   Solutions = []
         )
-    ;   (   eval(Query, Ctx, R),
-            record(R, Ctx, [], FScope, State),
-            R = r(true, _, _)
-        ->  true
-        ;   true
-        )
+    ;   findall(Values-Support,
+                limit(Limit,
+                      distinct(Values,
+                               true_solution(Query, Ctx, Bindings, FScope, Explain,
+                                             State, Values, Support))),
+                Solutions)
     ).
 
-%  state(Count, Solutions, UnknownSeen, TrueSupport, OtherSupport)
-
-record(r(true, Si-Un, Support), Ctx, Bindings, FScope, State) :-
-    !,
-    set_found(Ctx),
+true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
+    eval(Query, Ctx, R),
+    note_result(R, Ctx, Explain, State),
+    R = r(true, Si-Un, Support0),
     (   var(FScope) -> FScope = [Si, Un] ; true ),
-    solution_values(Bindings, Values),
-    arg(2, State, Seen),
-    (   memberchk(Values, Seen)
-    ->  true
-    ;   arg(1, State, N0),
-        N is N0 + 1,
-        nb_setarg(1, State, N),
-        nb_setarg(2, State, [Values|Seen]),
-        add_support(4, State, Support)
-    ).
-record(r(unknown, _, Support), _, _, _, State) :-
+    maplist(binding_value, Bindings, Values),
+    (   Explain == true -> Support = Support0 ; Support = [] ).
+
+note_result(r(true, _, _), Ctx, _, _) :-
     !,
-    nb_setarg(3, State, true),
-    add_support(5, State, Support).
-record(r(false, _, Support), _, _, _, State) :-
-    add_support(5, State, Support).
-
-add_support(Arg, State, Support) :-
-    arg(Arg, State, Old),
-    length(Old, Len),
-    (   Len >= 200
-    ->  true
-    ;   append(Old, Support, New),
-        nb_setarg(Arg, State, New)
+    set_found(Ctx).
+note_result(r(Truth, _, Support), _, Explain, State) :-
+    (   Truth == unknown -> nb_setarg(1, State, true) ; true ),
+    (   Explain == true
+    ->  arg(2, State, Old),
+        length(Old, Len),
+        (   Len >= 200
+        ->  true
+        ;   append(Old, Support, New),
+            nb_setarg(2, State, New)
+        )
+    ;   true
     ).
-
-solution_values(Bindings, Values) :-
-    maplist(binding_value, Bindings, Values).
 
 binding_value(Name=Value, Name=Value).
 
-answer(state(N, Seen, Unknown, TrueSup, OtherSup), _, Explain, Reply) :-
-    (   N > 0 -> Truth = true
+answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
+    (   Solutions \== [] -> Truth = true
     ;   Unknown == true -> Truth = unknown
     ;   Truth = false
     ),
-    reverse(Seen, Solutions0),
-    maplist(solution_json, Solutions0, Solutions),
+    pairs_keys_values(Solutions, ValueLists, Supports),
+    exclude(==([]), ValueLists, Shown),
+    maplist(solution_json, Shown, SolutionsJSON0),
+    (   Limit =:= 0 -> SolutionsJSON = []
+    ;   Solutions \== [], Shown == [] -> SolutionsJSON = [_{}]
+    ;   SolutionsJSON = SolutionsJSON0
+    ),
     atom_string(Truth, TruthText),
-    Reply0 = _{truth: TruthText, solutions: Solutions},
+    Reply0 = _{truth: TruthText, solutions: SolutionsJSON},
     (   Explain == true
-    ->  (   Truth == true -> Items0 = TrueSup ; Items0 = OtherSup ),
+    ->  (   Truth == true -> append(Supports, Items0) ; Items0 = OtherSup ),
         explanation(Truth, Items0, Explanation),
         Reply = Reply0.put(explanation, Explanation)
     ;   Reply = Reply0
