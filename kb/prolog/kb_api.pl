@@ -7,7 +7,7 @@
 :- use_module(library(apply)).
 :- use_module(library(error)).
 :- use_module(kb_limits).
-:- use_module(library(http/json)).
+:- use_module(kb_json).
 :- use_module(kb_syntax).
 :- use_module(kb_terms).
 :- use_module(kb_store).
@@ -42,8 +42,7 @@ tracekb_request(RequestText, Payload, Reply) :-
           E,
           error_reply(E, Dict)),
     !,
-    with_output_to(string(Reply),
-                   json_write_dict(current_output, Dict, [width(0)])).
+    json_string(Dict, Reply).
 tracekb_request(_, _, Reply) :-
     Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}".
 
