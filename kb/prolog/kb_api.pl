@@ -146,12 +146,28 @@ collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
         ;   Solutions = []
         )
     ;   findall(Values-Support,
-                limit(Limit,
-                      distinct(Values,
-                               true_solution(Query, Ctx, Bindings, FScope, Explain,
-                                             State, Values, Support))),
-                Solutions)
+                limit(Limit, true_solution(Query, Ctx, Bindings, FScope, Explain,
+                                           State, Values, Support)),
+                Raw),
+        (   distinct_keys(Raw)
+        ->  Solutions = Raw
+        ;   findall(Values-Support,
+                    limit(Limit,
+                          distinct(Values,
+                                   true_solution(Query, Ctx, Bindings, FScope, Explain,
+                                                 State, Values, Support))),
+                    Solutions)
+        )
     ).
+
+%  Most answers have no duplicate solutions; only those that do are
+%  evaluated again with distinct/2, which costs a hash per solution.
+
+distinct_keys(Pairs) :-
+    pairs_keys(Pairs, Keys),
+    msort(Keys, Sorted),
+    sort(Keys, Set),
+    same_length(Sorted, Set).
 
 true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
     eval(Query, Ctx, R),
