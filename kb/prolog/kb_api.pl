@@ -108,7 +108,7 @@ ask(Query0, Bindings, Limit, AsOf, Now, Explain, Reply) :-
     expand_term_iris(Query1, Query2),
     scoped_query(Query2, QScope, Query),
     check_goal(Query),
-    (   AsOf == none -> View = now ; View = AsOf ),
+    view(AsOf, View),
     new_ctx(View, Now, cover(Now, Now), Ctx),
     collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State),
     answer(Solutions, State, Explain, Limit, Reply).
@@ -233,13 +233,13 @@ explanation(Truth, Items0, _{truth: TruthText, because: Items}) :-
 
 trivial_item(builtin(_), true).
 
-item_json(fact(S, P, O, Si, Un, TF), _{fact: F, valid: V, believed_since: TF}) :- !,
-    spo_json(S, P, O, F), interval_json(Si, Un, V).
-item_json(negative_fact(S, P, O, Si, Un, TF),
-          _{negative_fact: F, valid: V, believed_since: TF}) :- !,
-    spo_json(S, P, O, F), interval_json(Si, Un, V).
-item_json(closure(S, P, Si, Un, TF), _{closure: _{s: JS, p: JP}, valid: V, believed_since: TF}) :- !,
-    value_json(S, JS), value_json(P, JP), interval_json(Si, Un, V).
+item_json(fact(S, P, O, Si, Un, Told), _{fact: F, valid: V, believed_since: T}) :- !,
+    spo_json(S, P, O, F), interval_json(Si, Un, V), seconds(Told, T).
+item_json(negative_fact(S, P, O, Si, Un, Told),
+          _{negative_fact: F, valid: V, believed_since: T}) :- !,
+    spo_json(S, P, O, F), interval_json(Si, Un, V), seconds(Told, T).
+item_json(closure(S, P, Si, Un, Told), _{closure: _{s: JS, p: JP}, valid: V, believed_since: T}) :- !,
+    value_json(S, JS), value_json(P, JP), interval_json(Si, Un, V), seconds(Told, T).
 item_json(functional(P), _{functional_property: J}) :- !,
     value_json(P, J).
 item_json(missing(A), _{missing: Text}) :- !,
@@ -257,6 +257,9 @@ item_json(event_interval(E, B, U), _{event: JE, interval: V}) :- !,
     value_json(E, JE), interval_json(B, U, V).
 item_json(Item, _{item: Text}) :-
     term_text(Item, Text).
+
+seconds(Micros, Seconds) :-
+    Seconds is Micros / 1000000.
 
 spo_json(S, P, O, _{s: JS, p: JP, o: JO}) :-
     value_json(S, JS), value_json(P, JP), value_json(O, JO).

@@ -1,8 +1,9 @@
 /*  TraceKB: the bitemporal fact store.
 */
 :- module(kb_store,
-          [ stored/8,                 % +Kind, ?S, ?P, ?O, -Since, -Until, -TxFrom, +View
-            current_record/7,         % +Kind, ?S, ?P, ?O, ?Since, ?Until, ?TxFrom
+          [ stored/8,                 % +Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View
+            current_record/7,         % +Kind, ?S, ?P, ?O, ?Since, ?Until, ?Told
+            view/2,                   % +AsOf, -View
             apply_changes/2,          % +TxTime, +Changes
             undo_changes/2,           % +TxTime, +Changes
             save_snapshot/2,          % +File, +Position
@@ -20,82 +21,117 @@
 Every record carries two intervals:
 
   - valid time `[Since, Until]`: when the fact held in the world (KnowRob
-    scopes, QUERY_LANGUAGE.md section 3);
-  - transaction time `[TxFrom, TxTo)`: when the knowledge base believed it
-    (section 4).  `TxTo` is `1.0Inf` while the belief is current.
+    scopes, QUERY_LANGUAGE.md section 3), stored as the atom `u` for the
+    universal scope [0, inf] that most facts have, else as `Since-Until`;
+  - transaction time: `Told` (integer microseconds) when the knowledge base
+    started believing it and, once the belief has ended, `Ended`.
 
-Records are never deleted: ending a belief replaces the record by a copy
-whose `TxTo` is the ending transaction's time.  A view is `now` (current
-beliefs) or a transaction time T (beliefs held at T).
+Current beliefs and ended ones are kept apart, so that a query about now
+never looks at history:
 
-There are three kinds of record: `pos` (a fact), `neg` (an explicit
-negative fact, `kb_project(\+ G)`) and `closed` (a local closure: these
-are all the P-values of S).  Subject first keeps first-argument indexing
-useful for the common subject lookups; SWI-Prolog's JIT indexes cover the
-other argument patterns.
+  - fact(S, P, O, Scope, Told): a current fact;
+  - neg(S, P, O, Scope, Told): a current negative fact (`kb_project(\+ G)`);
+  - closure(S, P, Scope, Told): a current local closure (these are all the
+    P-values of S);
+  - ended(S, P, O, Kind, Scope, Told, Ended): a belief that ended.
+
+Records are never deleted: ending a belief moves the record to ended/7.
+A view is `now` or `at(T)`, beliefs held at transaction time T (µs).
+Subject first keeps first-argument indexing useful for subject lookups;
+SWI-Prolog's JIT indexes cover the other argument patterns.
 */
 
 :- dynamic
-    fact/7,                          % S, P, O, Since, Until, TxFrom, TxTo
-    neg/7,                           % S, P, O, Since, Until, TxFrom, TxTo
-    closure/6.                       % S, P, Since, Until, TxFrom, TxTo
+    fact/5,
+    neg/5,
+    closure/4,
+    ended/7.
 
-%! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -TxFrom, +View) is nondet.
+%! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
 %
 %  Enumerates the records of Kind believed in View.
 
-stored(Kind, S, P, O, Since, Until, TxFrom, now) :-
+stored(Kind, S, P, O, Since, Until, Told, now) :-
     !,
-    record(Kind, S, P, O, Since, Until, TxFrom, 1.0Inf).
-stored(Kind, S, P, O, Since, Until, TxFrom, T) :-
-    record(Kind, S, P, O, Since, Until, TxFrom, TxTo),
-    TxFrom =< T,
-    T < TxTo.
+    current(Kind, S, P, O, Scope, Told),
+    scope_bounds(Scope, Since, Until).
+stored(Kind, S, P, O, Since, Until, Told, at(T)) :-
+    (   current(Kind, S, P, O, Scope, Told),
+        Told =< T
+    ;   ended(S, P, O, Kind, Scope, Told, Ended),
+        Told =< T,
+        T < Ended
+    ),
+    scope_bounds(Scope, Since, Until).
 
-record(pos, S, P, O, Si, Un, TF, TT) :-
-    fact(S, P, O, Si, Un, TF, TT).
-record(neg, S, P, O, Si, Un, TF, TT) :-
-    neg(S, P, O, Si, Un, TF, TT).
-record(closed, S, P, -, Si, Un, TF, TT) :-
-    closure(S, P, Si, Un, TF, TT).
+current(pos, S, P, O, Scope, Told) :-
+    fact(S, P, O, Scope, Told).
+current(neg, S, P, O, Scope, Told) :-
+    neg(S, P, O, Scope, Told).
+current(closed, S, P, -, Scope, Told) :-
+    closure(S, P, Scope, Told).
 
-record_clause(pos, S, P, O, Si, Un, TF, TT, fact(S, P, O, Si, Un, TF, TT)).
-record_clause(neg, S, P, O, Si, Un, TF, TT, neg(S, P, O, Si, Un, TF, TT)).
-record_clause(closed, S, P, -, Si, Un, TF, TT, closure(S, P, Si, Un, TF, TT)).
+current_clause(pos, S, P, O, Scope, Told, fact(S, P, O, Scope, Told)).
+current_clause(neg, S, P, O, Scope, Told, neg(S, P, O, Scope, Told)).
+current_clause(closed, S, P, -, Scope, Told, closure(S, P, Scope, Told)).
 
-%! current_record(+Kind, ?S, ?P, ?O, ?Since, ?Until, ?TxFrom) is nondet.
+scope_bounds(u, 0.0, 1.0Inf) :- !.
+scope_bounds(Since-Until, Since, Until).
+
+scope(Since, Until, Scope) :-
+    (   Since =:= 0, Until =:= inf
+    ->  Scope = u
+    ;   Scope = Since-Until
+    ).
+
+%! view(+AsOf, -View) is det.
+%
+%  The view for an as-of time in Unix seconds, or `none` for now.
+
+view(none, now) :- !.
+view(Seconds, at(T)) :-
+    micros(Seconds, T).
+
+%! current_record(+Kind, ?S, ?P, ?O, ?Since, ?Until, ?Told) is nondet.
 %
 %  The records of Kind that are believed now.
 
-current_record(Kind, S, P, O, Since, Until, TxFrom) :-
-    record(Kind, S, P, O, Since, Until, TxFrom, 1.0Inf).
+current_record(Kind, S, P, O, Since, Until, Told) :-
+    current(Kind, S, P, O, Scope, Told),
+    scope_bounds(Scope, Since, Until).
 
 %! apply_changes(+TxTime, +Changes) is det.
 %
-%  Applies the concrete changes of one transaction.  Changes are
+%  Applies the concrete changes of the transaction at TxTime (Unix
+%  seconds, whole microseconds).  Changes are
 %
 %    - add(Kind, S, P, O, Since, Until): a new current record;
-%    - end(Kind, S, P, O, Since, Until, TxFrom): ends the belief in the
-%      current record that was added at TxFrom;
+%    - end(Kind, S, P, O, Since, Until, Told): ends the belief in the
+%      current record told at Told (µs);
 %    - prefix(Prefix, Namespace).
 %
 %  The same list replays the transaction from the journal, so nothing in
 %  it depends on the clock or on random numbers.
 
 apply_changes(Tx, Changes) :-
-    maplist(apply_change(Tx), Changes).
+    micros(Tx, T),
+    maplist(apply_change(T), Changes).
 
-apply_change(Tx, add(Kind, S, P, O, Si, Un)) :-
-    record_clause(Kind, S, P, O, Si, Un, Tx, 1.0Inf, Clause),
+micros(Seconds, Micros) :-
+    Micros is round(Seconds * 1000000).
+
+apply_change(T, add(Kind, S, P, O, Si, Un)) :-
+    scope(Si, Un, Scope),
+    current_clause(Kind, S, P, O, Scope, T, Clause),
     note_terminology(P),
     assertz(Clause).
-apply_change(Tx, end(Kind, S, P, O, Si, Un, TF)) :-
+apply_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
+    scope(Si, Un, Scope),
+    current_clause(Kind, S, P, O, Scope, Told, Clause),
     note_terminology(P),
-    record_clause(Kind, S, P, O, Si, Un, TF, 1.0Inf, Current),
-    record_clause(Kind, S, P, O, Si, Un, TF, Tx, Ended),
-    (   retract(Current)
-    ->  assertz(Ended)
-    ;   existence_error(record, Current)
+    (   retract(Clause)
+    ->  assertz(ended(S, P, O, Kind, Scope, Told, T))
+    ;   existence_error(record, Clause)
     ).
 apply_change(_, prefix(Prefix, NS)) :-
     add_prefix(Prefix, NS).
@@ -105,19 +141,21 @@ apply_change(_, prefix(Prefix, NS)) :-
 %  Reverts apply_changes/2 for a transaction whose journal commit failed.
 
 undo_changes(Tx, Changes) :-
+    micros(Tx, T),
     reverse(Changes, Reversed),
-    maplist(undo_change(Tx), Reversed).
+    maplist(undo_change(T), Reversed).
 
-undo_change(Tx, add(Kind, S, P, O, Si, Un)) :-
+undo_change(T, add(Kind, S, P, O, Si, Un)) :-
+    scope(Si, Un, Scope),
+    current_clause(Kind, S, P, O, Scope, T, Clause),
     note_terminology(P),
-    record_clause(Kind, S, P, O, Si, Un, Tx, 1.0Inf, Clause),
     ignore(retract(Clause)).
-undo_change(Tx, end(Kind, S, P, O, Si, Un, TF)) :-
+undo_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
+    scope(Si, Un, Scope),
+    current_clause(Kind, S, P, O, Scope, Told, Clause),
     note_terminology(P),
-    record_clause(Kind, S, P, O, Si, Un, TF, Tx, Ended),
-    record_clause(Kind, S, P, O, Si, Un, TF, 1.0Inf, Current),
-    (   retract(Ended)
-    ->  assertz(Current)
+    (   retract(ended(S, P, O, Kind, Scope, Told, T))
+    ->  assertz(Clause)
     ;   true
     ).
 undo_change(_, prefix(_, _)).
@@ -143,9 +181,10 @@ terminology_property('http://www.w3.org/2000/01/rdf-schema#subPropertyOf').
 
 clear_store :-
     flag(kb_terminology, G, G + 1),
-    retractall(fact(_,_,_,_,_,_,_)),
-    retractall(neg(_,_,_,_,_,_,_)),
-    retractall(closure(_,_,_,_,_,_)).
+    retractall(fact(_,_,_,_,_)),
+    retractall(neg(_,_,_,_,_)),
+    retractall(closure(_,_,_,_)),
+    retractall(ended(_,_,_,_,_,_,_)).
 
 %! save_snapshot(+File, +Position) is det.
 %
@@ -162,10 +201,11 @@ save_snapshot(File, Position) :-
 
 write_snapshot(Out, Position) :-
     findall(prefix(P, NS), kb_terms:prefix_(P, NS), Prefixes),
-    fast_write(Out, snapshot(1, Position, Prefixes)),
-    forall(chunk(fact(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
-    forall(chunk(neg(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
-    forall(chunk(closure(_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    fast_write(Out, snapshot(2, Position, Prefixes)),
+    forall(chunk(fact(_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(neg(_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(closure(_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(ended(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
 chunk(Template, Chunk) :-
@@ -184,7 +224,7 @@ load_snapshot(File, Position) :-
         close(In)).
 
 read_snapshot(In, Position) :-
-    fast_read(In, snapshot(1, Position, Prefixes)),
+    fast_read(In, snapshot(2, Position, Prefixes)),
     forall(member(prefix(P, NS), Prefixes), add_prefix(P, NS)),
     fast_read(In, Term),
     read_chunks(Term, In).
@@ -197,8 +237,16 @@ read_chunks(Chunk, In) :-
 
 %! store_statistics(-Stats:dict) is det.
 
-store_statistics(_{facts: F, current_facts: C, negative: N, closures: K}) :-
-    predicate_property(fact(_,_,_,_,_,_,_), number_of_clauses(F)),
-    aggregate_all(count, fact(_,_,_,_,_,_,1.0Inf), C),
-    predicate_property(neg(_,_,_,_,_,_,_), number_of_clauses(N)),
-    predicate_property(closure(_,_,_,_,_,_), number_of_clauses(K)).
+store_statistics(_{facts: F, current_facts: C, negative: N, closures: K, ended: E}) :-
+    clause_count(fact(_,_,_,_,_), C),
+    clause_count(neg(_,_,_,_,_), N),
+    clause_count(closure(_,_,_,_), K),
+    clause_count(ended(_,_,_,_,_,_,_), E),
+    aggregate_all(count, ended(_,_,_,pos,_,_,_), EndedFacts),
+    F is C + EndedFacts.
+
+clause_count(Head, N) :-
+    (   predicate_property(Head, number_of_clauses(N0))
+    ->  N = N0
+    ;   N = 0
+    ).
