@@ -65,6 +65,14 @@ def test_numbers_compare_by_value_across_xsd_types(kb: KnowledgeBase) -> None:
     assert truth(kb, "triple(s, temp, =<(21))") == "unknown"
 
 
+def test_unit_terms_in_holds_convert(kb: KnowledgeBase) -> None:
+    kb.tell("holds(canister, depth, cm(6.5))")
+    assert kb.ask("holds(canister, depth, m(X))")["solutions"] == [{"X": 0.065}]
+    assert kb.ask("holds(canister, depth, mm(X))")["solutions"] == [{"X": 65.0}]
+    assert truth(kb, "holds(canister, depth, mm(65))") == "true"
+    assert truth(kb, "holds(canister, depth, cm(7))") == "unknown"
+
+
 def test_booleans_of_data_properties(kb: KnowledgeBase) -> None:
     # The property's type must be known when the value is told.
     kb.tell("triple(tracebot:hasTruthValue, rdf:type, owl:'DatatypeProperty')")

@@ -8,6 +8,7 @@
             ctx_now/2,                % +Ctx, -Now
             exists_truth/4,           % +Goal, +Ctx, -Truth, -Support
             time_value/2,             % +Term, -Seconds
+            unit_value/3,             % @Term, -Factor, -Value
             found/1,                  % +Ctx
             set_found/1               % +Ctx
           ]).
@@ -402,6 +403,10 @@ eval_atom(triple(S, P, O), C, R) :-
     !,
     eval_triple(S, P, O, C, R).
 eval_atom(holds(S, P, O), C, R) :-
+    unit_value(O, Factor, V),
+    !,
+    eval_in_unit(S, P, Factor, V, C, R).
+eval_atom(holds(S, P, O), C, R) :-
     !,
     eval_triple(S, P, O, C, R).
 eval_atom(has_type(X, Class), C, R) :-
@@ -441,6 +446,39 @@ eval_atom(G, C, R) :-
 eval_atom(G, C, R) :-
     model_definition(G, Body),
     eval(Body, C, R).
+
+%! unit_value(@Term, -Factor, -Value) is semidet.
+%
+%  Term is a quantity such as `cm(5)` or `m(X)`: Value in a unit that is
+%  Factor times the SI base unit in which numbers are stored.
+
+unit_value(Term, Factor, Value) :-
+    compound(Term),
+    compound_name_arguments(Term, Unit, [Value]),
+    unit(Unit, Factor),
+    (   var(Value) -> true ; literal_value(Value, _) ).
+
+unit(m, 1).     unit(cm, 0.01).   unit(mm, 0.001).  unit(km, 1000).
+unit(kg, 1).    unit(g, 0.001).   unit(mg, 0.000001).
+unit(s, 1).     unit(ms, 0.001).  unit(min, 60).    unit(h, 3600).
+unit(n, 1).     unit(l, 0.001).   unit(ml, 0.000001).
+
+%  holds(S, P, cm(X)) reads a stored number (SI) in centimetres; with X
+%  bound it compares by value.
+
+eval_in_unit(S, P, Factor, V, C, R) :-
+    nonvar(V),
+    !,
+    literal_value(V, N),
+    SI is N * Factor,
+    eval_triple(S, P, =(SI), C, R).
+eval_in_unit(S, P, Factor, V, C, R) :-
+    eval_triple(S, P, X, C, R),
+    (   R = r(true, _, _)
+    ->  literal_value(X, N),
+        V is round(N / Factor * 1.0e9) / 1.0e9
+    ;   true
+    ).
 
 %! new_iri_for(+Class, -IRI) is det.
 %

@@ -101,6 +101,10 @@ specs(new_iri(X, Class), Scope, C) --> !,
     [spec(pos, X, Type, Class, Scope)].
 specs(triple(S, P, O), Scope, C) --> !,
     triple_specs(S, P, O, Scope, C).
+specs(holds(S, P, O), Scope, C) -->
+    { unit_value(O, Factor, V) }, !,
+    { must_be(number, V), SI is V * Factor },
+    triple_specs(S, P, SI, Scope, C).
 specs(holds(S, P, O), Scope, C) --> !,
     triple_specs(S, P, O, Scope, C).
 specs(has_type(X, Class), Scope, C) --> !,
