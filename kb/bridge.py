@@ -60,6 +60,8 @@ class _Runtime:
         lib.PL_predicate.argtypes = [ctypes.c_char_p, ctypes.c_int, ctypes.c_char_p]
         lib.PL_call_predicate.restype = ctypes.c_int
         lib.PL_call_predicate.argtypes = [ctypes.c_void_p, ctypes.c_int, ctypes.c_void_p, ctypes.c_size_t]
+        lib.PL_mark_string_buffers.argtypes = [ctypes.POINTER(ctypes.c_void_p)]
+        lib.PL_release_string_buffers_from_mark.argtypes = [ctypes.c_void_p]
 
         lib.PL_thread_self.restype = ctypes.c_int
         lib.PL_thread_attach_engine.restype = ctypes.c_int
@@ -84,6 +86,10 @@ class _Runtime:
         with self.lock:
             if not getattr(self.local, "ready", False):
                 self._prepare_thread()
+            # BUF_STACK strings live until released: without the mark every
+            # reply would stay allocated for the life of the process.
+            mark = ctypes.c_void_p()
+            lib.PL_mark_string_buffers(ctypes.byref(mark))
             fid = lib.PL_open_foreign_frame()
             t = lib.PL_new_term_refs(3)
             lib.PL_put_chars(t, self.put_flags, len(req), req)
@@ -95,6 +101,7 @@ class _Runtime:
                 if lib.PL_get_nchars(t + 2, ctypes.byref(size), ctypes.byref(out), self.get_flags):
                     reply = ctypes.string_at(out, size.value).decode("utf-8")
             lib.PL_discard_foreign_frame(fid)
+            lib.PL_release_string_buffers_from_mark(mark)
         if reply is None:
             raise RuntimeError(f"Prolog request failed: {request}")
         return reply
