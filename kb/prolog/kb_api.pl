@@ -80,7 +80,7 @@ handle(shutdown, _, _{stopped: true}) :-
     stop_watchdog.
 handle(clear, _, _{cleared: true}) :-
     clear_store,
-    retractall(kb_terms:prefix_(_, _)).
+    clear_prefixes.
 handle(statistics, _, Stats) :-
     store_statistics(Stats).
 handle(configure(StackLimit), _, _{configured: true}) :-

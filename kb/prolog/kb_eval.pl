@@ -10,7 +10,10 @@
             time_value/2,             % +Term, -Seconds
             unit_value/3,             % @Term, -Factor, -Value
             found/1,                  % +Ctx
-            set_found/1               % +Ctx
+            set_found/1,              % +Ctx
+            check_resource/1,         % @Term
+            same_value/2,             % +Value1, +Value2
+            boolean_property/2        % +Property, +Ctx
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).

@@ -172,7 +172,7 @@ not_projectable(G) :-
 object_value(P, O0, C, O) :-
     expand_term_iris(O0, O1),
     (   atom(P), (O1 == true ; O1 == false),
-        kb_eval:boolean_property(P, C)
+        boolean_property(P, C)
     ->  xsd(boolean, T),
         O = O1^^T
     ;   O = O1
@@ -309,8 +309,8 @@ patterns(G, _) -->
     { not_projectable(G) }.
 
 triple_pattern(S, P, O0, C) -->
-    { kb_eval:check_resource(S),
-      kb_eval:check_resource(P),
+    { check_resource(S),
+      check_resource(P),
       (   var(O0) -> O = O0 ; object_value(P, O0, C, O) )
     },
     [pattern(pos, S, P, O)].
@@ -330,6 +330,6 @@ matching_record(pattern(Kind, S, P, O), end(Kind, S1, P1, O1, Si, Un, TF)) :-
     ),
     current_record(Kind, S1, P1, O1, Si, Un, TF),
     (   numeric_literal(O2)
-    ->  kb_eval:same_value(O1, O2)
+    ->  same_value(O1, O2)
     ;   true
     ).

@@ -29,11 +29,14 @@ Every record carries two intervals:
 Current beliefs and ended ones are kept apart, so that a query about now
 never looks at history:
 
-  - fact(S, P, O, Scope, Told): a current fact;
-  - neg(S, P, O, Scope, Told): a current negative fact (`kb_project(\+ G)`);
-  - closure(S, P, Scope, Told): a current local closure (these are all the
+  - fact(S, P, O, When): a current fact;
+  - neg(S, P, O, When): a current negative fact (`kb_project(\+ G)`);
+  - closure(S, P, When): a current local closure (these are all the
     P-values of S);
   - ended(S, P, O, Kind, Scope, Told, Ended): a belief that ended.
+
+When is `Told` alone for the universal scope, else `s(Since, Until,
+Told)`: one argument fewer for the common case saves 16 bytes a fact.
 
 Records are never deleted: ending a belief moves the record to ended/7.
 A view is `now` or `at(T)`, beliefs held at transaction time T (µs).
@@ -42,9 +45,9 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
 */
 
 :- dynamic
-    fact/5,
-    neg/5,
-    closure/4,
+    fact/4,
+    neg/4,
+    closure/3,
     ended/7.
 
 %! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
@@ -65,15 +68,28 @@ stored(Kind, S, P, O, Since, Until, Told, at(T)) :-
     scope_bounds(Scope, Since, Until).
 
 current(pos, S, P, O, Scope, Told) :-
-    fact(S, P, O, Scope, Told).
+    fact(S, P, O, When),
+    when_parts(When, Scope, Told).
 current(neg, S, P, O, Scope, Told) :-
-    neg(S, P, O, Scope, Told).
+    neg(S, P, O, When),
+    when_parts(When, Scope, Told).
 current(closed, S, P, -, Scope, Told) :-
-    closure(S, P, Scope, Told).
+    closure(S, P, When),
+    when_parts(When, Scope, Told).
 
-current_clause(pos, S, P, O, Scope, Told, fact(S, P, O, Scope, Told)).
-current_clause(neg, S, P, O, Scope, Told, neg(S, P, O, Scope, Told)).
-current_clause(closed, S, P, -, Scope, Told, closure(S, P, Scope, Told)).
+when_parts(Told, u, Told) :-
+    integer(Told),
+    !.
+when_parts(s(Since, Until, Told), Since-Until, Told).
+
+current_clause(Kind, S, P, O, Scope, Told, Clause) :-
+    when_parts(When, Scope, Told),
+    !,
+    kind_clause(Kind, S, P, O, When, Clause).
+
+kind_clause(pos, S, P, O, When, fact(S, P, O, When)).
+kind_clause(neg, S, P, O, When, neg(S, P, O, When)).
+kind_clause(closed, S, P, -, When, closure(S, P, When)).
 
 scope_bounds(u, 0.0, 1.0Inf) :- !.
 scope_bounds(Since-Until, Since, Until).
@@ -181,9 +197,9 @@ terminology_property('http://www.w3.org/2000/01/rdf-schema#subPropertyOf').
 
 clear_store :-
     flag(kb_terminology, G, G + 1),
-    retractall(fact(_,_,_,_,_)),
-    retractall(neg(_,_,_,_,_)),
-    retractall(closure(_,_,_,_)),
+    retractall(fact(_,_,_,_)),
+    retractall(neg(_,_,_,_)),
+    retractall(closure(_,_,_)),
     retractall(ended(_,_,_,_,_,_,_)).
 
 %! save_snapshot(+File, +Position) is det.
@@ -200,11 +216,11 @@ save_snapshot(File, Position) :-
     rename_file(Tmp, File).
 
 write_snapshot(Out, Position) :-
-    findall(prefix(P, NS), kb_terms:prefix_(P, NS), Prefixes),
-    fast_write(Out, snapshot(2, Position, Prefixes)),
-    forall(chunk(fact(_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
-    forall(chunk(neg(_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
-    forall(chunk(closure(_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    added_prefixes(Prefixes),
+    fast_write(Out, snapshot(3, Position, Prefixes)),
+    forall(chunk(fact(_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(neg(_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(closure(_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ended(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
@@ -224,7 +240,7 @@ load_snapshot(File, Position) :-
         close(In)).
 
 read_snapshot(In, Position) :-
-    fast_read(In, snapshot(2, Position, Prefixes)),
+    fast_read(In, snapshot(3, Position, Prefixes)),
     forall(member(prefix(P, NS), Prefixes), add_prefix(P, NS)),
     fast_read(In, Term),
     read_chunks(Term, In).
@@ -238,9 +254,9 @@ read_chunks(Chunk, In) :-
 %! store_statistics(-Stats:dict) is det.
 
 store_statistics(_{facts: F, current_facts: C, negative: N, closures: K, ended: E}) :-
-    clause_count(fact(_,_,_,_,_), C),
-    clause_count(neg(_,_,_,_,_), N),
-    clause_count(closure(_,_,_,_), K),
+    clause_count(fact(_,_,_,_), C),
+    clause_count(neg(_,_,_,_), N),
+    clause_count(closure(_,_,_), K),
     clause_count(ended(_,_,_,_,_,_,_), E),
     aggregate_all(count, ended(_,_,_,pos,_,_,_), EndedFacts),
     F is C + EndedFacts.

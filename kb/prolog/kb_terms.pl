@@ -3,6 +3,8 @@
 :- module(kb_terms,
           [ kb_prefix/2,              % ?Prefix, ?Namespace
             add_prefix/2,             % +Prefix, +Namespace
+            added_prefixes/1,         % -List
+            clear_prefixes/0,
             expand_term_iris/2,       % +QueryTerm, -Expanded
             expand_resource/2,        % +Term, -IRI
             literal_value/2,          % +Literal, -Number
@@ -67,6 +69,18 @@ add_prefix(Prefix, NS) :-
         )
     ;   assertz(prefix_(Prefix, NS))
     ).
+
+%! added_prefixes(-List) is det.
+%
+%  The prefixes added by ontologies, as `prefix(Prefix, Namespace)` terms.
+
+added_prefixes(List) :-
+    findall(prefix(P, NS), prefix_(P, NS), List).
+
+%! clear_prefixes is det.
+
+clear_prefixes :-
+    retractall(prefix_(_, _)).
 
 xsd(Local, IRI)  :- ns_iri(xsd, Local, IRI).
 rdf_iri(Local, IRI)  :- ns_iri(rdf, Local, IRI).
