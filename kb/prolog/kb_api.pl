@@ -217,11 +217,11 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     ).
 
 solution_json(Values, Dict) :-
-    foldl(add_value, Values, _{}, Dict).
+    maplist(value_pair, Values, Pairs),
+    dict_pairs(Dict, _, Pairs).
 
-add_value(Name=Value, D0, D) :-
-    value_json(Value, J),
-    D = D0.put(Name, J).
+value_pair(Name=Value, Name-J) :-
+    value_json(Value, J).
 
 %  Explanations
 

@@ -10,7 +10,8 @@
 library(http/json)'s json_write_dict/3 handles layout, options and every
 term shape; replies here are dicts, lists, strings, numbers and the atoms
 true, false and null, written without layout.  Writing them directly takes
-a third of the time of a 10-solution answer less.  Strings and atoms are
+a third of the time of a 10-solution answer less; IRI values, the most
+common object, have a clause of their own.  Strings and atoms are
 escaped by json_write_string/2 (C code of library(http/json)).
 */
 
@@ -21,6 +22,11 @@ json_string(Value, String) :-
                    ( current_output(Out),
                      write_value(Value, Out) )).
 
+write_value(json{'@id': IRI}, Out) :-
+    !,
+    write(Out, '{"@id":'),
+    json:json_write_string(Out, IRI),
+    put_char(Out, '}').
 write_value(V, Out) :-
     is_dict(V),
     !,
