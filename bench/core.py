@@ -90,6 +90,10 @@ TARGETS: dict[str, tuple[str, str, float]] = {
     "subject_vs_oxigraph_sparql": ("subject p50 / pyoxigraph SPARQL p50", "<=", 1.0),
     "speedup_vs_rdflib_sparql_ground": ("rdflib prepared SPARQL p50 / TraceKB p50, ground", ">=", 10.0),
     "speedup_vs_rdflib_sparql_subject": ("rdflib prepared SPARQL p50 / TraceKB p50, subject", ">=", 10.0),
+    # The issue quotes rdflib's SPARQL both prepared (305 µs) and as a string
+    # (1.8 ms); both comparisons are printed.
+    "speedup_vs_rdflib_string_ground": ("rdflib string SPARQL p50 / TraceKB p50, ground", ">=", 10.0),
+    "speedup_vs_rdflib_string_subject": ("rdflib string SPARQL p50 / TraceKB p50, subject", ">=", 10.0),
     "tell100_facts_per_s": ("durable facts/s in 100-fact tells", ">=", 20_000.0),
     "tell1_per_s": ("durable single-fact tells/s", ">=", 1_000.0),
     "startup_snapshot_s": ("startup from snapshot (s)", "<=", 3.0),
@@ -559,6 +563,8 @@ def target_values(r: dict[str, Any]) -> dict[str, float]:
         "subject_vs_oxigraph_sparql": r["ratios"]["pyoxigraph"]["sparql_subject"],
         "speedup_vs_rdflib_sparql_ground": round(rl["sparql_prepared_ground"]["p50_us"] / kb["ground"]["p50_us"], 1),
         "speedup_vs_rdflib_sparql_subject": round(rl["sparql_prepared_subject"]["p50_us"] / kb["subject"]["p50_us"], 1),
+        "speedup_vs_rdflib_string_ground": round(rl["sparql_string_ground"]["p50_us"] / kb["ground"]["p50_us"], 1),
+        "speedup_vs_rdflib_string_subject": round(rl["sparql_string_subject"]["p50_us"] / kb["subject"]["p50_us"], 1),
         "tell100_facts_per_s": r["durable_tells"]["batch_facts_per_s"],
         "tell1_per_s": r["durable_tells"]["single_tells_per_s"],
         "startup_snapshot_s": r["startup"]["startup_snapshot_s"],
