@@ -168,20 +168,29 @@ class KnowledgeBase:
         return self._reply(self._bridge.request(request, query))
 
     def load_ontology(self, path: str | os.PathLike[str], actor: str = "local") -> dict[str, Any]:
-        """Tells the triples of an RDF/OWL file with the universal scope."""
+        """Tells the triples of an RDF/OWL file with the universal scope.
+
+        A file whose content was told before is not told again, so a restart
+        with the same `ontologies` neither duplicates blank nodes nor revives
+        triples that were untold since.
+        """
         self._check_open()
         file = Path(path)
-        if not file.is_file():
-            raise QueryError("existence_error", f"no such ontology file: {file}")
-        terms, _ = rdf.load_terms(file)
+        try:
+            data = file.read_bytes()
+        except OSError as exc:
+            raise QueryError("existence_error", f"cannot read ontology file {file}: {exc.strerror}") from None
+        digest = rdf.file_digest(data)
+        if self._reply(self._bridge.request(f"ontology_loaded({prolog_text.atom(digest)})"))["loaded"]:
+            return {"ok": True, "tx": None, "changes": 0}
+        terms = rdf.load_terms(data, file)
         with self._commit_lock, self._bridge_locked():
             tx_time = self._next_time()
-            reply = self._reply(self._bridge.request(f"load({prolog_text.number(tx_time)})", terms))
-            if reply["count"] == 0:
-                return {"ok": True, "tx": None, "facts": 0}
-            entry = Entry(self._seq + 1, tx_time, actor, "load", "ontology load", str(file), reply["changes"])
-            self._commit([entry])
-            return {"ok": True, "tx": entry.seq, "facts": reply["count"]}
+            request = f"load({prolog_text.number(tx_time)}, {prolog_text.atom(digest)})"
+            reply = self._reply(self._bridge.request(request, terms))
+            entry = Entry(self._seq + 1, tx_time, actor, "load", f"ontology sha256:{digest}", str(file), reply["changes"])
+            self._commit_or_revert([entry])
+            return {"ok": True, "tx": entry.seq, "changes": reply["count"]}
 
     def statistics(self) -> dict[str, Any]:
         """Counts of stored records and the journal position."""
@@ -251,15 +260,22 @@ class KnowledgeBase:
                 job.result = {"ok": True, "tx": seq, "bindings": reply["bindings"]}
                 applied.append(job)
             try:
-                self._commit([job.entry for job in applied if job.entry is not None])
+                self._commit_or_revert([job.entry for job in applied if job.entry is not None])
             except Exception as exc:
-                for job in reversed(applied):
-                    assert job.entry is not None
-                    self._bridge.request(f"undo({prolog_text.number(job.entry.time)})", job.entry.changes)
+                for job in applied:
                     job.result = None
                     job.error = QueryError("system_error", f"journal commit failed: {exc}")
             for job in batch:
                 job.done = True
+
+    def _commit_or_revert(self, entries: list[Entry]) -> None:
+        """Commits entries, or reverts their changes in Prolog and re-raises."""
+        try:
+            self._commit(entries)
+        except Exception:
+            for entry in reversed(entries):
+                self._bridge.request(f"undo({prolog_text.number(entry.time)})", entry.changes)
+            raise
 
     def _commit(self, entries: list[Entry]) -> None:
         """Makes entries durable (when journaled) and advances the position."""

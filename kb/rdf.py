@@ -23,21 +23,25 @@ _FORMATS = {
 }
 
 
-def load_terms(path: Path) -> tuple[str, int]:
-    """Parses `path` and returns the Prolog text of its triples and prefixes.
+def file_digest(data: bytes) -> str:
+    """The SHA-256 that identifies an ontology file's content."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def load_terms(data: bytes, path: Path) -> str:
+    """Parses an ontology file's bytes; returns the Prolog text of its triples.
 
     The text is a list of `prefix(P, NS)` and `t(S, P, O)` terms.  Blank
-    nodes get names derived from the file's content and their order in the
-    graph, so loading the same file again names them the same.
+    nodes are named after the file's digest, so they do not collide with
+    those of other files.
     """
-    data = path.read_bytes()
     graph = rdflib.Graph()
     fmt = _FORMATS.get(path.suffix.lower())
     try:
         graph.parse(data=data, format=fmt or rdflib.util.guess_format(str(path)) or "xml")
     except Exception as exc:  # rdflib raises many types; the user gets one
         raise QueryError("syntax_error", f"{path.name}: cannot parse: {exc}") from None
-    digest = hashlib.sha256(data).hexdigest()[:12]
+    digest = file_digest(data)[:12]
     bnodes: dict[BNode, str] = {}
 
     def term(node: object) -> str:
@@ -56,7 +60,7 @@ def load_terms(path: Path) -> tuple[str, int]:
         if p and p not in _RESERVED
     ]
     items += [f"t({term(s)},{term(p)},{term(o)})" for s, p, o in graph]
-    return "[" + ",".join(items) + "]", len(graph)
+    return "[" + ",".join(items) + "]"
 
 
 _RESERVED = {"rdf", "rdfs", "owl", "xsd", "dul", "soma", "tracebot", "xml", "brick", "csvw",

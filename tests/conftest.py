@@ -9,9 +9,6 @@ import pytest
 
 from kb import KnowledgeBase
 
-SHARED = Path(__file__).resolve().parents[1].parent / "shared"
-EXTERNAL = SHARED / "ontologies" / "external"
-
 
 @pytest.fixture
 def kb() -> Iterator[KnowledgeBase]:

@@ -411,3 +411,20 @@ def test_failing_tells_in_a_group_commit_do_not_disturb_the_others(data_dir):
     assert bad == ["instantiation_error"] * (THREADS * PER_THREAD // 5)
     assert sorted(good) == list(range(1, len(good) + 1)), "refused tells must not use tx numbers"
     assert_writers_recovered(data_dir, len(good))
+
+
+def test_a_tell_whose_journal_commit_fails_is_reverted(data_dir):
+    """The journal refuses the write (its database is closed under it): nothing stays."""
+    kb = KnowledgeBase(data_dir=data_dir)
+    try:
+        kb.tell("triple(kept, p, o)")
+        kb._journal.close()
+        with pytest.raises(QueryError) as err:
+            kb.tell("triple(lost, p, o)")
+        assert err.value.type == "system_error"
+        assert kb.ask("triple(lost, p, o)")["truth"] == "unknown"
+        assert kb.ask("triple(kept, p, o)")["truth"] == "true"
+        assert kb.statistics()["tx"] == 1
+    finally:
+        kb._journal = None
+        kb.close()

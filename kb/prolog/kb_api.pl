@@ -29,7 +29,9 @@ Requests:
     AsOf is `none` or a transaction time.
   - tell(Op, Tx, TimeLimit): Op is `project` or `unproject`; replies
     the bindings and the concrete changes (term text) for the journal.
-  - load(Tx): payload is a list of `t(S,P,O)` and `prefix(P,NS)` terms.
+  - load(Tx, Digest): payload is a list of `t(S,P,O)` and `prefix(P,NS)`
+    terms, the content of the ontology file with SHA-256 Digest.
+  - ontology_loaded(Digest): whether that file has been told already.
   - replay: payload is a list of `tx(Time, Changes)`.
   - undo(Tx): payload is the change list of a transaction to revert.
   - save_snapshot(File, Position), load_snapshot(File), statistics.
@@ -57,13 +59,16 @@ handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
 handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
-handle(load(Tx), Text, _{changes: ChangesText, count: N}) :-
+handle(ontology_loaded(Digest), _, _{loaded: Loaded}) :-
+    (   ontology_loaded(Digest) -> Loaded = true ; Loaded = false ).
+handle(load(Tx, Digest), Text, _{changes: ChangesText, count: N}) :-
     term_string(Items, Text, [module(kb_syntax)]),
     partition([I]>>(I = prefix(_, _)), Items, Prefixes0, Triples),
     include(register_new_prefix, Prefixes0, Prefixes),
     new_ctx(now, Tx, cover(Tx, Tx), Ctx),
     load_triples(Triples, Tx, Ctx, Changes0),
-    append(Prefixes, Changes0, Changes),
+    apply_changes(Tx, [ontology(Digest)]),
+    append([Prefixes, Changes0, [ontology(Digest)]], Changes),
     length(Changes, N),
     changes_text(Changes, ChangesText).
 handle(replay, Text, _{replayed: N}) :-

@@ -10,6 +10,7 @@
             load_snapshot/2,          % +File, -Position
             clear_store/0,
             terminology_generation/1, % -Generation
+            ontology_loaded/1,        % ?Digest
             store_statistics/1        % -Dict
           ]).
 :- use_module(library(lists)).
@@ -48,7 +49,8 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     fact/4,
     neg/4,
     closure/3,
-    ended/7.
+    ended/7,
+    ontology_loaded/1.               % SHA-256 of an ontology file told
 
 %! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
 %
@@ -124,7 +126,8 @@ current_record(Kind, S, P, O, Since, Until, Told) :-
 %    - add(Kind, S, P, O, Since, Until): a new current record;
 %    - end(Kind, S, P, O, Since, Until, Told): ends the belief in the
 %      current record told at Told (µs);
-%    - prefix(Prefix, Namespace).
+%    - prefix(Prefix, Namespace);
+%    - ontology(Digest): the file with this SHA-256 has been told.
 %
 %  The same list replays the transaction from the journal, so nothing in
 %  it depends on the clock or on random numbers.
@@ -151,6 +154,8 @@ apply_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
     ).
 apply_change(_, prefix(Prefix, NS)) :-
     add_prefix(Prefix, NS).
+apply_change(_, ontology(Digest)) :-
+    assertz(ontology_loaded(Digest)).
 
 %! undo_changes(+TxTime, +Changes) is det.
 %
@@ -175,6 +180,8 @@ undo_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
     ;   true
     ).
 undo_change(_, prefix(_, _)).
+undo_change(_, ontology(Digest)) :-
+    retractall(ontology_loaded(Digest)).
 
 %! terminology_generation(-Generation) is det.
 %
@@ -200,7 +207,8 @@ clear_store :-
     retractall(fact(_,_,_,_)),
     retractall(neg(_,_,_,_)),
     retractall(closure(_,_,_)),
-    retractall(ended(_,_,_,_,_,_,_)).
+    retractall(ended(_,_,_,_,_,_,_)),
+    retractall(ontology_loaded(_)).
 
 %! save_snapshot(+File, +Position) is det.
 %
@@ -222,6 +230,7 @@ write_snapshot(Out, Position) :-
     forall(chunk(neg(_,_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(closure(_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ended(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(ontology_loaded(_), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
 chunk(Template, Chunk) :-

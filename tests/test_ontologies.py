@@ -1,0 +1,39 @@
+"""Real ontologies from ../shared told as facts: SOMA and DUL as users load them."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from kb import KnowledgeBase
+
+EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "ontologies" / "external"
+
+SOMA = EXTERNAL / "soma" / "SOMA.owl"
+DUL = EXTERNAL / "soma" / "DUL.owl"
+
+pytestmark = pytest.mark.skipif(
+    not (SOMA.is_file() and DUL.is_file()),
+    reason=f"SOMA/DUL not found under {EXTERNAL} (../shared beside the checkout)",
+)
+
+
+def test_soma_and_dul_load_as_facts_with_their_terminology() -> None:
+    with KnowledgeBase(ontologies=[DUL, SOMA]) as kb:
+        assert kb.statistics()["current_facts"] > 8000
+        # SOMA models Grasping as a task, not as an action.
+        assert kb.ask("subclass_of(soma:'Grasping', dul:'Task')")["truth"] == "true"
+        assert kb.ask("subclass_of(soma:'Grasping', dul:'Action')")["truth"] == "false"
+        act = kb.tell("[new_iri(A, soma:'PhysicalAction'), executes_task(A, T), new_iri(T, soma:'Grasping')]")
+        action = act["bindings"]["A"]["@id"]
+        assert kb.ask("is_action(X)")["solutions"] == [{"X": {"@id": action}}]
+        assert kb.ask("executes_task(X, T), has_type(T, dul:'Task')")["truth"] == "true"
+
+
+def test_reloading_the_same_ontology_adds_nothing(data_dir) -> None:
+    with KnowledgeBase(data_dir=data_dir, ontologies=[DUL]) as kb:
+        first = kb.statistics()
+    with KnowledgeBase(data_dir=data_dir, ontologies=[DUL]) as kb:
+        again = kb.statistics()
+    assert again["facts"] == first["facts"] and again["tx"] == first["tx"]
