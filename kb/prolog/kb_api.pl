@@ -170,21 +170,20 @@ collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
 
 distinct_keys(Pairs) :-
     pairs_keys(Pairs, Keys),
-    msort(Keys, Sorted),
     sort(Keys, Set),
-    same_length(Sorted, Set).
+    same_length(Keys, Set).
 
 true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
     eval(Query, Ctx, R),
     note_result(R, Ctx, Explain, State),
     R = r(true, Si-Un, Support0),
     (   var(FScope) -> FScope = [Si, Un] ; true ),
-    maplist(binding_value, Bindings, Values),
+    Values = Bindings,
     (   Explain == true -> Support = Support0 ; Support = [] ).
 
 note_result(r(true, _, _), Ctx, _, _) :-
     !,
-    set_found(Ctx).
+    (   found(Ctx) -> true ; set_found(Ctx) ).
 note_result(r(Truth, _, Support), _, Explain, State) :-
     (   Truth == unknown -> nb_setarg(1, State, true) ; true ),
     (   Explain == true
@@ -197,8 +196,6 @@ note_result(r(Truth, _, Support), _, Explain, State) :-
         )
     ;   true
     ).
-
-binding_value(Name=Value, Name=Value).
 
 answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     (   Solutions \== [] -> Truth = true

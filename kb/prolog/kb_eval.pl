@@ -23,6 +23,13 @@
 :- use_module(kb_model).
 :- use_module(kb_syntax).
 
+%  iri(+Prefixed, -IRI) with a constant argument is expanded when this
+%  file is compiled, so hot paths do not expand rdf:type at every call.
+
+goal_expansion(iri(Prefixed, IRI), IRI = Full) :-
+    ground(Prefixed),
+    catch(iri(Prefixed, Full), _, fail).
+
 /** <module> Three-valued evaluation of kb_call queries
 
 eval(+Goal, +Ctx, -Result) enumerates results `r(Truth, Since-Until,
@@ -535,9 +542,10 @@ eval_triple(S, P, O0, C, R) :-
         ;   triple_residual(S, P, O0, C, R)
         )
     ;   (   triple_true(S, P, O, C, R)
-        ;   triple_false(S, P, O, C, R)
         ;   \+ found(C),
-            triple_residual(S, P, O0, C, R)
+            (   triple_false(S, P, O, C, R)
+            ;   triple_residual(S, P, O0, C, R)
+            )
         )
     ).
 
