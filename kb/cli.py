@@ -40,18 +40,24 @@ def main(argv: list[str] | None = None) -> int:
         sub.add_argument("--reason")
         _store_options(sub)
 
-    serve = commands.add_parser("serve", help="start the HTTP service")
-    serve.add_argument("--data", default="data")
-    serve.add_argument("--memory", action="store_true")
-    serve.add_argument("--host", default="127.0.0.1")
+    serve = commands.add_parser("serve", help="start the HTTP service in the foreground")
+    _store_options(serve)
+    serve.add_argument("--host", default="127.0.0.1", help="address to bind (default 127.0.0.1)")
     serve.add_argument("--port", type=int, default=8000)
-    serve.add_argument("--ontology", action="append", default=[])
-    serve.add_argument("--rules", action="append", default=[])
+    serve.add_argument("--rules", action="append", default=[], metavar="FILE", help="add a SWRL rule file")
+    serve.add_argument("--max-body-bytes", type=int, default=1 << 20, help="larger bodies get 413 (default 1 MiB)")
+    serve.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
 
     args = parser.parse_args(argv)
     if args.command == "serve":
-        print("tracekb: the HTTP service is not built yet (issue 4); use `tracekb ask/tell/untell`", file=sys.stderr)
-        return 2
+        from service.server import serve as run_service
+
+        try:
+            return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
+                               args.rules, args.max_body_bytes, args.time_limit)
+        except (QueryError, NotImplementedError, OSError) as exc:
+            print(f"tracekb: {exc}", file=sys.stderr)
+            return 1
     try:
         kb = _open(args)
         try:

@@ -192,6 +192,17 @@ class KnowledgeBase:
             self._commit_or_revert([entry])
             return {"ok": True, "tx": entry.seq, "changes": reply["count"]}
 
+    def record(self, op: str, actor: str, detail: str, reason: str | None = None) -> int:
+        """Journals an event that changes no fact (a token created, a failed login).
+
+        Returns its transaction number.
+        """
+        self._check_open()
+        with self._commit_lock, self._bridge_locked():
+            entry = Entry(self._seq + 1, self._next_time(), actor, op, reason, detail, "[]")
+            self._commit([entry])
+            return entry.seq
+
     def statistics(self) -> dict[str, Any]:
         """Counts of stored records and the journal position."""
         self._check_open()

@@ -146,7 +146,7 @@ scoped_query(G, QScope, G during QScope).
 collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
     State = state(false, []),
     (   Limit =:= 0
-    ->  (   once(true_solution(Query, Ctx, [], FScope, Explain, State, _, Support))
+    ->  (   once(true_solution(Query, Ctx, Bindings, FScope, Explain, State, _, Support))
         ->  Solutions = [[]-Support]
         ;   Solutions = []
         )
@@ -175,27 +175,37 @@ distinct_keys(Pairs) :-
 
 true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
     eval(Query, Ctx, R),
-    note_result(R, Ctx, Explain, State),
+    note_result(R, Ctx, Explain, Bindings, State),
     R = r(true, Si-Un, Support0),
     (   var(FScope) -> FScope = [Si, Un] ; true ),
     Values = Bindings,
-    (   Explain == true -> Support = Support0 ; Support = [] ).
+    (   Explain == true -> named_support(Bindings, Support0, Support) ; Support = [] ).
 
-note_result(r(true, _, _), Ctx, _, _) :-
+note_result(r(true, _, _), Ctx, _, _, _) :-
     !,
     (   found(Ctx) -> true ; set_found(Ctx) ).
-note_result(r(Truth, _, Support), _, Explain, State) :-
+note_result(r(Truth, _, Support), _, Explain, Bindings, State) :-
     (   Truth == unknown -> nb_setarg(1, State, true) ; true ),
     (   Explain == true
     ->  arg(2, State, Old),
         length(Old, Len),
         (   Len >= 200
         ->  true
-        ;   append(Old, Support, New),
+        ;   named_support(Bindings, Support, Named),
+            append(Old, Named, New),
             nb_setarg(2, State, New)
         )
     ;   true
     ).
+
+%  Explanations name the query's variables as the query did.
+
+named_support(Bindings, Support0, Support) :-
+    copy_term(Bindings-Support0, Named-Support),
+    maplist(name_variable, Named).
+
+name_variable(Name=Var) :-
+    (   var(Var) -> Var = '$VAR'(Name) ; true ).
 
 answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     (   Solutions \== [] -> Truth = true
@@ -324,7 +334,10 @@ changes_text(Changes, Text) :-
 
 error_reply(E, _{error: _{type: Type, message: Message}}) :-
     error_type(E, Type),
-    error_message(E, Message).
+    (   catch(error_message(E, Message0), _, fail)
+    ->  Message = Message0
+    ;   Message = "(no message)"
+    ).
 
 error_type(error(Formal, _), Type) :-
     nonvar(Formal), !,
@@ -338,6 +351,16 @@ error_message(error(existence_error(procedure, PI), _), Message) :-
     compact(PI, C),
     format(string(Message), "Unknown procedure: ~q is not a TraceKB query predicate", [C]).
 error_message(time_limit_exceeded, "Time limit exceeded") :- !.
+error_message(error(syntax_error(What), Context), Message) :-
+    !,
+    (   atom(What) -> atomic_list_concat(Words, '_', What), atomic_list_concat(Words, ' ', Text)
+    ;   term_text(What, Text)
+    ),
+    (   nonvar(Context), Context = stream(_, Line, LinePos, _), integer(LinePos)
+    ->  Column is LinePos + 1,
+        format(string(Message), "Syntax error at line ~w, column ~w: ~w", [Line, Column, Text])
+    ;   format(string(Message), "Syntax error: ~w", [Text])
+    ).
 error_message(E, Message) :-
     catch(( '$messages':translate_message(E, Lines, []),
             lines_string(Lines, Message0) ), _, fail),

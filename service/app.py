@@ -1,0 +1,160 @@
+"""The FastAPI application: TELL/ASK over HTTP with bearer tokens and roles.
+
+Engine calls never run on the event loop: each is handed to a small pool of
+engine threads (the bridge serialises them and lets concurrent tells share one
+journal commit).  Errors always come back as `{"error": {"type", "message"}}`.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Awaitable, Callable
+from concurrent.futures import ThreadPoolExecutor
+from functools import partial
+from typing import Any, TypeVar
+
+from fastapi import Depends, FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse
+from starlette.exceptions import HTTPException as StarletteHTTPException
+
+from kb import KnowledgeBase, QueryError
+
+from .auth import Principal, TokenStore
+from .limits import BodySizeLimit
+from .models import AskReply, AskRequest, ErrorReply, Health, TellReply, TellRequest, TokenReply, TokenRequest
+
+log = logging.getLogger("tracekb.service")
+T = TypeVar("T")
+
+ERRORS: dict[int | str, dict[str, Any]] = {
+    400: {"model": ErrorReply, "description": "The query or body was refused."},
+    401: {"model": ErrorReply, "description": "Missing or unknown token."},
+    403: {"model": ErrorReply, "description": "The token's role may not do this."},
+    408: {"model": ErrorReply, "description": "The query's time limit was hit."},
+    413: {"model": ErrorReply, "description": "The body is larger than the configured limit."},
+}
+
+WRITERS = ("controller", "admin")
+READERS = ("controller", "auditor", "admin")
+
+
+class APIError(Exception):
+    """An error reply: HTTP status, error type and message."""
+
+    def __init__(self, status: int, type: str, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+        self.type = type
+        self.message = message
+
+
+def error_response(status: int, type: str, message: str, headers: dict[str, str] | None = None) -> JSONResponse:
+    return JSONResponse({"error": {"type": type, "message": message}}, status_code=status, headers=headers)
+
+
+def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4) -> FastAPI:
+    """The service for `kb`, authenticating against `tokens`."""
+    engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
+
+    async def run(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+        loop = asyncio.get_running_loop()
+        return await loop.run_in_executor(engine, partial(fn, *args, **kwargs))
+
+    async def principal(request: Request) -> Principal:
+        header = request.headers.get("authorization", "")
+        scheme, _, token = header.partition(" ")
+        found = tokens.authenticate(token.strip()) if scheme.lower() == "bearer" and token.strip() else None
+        if found is None:
+            client = request.client.host if request.client else "unknown"
+            await run(kb.record, "auth_failure", "anonymous", f"{request.method} {request.url.path} from {client}")
+            raise APIError(401, "authentication_error", "missing or unknown bearer token")
+        return found
+
+    def allowed(*roles: str) -> Callable[[Request], Awaitable[Principal]]:
+        async def check(request: Request) -> Principal:
+            who = await principal(request)
+            if who.role not in roles:
+                raise APIError(403, "permission_error", f"role {who.role!r} may not {request.method} {request.url.path}")
+            return who
+
+        return check
+
+    app = FastAPI(
+        title="TraceKB",
+        version="0.1.0",
+        description="Knowledge service for traceable robotic sterility testing: TELL, UNTELL and three-valued ASK.",
+        openapi_url=None,
+        docs_url=None,
+        redoc_url=None,
+    )
+    app.add_middleware(BodySizeLimit, max_bytes=max_body_bytes)
+
+    @app.exception_handler(APIError)
+    async def api_error(_: Request, exc: APIError) -> JSONResponse:
+        headers = {"WWW-Authenticate": "Bearer"} if exc.status == 401 else None
+        return error_response(exc.status, exc.type, exc.message, headers)
+
+    @app.exception_handler(QueryError)
+    async def query_error(_: Request, exc: QueryError) -> JSONResponse:
+        return error_response(408 if exc.type == "time_limit_exceeded" else 400, exc.type, exc.message)
+
+    @app.exception_handler(RequestValidationError)
+    async def invalid_body(_: Request, exc: RequestValidationError) -> JSONResponse:
+        problems = exc.errors()
+        first = problems[0] if problems else {}
+        kind = {"json_invalid": "syntax_error", "missing": "instantiation_error"}.get(first.get("type", ""), "type_error")
+        where = ".".join(str(p) for p in first.get("loc", ()) if p != "body")
+        return error_response(400, kind, f"{where or 'body'}: {first.get('msg', 'invalid request body')}")
+
+    @app.exception_handler(StarletteHTTPException)
+    async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+        kind = {404: "existence_error", 405: "permission_error"}.get(exc.status_code, "http_error")
+        return error_response(exc.status_code, kind, str(exc.detail))
+
+    @app.exception_handler(Exception)
+    async def unexpected(_: Request, exc: Exception) -> JSONResponse:
+        log.exception("unexpected error")
+        return error_response(500, "system_error", "internal error; the request changed nothing")
+
+    @app.middleware("http")
+    async def request_log(request: Request, call_next: Callable[[Request], Awaitable[Any]]) -> Any:
+        start = time.perf_counter()
+        response = await call_next(request)
+        log.info("%s %s %d %.1fms", request.method, request.url.path, response.status_code,
+                 (time.perf_counter() - start) * 1000)
+        return response
+
+    @app.get("/health", response_model=Health)
+    async def health() -> dict[str, str]:
+        return {"status": "ok"}
+
+    @app.post("/tell", response_model=TellReply, responses=ERRORS)
+    async def tell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> dict[str, Any]:
+        return await run(kb.tell, body.query, reason=body.reason, actor=who.name)
+
+    @app.post("/untell", response_model=TellReply, responses=ERRORS)
+    async def untell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> dict[str, Any]:
+        return await run(kb.untell, body.query, reason=body.reason, actor=who.name)
+
+    @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS)
+    async def ask(body: AskRequest, who: Principal = Depends(allowed(*READERS))) -> dict[str, Any]:
+        return await run(kb.ask, body.query, limit=body.limit, as_of=body.as_of, explain=body.explain)
+
+    @app.post("/tokens", response_model=TokenReply, responses=ERRORS)
+    async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:
+        token = tokens.create(body.name, body.role)
+        await run(kb.record, "token_created", who.name, f"token for {body.name!r} with role {body.role}")
+        return {"token": token, "name": body.name, "role": body.role}
+
+    @app.get("/openapi.json", include_in_schema=False)
+    async def openapi(who: Principal = Depends(allowed(*READERS))) -> dict[str, Any]:
+        return app.openapi()
+
+    @app.on_event("shutdown")
+    async def stop_engine() -> None:
+        engine.shutdown(wait=True)
+
+    return app

@@ -1,0 +1,94 @@
+"""Bearer tokens and roles.
+
+Tokens are random (`secrets.token_urlsafe(32)`) and only their SHA-256 is kept,
+in `<data>/tokens.json` (mode 0600) or in memory.  Authentication compares the
+presented token's digest with every stored digest in constant time, so the
+time taken does not depend on which token matched.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import hmac
+import json
+import os
+import secrets
+import threading
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+ROLES = ("controller", "auditor", "admin")
+
+
+@dataclass(frozen=True)
+class Principal:
+    """Who made a request."""
+
+    name: str
+    role: str
+
+
+@dataclass(frozen=True)
+class _TokenRecord:
+    name: str
+    role: str
+    sha256: str
+
+
+def digest(token: str) -> str:
+    return hashlib.sha256(token.encode("utf-8")).hexdigest()
+
+
+def write_private(path: Path, text: str) -> None:
+    """Writes text to path with mode 0600, atomically."""
+    tmp = path.with_name(path.name + ".tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+class TokenStore:
+    """The known tokens; persistent when given a path."""
+
+    def __init__(self, path: Path | None = None) -> None:
+        self._path = path
+        self._lock = threading.Lock()
+        self._records: list[_TokenRecord] = []
+        if path is not None and path.is_file():
+            self._records = [_TokenRecord(**r) for r in json.loads(path.read_text())]
+
+    def __len__(self) -> int:
+        return len(self._records)
+
+    def add_secret(self, name: str, role: str, token: str, persist: bool = True) -> None:
+        """Accepts an existing secret (e.g. TRACEKB_ADMIN_TOKEN) as a token."""
+        self._add(_TokenRecord(name, role, digest(token)), persist)
+
+    def create(self, name: str, role: str) -> str:
+        """A new random token for name with role; only its digest is kept."""
+        if role not in ROLES:
+            raise ValueError(f"unknown role {role!r}")
+        token = secrets.token_urlsafe(32)
+        self._add(_TokenRecord(name, role, digest(token)), persist=True)
+        return token
+
+    def authenticate(self, token: str) -> Principal | None:
+        presented = digest(token)
+        found: _TokenRecord | None = None
+        for record in self._records:
+            if hmac.compare_digest(presented, record.sha256):
+                found = record
+        return Principal(found.name, found.role) if found else None
+
+    def _add(self, record: _TokenRecord, persist: bool) -> None:
+        with self._lock:
+            self._records.append(record)
+            if persist and self._path is not None:
+                persistent = [r for r in self._records if r.name != ENV_ADMIN_NAME]
+                write_private(self._path, json.dumps([asdict(r) for r in persistent], indent=2))
+
+
+ENV_ADMIN_NAME = "admin (TRACEKB_ADMIN_TOKEN)"

@@ -1,0 +1,66 @@
+"""`tracekb serve`: open the store, set up the tokens, run uvicorn."""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+from kb import KnowledgeBase
+
+from .app import create_app
+from .auth import ENV_ADMIN_NAME, TokenStore, write_private
+
+BUNDLED_ONTOLOGIES: tuple[Path, ...] = ()
+ADMIN_TOKEN_FILE = "admin.token"
+
+
+def admin_tokens(data_dir: Path | None) -> tuple[TokenStore, str]:
+    """The token store and a line saying where the admin token comes from.
+
+    TRACEKB_ADMIN_TOKEN, when set, is an admin token for this process.  Without
+    it, and with no admin token stored yet, a new one is written to
+    `admin.token` (mode 0600) in the data directory, or in a private temporary
+    directory with --memory.  The service never runs without a token.
+    """
+    store = TokenStore(data_dir / "tokens.json" if data_dir is not None else None)
+    secret = os.environ.get("TRACEKB_ADMIN_TOKEN")
+    if secret:
+        store.add_secret(ENV_ADMIN_NAME, "admin", secret, persist=False)
+        return store, "admin token: TRACEKB_ADMIN_TOKEN"
+    folder = data_dir if data_dir is not None else Path(tempfile.mkdtemp(prefix="tracekb-"))
+    token_file = folder / ADMIN_TOKEN_FILE
+    if len(store) == 0 or not token_file.is_file():
+        token = store.create("admin", "admin")
+        write_private(token_file, token + "\n")
+    return store, f"admin token: in {token_file}"
+
+
+def serve(
+    data: str | None,
+    host: str,
+    port: int,
+    ontologies: list[str],
+    rules: list[str],
+    max_body_bytes: int = 1 << 20,
+    time_limit: float = 5.0,
+) -> int:
+    """Runs the service in the foreground until interrupted; returns the exit code."""
+    import uvicorn
+
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
+    data_dir = Path(data) if data is not None else None
+    kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies], rules=rules,
+                       time_limit=time_limit)
+    try:
+        tokens, where = admin_tokens(data_dir)
+        print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
+              file=sys.stderr, flush=True)
+        app = create_app(kb, tokens, max_body_bytes=max_body_bytes)
+        uvicorn.run(app, host=host, port=port, loop="uvloop", http="httptools", log_level="info",
+                    access_log=False, server_header=False)
+    finally:
+        kb.close()
+    return 0

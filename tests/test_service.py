@@ -1,0 +1,212 @@
+"""The HTTP API (shared/spec/HTTP_API.md) against a real uvicorn on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import socket
+import sqlite3
+import stat
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+TRACEKB = Path(sys.executable).with_name("tracekb")
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@dataclass
+class Server:
+    url: str
+    process: subprocess.Popen
+    admin: str | None
+
+    def stop(self) -> str:
+        self.process.terminate()
+        try:
+            _, err = self.process.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            _, err = self.process.communicate()
+        return err
+
+
+def start(*args: str, admin: str | None = None) -> Server:
+    port = free_port()
+    env = {k: v for k, v in os.environ.items() if k != "TRACEKB_ADMIN_TOKEN"}
+    if admin is not None:
+        env["TRACEKB_ADMIN_TOKEN"] = admin
+    process = subprocess.Popen([str(TRACEKB), "serve", "--port", str(port), *args],
+                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise RuntimeError(f"server exited: {process.stderr.read()}")
+        try:
+            if httpx.get(url + "/health", timeout=1).status_code == 200:
+                return Server(url, process, admin)
+        except httpx.TransportError:
+            time.sleep(0.1)
+    process.kill()
+    raise RuntimeError("server did not become ready")
+
+
+@pytest.fixture(scope="module")
+def server() -> Iterator[Server]:
+    srv = start("--memory", "--time-limit", "0.5", "--max-body-bytes", "65536", admin=secrets.token_urlsafe(16))
+    try:
+        yield srv
+    finally:
+        srv.stop()
+
+
+def call(srv: Server, path: str, body: dict, token: str | None = None) -> httpx.Response:
+    token = srv.admin if token is None else token
+    return httpx.post(srv.url + path, json=body, headers={"Authorization": f"Bearer {token}"}, timeout=10)
+
+
+def test_health_needs_no_token(server: Server) -> None:
+    assert httpx.get(server.url + "/health").json() == {"status": "ok"}
+
+
+def test_tell_ask_untell_round_trip_with_bindings_and_as_of(server: Server) -> None:
+    told = call(server, "/tell", {"query": "kb_project([new_iri(A, tracebot:'Grasping'), is_action(A)])"})
+    assert told.status_code == 200
+    reply = told.json()
+    assert reply["ok"] is True and isinstance(reply["tx"], int)
+    action = reply["bindings"]["A"]["@id"]
+    asked = call(server, "/ask", {"query": f"is_action('{action}')"}).json()
+    assert asked == {"truth": "true", "solutions": [{}]}
+    before = time.time()
+    time.sleep(0.01)
+    untold = call(server, "/untell", {"query": f"triple('{action}', rdf:type, _)", "reason": "test"})
+    assert untold.status_code == 200
+    assert call(server, "/ask", {"query": f"is_action('{action}')"}).json()["truth"] == "unknown"
+    past = call(server, "/ask", {"query": f"is_action('{action}')", "as_of": before}).json()
+    assert past["truth"] == "true"
+
+
+def test_ask_reports_unknown_and_explains(server: Server) -> None:
+    reply = call(server, "/ask", {"query": "triple(nobody, knows, X)", "explain": True}).json()
+    assert reply["truth"] == "unknown" and reply["solutions"] == []
+    assert reply["explanation"]["because"] == [{"missing": "triple(nobody, knows, X)"}]
+
+
+@pytest.mark.parametrize(
+    "query, kind",
+    [("triple(a, p", "syntax_error"), ("shell(ls)", "existence_error"), ("triple(nope:x, p, o)", "existence_error")],
+)
+def test_query_errors_are_400_with_the_prolog_error_kind(server: Server, query: str, kind: str) -> None:
+    reply = call(server, "/ask", {"query": query})
+    assert reply.status_code == 400
+    assert reply.json()["error"]["type"] == kind
+
+
+def test_failed_tell_is_400_and_changes_nothing(server: Server) -> None:
+    reply = call(server, "/tell", {"query": "[triple(partial, p, o), triple(partial, q, _)]"})
+    assert reply.status_code == 400 and reply.json()["error"]["type"] == "instantiation_error"
+    assert call(server, "/ask", {"query": "triple(partial, p, o)"}).json()["truth"] == "unknown"
+
+
+def test_time_limit_is_408(server: Server) -> None:
+    reply = call(server, "/ask", {"query": "between(1, inf, X), X < 0"})
+    assert reply.status_code == 408
+    assert reply.json()["error"]["type"] == "time_limit_exceeded"
+    assert call(server, "/ask", {"query": "true"}).json()["truth"] == "true"
+
+
+def test_oversized_body_is_413(server: Server) -> None:
+    reply = call(server, "/ask", {"query": "atom_length('" + "a" * 70000 + "', N)"})
+    assert reply.status_code == 413
+    assert reply.json()["error"]["type"] == "resource_error"
+
+
+def test_malformed_bodies_are_400(server: Server) -> None:
+    headers = {"Authorization": f"Bearer {server.admin}", "content-type": "application/json"}
+    broken = httpx.post(server.url + "/ask", content=b'{"query": 1', headers=headers)
+    assert broken.status_code == 400 and broken.json()["error"]["type"] == "syntax_error"
+    missing = httpx.post(server.url + "/ask", json={"limit": 3}, headers=headers)
+    assert missing.status_code == 400
+    wrong = httpx.post(server.url + "/ask", json={"query": "true", "limit": -1}, headers=headers)
+    assert wrong.status_code == 400
+
+
+def test_missing_or_unknown_token_is_401(server: Server) -> None:
+    assert httpx.post(server.url + "/ask", json={"query": "true"}).status_code == 401
+    reply = call(server, "/ask", {"query": "true"}, token="not-a-token")
+    assert reply.status_code == 401
+    assert reply.json()["error"]["type"] == "authentication_error"
+    assert httpx.get(server.url + "/openapi.json").status_code == 401
+
+
+def test_roles(server: Server) -> None:
+    auditor = call(server, "/tokens", {"name": "inspector", "role": "auditor"}).json()
+    controller = call(server, "/tokens", {"name": "robot", "role": "controller"}).json()
+    assert auditor["role"] == "auditor" and auditor["name"] == "inspector" and len(auditor["token"]) >= 40
+    assert call(server, "/tell", {"query": "triple(r, p, o)"}, token=controller["token"]).status_code == 200
+    assert call(server, "/ask", {"query": "triple(r, p, o)"}, token=auditor["token"]).json()["truth"] == "true"
+    refused = call(server, "/tell", {"query": "triple(x, p, o)"}, token=auditor["token"])
+    assert refused.status_code == 403 and refused.json()["error"]["type"] == "permission_error"
+    assert call(server, "/tokens", {"name": "x", "role": "admin"}, token=controller["token"]).status_code == 403
+    assert call(server, "/tokens", {"name": "x", "role": "root"}).status_code == 400
+
+
+def test_openapi_schema_describes_the_contract(server: Server) -> None:
+    schema = httpx.get(server.url + "/openapi.json", headers={"Authorization": f"Bearer {server.admin}"}).json()
+    assert {"/health", "/tell", "/untell", "/ask", "/tokens"} <= set(schema["paths"])
+    assert {"400", "401", "403", "408", "413"} <= set(schema["paths"]["/ask"]["post"]["responses"])
+
+
+def test_generated_admin_token_is_private_and_tokens_are_stored_hashed(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = start("--data", str(data))
+    try:
+        token_file = data / "admin.token"
+        assert stat.S_IMODE(token_file.stat().st_mode) == 0o600
+        admin = token_file.read_text().strip()
+        created = httpx.post(srv.url + "/tokens", json={"name": "robot", "role": "controller"},
+                             headers={"Authorization": f"Bearer {admin}"}).json()["token"]
+        httpx.post(srv.url + "/ask", json={"query": "true"}, headers={"Authorization": "Bearer wrong"})
+    finally:
+        err = srv.stop()
+    stored = (data / "tokens.json").read_text()
+    assert admin not in stored and created not in stored
+    assert stat.S_IMODE((data / "tokens.json").stat().st_mode) == 0o600
+    assert admin not in err and created not in err
+    assert str(token_file) in err
+    with sqlite3.connect(data / "journal.sqlite") as db:
+        ops = [row[0] for row in db.execute("SELECT op FROM tx ORDER BY seq")]
+        rows = db.execute("SELECT query FROM tx").fetchall()
+    assert "token_created" in ops and "auth_failure" in ops
+    assert all(created not in q and admin not in q for (q,) in rows)
+
+
+def test_tokens_survive_a_restart(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = start("--data", str(data))
+    admin = (data / "admin.token").read_text().strip()
+    robot = httpx.post(srv.url + "/tokens", json={"name": "robot", "role": "controller"},
+                       headers={"Authorization": f"Bearer {admin}"}).json()["token"]
+    httpx.post(srv.url + "/tell", json={"query": "triple(kept, p, o)"}, headers={"Authorization": f"Bearer {robot}"})
+    srv.stop()
+    srv = start("--data", str(data))
+    try:
+        reply = httpx.post(srv.url + "/ask", json={"query": "triple(kept, p, o)"},
+                           headers={"Authorization": f"Bearer {robot}"})
+        assert reply.json()["truth"] == "true"
+        assert (data / "admin.token").read_text().strip() == admin
+    finally:
+        srv.stop()
