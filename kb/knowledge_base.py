@@ -203,6 +203,11 @@ class KnowledgeBase:
             self._commit([entry])
             return entry.seq
 
+    @property
+    def tx(self) -> int:
+        """The number of the newest transaction (0 before the first)."""
+        return self._seq
+
     def statistics(self) -> dict[str, Any]:
         """Counts of stored records and the journal position."""
         self._check_open()

@@ -17,13 +17,14 @@ from typing import Any, TypeVar
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
-from fastapi.responses import JSONResponse
+from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from kb import KnowledgeBase, QueryError
 
 from .auth import Principal, TokenStore
 from .limits import BodySizeLimit
+from .metrics import CONTENT_TYPE, Metrics
 from .models import AskReply, AskRequest, ErrorReply, Health, TellReply, TellRequest, TokenReply, TokenRequest
 
 log = logging.getLogger("tracekb.service")
@@ -58,10 +59,15 @@ def error_response(status: int, type: str, message: str, headers: dict[str, str]
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4) -> FastAPI:
     """The service for `kb`, authenticating against `tokens`."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
+    metrics = Metrics()
 
     async def run(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         loop = asyncio.get_running_loop()
-        return await loop.run_in_executor(engine, partial(fn, *args, **kwargs))
+        metrics.engine_queue.inc()
+        try:
+            return await loop.run_in_executor(engine, partial(fn, *args, **kwargs))
+        finally:
+            metrics.engine_queue.dec()
 
     async def principal(request: Request) -> Principal:
         header = request.headers.get("authorization", "")
@@ -123,8 +129,10 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def request_log(request: Request, call_next: Callable[[Request], Awaitable[Any]]) -> Any:
         start = time.perf_counter()
         response = await call_next(request)
-        log.info("%s %s %d %.1fms", request.method, request.url.path, response.status_code,
-                 (time.perf_counter() - start) * 1000)
+        seconds = time.perf_counter() - start
+        route = request.scope.get("route")
+        metrics.observe(route.path if route is not None else "other", response.status_code, seconds)
+        log.info("%s %s %d %.1fms", request.method, request.url.path, response.status_code, seconds * 1000)
         return response
 
     @app.get("/health", response_model=Health)
@@ -148,6 +156,11 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         token = tokens.create(body.name, body.role)
         await run(kb.record, "token_created", who.name, f"token for {body.name!r} with role {body.role}")
         return {"token": token, "name": body.name, "role": body.role}
+
+    @app.get("/metrics", response_class=Response, responses={200: {"content": {CONTENT_TYPE: {}}}})
+    async def prometheus(who: Principal = Depends(allowed(*READERS))) -> Response:
+        metrics.journal_entries.set(kb.tx)
+        return Response(metrics.render(), media_type=CONTENT_TYPE)
 
     @app.get("/openapi.json", include_in_schema=False)
     async def openapi(who: Principal = Depends(allowed(*READERS))) -> dict[str, Any]:

@@ -210,3 +210,14 @@ def test_tokens_survive_a_restart(tmp_path: Path) -> None:
         assert (data / "admin.token").read_text().strip() == admin
     finally:
         srv.stop()
+
+
+def test_metrics_count_requests_by_endpoint_and_status(server: Server) -> None:
+    call(server, "/ask", {"query": "true"})
+    call(server, "/ask", {"query": "triple(a, p"})
+    headers = {"Authorization": f"Bearer {server.admin}"}
+    text = httpx.get(server.url + "/metrics", headers=headers).text
+    assert 'tracekb_requests_total{endpoint="/ask",status="200"}' in text
+    assert 'tracekb_requests_total{endpoint="/ask",status="400"}' in text
+    assert "tracekb_request_seconds_bucket" in text and "tracekb_journal_entries" in text
+    assert httpx.get(server.url + "/metrics").status_code == 401
