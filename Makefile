@@ -10,7 +10,7 @@ HOST   ?= 127.0.0.1
 PORT   ?= 8000
 DATA   ?= data
 
-.PHONY: run test bench install swipl clean
+.PHONY: run test bench install swipl wrk clean
 
 install: $(STAMP)
 
@@ -33,8 +33,16 @@ run: install
 test: install
 	$(PY) -m pytest -q
 
-bench: install
+wrk:
+	@command -v wrk >/dev/null 2>&1 || { \
+	  echo "installing wrk (apt)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends wrk; }
+
+bench: install wrk
 	$(PY) -m bench.core
+	$(PY) -m bench.http
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -3,13 +3,14 @@
 Engine calls never run on the event loop: each is handed to a small pool of
 engine threads (the bridge serialises them and lets concurrent tells share one
 journal commit).  Errors always come back as `{"error": {"type", "message"}}`.
+Replies are the engine's dicts as they are: the response models document the
+contract in the OpenAPI schema, and the engine already produces that shape.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import time
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
@@ -24,7 +25,7 @@ from kb import KnowledgeBase, QueryError
 
 from .auth import Principal, TokenStore
 from .limits import BodySizeLimit
-from .metrics import CONTENT_TYPE, Metrics
+from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import AskReply, AskRequest, ErrorReply, Health, TellReply, TellRequest, TokenReply, TokenRequest
 
 log = logging.getLogger("tracekb.service")
@@ -97,6 +98,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         redoc_url=None,
     )
     app.add_middleware(BodySizeLimit, max_bytes=max_body_bytes)
+    app.add_middleware(RequestLog, metrics=metrics)
 
     @app.exception_handler(APIError)
     async def api_error(_: Request, exc: APIError) -> JSONResponse:
@@ -125,31 +127,21 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         log.exception("unexpected error")
         return error_response(500, "system_error", "internal error; the request changed nothing")
 
-    @app.middleware("http")
-    async def request_log(request: Request, call_next: Callable[[Request], Awaitable[Any]]) -> Any:
-        start = time.perf_counter()
-        response = await call_next(request)
-        seconds = time.perf_counter() - start
-        route = request.scope.get("route")
-        metrics.observe(route.path if route is not None else "other", response.status_code, seconds)
-        log.info("%s %s %d %.1fms", request.method, request.url.path, response.status_code, seconds * 1000)
-        return response
-
     @app.get("/health", response_model=Health)
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
     @app.post("/tell", response_model=TellReply, responses=ERRORS)
-    async def tell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> dict[str, Any]:
-        return await run(kb.tell, body.query, reason=body.reason, actor=who.name)
+    async def tell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> JSONResponse:
+        return JSONResponse(await run(kb.tell, body.query, reason=body.reason, actor=who.name))
 
     @app.post("/untell", response_model=TellReply, responses=ERRORS)
-    async def untell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> dict[str, Any]:
-        return await run(kb.untell, body.query, reason=body.reason, actor=who.name)
+    async def untell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> JSONResponse:
+        return JSONResponse(await run(kb.untell, body.query, reason=body.reason, actor=who.name))
 
     @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS)
-    async def ask(body: AskRequest, who: Principal = Depends(allowed(*READERS))) -> dict[str, Any]:
-        return await run(kb.ask, body.query, limit=body.limit, as_of=body.as_of, explain=body.explain)
+    async def ask(body: AskRequest, who: Principal = Depends(allowed(*READERS))) -> JSONResponse:
+        return JSONResponse(await run(kb.ask, body.query, limit=body.limit, as_of=body.as_of, explain=body.explain))
 
     @app.post("/tokens", response_model=TokenReply, responses=ERRORS)
     async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:

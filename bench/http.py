@@ -1,0 +1,170 @@
+"""HTTP load benchmark of the service, on loopback, bounded in time.
+
+`python -m bench.http [--seconds S] [--connections C] [--json]` starts, in the
+same run, `tracekb serve --memory` with 10,000 facts and a floor server (the
+same uvicorn settings, a constant JSON reply), and drives each with wrk
+(bench/load.lua), a C load generator, so that the client costs little of the
+2-core machine's CPU:
+
+- single connection for S seconds: ask p50/p99 for a ground pattern;
+- C concurrent connections for S seconds: asks/s, errors, p99;
+- mixed 90 % ask / 10 % tell of fresh facts: requests/s, errors, and, for
+  TraceKB, that the facts present afterwards are at least the acknowledged
+  tells (each tell adds one new fact, so none acknowledged was lost).
+
+wrk comes from Debian (`make bench` installs it when missing).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import secrets
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+
+TRACEKB = Path(sys.executable).with_name("tracekb")
+LUA = Path(__file__).with_name("load.lua")
+FACTS = 10_000
+FLOOR_APP = """
+import uvicorn
+from starlette.applications import Starlette
+from starlette.responses import JSONResponse
+from starlette.routing import Route
+
+async def ask(request):
+    await request.body()
+    return JSONResponse({"truth": "true", "solutions": [{}]})
+
+app = Starlette(routes=[Route("/ask", ask, methods=["POST"]), Route("/tell", ask, methods=["POST"]),
+                        Route("/health", ask, methods=["GET"])])
+uvicorn.run(app, host="127.0.0.1", port=int(__import__("sys").argv[1]), loop="uvloop", http="httptools",
+            log_level="warning", access_log=False)
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def wait_ready(url: str, process: subprocess.Popen) -> None:
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise RuntimeError(f"server exited with {process.returncode}")
+        try:
+            if httpx.get(url + "/health", timeout=1).status_code == 200:
+                return
+        except httpx.TransportError:
+            time.sleep(0.1)
+    raise RuntimeError(f"{url} did not become ready")
+
+
+def start_tracekb(token: str) -> tuple[str, subprocess.Popen]:
+    port = free_port()
+    env = {**os.environ, "TRACEKB_ADMIN_TOKEN": token}
+    process = subprocess.Popen([str(TRACEKB), "serve", "--memory", "--port", str(port)], env=env,
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    wait_ready(url, process)
+    headers = {"Authorization": f"Bearer {token}"}
+    for start in range(0, FACTS, 1000):
+        body = "[" + ",".join(f"triple(s{i}, p, o{i})" for i in range(start, start + 1000)) + "]"
+        httpx.post(url + "/tell", json={"query": body}, headers=headers, timeout=60).raise_for_status()
+    return url, process
+
+
+def start_floor() -> tuple[str, subprocess.Popen]:
+    port = free_port()
+    process = subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    url = f"http://127.0.0.1:{port}"
+    wait_ready(url, process)
+    return url, process
+
+
+def wrk(url: str, token: str, connections: int, seconds: float, tell_every: int) -> dict[str, Any]:
+    """One wrk run; its figures as printed by bench/load.lua."""
+    threads = min(2, connections)
+    out = subprocess.run(
+        ["wrk", "-t", str(threads), "-c", str(connections), "-d", f"{max(1, round(seconds))}s", "--timeout", "10s",
+         "-s", str(LUA), url, "--", token, str(FACTS), str(tell_every)],
+        capture_output=True, text=True, timeout=seconds + 60, check=True).stdout
+    line = next(l for l in out.splitlines() if l.startswith("WRK "))
+    figures = json.loads(line[4:])
+    figures["per_second"] = round(figures["requests"] / figures["seconds"], 1)
+    return figures
+
+
+def facts_present(url: str, token: str) -> int:
+    query = "findall(X, triple(X, loadp, o), L), length(L, N)"
+    reply = httpx.post(url + "/ask", json={"query": query}, headers={"Authorization": f"Bearer {token}"},
+                       timeout=60).json()
+    return reply["solutions"][0]["N"]
+
+
+def run(seconds: float, connections: int) -> dict[str, Any]:
+    token = secrets.token_urlsafe(16)
+    results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS}
+    for name, starter in (("tracekb", lambda: start_tracekb(token)), ("floor", start_floor)):
+        url, process = starter()
+        try:
+            row = {
+                "single": wrk(url, token, 1, seconds, 0),
+                "concurrent_ask": wrk(url, token, connections, seconds, 0),
+                "mixed": wrk(url, token, connections, seconds, 10),
+            }
+            if name == "tracekb":
+                row["mixed"]["facts_present"] = facts_present(url, token)
+            results[name] = row
+        finally:
+            process.terminate()
+            process.wait(timeout=30)
+    return results
+
+
+def report(r: dict[str, Any]) -> str:
+    kb, floor = r["tracekb"], r["floor"]
+    lines = [f"TraceKB HTTP benchmark: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load",
+             "", f"{'':34}{'TraceKB':>22}{'floor (constant)':>22}"]
+
+    def row(label: str, key: str, part: str, unit: str) -> None:
+        lines.append(f"{label:34}{kb[key][part]:>18,.3f} {unit:<3}{floor[key][part]:>18,.3f} {unit}")
+
+    row("single connection ask p50", "single", "p50_ms", "ms")
+    row("single connection ask p99", "single", "p99_ms", "ms")
+    row("concurrent asks/s", "concurrent_ask", "per_second", "/s")
+    row("concurrent ask p99", "concurrent_ask", "p99_ms", "ms")
+    row("mixed 90/10 requests/s", "mixed", "per_second", "/s")
+    row("mixed p99", "mixed", "p99_ms", "ms")
+    mixed = kb["mixed"]
+    lost = max(0, mixed["tells_acknowledged"] - mixed["facts_present"])
+    lines.append(f"TraceKB errors: ask {kb['concurrent_ask']['errors']}, mixed {mixed['errors']}; tells sent "
+                 f"{mixed['tells_sent']}, acknowledged {mixed['tells_acknowledged']}, facts present "
+                 f"{mixed['facts_present']} (acknowledged but missing: {lost})")
+    lines += ["", "targets: single p50 <= 1 ms; >= 2,000 asks/s with p99 <= 50 ms and 0 errors; "
+              "mixed >= 1,000 req/s, 0 errors, no acknowledged tell missing"]
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(prog="python -m bench.http", description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=10.0)
+    parser.add_argument("--connections", type=int, default=32)
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args()
+    result = run(args.seconds, args.connections)
+    print(json.dumps(result) if args.json else report(result))
+
+
+if __name__ == "__main__":
+    main()
