@@ -51,12 +51,19 @@ class Entry:
 class Journal:
     """Append-only transaction log in `<data_dir>/journal.sqlite`."""
 
-    def __init__(self, path: Path) -> None:
+    def __init__(self, path: Path, read_only: bool = False) -> None:
         self.path = path
-        self._db = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
-        self._db.execute("PRAGMA journal_mode=WAL")
-        self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(SCHEMA)
+        self.read_only = read_only
+        if read_only:
+            if not path.is_file():
+                raise FileNotFoundError(f"no journal at {path}")
+            self._db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True,
+                                       isolation_level=None, check_same_thread=False)
+        else:
+            self._db = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
+            self._db.execute("PRAGMA journal_mode=WAL")
+            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.executescript(SCHEMA)
         self._lock = threading.Lock()
 
     def last(self) -> tuple[int, float]:
@@ -66,6 +73,8 @@ class Journal:
 
     def append(self, entries: Sequence[Entry]) -> None:
         """Commits entries in one transaction; returns only once they are durable."""
+        if self.read_only:
+            raise PermissionError("the journal is open read-only")
         rows = [(e.seq, e.time, rfc3339(e.time), e.actor, e.op, e.reason, e.query, e.changes) for e in entries]
         with self._lock:
             self._db.execute("BEGIN IMMEDIATE")

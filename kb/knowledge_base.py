@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import sqlite3
 import threading
 import time
 from collections.abc import Iterable
@@ -87,9 +88,11 @@ class KnowledgeBase:
     """An embedded TraceKB store.
 
     `data_dir=None` keeps everything in memory.  `ontologies` are files whose
-    triples are told with the universal scope when the base opens.  Only one
-    knowledge base can be open per process, because the Prolog store is
-    process-wide.
+    triples are told with the universal scope when the base opens.
+    `read_only=True` opens an existing data directory for questions only (an
+    auditor's session beside a running service): the journal is opened
+    read-only, nothing is told, no snapshot is written.  Only one knowledge
+    base can be open per process, because the Prolog store is process-wide.
     """
 
     def __init__(
@@ -101,6 +104,7 @@ class KnowledgeBase:
         time_limit: float = 5.0,
         max_query_bytes: int = 1 << 20,
         snapshot_every: int = 200_000,
+        read_only: bool = False,
     ) -> None:
         if list(rules):
             raise NotImplementedError("rule files are compiled by the reasoning layer (issue 3)")
@@ -112,6 +116,7 @@ class KnowledgeBase:
         self.time_limit = float(time_limit)
         self.max_query_bytes = max_query_bytes
         self.snapshot_every = snapshot_every
+        self.read_only = read_only
         self._bridge = PrologBridge()
         self._commit_lock = threading.Lock()
         self._pending_lock = threading.Lock()
@@ -125,8 +130,12 @@ class KnowledgeBase:
         self._last_time = 0.0
         try:
             if self.data_dir is not None:
-                self.data_dir.mkdir(parents=True, exist_ok=True)
-                self._journal = Journal(self.data_dir / JOURNAL_NAME)
+                if not read_only:
+                    self.data_dir.mkdir(parents=True, exist_ok=True)
+                try:
+                    self._journal = Journal(self.data_dir / JOURNAL_NAME, read_only=read_only)
+                except (FileNotFoundError, sqlite3.Error) as exc:
+                    raise QueryError("existence_error", f"cannot open the journal in {self.data_dir}: {exc}") from None
                 self._recover()
             for path in ontologies:
                 self.load_ontology(path)
@@ -175,6 +184,7 @@ class KnowledgeBase:
         triples that were untold since.
         """
         self._check_open()
+        self._check_writable()
         file = Path(path)
         try:
             data = file.read_bytes()
@@ -198,6 +208,7 @@ class KnowledgeBase:
         Returns its transaction number.
         """
         self._check_open()
+        self._check_writable()
         with self._commit_lock, self._bridge_locked():
             entry = Entry(self._seq + 1, self._next_time(), actor, op, reason, detail, "[]")
             self._commit([entry])
@@ -218,6 +229,7 @@ class KnowledgeBase:
     def snapshot(self) -> None:
         """Writes a snapshot of the store so the next start skips the journal."""
         self._check_open()
+        self._check_writable()
         if self.data_dir is None:
             return
         with self._commit_lock:
@@ -228,7 +240,7 @@ class KnowledgeBase:
         if self._closed:
             return
         try:
-            if self.data_dir is not None and self._changes_since_snapshot:
+            if self.data_dir is not None and self._changes_since_snapshot and not self.read_only:
                 with self._commit_lock:
                     self._save_snapshot()
         finally:
@@ -244,6 +256,7 @@ class KnowledgeBase:
 
     def _write(self, op: str, query: str, reason: str | None, actor: str) -> dict[str, Any]:
         self._check_open()
+        self._check_writable()
         self._check_query(query)
         if reason is not None and not isinstance(reason, str):
             raise QueryError("type_error", "reason must be a string")
@@ -335,7 +348,7 @@ class KnowledgeBase:
         self._seq = last_seq
         self._last_time = last_time
         self._changes_since_snapshot = replayed
-        if replayed >= self.snapshot_every:
+        if replayed >= self.snapshot_every and not self.read_only:
             self._save_snapshot()
 
     def _save_snapshot(self) -> None:
@@ -367,6 +380,10 @@ class KnowledgeBase:
         # The bridge's own lock serialises single requests; holding it across
         # a batch keeps readers out until the batch's journal commit is done.
         return _BatchLock(self._bridge)
+
+    def _check_writable(self) -> None:
+        if self.read_only:
+            raise QueryError("permission_error", "the knowledge base is open read-only")
 
     def _check_open(self) -> None:
         if self._closed:

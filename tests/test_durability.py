@@ -428,3 +428,29 @@ def test_a_tell_whose_journal_commit_fails_is_reverted(data_dir):
     finally:
         kb._journal = None
         kb.close()
+
+
+def test_read_only_open_answers_and_writes_nothing(data_dir):
+    with KnowledgeBase(data_dir=data_dir) as kb:
+        kb.tell("triple(audited, p, o)")
+        kb.untell("triple(audited, p, o)")
+        kb.tell("triple(kept, p, o)")
+    (data_dir / "snapshot.kbs").unlink()
+    before = sorted((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in data_dir.iterdir())
+    with KnowledgeBase(data_dir=data_dir, read_only=True) as kb:
+        assert kb.ask("triple(kept, p, o)")["truth"] == "true"
+        assert kb.ask("triple(audited, p, o)")["truth"] == "unknown"
+        for write in (lambda: kb.tell("triple(x, p, o)"), lambda: kb.untell("triple(kept, p, o)"), kb.snapshot):
+            with pytest.raises(QueryError) as err:
+                write()
+            assert err.value.type == "permission_error"
+    after = sorted((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in data_dir.iterdir()
+                   if not p.name.endswith(("-wal", "-shm")))
+    assert after == [b for b in before if not b[0].endswith(("-wal", "-shm"))]
+
+
+def test_read_only_open_of_a_missing_directory_is_an_error(tmp_path):
+    with pytest.raises(QueryError) as err:
+        KnowledgeBase(data_dir=tmp_path / "absent", read_only=True)
+    assert err.value.type == "existence_error"
+    assert not (tmp_path / "absent").exists()
