@@ -48,7 +48,24 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--max-body-bytes", type=int, default=1 << 20, help="larger bodies get 413 (default 1 MiB)")
     serve.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
 
+    repl = commands.add_parser("repl", help="the auditor's Prolog top level (read-only)")
+    source = repl.add_mutually_exclusive_group()
+    source.add_argument("--url", help="a running service, e.g. http://127.0.0.1:8000")
+    source.add_argument("--data", help="a data directory, opened read-only")
+    repl.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token (or TRACEKB_TOKEN)")
+
     args = parser.parse_args(argv)
+    if args.command == "repl":
+        from client.repl import main as run_repl
+
+        if args.url and not args.token:
+            print("tracekb: repl --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+            return 2
+        try:
+            return run_repl(args.url, args.token, args.data)
+        except QueryError as exc:
+            print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
+            return 1
     if args.command == "serve":
         from service.server import serve as run_service
 

@@ -81,6 +81,17 @@ def test_booleans_of_data_properties(kb: KnowledgeBase) -> None:
     assert truth(kb, "triple(f1, tracebot:hasTruthValue, true)") == "true"
 
 
+def test_unbound_property_enumerates_every_fact(kb: KnowledgeBase) -> None:
+    kb.tell('[triple(a, tracebot:p, 3.5), triple(a, tracebot:r, "s"), triple(a, tracebot:q, b)]')
+    solutions = kb.ask("triple(a, P, O)")["solutions"]
+    assert sorted(s["P"]["@id"].rsplit("#", 1)[1] for s in solutions) == ["p", "q", "r"]
+    assert {"P": {"@id": TB + "p"}, "O": 3.5} in solutions
+
+
+def test_variables_left_unbound_are_not_part_of_a_solution(kb: KnowledgeBase) -> None:
+    assert kb.ask("findall(O, triple(c, n, O), L)")["solutions"] == [{"L": []}]
+
+
 def test_underscore_variables_are_not_returned(kb: KnowledgeBase) -> None:
     kb.tell("triple(a, p, b)")
     assert kb.ask("triple(_S, p, X)")["solutions"] == [{"X": {"@id": "b"}}]

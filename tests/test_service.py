@@ -2,67 +2,16 @@
 
 from __future__ import annotations
 
-import json
-import os
 import secrets
-import socket
 import sqlite3
 import stat
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
 import pytest
-
-TRACEKB = Path(sys.executable).with_name("tracekb")
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@dataclass
-class Server:
-    url: str
-    process: subprocess.Popen
-    admin: str | None
-
-    def stop(self) -> str:
-        self.process.terminate()
-        try:
-            _, err = self.process.communicate(timeout=20)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            _, err = self.process.communicate()
-        return err
-
-
-def start(*args: str, admin: str | None = None) -> Server:
-    port = free_port()
-    env = {k: v for k, v in os.environ.items() if k != "TRACEKB_ADMIN_TOKEN"}
-    if admin is not None:
-        env["TRACEKB_ADMIN_TOKEN"] = admin
-    process = subprocess.Popen([str(TRACEKB), "serve", "--port", str(port), *args],
-                               env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    url = f"http://127.0.0.1:{port}"
-    deadline = time.monotonic() + 30
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            raise RuntimeError(f"server exited: {process.stderr.read()}")
-        try:
-            if httpx.get(url + "/health", timeout=1).status_code == 200:
-                return Server(url, process, admin)
-        except httpx.TransportError:
-            time.sleep(0.1)
-    process.kill()
-    raise RuntimeError("server did not become ready")
-
+from server import Server, start
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:

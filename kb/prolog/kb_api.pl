@@ -228,8 +228,12 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     ;   Reply = Reply0
     ).
 
+%  A variable the query left unbound (inside findall/3, say) is not
+%  part of the solution, as swipl does not print it either.
+
 solution_json(Values, Dict) :-
-    maplist(value_pair, Values, Pairs),
+    exclude([_=V]>>var(V), Values, Bound),
+    maplist(value_pair, Bound, Pairs),
     dict_pairs(Dict, _, Pairs).
 
 value_pair(Name=Value, Name-J) :-

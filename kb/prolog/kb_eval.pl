@@ -527,6 +527,7 @@ random_char(C) :-
 %  sub-classes.  A decided ground atom yields no residual.
 
 eval_triple(S, Wrapper, O, C, R) :-
+    nonvar(Wrapper),
     property_wrapper(Wrapper),
     !,
     eval_wrapped(Wrapper, S, O, C, R).

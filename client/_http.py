@@ -1,0 +1,66 @@
+"""What the sync and async clients share: request bodies, reply parsing, error mapping."""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+from typing import Any
+
+import httpx
+
+from .errors import CONNECTION_ERROR, TIMEOUT, KBError
+
+#: Transport failures after which the request certainly did not reach the server.
+NOT_SENT = (httpx.ConnectError, httpx.ConnectTimeout, httpx.PoolTimeout, httpx.UnsupportedProtocol)
+
+
+def headers(token: str | None) -> dict[str, str]:
+    out = {"Accept": "application/json", "User-Agent": "tracekb-client"}
+    if token is not None:
+        out["Authorization"] = f"Bearer {token}"
+    return out
+
+
+def tell_body(query: str, reason: str | None) -> dict[str, Any]:
+    body: dict[str, Any] = {"query": query}
+    if reason is not None:
+        body["reason"] = reason
+    return body
+
+
+def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: bool) -> dict[str, Any]:
+    body: dict[str, Any] = {"query": query, "limit": limit, "explain": explain}
+    if isinstance(as_of, dt.datetime):
+        as_of = as_of.astimezone(dt.timezone.utc).isoformat() if as_of.tzinfo else as_of.astimezone().isoformat()
+    if as_of is not None:
+        body["as_of"] = as_of
+    return body
+
+
+def error_from_exception(exc: httpx.RequestError) -> KBError:
+    """A transport failure as a `KBError` with `status=None`."""
+    kind = TIMEOUT if isinstance(exc, httpx.TimeoutException) else CONNECTION_ERROR
+    return KBError(None, kind, f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__)
+
+
+def error_from_response(response: httpx.Response) -> KBError:
+    """A non-2xx reply as a `KBError`, with the server's type and message when it sent them."""
+    try:
+        error = response.json()["error"]
+        return KBError(response.status_code, str(error["type"]), str(error["message"]))
+    except (ValueError, KeyError, TypeError):
+        text = response.text.strip()[:500] or response.reason_phrase
+        return KBError(response.status_code, "http_error", text)
+
+
+def reply(response: httpx.Response) -> dict[str, Any]:
+    """The JSON object of a 2xx reply; anything else raises `KBError`."""
+    if not response.is_success:
+        raise error_from_response(response)
+    try:
+        body = response.json()
+    except json.JSONDecodeError as exc:
+        raise KBError(response.status_code, "http_error", f"reply is not JSON: {exc}") from None
+    if not isinstance(body, dict):
+        raise KBError(response.status_code, "http_error", "reply is not a JSON object")
+    return body

@@ -1,0 +1,156 @@
+"""`AsyncKBClient`: the asyncio twin of `KBClient`, same methods and semantics, awaited."""
+
+from __future__ import annotations
+
+import asyncio
+import datetime as dt
+import time
+from typing import Any
+
+import httpx
+
+from . import _http
+from .errors import KBError
+from .results import AskResult, TellResult, TokenResult
+from .retry import OfflineBackoff, RetryPolicy
+from .sync_client import OutboxArg, log, make_outbox
+from .tracing import AsyncEpisode
+
+
+class AsyncKBClient:
+    """The asyncio client; see `KBClient` for the semantics of every method.
+
+    The outbox is a local SQLite file written synchronously (a few milliseconds at most);
+    everything that touches the network is awaited. Deliveries are serialised by an
+    `asyncio.Lock`, so concurrent tasks cannot reorder the outbox. Use from one event loop.
+    """
+
+    def __init__(self, url: str, token: str | None = None, *, timeout: float = 10.0, retries: int = 2,
+                 backoff: float = 0.1, outbox: OutboxArg = None, offline_retry: float = 1.0,
+                 transport: httpx.AsyncBaseTransport | None = None) -> None:
+        self.url = url
+        self.timeout = timeout
+        self.retry = RetryPolicy(retries=retries, backoff=backoff)
+        self.outbox = make_outbox(outbox, url)
+        self._offline = OfflineBackoff(first=offline_retry)
+        self._lock = asyncio.Lock()
+        self._http = httpx.AsyncClient(base_url=url, headers=_http.headers(token), timeout=timeout,
+                                       transport=transport)
+
+    # -- the contract -------------------------------------------------------------------
+
+    async def _request(self, method: str, path: str, body: dict[str, Any] | None = None, *,
+                       idempotent: bool, retry: RetryPolicy | None = None) -> dict[str, Any]:
+        policy = self.retry if retry is None else retry
+        attempt = 0
+        while True:
+            try:
+                try:
+                    response = await self._http.request(method, path, json=body)
+                except httpx.RequestError as exc:
+                    raise _http.error_from_exception(exc) from exc
+                return _http.reply(response)
+            except KBError as error:
+                sent = not isinstance(error.__cause__, _http.NOT_SENT)
+                if not policy.should_retry(attempt, error, idempotent=idempotent, sent=sent):
+                    raise
+            await asyncio.sleep(policy.delay(attempt))
+            attempt += 1
+
+    async def tell(self, query: str, reason: str | None = None) -> TellResult:
+        """`kb_project(query)`, after delivering the outbox (see `KBClient.tell`)."""
+        return await self._change("/tell", query, reason)
+
+    async def untell(self, query: str, reason: str | None = None) -> TellResult:
+        """`kb_unproject(query)`, after delivering the outbox."""
+        return await self._change("/untell", query, reason)
+
+    async def _change(self, path: str, query: str, reason: str | None) -> TellResult:
+        async with self._lock:
+            if self.outbox.pending():
+                await self._deliver(budget=None)
+            body = await self._request("POST", path, _http.tell_body(query, reason), idempotent=False)
+        return TellResult.from_json(body)
+
+    async def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
+                  explain: bool = False) -> AskResult:
+        """`kb_call(query)` (see `KBClient.ask`)."""
+        body = await self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
+        return AskResult.from_json(body)
+
+    async def health(self) -> dict[str, Any]:
+        """`GET /health`."""
+        return await self._request("GET", "/health", idempotent=True)
+
+    async def create_token(self, name: str, role: str) -> TokenResult:
+        """A new token for `role`; needs an admin token."""
+        body = await self._request("POST", "/tokens", {"name": name, "role": role}, idempotent=False)
+        return TokenResult.from_json(body)
+
+    # -- the outbox -----------------------------------------------------------------------
+
+    def queue(self, query: str, reason: str | None = None, *, kind: str = "tell") -> int:
+        """Store a tell in the outbox without delivering it (synchronous: usable from plain functions)."""
+        return self.outbox.append(kind, query, reason)
+
+    async def record(self, query: str, reason: str | None = None, *, kind: str = "tell") -> bool:
+        """Queue a self-contained tell and deliver the outbox in order; never raises `KBError` (see `KBClient.record`)."""
+        self.queue(query, reason, kind=kind)
+        async with self._lock:
+            if self._offline.waiting():
+                return False
+            try:
+                await self._deliver(budget=self.timeout)
+            except KBError:
+                return False
+            return self.outbox.pending() == 0
+
+    async def flush(self) -> int:
+        """Deliver every queued tell in order; raises `KBError` if the KB is unreachable (see `KBClient.flush`)."""
+        async with self._lock:
+            return await self._deliver(budget=None)
+
+    def pending(self) -> int:
+        """Number of queued, undelivered tells."""
+        return self.outbox.pending()
+
+    async def _deliver(self, budget: float | None) -> int:
+        deadline = None if budget is None else time.monotonic() + budget
+        delivered = 0
+        no_retry = RetryPolicy(retries=0)
+        while entries := self.outbox.peek():
+            for entry in entries:
+                if deadline is not None and time.monotonic() >= deadline:
+                    return delivered
+                try:
+                    await self._request("POST", "/" + entry.kind, _http.tell_body(entry.query, entry.reason),
+                                        idempotent=False, retry=no_retry)
+                except KBError as error:
+                    if error.transient:
+                        self._offline.failed()
+                        raise
+                    log.warning("the KB refused queued %s #%d (%s); kept in outbox.rejected()",
+                                entry.kind, entry.seq, error)
+                    self.outbox.reject(entry, error)
+                    continue
+                self.outbox.remove(entry.seq)
+                delivered += 1
+        self._offline.succeeded()
+        return delivered
+
+    # -- tracing and lifetime -------------------------------------------------------------
+
+    def episode(self, name: str) -> AsyncEpisode:
+        """A traced episode; use as `async with client.episode("sterility-test-42") as ep:`."""
+        return AsyncEpisode(self, name)
+
+    async def aclose(self) -> None:
+        """Close the HTTP connections and the outbox file (queued tells stay in it)."""
+        await self._http.aclose()
+        self.outbox.close()
+
+    async def __aenter__(self) -> AsyncKBClient:
+        return self
+
+    async def __aexit__(self, *exc_info: object) -> None:
+        await self.aclose()

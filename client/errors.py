@@ -1,0 +1,43 @@
+"""The one exception type of the client."""
+
+from __future__ import annotations
+
+#: `KBError.type` when no HTTP reply arrived (refused, reset, DNS, ...).
+CONNECTION_ERROR = "connection_error"
+#: `KBError.type` when the client's own timeout expired.
+TIMEOUT = "timeout"
+
+
+class KBError(Exception):
+    """Any failed call: a non-2xx reply, or no reply at all.
+
+    - `status`: the HTTP status, or `None` when no reply arrived (then `type` is
+      `"connection_error"` or `"timeout"`).
+    - `type`: the server's error type from `{"error": {"type", "message"}}`
+      (`syntax_error`, `existence_error`, `authentication_error`, `permission_error`,
+      `time_limit_exceeded`, ...), or `"http_error"` when the reply had no such body.
+    - `message`: the server's message (or a description of the transport failure).
+    """
+
+    def __init__(self, status: int | None, type: str, message: str) -> None:
+        super().__init__(f"{type}: {message}" if status is None else f"{status} {type}: {message}")
+        self.status = status
+        self.type = type
+        self.message = message
+
+    def __reduce__(self) -> tuple[type[KBError], tuple[int | None, str, str]]:
+        return (type(self), (self.status, self.type, self.message))
+
+    @property
+    def unreachable(self) -> bool:
+        """True when no reply arrived: the KB may be down, the network broken, or slow."""
+        return self.status is None
+
+    @property
+    def transient(self) -> bool:
+        """True when the same request may succeed later without being changed.
+
+        No reply, 5xx, 408 (time limit), 429, and 401/403 (a token an operator can fix).
+        A 400 or 413 is the request's own fault and stays so.
+        """
+        return self.status is None or self.status >= 500 or self.status in (401, 403, 408, 429)

@@ -1,0 +1,133 @@
+"""The auditor's top level, driven through a real pseudo-terminal (pexpect)."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import pexpect
+import pytest
+from server import Server, start
+
+from kb import KnowledgeBase
+
+TRACEKB = str(Path(sys.executable).with_name("tracekb"))
+
+
+@pytest.fixture
+def store(tmp_path: Path) -> tuple[Path, float]:
+    """A data directory with a few facts, one of them untold after time `t`."""
+    data = tmp_path / "data"
+    with KnowledgeBase(data_dir=data) as kb:
+        kb.tell("[triple(a, p, b), triple(a, p, c), triple(tracebot:c1, rdf:type, tracebot:'Canister'),"
+                " is_episode(tracebot:ep1), \\+ triple(a, p, z)]")
+        t = time.time()
+        time.sleep(0.01)
+        kb.untell("triple(a, p, c)")
+    return data, t
+
+
+def spawn(*args: str, home: Path) -> pexpect.spawn:
+    env = dict(os.environ, HOME=str(home), TERM="dumb")
+    child = pexpect.spawn(TRACEKB, ["repl", *args], env=env, encoding="utf-8", timeout=20, dimensions=(40, 160))
+    child.expect(r"\?- ")
+    return child
+
+
+def finish(child: pexpect.spawn) -> None:
+    child.send("\x04")
+    child.expect(pexpect.EOF)
+    child.close()
+    assert child.exitstatus == 0
+
+
+def test_solutions_one_by_one_truth_values_and_commands(store: tuple[Path, float], tmp_path: Path) -> None:
+    data, before_untell = store
+    child = spawn("--data", str(data), home=tmp_path)
+    child.sendline("triple(a, p, X).")
+    child.expect(r"X = b\.")
+    child.expect(r"\?- ")
+    child.sendline(f":as_of {before_untell}")
+    child.expect("asking as of")
+    child.sendline("triple(a, p, X).")
+    child.expect("X = b ")
+    child.send(";")
+    child.expect(r"X = c\.")
+    child.sendline(":as_of now")
+    child.expect("asking about now")
+    child.sendline("triple(a, p, q).")
+    child.expect(r"unknown\.")
+    child.sendline(":why")
+    child.expect(r"missing\s+triple\(a, p, q\)")
+    child.sendline("triple(a, p, z).")
+    child.expect(r"false\.")
+    child.sendline(":why")
+    child.expect(r"refuted by\s+\\\+ triple\(a, p, z\)")
+    child.sendline("triple(tracebot:c1, rdf:type, C).")
+    child.expect(r"C = tracebot:'Canister'\.")
+    child.sendline(":neems")
+    child.expect(r"E = tracebot:ep1\.")
+    child.sendline("triple(a,")
+    child.expect(r"\|    ")
+    child.sendline("p, b).")
+    child.expect(r"true\.")
+    child.sendline("shell(ls).")
+    child.expect("ERROR: existence_error")
+    child.sendline(":help")
+    child.expect(":as_of TIME")
+    finish(child)
+    assert "triple(a, p, X)." in (tmp_path / ".tracekb_history").read_text()
+
+
+def test_stopping_after_the_first_solution(store: tuple[Path, float], tmp_path: Path) -> None:
+    data, before_untell = store
+    child = spawn("--data", str(data), home=tmp_path)
+    child.sendline(f":as_of {before_untell}")
+    child.sendline("triple(a, p, X).")
+    child.expect("X = b ")
+    child.send("\r")
+    child.expect(r"\.\s+\?- ")
+    finish(child)
+
+
+def test_completion_of_prefixes_and_ontology_names(store: tuple[Path, float], tmp_path: Path) -> None:
+    data, _ = store
+    with KnowledgeBase(data_dir=data) as kb:
+        kb.tell("triple(tracebot:'Canister', rdf:type, owl:'Class')")
+    child = spawn("--data", str(data), home=tmp_path)
+    # Without completion this would ask is_class(tracebot:Can), which is false.
+    child.send("is_class(tracebot:Can")
+    time.sleep(0.3)
+    child.send("\t")
+    time.sleep(0.3)
+    child.sendline(").")
+    child.expect(r"true\.")
+    finish(child)
+
+
+def test_a_running_service_through_its_http_api(tmp_path: Path) -> None:
+    admin = secrets.token_urlsafe(16)
+    srv: Server = start("--memory", admin=admin)
+    try:
+        headers = {"Authorization": f"Bearer {admin}"}
+        httpx.post(srv.url + "/tell", json={"query": "triple(robot, holds, canister)"}, headers=headers)
+        auditor = httpx.post(srv.url + "/tokens", json={"name": "inspector", "role": "auditor"},
+                             headers=headers).json()["token"]
+        child = spawn("--url", srv.url, "--token", auditor, home=tmp_path)
+        child.sendline("triple(robot, holds, X).")
+        child.expect(r"X = canister\.")
+        finish(child)
+    finally:
+        srv.stop()
+
+
+def test_the_top_level_refuses_a_missing_directory(tmp_path: Path) -> None:
+    child = pexpect.spawn(TRACEKB, ["repl", "--data", str(tmp_path / "absent")], encoding="utf-8", timeout=20)
+    child.expect("existence_error")
+    child.expect(pexpect.EOF)
+    child.close()
+    assert child.exitstatus == 1
