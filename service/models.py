@@ -14,12 +14,12 @@ class _Body(BaseModel):
 
 
 class TellRequest(_Body):
-    query: str = Field(description="A kb_project (or kb_unproject) goal, with or without the wrapper.")
+    query: str = Field(min_length=1, description="A kb_project (or kb_unproject) goal, with or without the wrapper.")
     reason: str | None = Field(default=None, description="Why the change is made; journaled.")
 
 
 class AskRequest(_Body):
-    query: str = Field(description="A kb_call goal, with or without the wrapper.")
+    query: str = Field(min_length=1, description="A kb_call goal, with or without the wrapper.")
     limit: int = Field(default=100, ge=0, le=100_000, description="At most this many distinct solutions.")
     as_of: float | str | None = Field(
         default=None, description="Answer as the knowledge base knew it then: Unix seconds or RFC 3339."
