@@ -12,6 +12,7 @@ until the commit is done; a commit that fails reverts the batch in Prolog.
 from __future__ import annotations
 
 import hashlib
+import logging
 import os
 import re
 import sqlite3
@@ -27,6 +28,8 @@ from . import prolog_text, rdf
 from .bridge import PrologBridge
 from .errors import QueryError
 from .journal import Entry, Journal
+
+log = logging.getLogger("tracekb.kb")
 
 SNAPSHOT_NAME = "snapshot.kbs"
 SNAPSHOT_DIGEST_NAME = "snapshot.kbs.sha256"
@@ -193,14 +196,16 @@ class KnowledgeBase:
         digest = rdf.file_digest(data)
         if self._reply(self._bridge.request(f"ontology_loaded({prolog_text.atom(digest)})"))["loaded"]:
             return {"ok": True, "tx": None, "changes": 0}
-        terms = rdf.load_terms(data, file)
+        terms, warnings = rdf.load_terms(data, file)
+        for warning in warnings:
+            log.warning("%s: %s", file.name, warning)
         with self._commit_lock, self._bridge_locked():
             tx_time = self._next_time()
             request = f"load({prolog_text.number(tx_time)}, {prolog_text.atom(digest)})"
             reply = self._reply(self._bridge.request(request, terms))
             entry = Entry(self._seq + 1, tx_time, actor, "load", f"ontology sha256:{digest}", str(file), reply["changes"])
             self._commit_or_revert([entry])
-            return {"ok": True, "tx": entry.seq, "changes": reply["count"]}
+            return {"ok": True, "tx": entry.seq, "changes": reply["count"], "warnings": warnings}
 
     def record(self, op: str, actor: str, detail: str, reason: str | None = None) -> int:
         """Journals an event that changes no fact (a token created, a failed login).

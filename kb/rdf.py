@@ -8,7 +8,7 @@ from pathlib import Path
 import rdflib
 from rdflib.term import BNode, Literal, URIRef
 
-from . import prolog_text
+from . import prolog_text, swrl
 from .errors import QueryError
 
 _FORMATS = {
@@ -28,10 +28,11 @@ def file_digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def load_terms(data: bytes, path: Path) -> str:
-    """Parses an ontology file's bytes; returns the Prolog text of its triples.
+def load_terms(data: bytes, path: Path) -> tuple[str, list[str]]:
+    """Parses an ontology file's bytes; returns the Prolog text of its content and warnings.
 
-    The text is a list of `prefix(P, NS)` and `t(S, P, O)` terms.  Blank
+    The text is a list of `prefix(P, NS)`, `t(S, P, O)`, `rule(Label, Head,
+    Body)` and `definition(Class, Expression)` terms (see `kb.swrl`).  Blank
     nodes are named after the file's digest, so they do not collide with
     those of other files.
     """
@@ -60,7 +61,10 @@ def load_terms(data: bytes, path: Path) -> str:
         if p and p not in _RESERVED
     ]
     items += [f"t({term(s)},{term(p)},{term(o)})" for s, p, o in graph]
-    return "[" + ",".join(items) + "]"
+    rules, warnings = swrl.rules(graph, term)
+    items += rules
+    items += swrl.definitions(graph, term)
+    return "[" + ",".join(items) + "]", warnings
 
 
 _RESERVED = {"rdf", "rdfs", "owl", "xsd", "dul", "soma", "tracebot", "xml", "brick", "csvw",

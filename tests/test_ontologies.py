@@ -11,6 +11,7 @@ from kb import KnowledgeBase
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "ontologies" / "external"
 
 SOMA = EXTERNAL / "soma" / "SOMA.owl"
+TRACEBOT = EXTERNAL / "tracebot-naivphys4rp" / "TraceBotOntology.owl"
 DUL = EXTERNAL / "soma" / "DUL.owl"
 
 pytestmark = pytest.mark.skipif(
@@ -37,3 +38,16 @@ def test_reloading_the_same_ontology_adds_nothing(data_dir) -> None:
     with KnowledgeBase(data_dir=data_dir, ontologies=[DUL]) as kb:
         again = kb.statistics()
     assert again["facts"] == first["facts"] and again["tx"] == first["tx"]
+
+
+@pytest.mark.skipif(not TRACEBOT.is_file(), reason=f"{TRACEBOT} not found")
+def test_tracebot_swrl_rules_and_class_definitions_are_stored_and_replayed(data_dir) -> None:
+    with KnowledgeBase(data_dir=data_dir, ontologies=[TRACEBOT]) as kb:
+        labels = sorted({s["L"] for s in kb.ask("swrl_rule(L, _, _)")["solutions"]})
+        assert labels == ["Affordance:Graspability", "PostCondition:Grab", "Precondition:Grab"]
+        feasible = kb.ask('swrl_rule("Precondition:Grab", triple(A, tracebot:is_feasible, V), B)')
+        assert feasible["truth"] == "true" and feasible["solutions"][0]["V"] is True
+        assert kb.ask("class_definition(tracebot:'ContainsNoGraspedObject', E)")["truth"] == "true"
+    (data_dir / "snapshot.kbs").unlink()
+    with KnowledgeBase(data_dir=data_dir, ontologies=[TRACEBOT]) as kb:
+        assert len(kb.ask("swrl_rule(L, H, _)")["solutions"]) == 7

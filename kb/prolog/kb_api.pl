@@ -29,8 +29,9 @@ Requests:
     AsOf is `none` or a transaction time.
   - tell(Op, Tx, TimeLimit): Op is `project` or `unproject`; replies
     the bindings and the concrete changes (term text) for the journal.
-  - load(Tx, Digest): payload is a list of `t(S,P,O)` and `prefix(P,NS)`
-    terms, the content of the ontology file with SHA-256 Digest.
+  - load(Tx, Digest): payload is a list of `t(S,P,O)`, `prefix(P,NS)`,
+    `rule(Label, Head, Body)` and `definition(Class, Expression)` terms,
+    the content of the ontology file with SHA-256 Digest.
   - ontology_loaded(Digest): whether that file has been told already.
   - replay: payload is a list of `tx(Time, Changes)`.
   - undo(Tx): payload is the change list of a transaction to revert.
@@ -63,12 +64,14 @@ handle(ontology_loaded(Digest), _, _{loaded: Loaded}) :-
     (   ontology_loaded(Digest) -> Loaded = true ; Loaded = false ).
 handle(load(Tx, Digest), Text, _{changes: ChangesText, count: N}) :-
     term_string(Items, Text, [module(kb_syntax)]),
-    partition([I]>>(I = prefix(_, _)), Items, Prefixes0, Triples),
+    partition([I]>>(I = prefix(_, _)), Items, Prefixes0, Others),
+    partition([I]>>(I = t(_, _, _)), Others, Triples, Terminology0),
     include(register_new_prefix, Prefixes0, Prefixes),
     new_ctx(now, Tx, cover(Tx, Tx), Ctx),
     load_triples(Triples, Tx, Ctx, Changes0),
-    apply_changes(Tx, [ontology(Digest)]),
-    append([Prefixes, Changes0, [ontology(Digest)]], Changes),
+    maplist(expand_term_iris, Terminology0, Terminology),
+    apply_changes(Tx, [ontology(Digest)|Terminology]),
+    append([Prefixes, Changes0, [ontology(Digest)|Terminology]], Changes),
     length(Changes, N),
     changes_text(Changes, ChangesText).
 handle(replay, Text, _{replayed: N}) :-

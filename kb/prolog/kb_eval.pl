@@ -768,6 +768,8 @@ terminology_goal(has_inverse_property(_, _)).
 terminology_goal(has_equivalent_class(_, _)).
 terminology_goal(same_as(_, _)).
 terminology_goal(disjoint_with(_, _)).
+terminology_goal(swrl_rule(_, _, _)).
+terminology_goal(class_definition(_, _)).
 
 eval_terminology(G, C, R) :-
     ctx_view(C, View),
@@ -778,6 +780,8 @@ eval_terminology(G, C, R) :-
     ).
 
 terminology(subclass_of(A, B), V) :- subclass_of(A, B, V).
+terminology(swrl_rule(L, H, B), _) :- swrl_rule(L, H, B).
+terminology(class_definition(C, E), _) :- class_definition(C, E).
 terminology(subproperty_of(A, B), V) :- subproperty_of(A, B, V).
 terminology(is_a(X, C), V) :-
     (   nonvar(X), is_class_in(X, V)

@@ -11,6 +11,8 @@
             clear_store/0,
             terminology_generation/1, % -Generation
             ontology_loaded/1,        % ?Digest
+            swrl_rule/3,              % ?Label, ?Head, ?Body
+            class_definition/2,       % ?Class, ?Expression
             store_statistics/1        % -Dict
           ]).
 :- use_module(library(lists)).
@@ -50,7 +52,9 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     neg/4,
     closure/3,
     ended/7,
-    ontology_loaded/1.               % SHA-256 of an ontology file told
+    ontology_loaded/1,               % SHA-256 of an ontology file told
+    rule_/3,                         % Label, Head, Body (SWRL, from ontology files)
+    definition_/2.                   % Class, equivalent class expression
 
 %! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
 %
@@ -102,6 +106,19 @@ scope(Since, Until, Scope) :-
     ;   Scope = Since-Until
     ).
 
+%! swrl_rule(?Label, ?Head, ?Body) is nondet.
+%
+%  The SWRL rules of the loaded ontologies (kb/swrl.py writes them).
+%  Stored and journaled; their evaluation is the reasoning layer's.
+
+swrl_rule(Label, Head, Body) :-
+    rule_(Label, Head, Body).
+
+%! class_definition(?Class, ?Expression) is nondet.
+
+class_definition(Class, Expression) :-
+    definition_(Class, Expression).
+
 %! view(+AsOf, -View) is det.
 %
 %  The view for an as-of time in Unix seconds, or `none` for now.
@@ -127,7 +144,9 @@ current_record(Kind, S, P, O, Since, Until, Told) :-
 %    - end(Kind, S, P, O, Since, Until, Told): ends the belief in the
 %      current record told at Told (µs);
 %    - prefix(Prefix, Namespace);
-%    - ontology(Digest): the file with this SHA-256 has been told.
+%    - ontology(Digest): the file with this SHA-256 has been told;
+%    - rule(Label, Head, Body), definition(Class, Expression): a SWRL rule
+%      and an equivalent class expression of an ontology file.
 %
 %  The same list replays the transaction from the journal, so nothing in
 %  it depends on the clock or on random numbers.
@@ -156,6 +175,10 @@ apply_change(_, prefix(Prefix, NS)) :-
     add_prefix(Prefix, NS).
 apply_change(_, ontology(Digest)) :-
     assertz(ontology_loaded(Digest)).
+apply_change(_, rule(Label, Head, Body)) :-
+    assertz(rule_(Label, Head, Body)).
+apply_change(_, definition(Class, Expression)) :-
+    assertz(definition_(Class, Expression)).
 
 %! undo_changes(+TxTime, +Changes) is det.
 %
@@ -182,6 +205,10 @@ undo_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
 undo_change(_, prefix(_, _)).
 undo_change(_, ontology(Digest)) :-
     retractall(ontology_loaded(Digest)).
+undo_change(_, rule(Label, Head, Body)) :-
+    ignore(retract(rule_(Label, Head, Body))).
+undo_change(_, definition(Class, Expression)) :-
+    ignore(retract(definition_(Class, Expression))).
 
 %! terminology_generation(-Generation) is det.
 %
@@ -208,7 +235,9 @@ clear_store :-
     retractall(neg(_,_,_,_)),
     retractall(closure(_,_,_)),
     retractall(ended(_,_,_,_,_,_,_)),
-    retractall(ontology_loaded(_)).
+    retractall(ontology_loaded(_)),
+    retractall(rule_(_, _, _)),
+    retractall(definition_(_, _)).
 
 %! save_snapshot(+File, +Position) is det.
 %
@@ -231,6 +260,8 @@ write_snapshot(Out, Position) :-
     forall(chunk(closure(_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ended(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ontology_loaded(_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(rule_(_, _, _), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(definition_(_, _), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
 chunk(Template, Chunk) :-
