@@ -24,6 +24,7 @@ from prompt_toolkit.completion import Completer, Completion
 from prompt_toolkit.history import FileHistory
 from rich.console import Console
 
+from . import values
 from .values import IRI, Term, TypedLiteral, from_json
 
 PREFIXES = {
@@ -60,9 +61,10 @@ def compact(iri: str) -> str:
 
 
 def quote_atom(text: str) -> str:
+    """text as Prolog writes an atom: bare when it can be, quoted otherwise."""
     if text and text[0].islower() and all(c.isalnum() or c == "_" for c in text):
         return text
-    return "'" + text.replace("\\", "\\\\").replace("'", "\\'") + "'"
+    return values.atom(text)
 
 
 def show(value: Any) -> str:
@@ -76,7 +78,7 @@ def show(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        return values.string(value)
     if isinstance(value, list):
         return "[" + ", ".join(show(v) for v in value) + "]"
     return repr(value)
