@@ -274,6 +274,16 @@ item_json(naf(G, T), _{naf: Text, truth: TT}) :- !,
     atom_string(T, TT).
 item_json(event_interval(E, B, U), _{event: JE, interval: V}) :- !,
     value_json(E, JE), interval_json(B, U, V).
+item_json(rule(definition(Class)), _{definition: J}) :- !,
+    value_json(Class, J).
+item_json(rule(Label), _{rule: Label}) :- !.
+item_json(rule(Label, Inner), J) :- !,
+    item_json(Inner, J0),
+    J = J0.put(rule, Label).
+item_json(undecided(P), _{undecided: J}) :- !,
+    value_json(P, J).
+item_json(completed(P), _{completed: J}) :- !,
+    value_json(P, J).
 item_json(Item, _{item: Text}) :-
     term_text(Item, Text).
 
@@ -292,9 +302,12 @@ time_json(T, T).
 
 %  Atoms in explanation texts are written with their prefixes.
 
-term_text(T, Text) :-
-    (   acyclic_term(T)
-    ->  compact(T, C),
+term_text(T0, Text) :-
+    (   acyclic_term(T0)
+    ->  copy_term(T0, T),
+        term_variables(T, Free),
+        maplist(=('$VAR'('_')), Free),
+        compact(T, C),
         format(string(Text), "~W", [C, [quoted(true), portray(false),
                                          numbervars(true), spacing(next_argument),
                                          module(kb_syntax)]])

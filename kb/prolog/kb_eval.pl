@@ -208,8 +208,9 @@ unknown_goal(G) :-
     ;   type_error(callable, G)
     ).
 
-%  Kleene conjunction.  A false first part decides; an unknown one is
-%  only worth following while no true solution is known.
+%  Kleene conjunction.  A false first part decides; after an unknown one
+%  the rest only matters if it is false, so it is asked once, as a closed
+%  formula, and only while no true solution is known.
 
 eval_and(r(false, I, S), _, _, r(false, I, S)) :- !.
 eval_and(r(true, IA, SA), B, C, R) :-
@@ -219,11 +220,13 @@ eval_and(r(true, IA, SA), B, C, R) :-
 eval_and(r(unknown, _, SA), B, C, r(T, I, S)) :-
     \+ found(C),
     tolerant(C, C1),
-    eval(B, C1, RB),
-    RB = r(TB, IB, SB),
+    exists_truth(B, C1, TB, SB),
+    universal(I),
     (   TB == false
-    ->  T = false, I = IB, S = SB
-    ;   T = unknown, universal(I), append(SA, SB, S)
+    ->  T = false, S = SB
+    ;   TB == unknown
+    ->  T = unknown, append(SA, SB, S)
+    ;   T = unknown, S = SA
     ).
 
 and_true(r(false, I, S), _, _, r(false, I, S)) :- !.
@@ -405,6 +408,8 @@ kb_atom(new_iri(_, _)).
 kb_atom(occurs(_)).
 kb_atom(event_interval(_, _, _)).
 kb_atom(rdf_list(_, _)).
+kb_atom(builtin(_, _)).
+kb_atom(G) :- verification(G, _, _).
 kb_atom(G) :- terminology_goal(G).
 kb_atom(G) :- allen_relation(G).
 kb_atom(G) :- model_head(G).
@@ -419,6 +424,10 @@ eval_atom(holds(S, P, O), C, R) :-
 eval_atom(holds(S, P, O), C, R) :-
     !,
     eval_triple(S, P, O, C, R).
+eval_atom(has_type(X, Class), C, R) :-
+    compound(Class),
+    !,
+    eval_class(X, Class, C, R).
 eval_atom(has_type(X, Class), C, R) :-
     !,
     iri(rdf:type, Type),
@@ -437,6 +446,14 @@ eval_atom(occurs(E), C, R) :-
 eval_atom(event_interval(E, S, U), C, R) :-
     !,
     eval_event_interval(E, S, U, C, R).
+eval_atom(builtin(Name, Args), C, R) :-
+    !,
+    swrl_builtin(Name, Args, Goal),
+    builtin_result(Goal, C, R).
+eval_atom(G, C, R) :-
+    verification(G, Thing, Property),
+    !,
+    eval_defined(Thing, Property, C, R).
 eval_atom(rdf_list(L, Xs), C, R) :-
     !,
     ctx_view(C, View),
@@ -490,6 +507,99 @@ eval_in_unit(S, P, Factor, V, C, R) :-
     ;   true
     ).
 
+%  The verification predicates are defined heads: true when a rule body
+%  (or a told fact) says true, false when told false or when every rule
+%  body for the head is false, unknown otherwise.
+
+verification(is_feasible(A), A, tracebot:is_feasible).
+verification(is_successful(A), A, tracebot:is_successful).
+verification(is_functional(E), E, tracebot:is_functional).
+
+eval_defined(Thing, Property0, C, r(T, I, Support)) :-
+    iri(Property0, P),
+    xsd(boolean, Bool),
+    universal(I),
+    (   triple_true(Thing, P, true^^Bool, C, r(true, _, S))
+    ->  T = true, Support = S
+    ;   triple_true(Thing, P, false^^Bool, C, r(true, _, S))
+    ->  T = false, Support = S
+    ;   triple_false(Thing, P, true^^Bool, C, r(false, _, S))
+    ->  T = false, Support = S
+    ;   findall(Label-R, limit(50, rule_result(Thing, P, true^^Bool, C, Label, R)), Results),
+        completed(Results, P, T, Support)
+    ).
+
+%  The rule results decide a defined head: true if one body is true,
+%  false if there are rules and every body is false, else unknown with
+%  what the bodies miss.
+
+completed(Results, _, true, [rule(Label)|S]) :-
+    member(Label-r(true, _, S), Results),
+    !.
+completed(Results, P, false, [completed(P)|Support]) :-
+    Results \== [],
+    forall(member(_-r(T, _, _), Results), T == false),
+    !,
+    findall(rule(L, S), member(L-r(_, _, S), Results), Support).
+completed(Results, P, unknown, [undecided(P)|Missing]) :-
+    findall(rule(L, M), ( member(L-r(unknown, _, S), Results),
+                          member(M, S), M = missing(_) ), Missing0),
+    list_to_set(Missing0, Missing).
+
+%  SWRL built-ins (swrlb:) as closed-world Prolog goals.
+
+swrl_builtin(equal, [A, B], same_literal(A, B)).
+swrl_builtin(notEqual, [A, B], \+ same_literal(A, B)).
+swrl_builtin(lessThan, [A, B], numeric_compare(<, A, B)).
+swrl_builtin(lessThanOrEqual, [A, B], numeric_compare(=<, A, B)).
+swrl_builtin(greaterThan, [A, B], numeric_compare(>, A, B)).
+swrl_builtin(greaterThanOrEqual, [A, B], numeric_compare(>=, A, B)).
+swrl_builtin(add, [R, A, B], arith(R, A + B)).
+swrl_builtin(subtract, [R, A, B], arith(R, A - B)).
+swrl_builtin(multiply, [R, A, B], arith(R, A * B)).
+swrl_builtin(divide, [R, A, B], arith(R, A / B)).
+swrl_builtin(mod, [R, A, B], arith(R, A mod B)).
+swrl_builtin(pow, [R, A, B], arith(R, A ** B)).
+swrl_builtin(abs, [R, A], arith(R, abs(A))).
+swrl_builtin(booleanNot, [R, A], boolean_not(R, A)).
+swrl_builtin(stringConcat, [R|Parts], text_concat(Parts, R)).
+swrl_builtin(stringLength, [N, S], text_length(S, N)).
+swrl_builtin(upperCase, [R, S], text_case(upper, S, R)).
+swrl_builtin(lowerCase, [R, S], text_case(lower, S, R)).
+swrl_builtin(contains, [S, T], text_contains(S, T)).
+swrl_builtin(startsWith, [S, T], text_starts(S, T)).
+swrl_builtin(endsWith, [S, T], text_ends(S, T)).
+swrl_builtin(Name, Args, _) :-
+    length(Args, N),
+    existence_error(swrl_builtin, Name/N).
+
+%  Helpers the built-ins call; numbers compare by value, text by content.
+
+same_literal(A, B) :- same_value(A, B), !.
+same_literal(A, B) :- text_of(A, T), text_of(B, T).
+numeric_compare(Op, A, B) :-
+    literal_value(A, VA), literal_value(B, VB),
+    Goal =.. [Op, VA, VB], call(Goal).
+arith(R, Expression0) :-
+    Expression0 =.. [Op|Args0],
+    maplist(literal_value, Args0, Args),
+    Expression =.. [Op|Args],
+    V is Expression,
+    (   var(R) -> R = V ; literal_value(R, RV), RV =:= V ).
+boolean_not(R, A) :-
+    xsd(boolean, T),
+    (   A == true^^T -> R = false^^T ; A == false^^T -> R = true^^T ).
+text_of(X, T) :- string(X), !, T = X.
+text_of(X^^_, T) :- atomic(X), !, atom_string(X, T).
+text_of(X, T) :- atom(X), atom_string(X, T).
+text_concat(Parts, R) :- maplist(text_of, Parts, Ts), atomics_to_string(Ts, R).
+text_length(S, N) :- text_of(S, T), string_length(T, N).
+text_case(upper, S, R) :- text_of(S, T), string_upper(T, R).
+text_case(lower, S, R) :- text_of(S, T), string_lower(T, R).
+text_contains(S, T) :- text_of(S, A), text_of(T, B), sub_string(A, _, _, _, B), !.
+text_starts(S, T) :- text_of(S, A), text_of(T, B), string_concat(B, _, A), !.
+text_ends(S, T) :- text_of(S, A), text_of(T, B), string_concat(_, B, A), !.
+
 %! new_iri_for(+Class, -IRI) is det.
 %
 %  A fresh IRI in Class's namespace, named after Class, as KnowRob's
@@ -538,17 +648,23 @@ eval_triple(S, P, O0, C, R) :-
     (   ground(S-P-O)
     ->  (   triple_true(S, P, O, C, R)
         *-> true
+        ;   once(derived_true(S, P, O, C, R))
+        ->  true
         ;   triple_false(S, P, O, C, R)
         *-> true
         ;   triple_residual(S, P, O0, C, R)
         )
     ;   (   triple_true(S, P, O, C, R)
+        ;   derived_true(S, P, O, C, R)
         ;   \+ found(C),
             (   triple_false(S, P, O, C, R)
             ;   triple_residual(S, P, O0, C, R)
             )
         )
     ).
+
+derived_true(S, P, O, C, r(true, I, [rule(Label)|Support])) :-
+    derived(S, P, O, C, Label, r(true, I, Support)).
 
 %  Property wrappers, as in KnowRob: transitive(P) follows chains of P,
 %  reflexive(P) adds S itself, include_parents(P) adds the super-classes
@@ -747,8 +863,151 @@ triple_residual(S, P, O, C, R) :-
     (   nonvar(S), nonvar(P),
         closed_in_scope(S, P, C, Si, Un, TF)
     ->  R = r(false, I, [closure(S, P, Si, Un, TF)])
-    ;   R = r(unknown, I, [missing(triple(S, P, O))])
+    ;   rule_gaps(S, P, O, C, Gaps),
+        R = r(unknown, I, [missing(triple(S, P, O))|Gaps])
     ).
+
+%  Rules and class definitions, evaluated backward against the current
+%  scope (QUERY_LANGUAGE.md section 6).  Rules for the sub-classes of a
+%  class count for it; definitions only for the class itself, since
+%  trying the definition of every sub-class would make each type question
+%  walk the ontology.  A derived fact is true when a
+%  rule body is; a body that is not decided explains an unknown head.
+%  A derivation never re-enters an atom it is deriving and nests at most
+%  eight deep, so recursive rules and cyclic definitions terminate.
+
+derived(S, P, O, C, Label, R) :-
+    atom(P),
+    iri(rdf:type, P),
+    atom(O),
+    !,
+    (   rule_for(P, _, _, _, _) -> true ; class_definition(_, _) -> true ),
+    ctx_view(C, View),
+    subclass_of(O1, O, View),
+    (   rule_result(S, P, O1, C, Label, R)
+    ;   O1 == O,
+        nonvar(S),
+        class_definition(O, Expression),
+        Label = definition(O),
+        nested(S-P-O, eval_class(S, Expression, C, R))
+    ).
+derived(S, P, O, C, Label, R) :-
+    atom(P),
+    rule_result(S, P, O, C, Label, R).
+
+rule_result(S, P, O, C, Label, R) :-
+    rule_for(P, Label, S, O, Body0),
+    order_body(Body0, [], Body),
+    fresh(C, C1),
+    nested(S-P-O, eval(Body, C1, R)).
+
+%  order_body(+Goals, +BoundVars, -Ordered): the goals whose subject (or
+%  object) is known go first, so a body is walked from what the head
+%  binds instead of enumerating every fact of its first atom.
+
+order_body([], _, []) :- !.
+order_body(Goals, Bound, [Best|Ordered]) :-
+    foldl(better_goal(Bound), Goals, none-(-1), Best-_),
+    selectchk(Best, Goals, Rest),
+    term_variables(Best, Vars),
+    append(Vars, Bound, Bound1),
+    order_body(Rest, Bound1, Ordered).
+
+better_goal(Bound, Goal, Best0-Score0, Best-Score) :-
+    goal_score(Goal, Bound, Score1),
+    (   Score1 > Score0 -> Best-Score = Goal-Score1 ; Best-Score = Best0-Score0 ).
+
+goal_score(triple(S, _, O), Bound, Score) :- !,
+    known(S, Bound, KS),
+    known(O, Bound, KO),
+    Score is 2 * KS + KO.
+goal_score(has_type(X, Class), Bound, Score) :- !,
+    known(X, Bound, KX),
+    (   atom(Class) -> Score is 2 * KX ; Score is 2 * KX - 1 ).
+goal_score(builtin(_, Args), Bound, Score) :- !,
+    (   known(Args, Bound, 1) -> Score = 3 ; Score = -1 ).
+goal_score(_, _, 0).
+
+known(T, Bound, K) :-
+    (   term_variables(T, Vs), forall(member(V, Vs), ( member(B, Bound), B == V )) -> K = 1 ; K = 0 ).
+
+%  nested(+Atom, :Goal) runs Goal to derive Atom unless a variant of Atom
+%  is being derived already (a cycle) or eight derivations are open.
+
+nested(Atom, Goal) :-
+    (   nb_current(kb_deriving, Open0), is_list(Open0) -> true ; Open0 = [] ),
+    length(Open0, Depth),
+    Depth < 8,
+    \+ ( member(Active, Open0), Active =@= Atom ),
+    b_setval(kb_deriving, [Atom|Open0]),
+    call(Goal).
+
+%  Only the outermost residual collects what rule bodies miss: doing it
+%  inside derivations would re-derive at every level.
+
+rule_gaps(S, P, O, C, Gaps) :-
+    (   \+ ( nb_current(kb_deriving, Open), Open = [_|_] ),
+        atom(P), ( rule_for(P, _, _, _, _) -> true ; iri(rdf:type, P), atom(O), class_definition(_, _) )
+    ->  findall(rule(Label, Missing),
+                limit(20, ( derived(S, P, O, C, Label, r(unknown, _, Support)),
+                            member(Missing, Support),
+                            Missing = missing(_) )),
+                Gaps0),
+        list_to_set(Gaps0, Gaps)
+    ;   Gaps = []
+    ).
+
+%! eval_class(?X, +Expression, +Ctx, -Result) is nondet.
+%
+%  Membership of X in a class expression, three-valued.
+
+eval_class(X, Class, C, R) :-
+    atom(Class),
+    !,
+    iri(rdf:type, Type),
+    eval_triple(X, Type, Class, C, R).
+eval_class(X, and(Cs), C, R) :-
+    !,
+    maplist([Ci, has_type(X, Ci)]>>true, Cs, Goals),
+    eval(Goals, C, R).
+eval_class(X, or(Cs), C, R) :-
+    !,
+    member(Ci, Cs),
+    eval(has_type(X, Ci), C, R).
+eval_class(X, not(Class), C, R) :-
+    !,
+    eval(\+ has_type(X, Class), C, R).
+eval_class(X, some(P, Class), C, R) :-
+    !,
+    eval((triple(X, P, Y), has_type(Y, Class)), C, R).
+eval_class(X, value(P, V), C, R) :-
+    !,
+    eval(triple(X, P, V), C, R).
+eval_class(X, only(P, Class), C, R) :-
+    !,
+    eval(forall(triple(X, P, Y), has_type(Y, Class)), C, R).
+eval_class(X, Cardinality, C, r(T, I, Support)) :-
+    cardinality(Cardinality, Min, Max, P, Class),
+    !,
+    universal(I),
+    findall(Y, eval((triple(X, P, Y), has_type(Y, Class)), C, r(true, _, _)), Ys0),
+    sort(Ys0, Ys),
+    length(Ys, N),
+    (   nonvar(X), closed_in_scope(X, P, C, _, _, _) -> Closed = true ; Closed = false ),
+    cardinality_truth(N, Min, Max, Closed, T),
+    Support = [cardinality(X, P, N)].
+eval_class(_, Expression, _, _) :-
+    domain_error(class_expression, Expression).
+
+cardinality(min(N, P, C), N, inf, P, C).
+cardinality(max(N, P, C), 0, N, P, C).
+cardinality(exactly(N, P, C), N, N, P, C).
+
+cardinality_truth(N, _, Max, _, false) :- Max \== inf, N > Max, !.
+cardinality_truth(N, Min, Max, _, true) :- N >= Min, Max == inf, !.
+cardinality_truth(N, Min, Max, true, true) :- N >= Min, N =< Max, !.
+cardinality_truth(N, Min, _, true, false) :- N < Min, !.
+cardinality_truth(_, _, _, _, unknown).
 
 %  Terminology is about entailment: two-valued.
 

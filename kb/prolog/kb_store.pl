@@ -12,6 +12,7 @@
             terminology_generation/1, % -Generation
             ontology_loaded/1,        % ?Digest
             swrl_rule/3,              % ?Label, ?Head, ?Body
+            rule_for/5,               % ?P, -Label, ?S, ?O, -Body
             class_definition/2,       % ?Class, ?Expression
             store_statistics/1        % -Dict
           ]).
@@ -53,7 +54,7 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     closure/3,
     ended/7,
     ontology_loaded/1,               % SHA-256 of an ontology file told
-    rule_/3,                         % Label, Head, Body (SWRL, from ontology files)
+    rule_/4,                         % P, Label, Head, Body (SWRL, from ontology files)
     definition_/2.                   % Class, equivalent class expression
 
 %! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
@@ -112,7 +113,15 @@ scope(Since, Until, Scope) :-
 %  Stored and journaled; their evaluation is the reasoning layer's.
 
 swrl_rule(Label, Head, Body) :-
-    rule_(Label, Head, Body).
+    rule_(_, Label, Head, Body).
+
+%! rule_for(?P, -Label, ?S, ?O, -Body) is nondet.
+%
+%  A fresh copy of a rule whose head is triple(S, P, O); first-argument
+%  indexing on P makes properties without rules cost one failed lookup.
+
+rule_for(P, Label, S, O, Body) :-
+    rule_(P, Label, triple(S, P, O), Body).
 
 %! class_definition(?Class, ?Expression) is nondet.
 
@@ -176,7 +185,8 @@ apply_change(_, prefix(Prefix, NS)) :-
 apply_change(_, ontology(Digest)) :-
     assertz(ontology_loaded(Digest)).
 apply_change(_, rule(Label, Head, Body)) :-
-    assertz(rule_(Label, Head, Body)).
+    Head = triple(_, P, _),
+    assertz(rule_(P, Label, Head, Body)).
 apply_change(_, definition(Class, Expression)) :-
     assertz(definition_(Class, Expression)).
 
@@ -206,7 +216,7 @@ undo_change(_, prefix(_, _)).
 undo_change(_, ontology(Digest)) :-
     retractall(ontology_loaded(Digest)).
 undo_change(_, rule(Label, Head, Body)) :-
-    ignore(retract(rule_(Label, Head, Body))).
+    ignore(retract(rule_(_, Label, Head, Body))).
 undo_change(_, definition(Class, Expression)) :-
     ignore(retract(definition_(Class, Expression))).
 
@@ -236,7 +246,7 @@ clear_store :-
     retractall(closure(_,_,_)),
     retractall(ended(_,_,_,_,_,_,_)),
     retractall(ontology_loaded(_)),
-    retractall(rule_(_, _, _)),
+    retractall(rule_(_, _, _, _)),
     retractall(definition_(_, _)).
 
 %! save_snapshot(+File, +Position) is det.
@@ -260,7 +270,7 @@ write_snapshot(Out, Position) :-
     forall(chunk(closure(_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ended(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ontology_loaded(_), Chunk), fast_write(Out, Chunk)),
-    forall(chunk(rule_(_, _, _), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(rule_(_, _, _, _), Chunk), fast_write(Out, Chunk)),
     forall(chunk(definition_(_, _), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
