@@ -42,6 +42,7 @@ wrk:
 
 bench: install wrk
 	$(PY) -m bench.core
+	$(PY) -m bench.rules
 	$(PY) -m bench.http
 
 clean:

@@ -525,17 +525,16 @@ eval_defined(Thing, Property0, C, r(T, I, Support)) :-
     ->  T = false, Support = S
     ;   triple_false(Thing, P, true^^Bool, C, r(false, _, S))
     ->  T = false, Support = S
+    ;   rule_result(Thing, P, true^^Bool, C, Label, r(true, _, S))
+    ->  T = true, Support = [rule(Label)|S]
     ;   findall(Label-R, limit(50, rule_result(Thing, P, true^^Bool, C, Label, R)), Results),
         completed(Results, P, T, Support)
     ).
 
-%  The rule results decide a defined head: true if one body is true,
-%  false if there are rules and every body is false, else unknown with
-%  what the bodies miss.
+%  When no body is true, the rule results decide a defined head: false
+%  if there are rules and every body is false, else unknown with what the
+%  bodies miss.
 
-completed(Results, _, true, [rule(Label)|S]) :-
-    member(Label-r(true, _, S), Results),
-    !.
 completed(Results, P, false, [completed(P)|Support]) :-
     Results \== [],
     forall(member(_-r(T, _, _), Results), T == false),
