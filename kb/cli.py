@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         try:
             return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
                                args.rules, args.max_body_bytes, args.time_limit)
-        except (QueryError, NotImplementedError, OSError) as exc:
+        except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1
     try:

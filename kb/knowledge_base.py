@@ -18,7 +18,7 @@ import re
 import sqlite3
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -109,8 +109,6 @@ class KnowledgeBase:
         snapshot_every: int = 200_000,
         read_only: bool = False,
     ) -> None:
-        if list(rules):
-            raise NotImplementedError("rule files are compiled by the reasoning layer (issue 3)")
         global _open_instance
         with _open_lock:
             if _open_instance is not None:
@@ -142,6 +140,8 @@ class KnowledgeBase:
                 self._recover()
             for path in ontologies:
                 self.load_ontology(path)
+            for path in rules:
+                self.load_rules(path)
         except BaseException:
             self._release()
             raise
@@ -206,6 +206,71 @@ class KnowledgeBase:
             entry = Entry(self._seq + 1, tx_time, actor, "load", f"ontology sha256:{digest}", str(file), reply["changes"])
             self._commit_or_revert([entry])
             return {"ok": True, "tx": entry.seq, "changes": reply["count"], "warnings": warnings}
+
+    def load_rules(self, path: str | os.PathLike[str], actor: str = "local") -> dict[str, Any]:
+        """Adds the rules of a SWRL rule file (human-readable syntax, see `kb.swrl_text`).
+
+        Names resolve against the loaded ontologies (QUERY_LANGUAGE.md section
+        6), so load those first.  Like an ontology, a file is added once per
+        content; a rule that cannot be read is skipped with a warning.
+        """
+        from . import swrl_text
+
+        self._check_open()
+        self._check_writable()
+        file = Path(path)
+        try:
+            data = file.read_bytes()
+        except OSError as exc:
+            raise QueryError("existence_error", f"cannot read rule file {file}: {exc.strerror}") from None
+        digest = rdf.file_digest(data)
+        if self._reply(self._bridge.request(f"ontology_loaded({prolog_text.atom(digest)})"))["loaded"]:
+            return {"ok": True, "tx": None, "rules": 0, "warnings": []}
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            raise QueryError("syntax_error", f"{file.name}: not UTF-8 text") from None
+        rules, warnings = swrl_text.parse_rules(text, self._name_resolver())
+        for warning in warnings:
+            log.warning("%s: %s", file.name, warning)
+        with self._commit_lock, self._bridge_locked():
+            tx_time = self._next_time()
+            request = f"load({prolog_text.number(tx_time)}, {prolog_text.atom(digest)})"
+            reply = self._reply(self._bridge.request(request, "[" + ",".join(rules) + "]"))
+            entry = Entry(self._seq + 1, tx_time, actor, "load", f"rules sha256:{digest}", str(file), reply["changes"])
+            self._commit_or_revert([entry])
+        return {"ok": True, "tx": entry.seq, "rules": len(rules), "warnings": warnings}
+
+    def _name_resolver(self) -> Callable[[str, str | None], str]:
+        """Resolves a rule file's names: namespace#Name if known, else the one known
+        IRI with that local name, else namespace#Name as a new name."""
+        reply = self._reply(self._bridge.request("local_names"))
+        known = {iri for _, iri in reply["resources"]}
+        by_local: dict[str, list[str]] = {}
+        for local, iri in reply["resources"]:
+            by_local.setdefault(local, []).append(iri)
+        prefixes = dict(reply["prefixes"])
+
+        def resolve(name: str, namespace: str | None) -> str:
+            if name.startswith("<") and name.endswith(">"):
+                return name[1:-1]
+            prefix, colon, local = name.partition(":")
+            if colon and not local.startswith("//"):
+                if prefix not in prefixes:
+                    raise QueryError("existence_error", f"unknown prefix {prefix!r} in {name!r}")
+                return prefixes[prefix] + local
+            if namespace is not None and namespace + name in known:
+                return namespace + name
+            candidates = sorted(set(by_local.get(name, [])))
+            if len(candidates) == 1:
+                return candidates[0]
+            if len(candidates) > 1:
+                raise QueryError("existence_error", f"ambiguous name {name!r}: {', '.join(candidates)}")
+            if namespace is not None:
+                return namespace + name
+            raise QueryError("existence_error", f"unknown name {name!r} and no namespace declared")
+
+        return resolve
 
     def record(self, op: str, actor: str, detail: str, reason: str | None = None) -> int:
         """Journals an event that changes no fact (a token created, a failed login).

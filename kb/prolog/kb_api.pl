@@ -60,6 +60,11 @@ handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
 handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
+handle(local_names, _, _{resources: Pairs, prefixes: Prefixes}) :-
+    findall(R, known_resource(R), Rs0),
+    sort(Rs0, Rs),
+    findall([Local, R], ( member(R, Rs), local_name(R, Local) ), Pairs),
+    findall([P, NS], kb_prefix(P, NS), Prefixes).
 handle(ontology_loaded(Digest), _, _{loaded: Loaded}) :-
     (   ontology_loaded(Digest) -> Loaded = true ; Loaded = false ).
 handle(load(Tx, Digest), Text, _{changes: ChangesText, count: N}) :-
@@ -98,6 +103,26 @@ handle(configure(StackLimit), _, _{configured: true}) :-
 
 %  A file's prefix that is taken already is not an error: the file's
 %  IRIs are full IRIs anyway.
+
+%  The resources a rule file may name: every IRI in a current fact.
+
+known_resource(R) :-
+    stored(pos, S, P, O, _, _, _, now),
+    (   R = S ; R = P ; atom(O), R = O ),
+    sub_atom(R, _, _, _, '#').
+known_resource(R) :-
+    stored(pos, S, P, O, _, _, _, now),
+    (   R = S ; R = P ; atom(O), R = O ),
+    \+ sub_atom(R, _, _, _, '#'),
+    sub_atom(R, 0, _, _, 'http').
+
+local_name(IRI, Local) :-
+    (   sub_atom(IRI, B, 1, _, '#'), \+ ( sub_atom(IRI, B2, 1, _, '#'), B2 > B )
+    ->  B1 is B + 1, sub_atom(IRI, B1, _, 0, Local)
+    ;   sub_atom(IRI, B, 1, _, '/'), \+ ( sub_atom(IRI, B2, 1, _, '/'), B2 > B )
+    ->  B1 is B + 1, sub_atom(IRI, B1, _, 0, Local)
+    ),
+    Local \== ''.
 
 register_new_prefix(prefix(P, NS)) :-
     atom(P), atom(NS),

@@ -448,8 +448,11 @@ eval_atom(event_interval(E, S, U), C, R) :-
     eval_event_interval(E, S, U, C, R).
 eval_atom(builtin(Name, Args), C, R) :-
     !,
-    swrl_builtin(Name, Args, Goal),
-    builtin_result(Goal, C, R).
+    (   swrl_builtin(Name, Args, Goal)
+    ->  builtin_result(Goal, C, R)
+    ;   length(Args, N),
+        existence_error(swrl_builtin, Name/N)
+    ).
 eval_atom(G, C, R) :-
     verification(G, Thing, Property),
     !,
@@ -568,9 +571,6 @@ swrl_builtin(lowerCase, [R, S], text_case(lower, S, R)).
 swrl_builtin(contains, [S, T], text_contains(S, T)).
 swrl_builtin(startsWith, [S, T], text_starts(S, T)).
 swrl_builtin(endsWith, [S, T], text_ends(S, T)).
-swrl_builtin(Name, Args, _) :-
-    length(Args, N),
-    existence_error(swrl_builtin, Name/N).
 
 %  Helpers the built-ins call; numbers compare by value, text by content.
 
