@@ -51,3 +51,18 @@ def test_tracebot_swrl_rules_and_class_definitions_are_stored_and_replayed(data_
     (data_dir / "snapshot.kbs").unlink()
     with KnowledgeBase(data_dir=data_dir, ontologies=[TRACEBOT]) as kb:
         assert len(kb.ask("swrl_rule(L, H, _)")["solutions"]) == 7
+
+
+@pytest.mark.skipif(not TRACEBOT.is_file(), reason=f"{TRACEBOT} not found")
+def test_tracebot_defects_give_one_warning_each_and_a_usable_ontology() -> None:
+    with KnowledgeBase() as kb:
+        warnings = kb.load_ontology(TRACEBOT)["warnings"]
+        assert any("Grab -> Grasp" in w or "Grasp -> Grab" in w for w in warnings)
+        assert any("Detect -> Locate" in w or "Locate -> Detect" in w for w in warnings)
+        assert sum("2002/07/XMLSchema#float" in w for w in warnings) == 1
+        assert len(warnings) == 3
+        # The cycle makes the classes equivalent, and nothing loops.
+        assert kb.ask("subclass_of(tracebot:'Grab', tracebot:'Grasp')")["truth"] == "true"
+        assert kb.ask("subclass_of(tracebot:'Grasp', tracebot:'Grab')")["truth"] == "true"
+        # The misspelled datatype is read as XSD's float.
+        assert kb.ask("triple(P, rdfs:range, xsd:float)")["truth"] == "true"
