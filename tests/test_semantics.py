@@ -250,6 +250,28 @@ def test_negative_type_through_superclass(kb: KnowledgeBase) -> None:
     assert truth(kb, "has_type(x, bottle)") == "false"
 
 
+def test_disjoint_classes_refute_types(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(liquid, owl:disjointWith, solid), triple(water, rdfs:subClassOf, liquid),"
+            " triple(ice, rdfs:subClassOf, solid), triple(sample, rdf:type, water)]")
+    assert truth(kb, "has_type(sample, ice)") == "false"
+    assert truth(kb, "has_type(sample, liquid)") == "true"
+    assert truth(kb, "has_type(other, ice)") == "unknown"
+
+
+def test_holds_adds_inverse_symmetric_transitive_and_chains(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(hasPart, owl:inverseOf, isPartOf), triple(kit, hasPart, canister),"
+            " triple(near, rdf:type, owl:'SymmetricProperty'), triple(a, near, b),"
+            " triple(inside, rdf:type, owl:'TransitiveProperty'), triple(x, inside, y), triple(y, inside, z),"
+            " triple(uncle, owl:propertyChainAxiom, l1), triple(l1, rdf:first, parent), triple(l1, rdf:rest, l2),"
+            " triple(l2, rdf:first, brother), triple(l2, rdf:rest, rdf:nil),"
+            " triple(tom, parent, ann), triple(ann, brother, bob)]")
+    assert truth(kb, "holds(canister, isPartOf, kit)") == "true"
+    assert truth(kb, "triple(canister, isPartOf, kit)") == "unknown"   # triple/3 is RDFS only
+    assert truth(kb, "holds(b, near, a)") == "true"
+    assert truth(kb, "holds(x, inside, z)") == "true"
+    assert values(kb, "holds(tom, uncle, X)", "X") == [{"@id": "bob"}]
+
+
 def test_local_closure(kb: KnowledgeBase) -> None:
     kb.tell("[triple(kit, part, a), triple(kit, part, b), closed(triple(kit, part, _))]")
     assert truth(kb, "triple(kit, part, c)") == "false"

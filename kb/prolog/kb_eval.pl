@@ -423,7 +423,10 @@ eval_atom(holds(S, P, O), C, R) :-
     eval_in_unit(S, P, Factor, V, C, R).
 eval_atom(holds(S, P, O), C, R) :-
     !,
-    eval_triple(S, P, O, C, R).
+    (   eval_triple(S, P, O, C, R)
+    ;   atom(P),
+        owl_entailed(S, P, O, C, R)
+    ).
 eval_atom(has_type(X, Class), C, R) :-
     compound(Class),
     !,
@@ -476,6 +479,36 @@ eval_atom(G, C, R) :-
 eval_atom(G, C, R) :-
     model_definition(G, Body),
     eval(Body, C, R).
+
+%  holds/3 adds what OWL property axioms entail (true instances only):
+%  inverse and symmetric properties, transitive properties and property
+%  chains.
+
+owl_entailed(S, P, O, C, r(true, I, [inverse(P, Q)|Sup])) :-
+    ctx_view(C, View),
+    terminology(has_inverse_property(P, Q), View),
+    triple_true(O, Q, S, C, r(true, I, Sup)).
+owl_entailed(S, P, O, C, r(true, I, [symmetric(P)|Sup])) :-
+    ctx_view(C, View),
+    terminology(is_symmetric_property(P), View),
+    triple_true(O, P, S, C, r(true, I, Sup)).
+owl_entailed(S, P, O, C, r(true, I, [transitive(P)|Sup])) :-
+    ctx_view(C, View),
+    terminology(is_transitive_property(P), View),
+    wrapped_true(transitive(P), S, O, C, r(true, I, Sup)),
+    \+ triple_true(S, P, O, C, _).
+owl_entailed(S, P, O, C, r(true, I, [chain(P, Chain)|Sup])) :-
+    ctx_view(C, View),
+    iri(owl:propertyChainAxiom, Axiom),
+    stored(pos, P, Axiom, List, _, _, _, View),
+    rdf_list_items(List, View, Chain),
+    chain_goal(Chain, S, O, Goal),
+    fresh(C, C1),
+    eval(Goal, C1, r(true, I, Sup)).
+
+chain_goal([P], S, O, triple(S, P, O)) :- !.
+chain_goal([P|Ps], S, O, (triple(S, P, X), Rest)) :-
+    chain_goal(Ps, X, O, Rest).
 
 %! unit_value(@Term, -Factor, -Value) is semidet.
 %
@@ -819,6 +852,18 @@ triple_false(S, P, O, C, r(false, I, [functional(P), fact(S, P, O2, Si, Un, TF)]
     functional_property(P, C),
     triple_true(S, P, O2, C, r(true, Si-Un, [fact(_, _, _, _, _, TF)])),
     \+ same_value(O, O2),
+    !,
+    universal(I).
+
+triple_false(S, P, O, C, r(false, I, [disjoint(O, T), fact(S, P, T, Si, Un, TF)])) :-
+    nonvar(S), atom(O),
+    iri(rdf:type, P),
+    ctx_view(C, View),
+    iri(owl:disjointWith, Dis),
+    once(stored(pos, _, Dis, _, _, _, _, View)),
+    stored(pos, S, P, T, Si, Un, TF, View),
+    T \== O,
+    terminology(disjoint_with(O, T), View),
     !,
     universal(I).
 
