@@ -24,7 +24,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from . import prolog_text, rdf
+from . import imports, prolog_text, rdf
 from .bridge import PrologBridge
 from .errors import QueryError
 from .journal import Entry, Journal
@@ -179,12 +179,14 @@ class KnowledgeBase:
         )
         return self._reply(self._bridge.request(request, query))
 
-    def load_ontology(self, path: str | os.PathLike[str], actor: str = "local") -> dict[str, Any]:
+    def load_ontology(self, path: str | os.PathLike[str], actor: str = "local",
+                      _importing: frozenset[Path] = frozenset()) -> dict[str, Any]:
         """Tells the triples of an RDF/OWL file with the universal scope.
 
         A file whose content was told before is not told again, so a restart
         with the same `ontologies` neither duplicates blank nodes nor revives
-        triples that were untold since.
+        triples that were untold since.  Its `owl:imports` are loaded first
+        from local files (`kb.imports`); one that is not found is a warning.
         """
         self._check_open()
         self._check_writable()
@@ -195,8 +197,14 @@ class KnowledgeBase:
             raise QueryError("existence_error", f"cannot read ontology file {file}: {exc.strerror}") from None
         digest = rdf.file_digest(data)
         if self._reply(self._bridge.request(f"ontology_loaded({prolog_text.atom(digest)})"))["loaded"]:
-            return {"ok": True, "tx": None, "changes": 0}
-        terms, warnings = rdf.load_terms(data, file)
+            return {"ok": True, "tx": None, "changes": 0, "warnings": []}
+        terms, warnings, imported = rdf.load_terms(data, file)
+        for iri in imported:
+            local = imports.locate(iri, file)
+            if local is None:
+                warnings.append(f"owl:imports {iri}: no local file (catalog-v001.xml or same name); not loaded")
+            elif local.resolve() not in _importing and local.resolve() != file.resolve():
+                warnings += self.load_ontology(local, actor, _importing | {file.resolve()})["warnings"]
         for warning in warnings:
             log.warning("%s: %s", file.name, warning)
         with self._commit_lock, self._bridge_locked():

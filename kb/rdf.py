@@ -28,13 +28,14 @@ def file_digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def load_terms(data: bytes, path: Path) -> tuple[str, list[str]]:
+def load_terms(data: bytes, path: Path) -> tuple[str, list[str], list[str]]:
     """Parses an ontology file's bytes; returns the Prolog text of its content and warnings.
 
     The text is a list of `prefix(P, NS)`, `t(S, P, O)`, `rule(Label, Head,
-    Body)` and `definition(Class, Expression)` terms (see `kb.swrl`).  Blank
-    nodes are named after the file's digest, so they do not collide with
-    those of other files.
+    Body)` and `definition(Class, Expression)` terms (see `kb.swrl`), then
+    warnings, then the IRIs the file imports (`owl:imports`).  Blank nodes
+    are named after the file's digest, so they do not collide with those of
+    other files.
     """
     graph = rdflib.Graph()
     fmt = _FORMATS.get(path.suffix.lower())
@@ -76,7 +77,8 @@ def load_terms(data: bytes, path: Path) -> tuple[str, list[str]]:
                  f"in {count} places" for iri, count in sorted(misspelled.items())]
     warnings += [f"subclass cycle {' -> '.join(c.rsplit('#', 1)[-1] for c in cycle + cycle[:1])}: "
                  "its classes are equivalent" for cycle in subclass_cycles(graph)]
-    return "[" + ",".join(items) + "]", warnings
+    imports = sorted(str(o) for o in graph.objects(None, rdflib.OWL.imports))
+    return "[" + ",".join(items) + "]", warnings, imports
 
 
 _RESERVED = {"rdf", "rdfs", "owl", "xsd", "dul", "soma", "tracebot", "xml", "brick", "csvw",

@@ -66,3 +66,20 @@ def test_tracebot_defects_give_one_warning_each_and_a_usable_ontology() -> None:
         assert kb.ask("subclass_of(tracebot:'Grasp', tracebot:'Grab')")["truth"] == "true"
         # The misspelled datatype is read as XSD's float.
         assert kb.ask("triple(P, rdfs:range, xsd:float)")["truth"] == "true"
+
+
+def test_imports_resolve_to_local_files() -> None:
+    with KnowledgeBase() as kb:
+        loaded = kb.load_ontology(SOMA)           # SOMA.owl imports DUL.owl, found beside it
+        assert not [w for w in loaded["warnings"] if "owl:imports" in w]
+        assert kb.ask("subclass_of(dul:'Action', dul:'Event')")["truth"] == "true"
+        assert kb.load_ontology(DUL)["changes"] == 0   # already told through the import
+
+
+def test_an_import_without_a_local_file_is_a_warning(tmp_path) -> None:
+    ttl = tmp_path / "importer.ttl"
+    ttl.write_text("@prefix owl: <http://www.w3.org/2002/07/owl#> .\n"
+                   "<http://example.org/me> owl:imports <http://example.org/elsewhere.owl> .\n")
+    with KnowledgeBase() as kb:
+        warnings = kb.load_ontology(ttl)["warnings"]
+    assert any("http://example.org/elsewhere.owl" in w and "not loaded" in w for w in warnings)
