@@ -10,10 +10,7 @@
             literal_value/2,          % +Literal, -Number
             numeric_literal/1,        % @Term
             value_json/2,             % +Value, -JSON
-            xsd/2,                    % ?Local, ?IRI
-            rdf_iri/2,                % ?Local, ?IRI
-            owl_iri/2,                % ?Local, ?IRI
-            rdfs_iri/2                % ?Local, ?IRI
+            xsd/2                     % ?Local, ?IRI
           ]).
 :- use_module(library(apply)).
 :- use_module(library(lists)).
@@ -82,10 +79,11 @@ added_prefixes(List) :-
 clear_prefixes :-
     retractall(prefix_(_, _)).
 
-xsd(Local, IRI)  :- ns_iri(xsd, Local, IRI).
-rdf_iri(Local, IRI)  :- ns_iri(rdf, Local, IRI).
-rdfs_iri(Local, IRI) :- ns_iri(rdfs, Local, IRI).
-owl_iri(Local, IRI)  :- ns_iri(owl, Local, IRI).
+%! xsd(?Local, ?IRI) is det.
+%
+%  IRI is the XSD datatype named Local.
+
+xsd(Local, IRI) :- ns_iri(xsd, Local, IRI).
 
 ns_iri(Prefix, Local, IRI) :-
     builtin_prefix(Prefix, NS),
