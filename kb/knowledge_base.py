@@ -188,16 +188,10 @@ class KnowledgeBase:
         triples that were untold since.  Its `owl:imports` are loaded first
         from local files (`kb.imports`); one that is not found is a warning.
         """
-        self._check_open()
-        self._check_writable()
-        file = Path(path)
-        try:
-            data = file.read_bytes()
-        except OSError as exc:
-            raise QueryError("existence_error", f"cannot read ontology file {file}: {exc.strerror}") from None
-        digest = rdf.file_digest(data)
-        if self._reply(self._bridge.request(f"ontology_loaded({prolog_text.atom(digest)})"))["loaded"]:
+        source = self._new_source(path, "ontology")
+        if source is None:
             return {"ok": True, "tx": None, "changes": 0, "warnings": []}
+        file, data, digest = source
         terms, warnings, imported = rdf.load_terms(data, file)
         for iri in imported:
             local = imports.locate(iri, file)
@@ -205,15 +199,8 @@ class KnowledgeBase:
                 warnings.append(f"owl:imports {iri}: no local file (catalog-v001.xml or same name); not loaded")
             elif local.resolve() not in _importing and local.resolve() != file.resolve():
                 warnings += self.load_ontology(local, actor, _importing | {file.resolve()})["warnings"]
-        for warning in warnings:
-            log.warning("%s: %s", file.name, warning)
-        with self._commit_lock, self._bridge_locked():
-            tx_time = self._next_time()
-            request = f"load({prolog_text.number(tx_time)}, {prolog_text.atom(digest)})"
-            reply = self._reply(self._bridge.request(request, terms))
-            entry = Entry(self._seq + 1, tx_time, actor, "load", f"ontology sha256:{digest}", str(file), reply["changes"])
-            self._commit_or_revert([entry])
-            return {"ok": True, "tx": entry.seq, "changes": reply["count"], "warnings": warnings}
+        tx, count = self._told_source(file, digest, "ontology", terms, warnings, actor)
+        return {"ok": True, "tx": tx, "changes": count, "warnings": warnings}
 
     def load_rules(self, path: str | os.PathLike[str], actor: str = "local") -> dict[str, Any]:
         """Adds the rules of a SWRL rule file (human-readable syntax, see `kb.swrl_text`).
@@ -224,30 +211,44 @@ class KnowledgeBase:
         """
         from . import swrl_text
 
+        source = self._new_source(path, "rule")
+        if source is None:
+            return {"ok": True, "tx": None, "rules": 0, "warnings": []}
+        file, data, digest = source
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            raise QueryError("syntax_error", f"{file.name}: not UTF-8 text") from None
+        rules, warnings = swrl_text.parse_rules(text, self._name_resolver())
+        tx, _ = self._told_source(file, digest, "rules", "[" + ",".join(rules) + "]", warnings, actor)
+        return {"ok": True, "tx": tx, "rules": len(rules), "warnings": warnings}
+
+    def _new_source(self, path: str | os.PathLike[str], kind: str) -> tuple[Path, bytes, str] | None:
+        """The file, its bytes and digest; None when that content was told before."""
         self._check_open()
         self._check_writable()
         file = Path(path)
         try:
             data = file.read_bytes()
         except OSError as exc:
-            raise QueryError("existence_error", f"cannot read rule file {file}: {exc.strerror}") from None
+            raise QueryError("existence_error", f"cannot read {kind} file {file}: {exc.strerror}") from None
         digest = rdf.file_digest(data)
         if self._reply(self._bridge.request(f"ontology_loaded({prolog_text.atom(digest)})"))["loaded"]:
-            return {"ok": True, "tx": None, "rules": 0, "warnings": []}
-        try:
-            text = data.decode("utf-8")
-        except UnicodeDecodeError:
-            raise QueryError("syntax_error", f"{file.name}: not UTF-8 text") from None
-        rules, warnings = swrl_text.parse_rules(text, self._name_resolver())
+            return None
+        return file, data, digest
+
+    def _told_source(self, file: Path, digest: str, kind: str, terms: str, warnings: list[str],
+                     actor: str) -> tuple[int, int]:
+        """Loads a file's terms as one journaled transaction; its number and change count."""
         for warning in warnings:
             log.warning("%s: %s", file.name, warning)
         with self._commit_lock, self._bridge_locked():
             tx_time = self._next_time()
             request = f"load({prolog_text.number(tx_time)}, {prolog_text.atom(digest)})"
-            reply = self._reply(self._bridge.request(request, "[" + ",".join(rules) + "]"))
-            entry = Entry(self._seq + 1, tx_time, actor, "load", f"rules sha256:{digest}", str(file), reply["changes"])
+            reply = self._reply(self._bridge.request(request, terms))
+            entry = Entry(self._seq + 1, tx_time, actor, "load", f"{kind} sha256:{digest}", str(file), reply["changes"])
             self._commit_or_revert([entry])
-        return {"ok": True, "tx": entry.seq, "rules": len(rules), "warnings": warnings}
+        return entry.seq, reply["count"]
 
     def _name_resolver(self) -> Callable[[str, str | None], str]:
         """Resolves a rule file's names: namespace#Name if known, else the one known
