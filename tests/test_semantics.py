@@ -364,3 +364,18 @@ def test_ontology_triples_are_facts_with_the_universal_scope(tmp_path) -> None:
     with KnowledgeBase(ontologies=[ttl]) as kb:
         assert truth(kb, "has_type(ex:c1, ex:'Container')") == "true"
         assert truth(kb, "triple(ex:c1, ex:volume, 2.5) during [0, 1.0e12]") == "true"
+
+
+def test_a_false_class_definition_refutes_membership(tmp_path) -> None:
+    ttl = tmp_path / "defs.ttl"
+    ttl.write_text(
+        "@prefix owl: <http://www.w3.org/2002/07/owl#> .\n"
+        "@prefix ex: <http://example.org/> .\n"
+        "ex:Free owl:equivalentClass [ a owl:Class ; owl:intersectionOf ( ex:State\n"
+        "    [ a owl:Class ; owl:complementOf ex:Holding ] ) ] .\n")
+    with KnowledgeBase(ontologies=[ttl]) as kb:
+        kb.tell("[has_type(ex:s1, ex:'State'), has_type(ex:s1, ex:'Holding'), has_type(ex:s2, ex:'State')]")
+        why = kb.ask("has_type(ex:s1, ex:'Free')", explain=True)
+        assert why["truth"] == "false"
+        assert {"definition": {"@id": "http://example.org/Free"}} in why["explanation"]["because"]
+        assert truth(kb, "has_type(ex:s2, ex:'Free')") == "unknown"   # Holding is not known either way

@@ -855,6 +855,16 @@ triple_false(S, P, O, C, r(false, I, [functional(P), fact(S, P, O2, Si, Un, TF)]
     !,
     universal(I).
 
+%  An equivalent-class definition is necessary as well as sufficient, so a
+%  definition that is false for S refutes S's membership.
+
+triple_false(S, P, O, C, r(false, I, [rule(definition(O))|Support])) :-
+    nonvar(S), atom(O),
+    iri(rdf:type, P),
+    class_definition(O, Expression),
+    nested(not(S-P-O), eval_class(S, Expression, C, r(false, _, Support))),
+    !,
+    universal(I).
 triple_false(S, P, O, C, r(false, I, [disjoint(O, T), fact(S, P, T, Si, Un, TF)])) :-
     nonvar(S), atom(O),
     iri(rdf:type, P),
