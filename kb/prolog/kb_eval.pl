@@ -452,7 +452,8 @@ eval_atom(event_interval(E, S, U), C, R) :-
 eval_atom(builtin(Name, Args), C, R) :-
     !,
     (   swrl_builtin(Name, Args, Goal)
-    ->  builtin_result(Goal, C, R)
+    ->  (   computing_builtin(Name), Args = [_|Inputs] -> true ; Inputs = Args ),
+        builtin_result(bound_inputs(Inputs, Goal), C, R)
     ;   length(Args, N),
         existence_error(swrl_builtin, Name/N)
     ).
@@ -551,6 +552,14 @@ verification(is_feasible(A), A, tracebot:is_feasible).
 verification(is_successful(A), A, tracebot:is_successful).
 verification(is_functional(E), E, tracebot:is_functional).
 
+%  In rule bodies too, `triple(A, tracebot:is_successful, true)` asks the
+%  defined head, so a sub-step that is false makes its parent false.
+
+defined_property(P) :-
+    verification(_, _, Property),
+    iri(Property, P),
+    !.
+
 eval_defined(Thing, Property0, C, r(T, I, Support)) :-
     iri(Property0, P),
     xsd(boolean, Bool),
@@ -577,9 +586,18 @@ completed(Results, P, false, [completed(P)|Support]) :-
     !,
     findall(rule(L, S), member(L-r(_, _, S), Results), Support).
 completed(Results, P, unknown, [undecided(P)|Missing]) :-
-    findall(rule(L, M), ( member(L-r(unknown, _, S), Results),
-                          member(M, S), M = missing(_) ), Missing0),
+    findall(Item, ( member(L-r(unknown, _, S), Results),
+                    undecided_item(L, S, Item) ), Missing0),
     list_to_set(Missing0, Missing).
+
+%  What an undecided body lacks: its missing atoms, or else the rule
+%  itself (its gap lies in a nested defined head).
+
+undecided_item(Label, Support, rule(Label, M)) :-
+    member(M, Support),
+    M = missing(_).
+undecided_item(Label, Support, rule(Label)) :-
+    \+ memberchk(missing(_), Support).
 
 %  SWRL built-ins (swrlb:) as closed-world Prolog goals.
 
@@ -606,6 +624,11 @@ swrl_builtin(startsWith, [S, T], text_starts(S, T)).
 swrl_builtin(endsWith, [S, T], text_ends(S, T)).
 
 %  Helpers the built-ins call; numbers compare by value, text by content.
+%  An unbound input is an instantiation error, so that after an unknown
+%  atom a built-in stays unknown instead of failing.
+
+bound_inputs(Inputs, Goal) :-
+    (   ground(Inputs) -> call(Goal) ; instantiation_error(Inputs) ).
 
 same_literal(A, B) :- same_value(A, B), !.
 same_literal(A, B) :- text_of(A, T), text_of(B, T).
@@ -673,6 +696,13 @@ eval_triple(S, Wrapper, O, C, R) :-
     property_wrapper(Wrapper),
     !,
     eval_wrapped(Wrapper, S, O, C, R).
+eval_triple(S, P, O0, C, R) :-
+    atom(P), nonvar(S),
+    defined_property(P),
+    xsd(boolean, Bool),
+    O0 == true^^Bool,
+    !,
+    eval_defined(S, P, C, R).
 eval_triple(S, P, O0, C, R) :-
     check_resource(S),
     check_resource(P),
@@ -978,9 +1008,19 @@ goal_score(triple(S, _, O), Bound, Score) :- !,
 goal_score(has_type(X, Class), Bound, Score) :- !,
     known(X, Bound, KX),
     (   atom(Class) -> Score is 2 * KX ; Score is 2 * KX - 1 ).
-goal_score(builtin(_, Args), Bound, Score) :- !,
-    (   known(Args, Bound, 1) -> Score = 3 ; Score = -1 ).
+goal_score(builtin(Name, Args), Bound, Score) :- !,
+    (   computing_builtin(Name), Args = [_|Inputs] -> true ; Inputs = Args ),
+    (   known(Inputs, Bound, 1) -> Score = 3 ; Score = -1 ).
 goal_score(_, _, 0).
+
+%  Built-ins whose first argument is their result.
+
+computing_builtin(add).        computing_builtin(subtract).
+computing_builtin(multiply).   computing_builtin(divide).
+computing_builtin(mod).        computing_builtin(pow).
+computing_builtin(abs).        computing_builtin(booleanNot).
+computing_builtin(stringConcat). computing_builtin(stringLength).
+computing_builtin(upperCase).  computing_builtin(lowerCase).
 
 known(T, Bound, K) :-
     (   term_variables(T, Vs), forall(member(V, Vs), ( member(B, Bound), B == V )) -> K = 1 ; K = 0 ).
