@@ -220,7 +220,7 @@ eval_and(r(true, IA, SA), B, C, R) :-
 eval_and(r(unknown, _, SA), B, C, r(T, I, S)) :-
     \+ found(C),
     tolerant(C, C1),
-    exists_truth(B, C1, TB, SB),
+    bounded_truth(B, C1, TB, SB),
     universal(I),
     (   TB == false
     ->  T = false, S = SB
@@ -245,6 +245,18 @@ intersect(S1-U1, S2-U2, S-U) :-
     S is max(S1, S2),
     U is min(U1, U2),
     S =< U.
+
+%  After an unknown part, proving the rest false is worth a bounded
+%  effort only: giving up leaves the conjunction unknown, which is always
+%  sound (a large ontology would otherwise make every unknown answer
+%  search it).
+
+bounded_truth(B, C, T, S) :-
+    call_with_inference_limit(exists_truth(B, C, T0, S0), 200000, Outcome),
+    (   Outcome == inference_limit_exceeded
+    ->  T = unknown, S = [gave_up(B)]
+    ;   T = T0, S = S0
+    ).
 
 %! exists_truth(+Goal, +Ctx, -Truth, -Support) is det.
 %
