@@ -13,8 +13,11 @@ COPY kb ./kb
 COPY service ./service
 COPY client ./client
 COPY bench ./bench
+COPY ontology ./ontology
+COPY rules ./rules
+# Editable, so the service finds the bundled ontology/ and rules/ beside its code.
 RUN python -m venv /opt/tracekb/.venv \
- && /opt/tracekb/.venv/bin/pip install --no-cache-dir .
+ && /opt/tracekb/.venv/bin/pip install --no-cache-dir -e .
 
 USER tracekb
 VOLUME ["/data"]

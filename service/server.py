@@ -13,7 +13,11 @@ from kb import KnowledgeBase
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
 
-BUNDLED_ONTOLOGIES: tuple[Path, ...] = ()
+# The project's own TraceBot process ontology and rule base (ontology/, rules/),
+# which --ontology and --rules add to.
+PROJECT_ROOT = Path(__file__).resolve().parents[1]
+BUNDLED_ONTOLOGIES: tuple[Path, ...] = tuple(sorted((PROJECT_ROOT / "ontology").glob("*.ttl")))
+BUNDLED_RULES: tuple[Path, ...] = tuple(sorted((PROJECT_ROOT / "rules").glob("*.swrl")))
 ADMIN_TOKEN_FILE = "admin.token"
 
 
@@ -52,8 +56,8 @@ def serve(
 
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     data_dir = Path(data) if data is not None else None
-    kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies], rules=rules,
-                       time_limit=time_limit)
+    kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
+                       rules=[*BUNDLED_RULES, *rules], time_limit=time_limit)
     try:
         tokens, where = admin_tokens(data_dir)
         print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",

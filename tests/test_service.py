@@ -170,3 +170,9 @@ def test_metrics_count_requests_by_endpoint_and_status(server: Server) -> None:
     assert 'tracekb_requests_total{endpoint="/ask",status="400"}' in text
     assert "tracekb_request_seconds_bucket" in text and "tracekb_journal_entries" in text
     assert httpx.get(server.url + "/metrics").status_code == 401
+
+
+def test_the_bundled_process_ontology_and_rules_are_served(server: Server) -> None:
+    reply = call(server, "/ask", {"query": "swrl_rule(L, _, _)", "limit": 1000}).json()
+    assert reply["truth"] == "true" and len(reply["solutions"]) > 10
+    assert call(server, "/ask", {"query": "is_class(tracebot:'FitCanisterToDrain')"}).json()["truth"] == "true"
