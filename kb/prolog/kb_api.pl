@@ -260,9 +260,12 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
 %  part of the solution, as swipl does not print it either.
 
 solution_json(Values, Dict) :-
-    exclude([_=V]>>var(V), Values, Bound),
+    exclude(unbound_value, Values, Bound),
     maplist(value_pair, Bound, Pairs),
     dict_pairs(Dict, _, Pairs).
+
+unbound_value(_=V) :-
+    var(V).
 
 value_pair(Name=Value, Name-J) :-
     value_json(Value, J).

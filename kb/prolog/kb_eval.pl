@@ -567,10 +567,9 @@ verification(is_functional(E), E, tracebot:is_functional).
 %  In rule bodies too, `triple(A, tracebot:is_successful, true)` asks the
 %  defined head, so a sub-step that is false makes its parent false.
 
-defined_property(P) :-
-    verification(_, _, Property),
-    iri(Property, P),
-    !.
+defined_property(P) :- iri(tracebot:is_feasible, P), !.
+defined_property(P) :- iri(tracebot:is_successful, P), !.
+defined_property(P) :- iri(tracebot:is_functional, P).
 
 eval_defined(Thing, Property0, C, r(T, I, Support)) :-
     iri(Property0, P),
