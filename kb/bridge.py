@@ -143,12 +143,10 @@ class PrologBridge:
     def __init__(self) -> None:
         self._rt = _get_runtime()
 
-    def hold(self) -> None:
-        """Keeps other threads out until `release`; this thread may go on calling."""
-        self._rt.lock.acquire()
-
-    def release(self) -> None:
-        self._rt.lock.release()
+    def exclusive(self) -> threading.RLock:
+        """The bridge's lock: held, it keeps other threads' requests out while
+        this thread goes on making its own (`with bridge.exclusive(): ...`)."""
+        return self._rt.lock
 
     def request_text(self, request: str, payload: str = "") -> str:
         """Runs one request; returns the raw JSON text of the reply."""

@@ -242,12 +242,12 @@ class KnowledgeBase:
         """Loads a file's terms as one journaled transaction; its number and change count."""
         for warning in warnings:
             log.warning("%s: %s", file.name, warning)
-        with self._commit_lock, self._bridge_locked():
+        with self._commit_lock, self._bridge.exclusive():
             tx_time = self._next_time()
             request = f"load({prolog_text.number(tx_time)}, {prolog_text.atom(digest)})"
             reply = self._reply(self._bridge.request(request, terms))
             entry = Entry(self._seq + 1, tx_time, actor, "load", f"{kind} sha256:{digest}", str(file), reply["changes"])
-            self._commit_or_revert([entry])
+            self._commit_or_revert([entry], reply["count"])
         return entry.seq, reply["count"]
 
     def _name_resolver(self) -> Callable[[str, str | None], str]:
@@ -288,9 +288,9 @@ class KnowledgeBase:
         """
         self._check_open()
         self._check_writable()
-        with self._commit_lock, self._bridge_locked():
+        with self._commit_lock, self._bridge.exclusive():
             entry = Entry(self._seq + 1, self._next_time(), actor, op, reason, detail, "[]")
-            self._commit([entry])
+            self._commit([entry], 0)
             return entry.seq
 
     @property
@@ -354,7 +354,8 @@ class KnowledgeBase:
 
     def _apply_batch(self, batch: list[_Write]) -> None:
         applied: list[_Write] = []
-        with self._bridge_locked():
+        changes = 0
+        with self._bridge.exclusive():
             seq = self._seq
             for job in batch:
                 tx_time = self._next_time()
@@ -366,9 +367,10 @@ class KnowledgeBase:
                 seq += 1
                 job.entry = Entry(seq, tx_time, job.actor, job.op, job.reason, job.query, reply["changes"])
                 job.result = {"ok": True, "tx": seq, "bindings": reply["bindings"]}
+                changes += reply["count"]
                 applied.append(job)
             try:
-                self._commit_or_revert([job.entry for job in applied if job.entry is not None])
+                self._commit_or_revert([job.entry for job in applied if job.entry is not None], changes)
             except Exception as exc:
                 for job in applied:
                     job.result = None
@@ -376,23 +378,25 @@ class KnowledgeBase:
             for job in batch:
                 job.done = True
 
-    def _commit_or_revert(self, entries: list[Entry]) -> None:
-        """Commits entries, or reverts their changes in Prolog and re-raises."""
+    def _commit_or_revert(self, entries: list[Entry], changes: int) -> None:
+        """Commits entries (holding `changes` changes), or reverts them in Prolog and re-raises."""
         try:
-            self._commit(entries)
+            self._commit(entries, changes)
         except Exception:
             for entry in reversed(entries):
                 self._bridge.request(f"undo({prolog_text.number(entry.time)})", entry.changes)
             raise
 
-    def _commit(self, entries: list[Entry]) -> None:
-        """Makes entries durable (when journaled) and advances the position."""
+    def _commit(self, entries: list[Entry], changes: int) -> None:
+        """Makes entries durable (when journaled) and advances the position.
+
+        `changes` counts their fact changes, toward the next snapshot."""
         if not entries:
             return
         if self._journal is not None:
             self._journal.append(entries)
         self._seq = entries[-1].seq
-        self._changes_since_snapshot += sum(e.changes.count("add(") + e.changes.count("end(") for e in entries)
+        self._changes_since_snapshot += changes
 
     def _next_time(self) -> float:
         """Server UTC transaction time, strictly increasing, in whole microseconds."""
@@ -433,7 +437,7 @@ class KnowledgeBase:
     def _save_snapshot(self) -> None:
         assert self.data_dir is not None
         path = self.data_dir / SNAPSHOT_NAME
-        with self._bridge_locked():
+        with self._bridge.exclusive():
             self._reply(self._bridge.request(f"save_snapshot({prolog_text.atom(str(path))}, {self._seq})"))
         _fsync(path)
         digest_path = self.data_dir / SNAPSHOT_DIGEST_NAME
@@ -454,11 +458,6 @@ class KnowledgeBase:
         return expected == _file_digest(snapshot)
 
     # -- helpers --------------------------------------------------------------
-
-    def _bridge_locked(self) -> "_BatchLock":
-        # The bridge's own lock serialises single requests; holding it across
-        # a batch keeps readers out until the batch's journal commit is done.
-        return _BatchLock(self._bridge)
 
     def _check_writable(self) -> None:
         if self.read_only:
@@ -507,16 +506,3 @@ def _fsync(path: Path) -> None:
         os.fsync(fd)
     finally:
         os.close(fd)
-
-
-class _BatchLock:
-    """Holds the bridge's lock for a batch of requests from one thread."""
-
-    def __init__(self, bridge: PrologBridge) -> None:
-        self._bridge = bridge
-
-    def __enter__(self) -> None:
-        self._bridge.hold()
-
-    def __exit__(self, *exc: object) -> None:
-        self._bridge.release()
