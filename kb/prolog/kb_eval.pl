@@ -1073,7 +1073,7 @@ eval_class(X, Class, C, R) :-
     eval_triple(X, Type, Class, C, R).
 eval_class(X, and(Cs), C, R) :-
     !,
-    maplist([Ci, has_type(X, Ci)]>>true, Cs, Goals),
+    maplist(type_goal(X), Cs, Goals),
     eval(Goals, C, R).
 eval_class(X, or(Cs), C, R) :-
     !,
@@ -1103,6 +1103,8 @@ eval_class(X, Cardinality, C, r(T, I, Support)) :-
     Support = [cardinality(X, P, N)].
 eval_class(_, Expression, _, _) :-
     domain_error(class_expression, Expression).
+
+type_goal(X, Class, has_type(X, Class)).
 
 cardinality(min(N, P, C), N, inf, P, C).
 cardinality(max(N, P, C), 0, N, P, C).
