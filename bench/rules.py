@@ -4,7 +4,9 @@
 ../shared/ontologies/external:
 
 - cold start: a new data directory, SOMA.owl + DUL.owl + TraceBotOntology.owl
-  parsed, compiled and journaled (a fresh process);
+  parsed, compiled and journaled (a fresh process, an empty compile cache);
+- new store, compiled: another new data directory, the compiled ontologies
+  read from the compile cache (kb.rdf) and journaled;
 - warm start: the same data directory opened again (snapshot, ontologies
   recognised by digest; a fresh process);
 - `is_feasible/1` of the report's grasp action (true) and of an action whose
@@ -16,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -52,9 +55,10 @@ kb.close()
 """
 
 
-def timed_open(data: Path) -> float:
+def timed_open(data: Path, cache: Path) -> float:
+    env = {**os.environ, "TRACEKB_CACHE_DIR": str(cache)}
     out = subprocess.run([sys.executable, "-c", OPEN, str(data), *map(str, ONTOLOGIES)],
-                         capture_output=True, text=True, check=True).stdout
+                         capture_output=True, text=True, check=True, env=env).stdout
     return round(float(out.strip().splitlines()[-1]), 3)
 
 
@@ -75,9 +79,10 @@ def run(n: int) -> dict[str, Any]:
     from kb import KnowledgeBase
 
     with tempfile.TemporaryDirectory() as tmp:
-        data = Path(tmp) / "data"
-        cold = timed_open(data)
-        warm = timed_open(data)
+        data, cache = Path(tmp) / "data", Path(tmp) / "cache"
+        cold = timed_open(data, cache)
+        compiled = timed_open(Path(tmp) / "data2", cache)
+        warm = timed_open(data, cache)
         with KnowledgeBase(data_dir=data, ontologies=ONTOLOGIES) as kb:
             for start in range(0, 10_000, 1000):
                 kb.tell("[" + ",".join(f"triple(other{i}, p, o{i})" for i in range(start, start + 1000)) + "]")
@@ -85,6 +90,7 @@ def run(n: int) -> dict[str, Any]:
                 kb.tell(told)
             result = {
                 "cold_start_s": cold,
+                "compiled_start_s": compiled,
                 "warm_start_s": warm,
                 "feasible_true": latency(kb, "is_feasible(tracebot:scn1FrG_Grab)", "true", n),
                 "feasible_unknown": latency(kb, "is_feasible(tracebot:lonely_Grab)", "unknown", max(20, n // 20)),
@@ -96,6 +102,7 @@ def report(r: dict[str, Any]) -> str:
     return "\n".join([
         "TraceKB reasoning benchmark: SOMA + DUL + TraceBotOntology.owl, 10,000 other facts",
         f"cold start (parse, compile, journal)   {r['cold_start_s']:8.3f} s   target <= 2 s",
+        f"new store, compile cache (journal)     {r['compiled_start_s']:8.3f} s",
         f"warm start (snapshot, digests known)   {r['warm_start_s']:8.3f} s   target <= 0.5 s",
         f"is_feasible, true     p50 {r['feasible_true']['p50_us']:9.1f} µs  p99 {r['feasible_true']['p99_us']:9.1f} µs"
         "   target p50 <= 1 ms",

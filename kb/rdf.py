@@ -3,13 +3,22 @@
 from __future__ import annotations
 
 import hashlib
+import json
+import logging
+import os
 from pathlib import Path
 
 import rdflib
 from rdflib.term import BNode, Literal, URIRef
 
-from . import prolog_text, swrl
+from . import owl_xml, prolog_text, swrl
 from .errors import QueryError
+from .files import write_durably
+
+log = logging.getLogger("tracekb.rdf")
+
+# The compile cache's folder; set to "" to switch the cache off.
+CACHE_ENV = "TRACEKB_CACHE_DIR"
 
 _FORMATS = {
     ".owl": "xml",
@@ -19,7 +28,6 @@ _FORMATS = {
     ".nt": "nt",
     ".n3": "n3",
     ".jsonld": "json-ld",
-    ".owx": "owl",
 }
 
 
@@ -29,6 +37,63 @@ def file_digest(data: bytes) -> str:
 
 
 def load_terms(data: bytes, path: Path) -> tuple[str, list[str], list[str]]:
+    """`compile_terms`, once per file content: the result is kept in the compile cache
+    (`cache_dir`), keyed by the file's SHA-256 and by this compiler's own source, so a
+    restart or a new store reading the same file does not parse it again."""
+    cache = cache_file(data)
+    if cache is not None:
+        try:
+            cached = json.loads(cache.read_text(encoding="utf-8"))
+            return cached["terms"], cached["warnings"], cached["imports"]
+        except (OSError, ValueError, KeyError, TypeError):
+            pass  # absent or damaged: compile again and rewrite it
+    terms, warnings, imported = compile_terms(data, path)
+    if cache is not None:
+        _write_atomically(cache, json.dumps({"terms": terms, "warnings": warnings, "imports": imported}))
+    return terms, warnings, imported
+
+
+def cache_dir() -> Path | None:
+    """The compile cache: $TRACEKB_CACHE_DIR, else $XDG_CACHE_HOME/tracekb, else
+    ~/.cache/tracekb; None when $TRACEKB_CACHE_DIR is empty."""
+    configured = os.environ.get(CACHE_ENV)
+    if configured is not None:
+        return Path(configured) if configured else None
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "tracekb"
+
+
+def cache_file(data: bytes) -> Path | None:
+    """Where the compiled form of data is cached (None: no cache)."""
+    folder = cache_dir()
+    if folder is None:
+        return None
+    return folder / "ontologies" / f"{file_digest(data)}-{_compiler_digest()[:16]}.json"
+
+
+_compiler: list[str] = []
+
+
+def _compiler_digest() -> str:
+    """SHA-256 of the modules that compile an ontology: a change to them invalidates the cache."""
+    if not _compiler:
+        digest = hashlib.sha256()
+        for module in ("rdf.py", "swrl.py", "owl_xml.py", "prolog_text.py"):
+            digest.update((Path(__file__).parent / module).read_bytes())
+        _compiler.append(digest.hexdigest())
+    return _compiler[0]
+
+
+def _write_atomically(file: Path, text: str) -> None:
+    """Writes file whole or not at all; a cache that cannot be written is only a slower start."""
+    try:
+        file.parent.mkdir(mode=0o700, parents=True, exist_ok=True)
+        write_durably(file, text.encode("utf-8"), mode=0o600)
+    except OSError as exc:
+        log.debug("compile cache not written: %s", exc)
+
+
+def compile_terms(data: bytes, path: Path) -> tuple[str, list[str], list[str]]:
     """Parses an ontology file's bytes; returns the Prolog text of its content and warnings.
 
     The text is a list of `prefix(P, NS)`, `t(S, P, O)`, `rule(Label, Head,
@@ -37,16 +102,10 @@ def load_terms(data: bytes, path: Path) -> tuple[str, list[str], list[str]]:
     are named after the file's digest, so they do not collide with those of
     other files.
     """
-    graph = rdflib.Graph()
-    fmt = _FORMATS.get(path.suffix.lower())
-    try:
-        graph.parse(data=data, format=fmt or rdflib.util.guess_format(str(path)) or "xml")
-    except Exception as exc:  # rdflib raises many types; the user gets one
-        raise QueryError("syntax_error", f"{path.name}: cannot parse: {exc}") from None
+    graph, warnings = parse_graph(data, path)
     digest = file_digest(data)[:12]
     bnodes: dict[BNode, str] = {}
 
-    warnings: list[str] = []
     misspelled: dict[str, int] = {}
 
     def term(node: object) -> str:
@@ -79,6 +138,23 @@ def load_terms(data: bytes, path: Path) -> tuple[str, list[str], list[str]]:
                  "its classes are equivalent" for cycle in subclass_cycles(graph)]
     imports = sorted(str(o) for o in graph.objects(None, rdflib.OWL.imports))
     return "[" + ",".join(items) + "]", warnings, imports
+
+
+def parse_graph(data: bytes, path: Path) -> tuple[rdflib.Graph, list[str]]:
+    """The RDF graph of an ontology file, and the parser's warnings.
+
+    OWL/XML (`.owx`, or any XML file whose root is owl:Ontology) is read by
+    `kb.owl_xml`; everything else by rdflib, the format chosen by suffix.
+    """
+    fmt = _FORMATS.get(path.suffix.lower())
+    if path.suffix.lower() == ".owx" or (fmt in (None, "xml") and owl_xml.is_owl_xml(data)):
+        return owl_xml.parse(data, path.name)
+    graph = rdflib.Graph()
+    try:
+        graph.parse(data=data, format=fmt or rdflib.util.guess_format(str(path)) or "xml")
+    except Exception as exc:  # rdflib raises many types; the user gets one
+        raise QueryError("syntax_error", f"{path.name}: cannot parse: {exc}") from None
+    return graph, []
 
 
 _RESERVED = {"rdf", "rdfs", "owl", "xsd", "dul", "soma", "tracebot", "xml", "brick", "csvw",

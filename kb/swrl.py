@@ -11,8 +11,9 @@ and Body a list of `triple/3`, `has_type(X, ClassExpression)` and
 expressions are `and(Cs)`, `or(Cs)`, `not(C)`, `some(P, C)`, `only(P, C)`,
 `value(P, V)`, `min(N, P, C)`, `max(N, P, C)`, `exactly(N, P, C)`.
 
-`owl:equivalentClass` expressions become `definition(Class, Expression)`: a
-sufficient condition for membership that the evaluator checks three-valued.
+`owl:equivalentClass` expressions and `owl:disjointUnionOf` lists become
+`definition(Class, Expression)`: a sufficient (and necessary) condition for
+membership that the evaluator checks three-valued.
 """
 
 from __future__ import annotations
@@ -58,13 +59,22 @@ def rules(graph: rdflib.Graph, term: Text) -> tuple[list[str], list[str]]:
 
 
 def definitions(graph: rdflib.Graph, term: Text) -> Iterator[str]:
-    """`definition(Class, Expression)` texts for the graph's equivalent class expressions."""
+    """`definition(Class, Expression)` texts for the graph's equivalent class expressions
+    and disjoint unions (`C owl:disjointUnionOf (A B)` defines C as `or([A, B])`; the
+    evaluator reads the members' disjointness from the list itself)."""
     for cls, expr in graph.subject_objects(OWL.equivalentClass):
         if isinstance(cls, URIRef) and isinstance(expr, BNode):
             try:
                 yield f"definition({term(cls)},{_class(graph, expr, term)})"
             except Unsupported:
                 continue
+    for cls, members in graph.subject_objects(OWL.disjointUnionOf):
+        if isinstance(cls, URIRef):
+            try:
+                union = ",".join(_class(graph, m, term) for m in _items(graph, members))
+            except Unsupported:
+                continue
+            yield f"definition({term(cls)},or([{union}]))"
 
 
 def _items(graph: rdflib.Graph, head: object) -> list[object]:

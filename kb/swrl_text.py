@@ -3,6 +3,7 @@
 A file is a sequence of statements, each ending with `.`:
 
     :- namespace('http://knowrob.org/kb/swrl_test#').
+    :- defined(Adult/1).
     % a comment
     :- { label: 'Adult' }, Person(?p), hasAge(?p, ?a), greaterThan(?a, 17) -> Adult(?p).
     Person(?x) -> Human(?x).
@@ -13,6 +14,10 @@ becomes one Prolog term text in exactly the format `kb.swrl` produces for
 rules embedded in OWL files:
 
     rule("Label", triple(S, P, O), [Body...])
+
+A directive `:- defined(Name/Arity, ...)` declares heads whose rules are their
+completion (QUERY_LANGUAGE.md section 6): Arity 1 names a class (atoms `C(?x)`),
+Arity 2 a property (atoms `p(?x, ?y)`).  Each becomes `defined(IRI, Arity)`.
 
 Every name that is not a variable, literal or built-in is passed to
 `resolve(name, namespace)`: bare names (`Person`) and prefixed names
@@ -62,7 +67,7 @@ def parse_rules(text: str, resolve: Resolve) -> tuple[list[str], list[str]]:
             warnings.append(f"line {statement.line}: syntax error: {statement.message}; rule skipped")
             continue
         if statement.head is None:
-            namespace = _directive(statement, namespace, warnings)
+            namespace = _directive(statement, namespace, resolve, texts, warnings)
             continue
         position += 1
         label = statement.label if statement.label is not None else f"rule {position}"
@@ -82,7 +87,7 @@ _TOKEN = re.compile(r"""
     | (?P<IRI><[^<>\s]*>)
     | (?P<QATOM>'(?:[^'\\\n]|\\.|'')*')
     | (?P<STRING>"(?:[^"\\\n]|\\.|"")*")
-    | (?P<PUNCT>[(){},:.])
+    | (?P<PUNCT>[(){},:./])
     | (?P<ERROR>.)
 """, re.VERBOSE | re.DOTALL)
 
@@ -146,7 +151,13 @@ class _Lit:
     value: bool | int | float | str
 
 
-_Arg = Union[_Var, _Name, _Lit]
+@dataclass(frozen=True)
+class _Indicator:
+    name: _Name    # Name/Arity, in a `defined` directive
+    arity: int
+
+
+_Arg = Union[_Var, _Name, _Lit, _Indicator]
 
 
 @dataclass(frozen=True)
@@ -331,7 +342,13 @@ class _Parser:
         if token.kind == "NAME" and token.text in ("true", "false"):
             self.pos += 1
             return _Lit(token.text == "true")
-        return self._name("an argument")
+        name = self._name("an argument")
+        if self._accept("/"):
+            arity = self._expect("NUMBER", "an arity after '/'")
+            if not arity.text.isdigit():
+                raise _SyntaxError(arity, "a non-negative integer arity")
+            return _Indicator(name, int(arity.text))
+        return name
 
     def _name(self, expected: str) -> _Name:
         token = self._peek()
@@ -425,12 +442,29 @@ class _Skip(Exception):
     """A rule this module does not translate; it is skipped with the message."""
 
 
-def _directive(statement: _Statement, namespace: str | None, warnings: list[str]) -> str | None:
-    """Applies a `:- namespace('...')` directive; returns the namespace now in effect."""
+def _directive(statement: _Statement, namespace: str | None, resolve: Resolve, texts: list[str],
+               warnings: list[str]) -> str | None:
+    """Applies a `:- namespace('...')` directive or adds the `defined(IRI, Arity)` texts of a
+    `:- defined(Name/Arity, ...)` one; returns the namespace now in effect."""
     atoms = statement.body
-    if (len(atoms) == 1 and isinstance(atoms[0], _Predicate) and atoms[0].name.text == "namespace"
-            and len(atoms[0].args) == 1 and isinstance(atoms[0].args[0], _Name)):
-        return atoms[0].args[0].text
+    directive = atoms[0] if len(atoms) == 1 and isinstance(atoms[0], _Predicate) else None
+    if (directive is not None and directive.name.text == "namespace"
+            and len(directive.args) == 1 and isinstance(directive.args[0], _Name)):
+        return directive.args[0].text
+    if directive is not None and directive.name.text == "defined":
+        for arg in directive.args:
+            if not isinstance(arg, _Indicator) or arg.arity not in (1, 2):
+                warnings.append(f"line {statement.line}: defined/1 takes Name/1 (a class) or "
+                                "Name/2 (a property); skipped")
+                continue
+            try:
+                iri = resolve(arg.name.text, namespace)
+            except QueryError as exc:
+                warnings.append(f"line {statement.line}: defined {arg.name.text}/{arg.arity} "
+                                f"skipped: {exc.message}")
+                continue
+            texts.append(f"defined({prolog_text.atom(iri)},{arg.arity})")
+        return namespace
     warnings.append(f"line {statement.line}: statement without '->' is not a rule or a known "
                     "directive; skipped")
     return namespace
@@ -497,6 +531,8 @@ class _Compiler:
             return self.variables.setdefault(arg.name, f"V{len(self.variables)}")
         if isinstance(arg, _Name):
             return self.iri(arg)
+        if isinstance(arg, _Indicator):
+            raise _Skip(f"{arg.name.text}/{arg.arity} is not an argument")
         return _literal(arg.value)
 
     def iri(self, name: _Name) -> str:

@@ -101,7 +101,7 @@ def test_verified_step(kb, action_class, verification_class, label, outcome) -> 
 def test_clamp_closure_detection_with_its_score(kb, outcome) -> None:
     # Section 4.4: the click classifier reports success or failure and a score.
     act = verified(kb, "CloseClamp", "DetectClampClosure", outcome,
-                   extra="[triple({ver}, tracebot:hasScore, 0.93), closed(triple({ver}, tracebot:hasScore, _))]")
+                   extra="[triple({ver}, tracebot:hasVerificationScore, 0.93), closed(triple({ver}, tracebot:hasVerificationScore, _))]")
     reply = kb.ask(f"is_successful({act})", explain=True)
     assert reply["truth"] == outcome, reply
     assert "Success:CloseClamp" in rules_in(reply)
@@ -109,7 +109,7 @@ def test_clamp_closure_detection_with_its_score(kb, outcome) -> None:
 
 def test_clamp_closure_with_a_low_score_is_not_successful(kb) -> None:
     act = verified(kb, "CloseClamp", "DetectClampClosure", "true",
-                   extra="[triple({ver}, tracebot:hasScore, 0.55), closed(triple({ver}, tracebot:hasScore, _))]")
+                   extra="[triple({ver}, tracebot:hasVerificationScore, 0.55), closed(triple({ver}, tracebot:hasVerificationScore, _))]")
     reply = kb.ask(f"is_successful({act})", explain=True)
     assert reply["truth"] == "false", reply
     assert "Success:CloseClamp" in rules_in(reply)
@@ -119,7 +119,7 @@ def test_clamp_closure_with_a_low_score_is_not_successful(kb) -> None:
 def test_cut_and_close_needs_both_verifications(kb, outcome) -> None:
     cut = verified(kb, "CutTube", "VerifyTubeCut", "true")
     clamp = verified(kb, "CloseClamp", "DetectClampClosure", outcome,
-                     extra="[triple({ver}, tracebot:hasScore, 0.9), closed(triple({ver}, tracebot:hasScore, _))]")
+                     extra="[triple({ver}, tracebot:hasVerificationScore, 0.9), closed(triple({ver}, tracebot:hasVerificationScore, _))]")
     act = fresh("CutAndClose")
     kb.tell(f"[has_type({act}, tracebot:'CutAndClose'),"
             f" triple({act}, tracebot:hasCuttingStep, {cut}), closed(triple({act}, tracebot:hasCuttingStep, _)),"

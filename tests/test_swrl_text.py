@@ -260,6 +260,35 @@ def test_heads_that_are_not_facts_are_skipped(resolve):
     assert "head variable ?y does not occur in the body" in warnings[1]
 
 
+def test_defined_declarations_name_classes_and_properties(resolve):
+    texts, warnings = parse_rules(HEADER + (
+        ":- defined(Adult/1, hasBrother/2).\n"
+        ":- defined(dul:Person/1).\n"
+        "Person(?x) -> Adult(?x).\n"
+    ), resolve)
+    assert warnings == []
+    assert texts[:3] == [f'defined({q("Adult")},1)', f'defined({q("hasBrother")},2)',
+                         f'defined({q("Person", DUL)},1)']
+    assert texts[3].startswith('rule("rule 1",')
+
+
+def test_bad_defined_declarations_are_skipped_with_a_warning(resolve):
+    texts, warnings = parse_rules(HEADER + (
+        ":- defined(Adult/3).\n"
+        ":- defined(Adult).\n"
+        ":- defined(Unicorn/1).\n"
+        ":- defined(Adult/).\n"
+        "Person(?x), hasAge(?x, Fred/1) -> Adult(?x).\n"
+        "Person(?x) -> Adult(?x).\n"
+    ), resolve)
+    assert texts == [t for t in texts if t.startswith("rule(")] and len(texts) == 1
+    assert warnings[0] == "line 2: defined/1 takes Name/1 (a class) or Name/2 (a property); skipped"
+    assert warnings[1] == "line 3: defined/1 takes Name/1 (a class) or Name/2 (a property); skipped"
+    assert warnings[2] == "line 4: defined Unicorn/1 skipped: unknown name Unicorn"
+    assert warnings[3].startswith("line 5: syntax error: expected an arity after '/'")
+    assert warnings[4] == "line 6: rule 'rule 2' skipped: Fred/1 is not an argument"
+
+
 @pytest.mark.skipif(shutil.which("swipl") is None, reason="swipl not installed")
 def test_every_rule_text_reads_as_prolog(parsed, resolve):
     extra, _ = parse_rules(HEADER + (

@@ -18,6 +18,7 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(error)).
+:- use_module(library(ordsets)).
 :- use_module(kb_terms).
 :- use_module(kb_store).
 :- use_module(kb_model).
@@ -29,6 +30,9 @@
 goal_expansion(iri(Prefixed, IRI), IRI = Full) :-
     ground(Prefixed),
     catch(iri(Prefixed, Full), _, fail).
+goal_expansion(typed(X, Class0, V), stored(pos, X, Type, Class, _, _, _, V)) :-
+    ground(Class0),
+    catch(( iri(Class0, Class), iri(rdf:type, Type) ), _, fail).
 
 /** <module> Three-valued evaluation of kb_call queries
 
@@ -430,15 +434,13 @@ eval_atom(triple(S, P, O), C, R) :-
     !,
     eval_triple(S, P, O, C, R).
 eval_atom(holds(S, P, O), C, R) :-
+    compound(O),
     unit_value(O, Factor, V),
     !,
     eval_in_unit(S, P, Factor, V, C, R).
 eval_atom(holds(S, P, O), C, R) :-
     !,
-    (   eval_triple(S, P, O, C, R)
-    ;   atom(P),
-        owl_entailed(S, P, O, C, R)
-    ).
+    eval_property(owl, S, P, O, C, R).
 eval_atom(has_type(X, Class), C, R) :-
     compound(Class),
     !,
@@ -446,7 +448,7 @@ eval_atom(has_type(X, Class), C, R) :-
 eval_atom(has_type(X, Class), C, R) :-
     !,
     iri(rdf:type, Type),
-    eval_triple(X, Type, Class, C, R).
+    eval_property(owl, X, Type, Class, C, R).
 eval_atom(new_iri(X), C, R) :-
     !,
     eval_atom(new_iri(X, tracebot:'Entity'), C, R).
@@ -470,9 +472,11 @@ eval_atom(builtin(Name, Args), C, R) :-
         existence_error(swrl_builtin, Name/N)
     ).
 eval_atom(G, C, R) :-
-    verification(G, Thing, Property),
+    verification(G, Thing, Property0),
     !,
-    eval_defined(Thing, Property, C, R).
+    iri(Property0, Property),
+    xsd(boolean, Bool),
+    eval_completed(Thing, Property, true^^Bool, C, R).
 eval_atom(rdf_list(L, Xs), C, R) :-
     !,
     ctx_view(C, View),
@@ -493,35 +497,177 @@ eval_atom(G, C, R) :-
     model_definition(G, Body),
     eval(Body, C, R).
 
-%  holds/3 adds what OWL property axioms entail (true instances only):
-%  inverse and symmetric properties, transitive properties and property
-%  chains.
+%  holds/3, has_type/2 and rule bodies add what OWL axioms entail (true
+%  instances only): inverse and symmetric properties (also of
+%  sub-properties), transitive properties, property chains, hasValue
+%  restrictions and owl:sameAs.  owl_entailed/5 yields entailed instances;
+%  those also stored are filtered out by the caller.
 
-owl_entailed(S, P, O, C, r(true, I, [inverse(P, Q)|Sup])) :-
+owl_entailed(S, P, O, C, R) :-
+    atom(P),
     ctx_view(C, View),
-    terminology(has_inverse_property(P, Q), View),
+    owl_profile(P, View, Profile),
+    Profile \== [],
+    member(Axiom, Profile),
+    axiom_entailed(Axiom, S, P, O, C, R).
+
+axiom_entailed(same_as, S, P, O, C, R) :-
+    same_as_entailed(S, P, O, C, R).
+axiom_entailed(inverse(P1, Q), S, _, O, C, r(true, I, [inverse(P1, Q)|Sup])) :-
     triple_true(O, Q, S, C, r(true, I, Sup)).
-owl_entailed(S, P, O, C, r(true, I, [symmetric(P)|Sup])) :-
-    ctx_view(C, View),
-    terminology(is_symmetric_property(P), View),
-    triple_true(O, P, S, C, r(true, I, Sup)).
-owl_entailed(S, P, O, C, r(true, I, [transitive(P)|Sup])) :-
-    ctx_view(C, View),
-    terminology(is_transitive_property(P), View),
+axiom_entailed(symmetric(P1), S, _, O, C, r(true, I, [symmetric(P1)|Sup])) :-
+    triple_true(O, P1, S, C, r(true, I, Sup)).
+axiom_entailed(transitive, S, P, O, C, r(true, I, [transitive(P)|Sup])) :-
     wrapped_true(transitive(P), S, O, C, r(true, I, Sup)),
     \+ triple_true(S, P, O, C, _).
-owl_entailed(S, P, O, C, r(true, I, [chain(P, Chain)|Sup])) :-
-    ctx_view(C, View),
-    iri(owl:propertyChainAxiom, Axiom),
-    stored(pos, P, Axiom, List, _, _, _, View),
-    rdf_list_items(List, View, Chain),
+axiom_entailed(has_values(Restrictions), S, _, O, C, r(true, I, [has_value(R, V)|Sup])) :-
+    iri(rdf:type, Type),
+    (   atom(S)
+    ->  triple_true(S, Type, T, C, r(true, I, Sup)),
+        atom(T),
+        ctx_view(C, View),
+        subclass_of(T, R, View),
+        memberchk(R-_, Restrictions),
+        member(R-V, Restrictions)
+    ;   member(R-V, Restrictions),
+        triple_true(S, Type, R, C, r(true, I, Sup))
+    ),
+    (   var(O) -> O = V ; same_value(O, V) ).
+axiom_entailed(chain(Chain), S, P, O, C, r(true, I, [chain(P, Chain)|Sup])) :-
     chain_goal(Chain, S, O, Goal),
     fresh(C, C1),
     eval(Goal, C1, r(true, I, Sup)).
 
+%  owl_profile(+P, +View, -Axioms): what OWL says about P that entails
+%  more P-facts: inverses and symmetry of P and its sub-properties,
+%  transitivity, property chains, hasValue restrictions on P (a member of
+%  `P value V` has the P-value V), and sameAs when the store has any.
+%  Most properties have none; the profile is cached for the view `now`
+%  until the terminology changes, so an atom pays one lookup for it.
+
+owl_profile(P, View, Profile) :-
+    cached(P, profile, View, Profile, property_profile(P, View, Profile)).
+
+property_profile(P, View, Profile) :-
+    (   same_as_in_use(View) -> SameAs = [same_as] ; SameAs = [] ),
+    (   iri(rdf:type, P)
+    ->  Profile = SameAs
+    ;   property_axioms(P, View, Axioms),
+        append(Axioms, SameAs, Profile)
+    ).
+
+property_axioms(P, View, Profile) :-
+    findall(inverse(P1, Q), ( subproperty_of(P1, P, View),
+                              inverse_property(P1, Q, View) ), Inverses),
+    findall(symmetric(P1), ( subproperty_of(P1, P, View),
+                             typed(P1, owl:'SymmetricProperty', View) ), Symmetric),
+    (   typed(P, owl:'TransitiveProperty', View) -> Transitive = [transitive] ; Transitive = [] ),
+    iri(owl:propertyChainAxiom, Axiom),
+    findall(chain(Chain), ( stored(pos, P, Axiom, List, _, _, _, View),
+                            rdf_list_items(List, View, Chain) ), Chains),
+    iri(owl:onProperty, On),
+    iri(owl:hasValue, HasValue),
+    findall(R-V, ( stored(pos, R, On, P, _, _, _, View),
+                   stored(pos, R, HasValue, V, _, _, _, View),
+                   restriction_in_use(R, View) ), Values0),
+    (   Values0 == [] -> Values = [] ; sort(Values0, Pairs), Values = [has_values(Pairs)] ),
+    append([Inverses, Symmetric, Transitive, Chains, Values], Profile0),
+    list_to_set(Profile0, Profile).
+
+%! cached(+Key, +Kind, +View, -Value, :Goal) is det.
+%
+%  Value as Goal computes it, Kind of what Key (a resource) is; for the
+%  view `now` computed once per terminology generation.
+
+:- dynamic owl_cache/4.               % Key, Kind, Generation, Value
+
+cached(Key, Kind, now, Value, Goal) :-
+    !,
+    terminology_generation(G),
+    (   owl_cache(Key, Kind, G, Value0)
+    ->  Value = Value0
+    ;   once(Goal),
+        (   once(owl_cache(_, _, G0, _)), G0 \== G
+        ->  retractall(owl_cache(_, _, _, _))
+        ;   true
+        ),
+        assertz(owl_cache(Key, Kind, G, Value))
+    ).
+cached(_, _, _, _, Goal) :-
+    once(Goal).
+
 chain_goal([P], S, O, triple(S, P, O)) :- !.
 chain_goal([P|Ps], S, O, (triple(S, P, X), Rest)) :-
     chain_goal(Ps, X, O, Rest).
+
+inverse_property(P, Q, View) :-
+    iri(owl:inverseOf, Inv),
+    (   stored(pos, P, Inv, Q, _, _, _, View)
+    ;   stored(pos, Q, Inv, P, _, _, _, View)
+    ),
+    atom(Q).
+
+%  owl:sameAs: a fact about an individual holds of every individual the
+%  same as it (the symmetric, transitive closure of the sameAs facts).
+%  The store rarely has sameAs facts at all (same_as_in_use/1, cached).
+
+same_as_entailed(S, P, O, C, r(true, I, [same_as(S1, S), same_as(O1, O)|Sup])) :-
+    ctx_view(C, View),
+    iri(owl:sameAs, Same),
+    (   P == Same
+    ->  atom(S),
+        aliases(S, View, Os),
+        member(O, Os),
+        O \== S,
+        S1 = S, O1 = O,
+        universal(I),
+        Sup = []
+    ;   aliases(S, View, Ss),
+        aliases(O, View, Os),
+        member(S1, Ss),
+        member(O1, Os),
+        \+ ( S1 == S, O1 == O ),
+        triple_true(S1, P, O1, C, r(true, I, Sup))
+    ).
+
+same_as_in_use(View) :-
+    cached(owl:sameAs, in_use, View, Bool, any_stored(owl:sameAs, View, Bool)),
+    Bool == true.
+
+%  any_stored(+P, +View, -Bool): whether some fact has property P.
+
+any_stored(P0, View, Bool) :-
+    iri(P0, P),
+    (   once(stored(pos, _, P, _, _, _, _, View)) -> Bool = true ; Bool = false ).
+
+%! aliases(@X, +View, -Xs) is det.
+%
+%  X and the individuals the same as it; [X] for anything but a resource.
+
+aliases(X, View, Xs) :-
+    atom(X),
+    !,
+    iri(owl:sameAs, Same),
+    alias_walk([X], [X], Same, View, Xs).
+aliases(X, _, [X]).
+
+alias_walk([], Seen, _, _, Seen) :- !.
+alias_walk(Frontier, Seen0, Same, View, Seen) :-
+    findall(Y, ( member(X, Frontier),
+                 (   stored(pos, X, Same, Y, _, _, _, View)
+                 ;   stored(pos, Y, Same, X, _, _, _, View)
+                 ),
+                 atom(Y) ), Ys0),
+    sort(Ys0, Ys),
+    ord_subtract(Ys, Seen0, New),
+    ord_union(Seen0, New, Seen1),
+    alias_walk(New, Seen1, Same, View, Seen).
+
+same_individual(A, B, View) :-
+    atom(A), atom(B),
+    same_as_in_use(View),
+    aliases(A, View, As),
+    memberchk(B, As).
 
 %! unit_value(@Term, -Factor, -Value) is semidet.
 %
@@ -547,44 +693,77 @@ eval_in_unit(S, P, Factor, V, C, R) :-
     !,
     literal_value(V, N),
     SI is N * Factor,
-    eval_triple(S, P, =(SI), C, R).
+    eval_property(owl, S, P, =(SI), C, R).
 eval_in_unit(S, P, Factor, V, C, R) :-
-    eval_triple(S, P, X, C, R),
+    eval_property(owl, S, P, X, C, R),
     (   R = r(true, _, _)
     ->  literal_value(X, N),
         V is round(N / Factor * 1.0e9) / 1.0e9
     ;   true
     ).
 
-%  The verification predicates are defined heads: true when a rule body
-%  (or a told fact) says true, false when told false or when every rule
-%  body for the head is false, unknown otherwise.
+%  Defined heads (QUERY_LANGUAGE.md section 6) are completed: true when a
+%  told fact or a rule body says so, false when refuted or when every rule
+%  body for the head is false, unknown otherwise.  The verification
+%  predicates are defined; so is every head a rule file declares with
+%  `defined(Name/Arity)`: a class (arity 1) or a property (arity 2).
 
 verification(is_feasible(A), A, tracebot:is_feasible).
 verification(is_successful(A), A, tracebot:is_successful).
 verification(is_functional(E), E, tracebot:is_functional).
 
-%  In rule bodies too, `triple(A, tracebot:is_successful, true)` asks the
-%  defined head, so a sub-step that is false makes its parent false.
+%  verification_property(?P): facts with the full IRIs (first-argument
+%  indexed: every atom asks it).
 
-defined_property(P) :- iri(tracebot:is_feasible, P), !.
-defined_property(P) :- iri(tracebot:is_successful, P), !.
-defined_property(P) :- iri(tracebot:is_functional, P).
+term_expansion(verification_property_(Local), verification_property(IRI)) :-
+    iri(tracebot:Local, IRI).
 
-eval_defined(Thing, Property0, C, r(T, I, Support)) :-
-    iri(Property0, P),
-    xsd(boolean, Bool),
+verification_property_(is_feasible).
+verification_property_(is_successful).
+verification_property_(is_functional).
+
+%  completed_atom(+P, +O0, +Ctx, -O): triple(S, P, O0) is an atom of a
+%  defined head, O0 normalised to O.  In rule bodies too, so
+%  `is_successful(?s, true)` of a sub-step that is false makes its parent
+%  false.
+
+completed_atom(P, O0, C, O) :-
+    (   iri(rdf:type, P)
+    ->  atom(O0),
+        defined_head(O0, 1),
+        O = O0
+    ;   verification_property(P)
+    ->  normalise_object(P, O0, C, O),
+        xsd(boolean, Bool),
+        O == true^^Bool
+    ;   ground(O0),
+        defined_head(P, 2),
+        normalise_object(P, O0, C, O)
+    ),
+    !.
+
+eval_completed(S, P, O, C, r(T, I, Support)) :-
     universal(I),
-    (   triple_true(Thing, P, true^^Bool, C, r(true, _, S))
-    ->  T = true, Support = S
-    ;   triple_true(Thing, P, false^^Bool, C, r(true, _, S))
-    ->  T = false, Support = S
-    ;   triple_false(Thing, P, true^^Bool, C, r(false, _, S))
-    ->  T = false, Support = S
-    ;   rule_result(Thing, P, true^^Bool, C, Label, r(true, _, S))
-    ->  T = true, Support = [rule(Label)|S]
-    ;   findall(Label-R, limit(50, rule_result(Thing, P, true^^Bool, C, Label, R)), Results),
-        completed(Results, P, T, Support)
+    (   triple_true(S, P, O, C, r(true, _, Sup))
+    ->  T = true, Support = Sup
+    ;   opposite_boolean(O, O2),
+        triple_true(S, P, O2, C, r(true, _, Sup))
+    ->  T = false, Support = Sup
+    ;   once(owl_entailed(S, P, O, C, r(true, _, Sup)))
+    ->  T = true, Support = Sup
+    ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
+    ->  T = false, Support = Sup
+    ;   derived(S, P, O, C, Label, r(true, _, Sup))
+    ->  T = true, Support = [rule(Label)|Sup]
+    ;   findall(Label-R, limit(50, derived(S, P, O, C, Label, R)), Results),
+        (   iri(rdf:type, P) -> Head = O ; Head = P ),
+        completed(Results, Head, T, Support)
+    ).
+
+opposite_boolean(O, O2) :-
+    xsd(boolean, Bool),
+    (   O == true^^Bool -> O2 = false^^Bool
+    ;   O == false^^Bool -> O2 = true^^Bool
     ).
 
 %  When no body is true, the rule results decide a defined head: false
@@ -700,21 +879,25 @@ random_char(C) :-
     nth0(N, `ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789`, C).
 
 %  triple/3: stored facts plus sub-properties and rdf:type through
-%  sub-classes.  A decided ground atom yields no residual.
+%  sub-classes (level `rdfs`); holds/3, has_type/2 and rule bodies add OWL
+%  entailment (level `owl`).  Both add rule heads.  A decided ground atom
+%  yields no residual.
 
-eval_triple(S, Wrapper, O, C, R) :-
+eval_triple(S, P, O, C, R) :-
+    eval_property(rdfs, S, P, O, C, R).
+
+eval_property(_, S, Wrapper, O, C, R) :-
     nonvar(Wrapper),
     property_wrapper(Wrapper),
     !,
     eval_wrapped(Wrapper, S, O, C, R).
-eval_triple(S, P, O0, C, R) :-
+eval_property(_, S, P, O0, C, R) :-
     atom(P), nonvar(S),
-    defined_property(P),
-    xsd(boolean, Bool),
-    O0 == true^^Bool,
+    completed_atom(P, O0, C, O),
     !,
-    eval_defined(S, P, C, R).
-eval_triple(S, P, O0, C, R) :-
+    check_resource(S),
+    eval_completed(S, P, O, C, R).
+eval_property(L, S, P, O0, C, R) :-
     check_resource(S),
     check_resource(P),
     normalise_object(P, O0, C, O),
@@ -723,18 +906,34 @@ eval_triple(S, P, O0, C, R) :-
         *-> true
         ;   once(derived_true(S, P, O, C, R))
         ->  true
-        ;   triple_false(S, P, O, C, R)
+        ;   L == owl,
+            once(owl_entailed(S, P, O, C, R))
+        ->  true
+        ;   triple_false(L, S, P, O, C, R)
         *-> true
-        ;   triple_residual(S, P, O0, C, R)
+        ;   triple_residual(L, S, P, O0, C, R)
         )
     ;   (   triple_true(S, P, O, C, R)
         ;   derived_true(S, P, O, C, R)
+        ;   L == owl,
+            owl_entailed(S, P, O, C, R),
+            \+ triple_true(S, P, O, C, _)
         ;   \+ found(C),
-            (   triple_false(S, P, O, C, R)
-            ;   triple_residual(S, P, O0, C, R)
+            (   triple_false(L, S, P, O, C, R)
+            ;   triple_residual(L, S, P, O0, C, R)
             )
         )
     ).
+
+%  known_true(+S, +P, +O, +Ctx): a stored or entailed fact, rules aside.
+%  A closure never refutes one, at either level: triple/3 not seeing an
+%  entailed fact leaves it unknown, not false.
+
+known_true(S, P, O, C) :-
+    triple_true(S, P, O, C, _),
+    !.
+known_true(S, P, O, C) :-
+    once(owl_entailed(S, P, O, C, _)).
 
 derived_true(S, P, O, C, r(true, I, [rule(Label)|Support])) :-
     derived(S, P, O, C, Label, r(true, I, Support)).
@@ -872,51 +1071,163 @@ object_test(Test, O) :-
     call(Goal).
 
 %  A ground atom is false when an explicit negative fact covers it (also
-%  for a super-property or a super-class), when a closure of S and P
-%  leaves it out, or when a functional property has another value.
+%  for a super-property or a super-class, and at level owl for an
+%  inverse or symmetric property), when a closure of S and P leaves it
+%  out, or when a functional property has another value.
 
-triple_false(S, P, O, C, r(false, Si-Un, [negative_fact(S, P1, O1, Si, Un, TF)])) :-
+triple_false(_, S, P, O, C, r(false, Si-Un, [negative_fact(S, P1, O1, Si, Un, TF)])) :-
     ctx_view(C, View),
     ctx_scope(C, Scope),
     negated_property(P, P1, View),
     negated_object(P1, O, O1, View),
     stored(neg, S, P1, O1, Si, Un, TF, View),
     in_scope(Si, Un, Scope).
-triple_false(S, P, O, C, r(false, I, [closure(S, P, Si, Un, TF)])) :-
+triple_false(owl, S, P, O, C, r(false, Si-Un, [negative_fact(O, Q, S, Si, Un, TF)])) :-
+    atom(P),
+    \+ iri(rdf:type, P),
+    ctx_view(C, View),
+    ctx_scope(C, Scope),
+    subproperty_of(P, P1, View),
+    (   inverse_property(P1, Q, View)
+    ;   typed(P1, owl:'SymmetricProperty', View),
+        Q = P1
+    ),
+    stored(neg, O, Q, S, Si, Un, TF, View),
+    in_scope(Si, Un, Scope).
+triple_false(_, S, P, O, C, r(false, I, [closure(S, P, Si, Un, TF)])) :-
     nonvar(S), nonvar(P), nonvar(O),
     closed_in_scope(S, P, C, Si, Un, TF),
-    \+ triple_true(S, P, O, C, _),
+    \+ known_true(S, P, O, C),
     !,
     universal(I).
-triple_false(S, P, O, C, r(false, I, [functional(P), fact(S, P, O2, Si, Un, TF)])) :-
+triple_false(L, S, P, O, C, r(false, I, [functional(P)|Sup])) :-
     nonvar(S), nonvar(P), nonvar(O),
     functional_property(P, C),
-    triple_true(S, P, O2, C, r(true, Si-Un, [fact(_, _, _, _, _, TF)])),
+    functional_value(L, S, P, O2, C, Sup),
     \+ same_value(O, O2),
+    ctx_view(C, View),
+    \+ same_individual(O, O2, View),
+    !,
+    universal(I).
+
+%  A max-cardinality restriction S is told a member of (`about exactly 1
+%  Object`) that S already has as many known values for as it allows, in
+%  its class, refutes any other value known to be in that class.
+
+triple_false(L, S, P, O, C, r(false, I, [max_cardinality(S, P, N), fact(S, Type, R, Si, Un, TF)])) :-
+    atom(S), atom(P), nonvar(O),
+    \+ iri(rdf:type, P),
+    ctx_view(C, View),
+    max_restrictions(P, View, Restrictions),
+    Restrictions \== [],
+    iri(rdf:type, Type),
+    member(max(R, N, Class), Restrictions),
+    triple_true(S, Type, R, C, r(true, _, [fact(_, _, _, Si, Un, TF)])),
+    in_class(O, Class, C),
+    findall(Y, ( functional_value(L, S, P, Y, C, _), in_class(Y, Class, C) ), Ys0),
+    sort(Ys0, Ys),
+    length(Ys, Known),
+    Known >= N,
+    \+ ( member(Y, Ys), ( same_value(O, Y) ; same_individual(O, Y, View) ) ),
     !,
     universal(I).
 
 %  An equivalent-class definition is necessary as well as sufficient, so a
 %  definition that is false for S refutes S's membership.
 
-triple_false(S, P, O, C, r(false, I, [rule(definition(O))|Support])) :-
+triple_false(_, S, P, O, C, r(false, I, [rule(definition(O))|Support])) :-
     nonvar(S), atom(O),
     iri(rdf:type, P),
     class_definition(O, Expression),
     nested(not(S-P-O), eval_class(S, Expression, C, r(false, _, Support))),
     !,
     universal(I).
-triple_false(S, P, O, C, r(false, I, [disjoint(O, T), fact(S, P, T, Si, Un, TF)])) :-
+triple_false(_, S, P, O, C, r(false, I, [disjoint(O, T), fact(S, P, T, Si, Un, TF)])) :-
     nonvar(S), atom(O),
     iri(rdf:type, P),
     ctx_view(C, View),
-    iri(owl:disjointWith, Dis),
-    once(stored(pos, _, Dis, _, _, _, _, View)),
+    disjoint_partners(O, View, Partners),
+    Partners \== [],
     stored(pos, S, P, T, Si, Un, TF, View),
     T \== O,
-    terminology(disjoint_with(O, T), View),
+    atom(T),
+    subclass_of(T, T1, View),
+    memberchk(T1, Partners),
     !,
     universal(I).
+
+%  max_restrictions(+P, +View, -Restrictions): the restrictions
+%  `max(R, N, Class)` that allow at most N P-values in Class (owl:Thing
+%  when unqualified), cached like owl_profile/3.
+
+max_restrictions(P, View, Restrictions) :-
+    cached(P, max, View, Restrictions, property_max_restrictions(P, View, Restrictions)).
+
+property_max_restrictions(P, View, Restrictions) :-
+    iri(owl:onProperty, On),
+    findall(max(R, N, Class),
+            ( stored(pos, R, On, P, _, _, _, View),
+              restriction_in_use(R, View),
+              max_cardinality(R, N, Class, View) ),
+            Restrictions0),
+    sort(Restrictions0, Restrictions).
+
+%  A restriction only entails something about the individuals typed with
+%  it or with a sub-class of it; one that only occurs inside a class
+%  definition (an owl:equivalentClass intersection) has none.
+
+restriction_in_use(R, View) :-
+    iri(rdf:type, Type),
+    iri(rdfs:subClassOf, Sub),
+    (   once(stored(pos, _, Type, R, _, _, _, View))
+    ->  true
+    ;   once(stored(pos, _, Sub, R, _, _, _, View))
+    ).
+
+max_cardinality(R, N, Class, View) :-
+    member(cardinality(Key, Qualified),
+           [ cardinality(owl:maxCardinality, false), cardinality(owl:cardinality, false),
+             cardinality(owl:maxQualifiedCardinality, true), cardinality(owl:qualifiedCardinality, true)
+           ]),
+    iri(Key, K),
+    stored(pos, R, K, N0, _, _, _, View),
+    literal_value(N0, N),
+    (   Qualified == false
+    ->  iri(owl:'Thing', Class)
+    ;   iri(owl:onClass, OnClass), iri(owl:onDataRange, OnRange),
+        (   stored(pos, R, OnClass, Class, _, _, _, View)
+        ->  true
+        ;   stored(pos, R, OnRange, Class, _, _, _, View)
+        )
+    ).
+
+%  in_class(+X, +Class, +Ctx): X is known to be in Class (a datatype for
+%  a literal), so it counts toward a qualified cardinality.
+
+in_class(_, Class, _) :-
+    iri(owl:'Thing', Class),
+    !.
+in_class(X, Class, C) :-
+    atom(X),
+    !,
+    iri(rdf:type, Type),
+    triple_true(X, Type, Class, C, _),
+    !.
+in_class(X, Class, _) :-
+    literal_datatype(X, Class).
+
+literal_datatype(_^^Type, Type) :- !.
+literal_datatype(X, Type) :- string(X), !, xsd(string, Type).
+literal_datatype(X, Type) :- integer(X), !, xsd(integer, Type).
+literal_datatype(X, Type) :- float(X), xsd(double, Type).
+
+%  The values that make a functional property's other values false: the
+%  stored ones and, at level owl, the entailed ones.
+
+functional_value(_, S, P, O, C, [fact(S, P, O, Si, Un, TF)]) :-
+    triple_true(S, P, O, C, r(true, Si-Un, [fact(_, _, _, _, _, TF)])).
+functional_value(owl, S, P, O, C, Sup) :-
+    owl_entailed(S, P, O, C, r(true, _, Sup)).
 
 negated_property(P, P, _) :-
     var(P),
@@ -953,10 +1264,14 @@ same_value(A, B) :-
     literal_value(B, VB),
     VA =:= VB.
 
-triple_residual(S, P, O, C, R) :-
+%  A closure makes the other candidates false, unless triple/3 leaves out
+%  an entailed one.
+
+triple_residual(L, S, P, O, C, R) :-
     universal(I),
     (   nonvar(S), nonvar(P),
-        closed_in_scope(S, P, C, Si, Un, TF)
+        closed_in_scope(S, P, C, Si, Un, TF),
+        \+ ( L == rdfs, owl_entailed(S, P, O, C, _) )
     ->  R = r(false, I, [closure(S, P, Si, Un, TF)])
     ;   rule_gaps(S, P, O, C, Gaps),
         R = r(unknown, I, [missing(triple(S, P, O))|Gaps])
@@ -991,10 +1306,47 @@ derived(S, P, O, C, Label, R) :-
     rule_result(S, P, O, C, Label, R).
 
 rule_result(S, P, O, C, Label, R) :-
-    rule_for(P, Label, S, O, Body0),
-    order_body(Body0, [], Body),
+    rule_for(P, Label, S, O, Body0, Rule),
+    body_plan(Rule, S, O, Body0, Plan),
+    plan_body(Plan, Body0, Body),
     fresh(C, C1),
     nested(S-P-O, eval(Body, C1, R)).
+
+%  body_plan(+Rule, +S, +O, +Body, -Plan): the order in which to evaluate
+%  the rule's body goals (their positions), for the head arguments bound
+%  as S and O are now; computed once per rule (Rule is its Id) and
+%  binding pattern.
+
+body_plan(Rule, S, O, Body, Plan) :-
+    (   var(S) -> BS = s ; BS = 'S' ),
+    (   var(O) -> BO = o ; BO = 'O' ),
+    cached(Rule, plan(BS, BO), now, Plan, ordered_positions(Body, Plan)).
+
+ordered_positions(Body, Plan) :-
+    order_body(Body, [], Ordered),
+    positions(Ordered, Body, [], Plan).
+
+positions([], _, _, []).
+positions([Goal|Goals], Body, Used, [I|Is]) :-
+    nth1(I, Body, G),
+    G == Goal,
+    \+ memberchk(I, Used),
+    !,
+    positions(Goals, Body, [I|Used], Is).
+
+%  plan_body(+Plan, +Body, -Goals): the goals in plan order, read with
+%  OWL entailment as holds/3 reads them: a told `verifies(V, A)`
+%  satisfies a body atom `isVerifiedBy(A, V)`.
+
+plan_body(Plan, Body, Goals) :-
+    maplist(planned_goal(Body), Plan, Goals).
+
+planned_goal(Body, I, Goal) :-
+    nth1(I, Body, G),
+    entailing_goal(G, Goal).
+
+entailing_goal(triple(S, P, O), holds(S, P, O)) :- !.
+entailing_goal(G, G).
 
 %  order_body(+Goals, +BoundVars, -Ordered): the goals whose subject (or
 %  object) is known go first, so a body is walked from what the head
@@ -1070,7 +1422,7 @@ eval_class(X, Class, C, R) :-
     atom(Class),
     !,
     iri(rdf:type, Type),
-    eval_triple(X, Type, Class, C, R).
+    eval_property(owl, X, Type, Class, C, R).
 eval_class(X, and(Cs), C, R) :-
     !,
     maplist(type_goal(X), Cs, Goals),
@@ -1084,18 +1436,18 @@ eval_class(X, not(Class), C, R) :-
     eval(\+ has_type(X, Class), C, R).
 eval_class(X, some(P, Class), C, R) :-
     !,
-    eval((triple(X, P, Y), has_type(Y, Class)), C, R).
+    eval((holds(X, P, Y), has_type(Y, Class)), C, R).
 eval_class(X, value(P, V), C, R) :-
     !,
-    eval(triple(X, P, V), C, R).
+    eval(holds(X, P, V), C, R).
 eval_class(X, only(P, Class), C, R) :-
     !,
-    eval(forall(triple(X, P, Y), has_type(Y, Class)), C, R).
+    eval(forall(holds(X, P, Y), has_type(Y, Class)), C, R).
 eval_class(X, Cardinality, C, r(T, I, Support)) :-
     cardinality(Cardinality, Min, Max, P, Class),
     !,
     universal(I),
-    findall(Y, eval((triple(X, P, Y), has_type(Y, Class)), C, r(true, _, _)), Ys0),
+    findall(Y, eval((holds(X, P, Y), has_type(Y, Class)), C, r(true, _, _)), Ys0),
     sort(Ys0, Ys),
     length(Ys, N),
     (   nonvar(X), closed_in_scope(X, P, C, _, _, _) -> Closed = true ; Closed = false ),
@@ -1186,18 +1538,86 @@ terminology(same_as(A, B), V) :-
     ;   stored(pos, B, Same, A, _, _, _, V)
     ).
 terminology(disjoint_with(A, B), V) :-
-    iri(owl:disjointWith, Dis),
     (   nonvar(A)
-    ->  subclass_of(A, A1, V),
-        (   stored(pos, A1, Dis, B1, _, _, _, V)
-        ;   stored(pos, B1, Dis, A1, _, _, _, V)
-        ),
-        subclass_of(B, B1, V)
-    ;   (   stored(pos, A1, Dis, B1, _, _, _, V)
-        ;   stored(pos, B1, Dis, A1, _, _, _, V)
-        ),
+    ->  disjoint_partners(A, V, Partners),
+        (   nonvar(B)
+        ->  subclass_of(B, B1, V),
+            memberchk(B1, Partners),
+            !
+        ;   member(B1, Partners),
+            subclass_of(B, B1, V)
+        )
+    ;   disjoint_pair(A1, B1, V),
         subclass_of(B, B1, V),
         subclass_of(A, A1, V)
+    ).
+
+%  disjoint_partners(+A, +View, -Bs): the classes told disjoint with A or
+%  one of its super-classes (cached: type questions ask it often).
+
+disjoint_partners(A, View, Partners) :-
+    cached(A, disjoint, View, Partners, class_partners(A, View, Partners)).
+
+class_partners(A, View, Partners) :-
+    (   disjointness_in_use(View)
+    ->  findall(B, ( subclass_of(A, A1, View), disjoint_pair(A1, B, View) ), Bs),
+        sort(Bs, Partners)
+    ;   Partners = []
+    ).
+
+%  Told disjointness: owl:disjointWith (either way round), and the members
+%  of an owl:AllDisjointClasses or owl:disjointUnionOf list, pairwise.
+
+disjoint_pair(A, B, V) :-
+    iri(owl:disjointWith, Dis),
+    (   stored(pos, A, Dis, B, _, _, _, V)
+    ;   stored(pos, B, Dis, A, _, _, _, V)
+    ).
+disjoint_pair(A, B, V) :-
+    nonvar(A),
+    !,
+    iri(rdf:first, First),
+    stored(pos, Cell, First, A, _, _, _, V),
+    list_head(Cell, V, Head),
+    disjoint_list(Head, V),
+    rdf_list_items(Head, V, Members),
+    member(B, Members),
+    B \== A.
+disjoint_pair(A, B, V) :-
+    disjoint_list(Head, V),
+    rdf_list_items(Head, V, Members),
+    select(A, Members, Others),
+    member(B, Others).
+
+disjoint_list(Head, V) :-
+    iri(owl:members, Members),
+    iri(owl:'AllDisjointClasses', All),
+    iri(rdf:type, Type),
+    stored(pos, X, Members, Head, _, _, _, V),
+    stored(pos, X, Type, All, _, _, _, V).
+disjoint_list(Head, V) :-
+    iri(owl:disjointUnionOf, Union),
+    stored(pos, _, Union, Head, _, _, _, V).
+
+list_head(Cell, V, Head) :-
+    iri(rdf:rest, Rest),
+    (   stored(pos, Previous, Rest, Cell, _, _, _, V)
+    ->  list_head(Previous, V, Head)
+    ;   Head = Cell
+    ).
+
+%  Whether any disjointness is told at all: most stores have none, and
+%  then types are not refuted by it.
+
+disjointness_in_use(V) :-
+    cached(owl:disjointWith, in_use, V, Bool, disjointness_told(V, Bool)),
+    Bool == true.
+
+disjointness_told(V, Bool) :-
+    (   member(P, [owl:disjointWith, owl:members, owl:disjointUnionOf]),
+        any_stored(P, V, true)
+    ->  Bool = true
+    ;   Bool = false
     ).
 
 typed(X, Class0, V) :-

@@ -13,6 +13,13 @@
 :- use_module(kb_terms).
 :- use_module(kb_store).
 
+%  iri(+Prefixed, -IRI) with a constant argument is expanded when this
+%  file is compiled: subclass_of/3 is called for every type question.
+
+goal_expansion(iri(Prefixed, IRI), IRI = Full) :-
+    ground(Prefixed),
+    catch(expand_resource(Prefixed, Full), _, fail).
+
 /** <module> Terminology closure and the activity vocabulary
 
 subclass_of/3 and subproperty_of/3 are the reflexive-transitive closures

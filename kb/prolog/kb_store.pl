@@ -13,7 +13,9 @@
             ontology_loaded/1,        % ?Digest
             swrl_rule/3,              % ?Label, ?Head, ?Body
             rule_for/5,               % ?P, -Label, ?S, ?O, -Body
+            rule_for/6,               % ?P, -Label, ?S, ?O, -Body, -Id
             class_definition/2,       % ?Class, ?Expression
+            defined_head/2,           % ?IRI, ?Arity
             store_statistics/1        % -Dict
           ]).
 :- use_module(library(lists)).
@@ -54,8 +56,9 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     closure/3,
     ended/7,
     ontology_loaded/1,               % SHA-256 of an ontology file told
-    rule_/4,                         % P, Label, Head, Body (SWRL, from ontology files)
-    definition_/2.                   % Class, equivalent class expression
+    rule_/5,                         % P, Id, Label, Head, Body (SWRL, from ontology and rule files)
+    definition_/2,                   % Class, equivalent class expression
+    defined_/2.                      % IRI, Arity: a head a rule file declares defined
 
 %! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
 %
@@ -113,7 +116,7 @@ scope(Since, Until, Scope) :-
 %  Stored and journaled; their evaluation is the reasoning layer's.
 
 swrl_rule(Label, Head, Body) :-
-    rule_(_, Label, Head, Body).
+    rule_(_, _, Label, Head, Body).
 
 %! rule_for(?P, -Label, ?S, ?O, -Body) is nondet.
 %
@@ -121,12 +124,28 @@ swrl_rule(Label, Head, Body) :-
 %  indexing on P makes properties without rules cost one failed lookup.
 
 rule_for(P, Label, S, O, Body) :-
-    rule_(P, Label, triple(S, P, O), Body).
+    rule_(P, _, Label, triple(S, P, O), Body).
+
+%! rule_for(?P, -Label, ?S, ?O, -Body, -Id) is nondet.
+%
+%  As rule_for/5, with the rule's Id: the hash of its head and body, the
+%  same for identical rules.
+
+rule_for(P, Label, S, O, Body, Id) :-
+    rule_(P, Id, Label, triple(S, P, O), Body).
 
 %! class_definition(?Class, ?Expression) is nondet.
 
 class_definition(Class, Expression) :-
     definition_(Class, Expression).
+
+%! defined_head(?IRI, ?Arity) is nondet.
+%
+%  A rule file declared the class (Arity 1) or property (Arity 2) IRI
+%  `defined(Name/Arity)`: its rules are its completion.
+
+defined_head(IRI, Arity) :-
+    defined_(IRI, Arity).
 
 %! view(+AsOf, -View) is det.
 %
@@ -155,7 +174,8 @@ current_record(Kind, S, P, O, Since, Until, Told) :-
 %    - prefix(Prefix, Namespace);
 %    - ontology(Digest): the file with this SHA-256 has been told;
 %    - rule(Label, Head, Body), definition(Class, Expression): a SWRL rule
-%      and an equivalent class expression of an ontology file.
+%      and an equivalent class expression of an ontology file;
+%    - defined(IRI, Arity): a rule file's `defined(Name/Arity)`.
 %
 %  The same list replays the transaction from the journal, so nothing in
 %  it depends on the clock or on random numbers.
@@ -170,12 +190,12 @@ micros(Seconds, Micros) :-
 apply_change(T, add(Kind, S, P, O, Si, Un)) :-
     scope(Si, Un, Scope),
     current_clause(Kind, S, P, O, Scope, T, Clause),
-    note_terminology(P),
+    note_terminology(P, O),
     assertz(Clause).
 apply_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
     scope(Si, Un, Scope),
     current_clause(Kind, S, P, O, Scope, Told, Clause),
-    note_terminology(P),
+    note_terminology(P, O),
     (   retract(Clause)
     ->  assertz(ended(S, P, O, Kind, Scope, Told, T))
     ;   existence_error(record, Clause)
@@ -186,9 +206,13 @@ apply_change(_, ontology(Digest)) :-
     assertz(ontology_loaded(Digest)).
 apply_change(_, rule(Label, Head, Body)) :-
     Head = triple(_, P, _),
-    assertz(rule_(P, Label, Head, Body)).
+    flag(kb_terminology, G, G + 1),
+    variant_sha1(Head-Body, Id),
+    assertz(rule_(P, Id, Label, Head, Body)).
 apply_change(_, definition(Class, Expression)) :-
     assertz(definition_(Class, Expression)).
+apply_change(_, defined(IRI, Arity)) :-
+    (   defined_(IRI, Arity) -> true ; assertz(defined_(IRI, Arity)) ).
 
 %! undo_changes(+TxTime, +Changes) is det.
 %
@@ -202,12 +226,12 @@ undo_changes(Tx, Changes) :-
 undo_change(T, add(Kind, S, P, O, Si, Un)) :-
     scope(Si, Un, Scope),
     current_clause(Kind, S, P, O, Scope, T, Clause),
-    note_terminology(P),
+    note_terminology(P, O),
     ignore(retract(Clause)).
 undo_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
     scope(Si, Un, Scope),
     current_clause(Kind, S, P, O, Scope, Told, Clause),
-    note_terminology(P),
+    note_terminology(P, O),
     (   retract(ended(S, P, O, Kind, Scope, Told, T))
     ->  assertz(Clause)
     ;   true
@@ -216,26 +240,48 @@ undo_change(_, prefix(_, _)).
 undo_change(_, ontology(Digest)) :-
     retractall(ontology_loaded(Digest)).
 undo_change(_, rule(Label, Head, Body)) :-
-    ignore(retract(rule_(_, Label, Head, Body))).
+    flag(kb_terminology, G, G + 1),
+    ignore(retract(rule_(_, _, Label, Head, Body))).
 undo_change(_, definition(Class, Expression)) :-
     ignore(retract(definition_(Class, Expression))).
+undo_change(_, defined(IRI, Arity)) :-
+    ignore(retract(defined_(IRI, Arity))).
 
 %! terminology_generation(-Generation) is det.
 %
-%  A number that changes whenever a current sub-class or sub-property
-%  belief changes, so closures computed for the view `now` can be cached.
+%  A number that changes whenever a current belief changes that the
+%  reasoner compiles (sub-classes, sub-properties, the OWL property
+%  axioms, sameAs, disjointness, restrictions) or a rule is added, so
+%  what it computed for the view `now` can be cached.
 
 terminology_generation(G) :-
     flag(kb_terminology, G, G).
 
-note_terminology(P) :-
-    (   terminology_property(P)
+note_terminology(P, O) :-
+    (   terminology_triple(P, O)
     ->  flag(kb_terminology, G, G + 1)
     ;   true
     ).
 
+terminology_triple(P, _) :-
+    terminology_property(P),
+    !.
+terminology_triple('http://www.w3.org/1999/02/22-rdf-syntax-ns#type', O) :-
+    terminology_class(O).
+
 terminology_property('http://www.w3.org/2000/01/rdf-schema#subClassOf').
 terminology_property('http://www.w3.org/2000/01/rdf-schema#subPropertyOf').
+terminology_property('http://www.w3.org/2002/07/owl#inverseOf').
+terminology_property('http://www.w3.org/2002/07/owl#propertyChainAxiom').
+terminology_property('http://www.w3.org/2002/07/owl#sameAs').
+terminology_property('http://www.w3.org/2002/07/owl#disjointWith').
+terminology_property('http://www.w3.org/2002/07/owl#members').
+terminology_property('http://www.w3.org/2002/07/owl#disjointUnionOf').
+terminology_property('http://www.w3.org/2002/07/owl#onProperty').
+
+terminology_class('http://www.w3.org/2002/07/owl#SymmetricProperty').
+terminology_class('http://www.w3.org/2002/07/owl#TransitiveProperty').
+terminology_class('http://www.w3.org/2002/07/owl#AllDisjointClasses').
 
 %! clear_store is det.
 
@@ -246,8 +292,9 @@ clear_store :-
     retractall(closure(_,_,_)),
     retractall(ended(_,_,_,_,_,_,_)),
     retractall(ontology_loaded(_)),
-    retractall(rule_(_, _, _, _)),
-    retractall(definition_(_, _)).
+    retractall(rule_(_, _, _, _, _)),
+    retractall(definition_(_, _)),
+    retractall(defined_(_, _)).
 
 %! save_snapshot(+File, +Position) is det.
 %
@@ -264,14 +311,15 @@ save_snapshot(File, Position) :-
 
 write_snapshot(Out, Position) :-
     added_prefixes(Prefixes),
-    fast_write(Out, snapshot(3, Position, Prefixes)),
+    fast_write(Out, snapshot(4, Position, Prefixes)),
     forall(chunk(fact(_,_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(neg(_,_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(closure(_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ended(_,_,_,_,_,_,_), Chunk), fast_write(Out, Chunk)),
     forall(chunk(ontology_loaded(_), Chunk), fast_write(Out, Chunk)),
-    forall(chunk(rule_(_, _, _, _), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(rule_(_, _, _, _, _), Chunk), fast_write(Out, Chunk)),
     forall(chunk(definition_(_, _), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(defined_(_, _), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
 chunk(Template, Chunk) :-
@@ -290,7 +338,7 @@ load_snapshot(File, Position) :-
         close(In)).
 
 read_snapshot(In, Position) :-
-    fast_read(In, snapshot(3, Position, Prefixes)),
+    fast_read(In, snapshot(4, Position, Prefixes)),
     forall(member(prefix(P, NS), Prefixes), add_prefix(P, NS)),
     fast_read(In, Term),
     read_chunks(Term, In).
