@@ -10,7 +10,7 @@ HOST   ?= 127.0.0.1
 PORT   ?= 8000
 DATA   ?= data
 
-.PHONY: run test bench install swipl wrk clean
+.PHONY: run test bench install swipl wrk chromium clean
 
 install: $(STAMP)
 
@@ -24,13 +24,13 @@ swipl:
 $(STAMP): pyproject.toml | swipl
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,bench]'
+	$(PY) -m pip install -q -e '.[test,bench,train]'
 	@touch $(STAMP)
 
 run: install
 	$(VENV)/bin/tracekb serve --data $(DATA) --host $(HOST) --port $(PORT)
 
-test: install
+test: install chromium
 	$(PY) -m pytest -q
 
 wrk:
@@ -40,10 +40,22 @@ wrk:
 	  $$SUDO apt-get update -qq && \
 	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends wrk; }
 
+# The audit report's test renders the page in a real headless browser.
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  echo "installing chromium (apt)"; \
+	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+	  $$SUDO apt-get update -qq && \
+	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends chromium; }
+
 bench: install wrk
 	$(PY) -m bench.core
 	$(PY) -m bench.rules
 	$(PY) -m bench.http
+	$(PY) -m bench.audit
+	$(PY) -m bench.export
+	$(PY) -m bench.tactile
+	$(PY) -m bench.vision
 
 clean:
 	rm -rf $(VENV) .pytest_cache

@@ -377,13 +377,19 @@ def distinct_fact(k: int) -> str:
     return f"triple('{iri('d', k)}','{iri('p', k % PREDICATES)}','{iri('o', k)}')"
 
 
-def bench_durable_tells(tmp: Path, single: int, batched: int, batch_size: int = 100) -> dict[str, Any]:
-    """Durable single-fact tells/s and facts/s in `batch_size`-fact tells."""
+def bench_durable_tells(tmp: Path, single: int, batched: int, batch_size: int = 100,
+                        prepare: Callable[["KnowledgeBase"], None] | None = None) -> dict[str, Any]:
+    """Durable single-fact tells/s and facts/s in `batch_size`-fact tells.
+
+    `prepare` is called on the new knowledge base before the first tell (bench.audit uses it to
+    measure the journal without its audit trail)."""
     from kb import KnowledgeBase
 
     data_dir = Path(tempfile.mkdtemp(prefix="tracekb-tells-", dir=tmp))
     try:
         kb = KnowledgeBase(data_dir=data_dir)
+        if prepare is not None:
+            prepare(kb)
         try:
             texts = [distinct_fact(k) for k in range(single)]
             start = time.perf_counter()
@@ -403,6 +409,7 @@ def bench_durable_tells(tmp: Path, single: int, batched: int, batch_size: int = 
             check(facts == single + batched * batch_size, f"{facts} facts after the durable tells")
         finally:
             kb.close()
+        checkpoints = len(list((data_dir / "checkpoints").glob("*.note")))
     finally:
         shutil.rmtree(data_dir, ignore_errors=True)
     return {
@@ -413,6 +420,7 @@ def bench_durable_tells(tmp: Path, single: int, batched: int, batch_size: int = 
         "batch_tells": batched,
         "batch_facts_per_s": rate(batched * batch_size, batched_s),
         "batch_tells_per_s": rate(batched, batched_s),
+        "checkpoints": checkpoints,
     }
 
 

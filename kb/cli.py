@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+from pathlib import Path
 
 from .errors import QueryError
 
@@ -47,6 +48,37 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--rules", action="append", default=[], metavar="FILE", help="add a SWRL rule file")
     serve.add_argument("--max-body-bytes", type=int, default=1 << 20, help="larger bodies get 413 (default 1 MiB)")
     serve.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
+    serve.add_argument("--gmp", action="store_true",
+                       help="GMP mode: a change that ends a belief needs a reason (400 domain_error without)")
+    serve.add_argument("--witness", metavar="DIR", help="also write every checkpoint into DIR, never rewriting a file")
+    serve.add_argument("--checkpoint-every", type=int, default=1000, metavar="N",
+                       help="sign a checkpoint every N journal entries (default 1000)")
+    serve.add_argument("--checkpoint-interval", type=float, default=60.0, metavar="S",
+                       help="or after S seconds with entries not yet covered (default 60)")
+
+    verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures)")
+    verify.add_argument("--data", help="data directory (default ./data unless --export is given)")
+    verify.add_argument("--checkpoint", action="append", default=[], metavar="FILE",
+                        help="also prove consistency with this checkpoint note (or directory of notes, e.g. a witness copy)")
+    verify.add_argument("--export", metavar="FILE", help="check the inclusion proofs carried by a NEEM export")
+
+    backup = commands.add_parser("backup", help="copy a data directory consistently (also while it is served)")
+    backup.add_argument("target", metavar="DIR", help="a new or empty directory")
+    backup.add_argument("--data", default="data", help="data directory (default ./data)")
+
+    restore = commands.add_parser("restore", help="restore a backup into a new or empty data directory")
+    restore.add_argument("backup", metavar="BACKUP", help="a directory written by tracekb backup")
+    restore.add_argument("--data", required=True, help="the data directory to create")
+
+    commands.add_parser("tactile", help="tactile recordings and detectors (tracekb tactile -h)")  # see below
+
+    report = commands.add_parser("report", help="write the audit report of an episode (one HTML page)")
+    report.add_argument("neem", metavar="NEEM_ID", help="the episode's id (local name of its IRI), see GET /neems")
+    report.add_argument("--html", required=True, metavar="FILE", help="where to write the page")
+    report_source = report.add_mutually_exclusive_group()
+    report_source.add_argument("--data", default="data", help="data directory, opened read-only (default ./data)")
+    report_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
+    report.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
 
     repl = commands.add_parser("repl", help="the auditor's Prolog top level (read-only)")
     source = repl.add_mutually_exclusive_group()
@@ -54,7 +86,16 @@ def main(argv: list[str] | None = None) -> int:
     source.add_argument("--data", help="a data directory, opened read-only")
     repl.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token (or TRACEKB_TOKEN)")
 
+    raw = sys.argv[1:] if argv is None else argv
+    if raw[:1] == ["tactile"]:  # its own parser, so that `tracekb tactile -h` reaches it
+        from client.tactile.cli import main as run_tactile
+
+        return run_tactile(raw[1:])
     args = parser.parse_args(argv)
+    if args.command in ("verify", "backup", "restore"):
+        return _audit_command(args)
+    if args.command == "report":
+        return _report_command(args)
     if args.command == "repl":
         from client.repl import main as run_repl
 
@@ -71,7 +112,9 @@ def main(argv: list[str] | None = None) -> int:
 
         try:
             return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
-                               args.rules, args.max_body_bytes, args.time_limit)
+                               args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
+                               witness=args.witness, checkpoint_every=args.checkpoint_every,
+                               checkpoint_interval=args.checkpoint_interval)
         except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1
@@ -96,6 +139,85 @@ def main(argv: list[str] | None = None) -> int:
         print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
         return 1
     print(json.dumps(result, indent=2))
+    return 0
+
+
+def _audit_command(args: argparse.Namespace) -> int:
+    """`verify`, `backup`, `restore`: one line on stdout when fine, one on stderr (exit 1) when not."""
+    from . import audit
+    from .checkpoints import CheckpointError
+
+    try:
+        if args.command == "verify":
+            lines = []
+            if args.export:
+                from .checkpoints import public_key_of
+                from .exports import audit_bundle_from_file
+
+                pinned = public_key_of(Path(args.data)) if args.data else None
+                try:
+                    bundle = audit_bundle_from_file(args.export)
+                except Exception as exc:  # whatever a damaged or foreign file makes the reader raise
+                    print(f"tracekb: {args.export}: no audit bundle can be read: {exc}", file=sys.stderr)
+                    return 1
+                problems = audit.verify_bundle(bundle, pinned)
+                if problems:
+                    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+                    print(f"tracekb: {args.export}: {problems[0]}{more}", file=sys.stderr)
+                    return 1
+                lines.append(f"ok: the inclusion proofs of {args.export} verify")
+            if args.data or not args.export:
+                report = audit.verify_store(args.data or "data", args.checkpoint)
+                if not report.ok:
+                    print(f"tracekb: {report.summary()}", file=sys.stderr)
+                    return 1
+                lines.append(report.summary())
+            print("; ".join(lines))
+        elif args.command == "backup":
+            report = audit.backup(args.data, args.target)
+            print(f"backed up {args.data} to {args.target}: {report.size} entries, root {report.root.hex()}")
+        else:
+            report = audit.restore(args.backup, args.data)
+            print(f"restored {args.backup} into {args.data}: {report.size} entries, root {report.root.hex()}")
+    except (audit.AuditError, CheckpointError, QueryError, OSError, ValueError) as exc:
+        message = f"{exc.type}: {exc.message}" if isinstance(exc, QueryError) else str(exc)
+        print(f"tracekb: {args.command}: {message}".replace("\n", " "), file=sys.stderr)
+        return 1
+    return 0
+
+
+def _report_command(args: argparse.Namespace) -> int:
+    """`report`: the page from a running service (--url) or a data directory opened read-only."""
+    try:
+        if args.url:
+            from client import KBClient, KBError
+
+            if not args.token:
+                print("tracekb: report --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+                return 2
+            try:
+                with KBClient(args.url, args.token) as client:
+                    page = client.report(args.neem)
+            except KBError as exc:
+                print(f"tracekb: report: {exc}", file=sys.stderr)
+                return 1
+        else:
+            from .knowledge_base import KnowledgeBase
+            from .report import render
+
+            kb = KnowledgeBase(data_dir=args.data, read_only=True)
+            try:
+                page = render(kb, args.neem)
+            finally:
+                kb.close()
+        Path(args.html).write_text(page, encoding="utf-8")
+    except QueryError as exc:
+        print(f"tracekb: report: {exc.type}: {exc.message}", file=sys.stderr)
+        return 1
+    except OSError as exc:
+        print(f"tracekb: report: {exc}", file=sys.stderr)
+        return 1
+    print(f"wrote the report of {args.neem} to {args.html}")
     return 0
 
 

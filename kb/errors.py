@@ -18,3 +18,10 @@ class QueryError(Exception):
 
     def to_dict(self) -> dict:
         return {"error": {"type": self.type, "message": self.message}}
+
+
+class NotFound(QueryError):
+    """A named thing (an episode, an evidence blob) that does not exist: `existence_error`, HTTP 404."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__("existence_error", message)

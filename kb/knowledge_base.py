@@ -12,6 +12,7 @@ until the commit is done; a commit that fails reverts the batch in Prolog.
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
 import re
@@ -24,10 +25,13 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from . import imports, prolog_text, rdf
+from . import audit, imports, prolog_text, rdf
 from .bridge import PrologBridge
+from .checkpoints import Checkpoint, Checkpoints, load_frontier
 from .errors import QueryError
-from .journal import Entry, Journal
+from .files import fsync_path, sha256_file, write_durably
+from .journal import FIELDS, Entry, Journal, canonical, rfc3339
+from .merkle import leaf_hash
 
 log = logging.getLogger("tracekb.kb")
 
@@ -36,6 +40,15 @@ SNAPSHOT_DIGEST_NAME = "snapshot.kbs.sha256"
 MAX_NESTING = 1000
 _BRACKETS = re.compile(r"[()\[\]{}]")
 JOURNAL_NAME = "journal.sqlite"
+
+# A wall clock read this far behind the last transaction time is a backwards step
+# (the strictly increasing transaction times run ahead of it by a few microseconds
+# at most otherwise).
+CLOCK_STEP = 0.001
+MEANINGS = ("reviewed", "approved")
+_QUOTED = re.compile(r"'(?:[^'\\]|\\.)*'|\"(?:[^\"\\]|\\.)*\"")
+_ENDS_BELIEF = re.compile(r"[\[,]end\(")
+_INTERVAL_END = re.compile(r"add\(pos,('(?:[^'\\]|\\.)*'),'http://www\.ease-crc\.org/ont/SOMA\.owl#hasIntervalEnd'")
 
 _open_lock = threading.Lock()
 _open_instance: "KnowledgeBase | None" = None
@@ -81,6 +94,7 @@ class _Write:
     query: str
     reason: str | None
     actor: str
+    role: str
     done: bool = False
     result: dict[str, Any] | None = None
     error: Exception | None = None
@@ -96,6 +110,13 @@ class KnowledgeBase:
     auditor's session beside a running service): the journal is opened
     read-only, nothing is told, no snapshot is written.  Only one knowledge
     base can be open per process, because the Prolog store is process-wide.
+
+    With a data directory the journal is an audit trail (see `kb.journal`,
+    `kb.checkpoints`, `kb.audit`): a signed checkpoint is written every
+    `checkpoint_every` entries or `checkpoint_interval` seconds, on
+    `checkpoint()` and on `close()`, also into `witness_dir` when given.
+    `gmp=True` refuses, with `domain_error`, a change that ends a belief
+    (any untell, or a tell whose changes end one) without a reason.
     """
 
     def __init__(
@@ -108,6 +129,10 @@ class KnowledgeBase:
         max_query_bytes: int = 1 << 20,
         snapshot_every: int = 200_000,
         read_only: bool = False,
+        gmp: bool = False,
+        checkpoint_every: int = 1000,
+        checkpoint_interval: float = 60.0,
+        witness_dir: str | os.PathLike[str] | None = None,
     ) -> None:
         global _open_instance
         with _open_lock:
@@ -118,6 +143,10 @@ class KnowledgeBase:
         self.max_query_bytes = max_query_bytes
         self.snapshot_every = snapshot_every
         self.read_only = read_only
+        self.gmp = gmp
+        self._checkpoints: Checkpoints | None = None
+        self._checkpoint_timer: threading.Thread | None = None
+        self._stopping = threading.Event()
         self._bridge = PrologBridge()
         self._commit_lock = threading.Lock()
         self._pending_lock = threading.Lock()
@@ -129,15 +158,26 @@ class KnowledgeBase:
         self._journal: Journal | None = None
         self._seq = 0
         self._last_time = 0.0
+        self._clock_step: tuple[float, float] | None = None
+        self._last_wall = 0.0
         try:
             if self.data_dir is not None:
                 if not read_only:
                     self.data_dir.mkdir(parents=True, exist_ok=True)
+                    self._checkpoints = Checkpoints(self.data_dir, checkpoint_every, checkpoint_interval,
+                                                    Path(witness_dir) if witness_dir is not None else None)
                 try:
-                    self._journal = Journal(self.data_dir / JOURNAL_NAME, read_only=read_only)
+                    self._journal = Journal(self.data_dir / JOURNAL_NAME, read_only=read_only,
+                                            frontier=load_frontier(self.data_dir))
                 except (FileNotFoundError, sqlite3.Error) as exc:
                     raise QueryError("existence_error", f"cannot open the journal in {self.data_dir}: {exc}") from None
                 self._recover()
+                if self._checkpoints is not None:
+                    self._check_final_checkpoint()
+                    self._checkpoints.mark_open()
+                    self._checkpoint_timer = threading.Thread(target=self._checkpoint_periodically,
+                                                              name="tracekb-checkpoints", daemon=True)
+                    self._checkpoint_timer.start()
             for path in ontologies:
                 self.load_ontology(path)
             for path in rules:
@@ -148,13 +188,16 @@ class KnowledgeBase:
 
     # -- public API -------------------------------------------------------
 
-    def tell(self, query: str, reason: str | None = None, actor: str = "local") -> dict[str, Any]:
-        """`kb_project(query)`; returns `{"ok", "tx", "bindings"}` once durable."""
-        return self._write("project", query, reason, actor)
+    def tell(self, query: str, reason: str | None = None, actor: str = "local", role: str = "local") -> dict[str, Any]:
+        """`kb_project(query)`; returns `{"ok", "tx", "bindings"}` once durable.
 
-    def untell(self, query: str, reason: str | None = None, actor: str = "local") -> dict[str, Any]:
+        `actor` and `role` are journaled with the change (a service caller's
+        token name and role; `local` for in-process callers)."""
+        return self._write("project", query, reason, actor, role)
+
+    def untell(self, query: str, reason: str | None = None, actor: str = "local", role: str = "local") -> dict[str, Any]:
         """`kb_unproject(query)`: ends the belief in every matching fact."""
-        return self._write("unproject", query, reason, actor)
+        return self._write("unproject", query, reason, actor, role)
 
     def ask(
         self,
@@ -221,7 +264,7 @@ class KnowledgeBase:
             raise QueryError("syntax_error", f"{file.name}: not UTF-8 text") from None
         rules, warnings = swrl_text.parse_rules(text, self._name_resolver())
         tx, _ = self._told_source(file, digest, "rules", "[" + ",".join(rules) + "]", warnings, actor)
-        return {"ok": True, "tx": tx, "rules": len(rules), "warnings": warnings}
+        return {"ok": True, "tx": tx, "rules": sum(r.startswith("rule(") for r in rules), "warnings": warnings}
 
     def _new_source(self, path: str | os.PathLike[str], kind: str) -> tuple[Path, bytes, str] | None:
         """The file, its bytes and digest; None when that content was told before."""
@@ -246,8 +289,10 @@ class KnowledgeBase:
             tx_time = self._next_time()
             request = f"load({prolog_text.number(tx_time)}, {prolog_text.atom(digest)})"
             reply = self._reply(self._bridge.request(request, terms))
-            entry = Entry(self._seq + 1, tx_time, actor, "load", f"{kind} sha256:{digest}", str(file), reply["changes"])
-            self._commit_or_revert([entry], reply["count"])
+            entries = self._clock_entries(tx_time)
+            entry = Entry(self._seq + len(entries) + 1, tx_time, actor, "load", f"{kind} sha256:{digest}", str(file),
+                          reply["changes"], "local")
+            self._commit_or_revert([*entries, entry], reply["count"])
         return entry.seq, reply["count"]
 
     def _name_resolver(self) -> Callable[[str, str | None], str]:
@@ -281,17 +326,173 @@ class KnowledgeBase:
 
         return resolve
 
-    def record(self, op: str, actor: str, detail: str, reason: str | None = None) -> int:
+    def record(self, op: str, actor: str, detail: str, reason: str | None = None, role: str = "local") -> int:
         """Journals an event that changes no fact (a token created, a failed login).
 
         Returns its transaction number.
         """
+        return self._record(op, actor, role, lambda _: detail, reason)["tx"]
+
+    def _record(self, op: str, actor: str, role: str, detail: Callable[[str], str],
+                reason: str | None) -> dict[str, Any]:
+        """Journals a fact-less event whose detail text may depend on its UTC time."""
         self._check_open()
         self._check_writable()
         with self._commit_lock, self._bridge.exclusive():
-            entry = Entry(self._seq + 1, self._next_time(), actor, op, reason, detail, "[]")
-            self._commit([entry], 0)
-            return entry.seq
+            tx_time = self._next_time()
+            entries = self._clock_entries(tx_time)
+            utc = rfc3339(tx_time)
+            entry = Entry(self._seq + len(entries) + 1, tx_time, actor, op, reason, detail(utc), "[]", role)
+            try:
+                self._commit([*entries, entry], 0)
+            except (sqlite3.Error, OSError) as exc:
+                raise QueryError("system_error", f"journal commit failed: {exc}") from None
+            return {"tx": entry.seq, "utc": utc, "detail": entry.query}
+
+    # -- audit trail (see kb.audit for the formats) -------------------------------
+
+    def checkpoint(self) -> dict[str, Any]:
+        """Signs and saves a checkpoint of the journal now: `{"size", "root" (hex), "note"}`."""
+        self._check_open()
+        self._audit_checkpoints()
+        with self._commit_lock:
+            checkpoint = self._write_checkpoint(force=True)
+        assert checkpoint is not None
+        return checkpoint.as_dict()
+
+    def entry(self, seq: int) -> dict[str, Any]:
+        """Journal entry `seq` as a dict of its canonical fields (`kb.journal.FIELDS`)."""
+        row = self._audit_journal().row(seq) if isinstance(seq, int) and not isinstance(seq, bool) else None
+        if row is None:
+            raise QueryError("existence_error", f"no journal entry {seq!r}")
+        return dict(zip(FIELDS, row))
+
+    def inclusion_proof(self, seq: int) -> dict[str, Any]:
+        """Proof that entry `seq` is in the tree of a fresh checkpoint (`kb.audit.bundle` format)."""
+        return audit.bundle(self, [seq])
+
+    def entries_mentioning(self, iris: Iterable[str]) -> list[int]:
+        """Seqs of the entries whose query or changes name one of `iris` (full IRIs, as quoted atoms),
+        or the time interval (`dul:hasTimeInterval`) of one of them."""
+        wanted = set(iris)
+        return self._audit_journal().mentioning(wanted | self._intervals_of(wanted))
+
+    def sign_episode(self, episode: str, meaning: str, actor: str, role: str,
+                     seqs: list[int], iris: list[str]) -> dict[str, Any]:
+        """Journals an electronic review signature over the entries `seqs` of `episode`.
+
+        `iris` are the episode's tree (the episode first); their time
+        intervals are added.  The entry's detail is the JSON object
+        `{"digest", "episode", "iris", "meaning", "name", "role", "seqs"}`,
+        `digest` being the hex SHA-256 of the covered entries' leaf hashes in
+        seq order.  Returns `{"tx", "utc", "digest", "meaning", "name", ...}`."""
+        journal = self._audit_journal()
+        if meaning not in MEANINGS:
+            raise QueryError("domain_error", f"meaning must be one of {', '.join(MEANINGS)}, not {meaning!r}")
+        if not isinstance(episode, str) or not episode:
+            raise QueryError("type_error", "episode must be an IRI")
+        if not isinstance(seqs, list) or not seqs or not all(isinstance(q, int) and not isinstance(q, bool) for q in seqs):
+            raise QueryError("type_error", "seqs must be a non-empty list of entry numbers")
+        covered = sorted(set(seqs))
+        digest = hashlib.sha256()
+        for seq in covered:
+            row = journal.row(seq)
+            if row is None:
+                raise QueryError("existence_error", f"no journal entry {seq}")
+            digest.update(leaf_hash(canonical(row)))
+        named = [episode, *(i for i in dict.fromkeys(iris) if i != episode)]
+        named += sorted(self._intervals_of(set(named)) - set(named))
+        detail = json.dumps({"digest": digest.hexdigest(), "episode": episode, "iris": named, "meaning": meaning,
+                             "name": actor, "role": role, "seqs": covered}, sort_keys=True, separators=(",", ":"),
+                            ensure_ascii=False)
+        problem = audit.check_signature(self._seq + 1, detail, lambda q: leaf_hash(canonical(journal.row(q))),
+                                        lambda q: journal.row(q)[7:9])
+        if problem is not None:
+            raise QueryError("domain_error", f"cannot sign: {problem}")
+        recorded = self._record("signature", actor, role, lambda _: detail, meaning)
+        return {"tx": recorded["tx"], "utc": recorded["utc"], "digest": digest.hexdigest(), "meaning": meaning,
+                "name": actor, "role": role, "episode": episode, "seqs": covered}
+
+    def signatures(self, episode: str) -> list[dict[str, Any]]:
+        """The review signatures of `episode`, oldest first, each with `valid` (its digest still matches)."""
+        return [s for s in audit.signatures(self._audit_journal()) if s["episode"] == episode]
+
+    def integrity(self) -> dict[str, Any]:
+        """`kb.audit.verify_store` of the data directory: `{"ok", "size", "root", "checkpoints", "problems", ...}`."""
+        self._check_open()
+        if self.data_dir is None:
+            return {"ok": False, "size": self._seq, "root": None, "checkpoints": 0, "signatures": 0,
+                    "problems": ["in memory: there is no journal to verify"]}
+        return audit.verify_store(self.data_dir).as_dict()
+
+    def _audit_journal(self) -> Journal:
+        self._check_open()
+        if self._journal is None:
+            raise QueryError("existence_error", "no audit trail: the knowledge base has no data directory")
+        return self._journal
+
+    def _audit_checkpoints(self) -> Checkpoints:
+        self._audit_journal()
+        if self._checkpoints is None:
+            raise QueryError("permission_error", "the knowledge base is open read-only: no checkpoints are written")
+        return self._checkpoints
+
+    def _intervals_of(self, iris: set[str]) -> set[str]:
+        """The `dul:hasTimeInterval` individuals of `iris` (their begin and end are told about them)."""
+        found: set[str] = set()
+        names = sorted(iris)
+        for start in range(0, len(names), 1000):
+            chunk = ",".join(prolog_text.atom(i) for i in names[start:start + 1000])
+            reply = self.ask(f"member(E, [{chunk}]), triple(E, dul:hasTimeInterval, I)", limit=1_000_000)
+            found.update(s["I"]["@id"] for s in reply["solutions"] if "@id" in s.get("I", {}))
+        return found
+
+    def _check_final_checkpoint(self) -> None:
+        """Journals an `integrity_alert` when the journal no longer ends at the checkpoint
+        its last writer signed when it closed: entries were added or removed while no
+        writer ran.  `verify` shows the alert; a removal also fails verification."""
+        assert self._checkpoints is not None
+        final = self._checkpoints.size
+        if final == 0 or self._checkpoints.left_open() or self._seq == final:
+            return
+        if self._seq > final:
+            detail = f"{self._seq - final} entries after the final checkpoint at {final} were found at start"
+        else:
+            detail = f"the journal ends at {self._seq}, below the final checkpoint at {final}"
+        log.error("journal integrity: %s", detail)
+        self.record("integrity_alert", "tracekb", detail, role="system")
+
+    def _write_checkpoint(self, force: bool = False) -> Checkpoint | None:
+        """Signs the tree head now (caller holds the commit lock); skipped when nothing is new."""
+        assert self._checkpoints is not None and self._journal is not None
+        size, root, subtrees = self._journal.tree_head()
+        if size == self._checkpoints.size and not force:
+            return None
+        return self._checkpoints.write(size, root, subtrees)
+
+    def _checkpoint_periodically(self) -> None:
+        assert self._checkpoints is not None
+        while not self._stopping.wait(min(self._checkpoints.interval, 1.0)):
+            if self._checkpoints.due(self._seq):
+                with self._commit_lock:
+                    try:
+                        self._write_checkpoint()
+                    except OSError as exc:
+                        log.error("cannot write a checkpoint: %s", exc)
+
+    def _checkpoint_at_episode_end(self, changes: str) -> None:
+        """Checkpoints when a tell gave a `soma:Episode` the end of its interval."""
+        intervals = [m.group(1) for m in _INTERVAL_END.finditer(changes)]
+        for interval in intervals:
+            query = f"triple(E, dul:hasTimeInterval, {interval}), has_type(E, soma:'Episode')"
+            try:
+                if self.ask(query, limit=1)["truth"] == "true":
+                    with self._commit_lock:
+                        self._write_checkpoint()
+                    return
+            except (QueryError, OSError) as exc:
+                log.error("cannot checkpoint at an episode end: %s", exc)
+                return
 
     @property
     def tx(self) -> int:
@@ -305,6 +506,13 @@ class KnowledgeBase:
         stats["tx"] = self._seq
         return stats
 
+    def read(self, request: str) -> dict[str, Any]:
+        """The reply of a read-only extension request (a `kb_api` clause such as `neem(...)`).
+
+        `request` is term text built from trusted values with `kb.prolog_text`."""
+        self._check_open()
+        return self._reply(self._bridge.request(request))
+
     def snapshot(self) -> None:
         """Writes a snapshot of the store so the next start skips the journal."""
         self._check_open()
@@ -315,10 +523,21 @@ class KnowledgeBase:
             self._save_snapshot()
 
     def close(self) -> None:
-        """Writes a snapshot (with a data directory) and releases the store."""
+        """Writes a checkpoint and a snapshot (with a data directory) and releases the store."""
         if self._closed:
             return
         try:
+            self._stopping.set()
+            if self._checkpoint_timer is not None:
+                self._checkpoint_timer.join()
+            if self._checkpoints is not None and self._journal is not None:
+                try:
+                    with self._commit_lock:
+                        self._write_checkpoint()
+                    self._checkpoints.mark_closed()
+                except OSError as exc:
+                    # writer.open stays: verify then reads the tail as an unclean stop's.
+                    log.error("cannot write the closing checkpoint: %s", exc)
             if self.data_dir is not None and self._changes_since_snapshot and not self.read_only:
                 with self._commit_lock:
                     self._save_snapshot()
@@ -333,13 +552,15 @@ class KnowledgeBase:
 
     # -- writing ------------------------------------------------------------
 
-    def _write(self, op: str, query: str, reason: str | None, actor: str) -> dict[str, Any]:
+    def _write(self, op: str, query: str, reason: str | None, actor: str, role: str) -> dict[str, Any]:
         self._check_open()
         self._check_writable()
         self._check_query(query)
         if reason is not None and not isinstance(reason, str):
             raise QueryError("type_error", "reason must be a string")
-        job = _Write(op, query, reason, actor)
+        if self.gmp and op == "unproject" and not (reason and reason.strip()):
+            raise QueryError("domain_error", "an untell needs a reason (the service runs with --gmp)")
+        job = _Write(op, query, reason, actor, role)
         with self._pending_lock:
             self._pending.append(job)
         with self._commit_lock:
@@ -349,14 +570,16 @@ class KnowledgeBase:
                 self._apply_batch(batch)
         if job.error is not None:
             raise job.error
-        assert job.result is not None
+        assert job.result is not None and job.entry is not None
+        if self._checkpoints is not None and "hasIntervalEnd" in job.entry.changes:
+            self._checkpoint_at_episode_end(job.entry.changes)
         return job.result
 
     def _apply_batch(self, batch: list[_Write]) -> None:
         applied: list[_Write] = []
+        entries: list[Entry] = []
         changes = 0
         with self._bridge.exclusive():
-            seq = self._seq
             for job in batch:
                 tx_time = self._next_time()
                 request = f"tell({job.op}, {prolog_text.number(tx_time)}, {prolog_text.number(self.time_limit)})"
@@ -364,13 +587,20 @@ class KnowledgeBase:
                 if "error" in reply:
                     job.error = QueryError(reply["error"]["type"], reply["error"]["message"])
                     continue
-                seq += 1
-                job.entry = Entry(seq, tx_time, job.actor, job.op, job.reason, job.query, reply["changes"])
+                if self.gmp and not (job.reason and job.reason.strip()) and _ends_belief(reply["changes"]):
+                    self._bridge.request(f"undo({prolog_text.number(tx_time)})", reply["changes"])
+                    job.error = QueryError("domain_error", "this tell ends a belief and needs a reason "
+                                                           "(the service runs with --gmp)")
+                    continue
+                entries += self._clock_entries(tx_time, self._seq + len(entries))
+                seq = self._seq + len(entries) + 1
+                job.entry = Entry(seq, tx_time, job.actor, job.op, job.reason, job.query, reply["changes"], job.role)
                 job.result = {"ok": True, "tx": seq, "bindings": reply["bindings"]}
                 changes += reply["count"]
                 applied.append(job)
+                entries.append(job.entry)
             try:
-                self._commit_or_revert([job.entry for job in applied if job.entry is not None], changes)
+                self._commit_or_revert(entries, changes)
             except Exception as exc:
                 for job in applied:
                     job.result = None
@@ -397,14 +627,42 @@ class KnowledgeBase:
             self._journal.append(entries)
         self._seq = entries[-1].seq
         self._changes_since_snapshot += changes
+        if self._checkpoints is not None and self._checkpoints.due(self._seq):
+            try:
+                self._write_checkpoint()
+            except OSError as exc:
+                # The entries are durable; the next checkpoint will cover them.
+                log.error("cannot write a checkpoint: %s", exc)
 
     def _next_time(self) -> float:
-        """Server UTC transaction time, strictly increasing, in whole microseconds."""
-        now = round(time.time(), 6)
+        """Server UTC transaction time, strictly increasing, in whole microseconds.
+
+        A wall clock found stepped back is noted for `_clock_entries`."""
+        wall = time.time()
+        step = wall < self._last_wall - CLOCK_STEP
+        if step:
+            self._clock_step = (wall, self._last_wall)
+        self._last_wall = wall
+        now = round(wall, 6)
         if now <= self._last_time:
-            now = round(self._last_time + 1e-6, 6)
+            # After a step, leave a microsecond free for the clock_step entry.
+            now = round(self._last_time + (2e-6 if step else 1e-6), 6)
         self._last_time = now
         return now
+
+    def _clock_entries(self, tx_time: float, seq: int | None = None) -> list[Entry]:
+        """A `clock_step` entry for a backwards step of the wall clock seen since the last one.
+
+        It is journaled (and flagged by `verify`) just before the entry stamped
+        `tx_time`, and takes the microsecond before it."""
+        if self._clock_step is None:
+            return []
+        wall, last = self._clock_step
+        self._clock_step = None
+        detail = (f"wall clock stepped back {last - wall:.6f} s, from {rfc3339(last)} to {rfc3339(wall)}; "
+                  f"transaction times stay increasing")
+        seq = self._seq if seq is None else seq
+        return [Entry(seq + 1, round(tx_time - 1e-6, 6), "tracekb", "clock_step", "backwards clock step", detail, "[]", "system")]
 
     # -- recovery -------------------------------------------------------------
 
@@ -429,7 +687,7 @@ class KnowledgeBase:
             reply = self._reply(self._bridge.request("replay", payload))
             replayed += reply["replayed"]
         self._seq = last_seq
-        self._last_time = last_time
+        self._last_time = self._last_wall = last_time
         self._changes_since_snapshot = replayed
         if replayed >= self.snapshot_every and not self.read_only:
             self._save_snapshot()
@@ -439,12 +697,9 @@ class KnowledgeBase:
         path = self.data_dir / SNAPSHOT_NAME
         with self._bridge.exclusive():
             self._reply(self._bridge.request(f"save_snapshot({prolog_text.atom(str(path))}, {self._seq})"))
-        _fsync(path)
+        fsync_path(path)
         digest_path = self.data_dir / SNAPSHOT_DIGEST_NAME
-        tmp = digest_path.with_suffix(".tmp")
-        tmp.write_text(_file_digest(path) + "\n")
-        _fsync(tmp)
-        tmp.replace(digest_path)
+        write_durably(digest_path, (sha256_file(path) + "\n").encode())
         self._changes_since_snapshot = 0
 
     def _snapshot_intact(self, snapshot: Path) -> bool:
@@ -455,7 +710,7 @@ class KnowledgeBase:
             expected = digest_path.read_text().strip()
         except OSError:
             return False
-        return expected == _file_digest(snapshot)
+        return expected == sha256_file(snapshot)
 
     # -- helpers --------------------------------------------------------------
 
@@ -472,6 +727,9 @@ class KnowledgeBase:
             raise QueryError("type_error", "query must be a string")
         if len(query.encode("utf-8")) > self.max_query_bytes:
             raise QueryError("resource_error", f"query text exceeds {self.max_query_bytes} bytes")
+        if "\x00" in query:
+            # Prolog's C interface ends text at a NUL byte.
+            raise QueryError("syntax_error", "query text contains a NUL character")
         if nesting_depth(query) > MAX_NESTING:
             raise QueryError("resource_error", f"query nests deeper than {MAX_NESTING} brackets")
 
@@ -492,17 +750,6 @@ class KnowledgeBase:
                 _open_instance = None
 
 
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with path.open("rb") as f:
-        while chunk := f.read(1 << 20):
-            digest.update(chunk)
-    return digest.hexdigest()
-
-
-def _fsync(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+def _ends_belief(changes: str) -> bool:
+    """Whether a change list (Prolog text) ends a belief: an `end(...)` outside quoted text."""
+    return "end(" in changes and _ENDS_BELIEF.search(_QUOTED.sub("''", changes)) is not None

@@ -19,10 +19,12 @@ from typing import Any, TypeVar
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
+from fastapi.routing import APIRoute
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from kb import KnowledgeBase, QueryError
 
+from . import neems
 from .auth import Principal, TokenStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
@@ -37,6 +39,7 @@ ERRORS: dict[int | str, dict[str, Any]] = {
     403: {"model": ErrorReply, "description": "The token's role may not do this."},
     408: {"model": ErrorReply, "description": "The query's time limit was hit."},
     413: {"model": ErrorReply, "description": "The body is larger than the configured limit."},
+    503: {"model": ErrorReply, "description": "The journal could not commit (e.g. the disk is full); nothing changed."},
 }
 
 WRITERS = ("controller", "admin")
@@ -55,6 +58,13 @@ class APIError(Exception):
 
 def error_response(status: int, type: str, message: str, headers: dict[str, str] | None = None) -> JSONResponse:
     return JSONResponse({"error": {"type": type, "message": message}}, status_code=status, headers=headers)
+
+
+def allowed_methods(app: FastAPI, path: str) -> list[str]:
+    """The methods of the routes serving `path`: those of its literal route if it has one."""
+    routes = [r for r in app.routes if isinstance(r, APIRoute) and r.path_regex.match(path)]
+    literal = [r for r in routes if r.path == path]
+    return sorted({m for r in literal or routes for m in r.methods})
 
 
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4) -> FastAPI:
@@ -76,7 +86,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         found = tokens.authenticate(token.strip()) if scheme.lower() == "bearer" and token.strip() else None
         if found is None:
             client = request.client.host if request.client else "unknown"
-            await run(kb.record, "auth_failure", "anonymous", f"{request.method} {request.url.path} from {client}")
+            await run(kb.record, "auth_failure", "anonymous", f"{request.method} {request.url.path} from {client}",
+                      role="anonymous")
             raise APIError(401, "authentication_error", "missing or unknown bearer token")
         return found
 
@@ -84,6 +95,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         async def check(request: Request) -> Principal:
             who = await principal(request)
             if who.role not in roles:
+                await run(kb.record, "permission_denied", who.name, f"{request.method} {request.url.path}", role=who.role)
                 raise APIError(403, "permission_error", f"role {who.role!r} may not {request.method} {request.url.path}")
             return who
 
@@ -107,7 +119,9 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     @app.exception_handler(QueryError)
     async def query_error(_: Request, exc: QueryError) -> JSONResponse:
-        return error_response(408 if exc.type == "time_limit_exceeded" else 400, exc.type, exc.message)
+        # system_error: the store could not commit (e.g. the disk is full); the request changed nothing.
+        status = {"time_limit_exceeded": 408, "system_error": 503}.get(exc.type, 400)
+        return error_response(status, exc.type, exc.message)
 
     @app.exception_handler(RequestValidationError)
     async def invalid_body(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -118,9 +132,12 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         return error_response(400, kind, f"{where or 'body'}: {first.get('msg', 'invalid request body')}")
 
     @app.exception_handler(StarletteHTTPException)
-    async def http_error(_: Request, exc: StarletteHTTPException) -> JSONResponse:
+    async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
         kind = {404: "existence_error", 405: "permission_error"}.get(exc.status_code, "http_error")
-        return error_response(exc.status_code, kind, str(exc.detail), exc.headers)
+        headers = exc.headers
+        if exc.status_code == 405:  # Starlette names only the first route of the path (GET and POST /neems are two)
+            headers = {"Allow": ", ".join(allowed_methods(app, request.url.path))}
+        return error_response(exc.status_code, kind, str(exc.detail), headers)
 
     @app.exception_handler(Exception)
     async def unexpected(_: Request, exc: Exception) -> JSONResponse:
@@ -133,11 +150,11 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     @app.post("/tell", response_model=TellReply, responses=ERRORS)
     async def tell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> JSONResponse:
-        return JSONResponse(await run(kb.tell, body.query, reason=body.reason, actor=who.name))
+        return JSONResponse(await run(kb.tell, body.query, reason=body.reason, actor=who.name, role=who.role))
 
     @app.post("/untell", response_model=TellReply, responses=ERRORS)
     async def untell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> JSONResponse:
-        return JSONResponse(await run(kb.untell, body.query, reason=body.reason, actor=who.name))
+        return JSONResponse(await run(kb.untell, body.query, reason=body.reason, actor=who.name, role=who.role))
 
     @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS)
     async def ask(body: AskRequest, who: Principal = Depends(allowed(*READERS))) -> JSONResponse:
@@ -146,13 +163,16 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     @app.post("/tokens", response_model=TokenReply, responses=ERRORS)
     async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:
         token = tokens.create(body.name, body.role)
-        await run(kb.record, "token_created", who.name, f"token for {body.name!r} with role {body.role}")
+        await run(kb.record, "token_created", who.name, f"token for {body.name!r} with role {body.role}", role=who.role)
         return {"token": token, "name": body.name, "role": body.role}
 
     @app.get("/metrics", response_class=Response, responses={200: {"content": {CONTENT_TYPE: {}}}})
     async def prometheus(who: Principal = Depends(allowed(*READERS))) -> Response:
         metrics.journal_entries.set(kb.tx)
         return Response(metrics.render(), media_type=CONTENT_TYPE)
+
+    app.include_router(neems.router(kb, run, writer=allowed(*WRITERS), reader=allowed(*READERS),
+                                    signer=allowed("auditor", "admin")))
 
     @app.get("/openapi.json", include_in_schema=False)
     async def openapi(who: Principal = Depends(allowed(*READERS))) -> dict[str, Any]:

@@ -11,11 +11,12 @@ from __future__ import annotations
 import hashlib
 import hmac
 import json
-import os
 import secrets
 import threading
 from dataclasses import asdict, dataclass
 from pathlib import Path
+
+from kb.files import write_durably
 
 ROLES = ("controller", "auditor", "admin")
 
@@ -41,13 +42,7 @@ def digest(token: str) -> str:
 
 def write_private(path: Path, text: str) -> None:
     """Writes text to path with mode 0600, atomically."""
-    tmp = path.with_name(path.name + ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    write_durably(path, text.encode("utf-8"), mode=0o600)
 
 
 class TokenStore:

@@ -50,6 +50,11 @@ def serve(
     rules: list[str],
     max_body_bytes: int = 1 << 20,
     time_limit: float = 5.0,
+    *,
+    gmp: bool = False,
+    witness: str | None = None,
+    checkpoint_every: int = 1000,
+    checkpoint_interval: float = 60.0,
 ) -> int:
     """Runs the service in the foreground until interrupted; returns the exit code."""
     import uvicorn
@@ -57,7 +62,8 @@ def serve(
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     data_dir = Path(data) if data is not None else None
     kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
-                       rules=[*BUNDLED_RULES, *rules], time_limit=time_limit)
+                       rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
+                       checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval)
     try:
         tokens, where = admin_tokens(data_dir)
         print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
@@ -66,5 +72,5 @@ def serve(
         uvicorn.run(app, host=host, port=port, loop="uvloop", http="httptools", log_level="info",
                     access_log=False, server_header=False)
     finally:
-        kb.close()
+        kb.close()  # signs the final checkpoint
     return 0

@@ -56,6 +56,12 @@ class Server:
         self.stop()
         raise RuntimeError("tracekb serve did not become ready in 30 s")
 
+    def __enter__(self) -> Server:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
     def stop(self) -> str:
         if self.process is not None and self.process.poll() is None:
             self.process.terminate()

@@ -120,6 +120,8 @@ SYNTAX_ERRORS = [
     pytest.param("triple(a p b)", id="missing-commas"),
     pytest.param("triple(a, p, 'unterminated)", id="unterminated-quote"),
     pytest.param("triple(a, p, b) :- true. foo", id="clause-then-junk"),
+    pytest.param("triple(a, p, b)\x00", id="nul-character"),
+    pytest.param("triple(a, p, '\x00')", id="nul-in-quoted-atom"),
 ]
 
 

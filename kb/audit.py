@@ -1,0 +1,534 @@
+"""Offline verification of the audit trail, audit bundles, backup and restore.
+
+`verify_store(data_dir)` needs no running service and no Prolog: it reads the
+journal read-only, recomputes every entry's canonical bytes (`kb.journal`) and
+the RFC 9162 tree (`kb.merkle`), checks every checkpoint's Ed25519 signature
+(`kb.checkpoints`) and that the recomputed root at each checkpoint's size is
+that checkpoint's root, proves consistency (RFC 9162 consistency proof) from
+the newest saved checkpoint and from any extra checkpoint (a witness copy) to
+the current tree, and checks every review signature.  It reports a problem
+when any byte of an entry changed, an entry is missing, entries are out of
+order, a row was added outside TraceKB, or the journal is shorter than a
+checkpoint.
+
+An *audit bundle* proves that some entries are in the signed tree, without
+the journal.  It is a JSON object:
+
+    {"origin":     the log's origin (checkpoint key name),
+     "checkpoint": the signed checkpoint note (text), covering every entry below,
+     "public_key": base64 of the raw 32-byte Ed25519 public key,
+     "entries":    [{"seq":   the entry's sequence number,
+                     "entry": its canonical bytes as text (UTF-8 JSON),
+                     "index": its leaf index, seq - 1,
+                     "path":  [hex of each hash of its RFC 9162 inclusion path]}, ...]}
+
+A review signature is a journal entry with op `signature` whose query is the
+JSON object `{"digest", "episode", "iris", "meaning", "name", "role",
+"seqs"}`; `digest` is the hex SHA-256 of the leaf hashes of the entries
+`seqs` (ascending), `iris` starts with the episode.  It is valid when the
+digest matches and the covered entries are older than it, each mentions one
+of `iris`, and one mentions the episode itself.
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import hashlib
+import json
+import os
+import shutil
+import sqlite3
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from . import merkle
+from .checkpoints import (DIRECTORY, OPEN_MARKER, Checkpoint, CheckpointError, Checkpoints, note_files,
+                          open_note, origin_of, public_key_of)
+from .files import fsync_path
+from .journal import FIELDS, Journal, canonical
+
+if TYPE_CHECKING:
+    from .knowledge_base import KnowledgeBase
+
+JOURNAL_NAME = "journal.sqlite"
+MANIFEST_NAME = "backup.json"
+MAX_PROBLEMS = 20
+
+
+class AuditError(Exception):
+    """A backup, restore or bundle that cannot be made; the message is one line for the user."""
+
+
+@dataclass
+class Report:
+    """What `verify_store` found."""
+
+    size: int = 0
+    root: bytes = merkle.EMPTY_ROOT
+    checkpoints: int = 0
+    newest: int = 0
+    signatures: int = 0
+    problems: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems
+
+    def problem(self, text: str) -> None:
+        if len(self.problems) < MAX_PROBLEMS:
+            self.problems.append(text)
+
+    def summary(self) -> str:
+        """One line: the first problem, or what was verified."""
+        if self.problems:
+            more = f" (and {len(self.problems) - 1} more problems)" if len(self.problems) > 1 else ""
+            return f"verification failed: {self.problems[0]}{more}"
+        notes = f"; {len(self.warnings)} warnings: {self.warnings[0]}" if self.warnings else ""
+        return (f"ok: {self.size} entries, root {self.root.hex()}, {self.checkpoints} checkpoints "
+                f"(newest covers {self.newest}), {self.signatures} signatures{notes}")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"ok": self.ok, "size": self.size, "root": self.root.hex(), "checkpoints": self.checkpoints,
+                "newest_checkpoint": self.newest, "signatures": self.signatures,
+                "problems": list(self.problems), "warnings": list(self.warnings)}
+
+
+class _Leaves(Sequence[bytes]):
+    """Leaf hashes packed in one bytearray (32 bytes each)."""
+
+    def __init__(self) -> None:
+        self.data = bytearray()
+
+    def append(self, leaf: bytes) -> None:
+        self.data += leaf
+
+    def __len__(self) -> int:
+        return len(self.data) // 32
+
+    def __getitem__(self, index):  # type: ignore[override]
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        if not 0 <= index < len(self):
+            raise IndexError(index)
+        return bytes(self.data[32 * index:32 * index + 32])
+
+
+def _read_checkpoints(files: Iterable[Path], public_key: bytes | None, report: Report,
+                      what: str) -> list[tuple[str, Checkpoint]]:
+    found = []
+    for path in files:
+        try:
+            note = path.read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as exc:
+            report.problem(f"cannot read {what} checkpoint {path}: {exc}")
+            continue
+        if public_key is None:
+            report.problem(f"{what} checkpoint {path.name} cannot be checked: no public key (audit.pub)")
+            continue
+        try:
+            found.append((f"{what} checkpoint {path.name}", open_note(note, public_key)))
+        except CheckpointError as exc:
+            report.problem(f"{what} checkpoint {path.name}: {exc}")
+    return found
+
+
+def _note_paths(path: Path) -> list[Path]:
+    return note_files(path) if path.is_dir() else [path]
+
+
+def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[str | os.PathLike[str]] = ()
+                 ) -> Report:
+    """Verifies a data directory offline (see the module docstring)."""
+    data = Path(data_dir)
+    report = Report()
+    journal_path = data / JOURNAL_NAME
+    if not journal_path.is_file():
+        report.problem(f"no journal at {journal_path}")
+        return report
+    try:
+        public_key: bytes | None = public_key_of(data)
+    except CheckpointError as exc:
+        public_key = None
+        if note_files(data / DIRECTORY):
+            report.problem(str(exc))
+    # Checkpoints first: a running writer only adds entries after them.
+    writer_open = (data / DIRECTORY / OPEN_MARKER).exists()
+    saved = _read_checkpoints(note_files(data / DIRECTORY), public_key, report, "saved")
+    extra = _read_checkpoints([p for e in extra_checkpoints for p in _note_paths(Path(e))], public_key, report, "given")
+    for name, cp in saved + extra:
+        if public_key is not None and cp.origin != origin_of(public_key):
+            report.problem(f"{name} is for log {cp.origin}, not this one")
+    by_size: dict[int, list[tuple[str, Checkpoint]]] = {}
+    for name, cp in saved + extra:
+        by_size.setdefault(cp.size, []).append((name, cp))
+    report.checkpoints = len(saved)
+    report.newest = max((cp.size for _, cp in saved), default=0)
+
+    leaves = _Leaves()
+    signatures: list[tuple[int, str]] = []
+    try:
+        _scan(journal_path, report, leaves, by_size, signatures)
+    except sqlite3.DatabaseError as exc:
+        report.problem(f"the journal cannot be read: {exc}")
+        return report
+    report.size = len(leaves)
+    if by_size.get(0):
+        for name, cp in by_size[0]:
+            if cp.root != merkle.EMPTY_ROOT:
+                report.problem(f"{name} of the empty tree has the wrong root")
+
+    for name, cp in saved + extra:
+        if cp.size > report.size:
+            report.problem(f"the journal has {report.size} entries but {name} covers {cp.size}: "
+                           f"entries were removed or the journal truncated")
+    if report.problems:
+        return report
+    tree: merkle.Tree | None = None
+    proven = {cp.size: (name, cp) for name, cp in extra}
+    if saved:
+        proven.setdefault(report.newest, max(saved, key=lambda s: s[1].size))
+    for size, (name, cp) in sorted(proven.items()):
+        if 0 < size < report.size:
+            tree = tree or merkle.Tree(leaves.data)
+            proof = tree.consistency_proof(size)
+            if not merkle.verify_consistency(size, report.size, cp.root, report.root, proof):
+                report.problem(f"the journal is not an extension of {name}")
+    if report.size > report.newest:
+        tail = report.size - report.newest
+        if not saved and not writer_open:
+            report.problem(f"no signed checkpoint covers the {tail} entries (a journal from before checkpoints "
+                           f"gets its first one when TraceKB next opens and closes it)")
+        elif writer_open:
+            report.warnings.append(f"{tail} entries after the newest checkpoint (a writer has the journal "
+                                   f"open, or stopped without closing it)")
+        else:
+            report.problem(f"{tail} entries after the final checkpoint at {report.newest}: "
+                           f"appended outside TraceKB")
+    conn = _connect_ro(journal_path)
+    try:
+        for seq, detail in signatures:
+            report.signatures += 1
+            problem = check_signature(seq, detail, lambda s: leaves[s - 1] if 0 < s <= len(leaves) else None,
+                                      lambda s: _texts(conn, s))
+            if problem:
+                report.problem(f"signature entry {seq}: {problem}")
+    finally:
+        conn.close()
+    return report
+
+
+def _connect_ro(path: Path) -> sqlite3.Connection:
+    return sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, isolation_level=None)
+
+
+def _texts(conn: sqlite3.Connection, seq: int) -> tuple[str, str] | None:
+    row = conn.execute("SELECT query, changes FROM tx WHERE seq = ?", (seq,)).fetchone()
+    return (row[0], row[1]) if row and isinstance(row[0], str) and isinstance(row[1], str) else None
+
+
+def _scan(path: Path, report: Report, leaves: _Leaves, by_size: dict[int, list[tuple[str, Checkpoint]]],
+          signatures: list[tuple[int, str]]) -> None:
+    """Recomputes every leaf and the root at every checkpoint's size."""
+    conn = _connect_ro(path)
+    try:
+        columns = {row[1] for row in conn.execute("PRAGMA table_info(tx)")}
+        role = "role" if "role" in columns else "NULL"
+        leaf = "leaf" if "leaf" in columns else "NULL"
+        cursor = conn.execute(f"SELECT seq, time, utc, actor, {role}, op, reason, query, changes, {leaf} "
+                              "FROM tx ORDER BY seq")
+        frontier = merkle.Frontier()
+        previous = float("-inf")
+        leaf_hash, append, frontier_append = merkle.leaf_hash, leaves.append, frontier.append
+        expected = 1
+        while rows := cursor.fetchmany(5000):
+            for row in rows:
+                seq, time = row[0], row[1]
+                if seq != expected:
+                    report.problem(f"entry {expected} is missing (the next one is {seq})" if seq > expected
+                                   else f"entry {seq} is out of place")
+                    expected = seq
+                if not isinstance(time, float) or not time > previous:
+                    report.problem(f"entry {seq}: its time is not after the entry before it (reordered or edited)")
+                else:
+                    previous = time
+                content = leaf_hash(canonical(row[:9]))
+                stored = row[9]
+                if stored is None:
+                    report.problem(f"entry {seq} has no leaf hash: written outside TraceKB")
+                elif stored != content:
+                    report.problem(f"entry {seq} was changed: its content does not match its leaf hash")
+                append(content)
+                frontier_append(content)
+                expected += 1
+                if row[5] == "clock_step":
+                    report.warnings.append(f"entry {seq}: the wall clock stepped back ({row[7]})")
+                elif row[5] == "integrity_alert":
+                    report.warnings.append(f"entry {seq}: integrity alert: {row[7]}")
+                elif row[5] == "signature":
+                    signatures.append((seq, row[7]))
+                if frontier.size in by_size:
+                    root = frontier.root()
+                    for name, cp in by_size[frontier.size]:
+                        if cp.root != root:
+                            report.problem(f"the journal does not match {name}: an entry at or below "
+                                           f"{cp.size} was changed, removed or reordered")
+        report.root = frontier.root()
+    finally:
+        conn.close()
+
+
+def mentions(texts: tuple[str, str], atoms: Iterable[str]) -> set[str]:
+    """The atoms (IRIs) an entry's (query, changes) name as quoted atoms (as `Journal.mentioning` finds them)."""
+    pieces = set(texts[0].split("'")) | set(texts[1].split("'"))
+    return {a for a in atoms if a in pieces or a.replace("\\", "\\\\").replace("'", "\\'") in pieces}
+
+
+def check_signature(seq: int, detail: str, leaf_of: Callable[[int], bytes | None],
+                    texts_of: Callable[[int], tuple[str, str] | None]) -> str | None:
+    """The problem with signature entry `seq`, or None when it is valid."""
+    try:
+        sig = json.loads(detail)
+        episode, iris, covered, digest = sig["episode"], sig["iris"], sig["seqs"], sig["digest"]
+    except (ValueError, KeyError, TypeError):
+        return "not a signature record"
+    if not isinstance(iris, list) or not iris or iris[0] != episode:
+        return "its IRIs do not start with the signed episode"
+    if not isinstance(covered, list) or not covered or covered != sorted(set(covered)):
+        return "its covered entries are not an ascending list"
+    h = hashlib.sha256()
+    for s in covered:
+        if not isinstance(s, int) or not 0 < s < seq:
+            return f"it covers entry {s!r}, which is not older than the signature"
+        leaf = leaf_of(s)
+        if leaf is None:
+            return f"covered entry {s} is missing"
+        h.update(leaf)
+    if h.hexdigest() != digest:
+        return "its digest does not match the covered entries (they changed)"
+    names_episode = False
+    for s in covered:
+        texts = texts_of(s)
+        named = mentions(texts, iris) if texts else set()
+        if not named:
+            return f"covered entry {s} does not concern episode {episode}"
+        names_episode = names_episode or episode in named
+    if not names_episode:
+        return f"no covered entry names episode {episode}: the signature belongs to another episode"
+    return None
+
+
+def signatures(journal: Journal) -> list[dict[str, Any]]:
+    """Every review signature in the journal, oldest first, with `valid` and `problem`."""
+    def leaf_of(s: int) -> bytes | None:
+        row = journal.row(s)
+        return merkle.leaf_hash(canonical(row)) if row else None
+
+    def texts_of(s: int) -> tuple[str, str] | None:
+        row = journal.row(s)
+        return (row[7], row[8]) if row else None
+
+    found = []
+    for rows in journal.rows(where="op = 'signature'"):
+        for row in rows:
+            entry = dict(zip(FIELDS, row))
+            try:
+                sig = json.loads(entry["query"])
+            except ValueError:
+                sig = {}
+            problem = check_signature(entry["seq"], entry["query"], leaf_of, texts_of)
+            found.append({"tx": entry["seq"], "utc": entry["utc"], "name": sig.get("name", entry["actor"]),
+                          "role": sig.get("role", entry["role"]), "meaning": sig.get("meaning"),
+                          "episode": sig.get("episode"), "digest": sig.get("digest"), "seqs": sig.get("seqs", []),
+                          "iris": sig.get("iris", []), "valid": problem is None, "problem": problem})
+    return found
+
+
+# -- audit bundles ---------------------------------------------------------------
+
+
+def bundle(source: "KnowledgeBase | str | os.PathLike[str]", seqs: Iterable[int]) -> dict[str, Any]:
+    """An audit bundle for entries `seqs` (format in the module docstring).
+
+    From an open KnowledgeBase, a fresh checkpoint is signed first; from a data
+    directory, the newest saved checkpoint is used and must cover the entries."""
+    from .errors import QueryError
+    from .knowledge_base import KnowledgeBase
+
+    wanted = sorted(set(seqs))
+    if not all(isinstance(s, int) and not isinstance(s, bool) for s in wanted):
+        raise QueryError("type_error", "entry numbers must be integers")
+    if isinstance(source, KnowledgeBase):
+        journal = source._audit_journal()
+        checkpoint = source.checkpoint()
+        note, size = checkpoint["note"], checkpoint["size"]
+        public_key = public_key_of(source.data_dir)  # type: ignore[arg-type]
+        return _bundle(journal, note, size, public_key, wanted)
+    data = Path(source)
+    newest = note_files(data / DIRECTORY)
+    if not newest:
+        raise QueryError("existence_error", f"no checkpoint in {data}")
+    public_key = public_key_of(data)
+    cp = open_note(newest[-1].read_text(), public_key)
+    journal = Journal(data / JOURNAL_NAME, read_only=True)
+    try:
+        return _bundle(journal, cp.note, cp.size, public_key, wanted)
+    finally:
+        journal.close()
+
+
+def _bundle(journal: Journal, note: str, size: int, public_key: bytes, seqs: list[int]) -> dict[str, Any]:
+    from .errors import QueryError
+
+    for s in seqs:
+        if not 0 < s <= size:
+            raise QueryError("existence_error", f"entry {s} is not covered by the checkpoint of {size} entries")
+    leaves = [leaf for batch in journal.leaves(upto=size) for leaf in batch]
+    tree = merkle.Tree(leaves)
+    entries = []
+    for s in seqs:
+        row = journal.row(s)
+        assert row is not None
+        entries.append({"seq": s, "entry": canonical(row).decode("utf-8"), "index": s - 1,
+                        "path": [h.hex() for h in tree.inclusion_proof(s - 1)]})
+    return {"origin": origin_of(public_key), "checkpoint": note,
+            "public_key": base64.b64encode(public_key).decode(), "entries": entries}
+
+
+def verify_bundle(bundle: Any, public_key: bytes | None = None) -> list[str]:
+    """The problems of an audit bundle (empty when every proof holds).
+
+    `public_key` (raw Ed25519), when given, must be the bundle's key: without
+    it the bundle only proves itself consistent with the key it carries."""
+    if not isinstance(bundle, dict):
+        return ["the audit bundle is not a JSON object"]
+    try:
+        key = base64.b64decode(bundle["public_key"], validate=True)
+        note, origin, entries = bundle["checkpoint"], bundle["origin"], bundle["entries"]
+    except (KeyError, TypeError, binascii.Error):
+        return ["the audit bundle lacks public_key, checkpoint, origin or entries"]
+    if len(key) != 32:
+        return ["the audit bundle's public key is not an Ed25519 key"]
+    if public_key is not None and key != public_key:
+        return ["the audit bundle is signed by another key than the data directory's"]
+    if not isinstance(note, str) or not isinstance(entries, list):
+        return ["the audit bundle's checkpoint or entries have the wrong type"]
+    try:
+        cp = open_note(note, key)
+    except CheckpointError as exc:
+        return [f"the audit bundle's checkpoint: {exc}"]
+    problems = []
+    if origin != cp.origin or origin != origin_of(key):
+        problems.append(f"the audit bundle's origin {origin!r} is not its checkpoint's")
+    for item in entries:
+        try:
+            seq, text, index, path = item["seq"], item["entry"], item["index"], [bytes.fromhex(h) for h in item["path"]]
+            fields = json.loads(text)
+        except (KeyError, TypeError, ValueError):
+            problems.append(f"bundle entry {item.get('seq') if isinstance(item, dict) else item!r} is malformed")
+            continue
+        if not isinstance(fields, dict) or fields.get("seq") != seq or index != seq - 1:
+            problems.append(f"bundle entry {seq}: its seq and index do not match its content")
+            continue
+        leaf = merkle.leaf_hash(text.encode("utf-8"))
+        if not merkle.verify_inclusion(leaf, index, cp.size, path, cp.root):
+            problems.append(f"bundle entry {seq}: its inclusion proof does not verify against the "
+                            f"checkpoint of {cp.size} entries (changed or not in the log)")
+    return problems
+
+
+# -- backup and restore -------------------------------------------------------------
+
+
+def _is_empty_dir(path: Path) -> bool:
+    return not path.exists() or (path.is_dir() and not any(path.iterdir()))
+
+
+def _copy_store(source: Path, target: Path) -> None:
+    """Copies a data directory: every file but the journal (and its WAL) by file,
+    then the journal through SQLite's online backup API, so the copy is
+    consistent while a writer keeps committing.  Checkpoints are copied before
+    the journal, so none covers more than the copied journal holds."""
+    target.mkdir(parents=True, exist_ok=True)
+    skip = {JOURNAL_NAME, JOURNAL_NAME + "-wal", JOURNAL_NAME + "-shm", MANIFEST_NAME}
+    for path in sorted(source.rglob("*")):
+        relative = path.relative_to(source)
+        if relative.name in skip and relative.parent == Path(".") or relative.name == OPEN_MARKER \
+                or relative.name.endswith(".tmp"):
+            continue
+        if path.is_dir():
+            (target / relative).mkdir(exist_ok=True)
+        elif path.is_file():
+            shutil.copy2(path, target / relative)
+    src = _connect_ro(source / JOURNAL_NAME)
+    dst = sqlite3.connect(target / JOURNAL_NAME)
+    try:
+        src.backup(dst)
+    finally:
+        dst.close()
+        src.close()
+    fsync_path(target / JOURNAL_NAME)
+    fsync_path(target)
+
+
+def backup(data_dir: str | os.PathLike[str], target: str | os.PathLike[str]) -> Report:
+    """Copies a data directory (also while the service runs) into an empty `target`.
+
+    The copy is verified; entries after the source's newest checkpoint get a
+    checkpoint of their own in the copy, and `backup.json` records its size
+    and root.  Raises AuditError when the source does not verify."""
+    source, dest = Path(data_dir), Path(target)
+    if not (source / JOURNAL_NAME).is_file():
+        raise AuditError(f"no journal in {source}")
+    if not _is_empty_dir(dest):
+        raise AuditError(f"{dest} is not empty; a backup goes into a new directory")
+    running = (source / DIRECTORY / OPEN_MARKER).exists()
+    _copy_store(source, dest)
+    marker = dest / DIRECTORY / OPEN_MARKER
+    if running:  # the copy's tail is the running writer's, until it is checkpointed below
+        marker.parent.mkdir(exist_ok=True)
+        marker.touch()
+    report = verify_store(dest)
+    if not report.ok:
+        raise AuditError(f"the data directory does not verify, no backup made: {report.problems[0]}")
+    if report.size != report.newest:
+        journal = Journal(dest / JOURNAL_NAME, frontier=None)
+        try:
+            size, root, subtrees = journal.tree_head()
+        finally:
+            journal.close()
+        Checkpoints(dest).write(size, root, subtrees)
+    marker.unlink(missing_ok=True)
+    report = verify_store(dest)
+    if not report.ok:
+        raise AuditError(f"the backup does not verify: {report.problems[0]}")
+    manifest = {"size": report.size, "root": report.root.hex(), "source": str(source.resolve())}
+    (dest / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2) + "\n")
+    return report
+
+
+def restore(backup_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str]) -> Report:
+    """Restores a backup into an empty (or new) data directory; checks the same size and root."""
+    source, dest = Path(backup_dir), Path(data_dir)
+    try:
+        manifest = json.loads((source / MANIFEST_NAME).read_text())
+        size, root = int(manifest["size"]), str(manifest["root"])
+    except (OSError, ValueError, KeyError, TypeError):
+        raise AuditError(f"{source} is not a TraceKB backup (no readable {MANIFEST_NAME})") from None
+    if not _is_empty_dir(dest):
+        raise AuditError(f"refusing to restore into {dest}: it is not empty")
+    report = verify_store(source)
+    if not report.ok:
+        raise AuditError(f"the backup does not verify: {report.problems[0]}")
+    if (report.size, report.root.hex()) != (size, root):
+        raise AuditError(f"the backup holds {report.size} entries with root {report.root.hex()}, "
+                         f"its manifest says {size} with root {root}")
+    _copy_store(source, dest)
+    restored = verify_store(dest)
+    if not restored.ok or (restored.size, restored.root.hex()) != (size, root):
+        raise AuditError(f"the restored store does not match the backup: "
+                         f"{restored.problems[0] if restored.problems else 'different tree'}")
+    return restored
