@@ -15,11 +15,12 @@ with KBClient("http://127.0.0.1:8000", token) as kb:
 ```
 
 Modules: `values` (Python values to query text and back), `namespaces`, `errors`, `results`,
-`retry`, `outbox`, `neem` (the tells that record episodes and actions), `tracing`
+`retry`, `outbox`, `blobs` (evidence and its spool), `neem` (the tells that record episodes and actions), `tracing`
 (episodes, `traceable`, `verify`), `sync_client`, `async_client`.
 """
 
 from .async_client import AsyncKBClient
+from .blobs import Blob
 from .errors import KBError
 from .namespaces import Namespace, dul, owl, rdf, rdfs, soma, tracebot, xsd
 from .outbox import Outbox
@@ -29,7 +30,7 @@ from .tracing import Action, AsyncEpisode, Episode, Traceable, current_action, c
 from .values import IRI, Term, TypedLiteral, Var, from_json, resource, to_text
 
 __all__ = [
-    "Action", "AskResult", "AsyncEpisode", "AsyncKBClient", "Episode", "IRI", "KBClient", "KBError",
+    "Action", "AskResult", "AsyncEpisode", "Blob", "AsyncKBClient", "Episode", "IRI", "KBClient", "KBError",
     "Namespace", "Outbox", "TellResult", "Term", "TokenResult", "Traceable", "TypedLiteral", "Var",
     "current_action", "current_episode", "dul", "from_json", "owl", "rdf", "rdfs", "resource", "soma",
     "to_text", "tracebot", "traceable", "xsd",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import hashlib
 import json
 from typing import Any
 
@@ -28,13 +29,38 @@ def tell_body(query: str, reason: str | None) -> dict[str, Any]:
     return body
 
 
+def as_of_value(as_of: float | str | dt.datetime | None) -> float | str | None:
+    """An as-of time as the API takes it: Unix seconds or RFC 3339."""
+    if isinstance(as_of, dt.datetime):
+        return as_of.astimezone(dt.timezone.utc).isoformat() if as_of.tzinfo else as_of.astimezone().isoformat()
+    return as_of
+
+
 def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: bool) -> dict[str, Any]:
     body: dict[str, Any] = {"query": query, "limit": limit, "explain": explain}
-    if isinstance(as_of, dt.datetime):
-        as_of = as_of.astimezone(dt.timezone.utc).isoformat() if as_of.tzinfo else as_of.astimezone().isoformat()
     if as_of is not None:
-        body["as_of"] = as_of
+        body["as_of"] = as_of_value(as_of)
     return body
+
+
+def as_of_params(as_of: float | str | dt.datetime | None) -> dict[str, Any]:
+    """The `as_of` query parameter of a NEEM read, if any."""
+    return {} if as_of is None else {"as_of": as_of_value(as_of)}
+
+
+def stored_blob(response: httpx.Response, blob: Any) -> str:
+    """The SHA-256 the KB stored a blob under; a `KBError` unless it is the blob's own."""
+    name = response.json().get("sha256")
+    if name != blob.sha256:
+        raise KBError(response.status_code, "integrity_error", f"the KB stored the blob as {name!r}, not {blob.sha256}")
+    return name
+
+
+def blob_content(response: httpx.Response, sha256: str) -> bytes:
+    """A fetched blob's bytes; a `KBError` when they do not match their name."""
+    if hashlib.sha256(response.content).hexdigest() != sha256:
+        raise KBError(response.status_code, "integrity_error", f"blob {sha256}: the content does not match its name")
+    return response.content
 
 
 def error_from_exception(exc: httpx.RequestError) -> KBError:

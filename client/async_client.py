@@ -10,6 +10,7 @@ from typing import Any
 import httpx
 
 from . import _http
+from .blobs import Blob, spool_for
 from .errors import KBError
 from .results import AskResult, TellResult, TokenResult
 from .retry import OfflineBackoff, RetryPolicy
@@ -32,6 +33,7 @@ class AsyncKBClient:
         self.timeout = timeout
         self.retry = RetryPolicy(retries=retries, backoff=backoff)
         self.outbox = make_outbox(outbox, url)
+        self.blobs = spool_for(self.outbox.path)
         self._offline = OfflineBackoff(first=offline_retry)
         self._lock = asyncio.Lock()
         self._http = httpx.AsyncClient(base_url=url, headers=_http.headers(token), timeout=timeout,
@@ -87,6 +89,83 @@ class AsyncKBClient:
         body = await self._request("POST", "/tokens", {"name": name, "role": role}, idempotent=False)
         return TokenResult.from_json(body)
 
+    async def _request_raw(self, method: str, path: str, *, params: dict[str, Any] | None = None,
+                           content: bytes | None = None, content_type: str | None = None,
+                           retry: RetryPolicy | None = None) -> httpx.Response:
+        """An idempotent request whose body or reply is not JSON; the 2xx response."""
+        policy = self.retry if retry is None else retry
+        headers = {"Content-Type": content_type} if content_type is not None else None
+        attempt = 0
+        while True:
+            try:
+                try:
+                    response = await self._http.request(method, path, params=params, content=content, headers=headers)
+                except httpx.RequestError as exc:
+                    raise _http.error_from_exception(exc) from exc
+                if not response.is_success:
+                    raise _http.error_from_response(response)
+                return response
+            except KBError as error:
+                sent = not isinstance(error.__cause__, _http.NOT_SENT)
+                if not policy.should_retry(attempt, error, idempotent=True, sent=sent):
+                    raise
+            await asyncio.sleep(policy.delay(attempt))
+            attempt += 1
+
+    # -- evidence and NEEMs (see `KBClient`) --------------------------------------------------
+
+    async def put_blob(self, data: bytes, media_type: str = "application/octet-stream") -> str:
+        """`POST /blobs`; returns the SHA-256 hex."""
+        return await self._upload(Blob(data, media_type), retry=None)
+
+    async def _upload(self, blob: Blob, retry: RetryPolicy | None) -> str:
+        response = await self._request_raw("POST", "/blobs", content=blob.data, content_type=blob.media_type,
+                                           retry=retry)
+        return _http.stored_blob(response, blob)
+
+    async def get_blob(self, sha256: str) -> bytes:
+        """`GET /blobs/{sha256}`."""
+        return _http.blob_content(await self._request_raw("GET", f"/blobs/{sha256}"), sha256)
+
+    async def record_blob(self, blob: Blob) -> str:
+        """Spool a blob durably, then deliver spool and outbox; returns `"sha256:<hex>"`; never raises `KBError`."""
+        self.blobs.add(blob)
+        async with self._lock:
+            if not self._offline.waiting():
+                try:
+                    await self._deliver(budget=self.timeout)
+                except KBError:
+                    pass
+        return blob.reference
+
+    async def neems(self, as_of: float | str | dt.datetime | None = None) -> list[dict[str, Any]]:
+        """`GET /neems`."""
+        return (await self._request_raw("GET", "/neems", params=_http.as_of_params(as_of))).json()["neems"]
+
+    async def neem(self, id: str, as_of: float | str | dt.datetime | None = None) -> dict[str, Any]:
+        """`GET /neems/{id}`."""
+        return (await self._request_raw("GET", f"/neems/{id}", params=_http.as_of_params(as_of))).json()
+
+    async def export(self, id: str, format: str, as_of: float | str | dt.datetime | None = None) -> bytes:
+        """`GET /neems/{id}/export`."""
+        response = await self._request_raw("GET", f"/neems/{id}/export",
+                                           params={"format": format, **_http.as_of_params(as_of)})
+        return response.content
+
+    async def import_neem(self, content: bytes) -> dict[str, Any]:
+        """`POST /neems/import`."""
+        response = await self._request_raw("POST", "/neems/import", content=content,
+                                           content_type="application/x-tar", retry=RetryPolicy(retries=0))
+        return response.json()
+
+    async def sign(self, id: str, meaning: str) -> dict[str, Any]:
+        """`POST /neems/{id}/sign`."""
+        return await self._request("POST", f"/neems/{id}/sign", {"meaning": meaning}, idempotent=False)
+
+    async def report(self, id: str) -> str:
+        """`GET /neems/{id}/report`."""
+        return (await self._request_raw("GET", f"/neems/{id}/report")).text
+
     # -- the outbox -----------------------------------------------------------------------
 
     def queue(self, query: str, reason: str | None = None, *, kind: str = "tell") -> int:
@@ -118,6 +197,18 @@ class AsyncKBClient:
         deadline = None if budget is None else time.monotonic() + budget
         delivered = 0
         no_retry = RetryPolicy(retries=0)
+        for blob in self.blobs.pending():  # evidence before the tells that reference it
+            try:
+                await self._upload(blob, retry=no_retry)
+            except KBError as error:
+                if error.transient:
+                    self._offline.failed()
+                    raise
+                log.warning("the KB refused spooled blob %s (%s); kept in %s", blob.sha256, error,
+                            self.blobs.root / "rejected")
+                self.blobs.reject(blob)
+                continue
+            self.blobs.remove(blob)
         while entries := self.outbox.peek():
             for entry in entries:
                 if deadline is not None and time.monotonic() >= deadline:

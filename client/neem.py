@@ -26,7 +26,7 @@ Vocabulary (DUL/SOMA through the query language's activity predicates, plus Trac
 | begin, end                               | `event_interval(A, Begin, _)`, later `event_interval(A, _, End)` |
 | input / output                           | `triple(A, tracebot:hasInputParameter, P)` / `tracebot:hasOutputParameter`, with `has_type(P, tracebot:'Parameter')`, `triple(P, tracebot:has_param_id, "name")`, `triple(P, dul:hasDataValue, Value)` |
 | outcome                                  | `action_succeeded(A)`, or `action_failed(A)` and `triple(A, tracebot:hasException, "ValueError: ...")` |
-| verification                             | an action also typed `tracebot:'Verify'`, with `tracebot:hasVerificationResult` (boolean), `tracebot:hasVerificationScore`, `tracebot:hasEvidence` |
+| verification                             | an action also typed `tracebot:'Verify'`, with `tracebot:hasVerificationResult` (boolean), `tracebot:hasVerificationScore`, `tracebot:hasEvidence`; with `verifies=`, `isVerifiedBy(Step, V)` (closed) and `verifies(V, Step)` |
 
 Parameter values: `str`, `int`, `float`, `bool` and `IRI` are stored as the literal (or resource)
 itself; anything else as a string, its JSON text when it has one, else its `repr()`. Strings
@@ -150,15 +150,23 @@ def action_end(action: IRI, outputs: Sequence[tuple[IRI, str, Any]], end: float,
 
 def verification(action: IRI, task: IRI, task_class: str, parent: IRI, name: str, result: bool,
                  score: float | None, evidence: Sequence[Any], participants: Sequence[str],
-                 inputs: Sequence[tuple[IRI, str, Any]], begin: float, end: float) -> str:
-    """A whole verification action in one tell: it ran (succeeded) and found `result`."""
+                 inputs: Sequence[tuple[IRI, str, Any]], begin: float, end: float,
+                 verifies: str | None = None, types: Sequence[str] = ()) -> str:
+    """A whole verification action in one tell: it ran (succeeded) and found `result`.
+
+    With `verifies`, it is *the* verification of that action (`isVerifiedBy`, closed), which
+    is what the process rules read to decide the action's success."""
     a = atom(action)
     facts = action_facts(action, task, task_class, parent, name, participants, inputs,
-                         extra_types=("tracebot:Verify",))
+                         extra_types=("tracebot:Verify", *types))
     facts.append(f"triple({a}, tracebot:hasVerificationResult, {to_text(bool(result))})")
     if score is not None:
         facts.append(f"triple({a}, tracebot:hasVerificationScore, {to_text(float(score))})")
     facts += [f"triple({a}, tracebot:hasEvidence, {literal(item)})" for item in evidence]
     facts += [f"event_interval({a}, {to_text(begin)}, {to_text(end)})", f"action_succeeded({a})"]
+    if verifies is not None:
+        v = resource(verifies)
+        facts += [f"triple({v}, tracebot:isVerifiedBy, {a})", f"triple({a}, tracebot:verifies, {v})",
+                  f"closed(triple({v}, tracebot:isVerifiedBy, _))"]
     return project(facts)
 

@@ -48,6 +48,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, TypeVar
 
 from . import neem
+from .blobs import Blob
 from .values import IRI
 
 if TYPE_CHECKING:
@@ -240,6 +241,15 @@ def traceable(task: str, participants: Sequence[str] = (), name: str | None = No
     return Traceable(None, task, participants, name, parameters)
 
 
+def _evidence_items(evidence: Any) -> list[Any]:
+    """`evidence` as a list: None is none, a list or tuple its items, anything else one item."""
+    if evidence is None:
+        return []
+    if isinstance(evidence, (list, tuple)):
+        return list(evidence)
+    return [evidence]
+
+
 class _EpisodeBase:
     """What both episode kinds share: the IRI, the name, `traceable`, and the verification tell."""
 
@@ -272,20 +282,17 @@ class _EpisodeBase:
         if query is not None:
             self._emit(query)
 
-    def _verification(self, name: str, result: bool, score: float | None, evidence: Any, task: str,
+    def _verification(self, name: str, result: bool, score: float | None, evidence: list[Any], task: str,
                       participants: Sequence[str], parameters: Mapping[str, Any] | None,
-                      begin: float | None, end: float | None) -> tuple[IRI, str]:
+                      begin: float | None, end: float | None, verifies: Action | IRI | str | None,
+                      types: Sequence[str]) -> tuple[IRI, str]:
         now = time.time()
-        if evidence is None:
-            items: list[Any] = []
-        elif isinstance(evidence, (list, tuple)):
-            items = list(evidence)
-        else:
-            items = [evidence]
         action = neem.mint("Action")
+        step = verifies.iri if isinstance(verifies, Action) else verifies
         query = neem.verification(
-            action, neem.mint(task), task, _parent(self), name, result, score, items, list(participants),
-            _parameters((parameters or {}).items()), now if begin is None else begin, now if end is None else end)
+            action, neem.mint(task), task, _parent(self), name, result, score, evidence, list(participants),
+            _parameters((parameters or {}).items()), now if begin is None else begin, now if end is None else end,
+            step, types)
         return action, query
 
     def _emit(self, query: str) -> None:
@@ -316,16 +323,23 @@ class Episode(_EpisodeBase):
     def verify(self, name: str, result: bool, score: float | None = None, evidence: Any = None, *,
                task: str = VERIFICATION_TASK, participants: Sequence[str] = (),
                parameters: Mapping[str, Any] | None = None, begin: float | None = None,
-               end: float | None = None) -> IRI:
+               end: float | None = None, verifies: Action | IRI | str | None = None,
+               types: Sequence[str] = ()) -> IRI:
         """Record a verification action (a sub-event of the current action) and its result.
 
         `result` is whether the verified condition holds (`tracebot:hasVerificationResult`);
-        `score` a confidence; `evidence` one value or a list (IRIs of images, strings, numbers);
-        `participants` what was verified; `begin`/`end` default to now. The verification
-        action itself succeeded: it ran and found `result`. Returns the action's IRI.
+        `score` a confidence; `evidence` one value or a list (`Blob`s of raw sensor data, IRIs,
+        strings, numbers); a `Blob` is spooled durably, uploaded before the tell, and linked as
+        `"sha256:<hex>"` (see `client.blobs`);
+        `participants` what was verified; `begin`/`end` default to now; `verifies` the action
+        (an `Action` or its IRI) this is *the* verification of, so that the process rules decide
+        its success; `types` more classes of the verification (e.g. `tracebot:VerifyCanisterPose`).
+        The verification action itself succeeded: it ran and found `result`. Returns its IRI.
         """
         self._start_sync()
-        action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end)
+        evidence = [self.client.record_blob(e) if isinstance(e, Blob) else e for e in _evidence_items(evidence)]
+        action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end,
+                                           verifies, types)
         self._emit(query)
         return action
 
@@ -359,10 +373,13 @@ class AsyncEpisode(_EpisodeBase):
     async def verify(self, name: str, result: bool, score: float | None = None, evidence: Any = None, *,
                      task: str = VERIFICATION_TASK, participants: Sequence[str] = (),
                      parameters: Mapping[str, Any] | None = None, begin: float | None = None,
-                     end: float | None = None) -> IRI:
+                     end: float | None = None, verifies: Action | IRI | str | None = None,
+                     types: Sequence[str] = ()) -> IRI:
         """Record a verification action and its result (see `Episode.verify`)."""
         await self._start()
-        action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end)
+        evidence = [await self.client.record_blob(e) if isinstance(e, Blob) else e for e in _evidence_items(evidence)]
+        action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end,
+                                           verifies, types)
         await self._aemit(query)
         return action
 

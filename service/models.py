@@ -61,3 +61,116 @@ class ErrorDetail(BaseModel):
 
 class ErrorReply(BaseModel):
     error: ErrorDetail
+
+
+# -- NEEMs and evidence (service/neems.py) -------------------------------------------------
+
+
+class NeemCreate(_Body):
+    name: str = Field(min_length=1, max_length=500, description="The episode's label (rdfs:label).")
+    begin: float | None = Field(default=None, strict=True, ge=0, le=253402300799,
+                                description="Unix seconds (up to year 9999); default now.")
+
+
+class NeemCreated(BaseModel):
+    id: str = Field(description="The local name of the episode's IRI; the {id} of the other /neems paths.")
+    iri: str
+    tx: int
+
+
+class NeemEnd(_Body):
+    end: float | None = Field(default=None, strict=True, ge=0, le=253402300799,
+                              description="Unix seconds (up to year 9999); default now.")
+    exception: str | None = Field(default=None, max_length=10_000, description="What ended the episode, if it failed.")
+
+
+class NeemEnded(BaseModel):
+    tx: int
+    checkpoint: dict[str, Any] | None = Field(description="The checkpoint signed at the end ({size, root, note}); null in memory.")
+
+
+class NeemSummary(BaseModel):
+    id: str
+    iri: str
+    label: Any = None
+    begin: float | None
+    end: float | None
+    status: Literal["running", "completed", "failed"]
+    exception: Any = None
+    actions: int
+    succeeded: int
+    failed: int
+    verifications: int
+    verifications_failed: int
+
+
+class NeemList(BaseModel):
+    neems: list[NeemSummary]
+
+
+class NeemTask(BaseModel):
+    iri: str
+    types: list[str]
+
+
+class NeemParticipant(BaseModel):
+    iri: str
+    types: list[str]
+    roles: list[str]
+
+
+class NeemVerification(BaseModel):
+    result: Any = Field(description="The verdict, tracebot:hasVerificationResult (usually a boolean).")
+    score: Any = None
+    evidence: list[Any] = Field(description='tracebot:hasEvidence values; blobs as "sha256:<hex>".')
+
+
+class NeemNode(BaseModel):
+    id: str
+    iri: str
+    label: Any = None
+    types: list[str]
+    tasks: list[NeemTask]
+    participants: list[NeemParticipant]
+    performed_by: list[str]
+    begin: float | None
+    end: float | None
+    state: str = Field(description="succeeded, failed, running (no end yet) or unknown.")
+    exception: Any = None
+    inputs: dict[str, Any]
+    outputs: dict[str, Any]
+    verification: NeemVerification | None
+    children: list[NeemNode]
+
+
+class Neem(NeemNode):
+    status: Literal["running", "completed", "failed"]
+
+
+class BlobStored(BaseModel):
+    sha256: str
+    size: int
+    media_type: str
+    reference: str = Field(description='How a verification links it: triple(A, tracebot:hasEvidence, "sha256:<hex>").')
+
+
+class NeemImported(BaseModel):
+    id: str
+    iri: str
+    facts: int
+    tx: int | None
+    audit: dict[str, Any] | None = Field(
+        description='The check of the archive\'s audit bundle, {"verified": true, "entries": n}; null without one.')
+
+
+class SignRequest(_Body):
+    meaning: Literal["reviewed", "approved"]
+
+
+class Signature(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    tx: int
+    utc: str
+    digest: str
+    meaning: str
+    name: str

@@ -395,11 +395,8 @@ def test_traceable_outside_an_episode_raises() -> None:
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:
-    srv = Server("--memory", admin=secrets.token_urlsafe(24)).start()
-    try:
+    with Server("--memory", admin=secrets.token_urlsafe(24)) as srv:
         yield srv
-    finally:
-        srv.stop()
 
 
 @pytest.fixture

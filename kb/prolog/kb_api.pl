@@ -14,6 +14,7 @@
 :- use_module(kb_model).
 :- use_module(kb_eval).
 :- use_module(kb_project).
+:- use_module(kb_neem).
 
 /** <module> Requests across the Python bridge
 
@@ -36,6 +37,7 @@ Requests:
   - replay: payload is a list of `tx(Time, Changes)`.
   - undo(Tx): payload is the change list of a transaction to revert.
   - save_snapshot(File, Position), load_snapshot(File), statistics.
+  - neem(Request): episodes and their facts, see kb_neem.
 */
 
 %! tracekb_request(+Request:string, +Payload:string, -Reply:string) is det.
@@ -96,6 +98,8 @@ handle(clear, _, _{cleared: true}) :-
     clear_prefixes.
 handle(statistics, _, Stats) :-
     store_statistics(Stats).
+handle(neem(Request), _, Reply) :-
+    neem_reply(Request, Reply).
 handle(configure(StackLimit), _, _{configured: true}) :-
     set_prolog_flag(stack_limit, StackLimit),
     set_prolog_flag(float_overflow, infinity),
@@ -305,6 +309,10 @@ item_json(event_interval(E, B, U), _{event: JE, interval: V}) :- !,
 item_json(rule(definition(Class)), _{definition: J}) :- !,
     value_json(Class, J).
 item_json(rule(Label), _{rule: Label}) :- !.
+item_json(rule(definition(Class), Inner), J) :- !,
+    item_json(Inner, J0),
+    value_json(Class, JC),
+    J = J0.put(definition, JC).
 item_json(rule(Label, Inner), J) :- !,
     item_json(Inner, J0),
     J = J0.put(rule, Label).

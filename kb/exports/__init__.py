@@ -1,0 +1,80 @@
+"""Exports of an episode (NEEM) and the import of a KnowRob export.
+
+`export(kb, id, format)` gives the episode in one of `FORMATS`, each carrying the audit
+bundle of the episode's journal entries (`kb.exports.bundle` says where); `import_knowrob`
+tells a KnowRob export's facts; `audit_bundle_from_file` finds the bundle in any export.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+from .. import episodes
+from ..errors import QueryError
+from . import knowrob, prov, rdf
+from .bundle import audit_bundle_from_file
+
+if TYPE_CHECKING:
+    from ..knowledge_base import KnowledgeBase
+
+#: format name -> (media type, file extension)
+FORMATS: dict[str, tuple[str, str]] = {
+    "turtle": ("text/turtle", "ttl"),
+    "jsonld": ("application/ld+json", "jsonld"),
+    "owl": ("application/rdf+xml", "owl"),
+    "prov-json": ("application/json", "prov.json"),
+    "knowrob": ("application/x-tar", "tar"),
+}
+
+
+@dataclass(frozen=True)
+class Export:
+    """An export's bytes, media type and suggested file name."""
+
+    content: bytes
+    media_type: str
+    filename: str
+
+
+def _actors(audit: dict[str, Any] | None) -> list[str]:
+    """The authenticated names that journaled the bundle's entries."""
+    names = set()
+    for item in (audit or {}).get("entries", []):
+        actor = json.loads(item["entry"]).get("actor")
+        if actor:
+            names.add(actor)
+    return sorted(names)
+
+
+def export(kb: KnowledgeBase, id: str, format: str, as_of: float | str | None = None) -> Export:
+    """The episode `id` in `format` (now, or as the knowledge base knew it `as_of`).
+
+    Raises `QueryError`: `domain_error` for an unknown format, `existence_error` for an
+    unknown episode."""
+    if format not in FORMATS:
+        raise QueryError("domain_error", f"unknown export format {format!r}; one of {', '.join(FORMATS)}")
+    iri = episodes.resolve(kb, id, as_of)
+    data = episodes.facts(kb, iri, as_of)
+    audit = episodes.audit_bundle(kb, data)
+    if format == "turtle":
+        content = rdf.turtle(data, audit)
+    elif format == "jsonld":
+        content = rdf.jsonld(data, audit)
+    elif format == "owl":
+        content = rdf.rdf_xml(data, audit)
+    elif format == "prov-json":
+        content = prov.prov_json(data, audit, _actors(audit))
+    else:
+        content = knowrob.export(data, audit, episodes.summary(data))
+    media_type, extension = FORMATS[format]
+    return Export(content, media_type, f"{data.id}.{extension}")
+
+
+def import_knowrob(kb: KnowledgeBase, content: bytes, actor: str, role: str = "local") -> dict[str, Any]:
+    """Tells the facts of a KnowRob export tar (see `knowrob.import_tar`)."""
+    return knowrob.import_tar(kb, content, actor, role)
+
+
+__all__ = ["Export", "FORMATS", "audit_bundle_from_file", "export", "import_knowrob"]

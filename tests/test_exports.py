@@ -1,0 +1,182 @@
+"""NEEM exports (Turtle, JSON-LD, RDF/XML, PROV-JSON, KnowRob) and the KnowRob round trip."""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import subprocess
+import tarfile
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import bson
+import pytest
+from prov.model import ProvDocument
+from rdflib import Graph, Literal, Namespace, URIRef
+from rdflib.compare import isomorphic
+from rdflib.namespace import RDF
+
+import neem_data
+from client import KBClient, KBError
+from client.values import TRACEBOT
+from kb import audit
+from kb.exports import FORMATS, audit_bundle_from_file
+from server import TRACEKB, Server
+
+ADMIN = "exports-admin-secret"
+TB = Namespace(TRACEBOT)
+DUL = Namespace("http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#")
+SOMA = Namespace("http://www.ease-crc.org/ont/SOMA.owl#")
+
+
+@pytest.fixture(scope="module")
+def source(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Server, neem_data.Recorded, dict[str, bytes]]]:
+    root = tmp_path_factory.mktemp("exports")
+    srv = Server("--data", str(root / "data"), admin=ADMIN).start()
+    try:
+        recorded = neem_data.record(srv.url, ADMIN, root / "outbox.sqlite")
+        with KBClient(srv.url, ADMIN) as kb:
+            files = {fmt: kb.export(recorded.id, fmt) for fmt in FORMATS}
+        yield srv, recorded, files
+    finally:
+        srv.stop()
+
+
+@pytest.fixture(scope="module")
+def target(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Server]:
+    srv = Server("--data", str(tmp_path_factory.mktemp("import") / "data"), admin=ADMIN).start()
+    try:
+        yield srv
+    finally:
+        srv.stop()
+
+
+@pytest.mark.filterwarnings("ignore:ConjunctiveGraph is deprecated:DeprecationWarning")  # inside rdflib's JSON-LD parser
+def test_the_rdf_formats_parse_and_hold_the_same_graph(source) -> None:
+    _, rec, files = source
+    graphs = {}
+    for fmt, parser in (("turtle", "turtle"), ("owl", "xml"), ("jsonld", "json-ld")):
+        graphs[fmt] = Graph().parse(data=files[fmt], format=parser)
+    assert isomorphic(graphs["turtle"], graphs["owl"]) and isomorphic(graphs["turtle"], graphs["jsonld"])
+    g = graphs["turtle"]
+    episode, grasp, seal = URIRef(rec.episode), URIRef(rec.grasp), URIRef(rec.seal)
+    assert (episode, RDF.type, SOMA.Episode) in g
+    assert (episode, DUL.hasConstituent, grasp) in g and (grasp, DUL.hasConstituent, URIRef(rec.grasped)) in g
+    assert (URIRef(rec.pour), SOMA.hasExecutionState, SOMA.ExecutionState_Failed) in g
+    assert (seal, TB.hasVerificationResult, Literal(False)) in g
+    assert (seal, TB.hasEvidence, Literal(neem_data.IMAGE.reference)) in g
+    assert (grasp, DUL.hasParticipant, TB.canister_1) in g and (TB.canister_1, DUL.hasRole, TB.canister_role_7) in g
+    interval = g.value(grasp, DUL.hasTimeInterval)
+    assert g.value(interval, SOMA.hasIntervalBegin).toPython() < g.value(interval, SOMA.hasIntervalEnd).toPython()
+
+
+def test_prov_json_has_activities_agents_qualified_usage_and_derived_results(source) -> None:
+    _, rec, files = source
+    doc = ProvDocument.deserialize(content=files["prov-json"].decode(), format="json")
+    raw = json.loads(files["prov-json"])
+    activities = {k for k in raw["activity"]}
+    for iri in (rec.episode, rec.grasp, rec.pour, rec.grasped, rec.seal):
+        assert "tracebot:" + iri.rsplit("#", 1)[1] in activities
+    (agent,) = raw["agent"].values()
+    assert agent["prov:type"]["$"] == "prov:SoftwareAgent" and agent["prov:label"] == "admin (TRACEKB_ADMIN_TOKEN)"
+    assert len(raw["wasAssociatedWith"]) == 5
+    roles = {u["prov:role"]["$"] for u in raw["used"].values() if u["prov:entity"] == "tracebot:canister_1"}
+    assert roles == {"tracebot:canister_role_7", "tracebot:participant"}
+    seal_result = "tracebot:" + rec.seal.rsplit("#", 1)[1] + "_result"
+    assert raw["entity"][seal_result]["prov:value"] is False
+    derived = {(d["prov:generatedEntity"], d["prov:usedEntity"]) for d in raw["wasDerivedFrom"].values()}
+    assert (seal_result, "sha256:" + neem_data.IMAGE.sha256) in derived
+    assert len(doc.get_records()) > 20
+
+
+def test_the_knowrob_export_is_a_mongodump_directory_of_knowrob_triples(source) -> None:
+    _, rec, files = source
+    with tarfile.open(fileobj=io.BytesIO(files["knowrob"])) as tar:
+        names = set(tar.getnames())
+        assert names == {f"{rec.id}/{n}" for n in ("triples.bson", "triples.metadata.json", "neem.json", "audit.json")}
+        docs = bson.decode_all(tar.extractfile(f"{rec.id}/triples.bson").read())
+        meta = json.loads(tar.extractfile(f"{rec.id}/neem.json").read())
+    assert meta["iri"] == rec.episode and meta["name"] == "sterility-test-7" and meta["facts"] == len(docs)
+    for doc in docs:
+        assert {"s", "p", "o", "p*", "o*", "graph", "scope"} <= doc.keys()
+        assert doc["p"] in doc["p*"] and doc["o"] in doc["o*"]
+    types = [d for d in docs if d["s"] == rec.grasp and d["p"] == str(RDF.type)]
+    assert str(DUL.Event) in types[0]["o*"]  # o*: the super-classes, as KnowRob stores them
+    verdict = next(d for d in docs if d["s"] == rec.seal and d["p"] == str(TB.hasVerificationResult))
+    assert verdict["o"] is False and "datatype" not in verdict
+    label = next(d for d in docs if d["s"] == rec.episode and d["p"] == "http://www.w3.org/2000/01/rdf-schema#label")
+    assert label["datatype"].endswith("#string")
+    assert label["scope"]["time"] == {"since": 0.0, "until": math.inf}
+
+
+def test_every_export_carries_a_bundle_that_verifies(source, tmp_path: Path) -> None:
+    _, rec, files = source
+    for fmt, content in files.items():
+        path = tmp_path / f"neem.{FORMATS[fmt][1]}"
+        path.write_bytes(content)
+        bundle = audit_bundle_from_file(path)
+        assert audit.verify_bundle(bundle) == [], fmt
+        named = [json.loads(e["entry"]) for e in bundle["entries"]]
+        assert any(rec.episode in e["query"] for e in named), fmt
+        done = subprocess.run([str(TRACEKB), "verify", "--export", str(path)], capture_output=True, text=True, timeout=60)
+        assert done.returncode == 0, (fmt, done.stderr)
+    # one changed byte in a carried entry makes the proof fail
+    bundle = json.loads(files["jsonld"])
+    entry = bundle["audit"]["entries"][0]
+    entry["entry"] = entry["entry"].replace('"op":"', '"op":"x', 1)
+    (tmp_path / "tampered.jsonld").write_text(json.dumps(bundle))
+    done = subprocess.run([str(TRACEKB), "verify", "--export", str(tmp_path / "tampered.jsonld")],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode != 0 and "inclusion proof" in done.stderr
+
+
+def test_round_trip_through_knowrob_gives_the_same_answers(source, target) -> None:
+    srv, rec, files = source
+    with KBClient(target.url, ADMIN) as b, KBClient(srv.url, ADMIN) as a:
+        assert b.ask(f"is_episode('{rec.episode}')").truth == "unknown"
+        imported = b.import_neem(files["knowrob"])
+        assert imported["id"] == rec.id and imported["audit"]["verified"] is True
+        for query, count in neem_data.queries(rec.episode).items():
+            there, here = a.ask(query), b.ask(query)
+            assert here.truth == there.truth == "true" and len(here.solutions) == count, query
+            assert sorted(map(repr, here.solutions)) == sorted(map(repr, there.solutions)), query
+        assert b.neem(rec.id) == a.neem(rec.id)
+        assert [n for n in b.neems() if n["id"] == rec.id] == [n for n in a.neems() if n["id"] == rec.id]
+
+
+def test_an_import_with_a_tampered_bundle_is_refused_and_tells_nothing(source, target) -> None:
+    _, rec, files = source
+    out = io.BytesIO()
+    with tarfile.open(fileobj=io.BytesIO(files["knowrob"])) as src, tarfile.open(fileobj=out, mode="w") as dst:
+        for member in src.getmembers():
+            data = src.extractfile(member).read()
+            if member.name.endswith("audit.json"):
+                bundle = json.loads(data)
+                bundle["entries"][0]["entry"] = bundle["entries"][0]["entry"].replace('"actor":"', '"actor":"X', 1)
+                data = json.dumps(bundle).encode()
+            if member.name.endswith("neem.json"):
+                data = data.replace(rec.id.encode(), b"Episode_forged")
+            member.size = len(data)
+            dst.addfile(member, io.BytesIO(data))
+    with KBClient(target.url, ADMIN) as b:
+        before = b.ask("triple(S, P, O)", limit=100_000).solutions
+        with pytest.raises(KBError) as refused:
+            b.import_neem(out.getvalue())
+        assert refused.value.status == 400 and refused.value.type == "integrity_error"
+        assert b.ask("triple(S, P, O)", limit=100_000).solutions == before
+
+
+def test_exports_as_of_a_past_time_hold_what_was_known_then(source) -> None:
+    srv, rec, _ = source
+    comment = URIRef("http://www.w3.org/2000/01/rdf-schema#comment")
+    with KBClient(srv.url, ADMIN) as kb:
+        before = time.time()
+        time.sleep(0.01)
+        kb.tell(f"triple('{rec.seal}', rdfs:comment, \"reviewed again later\")")
+        then = Graph().parse(data=kb.export(rec.id, "turtle", as_of=before), format="turtle")
+        now = Graph().parse(data=kb.export(rec.id, "turtle"), format="turtle")
+    assert (URIRef(rec.seal), comment, Literal("reviewed again later")) in now
+    assert (URIRef(rec.seal), comment, None) not in then
+    assert len(now) == len(then) + 1

@@ -1,0 +1,124 @@
+"""The audit report, rendered by headless Chromium (Debian's /usr/bin/chromium) and read as a person would."""
+
+from __future__ import annotations
+
+import sqlite3
+import subprocess
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+import neem_data
+from client import KBClient
+from server import TRACEKB, Server
+
+playwright = pytest.importorskip("playwright.sync_api")
+
+ADMIN = "report-admin-secret"
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+COLOURS = {"succeeded": "rgb(46, 125, 50)", "failed": "rgb(198, 40, 40)", "rejected": "rgb(239, 108, 0)"}
+
+pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed (make chromium)")
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, neem_data.Recorded, Path, str]]:
+    """A recorded, signed episode; the report fetched over HTTP; is_feasible of the grasp as of
+    its begin; the server stopped (its data left)."""
+    root = tmp_path_factory.mktemp("report")
+    srv = Server("--data", str(root / "data"), admin=ADMIN).start()
+    try:
+        rec = neem_data.record(srv.url, ADMIN, root / "outbox.sqlite")
+        with KBClient(srv.url, ADMIN) as admin:
+            auditor = admin.create_token("Dr. Ada Auditor", "auditor").token
+        with KBClient(srv.url, auditor) as kb:
+            kb.sign(rec.id, "reviewed")
+            begin = kb.neem(rec.id)["children"][0]["begin"]
+            feasible_then = kb.ask(f"is_feasible('{rec.grasp}')", as_of=begin).truth
+            page = root / "report.html"
+            page.write_text(kb.report(rec.id))
+    finally:
+        srv.stop()
+    yield root / "data", rec, page, feasible_then
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[object]:
+    with playwright.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        try:
+            yield b
+        finally:
+            b.close()
+
+
+def open_page(browser, path: Path):
+    page = browser.new_page()
+    page.goto(path.as_uri())
+    return page
+
+
+def test_the_report_shows_timeline_verdicts_feasibility_signatures_and_integrity(recorded, browser) -> None:
+    _, rec, path, feasible_then = recorded
+    page = open_page(browser, path)
+    try:
+        assert page.locator("h1").inner_text() == "Audit report: sterility-test-7"
+        bars = page.locator(".gantt .bar")
+        assert bars.count() == 4  # grasp, its verification, pour, seal check
+        outcomes = [bars.nth(i).get_attribute("data-outcome") for i in range(4)]
+        assert outcomes == ["succeeded", "succeeded", "failed", "rejected"]
+        for i, outcome in enumerate(outcomes):
+            colour = bars.nth(i).evaluate("e => getComputedStyle(e).backgroundColor")
+            assert colour == COLOURS[outcome]
+            assert bars.nth(i).is_visible() and bars.nth(i).bounding_box()["width"] > 0
+        rows = page.locator("tr.verification")
+        assert rows.count() == 2
+        assert [rows.nth(i).locator(".verdict").inner_text() for i in range(2)] == ["PASS", "FAIL"]
+        assert neem_data.TACTILE.reference in rows.nth(0).inner_text()
+        assert neem_data.IMAGE.reference in rows.nth(1).inner_text()
+        assert "stored, content matches" in rows.nth(1).inner_text()
+        feasibility = page.locator("tr.feasibility")
+        assert feasibility.count() == 4
+        grasp = feasibility.filter(has_text="Grasping")
+        assert grasp.locator("td").nth(2).inner_text() == feasible_then  # the as-of answer, as the KB gives it
+        signature = page.locator("tr.signature")
+        assert signature.count() == 1
+        text = signature.inner_text()
+        assert "Dr. Ada Auditor" in text and "auditor" in text and "reviewed" in text and "valid" in text
+        assert page.locator("#integrity-status").inner_text() == "VERIFIED"
+        assert page.get_by_text("all verify").is_visible()
+        tree = page.locator("ul.tree").inner_text()
+        assert "ValueError: spilled" in tree and "canister_1 as canister_role_7" in tree
+    finally:
+        page.close()
+
+
+def test_tracekb_report_writes_the_page_and_shows_a_tampered_journal(recorded, browser, tmp_path: Path) -> None:
+    data, rec, _, _ = recorded
+    out = tmp_path / "cli.html"
+    done = subprocess.run([str(TRACEKB), "report", rec.id, "--html", str(out), "--data", str(data)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    page = open_page(browser, out)
+    try:
+        assert page.locator("#integrity-status").inner_text() == "VERIFIED"
+        assert page.locator(".gantt .bar").count() == 4
+    finally:
+        page.close()
+    with sqlite3.connect(data / "journal.sqlite") as db:  # an edit behind TraceKB's back
+        db.execute("UPDATE tx SET reason = 'edited' WHERE seq = (SELECT max(seq) FROM tx WHERE op = 'project')")
+    done = subprocess.run([str(TRACEKB), "report", rec.id, "--html", str(out), "--data", str(data)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    page = open_page(browser, out)
+    try:
+        assert page.locator("#integrity-status").inner_text() == "NOT VERIFIED"
+        assert page.locator(".problem").count() >= 1
+    finally:
+        page.close()
+    missing = subprocess.run([str(TRACEKB), "report", "Episode_nope", "--html", str(out), "--data", str(data)],
+                             capture_output=True, text=True, timeout=120)
+    assert missing.returncode == 1 and missing.stderr.count("\n") == 1 and "no episode" in missing.stderr
