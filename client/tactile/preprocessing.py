@@ -1,0 +1,101 @@
+"""Signal preprocessing shared by training and inference (pure NumPy).
+
+- `Preprocessing`: the event detectors' pipeline (D4.4 steps a-f, and 4.5's filter and
+  decimation): centre the signal, cut a window around the peak, low-pass, decimate, centre,
+  scale. Its fields are part of a model (section 4.6) and saved with it.
+- `spectra`: the slip detector's input (4.7), the log power spectrum of 200-sample windows
+  every 100 samples.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+
+SPECTRUM_WINDOW = 200
+SPECTRUM_HOP = 100
+SPECTRUM_BINS = SPECTRUM_WINDOW // 2 + 1     # 0..5 kHz in 50 Hz steps at 10 kHz
+
+
+class ModelError(ValueError):
+    """A model file or parameter set that cannot be used (the message says why)."""
+
+
+@dataclass(frozen=True)
+class Preprocessing:
+    """Section 4.4/4.5's pipeline: centre, window at the peak, low-pass, decimate, centre, scale.
+
+    `window` samples around the maximum of |x - mean(x)| (zero-padded at the edges); when
+    `lowpass_hz` > 0, a linear-phase FIR low-pass (`taps` coefficients, Hamming-windowed sinc)
+    evaluated only at every `decimation`-th sample; then the window's mean is removed and the
+    result divided by `scale` (LSB).
+    """
+
+    window: int = 40
+    lowpass_hz: float = 0.0
+    decimation: int = 1
+    scale: float = 50.0
+    rate_hz: float = 10_000.0
+    taps: int = 401
+
+    def __post_init__(self) -> None:
+        if self.window < 2 or self.decimation < 1 or self.window % self.decimation:
+            raise ModelError(f"window {self.window} must be >= 2 and a multiple of decimation {self.decimation}")
+        if self.lowpass_hz < 0 or self.lowpass_hz >= self.rate_hz / 2 or self.scale <= 0 or self.taps % 2 == 0:
+            raise ModelError("lowpass_hz must be in [0, rate/2), scale > 0 and taps odd")
+
+    @property
+    def length(self) -> int:
+        """Samples the network sees."""
+        return self.window // self.decimation
+
+    @cached_property
+    def fir(self) -> np.ndarray:
+        n = np.arange(self.taps) - (self.taps - 1) / 2
+        cutoff = self.lowpass_hz / self.rate_hz
+        h = 2 * cutoff * np.sinc(2 * cutoff * n) * np.hamming(self.taps)
+        return h / h.sum()
+
+    def __call__(self, signal: np.ndarray) -> np.ndarray:
+        """One signal (n,) or a batch (B, n) to network input (B, length), float32."""
+        x = np.atleast_2d(np.asarray(signal, dtype=np.float64))
+        if x.shape[1] == 0:
+            raise ModelError("cannot detect on an empty signal")
+        x = x - x.mean(axis=1, keepdims=True)
+        peak = np.abs(x).argmax(axis=1)
+        half = self.window // 2
+        reach = self.taps // 2 if self.lowpass_hz > 0 else 0
+        span = self.window + 2 * reach
+        # only the stretch around each peak is cut out (zero-padded where it leaves the signal)
+        starts = peak - half - reach
+        region = np.zeros((len(x), span))
+        for i, start in enumerate(starts):
+            a, b = max(start, 0), min(start + span, x.shape[1])
+            region[i, a - start:b - start] = x[i, a:b]
+        if self.lowpass_hz > 0:
+            windows = sliding_window_view(region, self.taps, axis=1)[:, : self.window : self.decimation]
+            out = windows @ self.fir[::-1]
+        else:
+            out = region[:, :: self.decimation]
+        out = out - out.mean(axis=1, keepdims=True)
+        return (out / self.scale).astype(np.float32)
+
+
+def spectra(signal: np.ndarray) -> np.ndarray:
+    """Log power spectra of the 200-sample windows ending every 100 samples: (steps, 101).
+
+    Each window is mean-subtracted (not tapered: a taper would hide an onset at the window's
+    newest edge, which is what a 10 ms decision must see); its power spectral density has 101 bins,
+    0 to 5 kHz in 50 Hz steps at 10 kHz; the feature is log10(PSD + 1e-3). Step k covers
+    samples [100 k, 100 k + 200) and is decided at sample 100 k + 200.
+    """
+    x = np.asarray(signal, dtype=np.float64)
+    if x.shape[-1] < SPECTRUM_WINDOW:
+        return np.zeros((0, SPECTRUM_BINS), np.float32)
+    frames = sliding_window_view(x, SPECTRUM_WINDOW)[::SPECTRUM_HOP]
+    frames = frames - frames.mean(axis=1, keepdims=True)
+    power = np.abs(np.fft.rfft(frames, axis=1)) ** 2 / SPECTRUM_WINDOW
+    return np.log10(power + 1e-3).astype(np.float32)
