@@ -70,15 +70,22 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4) -> FastAPI:
     """The service for `kb`, authenticating against `tokens`."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
+    # Asks have one thread of their own: the bridge runs one Prolog call at a time anyway, and
+    # several threads taking turns at its lock and the GIL cost more than they overlap (bench.http).
+    asker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tracekb-ask")
     metrics = Metrics()
 
-    async def run(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+    async def run_on(pool: ThreadPoolExecutor, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         loop = asyncio.get_running_loop()
         metrics.engine_queue.inc()
         try:
-            return await loop.run_in_executor(engine, partial(fn, *args, **kwargs))
+            return await loop.run_in_executor(pool, partial(fn, *args, **kwargs))
         finally:
             metrics.engine_queue.dec()
+
+    async def run(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
+        """Runs an engine call on the engine threads (tells share their group commits there)."""
+        return await run_on(engine, fn, *args, **kwargs)
 
     async def principal(request: Request) -> Principal:
         header = request.headers.get("authorization", "")
@@ -158,7 +165,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS)
     async def ask(body: AskRequest, who: Principal = Depends(allowed(*READERS))) -> JSONResponse:
-        return JSONResponse(await run(kb.ask, body.query, limit=body.limit, as_of=body.as_of, explain=body.explain))
+        return JSONResponse(await run_on(asker, kb.ask, body.query, limit=body.limit, as_of=body.as_of,
+                                         explain=body.explain))
 
     @app.post("/tokens", response_model=TokenReply, responses=ERRORS)
     async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:
@@ -180,6 +188,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     @app.on_event("shutdown")
     async def stop_engine() -> None:
+        asker.shutdown(wait=True)
         engine.shutdown(wait=True)
 
     return app

@@ -37,7 +37,8 @@ class Metrics:
 
 
 class RequestLog:
-    """ASGI middleware: one log line and the metrics per request, no query text."""
+    """ASGI middleware: the metrics of every request, and a log line (never the query text);
+    at INFO for refused or failed requests, at DEBUG for the others."""
 
     def __init__(self, app: ASGIApp, metrics: Metrics) -> None:
         self.app = app
@@ -62,4 +63,7 @@ class RequestLog:
             seconds = time.perf_counter() - start
             route = scope.get("route")
             self.metrics.observe(getattr(route, "path", "other"), status, seconds)
-            log.info("%s %s %d %.1fms", scope["method"], scope["path"], status, seconds * 1000)
+            # Successful requests are counted in the metrics; a log line each would cost a
+            # sixth of an ask's time (bench.http), so they are logged at DEBUG only.
+            log.log(logging.DEBUG if status < 400 else logging.INFO, "%s %s %d %.1fms",
+                    scope["method"], scope["path"], status, seconds * 1000)

@@ -59,6 +59,10 @@ def serve(
     """Runs the service in the foreground until interrupted; returns the exit code."""
     import uvicorn
 
+    # An engine thread comes back from Prolog needing the GIL while the event loop holds it;
+    # with the default 5 ms switch interval it waits that long behind request parsing.  At
+    # 0.1 ms the loop and the engine take turns promptly: ~25 % more asks/s (bench.http).
+    sys.setswitchinterval(1e-4)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     data_dir = Path(data) if data is not None else None
     kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
