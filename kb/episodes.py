@@ -296,5 +296,8 @@ def audit_bundle(kb: KnowledgeBase, data: EpisodeFacts) -> dict[str, Any] | None
 
     if kb.data_dir is None:
         return None
-    seqs = kb.entries_mentioning(data.nodes)
+    nodes = set(data.nodes)
+    intervals = [o["@id"] for s, p, o, _, _ in data.facts
+                 if p == HAS_TIME_INTERVAL and s in nodes and isinstance(o, dict) and "@id" in o]
+    seqs = kb.entries_mentioning(nodes, intervals)
     return audit.bundle(kb.data_dir if kb.read_only else kb, seqs)

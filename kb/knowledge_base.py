@@ -371,11 +371,13 @@ class KnowledgeBase:
         """Proof that entry `seq` is in the tree of a fresh checkpoint (`kb.audit.bundle` format)."""
         return audit.bundle(self, [seq])
 
-    def entries_mentioning(self, iris: Iterable[str]) -> list[int]:
+    def entries_mentioning(self, iris: Iterable[str], intervals: Iterable[str] | None = None) -> list[int]:
         """Seqs of the entries whose query or changes name one of `iris` (full IRIs, as quoted atoms),
-        or the time interval (`dul:hasTimeInterval`) of one of them."""
+        or the time interval (`dul:hasTimeInterval`) of one of them.  A caller that has read
+        those intervals already passes them as `intervals`; otherwise they are looked up."""
         wanted = set(iris)
-        return self._audit_journal().mentioning(wanted | self._intervals_of(wanted))
+        found = self._intervals_of(wanted) if intervals is None else set(intervals)
+        return self._audit_journal().mentioning(wanted | found)
 
     def sign_episode(self, episode: str, meaning: str, actor: str, role: str,
                      seqs: list[int], iris: list[str]) -> dict[str, Any]:
