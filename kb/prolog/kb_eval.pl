@@ -753,11 +753,15 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
     ->  T = true, Support = Sup
     ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
     ->  T = false, Support = Sup
-    ;   derived(S, P, O, C, Label, r(true, _, Sup))
-    ->  T = true, Support = [rule(Label)|Sup]
-    ;   findall(Label-R, limit(50, derived(S, P, O, C, Label, R)), Results),
-        (   iri(rdf:type, P) -> Head = O ; Head = P ),
-        completed(Results, Head, T, Support)
+    ;   % Each rule is evaluated once: up to the first true body, else all of them.
+        findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
+                           ( R = r(true, _, _) -> ! ; true ) ),
+                Results),
+        (   last(Results, Label-r(true, _, Sup))
+        ->  T = true, Support = [rule(Label)|Sup]
+        ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
+            completed(Results, Head, T, Support)
+        )
     ).
 
 opposite_boolean(O, O2) :-
@@ -1077,6 +1081,7 @@ object_test(Test, O) :-
 
 triple_false(_, S, P, O, C, r(false, Si-Un, [negative_fact(S, P1, O1, Si, Un, TF)])) :-
     ctx_view(C, View),
+    ( atom(S) -> has_negative(S, View) ; true ),
     ctx_scope(C, Scope),
     negated_property(P, P1, View),
     negated_object(P1, O, O1, View),
@@ -1086,6 +1091,7 @@ triple_false(owl, S, P, O, C, r(false, Si-Un, [negative_fact(O, Q, S, Si, Un, TF
     atom(P),
     \+ iri(rdf:type, P),
     ctx_view(C, View),
+    ( atom(O) -> has_negative(O, View) ; true ),
     ctx_scope(C, Scope),
     subproperty_of(P, P1, View),
     (   inverse_property(P1, Q, View)
@@ -1151,10 +1157,22 @@ triple_false(_, S, P, O, C, r(false, I, [disjoint(O, T), fact(S, P, T, Si, Un, T
     stored(pos, S, P, T, Si, Un, TF, View),
     T \== O,
     atom(T),
-    subclass_of(T, T1, View),
-    memberchk(T1, Partners),
+    disjoint_types(T, O, Partners, View),
     !,
     universal(I).
+
+%  disjoint_types(+T, +O, +Partners, +View): a super-class of T is one of
+%  O's disjoint partners.  Completing a defined head asks this for one
+%  told type against every rule's class, so the answer is cached per
+%  terminology generation.
+
+disjoint_types(T, O, Partners, View) :-
+    cached(T-O, disjoint_types, View, Disjoint,
+           (   subclass_of(T, T1, View), memberchk(T1, Partners)
+           ->  Disjoint = true
+           ;   Disjoint = false
+           )),
+    Disjoint == true.
 
 %  max_restrictions(+P, +View, -Restrictions): the restrictions
 %  `max(R, N, Class)` that allow at most N P-values in Class (owl:Thing

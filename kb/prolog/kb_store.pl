@@ -2,6 +2,7 @@
 */
 :- module(kb_store,
           [ stored/8,                 % +Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View
+            has_negative/2,           % +S, +View
             current_record/7,         % +Kind, ?S, ?P, ?O, ?Since, ?Until, ?Told
             view/2,                   % +AsOf, -View
             apply_changes/2,          % +TxTime, +Changes
@@ -76,6 +77,22 @@ stored(Kind, S, P, O, Since, Until, Told, at(T)) :-
         T < Ended
     ),
     scope_bounds(Scope, Since, Until).
+
+%! has_negative(+S, +View) is semidet.
+%
+%  S is the subject of some negative fact in View.  Most individuals have
+%  none, and this first-argument lookup spares a refutation the walk over
+%  every super-property and super-class of the atom to refute.
+
+has_negative(S, now) :-
+    !,
+    neg(S, _, _, _),
+    !.
+has_negative(S, at(_)) :-
+    (   neg(S, _, _, _)
+    ;   ended(S, _, _, neg, _, _, _)
+    ),
+    !.
 
 current(pos, S, P, O, Scope, Told) :-
     fact(S, P, O, When),
