@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 import sys
@@ -72,6 +73,10 @@ def serve(
         tokens, where = admin_tokens(data_dir)
         print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
               file=sys.stderr, flush=True)
+        # What start-up built (parsed ontologies, the app) lives as long as the process: frozen,
+        # the collector stops re-scanning it, which took tens of ms off the p99 (bench.http).
+        gc.collect()
+        gc.freeze()
         app = create_app(kb, tokens, max_body_bytes=max_body_bytes)
         uvicorn.run(app, host=host, port=port, loop="uvloop", http="httptools", log_level="info",
                     access_log=False, server_header=False)
