@@ -1084,6 +1084,7 @@ triple_false(_, S, P, O, C, r(false, Si-Un, [negative_fact(S, P1, O1, Si, Un, TF
     ( atom(S) -> has_negative(S, View) ; true ),
     ctx_scope(C, Scope),
     negated_property(P, P1, View),
+    ( var(S), atom(P1) -> has_negative_property(P1, View) ; true ),
     negated_object(P1, O, O1, View),
     stored(neg, S, P1, O1, Si, Un, TF, View),
     in_scope(Si, Un, Scope).

@@ -3,6 +3,7 @@
 :- module(kb_store,
           [ stored/8,                 % +Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View
             has_negative/2,           % +S, +View
+            has_negative_property/2,  % +P, +View
             current_record/7,         % +Kind, ?S, ?P, ?O, ?Since, ?Until, ?Told
             view/2,                   % +AsOf, -View
             apply_changes/2,          % +TxTime, +Changes
@@ -91,6 +92,21 @@ has_negative(S, now) :-
 has_negative(S, at(_)) :-
     (   neg(S, _, _, _)
     ;   ended(S, _, _, neg, _, _, _)
+    ),
+    !.
+
+%! has_negative_property(+P, +View) is semidet.
+%
+%  Some negative fact in View has property P (a JIT index on the second
+%  argument): the same shortcut when the subject is unbound.
+
+has_negative_property(P, now) :-
+    !,
+    neg(_, P, _, _),
+    !.
+has_negative_property(P, at(_)) :-
+    (   neg(_, P, _, _)
+    ;   ended(_, P, _, neg, _, _, _)
     ),
     !.
 
