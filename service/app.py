@@ -28,19 +28,14 @@ from . import neems
 from .auth import Principal, TokenStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
-from .models import AskReply, AskRequest, ErrorReply, Health, TellReply, TellRequest, TokenReply, TokenRequest
+from .models import (AskReply, AskRequest, Health, TellReply, TellRequest, TokenReply, TokenRequest,
+                     error_responses)
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")
 
-ERRORS: dict[int | str, dict[str, Any]] = {
-    400: {"model": ErrorReply, "description": "The query or body was refused."},
-    401: {"model": ErrorReply, "description": "Missing or unknown token."},
-    403: {"model": ErrorReply, "description": "The token's role may not do this."},
-    408: {"model": ErrorReply, "description": "The query's time limit was hit."},
-    413: {"model": ErrorReply, "description": "The body is larger than the configured limit."},
-    503: {"model": ErrorReply, "description": "The journal could not commit (e.g. the disk is full); nothing changed."},
-}
+ERRORS = error_responses({400: "The query or body was refused.", 408: "The query's time limit was hit.",
+                          503: "The journal could not commit (e.g. the disk is full); nothing changed."})
 
 WRITERS = ("controller", "admin")
 READERS = ("controller", "auditor", "admin")

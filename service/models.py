@@ -174,3 +174,10 @@ class Signature(BaseModel):
     digest: str
     meaning: str
     name: str
+
+
+def error_responses(extra: dict[int, str]) -> dict[int | str, dict[str, Any]]:
+    """OpenAPI `responses` for the error replies: 401, 403 and 413, plus `extra` (status: description)."""
+    common = {401: "Missing or unknown token.", 403: "The token's role may not do this.",
+              413: "The body is larger than the configured limit.", **extra}
+    return {status: {"model": ErrorReply, "description": text} for status, text in sorted(common.items())}

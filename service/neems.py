@@ -32,20 +32,14 @@ from kb import KnowledgeBase, QueryError, blobs, episodes, exports, report
 from kb.errors import NotFound
 
 from .auth import Principal
-from .models import (BlobStored, ErrorReply, Neem, NeemCreate, NeemCreated, NeemEnd, NeemEnded, NeemImported,
-                     NeemList, Signature, SignRequest)
+from .models import (BlobStored, Neem, NeemCreate, NeemCreated, NeemEnd, NeemEnded, NeemImported,
+                     NeemList, Signature, SignRequest, error_responses)
 
 T = TypeVar("T")
 Runner = Callable[..., Awaitable[Any]]
 Check = Callable[[Request], Awaitable[Principal]]
 
-ERRORS: dict[int | str, dict[str, Any]] = {
-    400: {"model": ErrorReply, "description": "Bad id, parameter or body."},
-    401: {"model": ErrorReply, "description": "Missing or unknown token."},
-    403: {"model": ErrorReply, "description": "The token's role may not do this."},
-    404: {"model": ErrorReply, "description": "No such episode or blob."},
-    413: {"model": ErrorReply, "description": "The body is larger than the configured limit."},
-}
+ERRORS = error_responses({400: "Bad id, parameter or body.", 404: "No such episode or blob."})
 AS_OF = Query(default=None, description="Answer as the knowledge base knew it then: Unix seconds or RFC 3339.")
 
 
