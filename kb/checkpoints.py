@@ -188,6 +188,12 @@ class Checkpoints:
                 write_durably(pub, (verifier_key(self.signer.public_key) + "\n").encode(), exclusive=True)
         newest = newest_file(self.directory)
         self.size = 0 if newest is None else int(newest.name[:12])
+        self.newest: Checkpoint | None = None
+        if newest is not None:
+            try:
+                self.newest = open_note(newest.read_text(), self.signer.public_key)
+            except (OSError, UnicodeDecodeError, CheckpointError):
+                pass  # verify reports it; the next write replaces it as the newest
         self._written_at = time.monotonic()
 
     def due(self, size: int) -> bool:
@@ -201,7 +207,8 @@ class Checkpoints:
                     json.dumps({"size": size, "subtrees": [h.hex() for h in subtrees]}).encode())
         if self.witness is not None and not (self.witness / name).exists():
             write_durably(self.witness / name, checkpoint.note.encode(), exclusive=True)
-        self.size = max(self.size, size)
+        if size >= self.size:
+            self.size, self.newest = size, checkpoint
         self._written_at = time.monotonic()
         return checkpoint
 

@@ -146,8 +146,8 @@ def create(kb: KnowledgeBase, name: str, actor: str, begin: float | None = None,
 
 def end(kb: KnowledgeBase, iri: str, actor: str, end: float | None = None, exception: str | None = None,
         role: str = "local") -> dict[str, Any]:
-    """Tells the end of episode `iri` (default now; with the exception that ended it, if any)
-    and signs a checkpoint of the journal, as at every episode end; `{"tx", "checkpoint"}`."""
+    """Tells the end of episode `iri` (default now; with the exception that ended it, if any);
+    `{"tx", "checkpoint"}`, the checkpoint the knowledge base signs at every episode end."""
     e = prolog_text.atom(iri)
     facts = [f"event_interval({e}, _, {prolog_text.number(time.time() if end is None else end)})"]
     if exception is not None:

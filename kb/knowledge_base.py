@@ -352,11 +352,16 @@ class KnowledgeBase:
     # -- audit trail (see kb.audit for the formats) -------------------------------
 
     def checkpoint(self) -> dict[str, Any]:
-        """Signs and saves a checkpoint of the journal now: `{"size", "root" (hex), "note"}`."""
+        """A signed checkpoint covering the whole journal now: `{"size", "root" (hex), "note"}`.
+
+        A new one is signed and saved unless the newest already covers every entry (e.g. the
+        one signed when an episode ended)."""
         self._check_open()
-        self._audit_checkpoints()
+        checkpoints = self._audit_checkpoints()
         with self._commit_lock:
-            checkpoint = self._write_checkpoint(force=True)
+            checkpoint = self._write_checkpoint()
+            if checkpoint is None:
+                checkpoint = checkpoints.newest or self._write_checkpoint(force=True)
         assert checkpoint is not None
         return checkpoint.as_dict()
 
