@@ -12,14 +12,18 @@ DATA   ?= data
 
 .PHONY: run test bench install swipl wrk chromium clean
 
+# $(call apt-install,COMMAND,PACKAGE): installs PACKAGE with apt, without questions, as root
+# or through sudo, when COMMAND is not on the PATH.
+apt-install = command -v $(1) >/dev/null 2>&1 || { \
+  echo "installing $(2) (apt)"; \
+  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
+  $$SUDO apt-get update -qq && \
+  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(2); }
+
 install: $(STAMP)
 
 swipl:
-	@command -v swipl >/dev/null 2>&1 || { \
-	  echo "installing swi-prolog-nox (apt)"; \
-	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends swi-prolog-nox; }
+	@$(call apt-install,swipl,swi-prolog-nox)
 
 $(STAMP): pyproject.toml | swipl
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -34,19 +38,11 @@ test: install chromium
 	$(PY) -m pytest -q
 
 wrk:
-	@command -v wrk >/dev/null 2>&1 || { \
-	  echo "installing wrk (apt)"; \
-	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends wrk; }
+	@$(call apt-install,wrk,wrk)
 
 # The audit report's test renders the page in a real headless browser.
 chromium:
-	@command -v chromium >/dev/null 2>&1 || { \
-	  echo "installing chromium (apt)"; \
-	  SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
-	  $$SUDO apt-get update -qq && \
-	  DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends chromium; }
+	@$(call apt-install,chromium,chromium)
 
 bench: install wrk
 	$(PY) -m bench.core
