@@ -127,7 +127,8 @@ def report(r: dict[str, Any]) -> str:
         f"warm start (snapshot, digests known)   {r['warm_start_s']:8.3f} s   target <= 0.5 s",
         f"is_feasible, true     p50 {r['feasible_true']['p50_us']:9.1f} µs  p99 {r['feasible_true']['p99_us']:9.1f} µs"
         "   target p50 <= 1 ms",
-        f"is_feasible, unknown  p50 {r['feasible_unknown']['p50_us']:9.1f} µs  p99 {r['feasible_unknown']['p99_us']:9.1f} µs",
+        f"is_feasible, unknown  p50 {r['feasible_unknown']['p50_us']:9.1f} µs  p99 {r['feasible_unknown']['p99_us']:9.1f} µs"
+        "   target p50 <= 1 ms",
         *(f"is_successful, {name:<8}p50 {r['successful_' + name]['p50_us']:9.1f} µs"
           f"  p99 {r['successful_' + name]['p99_us']:9.1f} µs   target p50 <= 1 ms" for name in CLAMPS),
     ])

@@ -19,6 +19,8 @@ import pytest
 
 from kb import KnowledgeBase
 
+from answers import explained
+
 ROOT = Path(__file__).resolve().parents[1]
 ONTOLOGY = ROOT / "ontology" / "tracebot-process.ttl"
 RULES = ROOT / "rules" / "tracebot-process.swrl"
@@ -90,7 +92,7 @@ OUTCOMES = ["true", "false", "unknown"]
                          ids=[s[0] for s in SIMPLE_STEPS])
 def test_verified_step(kb, action_class, verification_class, label, outcome) -> None:
     act = verified(kb, action_class, verification_class, outcome)
-    reply = kb.ask(f"is_successful({act})", explain=True)
+    reply = explained(kb, f"is_successful({act})")
     assert reply["truth"] == outcome, reply
     assert label in rules_in(reply), reply
     if outcome == "unknown":
@@ -102,7 +104,7 @@ def test_clamp_closure_detection_with_its_score(kb, outcome) -> None:
     # Section 4.4: the click classifier reports success or failure and a score.
     act = verified(kb, "CloseClamp", "DetectClampClosure", outcome,
                    extra="[triple({ver}, tracebot:hasVerificationScore, 0.93), closed(triple({ver}, tracebot:hasVerificationScore, _))]")
-    reply = kb.ask(f"is_successful({act})", explain=True)
+    reply = explained(kb, f"is_successful({act})")
     assert reply["truth"] == outcome, reply
     assert "Success:CloseClamp" in rules_in(reply)
 
@@ -110,7 +112,7 @@ def test_clamp_closure_detection_with_its_score(kb, outcome) -> None:
 def test_clamp_closure_with_a_low_score_is_not_successful(kb) -> None:
     act = verified(kb, "CloseClamp", "DetectClampClosure", "true",
                    extra="[triple({ver}, tracebot:hasVerificationScore, 0.55), closed(triple({ver}, tracebot:hasVerificationScore, _))]")
-    reply = kb.ask(f"is_successful({act})", explain=True)
+    reply = explained(kb, f"is_successful({act})")
     assert reply["truth"] == "false", reply
     assert "Success:CloseClamp" in rules_in(reply)
 
@@ -125,7 +127,7 @@ def test_cut_and_close_needs_both_verifications(kb, outcome) -> None:
             f" triple({act}, tracebot:hasCuttingStep, {cut}), closed(triple({act}, tracebot:hasCuttingStep, _)),"
             f" triple({act}, tracebot:hasClampClosingStep, {clamp}),"
             f" closed(triple({act}, tracebot:hasClampClosingStep, _))]")
-    reply = kb.ask(f"is_successful({act})", explain=True)
+    reply = explained(kb, f"is_successful({act})")
     assert reply["truth"] == outcome, reply
     assert "Success:CutAndClose" in rules_in(reply)
 
@@ -174,14 +176,14 @@ def canister_insertion(kb, pose: str, failed_step: str | None = None) -> tuple[s
 def test_fit_canister_to_drain(kb, outcome) -> None:
     fit, skill, _ = canister_insertion(kb, outcome)
     assert kb.ask(f"is_successful({skill})")["truth"] == "true"
-    reply = kb.ask(f"is_successful({fit})", explain=True)
+    reply = explained(kb, f"is_successful({fit})")
     assert reply["truth"] == outcome, reply
     assert "Success:FitCanisterToDrain" in rules_in(reply)
 
 
 def test_insertion_skill_fails_when_a_required_step_fails(kb) -> None:
     fit, skill, _ = canister_insertion(kb, "true", failed_step="grasp")
-    reply = kb.ask(f"is_successful({skill})", explain=True)
+    reply = explained(kb, f"is_successful({skill})")
     assert reply["truth"] == "false", reply
     assert "Success:FitInsertableToInsertee" in rules_in(reply)
     # ... so the use-case action failed too, although the canister's pose looks right.
@@ -190,7 +192,7 @@ def test_insertion_skill_fails_when_a_required_step_fails(kb) -> None:
 
 def test_parameters_pass_from_the_calling_action_to_the_steps(kb) -> None:
     fit, skill, things = canister_insertion(kb, "true")
-    reply = kb.ask(f"triple({skill}, tracebot:hasInsertable, {things['canister']})", explain=True)
+    reply = explained(kb, f"triple({skill}, tracebot:hasInsertable, {things['canister']})")
     assert reply["truth"] == "true"
     assert "Parameter:FitCanisterToDrain" in rules_in(reply)
     for step in ("locate", "grasp", "lift", "release"):
@@ -214,7 +216,7 @@ def test_drain_tray_holds_the_canister_after_the_push(kb, outcome) -> None:
             f" triple({tray}, tracebot:hasEquipmentCheck, {push}), closed(triple({tray}, tracebot:hasEquipmentCheck, _))]")
     if outcome != "unknown":
         kb.tell(f"triple({push}, tracebot:hasVerificationResult, {TRUE if outcome == 'true' else FALSE})")
-    reply = kb.ask(f"is_functional({tray})", explain=True)
+    reply = explained(kb, f"is_functional({tray})")
     assert reply["truth"] == outcome, reply
     assert "Functioning:DrainTray" in rules_in(reply)
 
@@ -227,7 +229,7 @@ def test_pump_reports_the_expected_flow(kb, outcome, flow) -> None:
             f" triple({reading}, tracebot:hasExpectedFlowRate, 50.0), closed(triple({reading}, tracebot:hasExpectedFlowRate, _))]")
     if flow is not None:
         kb.tell(f"[triple({reading}, tracebot:hasFlowRate, {flow}), closed(triple({reading}, tracebot:hasFlowRate, _))]")
-    reply = kb.ask(f"is_functional({pump})", explain=True)
+    reply = explained(kb, f"is_functional({pump})")
     assert reply["truth"] == outcome, reply
     assert "Functioning:Pump" in rules_in(reply)
 
@@ -249,17 +251,17 @@ def test_grasp_feasible_then_unknown_then_false(kb) -> None:
                    f" closed(triple(tracebot:'CurrentState', tracebot:has_fluent, _))]")
     kb.tell(fluent_told)
     kb.tell(f"triple({fluent}, tracebot:has_truth_value, {TRUE})")
-    reply = kb.ask(f"is_feasible({grasp})", explain=True)
+    reply = explained(kb, f"is_feasible({grasp})")
     assert reply["truth"] == "true", reply
     assert "Precondition:Grasping" in rules_in(reply)
 
     kb.untell(f"triple({fluent}, tracebot:has_truth_value, _)")
-    reply = kb.ask(f"is_feasible({grasp})", explain=True)
+    reply = explained(kb, f"is_feasible({grasp})")
     assert reply["truth"] == "unknown", reply
     assert any("has_truth_value" in m for m in missing_of(reply, "Precondition:Grasping")), reply
 
     kb.tell(f"triple({fluent}, tracebot:has_truth_value, {FALSE})")   # the gripper holds something
-    reply = kb.ask(f"is_feasible({grasp})", explain=True)
+    reply = explained(kb, f"is_feasible({grasp})")
     assert reply["truth"] == "false", reply
     assert "Precondition:Grasping" in rules_in(reply)
     kb.untell(f"[triple({fluent}, _, _), triple(tracebot:'CurrentState', tracebot:has_fluent, _)]")
@@ -271,7 +273,7 @@ def test_remove_kit_feasible_after_the_pack_is_open(kb, outcome) -> None:
     remove = fresh("RemoveKit")
     kb.tell(f"[has_type({remove}, tracebot:'RemoveKit'), triple({remove}, tracebot:follows, {open_pack}),"
             f" closed(triple({remove}, tracebot:follows, _))]")
-    reply = kb.ask(f"is_feasible({remove})", explain=True)
+    reply = explained(kb, f"is_feasible({remove})")
     assert reply["truth"] == outcome, reply
     assert "Precondition:RemoveKit" in rules_in(reply)
 

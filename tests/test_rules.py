@@ -15,6 +15,8 @@ import pytest
 
 from kb import KnowledgeBase
 
+from answers import explained
+
 TRACEBOT = (Path(__file__).resolve().parents[2] / "shared" / "ontologies" / "external"
             / "tracebot-naivphys4rp" / "TraceBotOntology.owl")
 
@@ -45,7 +47,7 @@ def kb():
 def test_affordance_rule_derives_graspability(kb: KnowledgeBase) -> None:
     kb.tell("[has_type(tracebot:test_box, tracebot:'Object'),"
             " triple(tracebot:test_box, tracebot:is_graspable, 'true'^^xsd:boolean)]")
-    reply = kb.ask("has_type(tracebot:test_box, tracebot:'GraspableObject')", explain=True)
+    reply = explained(kb, "has_type(tracebot:test_box, tracebot:'GraspableObject')")
     assert reply["truth"] == "true"
     assert {"rule": "Affordance:Graspability"} in reply["explanation"]["because"]
 
@@ -55,11 +57,11 @@ def test_class_definition_makes_the_state_contain_no_grasped_object(kb: Knowledg
 
 
 def test_grab_is_feasible_then_unknown_when_the_fluent_is_retracted(kb: KnowledgeBase) -> None:
-    reply = kb.ask("is_feasible(tracebot:scn1FrG_Grab)", explain=True)
+    reply = explained(kb, "is_feasible(tracebot:scn1FrG_Grab)")
     assert reply["truth"] == "true"
     assert {"rule": "Precondition:Grab"} in reply["explanation"]["because"]
     kb.untell("[triple(tracebot:scn1FrG_Fluent, _, _), triple(tracebot:'CurrentState', tracebot:has_fluent, _)]")
-    reply = kb.ask("is_feasible(tracebot:scn1FrG_Grab)", explain=True)
+    reply = explained(kb, "is_feasible(tracebot:scn1FrG_Grab)")
     assert reply["truth"] == "unknown"  # figure 6.13: undecidable, not "no"
     missing = [item["missing"] for item in reply["explanation"]["because"]
                if item.get("rule") == "Precondition:Grab" and "missing" in item]

@@ -58,7 +58,7 @@ request_reply(RequestText, Payload, Dict) :-
 handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit,
-                         ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply)).
+                       memoised(ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply))).
 handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
@@ -74,7 +74,7 @@ handle(load(Tx, Digest), Text, _{changes: ChangesText, count: N}) :-
     partition([I]>>(I = prefix(_, _)), Items, Prefixes0, Others),
     partition([I]>>(I = t(_, _, _)), Others, Triples, Terminology0),
     include(register_new_prefix, Prefixes0, Prefixes),
-    new_ctx(now, Tx, cover(Tx, Tx), Ctx),
+    new_ctx(now, Tx, cover(Tx, Tx), true, Ctx),
     load_triples(Triples, Tx, Ctx, Changes0),
     maplist(expand_term_iris, Terminology0, Terminology),
     apply_changes(Tx, [ontology(Digest)|Terminology]),
@@ -146,7 +146,7 @@ ask(Query0, Bindings, Limit, AsOf, Now, Explain, Reply) :-
     scoped_query(Query2, QScope, Query),
     check_goal(Query),
     view(AsOf, View),
-    new_ctx(View, Now, cover(Now, Now), Ctx),
+    new_ctx(View, Now, cover(Now, Now), Explain, Ctx),
     collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State),
     answer(Solutions, State, Explain, Limit, Reply).
 
@@ -370,7 +370,7 @@ tell(Op, Query0, Bindings, Tx, _{bindings: B, changes: ChangesText, count: N}) :
     unwrap(Wrapper, Query0, Query1, QScope, _),
     expand_term_iris(Query1, Query2),
     scoped_query(Query2, QScope, Query),
-    new_ctx(now, Tx, cover(Tx, Tx), Ctx),
+    new_ctx(now, Tx, cover(Tx, Tx), true, Ctx),
     call(Op, Query, Tx, Ctx, Changes),
     length(Changes, N),
     changes_text(Changes, ChangesText),

@@ -3,7 +3,7 @@
 :- module(kb_eval,
           [ eval/3,                   % +Goal, +Ctx, -Result
             check_goal/1,             % +Goal
-            new_ctx/4,                % +View, +Now, +Scope, -Ctx
+            new_ctx/5,                % +View, +Now, +Scope, +Explain, -Ctx
             ctx_view/2,               % +Ctx, -View
             ctx_now/2,                % +Ctx, -Now
             exists_truth/4,           % +Goal, +Ctx, -Truth, -Support
@@ -13,7 +13,8 @@
             set_found/1,              % +Ctx
             check_resource/1,         % @Term
             same_value/2,             % +Value1, +Value2
-            boolean_property/2        % +Property, +Ctx
+            boolean_property/2,       % +Property, +Ctx
+            memoised/1                % :Goal
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -52,7 +53,7 @@ Since-Until is the valid-time interval over which a true result holds.
 Support lists what decided the result, for `explain`: facts, negative
 facts, closures, missing atoms and built-in calls.
 
-The context is `ctx(View, Now, Scope, Mode, Found)`: View selects beliefs
+The context is `ctx(View, Now, Scope, Mode, Found, Explain)`: View selects beliefs
 (`now` or a transaction time), Now is the valid-time present, Scope is
 `cover(A, B)` (the fact must hold over all of [A,B]) or `any`, Mode is
 `strict` or `tolerant` (inside the unknown branch of a conjunction an
@@ -63,23 +64,28 @@ Only the predicates listed here are evaluated; everything is checked by
 check_goal/1 before anything runs, and call/N re-checks at run time.
 */
 
-%! new_ctx(+View, +Now, +Scope, -Ctx) is det.
+%! new_ctx(+View, +Now, +Scope, +Explain, -Ctx) is det.
+%
+%  Explain is `true` when the caller reads the support of undecided
+%  results; `false` saves collecting what rule bodies miss.
 
-new_ctx(View, Now, Scope, ctx(View, Now, Scope, strict, found(false))).
+new_ctx(View, Now, Scope, Explain, ctx(View, Now, Scope, strict, found(false), Explain)).
 
-ctx_view(ctx(View, _, _, _, _), View).
-ctx_now(ctx(_, Now, _, _, _), Now).
-ctx_scope(ctx(_, _, Scope, _, _), Scope).
+ctx_view(ctx(View, _, _, _, _, _), View).
+ctx_now(ctx(_, Now, _, _, _, _), Now).
+ctx_scope(ctx(_, _, Scope, _, _, _), Scope).
+explaining(ctx(_, _, _, _, _, true)).
 
-with_scope(ctx(V, N, _, M, F), Scope, ctx(V, N, Scope, M, F)).
-tolerant(ctx(V, N, S, _, F), ctx(V, N, S, tolerant, F)).
-fresh(ctx(V, N, S, M, _), ctx(V, N, S, M, found(false))).
+with_scope(ctx(V, N, _, M, F, E), Scope, ctx(V, N, Scope, M, F, E)).
+tolerant(ctx(V, N, S, _, F, E), ctx(V, N, S, tolerant, F, E)).
+fresh(ctx(V, N, S, M, _, E), ctx(V, N, S, M, found(false), E)).
+wanting_true(ctx(V, N, S, M, _, E), ctx(V, N, S, M, found(true), E)).
 
 %! found(+Ctx) is semidet.
 %! set_found(+Ctx) is det.
 
-found(ctx(_, _, _, _, found(true))).
-set_found(ctx(_, _, _, _, Cell)) :-
+found(ctx(_, _, _, _, found(true), _)).
+set_found(ctx(_, _, _, _, Cell, _)) :-
     nb_setarg(1, Cell, true).
 
 universal(0.0-1.0Inf).
@@ -256,7 +262,7 @@ intersect(S1-U1, S2-U2, S-U) :-
 %  search it).
 
 bounded_truth(B, C, T, S) :-
-    call_with_inference_limit(exists_truth(B, C, T0, S0), 200000, Outcome),
+    call_with_inference_limit(refuted_truth(B, C, T0, S0), 200000, Outcome),
     (   Outcome == inference_limit_exceeded
     ->  T = unknown, S = [gave_up(B)]
     ;   T = T0, S = S0
@@ -274,6 +280,22 @@ exists_truth(G, C0, T, S) :-
     (   \+ \+ ( eval(G, C, R),
                 note_result(R, State),
                 R = r(true, _, _) )
+    ->  true
+    ;   true
+    ),
+    arg(1, State, T),
+    arg(2, State, S).
+
+%  refuted_truth(+Goal, +Ctx, -Truth, -Support): as exists_truth/4, but
+%  only whether Goal is false matters, so the search stops at the first
+%  result that is not.
+
+refuted_truth(G, C0, T, S) :-
+    fresh(C0, C),
+    State = state(false, []),
+    (   \+ \+ ( eval(G, C, R),
+                note_result(R, State),
+                R \= r(false, _, _) )
     ->  true
     ;   true
     ),
@@ -900,22 +922,18 @@ eval_property(_, S, P, O0, C, R) :-
     completed_atom(P, O0, C, O),
     !,
     check_resource(S),
-    eval_completed(S, P, O, C, R).
+    (   atom(S)
+    ->  remembered(completed-S-P-O, C, R1^eval_completed(S, P, O, C, R1), R)
+    ;   eval_completed(S, P, O, C, R)
+    ).
 eval_property(L, S, P, O0, C, R) :-
     check_resource(S),
     check_resource(P),
     normalise_object(P, O0, C, O),
     (   ground(S-P-O)
-    ->  (   triple_true(S, P, O, C, R)
-        *-> true
-        ;   once(derived_true(S, P, O, C, R))
-        ->  true
-        ;   L == owl,
-            once(owl_entailed(S, P, O, C, R))
-        ->  true
-        ;   triple_false(L, S, P, O, C, R)
-        *-> true
-        ;   triple_residual(L, S, P, O0, C, R)
+    ->  (   derivable(P, O, C)
+        ->  remembered(L-S-P-O, C, R1^ground_property(L, S, P, O, O0, C, R1), R)
+        ;   ground_property(L, S, P, O, O0, C, R)
         )
     ;   (   triple_true(S, P, O, C, R)
         ;   derived_true(S, P, O, C, R)
@@ -929,6 +947,19 @@ eval_property(L, S, P, O0, C, R) :-
         )
     ).
 
+ground_property(L, S, P, O, O0, C, R) :-
+    (   triple_true(S, P, O, C, R)
+    *-> true
+    ;   once(derived_true(S, P, O, C, R))
+    ->  true
+    ;   L == owl,
+        once(owl_entailed(S, P, O, C, R))
+    ->  true
+    ;   triple_false(L, S, P, O, C, R)
+    *-> true
+    ;   triple_residual(L, S, P, O0, C, R)
+    ).
+
 %  known_true(+S, +P, +O, +Ctx): a stored or entailed fact, rules aside.
 %  A closure never refutes one, at either level: triple/3 not seeing an
 %  entailed fact leaves it unknown, not false.
@@ -939,8 +970,13 @@ known_true(S, P, O, C) :-
 known_true(S, P, O, C) :-
     once(owl_entailed(S, P, O, C, _)).
 
+%  Only true derivations are wanted here, so the rule bodies are evaluated
+%  as if a true solution were known already: an unknown part of a body
+%  ends it instead of asking whether the rest is false.
+
 derived_true(S, P, O, C, r(true, I, [rule(Label)|Support])) :-
-    derived(S, P, O, C, Label, r(true, I, Support)).
+    wanting_true(C, C1),
+    derived(S, P, O, C1, Label, r(true, I, Support)).
 
 %  Property wrappers, as in KnowRob: transitive(P) follows chains of P,
 %  reflexive(P) adds S itself, include_parents(P) adds the super-classes
@@ -1146,7 +1182,7 @@ triple_false(_, S, P, O, C, r(false, I, [rule(definition(O))|Support])) :-
     nonvar(S), atom(O),
     iri(rdf:type, P),
     class_definition(O, Expression),
-    nested(not(S-P-O), eval_class(S, Expression, C, r(false, _, Support))),
+    nested(not(S-P-O), definition_result(S, O, Expression, C, r(false, _, Support))),
     !,
     universal(I).
 triple_false(_, S, P, O, C, r(false, I, [disjoint(O, T), fact(S, P, T, Si, Un, TF)])) :-
@@ -1310,26 +1346,77 @@ derived(S, P, O, C, Label, R) :-
     iri(rdf:type, P),
     atom(O),
     !,
-    (   rule_for(P, _, _, _, _) -> true ; class_definition(_, _) -> true ),
     ctx_view(C, View),
-    subclass_of(O1, O, View),
-    (   rule_result(S, P, O1, C, Label, R)
-    ;   O1 == O,
-        nonvar(S),
+    (   rule_classes(O, View, Classes),
+        member(O1, Classes),
+        rule_for(P, Label, S, O1, Body0, Rule),
+        rule_result(Rule, Body0, S, P, O1, C, R)
+    ;   nonvar(S),
         class_definition(O, Expression),
         Label = definition(O),
-        nested(S-P-O, eval_class(S, Expression, C, R))
+        nested(S-P-O, definition_result(S, O, Expression, C, R))
     ).
 derived(S, P, O, C, Label, R) :-
     atom(P),
-    rule_result(S, P, O, C, Label, R).
-
-rule_result(S, P, O, C, Label, R) :-
     rule_for(P, Label, S, O, Body0, Rule),
+    rule_result(Rule, Body0, S, P, O, C, R).
+
+%  derivable(+P, +O, +Ctx): rules or a class definition may conclude
+%  triple(_, P, O); only such atoms are worth remembering.
+
+derivable(P, _, _) :-
+    rule_for(P, _, _, _, _),
+    \+ iri(rdf:type, P),
+    !.
+derivable(P, O, C) :-
+    iri(rdf:type, P),
+    atom(O),
+    (   class_definition(O, _)
+    ->  true
+    ;   ctx_view(C, View),
+        rule_classes(O, View, Classes),
+        Classes \== []
+    ).
+
+%  rule_classes(+Class, +View, -Classes): the classes at or below Class
+%  that rule heads conclude, so a type question tries only their rules.
+%  A head with a variable class concludes Class itself.
+
+rule_classes(Class, View, Classes) :-
+    cached(Class, rule_classes, View, Classes, rule_classes_below(Class, View, Classes)).
+
+rule_classes_below(Class, View, Classes) :-
+    iri(rdf:type, Type),
+    findall(K, ( rule_for(Type, _, _, K0, _),
+                 (   var(K0) -> K = Class
+                 ;   atom(K0), subclass_of(K0, Class, View), K = K0
+                 ) ),
+            Ks),
+    sort(Ks, Classes).
+
+%  A definition decides both whether S is a member and whether it is not,
+%  so it is evaluated three-valued once for both questions.
+
+definition_result(S, Class, Expression, C0, R) :-
+    fresh(C0, C),
+    memo(definition(S, Class), C, R1^eval_class(S, Expression, C, R1), R).
+
+rule_result(Rule, Body0, S, P, O, C, R) :-
     body_plan(Rule, S, O, Body0, Plan),
     plan_body(Plan, Body0, Body),
-    fresh(C, C1),
-    nested(S-P-O, eval(Body, C1, R)).
+    (   found(C) -> C1 = C ; fresh(C, C1) ),
+    nested(S-P-O, eval(Body, C1, R)),
+    after_body_result(R, C1).
+
+%  Once a body is unknown for some binding, only a true one can change
+%  what the rule says, so the rest of the body's search looks for true
+%  results only; an explanation wants every gap and searches on.
+
+after_body_result(r(unknown, _, _), C) :-
+    \+ explaining(C),
+    !,
+    set_found(C).
+after_body_result(_, _).
 
 %  body_plan(+Rule, +S, +O, +Body, -Plan): the order in which to evaluate
 %  the rule's body goals (their positions), for the head arguments bound
@@ -1408,21 +1495,86 @@ known(T, Bound, K) :-
     (   term_variables(T, Vs), forall(member(V, Vs), ( member(B, Bound), B == V )) -> K = 1 ; K = 0 ).
 
 %  nested(+Atom, :Goal) runs Goal to derive Atom unless a variant of Atom
-%  is being derived already (a cycle) or eight derivations are open.
+%  is being derived already (a cycle) or eight derivations are open.  A
+%  refusal is counted: what was derived meanwhile is partial, and memo/4
+%  does not keep it.
 
 nested(Atom, Goal) :-
     (   nb_current(kb_deriving, Open0), is_list(Open0) -> true ; Open0 = [] ),
-    length(Open0, Depth),
-    Depth < 8,
-    \+ ( member(Active, Open0), Active =@= Atom ),
-    b_setval(kb_deriving, [Atom|Open0]),
+    (   length(Open0, Depth),
+        Depth < 8,
+        \+ ( member(Active, Open0), Active =@= Atom )
+    ->  b_setval(kb_deriving, [Atom|Open0]),
+        call(Goal)
+    ;   flag(kb_cut_derivations, N, N + 1),
+        fail
+    ).
+
+%! memoised(:Goal) is nondet.
+%
+%  Runs Goal (an ask) remembering, until it ends, the results of the
+%  ground atoms that rule bodies and class definitions evaluate: the same
+%  atom recurs in many bodies, and a remembered result saves deriving it
+%  again.  A result is remembered only if no derivation was cut short
+%  (a cycle or the depth limit) while it was computed, since such a
+%  result depends on the derivations open at the time.
+
+:- meta_predicate memoised(0).
+
+memoised(Goal) :-
+    setup_call_cleanup(start_memo, Goal, end_memo).
+
+:- dynamic memo_/3.                   % Hash, Key, Results
+
+start_memo :-
+    retractall(memo_(_, _, _)),
+    nb_setval(kb_memo, on).
+
+end_memo :-
+    nb_setval(kb_memo, off),
+    retractall(memo_(_, _, _)).
+
+%  remembered(+Atom, +Ctx, +Template^Goal, -Result): the results of Goal,
+%  as Template, for Atom in Ctx.  Atoms asked at the top of a query are
+%  evaluated once each and not remembered.
+
+remembered(Atom, C, Generator, R) :-
+    nb_current(kb_deriving, [_|_]),
+    !,
+    memo(Atom, C, Generator, R).
+remembered(_, _, R^Goal, R) :-
     call(Goal).
 
-%  Only the outermost residual collects what rule bodies miss: doing it
-%  inside derivations would re-derive at every level.
+%  memo(+Item, +Ctx, +Template^Goal, -Result): Goal's results for Item in
+%  Ctx, computed once per ask.  Template is unbound when Goal runs, so all
+%  its results are remembered whatever Result the caller wants.
+
+memo(Item, C, Template^Goal, R) :-
+    nb_current(kb_memo, on),
+    !,
+    C = ctx(View, _, Scope, Mode, found(Found), _),
+    Key = k(Item, View, Scope, Mode, Found),
+    term_hash(Key, Hash),
+    (   memo_(Hash, Key, Results)
+    ->  true
+    ;   flag(kb_cut_derivations, Cuts, Cuts),
+        findall(Template, Goal, Results),
+        (   flag(kb_cut_derivations, Cuts, Cuts)
+        ->  assertz(memo_(Hash, Key, Results))
+        ;   true
+        )
+    ),
+    member(R, Results).
+memo(_, _, R^Goal, R) :-
+    call(Goal).
+
+%  Only the outermost residual collects what rule bodies miss, and only
+%  for an explanation: doing it inside derivations would re-derive at
+%  every level.
 
 rule_gaps(S, P, O, C, Gaps) :-
-    (   \+ ( nb_current(kb_deriving, Open), Open = [_|_] ),
+    (   explaining(C),
+        \+ ( nb_current(kb_deriving, Open), Open = [_|_] ),
         atom(P), ( rule_for(P, _, _, _, _) -> true ; iri(rdf:type, P), atom(O), class_definition(_, _) )
     ->  findall(rule(Label, Missing),
                 limit(20, ( derived(S, P, O, C, Label, r(unknown, _, Support)),
@@ -1799,7 +1951,7 @@ builtin_result(G, C, R) :-
           error(E, Ctx),
           builtin_error(E, Ctx, G, C, I, R)).
 
-builtin_error(instantiation_error, _, G, ctx(_, _, _, tolerant, _), I,
+builtin_error(instantiation_error, _, G, ctx(_, _, _, tolerant, _, _), I,
               r(unknown, I, [missing(G)])) :-
     !.
 builtin_error(E, Ctx, _, _, _, _) :-
