@@ -55,6 +55,19 @@ def test_literal_encoding(kb: KnowledgeBase) -> None:
     }]
 
 
+@pytest.mark.parametrize(("atom", "iri"), [
+    ("'quote\"d'", 'quote"d'), ("'back\\\\slash'", "back\\slash"), ("'new\\nline'", "new\nline"),
+    ("'tab\\tbed'", "tab\tbed"), ("'bell\\x07\\'", "bell\x07"), ("plain", "plain"),
+])
+def test_resources_with_json_special_characters_are_escaped(kb: KnowledgeBase, atom: str, iri: str) -> None:
+    """Answers join IRIs unescaped when none needs escaping; one that does makes the whole
+    reply escaped, in both the solutions and the explanation."""
+    kb.tell(f"triple({atom}, p, o)")
+    reply = kb.ask("triple(S, p, o)", explain=True)
+    assert reply["solutions"] == [{"S": {"@id": iri}}]
+    assert reply["explanation"]["because"][0]["fact"]["s"] == {"@id": iri}
+
+
 def test_numbers_compare_by_value_across_xsd_types(kb: KnowledgeBase) -> None:
     kb.tell("triple(s, level, '0'^^xsd:unsignedInt)")
     assert truth(kb, "triple(s, level, 0)") == "true"

@@ -43,22 +43,28 @@ Requests:
 %! tracekb_request(+Request:string, +Payload:string, -Reply:string) is det.
 
 tracekb_request(RequestText, Payload, Reply) :-
-    catch(request_reply(RequestText, Payload, Dict),
+    catch(request_reply(RequestText, Payload, Reply),
           E,
-          error_reply(E, Dict)),
-    !,
-    json_string(Dict, Reply).
+          ( error_reply(E, Dict),
+            json_string(Dict, Reply) )),
+    !.
 tracekb_request(_, _, Reply) :-
     Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}".
 
-request_reply(RequestText, Payload, Dict) :-
+request_reply(RequestText, Payload, Reply) :-
     term_string(Request, RequestText),
-    handle(Request, Payload, Dict).
+    handle(Request, Payload, Reply0),
+    (   string(Reply0) -> Reply = Reply0 ; json_string(Reply0, Reply) ).
+
+%  An answer is written as JSON under the query's time limit: a huge one
+%  is stopped like the query that computed it.  Other replies are dicts,
+%  written afterwards.
 
 handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit,
-                       memoised(ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply))).
+                       memoised(( ask(Query, Bindings, Limit, AsOf, Now, Explain, Answer),
+                                  json_string(Answer, Reply) ))).
 handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
@@ -246,10 +252,9 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     ),
     pairs_keys_values(Solutions, ValueLists, Supports),
     exclude(==([]), ValueLists, Shown),
-    maplist(solution_json, Shown, SolutionsJSON0),
     (   Limit =:= 0 -> SolutionsJSON = []
     ;   Solutions \== [], Shown == [] -> SolutionsJSON = [_{}]
-    ;   SolutionsJSON = SolutionsJSON0
+    ;   SolutionsJSON = rows(Shown)
     ),
     atom_string(Truth, TruthText),
     Reply0 = _{truth: TruthText, solutions: SolutionsJSON},
@@ -262,17 +267,6 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
 
 %  A variable the query left unbound (inside findall/3, say) is not
 %  part of the solution, as swipl does not print it either.
-
-solution_json(Values, Dict) :-
-    exclude(unbound_value, Values, Bound),
-    maplist(value_pair, Bound, Pairs),
-    dict_pairs(Dict, _, Pairs).
-
-unbound_value(_=V) :-
-    var(V).
-
-value_pair(Name=Value, Name-J) :-
-    value_json(Value, J).
 
 %  Explanations
 
@@ -376,7 +370,7 @@ tell(Op, Query0, Bindings, Tx, _{bindings: B, changes: ChangesText, count: N}) :
     changes_text(Changes, ChangesText),
     (   Op == project
     ->  include([_=V]>>ground(V), Bindings, Bound),
-        solution_json(Bound, B)
+        B = bindings(Bound)
     ;   B = _{}
     ).
 

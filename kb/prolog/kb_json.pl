@@ -4,81 +4,138 @@
           [ json_string/2             % +Value, -String
           ]).
 :- use_module(library(http/json)).  % loads json:json_write_string/2 (C)
+:- use_module(kb_terms).
 
 /** <module> A lean JSON writer for replies
 
 library(http/json)'s json_write_dict/3 handles layout, options and every
 term shape; replies here are dicts, lists, strings, numbers and the atoms
-true, false and null, written without layout.  Writing them directly takes
-a third of the time of a 10-solution answer less; IRI values, the most
-common object, have a clause of their own.  Strings and atoms are
-escaped by json_write_string/2 (C code of library(http/json)).
+true, false and null, written without layout.
+
+Writing to a stream costs about 15 ns a character here, so a 10-solution
+answer took 16 µs to write.  The reply is instead built as a list of
+pieces joined by one atomics_to_string/2.  Its strings and atoms are
+joined unescaped when none of them has a character JSON escapes (one
+search of all of them together); otherwise each is escaped by
+json_write_string/2 (C code of library(http/json)).
+
+Query solutions are written straight from the bindings, without building
+a dict per solution: `bindings(Pairs)` is the object of the bound
+`Name=Value` pairs (values encoded by value_json/2), `rows(List)` the
+array of such objects.
 */
 
 %! json_string(+Value, -String) is det.
 
 json_string(Value, String) :-
-    with_output_to(string(String),
-                   ( current_output(Out),
-                     write_value(Value, Out) )).
+    value_pieces(Value, raw, Pieces, [], Texts, []),
+    atomics_to_string(Texts, AllTexts),
+    json_special_characters(Special),
+    (   split_string(AllTexts, Special, "", [_])
+    ->  atomics_to_string(Pieces, String)
+    ;   value_pieces(Value, escaped, Escaped, [], _, []),
+        atomics_to_string(Escaped, String)
+    ).
 
-write_value(json{'@id': IRI}, Out) :-
+%  json_special_characters(-Chars): what a JSON string escapes: the
+%  quote, the backslash and the control characters (NUL last: anywhere
+%  else split_string/4 ignores the separators after it).
+
+json_special_characters("\"\\\x1\\x2\\x3\\x4\\x5\\x6\\x7\\x8\\x9\\xa\\xb\\xc\\xd\\xe\\xf\\x10\\x11\\x12\\x13\\x14\\x15\\x16\\x17\\x18\\x19\\x1a\\x1b\\x1c\\x1d\\x1e\\x1f\\x0\").
+
+%  value_pieces(+Value, +Mode, -Pieces, ?Tail, -Texts, ?TextsTail)
+%
+%  Pieces of Value's JSON text; Texts are its strings and atoms, written
+%  as they are in Mode `raw` and escaped in Mode `escaped`.
+
+value_pieces(rows(Rows), Mode, ['['|P0], P, T0, T) :-
     !,
-    write(Out, '{"@id":'),
-    json:json_write_string(Out, IRI),
-    put_char(Out, '}').
-write_value(V, Out) :-
+    items_pieces(Rows, row, Mode, P0, [']'|P], T0, T).
+value_pieces(bindings(Pairs), Mode, ['{'|P0], P, T0, T) :-
+    !,
+    include(bound_binding, Pairs, Bound),
+    members_pieces(Bound, Mode, P0, ['}'|P], T0, T).
+value_pieces(json{'@id': IRI}, Mode, ['{"@id":'|P0], P, T0, T) :-
+    !,
+    text_pieces(IRI, Mode, P0, ['}'|P], T0, T).
+value_pieces(V, Mode, ['{'|P0], P, T0, T) :-
     is_dict(V),
     !,
     dict_pairs(V, _, Pairs),
-    put_char(Out, '{'),
-    write_pairs(Pairs, Out),
-    put_char(Out, '}').
-write_value(V, Out) :-
+    members_pieces(Pairs, Mode, P0, ['}'|P], T0, T).
+value_pieces(V, Mode, ['['|P0], P, T0, T) :-
     is_list(V),
     !,
-    put_char(Out, '['),
-    write_items(V, Out),
-    put_char(Out, ']').
-write_value(V, Out) :-
+    items_pieces(V, value, Mode, P0, [']'|P], T0, T).
+value_pieces(V, Mode, P0, P, T0, T) :-
     string(V),
     !,
-    json:json_write_string(Out, V).
-write_value(V, Out) :-
+    text_pieces(V, Mode, P0, P, T0, T).
+value_pieces(V, _, [V|P], P, T, T) :-
     number(V),
-    !,
-    write(Out, V).
-write_value(V, Out) :-
+    !.
+value_pieces(V, _, [V|P], P, T, T) :-
     literal_atom(V),
-    !,
-    write(Out, V).
-write_value(V, Out) :-
+    !.
+value_pieces(V, Mode, P0, P, T0, T) :-
     atom(V),
     !,
-    json:json_write_string(Out, V).
-write_value(V, _) :-
+    text_pieces(V, Mode, P0, P, T0, T).
+value_pieces(V, _, _, _, _, _) :-
     type_error(json_value, V).
 
 literal_atom(true).
 literal_atom(false).
 literal_atom(null).
 
-write_pairs([], _).
-write_pairs([K-V|T], Out) :-
-    json:json_write_string(Out, K),
-    put_char(Out, ':'),
-    write_value(V, Out),
-    (   T == []
-    ->  true
-    ;   put_char(Out, ','),
-        write_pairs(T, Out)
+text_pieces(Text, raw, ['"', Text, '"'|P], P, [Text|T], T).
+text_pieces(Text, escaped, [Escaped|P], P, T, T) :-
+    with_output_to(string(Escaped), json:json_write_string(current_output, Text)).
+
+%  Items of an array (Kind `value`) or the solution objects of an answer
+%  (Kind `row`, each a list of bindings).
+
+items_pieces([], _, _, P, P, T, T).
+items_pieces([V|Vs], Kind, Mode, P0, P, T0, T) :-
+    item_pieces(Kind, V, Mode, P0, P1, T0, T1),
+    (   Vs == []
+    ->  P1 = P,
+        T1 = T
+    ;   P1 = [','|P2],
+        items_pieces(Vs, Kind, Mode, P2, P, T1, T)
     ).
 
-write_items([], _).
-write_items([V|T], Out) :-
-    write_value(V, Out),
-    (   T == []
-    ->  true
-    ;   put_char(Out, ','),
-        write_items(T, Out)
+item_pieces(value, V, Mode, P0, P, T0, T) :-
+    value_pieces(V, Mode, P0, P, T0, T).
+item_pieces(row, Pairs, Mode, P0, P, T0, T) :-
+    value_pieces(bindings(Pairs), Mode, P0, P, T0, T).
+
+%  Members of an object: Key-Value pairs of a dict or Name=Value bindings,
+%  whose values are the query's values (an IRI atom, the common case, has
+%  a clause of its own).
+
+members_pieces([], _, P, P, T, T).
+members_pieces([M|Ms], Mode, P0, P, T0, T) :-
+    member_pieces(M, Mode, P0, P1, T0, T1),
+    (   Ms == []
+    ->  P1 = P,
+        T1 = T
+    ;   P1 = [','|P2],
+        members_pieces(Ms, Mode, P2, P, T1, T)
     ).
+
+member_pieces(Key-V, Mode, P0, P, T0, T) :-
+    text_pieces(Key, Mode, P0, [':'|P1], T0, T1),
+    value_pieces(V, Mode, P1, P, T1, T).
+member_pieces(Name=IRI, Mode, P0, P, T0, T) :-
+    atom(IRI),
+    !,
+    text_pieces(Name, Mode, P0, [':{"@id":'|P1], T0, T1),
+    text_pieces(IRI, Mode, P1, ['}'|P], T1, T).
+member_pieces(Name=V, Mode, P0, P, T0, T) :-
+    value_json(V, J),
+    text_pieces(Name, Mode, P0, [':'|P1], T0, T1),
+    value_pieces(J, Mode, P1, P, T1, T).
+
+bound_binding(_=V) :-
+    nonvar(V).
