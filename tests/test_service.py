@@ -101,6 +101,18 @@ def test_missing_or_unknown_token_is_401(server: Server) -> None:
     assert httpx.get(server.url + "/openapi.json").status_code == 401
 
 
+@pytest.mark.parametrize("path", ["/ask", "/tell", "/untell", "/neems"])
+def test_authentication_comes_before_body_validation(server: Server, path: str) -> None:
+    """A caller without a token learns nothing about the body it sent, and one without the
+    role is refused before its body is looked at."""
+    assert call(server, path, {}, token="not-a-token").status_code == 401
+    auditor = call(server, "/tokens", {"name": f"checker{path[1:]}", "role": "auditor"}).json()["token"]
+    if path != "/ask":
+        refused = call(server, path, {}, token=auditor)
+        assert refused.status_code == 403, refused.json()
+    assert call(server, path, {}).status_code == 400
+
+
 def test_roles(server: Server) -> None:
     auditor = call(server, "/tokens", {"name": "inspector", "role": "auditor"}).json()
     controller = call(server, "/tokens", {"name": "robot", "role": "controller"}).json()
