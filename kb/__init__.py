@@ -1,6 +1,6 @@
 """TraceKB engine: the embedded, journaled, three-valued knowledge base."""
 
 from .errors import QueryError
-from .knowledge_base import KnowledgeBase
+from .knowledge_base import Ask, KnowledgeBase
 
-__all__ = ["KnowledgeBase", "QueryError"]
+__all__ = ["Ask", "KnowledgeBase", "QueryError"]

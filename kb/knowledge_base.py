@@ -19,7 +19,7 @@ import re
 import sqlite3
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -84,6 +84,16 @@ def nesting_depth(text: str) -> int:
         else:
             depth -= 1
     return deepest
+
+
+@dataclass(frozen=True)
+class Ask:
+    """The arguments of one `KnowledgeBase.ask`, for `ask_each`."""
+
+    query: str
+    limit: int = 100
+    as_of: float | int | str | None = None
+    explain: bool = False
 
 
 @dataclass
@@ -208,19 +218,46 @@ class KnowledgeBase:
     ) -> dict[str, Any]:
         """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`."""
         self._check_open()
-        self._check_query(query)
+        request = self._ask_request(Ask(query, limit, as_of, explain))
+        return self._reply(self._bridge.request(request, query))
+
+    def ask_each(self, asks: Sequence[Ask]) -> list[dict[str, Any] | QueryError]:
+        """Each ask as `ask` answers it, in one crossing of the bridge; a refused ask has its
+        `QueryError` in its place.  Each has its own time limit."""
+        self._check_open()
+        results: list[dict[str, Any] | QueryError] = []
+        requests: list[str] = []
+        queries: list[str] = []
+        for ask in asks:
+            try:
+                requests.append(self._ask_request(ask))
+            except QueryError as error:
+                results.append(error)
+            else:
+                queries.append(ask.query)
+                results.append({})
+        texts = "[" + ", ".join(map(prolog_text.string, queries)) + "]"
+        replies = iter(self._bridge.request(f"ask_each([{', '.join(requests)}])", texts) if requests else ())
+        for i, result in enumerate(results):
+            if not isinstance(result, QueryError):
+                reply = next(replies)
+                error = reply.get("error")
+                results[i] = QueryError(error["type"], error["message"]) if error else reply
+        return results
+
+    def _ask_request(self, ask: Ask) -> str:
+        """The bridge request for `ask`, its arguments checked."""
+        self._check_query(ask.query)
+        limit = ask.limit
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
-        if as_of is None:
+        if ask.as_of is None:
             view, now = "none", time.time()
         else:
-            now = parse_time(as_of)
+            now = parse_time(ask.as_of)
             view = prolog_text.number(now)
-        request = (
-            f"ask({limit}, {view}, {prolog_text.number(now)}, "
-            f"{'true' if explain else 'false'}, {prolog_text.number(self.time_limit)})"
-        )
-        return self._reply(self._bridge.request(request, query))
+        return (f"ask({limit}, {view}, {prolog_text.number(now)}, "
+                f"{'true' if ask.explain else 'false'}, {prolog_text.number(self.time_limit)})")
 
     def load_ontology(self, path: str | os.PathLike[str], actor: str = "local",
                       _importing: frozenset[Path] = frozenset()) -> dict[str, Any]:

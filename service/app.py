@@ -18,21 +18,24 @@ from typing import Any, TypeVar
 
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
+from pydantic import BaseModel, ValidationError
 from fastapi.responses import JSONResponse, Response
 from fastapi.routing import APIRoute
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from kb import KnowledgeBase, QueryError
+from kb import Ask, KnowledgeBase, QueryError
 
 from . import neems
+from .asker import Asker
 from .auth import Principal, TokenStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import (AskReply, AskRequest, Health, TellReply, TellRequest, TokenReply, TokenRequest,
-                     error_responses)
+                     error_responses, request_body)
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")
+B = TypeVar("B", bound=BaseModel)
 
 ERRORS = error_responses({400: "The query or body was refused.", 408: "The query's time limit was hit.",
                           503: "The journal could not commit (e.g. the disk is full); nothing changed."})
@@ -65,22 +68,20 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4) -> FastAPI:
     """The service for `kb`, authenticating against `tokens`."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
-    # Asks have one thread of their own: the bridge runs one Prolog call at a time anyway, and
-    # several threads taking turns at its lock and the GIL cost more than they overlap (bench.http).
-    asker = ThreadPoolExecutor(max_workers=1, thread_name_prefix="tracekb-ask")
+    # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
+    # time anyway, and several threads taking turns at its lock and the GIL cost more than they
+    # overlap (bench.http).
+    asker = Asker(kb)
     metrics = Metrics()
-
-    async def run_on(pool: ThreadPoolExecutor, fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
-        loop = asyncio.get_running_loop()
-        metrics.engine_queue.inc()
-        try:
-            return await loop.run_in_executor(pool, partial(fn, *args, **kwargs))
-        finally:
-            metrics.engine_queue.dec()
 
     async def run(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         """Runs an engine call on the engine threads (tells share their group commits there)."""
-        return await run_on(engine, fn, *args, **kwargs)
+        loop = asyncio.get_running_loop()
+        metrics.engine_queue.inc()
+        try:
+            return await loop.run_in_executor(engine, partial(fn, *args, **kwargs))
+        finally:
+            metrics.engine_queue.dec()
 
     async def principal(request: Request) -> Principal:
         header = request.headers.get("authorization", "")
@@ -93,15 +94,24 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             raise APIError(401, "authentication_error", "missing or unknown bearer token")
         return found
 
+    async def authorize(request: Request, roles: tuple[str, ...]) -> Principal:
+        who = await principal(request)
+        if who.role not in roles:
+            await run(kb.record, "permission_denied", who.name, f"{request.method} {request.url.path}", role=who.role)
+            raise APIError(403, "permission_error", f"role {who.role!r} may not {request.method} {request.url.path}")
+        return who
+
     def allowed(*roles: str) -> Callable[[Request], Awaitable[Principal]]:
         async def check(request: Request) -> Principal:
-            who = await principal(request)
-            if who.role not in roles:
-                await run(kb.record, "permission_denied", who.name, f"{request.method} {request.url.path}", role=who.role)
-                raise APIError(403, "permission_error", f"role {who.role!r} may not {request.method} {request.url.path}")
-            return who
+            return await authorize(request, roles)
 
         return check
+
+    async def body_of(request: Request, model: type[B]) -> B:
+        try:
+            return model.model_validate_json(await request.body())
+        except ValidationError as exc:
+            raise RequestValidationError(exc.errors()) from None
 
     app = FastAPI(
         title="TraceKB",
@@ -150,18 +160,32 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def health() -> dict[str, str]:
         return {"status": "ok"}
 
-    @app.post("/tell", response_model=TellReply, responses=ERRORS)
-    async def tell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> JSONResponse:
+    # TELL, UNTELL and ASK authorize the caller, then read their body: resolving FastAPI
+    # dependencies and body parameters took a third of an ask's event-loop time (bench.http,
+    # py-spy).  The other endpoints use `allowed` dependencies, which FastAPI also runs first.
+
+    @app.post("/tell", response_model=TellReply, responses=ERRORS, openapi_extra=request_body(TellRequest))
+    async def tell(request: Request) -> JSONResponse:
+        who = await authorize(request, WRITERS)
+        body = await body_of(request, TellRequest)
         return JSONResponse(await run(kb.tell, body.query, reason=body.reason, actor=who.name, role=who.role))
 
-    @app.post("/untell", response_model=TellReply, responses=ERRORS)
-    async def untell(body: TellRequest, who: Principal = Depends(allowed(*WRITERS))) -> JSONResponse:
+    @app.post("/untell", response_model=TellReply, responses=ERRORS, openapi_extra=request_body(TellRequest))
+    async def untell(request: Request) -> JSONResponse:
+        who = await authorize(request, WRITERS)
+        body = await body_of(request, TellRequest)
         return JSONResponse(await run(kb.untell, body.query, reason=body.reason, actor=who.name, role=who.role))
 
-    @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS)
-    async def ask(body: AskRequest, who: Principal = Depends(allowed(*READERS))) -> JSONResponse:
-        return JSONResponse(await run_on(asker, kb.ask, body.query, limit=body.limit, as_of=body.as_of,
-                                         explain=body.explain))
+    @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS,
+              openapi_extra=request_body(AskRequest))
+    async def ask(request: Request) -> JSONResponse:
+        await authorize(request, READERS)
+        body = await body_of(request, AskRequest)
+        metrics.engine_queue.inc()
+        try:
+            return JSONResponse(await asker.ask(Ask(body.query, body.limit, body.as_of, body.explain)))
+        finally:
+            metrics.engine_queue.dec()
 
     @app.post("/tokens", response_model=TokenReply, responses=ERRORS)
     async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:
@@ -183,7 +207,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     @app.on_event("shutdown")
     async def stop_engine() -> None:
-        asker.shutdown(wait=True)
+        asker.close()
         engine.shutdown(wait=True)
 
     return app

@@ -181,3 +181,10 @@ def error_responses(extra: dict[int, str]) -> dict[int | str, dict[str, Any]]:
     common = {401: "Missing or unknown token.", 403: "The token's role may not do this.",
               413: "The body is larger than the configured limit.", **extra}
     return {status: {"model": ErrorReply, "description": text} for status, text in sorted(common.items())}
+
+
+def request_body(model: type[BaseModel]) -> dict[str, Any]:
+    """OpenAPI `openapi_extra` documenting `model` as the JSON body of an endpoint that reads
+    and validates its body itself, after authorizing the caller."""
+    schema = model.model_json_schema()
+    return {"requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}}

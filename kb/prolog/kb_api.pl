@@ -28,6 +28,9 @@ Requests:
 
   - ask(Limit, AsOf, Now, Explain, TimeLimit): kb_call of the payload;
     AsOf is `none` or a transaction time.
+  - ask_each(Asks): a list of ask/5 requests, the payload the list of
+    their query texts as Prolog strings; replies the JSON array of their
+    replies, errors in their places.
   - tell(Op, Tx, TimeLimit): Op is `project` or `unproject`; replies
     the bindings and the concrete changes (term text) for the journal.
   - load(Tx, Digest): payload is a list of `t(S,P,O)`, `prefix(P,NS)`,
@@ -56,6 +59,18 @@ request_reply(RequestText, Payload, Reply) :-
     handle(Request, Payload, Reply0),
     (   string(Reply0) -> Reply = Reply0 ; json_string(Reply0, Reply) ).
 
+%  each_answer(+Ask, +Query, -Reply): one ask of a batch, its error in its
+%  place; each has its own time limit.
+
+each_answer(Ask, Query, Reply) :-
+    (   catch(handle(Ask, Query, Reply),
+              E,
+              ( error_reply(E, Dict),
+                json_string(Dict, Reply) ))
+    ->  true
+    ;   Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}"
+    ).
+
 %  An answer is written as JSON under the query's time limit: a huge one
 %  is stopped like the query that computed it.  Other replies are dicts,
 %  written afterwards.
@@ -65,6 +80,12 @@ handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
     call_with_deadline(TimeLimit,
                        memoised(( ask(Query, Bindings, Limit, AsOf, Now, Explain, Answer),
                                   json_string(Answer, Reply) ))).
+handle(ask_each(Asks), Texts, Reply) :-
+    term_string(Queries, Texts),
+    must_be(list(string), Queries),
+    maplist(each_answer, Asks, Queries, Answers),
+    atomic_list_concat(Answers, ',', Joined),
+    atomics_to_string(['[', Joined, ']'], Reply).
 handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).

@@ -1,0 +1,107 @@
+"""Several asks in one crossing of the bridge: `KnowledgeBase.ask_each` and the service's ask
+thread, which batches the asks waiting for it."""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from collections.abc import Iterator
+
+import pytest
+
+from kb import Ask, KnowledgeBase, QueryError
+from service.asker import Asker
+
+ASKS = [
+    Ask("triple(s1, p, X)"),
+    Ask("triple(s1, p, o1)", explain=True),
+    Ask("triple(nobody, p, X)"),
+    Ask("foo("),                                   # syntax error, in its place
+    Ask("triple(s2, p, X)", limit=-1),             # refused in Python, in its place
+    Ask("triple(s2, p, X)", limit=0),
+    Ask('X = "quote \\" and \\\\ backslash"'),
+    Ask("nosuch(X)"),
+    Ask("triple(s3, p, X)", as_of=0),
+]
+
+
+@pytest.fixture(scope="module")
+def kb() -> Iterator[KnowledgeBase]:
+    with KnowledgeBase(time_limit=0.5) as base:
+        base.tell("[" + ", ".join(f"triple(s{i}, p, o{i})" for i in range(10)) + "]")
+        yield base
+
+
+def one_by_one(kb: KnowledgeBase, ask: Ask) -> dict | tuple[str, str]:
+    try:
+        return normal(kb.ask(ask.query, ask.limit, ask.as_of, ask.explain))
+    except QueryError as error:
+        return error.type, error.message
+
+
+def normal(result: dict | QueryError) -> dict | tuple[str, str]:
+    if isinstance(result, QueryError):
+        return result.type, result.message
+    if "explanation" in result:  # belief times differ by nothing but are floats: compare the shape
+        result = {**result, "explanation": result["explanation"]["truth"]}
+    return result
+
+
+def test_ask_each_answers_as_ask_does_in_order(kb: KnowledgeBase) -> None:
+    expected = [one_by_one(kb, ask) for ask in ASKS]
+    assert [normal(r) for r in kb.ask_each(ASKS)] == expected
+    assert expected[3][0] == "syntax_error" and expected[4][0] == "type_error"
+    assert expected[7][0] == "existence_error"
+    assert kb.ask_each([]) == []
+
+
+def test_ask_each_gives_each_ask_its_own_time_limit(kb: KnowledgeBase) -> None:
+    start = time.monotonic()
+    results = kb.ask_each([Ask("between(1, inf, X), X < 0"), Ask("triple(s4, p, X)"),
+                           Ask("between(1, inf, X), X < 0")])
+    assert time.monotonic() - start < 5
+    assert [r.type if isinstance(r, QueryError) else r["truth"] for r in results] == \
+        ["time_limit_exceeded", "true", "time_limit_exceeded"]
+
+
+def test_the_ask_thread_batches_concurrent_asks_and_answers_each(kb: KnowledgeBase,
+                                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    expected = [one_by_one(kb, ask) for ask in ASKS] * 20
+    batches: list[int] = []
+    real = kb.ask_each
+
+    def slow_ask_each(asks: list[Ask]) -> list:
+        batches.append(len(asks))
+        time.sleep(0.02)  # the bridge is busy: the asks sent meanwhile queue behind it
+        return real(asks)
+
+    monkeypatch.setattr(kb, "ask_each", slow_ask_each)
+    asker = Asker(kb)
+
+    async def all_at_once() -> list:
+        return await asyncio.gather(*(asker.ask(ask) for ask in ASKS * 20), return_exceptions=True)
+
+    try:
+        results = asyncio.run(all_at_once())
+    finally:
+        asker.close()
+    assert [normal(r) for r in results] == expected
+    assert sum(batches) == len(expected)
+    assert max(batches) > 1, batches
+
+
+def test_a_failing_batch_fails_each_of_its_asks(kb: KnowledgeBase, monkeypatch: pytest.MonkeyPatch) -> None:
+    def closed(asks: list[Ask]) -> list:
+        raise QueryError("permission_error", "the knowledge base is closed")
+
+    monkeypatch.setattr(kb, "ask_each", closed)
+    asker = Asker(kb)
+
+    async def ask_twice() -> list:
+        return await asyncio.gather(asker.ask(Ask("true")), asker.ask(Ask("fail")), return_exceptions=True)
+
+    try:
+        results = asyncio.run(ask_twice())
+    finally:
+        asker.close()
+    assert [r.type for r in results] == ["permission_error", "permission_error"]
