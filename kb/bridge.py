@@ -96,10 +96,9 @@ class _Runtime:
             lib.PL_put_chars(t + 1, self.put_flags, len(data), data)
             reply = None
             if lib.PL_call_predicate(None, self.call_flags, self.predicate, t):
-                size = ctypes.c_size_t()
-                out = ctypes.c_char_p()
-                if lib.PL_get_nchars(t + 2, ctypes.byref(size), ctypes.byref(out), self.get_flags):
-                    reply = ctypes.string_at(out, size.value).decode("utf-8")
+                size, out = self.local.size, self.local.out
+                if lib.PL_get_nchars(t + 2, size.ref, out.ref, self.get_flags):
+                    reply = ctypes.string_at(out.value, size.value.value).decode("utf-8")
             lib.PL_discard_foreign_frame(fid)
             lib.PL_release_string_buffers_from_mark(mark)
         if reply is None:
@@ -112,11 +111,22 @@ class _Runtime:
             if self.lib.PL_thread_attach_engine(None) < 0:
                 raise RuntimeError("SWI-Prolog could not attach an engine to this thread")
             self.local.engine = _ThreadEngine(self.lib)
+        # The reply's size and address, reused by every call of this thread.
+        self.local.size = _Out(ctypes.c_size_t())
+        self.local.out = _Out(ctypes.c_char_p())
         self.local.ready = True
         self.call(f"configure({int(self.stack_limit)})", "")
 
     def _shutdown(self) -> None:
         self.call("shutdown", "")
+
+
+class _Out:
+    """A C output argument and a reference to pass it by."""
+
+    def __init__(self, value: ctypes.c_size_t | ctypes.c_char_p) -> None:
+        self.value = value
+        self.ref = ctypes.byref(value)
 
 
 class _ThreadEngine:

@@ -218,7 +218,7 @@ class KnowledgeBase:
     ) -> dict[str, Any]:
         """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`."""
         self._check_open()
-        request = self._ask_request(Ask(query, limit, as_of, explain))
+        request = self._ask_request(query, limit, as_of, explain)
         return self._reply(self._bridge.request(request, query))
 
     def ask_each(self, asks: Sequence[Ask]) -> list[dict[str, Any] | QueryError]:
@@ -230,7 +230,7 @@ class KnowledgeBase:
         queries: list[str] = []
         for ask in asks:
             try:
-                requests.append(self._ask_request(ask))
+                requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain))
             except QueryError as error:
                 results.append(error)
             else:
@@ -245,19 +245,18 @@ class KnowledgeBase:
                 results[i] = QueryError(error["type"], error["message"]) if error else reply
         return results
 
-    def _ask_request(self, ask: Ask) -> str:
-        """The bridge request for `ask`, its arguments checked."""
-        self._check_query(ask.query)
-        limit = ask.limit
+    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: bool) -> str:
+        """The bridge request for an ask, its arguments checked."""
+        self._check_query(query)
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
-        if ask.as_of is None:
+        if as_of is None:
             view, now = "none", time.time()
         else:
-            now = parse_time(ask.as_of)
+            now = parse_time(as_of)
             view = prolog_text.number(now)
         return (f"ask({limit}, {view}, {prolog_text.number(now)}, "
-                f"{'true' if ask.explain else 'false'}, {prolog_text.number(self.time_limit)})")
+                f"{'true' if explain else 'false'}, {prolog_text.number(self.time_limit)})")
 
     def load_ontology(self, path: str | os.PathLike[str], actor: str = "local",
                       _importing: frozenset[Path] = frozenset()) -> dict[str, Any]:

@@ -11,15 +11,16 @@
 call_with_time_limit/2 of library(time) costs about 11 µs per call on this
 machine, a quarter of a whole simple query, because every call wakes the
 alarm scheduler thread.  Requests here run under a deadline that one
-watchdog thread checks every 10 ms instead: a request only records its
-deadline, and the watchdog signals the engine whose request overran.  The
-signal carries the request's number, so a late signal never hits the next
-request.  Limits are thus enforced to within about 10 ms.
+watchdog thread checks every 10 ms instead: a request only sets its
+engine's deadline flag (a global flag, which the watchdog can read), and
+the watchdog signals an engine whose deadline has passed.  The signalled
+engine checks its own current deadline, so a late signal never hits the
+next request.  Limits are thus enforced to within about 10 ms.
 */
 
 :- meta_predicate call_with_deadline(+, 0).
 
-:- dynamic deadline/3.                % Thread, RequestId, Deadline
+:- dynamic engine_/2.                 % Thread, DeadlineFlag
 
 %! call_with_deadline(+Seconds, :Goal) is semidet.
 %
@@ -30,16 +31,33 @@ call_with_deadline(Seconds, Goal) :-
     must_be(number, Seconds),
     (   Seconds > 0 -> true ; domain_error(positive_time_limit, Seconds) ),
     ensure_watchdog,
-    thread_self(Me),
-    flag(kb_request_id, Id, Id + 1),
+    deadline_flag(Flag),
+    (   nb_current(kb_deadline, Outer) -> true ; Outer = 0 ),
     get_time(Now),
     Deadline is Now + Seconds,
     setup_call_cleanup(
-        ( nb_setval(kb_request_id, Id),
-          assertz(deadline(Me, Id, Deadline)) ),
+        set_deadline(Flag, Deadline),
         once(Goal),
-        ( retractall(deadline(Me, Id, _)),
-          nb_setval(kb_request_id, none) )).
+        set_deadline(Flag, Outer)).
+
+%  The deadline lives twice: in the engine's global variable, which its
+%  signal handler reads, and in its flag, which the watchdog reads.  0 is
+%  none.
+
+set_deadline(Flag, Deadline) :-
+    nb_setval(kb_deadline, Deadline),
+    flag(Flag, _, Deadline).
+
+deadline_flag(Flag) :-
+    nb_current(kb_deadline_flag, Flag),
+    !.
+deadline_flag(Flag) :-
+    thread_self(Me),
+    thread_property(Me, id(Id)),
+    atom_concat(kb_deadline_, Id, Flag),
+    flag(Flag, _, 0),
+    assertz(engine_(Me, Flag)),
+    nb_setval(kb_deadline_flag, Flag).
 
 ensure_watchdog :-
     catch(thread_property(kb_watchdog, status(running)), _, fail),
@@ -68,14 +86,31 @@ watch_loop :-
     repeat,
     sleep(0.01),
     get_time(Now),
-    forall(( deadline(Thread, Id, Deadline), Now > Deadline ),
-           catch(thread_signal(Thread, kb_limits:expire(Id)), _, true)),
+    forall(( engine_(Thread, Flag),
+             flag(Flag, Deadline, Deadline),
+             Deadline > 0,
+             Now > Deadline ),
+           signal_engine(Thread)),
     fail.
+
+signal_engine(Thread) :-
+    catch(thread_signal(Thread, kb_limits:expire), _, forget_engine(Thread)).
+
+%  An engine whose thread has ended is forgotten.
+
+forget_engine(Thread) :-
+    (   catch(thread_property(Thread, status(running)), _, fail)
+    ->  true
+    ;   retractall(engine_(Thread, _))
+    ).
 
 %  Runs in the signalled engine.
 
-expire(Id) :-
-    (   nb_current(kb_request_id, Id)
+expire :-
+    (   nb_current(kb_deadline, Deadline),
+        Deadline > 0,
+        get_time(Now),
+        Now > Deadline
     ->  throw(time_limit_exceeded)
     ;   true
     ).
