@@ -161,8 +161,9 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         return {"status": "ok"}
 
     # TELL, UNTELL and ASK authorize the caller, then read their body: resolving FastAPI
-    # dependencies and body parameters took a third of an ask's event-loop time (bench.http,
-    # py-spy).  The other endpoints use `allowed` dependencies, which FastAPI also runs first.
+    # dependencies and body parameters took a third of the time an ask spent in the app
+    # (bench.http, py-spy).  The other endpoints use `allowed` dependencies, which FastAPI also
+    # runs first.
 
     @app.post("/tell", response_model=TellReply, responses=ERRORS, openapi_extra=request_body(TellRequest))
     async def tell(request: Request) -> JSONResponse:
