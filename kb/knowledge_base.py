@@ -225,25 +225,17 @@ class KnowledgeBase:
         """Each ask as `ask` answers it, in one crossing of the bridge; a refused ask has its
         `QueryError` in its place.  Each has its own time limit."""
         self._check_open()
-        results: list[dict[str, Any] | QueryError] = []
-        requests: list[str] = []
-        queries: list[str] = []
+        requests: list[str | QueryError] = []
         for ask in asks:
             try:
                 requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain))
             except QueryError as error:
-                results.append(error)
-            else:
-                queries.append(ask.query)
-                results.append({})
-        texts = "[" + ", ".join(map(prolog_text.string, queries)) + "]"
-        replies = iter(self._bridge.request(f"ask_each([{', '.join(requests)}])", texts) if requests else ())
-        for i, result in enumerate(results):
-            if not isinstance(result, QueryError):
-                reply = next(replies)
-                error = reply.get("error")
-                results[i] = QueryError(error["type"], error["message"]) if error else reply
-        return results
+                requests.append(error)
+        sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
+        texts = "[" + ", ".join(prolog_text.string(query) for _, query in sent) + "]"
+        header = "ask_each([" + ", ".join(request for request, _ in sent) + "])"
+        replies = iter(self._bridge.request(header, texts) if sent else ())
+        return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
     def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: bool) -> str:
         """The bridge request for an ask, its arguments checked."""
@@ -791,6 +783,14 @@ class KnowledgeBase:
         with _open_lock:
             if _open_instance is self:
                 _open_instance = None
+
+
+def _answer(reply: dict[str, Any]) -> dict[str, Any] | QueryError:
+    """A reply of `ask_each`: the answer, or its error as a `QueryError`."""
+    try:
+        return KnowledgeBase._reply(reply)
+    except QueryError as error:
+        return error
 
 
 def _ends_belief(changes: str) -> bool:

@@ -74,14 +74,18 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     asker = Asker(kb)
     metrics = Metrics()
 
+    async def queued(call: Awaitable[T]) -> T:
+        """Awaits an engine call, counted in the engine queue depth meanwhile."""
+        metrics.engine_queue.inc()
+        try:
+            return await call
+        finally:
+            metrics.engine_queue.dec()
+
     async def run(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         """Runs an engine call on the engine threads (tells share their group commits there)."""
         loop = asyncio.get_running_loop()
-        metrics.engine_queue.inc()
-        try:
-            return await loop.run_in_executor(engine, partial(fn, *args, **kwargs))
-        finally:
-            metrics.engine_queue.dec()
+        return await queued(loop.run_in_executor(engine, partial(fn, *args, **kwargs)))
 
     async def principal(request: Request) -> Principal:
         header = request.headers.get("authorization", "")
@@ -182,11 +186,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def ask(request: Request) -> JSONResponse:
         await authorize(request, READERS)
         body = await body_of(request, AskRequest)
-        metrics.engine_queue.inc()
-        try:
-            return JSONResponse(await asker.ask(Ask(body.query, body.limit, body.as_of, body.explain)))
-        finally:
-            metrics.engine_queue.dec()
+        return JSONResponse(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
 
     @app.post("/tokens", response_model=TokenReply, responses=ERRORS)
     async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:

@@ -46,16 +46,20 @@ Requests:
 %! tracekb_request(+Request:string, +Payload:string, -Reply:string) is det.
 
 tracekb_request(RequestText, Payload, Reply) :-
-    catch(request_reply(RequestText, Payload, Reply),
-          E,
-          ( error_reply(E, Dict),
-            json_string(Dict, Reply) )),
-    !.
-tracekb_request(_, _, Reply) :-
-    Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}".
+    replying(( term_string(Request, RequestText),
+               handled(Request, Payload, Reply) ),
+             Reply).
 
-request_reply(RequestText, Payload, Reply) :-
-    term_string(Request, RequestText),
+%  replying(:Goal, -Reply): Goal binds Reply, the JSON text of a reply;
+%  an error it throws becomes the error reply, a failure a system_error.
+
+replying(Goal, Reply) :-
+    (   catch(Goal, E, ( error_reply(E, Dict), json_string(Dict, Reply) ))
+    ->  true
+    ;   Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}"
+    ).
+
+handled(Request, Payload, Reply) :-
     handle(Request, Payload, Reply0),
     (   string(Reply0) -> Reply = Reply0 ; json_string(Reply0, Reply) ).
 
@@ -63,13 +67,7 @@ request_reply(RequestText, Payload, Reply) :-
 %  place; each has its own time limit.
 
 each_answer(Ask, Query, Reply) :-
-    (   catch(handle(Ask, Query, Reply),
-              E,
-              ( error_reply(E, Dict),
-                json_string(Dict, Reply) ))
-    ->  true
-    ;   Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}"
-    ).
+    replying(handled(Ask, Query, Reply), Reply).
 
 %  An answer is written as JSON under the query's time limit: a huge one
 %  is stopped like the query that computed it.  Other replies are dicts,

@@ -274,33 +274,34 @@ bounded_truth(B, C, T, S) :-
 %  result is true, false if all are, unknown otherwise.  Goal's
 %  variables stay unbound.
 
-exists_truth(G, C0, T, S) :-
-    fresh(C0, C),
-    State = state(false, []),
-    (   \+ \+ ( eval(G, C, R),
-                note_result(R, State),
-                R = r(true, _, _) )
-    ->  true
-    ;   true
-    ),
-    arg(1, State, T),
-    arg(2, State, S).
+exists_truth(G, C, T, S) :-
+    truth_until(true, G, C, T, S).
 
 %  refuted_truth(+Goal, +Ctx, -Truth, -Support): as exists_truth/4, but
 %  only whether Goal is false matters, so the search stops at the first
 %  result that is not.
 
-refuted_truth(G, C0, T, S) :-
+refuted_truth(G, C, T, S) :-
+    truth_until(not_false, G, C, T, S).
+
+%  truth_until(+Stop, +Goal, +Ctx, -Truth, -Support): Goal's results
+%  noted until one is `true` (Stop `true`) or not `false` (`not_false`).
+
+truth_until(Stop, G, C0, T, S) :-
     fresh(C0, C),
     State = state(false, []),
     (   \+ \+ ( eval(G, C, R),
                 note_result(R, State),
-                R \= r(false, _, _) )
+                stops(Stop, R) )
     ->  true
     ;   true
     ),
     arg(1, State, T),
     arg(2, State, S).
+
+stops(true, r(true, _, _)).
+stops(not_false, r(T, _, _)) :-
+    T \== false.
 
 note_result(r(true, _, S), State) :-
     !,
@@ -1361,22 +1362,25 @@ derived(S, P, O, C, Label, R) :-
     rule_for(P, Label, S, O, Body0, Rule),
     rule_result(Rule, Body0, S, P, O, C, R).
 
-%  derivable(+P, +O, +Ctx): rules or a class definition may conclude
-%  triple(_, P, O); only such atoms are worth remembering.
+%  derivable(+P, ?O, +Ctx): rules or a class definition may conclude
+%  triple(_, P, O), as derived/6 looks for them; only such atoms are worth
+%  remembering, or searching for what their rules miss.
 
-derivable(P, _, _) :-
-    rule_for(P, _, _, _, _),
-    \+ iri(rdf:type, P),
-    !.
 derivable(P, O, C) :-
+    atom(P),
     iri(rdf:type, P),
     atom(O),
+    !,
     (   class_definition(O, _)
     ->  true
     ;   ctx_view(C, View),
         rule_classes(O, View, Classes),
         Classes \== []
     ).
+derivable(P, _, _) :-
+    atom(P),
+    rule_for(P, _, _, _, _),
+    !.
 
 %  rule_classes(+Class, +View, -Classes): the classes at or below Class
 %  that rule heads conclude, so a type question tries only their rules.
@@ -1510,6 +1514,11 @@ nested(Atom, Goal) :-
         fail
     ).
 
+%  deriving: a derivation is open (nested/2).
+
+deriving :-
+    nb_current(kb_deriving, [_|_]).
+
 %! memoised(:Goal) is nondet.
 %
 %  Runs Goal (an ask) remembering, until it ends, the results of the
@@ -1539,7 +1548,7 @@ end_memo :-
 %  evaluated once each and not remembered.
 
 remembered(Atom, C, Generator, R) :-
-    nb_current(kb_deriving, [_|_]),
+    deriving,
     !,
     memo(Atom, C, Generator, R).
 remembered(_, _, R^Goal, R) :-
@@ -1574,8 +1583,8 @@ memo(_, _, R^Goal, R) :-
 
 rule_gaps(S, P, O, C, Gaps) :-
     (   explaining(C),
-        \+ ( nb_current(kb_deriving, Open), Open = [_|_] ),
-        atom(P), ( rule_for(P, _, _, _, _) -> true ; iri(rdf:type, P), atom(O), class_definition(_, _) )
+        \+ deriving,
+        derivable(P, O, C)
     ->  findall(rule(Label, Missing),
                 limit(20, ( derived(S, P, O, C, Label, r(unknown, _, Support)),
                             member(Missing, Support),
