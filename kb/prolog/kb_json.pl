@@ -50,11 +50,10 @@ json_special_characters("\"\\\x1\\x2\\x3\\x4\\x5\\x6\\x7\\x8\\x9\\xa\\xb\\xc\\xd
 
 value_pieces(rows(Rows), Mode, ['['|P0], P, T0, T) :-
     !,
-    items_pieces(Rows, row, Mode, P0, [']'|P], T0, T).
+    rows_pieces(Rows, Mode, P0, [']'|P], T0, T).
 value_pieces(bindings(Pairs), Mode, ['{'|P0], P, T0, T) :-
     !,
-    include(bound_binding, Pairs, Bound),
-    members_pieces(Bound, Mode, P0, ['}'|P], T0, T).
+    bindings_pieces(Pairs, '', Mode, P0, ['}'|P], T0, T).
 value_pieces(json{'@id': IRI}, Mode, ['{"@id":'|P0], P, T0, T) :-
     !,
     text_pieces(IRI, Mode, P0, ['}'|P], T0, T).
@@ -66,7 +65,7 @@ value_pieces(V, Mode, ['{'|P0], P, T0, T) :-
 value_pieces(V, Mode, ['['|P0], P, T0, T) :-
     is_list(V),
     !,
-    items_pieces(V, value, Mode, P0, [']'|P], T0, T).
+    items_pieces(V, Mode, P0, [']'|P], T0, T).
 value_pieces(V, Mode, P0, P, T0, T) :-
     string(V),
     !,
@@ -92,27 +91,55 @@ text_pieces(Text, raw, ['"', Text, '"'|P], P, [Text|T], T).
 text_pieces(Text, escaped, [Escaped|P], P, T, T) :-
     with_output_to(string(Escaped), json:json_write_string(current_output, Text)).
 
-%  Items of an array (Kind `value`) or the solution objects of an answer
-%  (Kind `row`, each a list of bindings).
+%  Items of an array.
 
-items_pieces([], _, _, P, P, T, T).
-items_pieces([V|Vs], Kind, Mode, P0, P, T0, T) :-
-    item_pieces(Kind, V, Mode, P0, P1, T0, T1),
+items_pieces([], _, P, P, T, T).
+items_pieces([V|Vs], Mode, P0, P, T0, T) :-
+    value_pieces(V, Mode, P0, P1, T0, T1),
     (   Vs == []
     ->  P1 = P,
         T1 = T
     ;   P1 = [','|P2],
-        items_pieces(Vs, Kind, Mode, P2, P, T1, T)
+        items_pieces(Vs, Mode, P2, P, T1, T)
     ).
 
-item_pieces(value, V, Mode, P0, P, T0, T) :-
-    value_pieces(V, Mode, P0, P, T0, T).
-item_pieces(row, Pairs, Mode, P0, P, T0, T) :-
-    value_pieces(bindings(Pairs), Mode, P0, P, T0, T).
+%  The solution objects of an answer, each a list of bindings.
 
-%  Members of an object: Key-Value pairs of a dict or Name=Value bindings,
-%  whose values are the query's values (an IRI atom, the common case, has
-%  a clause of its own).
+rows_pieces([], _, P, P, T, T).
+rows_pieces([Row|Rows], Mode, ['{'|P0], P, T0, T) :-
+    bindings_pieces(Row, '', Mode, P0, ['}'|P1], T0, T1),
+    (   Rows == []
+    ->  P1 = P,
+        T1 = T
+    ;   P1 = [','|P2],
+        rows_pieces(Rows, Mode, P2, P, T1, T)
+    ).
+
+%  bindings_pieces(+Bindings, +Separator, +Mode, -Pieces, ?Tail, -Texts, ?TextsTail)
+%
+%  The members of the bound Name=Value bindings, Separator before the
+%  first.  Names are Prolog variable names, which JSON never escapes, so
+%  they are not among the texts to search.  Values are the query's
+%  values; an IRI atom, the common case, is written here.
+
+bindings_pieces([], _, _, P, P, T, T).
+bindings_pieces([Name=V|Bs], Separator, Mode, P0, P, T0, T) :-
+    (   var(V)
+    ->  bindings_pieces(Bs, Separator, Mode, P0, P, T0, T)
+    ;   P0 = [Separator, '"', Name, '":'|P1],
+        binding_value_pieces(V, Mode, P1, P2, T0, T1),
+        bindings_pieces(Bs, ',', Mode, P2, P, T1, T)
+    ).
+
+binding_value_pieces(IRI, Mode, ['{"@id":'|P0], P, T0, T) :-
+    atom(IRI),
+    !,
+    text_pieces(IRI, Mode, P0, ['}'|P], T0, T).
+binding_value_pieces(V, Mode, P0, P, T0, T) :-
+    value_json(V, J),
+    value_pieces(J, Mode, P0, P, T0, T).
+
+%  Members of an object: the Key-Value pairs of a dict.
 
 members_pieces([], _, P, P, T, T).
 members_pieces([M|Ms], Mode, P0, P, T0, T) :-
@@ -127,15 +154,3 @@ members_pieces([M|Ms], Mode, P0, P, T0, T) :-
 member_pieces(Key-V, Mode, P0, P, T0, T) :-
     text_pieces(Key, Mode, P0, [':'|P1], T0, T1),
     value_pieces(V, Mode, P1, P, T1, T).
-member_pieces(Name=IRI, Mode, P0, P, T0, T) :-
-    atom(IRI),
-    !,
-    text_pieces(Name, Mode, P0, [':{"@id":'|P1], T0, T1),
-    text_pieces(IRI, Mode, P1, ['}'|P], T1, T).
-member_pieces(Name=V, Mode, P0, P, T0, T) :-
-    value_json(V, J),
-    text_pieces(Name, Mode, P0, [':'|P1], T0, T1),
-    value_pieces(J, Mode, P1, P, T1, T).
-
-bound_binding(_=V) :-
-    nonvar(V).
