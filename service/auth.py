@@ -1,6 +1,8 @@
 """Bearer tokens and roles.
 
-Tokens are random (`secrets.token_urlsafe(32)`) and only their SHA-256 is kept,
+Tokens are random (`tkb_` and `secrets.token_urlsafe(32)`; the prefix keeps a
+token from starting with `-`, which a command line would take for an option,
+and lets secret scanners spot one).  Only their SHA-256 is kept,
 in `<data>/tokens.json` (mode 0600) or in memory.  Authentication compares the
 presented token's digest with every stored digest in constant time, so the
 time taken does not depend on which token matched.
@@ -19,6 +21,7 @@ from pathlib import Path
 from kb.files import write_durably
 
 ROLES = ("controller", "auditor", "admin")
+TOKEN_PREFIX = "tkb_"
 
 
 @dataclass(frozen=True)
@@ -66,7 +69,7 @@ class TokenStore:
         """A new random token for name with role; only its digest is kept."""
         if role not in ROLES:
             raise ValueError(f"unknown role {role!r}")
-        token = secrets.token_urlsafe(32)
+        token = TOKEN_PREFIX + secrets.token_urlsafe(32)
         self._add(_TokenRecord(name, role, digest(token)), persist=True)
         return token
 

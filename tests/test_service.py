@@ -143,6 +143,8 @@ def test_generated_admin_token_is_private_and_tokens_are_stored_hashed(tmp_path:
         httpx.post(srv.url + "/ask", json={"query": "true"}, headers={"Authorization": "Bearer wrong"})
     finally:
         err = srv.stop()
+    # Never starting with "-", a token passes as `--token TOKEN` on a command line.
+    assert admin.startswith("tkb_") and created.startswith("tkb_")
     stored = (data / "tokens.json").read_text()
     assert admin not in stored and created not in stored
     assert stat.S_IMODE((data / "tokens.json").stat().st_mode) == 0o600
