@@ -1,6 +1,7 @@
 # Two commands on a fresh machine: `make run` and `make test`.
 # Each installs only what is missing: SWI-Prolog from the distribution, then
-# the virtual environment with the project installed editable.
+# the virtual environment with the project installed editable (which compiles
+# kb/_swipl.c, the C side of the Prolog bridge, with the machine's gcc).
 
 PYTHON ?= python3
 VENV   := .venv
@@ -10,7 +11,7 @@ HOST   ?= 127.0.0.1
 PORT   ?= 8000
 DATA   ?= data
 
-.PHONY: run test bench install swipl wrk chromium clean
+.PHONY: run test bench install swipl cc wrk chromium clean
 
 # $(call apt-install,COMMAND,PACKAGE): installs PACKAGE with apt, without questions, as root
 # or through sudo, when COMMAND is not on the PATH.
@@ -25,7 +26,10 @@ install: $(STAMP)
 swipl:
 	@$(call apt-install,swipl,swi-prolog-nox)
 
-$(STAMP): pyproject.toml | swipl
+cc:
+	@$(call apt-install,gcc,gcc libc6-dev)
+
+$(STAMP): pyproject.toml setup.py kb/_swipl.c | swipl cc
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test,bench,train]'

@@ -1,14 +1,15 @@
-# TraceKB service image: Debian's SWI-Prolog plus the project in a venv.
+# TraceKB service image: Debian's SWI-Prolog plus the project in a venv
+# (gcc compiles kb/_swipl.c, the C side of the Prolog bridge).
 # Build from the repository root:  docker build -f docker/Dockerfile -t tracekb .
 FROM python:3.11-slim-bookworm
 
 RUN apt-get update \
- && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends swi-prolog-nox \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends swi-prolog-nox gcc libc6-dev \
  && rm -rf /var/lib/apt/lists/*
 
 RUN useradd --create-home --uid 10001 tracekb
 WORKDIR /opt/tracekb
-COPY pyproject.toml README.md ./
+COPY pyproject.toml setup.py README.md ./
 COPY kb ./kb
 COPY service ./service
 COPY client ./client
