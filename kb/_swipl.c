@@ -52,11 +52,16 @@ request(PyObject *module, PyObject *args)
     called = PL_call_predicate(NULL, PL_Q_NODEBUG|PL_Q_CATCH_EXCEPTION,
                                request_predicate, t);
     Py_END_ALLOW_THREADS
+    /* The reply's UTF-8 in a string buffer released right after it is
+       copied.  BUF_MALLOC with PL_free() looked equal, but with it the
+       resident memory per stored fact went from 397 to 600 bytes
+       (bench.core's memory child, 300k facts), probably because the
+       freed replies fragmented the heap the clauses are allocated in. */
+    PL_STRINGS_MARK();
     if ( called &&
-         PL_get_nchars(t+2, &len, &text, CVT_STRING|REP_UTF8|BUF_MALLOC) )
-    {   reply = PyUnicode_DecodeUTF8(text, (Py_ssize_t)len, NULL);
-        PL_free(text);
-    }
+         PL_get_nchars(t+2, &len, &text, CVT_STRING|REP_UTF8|BUF_STACK) )
+        reply = PyUnicode_DecodeUTF8(text, (Py_ssize_t)len, NULL);
+    PL_STRINGS_RELEASE();
     PL_discard_foreign_frame(frame);
     if ( reply == NULL && !PyErr_Occurred() )
         Py_RETURN_NONE;
