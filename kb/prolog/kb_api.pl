@@ -270,10 +270,9 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     ;   Truth = false
     ),
     pairs_keys_values(Solutions, ValueLists, Supports),
-    exclude(==([]), ValueLists, Shown),
     (   Limit =:= 0 -> SolutionsJSON = []
-    ;   Solutions \== [], Shown == [] -> SolutionsJSON = [_{}]
-    ;   SolutionsJSON = rows(Shown)
+    ;   ValueLists = [[]|_] -> SolutionsJSON = [_{}]   % the query names no variable
+    ;   SolutionsJSON = rows(ValueLists)
     ),
     atom_string(Truth, TruthText),
     Reply0 = _{truth: TruthText, solutions: SolutionsJSON},

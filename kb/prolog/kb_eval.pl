@@ -1566,9 +1566,9 @@ memo(Item, C, Template^Goal, R) :-
     term_hash(Key, Hash),
     (   memo_(Hash, Key, Results)
     ->  true
-    ;   flag(kb_cut_derivations, Cuts, Cuts),
+    ;   get_flag(kb_cut_derivations, Cuts),
         findall(Template, Goal, Results),
-        (   flag(kb_cut_derivations, Cuts, Cuts)
+        (   get_flag(kb_cut_derivations, Cuts)
         ->  assertz(memo_(Hash, Key, Results))
         ;   true
         )

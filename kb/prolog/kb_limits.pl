@@ -46,7 +46,7 @@ call_with_deadline(Seconds, Goal) :-
 
 set_deadline(Flag, Deadline) :-
     nb_setval(kb_deadline, Deadline),
-    flag(Flag, _, Deadline).
+    set_flag(Flag, Deadline).
 
 deadline_flag(Flag) :-
     nb_current(kb_deadline_flag, Flag),
@@ -55,7 +55,7 @@ deadline_flag(Flag) :-
     thread_self(Me),
     thread_property(Me, id(Id)),
     atom_concat(kb_deadline_, Id, Flag),
-    flag(Flag, _, 0),
+    set_flag(Flag, 0),
     assertz(engine_(Me, Flag)),
     nb_setval(kb_deadline_flag, Flag).
 
@@ -87,7 +87,7 @@ watch_loop :-
     sleep(0.01),
     get_time(Now),
     forall(( engine_(Thread, Flag),
-             flag(Flag, Deadline, Deadline),
+             get_flag(Flag, Deadline),
              Deadline > 0,
              Now > Deadline ),
            signal_engine(Thread)),

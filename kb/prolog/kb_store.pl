@@ -288,7 +288,7 @@ undo_change(_, defined(IRI, Arity)) :-
 %  what it computed for the view `now` can be cached.
 
 terminology_generation(G) :-
-    flag(kb_terminology, G, G).
+    get_flag(kb_terminology, G).
 
 note_terminology(P, O) :-
     (   terminology_triple(P, O)
