@@ -11,6 +11,7 @@ until the commit is done; a commit that fails reverts the batch in Prolog.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
@@ -243,12 +244,9 @@ class KnowledgeBase:
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
         if as_of is None:
-            view, now = "none", time.time()
-        else:
-            now = parse_time(as_of)
-            view = prolog_text.number(now)
-        return (f"ask({limit}, {view}, {prolog_text.number(now)}, "
-                f"{'true' if explain else 'false'}, {prolog_text.number(self.time_limit)})")
+            return _ask_header(limit, "none", "now", explain, self.time_limit)
+        moment = prolog_text.number(parse_time(as_of))
+        return _ask_header(limit, moment, moment, explain, self.time_limit)
 
     def load_ontology(self, path: str | os.PathLike[str], actor: str = "local",
                       _importing: frozenset[Path] = frozenset()) -> dict[str, Any]:
@@ -783,6 +781,14 @@ class KnowledgeBase:
         with _open_lock:
             if _open_instance is self:
                 _open_instance = None
+
+
+@functools.lru_cache(maxsize=64)
+def _ask_header(limit: int, view: str, now: str, explain: bool, time_limit: float) -> str:
+    """The bridge request of an ask; `now` is a time or `now`, the clock's time in Prolog.
+    The same text for every ask with the same arguments, so Prolog reads it once."""
+    return (f"ask({limit}, {view}, {now}, {'true' if explain else 'false'}, "
+            f"{prolog_text.number(time_limit)})")
 
 
 def _answer(reply: dict[str, Any]) -> dict[str, Any] | QueryError:

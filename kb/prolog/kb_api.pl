@@ -27,7 +27,8 @@ type is the kind of the Prolog error term (HTTP_API.md).
 Requests:
 
   - ask(Limit, AsOf, Now, Explain, TimeLimit): kb_call of the payload;
-    AsOf is `none` or a transaction time.
+    AsOf is `none` or a transaction time, Now a time or `now` (the
+    clock's time when the ask starts).
   - ask_each(Asks): a list of ask/5 requests, the payload the list of
     their query texts as Prolog strings; replies the JSON array of their
     replies, errors in their places.
@@ -46,9 +47,26 @@ Requests:
 %! tracekb_request(+Request:string, +Payload:string, -Reply:string) is det.
 
 tracekb_request(RequestText, Payload, Reply) :-
-    replying(( term_string(Request, RequestText),
+    replying(( request_term(RequestText, Request),
                handled(Request, Payload, Reply) ),
              Reply).
+
+%  request_term(+Text, -Request): the request Text reads as.  Asks
+%  repeat the same request text (it carries no time unless the ask is
+%  as of one), so the last ground request read is kept, per engine.
+
+request_term(Text, Request) :-
+    nb_current(kb_request_text, Text0),
+    Text0 == Text,
+    !,
+    nb_getval(kb_request_term, Request).
+request_term(Text, Request) :-
+    term_string(Request, Text),
+    (   ground(Request)
+    ->  nb_setval(kb_request_text, Text),
+        nb_setval(kb_request_term, Request)
+    ;   true
+    ).
 
 %  replying(:Goal, -Reply): Goal binds Reply, the JSON text of a reply;
 %  an error it throws becomes the error reply, a failure a system_error.
@@ -73,7 +91,8 @@ each_answer(Ask, Query, Reply) :-
 %  is stopped like the query that computed it.  Other replies are dicts,
 %  written afterwards.
 
-handle(ask(Limit, AsOf, Now, Explain, TimeLimit), Text, Reply) :-
+handle(ask(Limit, AsOf, Now0, Explain, TimeLimit), Text, Reply) :-
+    (   Now0 == now -> get_time(Now) ; Now = Now0 ),
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit,
                        memoised(( ask(Query, Bindings, Limit, AsOf, Now, Explain, Answer),
