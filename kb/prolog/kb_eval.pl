@@ -1531,17 +1531,19 @@ deriving :-
 :- meta_predicate memoised(0).
 
 memoised(Goal) :-
-    setup_call_cleanup(start_memo, Goal, end_memo).
+    setup_call_cleanup(nb_setval(kb_memo, on), Goal, end_memo).
 
 :- dynamic memo_/3.                   % Hash, Key, Results
 
-start_memo :-
-    retractall(memo_(_, _, _)),
-    nb_setval(kb_memo, on).
+%  kb_memo is `off` outside an ask, `on` in one, and `used` once the ask
+%  remembered a result: most asks remember none and need no retractall.
 
 end_memo :-
-    nb_setval(kb_memo, off),
-    retractall(memo_(_, _, _)).
+    (   nb_current(kb_memo, used)
+    ->  retractall(memo_(_, _, _))
+    ;   true
+    ),
+    nb_setval(kb_memo, off).
 
 %  remembered(+Atom, +Ctx, +Template^Goal, -Result): the results of Goal,
 %  as Template, for Atom in Ctx.  Atoms asked at the top of a query are
@@ -1559,7 +1561,8 @@ remembered(_, _, R^Goal, R) :-
 %  its results are remembered whatever Result the caller wants.
 
 memo(Item, C, Template^Goal, R) :-
-    nb_current(kb_memo, on),
+    nb_current(kb_memo, State),
+    State \== off,
     !,
     C = ctx(View, _, Scope, Mode, found(Found), _),
     Key = k(Item, View, Scope, Mode, Found),
@@ -1569,7 +1572,8 @@ memo(Item, C, Template^Goal, R) :-
     ;   get_flag(kb_cut_derivations, Cuts),
         findall(Template, Goal, Results),
         (   get_flag(kb_cut_derivations, Cuts)
-        ->  assertz(memo_(Hash, Key, Results))
+        ->  nb_setval(kb_memo, used),
+            assertz(memo_(Hash, Key, Results))
         ;   true
         )
     ),
