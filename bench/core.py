@@ -22,6 +22,10 @@ What is measured
    queried subject is complete); the field names say the size used.  Results
    are materialised (bound values read) for every engine.  Ratios are
    TraceKB p50 / alternative p50 (below 1 means TraceKB is faster).
+   The three engines are loaded side by side and their queries take turns
+   over ``--rounds`` rounds of ``--iterations`` calls each (p50/p99 over all
+   rounds): this machine's speed drifts over minutes, and timed one after
+   the other the engines met different spells of it.
 4. **Durable tell throughput** in a temporary data directory (SQLite journal,
    fsync before acknowledge): single-fact tells/s and facts/s in 100-fact tells.
 5. **Startup** with N journaled facts: a data directory is built with durable
@@ -185,8 +189,8 @@ def percentile(sorted_ns: Sequence[int], q: float) -> float:
     return sorted_ns[rank - 1] / 1000
 
 
-def time_calls(call: Callable[[Any], object], args: Sequence[Any]) -> Latency:
-    """Times `call(arg)` once per arg after a warm-up, with GC paused."""
+def call_samples(call: Callable[[Any], object], args: Sequence[Any]) -> list[int]:
+    """Nanoseconds of `call(arg)` once per arg, after a warm-up, with GC paused."""
     for arg in args[:WARMUP]:
         call(arg)
     samples: list[int] = []
@@ -200,13 +204,38 @@ def time_calls(call: Callable[[Any], object], args: Sequence[Any]) -> Latency:
             samples.append(clock() - start)
     finally:
         gc.enable()
-    samples.sort()
+    return samples
+
+
+def latency(samples: list[int]) -> Latency:
+    samples = sorted(samples)
     return Latency(
         round(percentile(samples, 0.50), 1),
         round(percentile(samples, 0.99), 1),
         round(sum(samples) / len(samples) / 1000, 1),
         len(samples),
     )
+
+
+def time_calls(call: Callable[[Any], object], args: Sequence[Any]) -> Latency:
+    """Times `call(arg)` once per arg after a warm-up, with GC paused."""
+    return latency(call_samples(call, args))
+
+
+Timer = tuple[Callable[[Any], object], Sequence[Any]]
+
+
+def time_in_turns(timers: dict[str, Timer], rounds: int) -> dict[str, Latency]:
+    """Times every (call, args) `rounds` times, each taking its turn in every round.
+
+    This machine's speed drifts by a third over minutes; timed in turns, every
+    engine gets its share of the slow and the fast spells, so their ratios hold.
+    """
+    samples: dict[str, list[int]] = {name: [] for name in timers}
+    for _ in range(rounds):
+        for name, (call, args) in timers.items():
+            samples[name] += call_samples(call, args)
+    return {name: latency(found) for name, found in samples.items()}
 
 
 def rate(count: int, seconds: float) -> float:
@@ -234,36 +263,26 @@ def tell_all(kb: "KnowledgeBase", n: int) -> float:
     return time.perf_counter() - start
 
 
-def bench_tracekb(n: int, work: Workload) -> dict[str, Any]:
-    """Load rate and ask latencies of an in-memory knowledge base."""
-    from kb import KnowledgeBase
-
-    kb = KnowledgeBase()
-    try:
-        seconds = tell_all(kb, n)
-        facts = kb.statistics()["facts"]
-        check(facts == n, f"statistics() reports {facts} facts after telling {n}")
-        ground = [f"triple('{iri('s', s)}','{iri('p', 0)}','{iri('o', o)}')" for s, o in work.ground]
-        pattern = [f"triple('{iri('s', s)}','{iri('p', 0)}',X)" for s in work.subjects]
-        reply = kb.ask(ground[0])
-        check(reply["truth"] == "true" and reply["solutions"] == [{}], f"{ground[0]} -> {reply}")
-        reply = kb.ask(pattern[0])
-        check(len(reply["solutions"]) == OBJECTS_PER_SUBJECT, f"{pattern[0]} -> {reply}")
-        return {
-            "load_seconds": round(seconds, 2),
-            "load_facts_per_s": rate(n, seconds),
-            "ground": asdict(time_calls(kb.ask, ground)),
-            "subject": asdict(time_calls(kb.ask, pattern)),
-        }
-    finally:
-        kb.close()
+def prepare_tracekb(kb: "KnowledgeBase", n: int, work: Workload) -> tuple[dict[str, Any], dict[str, Timer]]:
+    """Tells the n triples to kb; returns the load rate and the two asks to time."""
+    seconds = tell_all(kb, n)
+    facts = kb.statistics()["facts"]
+    check(facts == n, f"statistics() reports {facts} facts after telling {n}")
+    ground = [f"triple('{iri('s', s)}','{iri('p', 0)}','{iri('o', o)}')" for s, o in work.ground]
+    pattern = [f"triple('{iri('s', s)}','{iri('p', 0)}',X)" for s in work.subjects]
+    reply = kb.ask(ground[0])
+    check(reply["truth"] == "true" and reply["solutions"] == [{}], f"{ground[0]} -> {reply}")
+    reply = kb.ask(pattern[0])
+    check(len(reply["solutions"]) == OBJECTS_PER_SUBJECT, f"{pattern[0]} -> {reply}")
+    info = {"load_seconds": round(seconds, 2), "load_facts_per_s": rate(n, seconds)}
+    return info, {"ground": (kb.ask, ground), "subject": (kb.ask, pattern)}
 
 
 # -- pyoxigraph --------------------------------------------------------------
 
 
-def bench_oxigraph(n: int, work: Workload) -> dict[str, Any]:
-    """Load time and the two queries on an in-memory pyoxigraph store."""
+def prepare_oxigraph(n: int, work: Workload) -> tuple[dict[str, Any], dict[str, Timer]]:
+    """Loads an in-memory pyoxigraph store; returns its load time and the queries to time."""
     import pyoxigraph as ox
 
     data = ntriples(n)
@@ -293,24 +312,20 @@ def bench_oxigraph(n: int, work: Workload) -> dict[str, Any]:
     check(quad_ground(ground[0]) and sparql_ask(ask[0]), "pyoxigraph ground pattern is not true")
     check(len(quad_subject(subjects[0])) == len(sparql_select(select[0])) == OBJECTS_PER_SUBJECT,
           "pyoxigraph subject pattern does not have 10 solutions")
-    result = {
-        "triples": n,
-        "load_seconds": round(seconds, 2),
-        "pattern_ground": asdict(time_calls(quad_ground, ground)),
-        "pattern_subject": asdict(time_calls(quad_subject, subjects)),
-        "sparql_ground": asdict(time_calls(sparql_ask, ask)),
-        "sparql_subject": asdict(time_calls(sparql_select, select)),
+    info = {"triples": n, "load_seconds": round(seconds, 2)}
+    return info, {
+        "pattern_ground": (quad_ground, ground),
+        "pattern_subject": (quad_subject, subjects),
+        "sparql_ground": (sparql_ask, ask),
+        "sparql_subject": (sparql_select, select),
     }
-    del store
-    gc.collect()
-    return result
 
 
 # -- rdflib ------------------------------------------------------------------
 
 
-def bench_rdflib(n: int, iterations: int, seed: int) -> dict[str, Any]:
-    """Load time and the two queries on an rdflib Graph of `n` triples."""
+def prepare_rdflib(n: int, iterations: int, seed: int) -> tuple[dict[str, Any], dict[str, Timer]]:
+    """Loads an rdflib Graph of `n` triples; returns its load time and the queries to time."""
     from rdflib import Graph, URIRef, Variable
     from rdflib.plugins.sparql import prepareQuery
 
@@ -354,19 +369,15 @@ def bench_rdflib(n: int, iterations: int, seed: int) -> dict[str, Any]:
     check(len(triples_subject(subjects[0])) == len(prepared_subject(subjects[0]))
           == len(string_subject(select[0])) == OBJECTS_PER_SUBJECT,
           "rdflib subject pattern does not have 10 solutions")
-    result = {
-        "triples": n,
-        "load_seconds": round(seconds, 2),
-        "pattern_ground": asdict(time_calls(triples_ground, ground)),
-        "pattern_subject": asdict(time_calls(triples_subject, subjects)),
-        "sparql_prepared_ground": asdict(time_calls(prepared_ground, ground)),
-        "sparql_prepared_subject": asdict(time_calls(prepared_subject, subjects)),
-        "sparql_string_ground": asdict(time_calls(string_ground, ask)),
-        "sparql_string_subject": asdict(time_calls(string_subject, select)),
+    info = {"triples": n, "load_seconds": round(seconds, 2)}
+    return info, {
+        "pattern_ground": (triples_ground, ground),
+        "pattern_subject": (triples_subject, subjects),
+        "sparql_prepared_ground": (prepared_ground, ground),
+        "sparql_prepared_subject": (prepared_subject, subjects),
+        "sparql_string_ground": (string_ground, ask),
+        "sparql_string_subject": (string_subject, select),
     }
-    del graph
-    gc.collect()
-    return result
 
 
 # -- durability ----------------------------------------------------------------
@@ -599,7 +610,8 @@ def number(value: float) -> str:
 def print_table(r: dict[str, Any]) -> None:
     """The human-readable report."""
     kb, ox, rl = r["tracekb"], r["pyoxigraph"], r["rdflib"]
-    print(f"TraceKB core benchmark: {r['triples']:,} triples, {r['iterations']} iterations per query, "
+    print(f"TraceKB core benchmark: {r['triples']:,} triples, {r['iterations']} iterations per query "
+          f"in each of {r['query_rounds']} rounds, "
           f"python {r['python']}, {r['cpus']} CPUs")
     print(f"\nLoad (in memory, {TELL_CHUNK}-triple tells): {kb['load_facts_per_s']:,.0f} facts/s "
           f"({kb['load_seconds']} s); pyoxigraph bulk_load {ox['load_seconds']} s; "
@@ -641,7 +653,32 @@ def print_table(r: dict[str, Any]) -> None:
         print(f"{t['label']:<56}{number(t['value']):>12}  {t['target']:<12}{'yes' if t['met'] else 'NO'}")
 
 
-def run(n: int, iterations: int, seed: int, tmp: Path, startup_runs: int) -> dict[str, Any]:
+def bench_queries(n: int, work: Workload, iterations: int, seed: int, rounds: int) -> dict[str, Any]:
+    """Loads the three engines side by side and times their queries in turns."""
+    from kb import KnowledgeBase
+
+    kb = KnowledgeBase()
+    try:
+        log(f"TraceKB: loading {n:,} triples in memory")
+        tracekb, tracekb_timers = prepare_tracekb(kb, n, work)
+        log("pyoxigraph: loading")
+        oxigraph, oxigraph_timers = prepare_oxigraph(n, work)
+        rdflib_n = min(n, RDFLIB_MAX_TRIPLES)
+        log(f"rdflib: loading {rdflib_n:,} triples")
+        rdflib, rdflib_timers = prepare_rdflib(rdflib_n, iterations, seed)
+        log(f"timing the queries of all three in turns, {rounds} rounds")
+        timers = {("tracekb", key): timer for key, timer in tracekb_timers.items()}
+        timers |= {("pyoxigraph", key): timer for key, timer in oxigraph_timers.items()}
+        timers |= {("rdflib", key): timer for key, timer in rdflib_timers.items()}
+        for (engine, key), measured in time_in_turns(timers, rounds).items():
+            {"tracekb": tracekb, "pyoxigraph": oxigraph, "rdflib": rdflib}[engine][key] = asdict(measured)
+    finally:
+        kb.close()
+    return {"tracekb": tracekb, "pyoxigraph": oxigraph, "rdflib": rdflib, "rdflib_triples_used": rdflib_n,
+            "query_rounds": rounds}
+
+
+def run(n: int, iterations: int, seed: int, tmp: Path, startup_runs: int, rounds: int) -> dict[str, Any]:
     """Runs every measurement and returns the report."""
     work = Workload.make(n, iterations, seed)
     result: dict[str, Any] = {
@@ -651,14 +688,7 @@ def run(n: int, iterations: int, seed: int, tmp: Path, startup_runs: int) -> dic
         "cpus": os.cpu_count(),
         "layout": "subject s{i} has 10 p0 objects + 10 facts over p1..p99; see module docstring",
     }
-    log(f"TraceKB: loading {n:,} triples in memory and timing asks")
-    result["tracekb"] = bench_tracekb(n, work)
-    log("pyoxigraph")
-    result["pyoxigraph"] = bench_oxigraph(n, work)
-    rdflib_n = min(n, RDFLIB_MAX_TRIPLES)
-    log(f"rdflib ({rdflib_n:,} triples)")
-    result["rdflib"] = bench_rdflib(rdflib_n, iterations, seed)
-    result["rdflib_triples_used"] = rdflib_n
+    result.update(bench_queries(n, work, iterations, seed, rounds))
     result["ratios"] = {
         "pyoxigraph": ratios(result["tracekb"], result["pyoxigraph"], {
             "pattern_ground": "ground", "pattern_subject": "subject",
@@ -685,19 +715,21 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     parser.add_argument("--iterations", type=int, default=2000, help="timed calls per query (default 2000)")
     parser.add_argument("--seed", type=int, default=42)
     parser.add_argument("--startup-runs", type=int, default=3, help="startups from the snapshot (median)")
+    parser.add_argument("--rounds", type=int, default=3,
+                        help="rounds in which every engine's queries take turns (default 3)")
     parser.add_argument("--tmpdir", type=Path, default=Path(tempfile.gettempdir()),
                         help="where temporary data directories go (should be a real disk)")
     args = parser.parse_args(argv)
     if args.triples < TRIPLES_PER_SUBJECT:
         parser.error(f"--triples must be at least {TRIPLES_PER_SUBJECT}")
-    if args.iterations < 1 or args.startup_runs < 1:
-        parser.error("--iterations and --startup-runs must be positive")
+    if args.iterations < 1 or args.startup_runs < 1 or args.rounds < 1:
+        parser.error("--iterations, --startup-runs and --rounds must be positive")
     return args
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     args = parse_args(argv)
-    result = run(args.triples, args.iterations, args.seed, args.tmpdir, args.startup_runs)
+    result = run(args.triples, args.iterations, args.seed, args.tmpdir, args.startup_runs, args.rounds)
     if args.json:
         print(json.dumps(result))
     else:
