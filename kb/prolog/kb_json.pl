@@ -103,17 +103,23 @@ items_pieces([V|Vs], Mode, P0, P, T0, T) :-
         items_pieces(Vs, Mode, P2, P, T1, T)
     ).
 
-%  The solution objects of an answer, each a list of bindings.
+%  The solution objects of an answer, each a list of bindings.  A row
+%  that binds one variable to an IRI, the commonest answer, is written
+%  by one clause: a row costs about 75 ns an inference here.
 
 rows_pieces([], _, P, P, T, T).
+rows_pieces([[Name=IRI]|Rows], raw, ['{"', Name, '":{"@id":"', IRI, '"}}'|P1], P, [IRI|T1], T) :-
+    atom(IRI),
+    !,
+    rows_rest(Rows, raw, P1, P, T1, T).
 rows_pieces([Row|Rows], Mode, ['{'|P0], P, T0, T) :-
     bindings_pieces(Row, '', Mode, P0, ['}'|P1], T0, T1),
-    (   Rows == []
-    ->  P1 = P,
-        T1 = T
-    ;   P1 = [','|P2],
-        rows_pieces(Rows, Mode, P2, P, T1, T)
-    ).
+    rows_rest(Rows, Mode, P1, P, T1, T).
+
+rows_rest([], _, P, P, T, T) :-
+    !.
+rows_rest(Rows, Mode, [','|P0], P, T0, T) :-
+    rows_pieces(Rows, Mode, P0, P, T0, T).
 
 %  bindings_pieces(+Bindings, +Separator, +Mode, -Pieces, ?Tail, -Texts, ?TextsTail)
 %
