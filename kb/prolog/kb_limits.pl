@@ -32,21 +32,17 @@ call_with_deadline(Seconds, Goal) :-
     (   Seconds > 0 -> true ; domain_error(positive_time_limit, Seconds) ),
     ensure_watchdog,
     deadline_flag(Flag),
-    (   nb_current(kb_deadline, Outer) -> true ; Outer = 0 ),
+    get_flag(Flag, Outer),
     get_time(Now),
     Deadline is Now + Seconds,
     setup_call_cleanup(
-        set_deadline(Flag, Deadline),
+        set_flag(Flag, Deadline),
         once(Goal),
-        set_deadline(Flag, Outer)).
+        set_flag(Flag, Outer)).
 
-%  The deadline lives twice: in the engine's global variable, which its
-%  signal handler reads, and in its flag, which the watchdog reads.  0 is
-%  none.
-
-set_deadline(Flag, Deadline) :-
-    nb_setval(kb_deadline, Deadline),
-    set_flag(Flag, Deadline).
+%  An engine's deadline is its flag, a global flag so that the watchdog
+%  can read it; 0 is none.  The engine keeps the flag's name in a global
+%  variable.
 
 deadline_flag(Flag) :-
     nb_current(kb_deadline_flag, Flag),
@@ -107,7 +103,8 @@ forget_engine(Thread) :-
 %  Runs in the signalled engine.
 
 expire :-
-    (   nb_current(kb_deadline, Deadline),
+    (   nb_current(kb_deadline_flag, Flag),
+        get_flag(Flag, Deadline),
         Deadline > 0,
         get_time(Now),
         Now > Deadline
