@@ -243,11 +243,12 @@ collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
 
 %  Most answers have no duplicate solutions; only those that do are
 %  evaluated again with distinct/2, which costs a hash per solution.
+%  sort/4 on the keys drops pairs whose key came before.
 
 distinct_keys(Pairs) :-
-    pairs_keys(Pairs, Keys),
-    sort(Keys, Set),
-    same_length(Keys, Set).
+    sort(1, @<, Pairs, Set),
+    length(Pairs, N),
+    length(Set, N).
 
 true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
     eval(Query, Ctx, R),

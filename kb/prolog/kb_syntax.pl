@@ -26,10 +26,9 @@ strings.  Text is read, never consulted, so no directive can run.
 read_query(Text, Term, Bindings) :-
     must_be(string, Text),
     terminated(Text, Clause),
-    setup_call_cleanup(
-        open_string(Clause, In),
-        read_query_stream(In, Term, Vars),
-        close(In)),
+    open_string(Clause, In),
+    catch(read_query_stream(In, Term, Vars), Error, ( close(In), throw(Error) )),
+    close(In),
     exclude(underscore_binding, Vars, Bindings).
 
 read_query_stream(In, Term, Vars) :-
@@ -52,13 +51,22 @@ read_query_stream(In, Term, Vars) :-
     ;   syntax_error(more_than_one_term)
     ).
 
-%  The full stop is optional, as in KnowRob's query strings.
+%  The full stop is optional, as in KnowRob's query strings.  Most texts
+%  end in neither a stop nor layout, and are told so by their last
+%  character.
 
 terminated(Text, Clause) :-
-    split_string(Text, "", " \t\r\n", [Trimmed]),
-    (   sub_string(Trimmed, _, 1, 0, ".")
-    ->  Clause = Trimmed
-    ;   string_concat(Trimmed, " .", Clause)
+    string_length(Text, Length),
+    (   Length > 0,
+        string_code(Length, Text, Last),
+        Last \== 0'.,
+        \+ code_type(Last, space)
+    ->  string_concat(Text, " .", Clause)
+    ;   split_string(Text, "", " \t\r\n", [Trimmed]),
+        (   sub_string(Trimmed, _, 1, 0, ".")
+        ->  Clause = Trimmed
+        ;   string_concat(Trimmed, " .", Clause)
+        )
     ).
 
 underscore_binding(Name=_) :-
