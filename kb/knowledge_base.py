@@ -758,7 +758,12 @@ class KnowledgeBase:
     def _check_query(self, query: str) -> None:
         if not isinstance(query, str):
             raise QueryError("type_error", "query must be a string")
-        if len(query.encode("utf-8")) > self.max_query_bytes:
+        try:
+            size = len(query.encode("utf-8"))
+        except UnicodeEncodeError as error:
+            raise QueryError("syntax_error", f"query text is not Unicode text: {error.reason} "
+                             f"at character {error.start}") from None
+        if size > self.max_query_bytes:
             raise QueryError("resource_error", f"query text exceeds {self.max_query_bytes} bytes")
         if "\x00" in query:
             # Prolog's C interface ends text at a NUL byte.

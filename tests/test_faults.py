@@ -122,6 +122,7 @@ SYNTAX_ERRORS = [
     pytest.param("triple(a, p, b) :- true. foo", id="clause-then-junk"),
     pytest.param("triple(a, p, b)\x00", id="nul-character"),
     pytest.param("triple(a, p, '\x00')", id="nul-in-quoted-atom"),
+    pytest.param("triple(a, p, '\ud800')", id="lone-surrogate"),
 ]
 
 
