@@ -13,13 +13,20 @@ DATA   ?= data
 
 .PHONY: run test bench install swipl cc wrk chromium clean
 
-# $(call apt-install,COMMAND,PACKAGE): installs PACKAGE with apt, without questions, as root
-# or through sudo, when COMMAND is not on the PATH.
-apt-install = command -v $(1) >/dev/null 2>&1 || { \
+# $(call apt-unless,TEST,PACKAGES): installs PACKAGES with apt, without questions, as root
+# or through sudo, unless the shell command TEST succeeds.
+apt-unless = $(1) >/dev/null 2>&1 || { \
   echo "installing $(2) (apt)"; \
   SUDO=$$( [ "$$(id -u)" = 0 ] || echo sudo ); \
   $$SUDO apt-get update -qq && \
   DEBIAN_FRONTEND=noninteractive $$SUDO apt-get install -y -qq --no-install-recommends $(2); }
+
+# $(call apt-install,COMMAND,PACKAGES): installs PACKAGES when COMMAND is not on the PATH.
+apt-install = $(call apt-unless,command -v $(1),$(2))
+
+# Whether $(PYTHON) has its C headers, which compiling kb/_swipl.c needs.
+HAS_PYTHON_H = $(PYTHON) -c "import os, sys, sysconfig; \
+  sys.exit(not os.path.isfile(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))"
 
 install: $(STAMP)
 
@@ -28,6 +35,7 @@ swipl:
 
 cc:
 	@$(call apt-install,gcc,gcc libc6-dev)
+	@$(call apt-unless,$(HAS_PYTHON_H),python3-dev)
 
 $(STAMP): pyproject.toml setup.py kb/_swipl.c | swipl cc
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
