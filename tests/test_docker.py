@@ -40,3 +40,11 @@ def test_compose_builds_this_dockerfile_and_publishes_on_loopback_only() -> None
     assert re.search(r'-\s*"127\.0\.0\.1:8000:8000"', COMPOSE)
     assert re.search(r"-\s*tracekb-data:/data", COMPOSE)
     assert re.search(r"^\s*context: \.\.$", COMPOSE, re.M)
+
+
+def test_build_context_leaves_out_local_builds() -> None:
+    """The image compiles kb/_swipl.c for itself; a host-built extension or venv copied in
+    could be taken as up to date by the image's install."""
+    ignored = (ROOT / ".dockerignore").read_text().splitlines()
+    assert "**/*.so" in ignored and ".venv" in ignored
+    assert re.search(r"^COPY .*\bsetup\.py\b", DOCKERFILE, re.M)
