@@ -50,7 +50,7 @@ json_special_characters("\"\\\x1\\x2\\x3\\x4\\x5\\x6\\x7\\x8\\x9\\xa\\xb\\xc\\xd
 
 value_pieces(rows(Rows), Mode, ['['|P0], P, T0, T) :-
     !,
-    rows_pieces(Rows, Mode, P0, [']'|P], T0, T).
+    list_pieces(Rows, row, Mode, P0, [']'|P], T0, T).
 value_pieces(bindings(Pairs), Mode, ['{'|P0], P, T0, T) :-
     !,
     bindings_pieces(Pairs, '', Mode, P0, ['}'|P], T0, T).
@@ -61,11 +61,11 @@ value_pieces(V, Mode, ['{'|P0], P, T0, T) :-
     is_dict(V),
     !,
     dict_pairs(V, _, Pairs),
-    members_pieces(Pairs, Mode, P0, ['}'|P], T0, T).
+    list_pieces(Pairs, member, Mode, P0, ['}'|P], T0, T).
 value_pieces(V, Mode, ['['|P0], P, T0, T) :-
     is_list(V),
     !,
-    items_pieces(V, Mode, P0, [']'|P], T0, T).
+    list_pieces(V, item, Mode, P0, [']'|P], T0, T).
 value_pieces(V, Mode, P0, P, T0, T) :-
     string(V),
     !,
@@ -91,35 +91,35 @@ text_pieces(Text, raw, ['"', Text, '"'|P], P, [Text|T], T).
 text_pieces(Text, escaped, [Escaped|P], P, T, T) :-
     with_output_to(string(Escaped), json:json_write_string(current_output, Text)).
 
-%  Items of an array.
+%  list_pieces(+Elements, +Kind, +Mode, -Pieces, ?Tail, -Texts, ?TextsTail)
+%
+%  Elements separated by commas: the items of an array (Kind `item`),
+%  the Key-Value pairs of a dict (`member`) or the solution objects of
+%  an answer, each a list of bindings (`row`).
 
-items_pieces([], _, P, P, T, T).
-items_pieces([V|Vs], Mode, P0, P, T0, T) :-
-    value_pieces(V, Mode, P0, P1, T0, T1),
-    (   Vs == []
+list_pieces([], _, _, P, P, T, T).
+list_pieces([E|Es], Kind, Mode, P0, P, T0, T) :-
+    element_pieces(Kind, E, Mode, P0, P1, T0, T1),
+    (   Es == []
     ->  P1 = P,
         T1 = T
     ;   P1 = [','|P2],
-        items_pieces(Vs, Mode, P2, P, T1, T)
+        list_pieces(Es, Kind, Mode, P2, P, T1, T)
     ).
 
-%  The solution objects of an answer, each a list of bindings.  A row
-%  that binds one variable to an IRI, the commonest answer, is written
-%  by one clause: a row costs about 75 ns an inference here.
+%  A row that binds one variable to an IRI, the commonest answer, is
+%  written by one clause: a row costs about 75 ns an inference here.
 
-rows_pieces([], _, P, P, T, T).
-rows_pieces([[Name=IRI]|Rows], raw, ['{"', Name, '":{"@id":"', IRI, '"}}'|P1], P, [IRI|T1], T) :-
+element_pieces(item, V, Mode, P0, P, T0, T) :-
+    value_pieces(V, Mode, P0, P, T0, T).
+element_pieces(member, Key-V, Mode, P0, P, T0, T) :-
+    text_pieces(Key, Mode, P0, [':'|P1], T0, T1),
+    value_pieces(V, Mode, P1, P, T1, T).
+element_pieces(row, [Name=IRI], raw, ['{"', Name, '":{"@id":"', IRI, '"}}'|P], P, [IRI|T], T) :-
     atom(IRI),
-    !,
-    rows_rest(Rows, raw, P1, P, T1, T).
-rows_pieces([Row|Rows], Mode, ['{'|P0], P, T0, T) :-
-    bindings_pieces(Row, '', Mode, P0, ['}'|P1], T0, T1),
-    rows_rest(Rows, Mode, P1, P, T1, T).
-
-rows_rest([], _, P, P, T, T) :-
     !.
-rows_rest(Rows, Mode, [','|P0], P, T0, T) :-
-    rows_pieces(Rows, Mode, P0, P, T0, T).
+element_pieces(row, Row, Mode, ['{'|P0], P, T0, T) :-
+    bindings_pieces(Row, '', Mode, P0, ['}'|P], T0, T).
 
 %  bindings_pieces(+Bindings, +Separator, +Mode, -Pieces, ?Tail, -Texts, ?TextsTail)
 %
@@ -144,19 +144,3 @@ binding_value_pieces(IRI, Mode, ['{"@id":'|P0], P, T0, T) :-
 binding_value_pieces(V, Mode, P0, P, T0, T) :-
     value_json(V, J),
     value_pieces(J, Mode, P0, P, T0, T).
-
-%  Members of an object: the Key-Value pairs of a dict.
-
-members_pieces([], _, P, P, T, T).
-members_pieces([M|Ms], Mode, P0, P, T0, T) :-
-    member_pieces(M, Mode, P0, P1, T0, T1),
-    (   Ms == []
-    ->  P1 = P,
-        T1 = T
-    ;   P1 = [','|P2],
-        members_pieces(Ms, Mode, P2, P, T1, T)
-    ).
-
-member_pieces(Key-V, Mode, P0, P, T0, T) :-
-    text_pieces(Key, Mode, P0, [':'|P1], T0, T1),
-    value_pieces(V, Mode, P1, P, T1, T).
