@@ -217,11 +217,6 @@ def latency(samples: list[int]) -> Latency:
     )
 
 
-def time_calls(call: Callable[[Any], object], args: Sequence[Any]) -> Latency:
-    """Times `call(arg)` once per arg after a warm-up, with GC paused."""
-    return latency(call_samples(call, args))
-
-
 Timer = tuple[Callable[[Any], object], Sequence[Any]]
 
 
