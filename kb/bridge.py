@@ -6,7 +6,8 @@ so swapping in janus-swi later touches this module only.
 pyswip is used to find and initialise libswipl.  Requests do not go through
 pyswip's query objects (which fail with NestedQueryError when several threads
 use them); they call the single entry point `kb_api:tracekb_request/3`
-through `kb._swipl`, a small C extension (kb/_swipl.c), in one foreign call.
+through `kb._swipl`, a small C extension (kb/_swipl.c), in one foreign call
+that also turns the reply term into Python values (no JSON text in between).
 Through ctypes the same request took ten foreign calls, about 6 µs.  A
 process-wide lock lets one request run at a time.  The calling thread runs it
 on its own Prolog engine, attached the first time the thread calls, so
@@ -18,7 +19,6 @@ per request on this 2-core machine; the lock costs about 1 µs.
 from __future__ import annotations
 
 import atexit
-import json
 import threading
 from pathlib import Path
 from typing import Any
@@ -47,12 +47,12 @@ class _Runtime:
         # so Prolog halts with no thread of ours still running.
         atexit.register(self._shutdown)
 
-    def call(self, request: str, payload: str) -> str:
-        """Calls `kb_api:tracekb_request/3`; returns the reply's JSON text."""
+    def call(self, request: str, payload: str, max_bytes: int = 0) -> Any:
+        """Calls `kb_api:tracekb_request/3`; returns its reply as Python values."""
         with self.lock:
             if not getattr(self.local, "ready", False):
                 self._prepare_thread()
-            reply = _swipl.request(request, payload)
+            reply = _swipl.request(request, payload, max_bytes)
         if reply is None:
             raise RuntimeError(f"Prolog request failed: {request}")
         return reply
@@ -84,7 +84,7 @@ def _get_runtime() -> _Runtime:
 
 
 class PrologBridge:
-    """Sends requests to `kb_api:tracekb_request/3` and decodes the JSON reply."""
+    """Sends requests to `kb_api:tracekb_request/3` and returns their replies."""
 
     def __init__(self) -> None:
         self._rt = _get_runtime()
@@ -94,10 +94,10 @@ class PrologBridge:
         this thread goes on making its own (`with bridge.exclusive(): ...`)."""
         return self._rt.lock
 
-    def request_text(self, request: str, payload: str = "") -> str:
-        """Runs one request; returns the raw JSON text of the reply."""
-        return self._rt.call(request, payload)
+    def request(self, request: str, payload: str = "", max_bytes: int = 0) -> Any:
+        """Runs one request; returns its reply as JSON-able Python values.
 
-    def request(self, request: str, payload: str = "") -> dict[str, Any]:
-        """Runs one request and returns the decoded reply."""
-        return json.loads(self.request_text(request, payload))
+        A reply (each answer of a list reply) over `max_bytes`, counted as 8 bytes
+        a value plus the UTF-8 bytes of its texts, is a `resource_error` reply
+        instead; 0 is no limit."""
+        return self._rt.call(request, payload, max_bytes)

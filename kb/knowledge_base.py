@@ -128,6 +128,10 @@ class KnowledgeBase:
     `checkpoint()` and on `close()`, also into `witness_dir` when given.
     `gmp=True` refuses, with `domain_error`, a change that ends a belief
     (any untell, or a tell whose changes end one) without a reason.
+
+    An ask runs for at most `time_limit` seconds, and its answer may be at most
+    `max_answer_bytes` large (8 bytes a value plus the UTF-8 bytes of its texts,
+    about its JSON size); a larger one is refused with `resource_error`.
     """
 
     def __init__(
@@ -138,6 +142,7 @@ class KnowledgeBase:
         *,
         time_limit: float = 5.0,
         max_query_bytes: int = 1 << 20,
+        max_answer_bytes: int = 64 << 20,
         snapshot_every: int = 200_000,
         read_only: bool = False,
         gmp: bool = False,
@@ -152,6 +157,7 @@ class KnowledgeBase:
             _open_instance = self
         self.time_limit = float(time_limit)
         self.max_query_bytes = max_query_bytes
+        self.max_answer_bytes = max_answer_bytes
         self.snapshot_every = snapshot_every
         self.read_only = read_only
         self.gmp = gmp
@@ -220,7 +226,7 @@ class KnowledgeBase:
         """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`."""
         self._check_open()
         request = self._ask_request(query, limit, as_of, explain)
-        return self._reply(self._bridge.request(request, query))
+        return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
 
     def ask_each(self, asks: Sequence[Ask]) -> list[dict[str, Any] | QueryError]:
         """Each ask as `ask` answers it, in one crossing of the bridge; a refused ask has its
@@ -235,7 +241,7 @@ class KnowledgeBase:
         sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
         texts = "[" + ", ".join(prolog_text.string(query) for _, query in sent) + "]"
         header = "ask_each([" + ", ".join(request for request, _ in sent) + "])"
-        replies = iter(self._bridge.request(header, texts) if sent else ())
+        replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
         return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
     def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: bool) -> str:

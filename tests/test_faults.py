@@ -19,6 +19,7 @@ from collections.abc import Iterator
 import pytest
 
 from kb import KnowledgeBase, QueryError
+from kb.knowledge_base import Ask
 
 CANARY = "triple(canary, sings, loudly)"
 
@@ -461,7 +462,7 @@ def test_100kb_iri_in_tell_is_refused_and_not_stored(canary_kb, template):
     "query",
     ["numlist(1, 100000000, L)", "length(L, 100000000)", "length(L, 10000000)",
      "functor(T, f, 100000000)", "findall(X, between(1, 100000000, X), L)",
-     "numlist(1, 2000000, L), atomic_list_concat(L, A)"],
+     "numlist(1, 5000000, L), atomic_list_concat(L, A)"],
 )
 def test_memory_bomb_is_stopped_and_engine_recovers(fast_kb, query):
     start = time.monotonic()
@@ -470,6 +471,35 @@ def test_memory_bomb_is_stopped_and_engine_recovers(fast_kb, query):
     assert error.type in {"resource_error", "time_limit_exceeded"}
     assert elapsed < 10.0, f"took {elapsed:.2f} s"
     assert_serving(fast_kb)
+
+
+# -- answer size ------------------------------------------------------------------------------
+
+
+def test_answer_over_the_size_limit_is_refused_and_the_engine_recovers(fast_kb):
+    fast_kb.max_answer_bytes = 1 << 20
+    for query in ["numlist(1, 200000, L)", "numlist(1, 200000, _L), atomic_list_concat(_L, A)"]:
+        error = refusal(fast_kb.ask, query)
+        assert error.type == "resource_error"
+        assert "1048576 bytes" in error.message
+    assert len(fast_kb.ask("numlist(1, 1000, L)")["solutions"][0]["L"]) == 1000
+    assert_serving(fast_kb)
+
+
+def test_one_answer_over_the_limit_leaves_the_others_of_its_batch(fast_kb):
+    fast_kb.max_answer_bytes = 1 << 20
+    too_large, canary = fast_kb.ask_each([Ask("numlist(1, 200000, L)"), Ask(CANARY)])
+    assert isinstance(too_large, QueryError) and too_large.type == "resource_error"
+    assert canary["truth"] == "true"
+
+
+def test_answer_nesting_deeper_than_json_can_write_is_refused(canary_kb):
+    error = refusal(canary_kb.ask, "X = " + "[" * 900 + "a" + "]" * 900)
+    assert error.type == "resource_error" and "deeper" in error.message
+    reply = canary_kb.ask("X = " + "[" * 700 + "a" + "]" * 700)
+    assert reply["truth"] == "true"
+    json.dumps(reply)
+    assert_serving(canary_kb)
 
 
 # -- wrong Python argument types ----------------------------------------------------------------------

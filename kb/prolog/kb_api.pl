@@ -7,7 +7,6 @@
 :- use_module(library(apply)).
 :- use_module(library(error)).
 :- use_module(kb_limits).
-:- use_module(kb_json).
 :- use_module(kb_syntax).
 :- use_module(kb_terms).
 :- use_module(kb_store).
@@ -20,9 +19,14 @@
 
 Each request crosses the bridge once: tracekb_request/3 takes the request
 as term text built by the Python side from trusted values, the payload
-(query text, change lists) as a string, and returns one JSON string.  It
-never throws: errors come back as `{"error": {"type", "message"}}` where
-type is the kind of the Prolog error term (HTTP_API.md).
+(query text, change lists) as a string, and returns one JSON-shaped term
+that the bridge's C side (kb/_swipl.c) turns into Python values: dicts,
+lists, strings, numbers, the atoms true, false and null, other atoms as
+strings, and the solution forms rows(Rows) and bindings(Pairs) of
+Name=Value lists (an IRI value is `{"@id": IRI}`, any other is encoded by
+value_json/2).  It never throws: errors come back as
+`{"error": {"type", "message"}}` where type is the kind of the Prolog
+error term (HTTP_API.md).
 
 Requests:
 
@@ -30,7 +34,7 @@ Requests:
     AsOf is `none` or a transaction time, Now a time or `now` (the
     clock's time when the ask starts).
   - ask_each(Asks): a list of ask/5 requests, the payload the list of
-    their query texts as Prolog strings; replies the JSON array of their
+    their query texts as Prolog strings; replies the list of their
     replies, errors in their places.
   - tell(Op, Tx, TimeLimit): Op is `project` or `unproject`; replies
     the bindings and the concrete changes (term text) for the journal.
@@ -44,11 +48,11 @@ Requests:
   - neem(Request): episodes and their facts, see kb_neem.
 */
 
-%! tracekb_request(+Request:string, +Payload:string, -Reply:string) is det.
+%! tracekb_request(+Request:string, +Payload:string, -Reply) is det.
 
 tracekb_request(RequestText, Payload, Reply) :-
     replying(( request_term(RequestText, Request),
-               handled(Request, Payload, Reply) ),
+               handle(Request, Payload, Reply) ),
              Reply).
 
 %  request_term(+Text, -Request): the request Text reads as.  Asks
@@ -68,41 +72,30 @@ request_term(Text, Request) :-
     ;   true
     ).
 
-%  replying(:Goal, -Reply): Goal binds Reply, the JSON text of a reply;
-%  an error it throws becomes the error reply, a failure a system_error.
+%  replying(:Goal, -Reply): Goal binds Reply; an error it throws becomes
+%  the error reply, a failure a system_error.
 
 replying(Goal, Reply) :-
-    (   catch(Goal, E, ( error_reply(E, Dict), json_string(Dict, Reply) ))
+    (   catch(Goal, E, error_reply(E, Reply))
     ->  true
-    ;   Reply = "{\"error\":{\"type\":\"system_error\",\"message\":\"request failed\"}}"
+    ;   Reply = _{error: _{type: system_error, message: "request failed"}}
     ).
-
-handled(Request, Payload, Reply) :-
-    handle(Request, Payload, Reply0),
-    (   string(Reply0) -> Reply = Reply0 ; json_string(Reply0, Reply) ).
 
 %  each_answer(+Ask, +Query, -Reply): one ask of a batch, its error in its
 %  place; each has its own time limit.
 
 each_answer(Ask, Query, Reply) :-
-    replying(handled(Ask, Query, Reply), Reply).
-
-%  An answer is written as JSON under the query's time limit: a huge one
-%  is stopped like the query that computed it.  Other replies are dicts,
-%  written afterwards.
+    replying(handle(Ask, Query, Reply), Reply).
 
 handle(ask(Limit, AsOf, Now0, Explain, TimeLimit), Text, Reply) :-
     (   Now0 == now -> get_time(Now) ; Now = Now0 ),
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit,
-                       memoised(( ask(Query, Bindings, Limit, AsOf, Now, Explain, Answer),
-                                  json_string(Answer, Reply) ))).
+                       memoised(ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply))).
 handle(ask_each(Asks), Texts, Reply) :-
     term_string(Queries, Texts),
     must_be(list(string), Queries),
-    maplist(each_answer, Asks, Queries, Answers),
-    atomic_list_concat(Answers, ',', Joined),
-    atomics_to_string(['[', Joined, ']'], Reply).
+    maplist(each_answer, Asks, Queries, Reply).
 handle(tell(Op, Tx, TimeLimit), Text, Reply) :-
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit, tell(Op, Query, Bindings, Tx, Reply)).
