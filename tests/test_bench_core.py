@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from bench.core import TARGETS
+from bench.core import COMPARISONS, TARGETS
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -31,4 +31,6 @@ def test_bench_core_reports_every_engine_and_target_in_turns(tmp_path: Path) -> 
             assert latency["n"] == 2 * 20, (engine, key)
             assert 0 < latency["p50_us"] <= latency["p99_us"], (engine, key)
     assert set(report["targets"]) == set(TARGETS)
+    assert set(report["comparisons"]) == set(COMPARISONS)
+    assert all(c["value"] > 0 for c in report["comparisons"].values())
     assert report["memory"]["bytes_per_fact"] > 0 and report["startup"]["startup_snapshot_s"] > 0
