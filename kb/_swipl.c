@@ -122,8 +122,12 @@ atom_to_python(term_t t)
     return text_to_python(t);
 }
 
+/* A proper list as a Python list, each element converted by convert. */
+
+typedef PyObject *(*converter)(term_t t, int depth);
+
 static PyObject *
-list_to_python(term_t t, int depth)
+list_of(term_t t, converter convert, int depth)
 {
     size_t len;
     Py_ssize_t i = 0;
@@ -135,7 +139,7 @@ list_to_python(term_t t, int depth)
         shape_error("a partial list", t);
     else if ( (list = PyList_New((Py_ssize_t)len)) != NULL )
     {   while ( PL_get_list(tail, head, tail) )
-        {   PyObject *item = to_python(head, depth);
+        {   PyObject *item = convert(head, depth);
             if ( item == NULL )
             {   Py_CLEAR(list);
                 break;
@@ -262,33 +266,6 @@ bindings_to_python(term_t pairs, int depth)
     return dict;
 }
 
-/* rows(Rows): the array of the solutions, each a list of bindings. */
-
-static PyObject *
-rows_to_python(term_t rows, int depth)
-{
-    size_t len;
-    Py_ssize_t i = 0;
-    term_t tail = PL_copy_term_ref(rows);
-    term_t row = PL_new_term_ref();
-    PyObject *list = NULL;
-
-    if ( PL_skip_list(rows, 0, &len) != PL_LIST )
-        shape_error("rows that are no list", rows);
-    else if ( (list = PyList_New((Py_ssize_t)len)) != NULL )
-    {   while ( PL_get_list(tail, row, tail) )
-        {   PyObject *item = bindings_to_python(row, depth + 1);
-            if ( item == NULL )
-            {   Py_CLEAR(list);
-                break;
-            }
-            PyList_SET_ITEM(list, i++, item);
-        }
-    }
-    PL_reset_term_refs(tail);
-    return list;
-}
-
 static PyObject *
 compound_to_python(term_t t, int depth)
 {
@@ -300,7 +277,8 @@ compound_to_python(term_t t, int depth)
         return shape_error("a term that is no JSON value", t);
     arg = PL_new_term_ref();
     if ( PL_get_arg(1, t, arg) )
-        result = rows ? rows_to_python(arg, depth) : bindings_to_python(arg, depth);
+        result = rows ? list_of(arg, bindings_to_python, depth + 1)   /* rows(Rows) */
+                      : bindings_to_python(arg, depth);
     else
         result = shape_error("a malformed term", t);
     PL_reset_term_refs(arg);
@@ -330,7 +308,7 @@ to_python(term_t t, int depth)
         case PL_NIL:
             return PyList_New(0);
         case PL_LIST_PAIR:
-            return list_to_python(t, depth);
+            return list_of(t, to_python, depth);
         case PL_DICT:
             return dict_to_python(t, depth);
         case PL_TERM:
@@ -340,16 +318,16 @@ to_python(term_t t, int depth)
     }
 }
 
-/* A reply within the limits, or else the error reply of the limit it
-   broke: {"error": {"type": "resource_error", "message": ...}}. */
+/* A reply within the limits (budget_limit, MAX_DEPTH), or else the error
+   reply of the limit it broke: {"error": {"type": "resource_error", ...}}. */
 
 static PyObject *
-limited_to_python(term_t t, Py_ssize_t max_bytes)
+limited_to_python(term_t t, int depth)
 {
     PyObject *result, *type, *value, *traceback, *message;
 
-    budget = budget_limit = max_bytes > 0 ? max_bytes : PY_SSIZE_T_MAX;
-    if ( (result = to_python(t, 0)) != NULL || !PyErr_ExceptionMatches(LimitError) )
+    budget = budget_limit;
+    if ( (result = to_python(t, depth)) != NULL || !PyErr_ExceptionMatches(LimitError) )
         return result;
     PyErr_Fetch(&type, &value, &traceback);
     message = PyObject_Str(value);
@@ -358,8 +336,7 @@ limited_to_python(term_t t, Py_ssize_t max_bytes)
     Py_XDECREF(traceback);
     if ( message == NULL )
         return NULL;
-    result = Py_BuildValue("{s:{s:s,s:N}}", "error", "type", "resource_error", "message", message);
-    return result;
+    return Py_BuildValue("{s:{s:s,s:N}}", "error", "type", "resource_error", "message", message);
 }
 
 /* A list reply (ask_each) is limited answer by answer: one too large
@@ -368,26 +345,10 @@ limited_to_python(term_t t, Py_ssize_t max_bytes)
 static PyObject *
 reply_to_python(term_t t, Py_ssize_t max_bytes)
 {
-    size_t len;
-    Py_ssize_t i = 0;
-    term_t tail, head;
-    PyObject *list;
-
-    if ( PL_term_type(t) != PL_LIST_PAIR || PL_skip_list(t, 0, &len) != PL_LIST )
-        return limited_to_python(t, max_bytes);
-    if ( (list = PyList_New((Py_ssize_t)len)) == NULL )
-        return NULL;
-    tail = PL_copy_term_ref(t);
-    head = PL_new_term_ref();
-    while ( PL_get_list(tail, head, tail) )
-    {   PyObject *item = limited_to_python(head, max_bytes);
-        if ( item == NULL )
-        {   Py_CLEAR(list);
-            break;
-        }
-        PyList_SET_ITEM(list, i++, item);
-    }
-    return list;
+    budget_limit = max_bytes > 0 ? max_bytes : PY_SSIZE_T_MAX;
+    if ( PL_term_type(t) == PL_LIST_PAIR )
+        return list_of(t, limited_to_python, 0);
+    return limited_to_python(t, 0);
 }
 
 static int
