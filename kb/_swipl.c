@@ -8,15 +8,22 @@
     The reply used to be JSON text written by Prolog and read by
     json.loads: for a 10-solution answer that was 6 µs of writing and 5 µs
     of reading, a quarter of the ask.  Converting the term here takes
-    about 2 µs, and it is limited: no query's answer runs the process
-    out of memory (request's max_bytes).  Reply terms are JSON-shaped (see kb_api.pl): dicts,
+    about 2 µs.  Reply terms are JSON-shaped (see kb_api.pl): dicts,
     lists, strings, numbers, the atoms true, false and null, other atoms
     as strings, and two forms for query solutions, rows(Rows) and
     bindings(Pairs), whose IRI values become {"@id": IRI} here and whose
     other values are encoded by kb_terms:value_json/2.
 
+    An ask's answer is converted inside its time limit, by the foreign
+    predicate kb_api:python_answer/2, which this module defines: it takes
+    the GIL back, converts the answer, and handles Prolog's signals as it
+    goes, so the time limit stops a huge one.  The answer waits in a list
+    until the request returns, its reply term naming it converted(Index).
+    An answer is also limited in size (request's max_bytes).
+
     The caller holds the bridge's lock, so one request runs at a time, on
-    the calling thread's own Prolog engine (attach_engine/0).
+    the calling thread's own Prolog engine (attach_engine/0); the state
+    below belongs to that one request.
 */
 
 #define PY_SSIZE_T_CLEAN
@@ -27,16 +34,29 @@
    stops at Python's recursion limit (1000 frames, some of them taken). */
 #define MAX_DEPTH 800
 
+/* Prolog's signals (the time limit) are handled every this many values. */
+#define SIGNAL_EVERY 4096
+
 static predicate_t request_predicate = NULL;
 static predicate_t value_json_predicate = NULL;
 static atom_t ATOM_true, ATOM_false, ATOM_null;
-static functor_t FUNCTOR_rows1, FUNCTOR_bindings1, FUNCTOR_equals2;
+static functor_t FUNCTOR_rows1, FUNCTOR_bindings1, FUNCTOR_equals2, FUNCTOR_converted1;
 static PyObject *id_key = NULL;                 /* "@id" */
-static PyObject *LimitError = NULL;             /* a reply over a limit */
+static PyObject *LimitError = NULL;             /* an answer over a limit */
+static PyObject *Interrupted = NULL;            /* a Prolog exception is pending */
 
-/* What is left of the size limit of the answer being converted: 8 bytes
-   a value plus the UTF-8 bytes of its texts, about its JSON size. */
+/* The request being run: its thread state while the GIL is released,
+   its converted answers, and the size limit of each. */
+static PyThreadState *released = NULL;
+static PyObject *answers = NULL;
+static Py_ssize_t answer_limit;
+
+/* The conversion under way: what is left of its size limit (8 bytes a
+   value plus the UTF-8 bytes of its texts, about its JSON size), that
+   limit, and whether it runs inside Prolog, handling signals. */
 static Py_ssize_t budget, budget_limit;
+static int in_prolog = 0;
+static int signal_countdown;
 
 static PyObject *to_python(term_t t, int depth);
 
@@ -224,8 +244,11 @@ binding_value_to_python(term_t value, int depth)
     frame = PL_open_foreign_frame();
     args = PL_new_term_refs(2);
     if ( PL_put_term(args, value) &&
-         PL_call_predicate(NULL, PL_Q_NODEBUG|PL_Q_CATCH_EXCEPTION, value_json_predicate, args) )
+         PL_call_predicate(NULL, PL_Q_NODEBUG|(in_prolog ? PL_Q_PASS_EXCEPTION : PL_Q_CATCH_EXCEPTION),
+                           value_json_predicate, args) )
         result = to_python(args+1, depth);
+    else if ( in_prolog && PL_exception(0) )
+        PyErr_SetNone(Interrupted);
     else
         shape_error("a value kb_terms:value_json/2 does not encode", value);
     PL_discard_foreign_frame(frame);
@@ -267,12 +290,31 @@ bindings_to_python(term_t pairs, int depth)
 }
 
 static PyObject *
+converted_answer(term_t t)
+{
+    term_t arg = PL_new_term_ref();
+    int64_t i;
+    PyObject *answer = NULL;
+
+    if ( PL_get_arg(1, t, arg) && PL_get_int64(arg, &i) && answers != NULL &&
+         i >= 0 && i < PyList_GET_SIZE(answers) )
+    {   answer = PyList_GET_ITEM(answers, (Py_ssize_t)i);
+        Py_INCREF(answer);
+    } else
+        shape_error("no such converted answer", t);
+    PL_reset_term_refs(arg);
+    return answer;
+}
+
+static PyObject *
 compound_to_python(term_t t, int depth)
 {
     term_t arg;
     PyObject *result;
     int rows = PL_is_functor(t, FUNCTOR_rows1);
 
+    if ( PL_is_functor(t, FUNCTOR_converted1) )
+        return converted_answer(t);
     if ( !rows && !PL_is_functor(t, FUNCTOR_bindings1) )
         return shape_error("a term that is no JSON value", t);
     arg = PL_new_term_ref();
@@ -294,6 +336,13 @@ to_python(term_t t, int depth)
         return PyErr_Format(LimitError, "the answer nests deeper than %d levels", MAX_DEPTH);
     if ( (budget -= 8) < 0 )
         return over_budget();
+    if ( in_prolog && --signal_countdown <= 0 )
+    {   signal_countdown = SIGNAL_EVERY;
+        if ( PL_handle_signals() < 0 )
+        {   PyErr_SetNone(Interrupted);
+            return NULL;
+        }
+    }
     switch ( PL_term_type(t) )
     {   case PL_ATOM:
             return atom_to_python(t);
@@ -318,16 +367,17 @@ to_python(term_t t, int depth)
     }
 }
 
-/* A reply within the limits (budget_limit, MAX_DEPTH), or else the error
-   reply of the limit it broke: {"error": {"type": "resource_error", ...}}. */
+/* A value within limit bytes (0: no limit) and MAX_DEPTH, or else the
+   error reply of the limit it broke:
+   {"error": {"type": "resource_error", "message": ...}}. */
 
 static PyObject *
-limited_to_python(term_t t, int depth)
+limited_to_python(term_t t, Py_ssize_t limit)
 {
     PyObject *result, *type, *value, *traceback, *message;
 
-    budget = budget_limit;
-    if ( (result = to_python(t, depth)) != NULL || !PyErr_ExceptionMatches(LimitError) )
+    budget = budget_limit = limit > 0 ? limit : PY_SSIZE_T_MAX;
+    if ( (result = to_python(t, 0)) != NULL || !PyErr_ExceptionMatches(LimitError) )
         return result;
     PyErr_Fetch(&type, &value, &traceback);
     message = PyObject_Str(value);
@@ -339,16 +389,64 @@ limited_to_python(term_t t, int depth)
     return Py_BuildValue("{s:{s:s,s:N}}", "error", "type", "resource_error", "message", message);
 }
 
-/* A list reply (ask_each) is limited answer by answer: one too large
-   answer is an error in its place, and the others are still answered. */
+/* The Python error of a failed conversion as a Prolog system_error. */
 
-static PyObject *
-reply_to_python(term_t t, Py_ssize_t max_bytes)
+static foreign_t
+raise_python_error(void)
 {
-    budget_limit = max_bytes > 0 ? max_bytes : PY_SSIZE_T_MAX;
-    if ( PL_term_type(t) == PL_LIST_PAIR )
-        return list_of(t, limited_to_python, 0);
-    return limited_to_python(t, 0);
+    PyObject *type, *value, *traceback, *message;
+    const char *text = NULL;
+    term_t ex = PL_new_term_ref();
+    int ok;
+
+    PyErr_Fetch(&type, &value, &traceback);
+    message = value != NULL ? PyObject_Str(value) : NULL;
+    if ( message != NULL )
+        text = PyUnicode_AsUTF8(message);
+    PyErr_Clear();
+    ok = PL_unify_term(ex, PL_FUNCTOR_CHARS, "error", 2,
+                             PL_CHARS, "system_error",
+                             PL_FUNCTOR_CHARS, "context", 2,
+                               PL_VARIABLE,
+                               PL_UTF8_STRING, text != NULL ? text : "answer conversion failed");
+    Py_XDECREF(message);
+    Py_XDECREF(type);
+    Py_XDECREF(value);
+    Py_XDECREF(traceback);
+    return ok ? PL_raise_exception(ex) : FALSE;
+}
+
+/* kb_api:python_answer(+Answer, -Index): Answer converted, inside the
+   calling ask's time limit, as the Index-th answer of the request. */
+
+static foreign_t
+python_answer(term_t answer, term_t index)
+{
+    PyObject *value;
+    Py_ssize_t at = -1;
+    int interrupted = 0;
+    foreign_t result;
+
+    if ( released == NULL )
+        return PL_permission_error("convert", "answer outside a bridge request", answer);
+    PyEval_RestoreThread(released);
+    in_prolog = 1;
+    signal_countdown = SIGNAL_EVERY;
+    value = limited_to_python(answer, answer_limit);
+    in_prolog = 0;
+    if ( value != NULL && PyList_Append(answers, value) == 0 )
+        at = PyList_GET_SIZE(answers) - 1;
+    Py_XDECREF(value);
+    if ( at < 0 && (interrupted = PyErr_ExceptionMatches(Interrupted)) )
+        PyErr_Clear();
+    if ( at >= 0 )
+        result = PL_unify_int64(index, (int64_t)at);
+    else if ( interrupted )
+        result = FALSE;                 /* with Prolog's exception pending */
+    else
+        result = raise_python_error();
+    released = PyEval_SaveThread();
+    return result;
 }
 
 static int
@@ -361,6 +459,9 @@ init_reply_terms(void)
     FUNCTOR_rows1 = PL_new_functor(PL_new_atom("rows"), 1);
     FUNCTOR_bindings1 = PL_new_functor(PL_new_atom("bindings"), 1);
     FUNCTOR_equals2 = PL_new_functor(PL_new_atom("="), 2);
+    FUNCTOR_converted1 = PL_new_functor(PL_new_atom("converted"), 1);
+    if ( !PL_register_foreign_in_module("kb_api", "python_answer", 2, python_answer, 0) )
+        return 0;
     id_key = PyUnicode_InternFromString("@id");
     if ( id_key == NULL )
         return 0;
@@ -372,10 +473,10 @@ PyDoc_STRVAR(request_doc,
 "request(request, payload, max_bytes=0) -> reply | None\n\n"
 "Calls kb_api:tracekb_request(+Request, +Payload, -Reply) on this thread's\n"
 "engine; returns Reply as Python values (dict, list, str, int, float, bool,\n"
-"None), or None when the call failed.  A reply (or each element of a list\n"
-"reply) larger than max_bytes (0: no limit), counted as 8 bytes a value\n"
-"plus the UTF-8 bytes of its texts, or nesting deeper than 800 levels, is\n"
-"a resource_error reply instead.");
+"None), or None when the call failed.  An ask's answer larger than\n"
+"max_bytes (0: no limit), counted as 8 bytes a value plus the UTF-8 bytes\n"
+"of its texts, or any reply nesting deeper than 800 levels, is a\n"
+"resource_error reply instead.");
 
 static PyObject *
 request(PyObject *module, PyObject *args)
@@ -403,12 +504,19 @@ request(PyObject *module, PyObject *args)
     {   PL_discard_foreign_frame(frame);
         return PyErr_NoMemory();
     }
-    Py_BEGIN_ALLOW_THREADS
+    if ( (answers = PyList_New(0)) == NULL )
+    {   PL_discard_foreign_frame(frame);
+        return NULL;
+    }
+    answer_limit = max_bytes;
+    released = PyEval_SaveThread();
     called = PL_call_predicate(NULL, PL_Q_NODEBUG|PL_Q_CATCH_EXCEPTION,
                                request_predicate, t);
-    Py_END_ALLOW_THREADS
+    PyEval_RestoreThread(released);
+    released = NULL;
     if ( called )
-        reply = reply_to_python(t+2, max_bytes);
+        reply = limited_to_python(t+2, 0);
+    Py_CLEAR(answers);
     PL_discard_foreign_frame(frame);
     if ( reply == NULL && !PyErr_Occurred() )
         Py_RETURN_NONE;
@@ -459,7 +567,8 @@ PyMODINIT_FUNC
 PyInit__swipl(void)
 {
     LimitError = PyErr_NewException("kb._swipl.LimitError", NULL, NULL);
-    if ( LimitError == NULL )
+    Interrupted = PyErr_NewException("kb._swipl.Interrupted", NULL, NULL);
+    if ( LimitError == NULL || Interrupted == NULL )
         return NULL;
     return PyModule_Create(&module);
 }

@@ -486,6 +486,16 @@ def test_answer_over_the_size_limit_is_refused_and_the_engine_recovers(fast_kb):
     assert_serving(fast_kb)
 
 
+def test_answer_is_converted_inside_the_time_limit(fast_kb):
+    # Prolog finds this answer at once; encoding its 3M values took 5 s when that ran
+    # after the query's time limit.
+    start = time.monotonic()
+    error = refusal(fast_kb.ask, "length(L, 3000000)")
+    assert error.type in {"time_limit_exceeded", "resource_error"}
+    assert time.monotonic() - start < 2.5
+    assert_serving(fast_kb)
+
+
 def test_one_answer_over_the_limit_leaves_the_others_of_its_batch(fast_kb):
     fast_kb.max_answer_bytes = 1 << 20
     too_large, canary = fast_kb.ask_each([Ask("numlist(1, 200000, L)"), Ask(CANARY)])

@@ -24,7 +24,9 @@ that the bridge's C side (kb/_swipl.c) turns into Python values: dicts,
 lists, strings, numbers, the atoms true, false and null, other atoms as
 strings, and the solution forms rows(Rows) and bindings(Pairs) of
 Name=Value lists (an IRI value is `{"@id": IRI}`, any other is encoded by
-value_json/2).  It never throws: errors come back as
+value_json/2).  An ask's answer is converted inside its time limit by
+python_answer/2, a foreign predicate kb/_swipl.c defines in this module,
+and the reply names it `converted(Index)`.  It never throws: errors come back as
 `{"error": {"type", "message"}}` where type is the kind of the Prolog
 error term (HTTP_API.md).
 
@@ -87,11 +89,12 @@ replying(Goal, Reply) :-
 each_answer(Ask, Query, Reply) :-
     replying(handle(Ask, Query, Reply), Reply).
 
-handle(ask(Limit, AsOf, Now0, Explain, TimeLimit), Text, Reply) :-
+handle(ask(Limit, AsOf, Now0, Explain, TimeLimit), Text, converted(Index)) :-
     (   Now0 == now -> get_time(Now) ; Now = Now0 ),
     read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit,
-                       memoised(ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply))).
+                       memoised(( ask(Query, Bindings, Limit, AsOf, Now, Explain, Answer),
+                                  python_answer(Answer, Index) ))).
 handle(ask_each(Asks), Texts, Reply) :-
     term_string(Queries, Texts),
     must_be(list(string), Queries),
