@@ -248,7 +248,10 @@ binding_value_to_python(term_t value, int depth)
                            value_json_predicate, args) )
         result = to_python(args+1, depth);
     else if ( in_prolog && PL_exception(0) )
-        PyErr_SetNone(Interrupted);
+    {   PyErr_SetNone(Interrupted);
+        PL_close_foreign_frame(frame);  /* keeps the pending exception's term */
+        return NULL;
+    }
     else
         shape_error("a value kb_terms:value_json/2 does not encode", value);
     PL_discard_foreign_frame(frame);
