@@ -48,6 +48,8 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--rules", action="append", default=[], metavar="FILE", help="add a SWRL rule file")
     serve.add_argument("--max-body-bytes", type=int, default=1 << 20, help="larger bodies get 413 (default 1 MiB)")
     serve.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
+    serve.add_argument("--max-answer-bytes", type=int, default=64 << 20, metavar="N",
+                       help="larger answers get 400 resource_error (default 64 MiB)")
     serve.add_argument("--gmp", action="store_true",
                        help="GMP mode: a change that ends a belief needs a reason (400 domain_error without)")
     serve.add_argument("--witness", metavar="DIR", help="also write every checkpoint into DIR, never rewriting a file")
@@ -114,7 +116,8 @@ def main(argv: list[str] | None = None) -> int:
             return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
                                args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
                                witness=args.witness, checkpoint_every=args.checkpoint_every,
-                               checkpoint_interval=args.checkpoint_interval)
+                               checkpoint_interval=args.checkpoint_interval,
+                               max_answer_bytes=args.max_answer_bytes)
         except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1

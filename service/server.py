@@ -56,6 +56,7 @@ def serve(
     witness: str | None = None,
     checkpoint_every: int = 1000,
     checkpoint_interval: float = 60.0,
+    max_answer_bytes: int = 64 << 20,
 ) -> int:
     """Runs the service in the foreground until interrupted; returns the exit code."""
     import uvicorn
@@ -68,7 +69,8 @@ def serve(
     data_dir = Path(data) if data is not None else None
     kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
                        rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
-                       checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval)
+                       checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
+                       max_answer_bytes=max_answer_bytes)
     try:
         tokens, where = admin_tokens(data_dir)
         print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",

@@ -15,7 +15,8 @@ from server import Server, start
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:
-    srv = start("--memory", "--time-limit", "0.5", "--max-body-bytes", "65536", admin=secrets.token_urlsafe(16))
+    srv = start("--memory", "--time-limit", "0.5", "--max-body-bytes", "65536", "--max-answer-bytes", "100000",
+                admin=secrets.token_urlsafe(16))
     try:
         yield srv
     finally:
@@ -75,6 +76,14 @@ def test_time_limit_is_408(server: Server) -> None:
     assert reply.status_code == 408
     assert reply.json()["error"]["type"] == "time_limit_exceeded"
     assert call(server, "/ask", {"query": "true"}).json()["truth"] == "true"
+
+
+def test_answer_over_max_answer_bytes_is_400_resource_error(server: Server) -> None:
+    reply = call(server, "/ask", {"query": "numlist(1, 20000, L)"})
+    assert reply.status_code == 400
+    assert reply.json()["error"]["type"] == "resource_error"
+    assert "100000 bytes" in reply.json()["error"]["message"]
+    assert len(call(server, "/ask", {"query": "numlist(1, 1000, L)"}).json()["solutions"][0]["L"]) == 1000
 
 
 def test_oversized_body_is_413(server: Server) -> None:
