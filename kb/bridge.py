@@ -97,7 +97,7 @@ class PrologBridge:
     def request(self, request: str, payload: str = "", max_bytes: int = 0) -> Any:
         """Runs one request; returns its reply as JSON-able Python values.
 
-        A reply (each answer of a list reply) over `max_bytes`, counted as 8 bytes
-        a value plus the UTF-8 bytes of its texts, is a `resource_error` reply
-        instead; 0 is no limit."""
+        An ask's answer (each answer of an `ask_each`) over `max_bytes`, counted as
+        8 bytes a value plus the UTF-8 bytes of its texts, is a `resource_error`
+        reply instead; 0 is no limit.  Other replies have no size limit."""
         return self._rt.call(request, payload, max_bytes)
