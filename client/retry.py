@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 from .errors import TIMEOUT, KBError
@@ -45,17 +46,19 @@ class OfflineBackoff:
     down pays a connection attempt (or, for a KB that accepts but does not answer, a timeout).
     """
 
-    def __init__(self, first: float = 1.0, maximum: float = 30.0) -> None:
+    def __init__(self, first: float = 1.0, maximum: float = 30.0,
+                 clock: Callable[[], float] = time.monotonic) -> None:
         self.first = first
         self.maximum = maximum
+        self._clock = clock
         self._delay = first
         self._until = 0.0
 
     def waiting(self) -> bool:
-        return time.monotonic() < self._until
+        return self._clock() < self._until
 
     def failed(self) -> None:
-        self._until = time.monotonic() + self._delay
+        self._until = self._clock() + self._delay
         self._delay = min(self.maximum, self._delay * 2)
 
     def succeeded(self) -> None:

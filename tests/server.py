@@ -13,6 +13,7 @@ from pathlib import Path
 import httpx
 
 TRACEKB = Path(sys.executable).with_name("tracekb")
+READY_WITHIN = 120.0  # seconds a start or a stop may take before the test calls it hung
 
 
 def free_port() -> int:
@@ -44,7 +45,8 @@ class Server:
         with self.log.open("a") as err:
             self.process = subprocess.Popen([str(TRACEKB), "serve", "--port", str(self.port), *self.args],
                                             env=env, stdout=subprocess.DEVNULL, stderr=err)
-        deadline = time.monotonic() + 30
+        # Start-up reads the bundled ontology and rules: seconds, many more on a loaded machine.
+        deadline = time.monotonic() + READY_WITHIN
         while time.monotonic() < deadline:
             if self.process.poll() is not None:
                 raise RuntimeError(f"tracekb serve exited {self.process.returncode}: {self.log.read_text()}")
@@ -54,7 +56,7 @@ class Server:
             except httpx.TransportError:
                 time.sleep(0.05)
         self.stop()
-        raise RuntimeError("tracekb serve did not become ready in 30 s")
+        raise RuntimeError(f"tracekb serve did not become ready in {READY_WITHIN:.0f} s")
 
     def __enter__(self) -> Server:
         return self.start()
@@ -66,7 +68,7 @@ class Server:
         if self.process is not None and self.process.poll() is None:
             self.process.terminate()
             try:
-                self.process.wait(20)
+                self.process.wait(READY_WITHIN)
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()

@@ -59,7 +59,7 @@ def test_ask_each_gives_each_ask_its_own_time_limit(kb: KnowledgeBase) -> None:
     start = time.monotonic()
     results = kb.ask_each([Ask("between(1, inf, X), X < 0"), Ask("triple(s4, p, X)"),
                            Ask("between(1, inf, X), X < 0")])
-    assert time.monotonic() - start < 5
+    assert time.monotonic() - start < 60  # hung, not slow: the machine may be loaded
     assert [r.type if isinstance(r, QueryError) else r["truth"] for r in results] == \
         ["time_limit_exceeded", "true", "time_limit_exceeded"]
 

@@ -211,7 +211,7 @@ def test_checkpoints_every_n_entries_on_demand_at_episode_end_and_at_close(data_
 def test_checkpoints_after_an_interval(data_dir):
     with KnowledgeBase(data_dir=data_dir, checkpoint_every=1000, checkpoint_interval=0.2) as kb:
         kb.tell("triple(a, p, b)")
-        deadline = time.monotonic() + 5
+        deadline = time.monotonic() + 60
         while not note_files(data_dir / "checkpoints") and time.monotonic() < deadline:
             time.sleep(0.05)
         assert [p.name for p in note_files(data_dir / "checkpoints")] == ["000000000001.note"]

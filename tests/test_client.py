@@ -166,14 +166,26 @@ def test_retry_policy() -> None:
 
 
 def test_offline_backoff_doubles_and_resets() -> None:
-    backoff = OfflineBackoff(first=0.05, maximum=0.1)
+    now = [100.0]
+    backoff = OfflineBackoff(first=1.0, maximum=3.0, clock=lambda: now[0])
     assert not backoff.waiting()
     backoff.failed()
     assert backoff.waiting()
-    time.sleep(0.06)
+    now[0] += 1.01
+    assert not backoff.waiting()
+    backoff.failed()  # twice as long now
+    now[0] += 1.99
+    assert backoff.waiting()
+    now[0] += 0.02
+    assert not backoff.waiting()
+    backoff.failed()  # capped at the maximum
+    now[0] += 3.01
     assert not backoff.waiting()
     backoff.failed()
     backoff.succeeded()
+    assert not backoff.waiting()
+    backoff.failed()  # reset to the first delay
+    now[0] += 1.01
     assert not backoff.waiting()
 
 
@@ -658,13 +670,17 @@ def test_async_functions_in_a_sync_episode(kb: KBClient) -> None:
 
 
 def test_a_hung_kb_costs_at_most_one_timeout(tmp_path: Path) -> None:
-    """A KB that accepts connections but never answers: the robot waits one timeout, then queues."""
+    """A KB that accepts connections but never answers: the robot waits one timeout, then queues.
+
+    The timeout is long next to what queueing costs even on a loaded machine, so waiting
+    for a second timeout, or for one in a traced call, cannot pass for overhead."""
+    timeout = 3.0
     with socket.socket() as sink:
         sink.bind(("127.0.0.1", 0))
         sink.listen(64)
         url = "http://127.0.0.1:%d" % sink.getsockname()[1]
         began = time.monotonic()
-        with KBClient(url, "tok", timeout=0.5, outbox=tmp_path / "outbox.sqlite", offline_retry=30) as kb:
+        with KBClient(url, "tok", timeout=timeout, outbox=tmp_path / "outbox.sqlite", offline_retry=30) as kb:
             durations = []
             with kb.episode("hung") as ep:
                 @ep.traceable(task="tracebot:Grasping")
@@ -675,8 +691,8 @@ def test_a_hung_kb_costs_at_most_one_timeout(tmp_path: Path) -> None:
                     start = time.monotonic()
                     grasp()
                     durations.append(time.monotonic() - start)
-            assert sum(durations) < 0.2, durations
-            assert time.monotonic() - began < 1.5  # one timeout (the episode's start), then queued
+            assert sum(durations) < timeout, durations
+            assert time.monotonic() - began < 2 * timeout  # one timeout (the episode's start), then queued
             assert kb.pending() == 1 + 3 * 2 + 1  # episode start, 3 x (start, end), episode end
 
 
@@ -704,7 +720,7 @@ class RecordingTransport(httpx.BaseTransport):
 def test_no_data_loss_when_the_kb_goes_away(tmp_path: Path) -> None:
     server = Server("--data", str(tmp_path / "data"), admin=secrets.token_urlsafe(24)).start()
     transport = RecordingTransport()
-    timeout = 2.0
+    timeout = 5.0  # long next to a refused connection, even on a loaded machine
     try:
         with KBClient(server.url, server.token, timeout=timeout, outbox=tmp_path / "outbox.sqlite",
                       transport=transport) as kb:

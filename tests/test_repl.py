@@ -33,7 +33,7 @@ def store(tmp_path: Path) -> tuple[Path, float]:
 
 def spawn(*args: str, home: Path) -> pexpect.spawn:
     env = dict(os.environ, HOME=str(home), TERM="dumb")
-    child = pexpect.spawn(TRACEKB, ["repl", *args], env=env, encoding="utf-8", timeout=20, dimensions=(40, 160))
+    child = pexpect.spawn(TRACEKB, ["repl", *args], env=env, encoding="utf-8", timeout=60, dimensions=(40, 160))
     child.expect(r"\?- ")
     return child
 
@@ -126,7 +126,7 @@ def test_a_running_service_through_its_http_api(tmp_path: Path) -> None:
 
 
 def test_the_top_level_refuses_a_missing_directory(tmp_path: Path) -> None:
-    child = pexpect.spawn(TRACEKB, ["repl", "--data", str(tmp_path / "absent")], encoding="utf-8", timeout=20)
+    child = pexpect.spawn(TRACEKB, ["repl", "--data", str(tmp_path / "absent")], encoding="utf-8", timeout=60)
     child.expect("existence_error")
     child.expect(pexpect.EOF)
     child.close()

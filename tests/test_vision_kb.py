@@ -118,7 +118,7 @@ def test_a_verdict_told_while_the_kb_is_down_arrives_with_its_evidence(tmp_path:
     try:
         s = synthetic.make_scene(59, "correct")
         verdict = check_placement(s.scene(), s.tray, "seat_1", s.observation, occluders=s.occluders)
-        with KBClient(srv.url, srv.token, outbox=tmp_path / "outbox.sqlite", timeout=2.0) as kb:
+        with KBClient(srv.url, srv.token, outbox=tmp_path / "outbox.sqlite", timeout=10.0) as kb:
             with kb.episode("vision-offline") as ep:
                 srv.stop()
                 v = tell_verdict(ep, verdict, participants=["canister_59"])  # queued, never raises
