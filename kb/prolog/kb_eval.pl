@@ -1749,13 +1749,18 @@ class_partners(A, View, Partners) :-
     ;   Partners = []
     ).
 
-%  Told disjointness: owl:disjointWith (either way round), and the members
-%  of an owl:AllDisjointClasses or owl:disjointUnionOf list, pairwise.
+%  Told disjointness: owl:disjointWith (either way round), a complement
+%  (below), and the members of an owl:AllDisjointClasses or
+%  owl:disjointUnionOf list, pairwise.
 
 disjoint_pair(A, B, V) :-
     iri(owl:disjointWith, Dis),
     (   stored(pos, A, Dis, B, _, _, _, V)
     ;   stored(pos, B, Dis, A, _, _, _, V)
+    ).
+disjoint_pair(A, B, V) :-
+    (   complement_pair(A, B, V)
+    ;   complement_pair(B, A, V)
     ).
 disjoint_pair(A, B, V) :-
     nonvar(A),
@@ -1772,6 +1777,31 @@ disjoint_pair(A, B, V) :-
     rdf_list_items(Head, V, Members),
     select(A, Members, Others),
     member(B, Others).
+
+%  complement_pair(?A, ?B, +View): A is a sub-class of, or equivalent to,
+%  the complement of B (`A ⊑ ¬B`, `A ≡ ¬B`, the equivalence told either
+%  way round), so nothing is in both.  Disjointness being symmetric, a
+%  known B refutes A as well (disjoint_pair/3 asks both ways).
+
+complement_pair(A, B, V) :-
+    iri(owl:complementOf, Comp),
+    (   nonvar(A)
+    ->  complement_parent(A, X, V),
+        stored(pos, X, Comp, B, _, _, _, V)
+    ;   stored(pos, X, Comp, B, _, _, _, V),
+        complement_parent(A, X, V)
+    ),
+    atom(A),
+    atom(B),
+    A \== B.
+
+complement_parent(A, X, V) :-
+    iri(rdfs:subClassOf, Sub),
+    iri(owl:equivalentClass, Eq),
+    (   stored(pos, A, Sub, X, _, _, _, V)
+    ;   stored(pos, A, Eq, X, _, _, _, V)
+    ;   stored(pos, X, Eq, A, _, _, _, V)
+    ).
 
 disjoint_list(Head, V) :-
     iri(owl:members, Members),
@@ -1798,7 +1828,7 @@ disjointness_in_use(V) :-
     Bool == true.
 
 disjointness_told(V, Bool) :-
-    (   member(P, [owl:disjointWith, owl:members, owl:disjointUnionOf]),
+    (   member(P, [owl:disjointWith, owl:complementOf, owl:members, owl:disjointUnionOf]),
         any_stored(P, V, true)
     ->  Bool = true
     ;   Bool = false
