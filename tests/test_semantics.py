@@ -164,6 +164,23 @@ def test_event_intervals_occurs_and_allen_relations(kb: KnowledgeBase) -> None:
     assert truth(kb, "interval_before(e1, unknown_event)") == "unknown"
 
 
+def test_projecting_occurs_during_an_interval_tells_the_event_interval(kb: KnowledgeBase) -> None:
+    # KnowRob projects an event's time this way; asking it is overlap, endpoints included.
+    r = kb.tell("kb_project([new_iri(A, dul:'Action'), occurs(A) during [24, 464]])")
+    a = r["bindings"]["A"]["@id"]
+    assert kb.ask(f"event_interval('{a}', B, E)")["solutions"] == [{"B": 24.0, "E": 464.0}]
+    assert truth(kb, f"occurs('{a}') during [24, 464]") == "true"
+    assert truth(kb, f"occurs('{a}') during [400, 500]") == "true"
+    assert truth(kb, f"occurs('{a}') during [464, 470]") == "true"
+    assert truth(kb, f"occurs('{a}') during [465, 470]") == "false"
+    assert values(kb, "occurs(X) during [400, 500]", "X") == [{"@id": a}]
+    kb.tell("kb_project(occurs(ev2) during [10, 20])")
+    assert truth(kb, "occurs(ev2) during [15, 30]") == "true"
+    with pytest.raises(QueryError) as err:
+        kb.tell("kb_project(occurs(ev3) during [20, 10])")
+    assert err.value.type == "domain_error"
+
+
 def test_event_end_told_later_replaces_nothing_else(kb: KnowledgeBase) -> None:
     kb.tell("event_interval(run, 100, _)")
     assert truth(kb, "occurs(run) during [150, 160]") == "true"

@@ -76,6 +76,14 @@ specs([G|Gs], Scope, C) --> !,
 specs((A, B), Scope, C) --> !,
     specs(A, Scope, C),
     specs(B, Scope, C).
+specs(occurs(E) during [S0, U0], Scope, C) --> !,
+    { (   nonvar(S0), nonvar(U0)
+      ->  time_value(S0, S), time_value(U0, U),
+          (   S =< U -> true ; domain_error(interval, [S0, U0]) )
+      ;   true
+      )
+    },
+    interval_specs(E, S0, U0, Scope, C).
 specs(G during [S0, U0], _, C) --> !,
     { time_value(S0, S), time_value(U0, U),
       (   S =< U -> true ; domain_error(interval, [S0, U0]) ) },
@@ -129,6 +137,10 @@ negated([spec(pos, S, P, O, Scope)|T]) --> !,
 negated([spec(_, S, P, O, _)|_]) -->
     { domain_error(negatable_fact, triple(S, P, O)) }.
 
+%  `occurs(E) during [B, U]` tells E's interval, as KnowRob projects an
+%  event's time: like event_interval(E, B, U), in the enclosing scope,
+%  since the interval is data about E, not the valid time of a fact.
+%
 %  An event's interval individual is reused when the event has one;
 %  begin and end replace earlier values.  An endpoint left unbound is
 %  not stated, so an action can be told when it starts and when it ends.
