@@ -151,6 +151,20 @@ def test_holds_forms_and_property_wrappers(kb: KnowledgeBase) -> None:
     assert sorted(v["@id"] for v in values(kb, "triple(i, include_parents(rdf:type), X)", "X")) == ["sub", "sup"]
 
 
+def test_property_wrappers_nest(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(a, part, b), triple(b, part, c), triple(x, rdf:type, k1), triple(k1, rdfs:subClassOf, k2)]")
+    assert sorted(v["@id"] for v in values(kb, "triple(a, transitive(reflexive(part)), X)", "X")) == ["a", "b", "c"]
+    assert sorted(v["@id"] for v in values(kb, "triple(a, reflexive(transitive(part)), X)", "X")) == ["a", "b", "c"]
+    assert truth(kb, "triple(a, transitive(reflexive(part)), a)") == "true"
+    assert truth(kb, "holds(a, transitive(reflexive(part)), c)") == "true"
+    assert truth(kb, "triple(c, transitive(reflexive(part)), a)") == "unknown"
+    assert sorted(v["@id"] for v in values(kb, "triple(S, transitive(reflexive(part)), c)", "S")) == ["a", "b", "c"]
+    assert sorted(v["@id"] for v in values(
+        kb, "triple(x, include_parents(transitive(rdf:type)), X)", "X")) == ["k1", "k2"]
+    assert sorted(v["@id"] for v in values(
+        kb, "triple(k1, transitive(reflexive(rdfs:subClassOf)), X)", "X")) == ["k1", "k2"]
+
+
 def test_event_intervals_occurs_and_allen_relations(kb: KnowledgeBase) -> None:
     kb.tell("[event_interval(e1, 10, 20), event_interval(e2, 20, 30), event_interval(e3, 40, 50)]")
     assert kb.ask("event_interval(e1, B, E)")["solutions"] == [{"B": 10.0, "E": 20.0}]

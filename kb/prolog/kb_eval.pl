@@ -981,7 +981,9 @@ derived_true(S, P, O, C, r(true, I, [rule(Label)|Support])) :-
 
 %  Property wrappers, as in KnowRob: transitive(P) follows chains of P,
 %  reflexive(P) adds S itself, include_parents(P) adds the super-classes
-%  of each value.  They yield true instances and an unknown residual.
+%  of each value.  They nest, each wrapping the relation inside it, so
+%  `transitive(reflexive(P))` is P's reflexive-transitive closure.  They
+%  yield true instances and an unknown residual.
 
 property_wrapper(transitive(_)).
 property_wrapper(reflexive(_)).
@@ -994,37 +996,46 @@ eval_wrapped(Wrapper, S, O, C, R) :-
         R = r(unknown, I, [missing(triple(S, Wrapper, O))])
     ).
 
-wrapped_true(transitive(P), S, O, C, R) :-
+%  wrapped_true(+Relation, ?S, ?O, +Ctx, -Result): S and O are related by
+%  Relation, a property or a wrapper around one.
+
+wrapped_true(P, S, O, C, R) :-
+    (   var(P) ; \+ property_wrapper(P) ),
+    !,
     check_resource(P),
+    triple_true(S, P, O, C, R).
+wrapped_true(transitive(W), S, O, C, r(true, I, Support)) :-
     (   nonvar(S)
-    ->  chain(P, S, O, C, [S], Support)
-    ;   triple_true(S, P, O1, C, r(true, _, Sup1)),
-        chain_from(P, O1, O, C, [S, O1], Sup1, Support)
+    ->  chain(W, S, O, C, [S], Support)
+    ;   distinct(S, ( wrapped_true(W, S, _, C, _) ; nonvar(O), S = O )),
+        chain(W, S, O, C, [S], Support)
     ),
-    universal(I),
-    R = r(true, I, Support).
-wrapped_true(reflexive(P), S, O, C, R) :-
-    (   nonvar(S), S = O,
+    universal(I).
+wrapped_true(reflexive(W), S, O, C, R) :-
+    (   ( nonvar(S) ; nonvar(O) ),
+        S = O,
         universal(I),
-        R = r(true, I, [reflexive(P, S)])
-    ;   triple_true(S, P, O, C, R)
+        R = r(true, I, [reflexive(W, S)])
+    ;   wrapped_true(W, S, O, C, R)
     ).
-wrapped_true(include_parents(P), S, O, C, r(true, I, Sup)) :-
-    triple_true(S, P, O1, C, r(true, I, Sup)),
+wrapped_true(include_parents(W), S, O, C, r(true, I, Sup)) :-
+    wrapped_true(W, S, O1, C, r(true, I, Sup)),
     atom(O1),
     ctx_view(C, View),
     subclass_of(O1, O, View).
 
-chain(P, S, O, C, Seen, Support) :-
-    triple_true(S, P, O1, C, r(true, _, Sup1)),
-    atom(O1),
-    \+ memberchk(O1, Seen),
-    chain_from(P, O1, O, C, [O1|Seen], Sup1, Support).
+%  chain(+W, +S, ?O, +Ctx, +Seen, -Support): O is reached from S in one or
+%  more W-steps; a step back to a resource already seen ends the walk.
 
-chain_from(_, O, O, _, _, Support, Support).
-chain_from(P, O1, O, C, Seen, Sup0, Support) :-
-    chain(P, O1, O, C, Seen, Sup1),
-    append(Sup0, Sup1, Support).
+chain(W, S, O, C, Seen, Support) :-
+    wrapped_true(W, S, O1, C, r(true, _, Sup1)),
+    atom(O1),
+    (   O = O1,
+        Support = Sup1
+    ;   \+ memberchk(O1, Seen),
+        chain(W, O1, O, C, [O1|Seen], Sup2),
+        append(Sup1, Sup2, Support)
+    ).
 
 check_resource(X) :-
     (   var(X) -> true
