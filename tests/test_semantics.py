@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import pytest
 
@@ -138,6 +139,32 @@ def test_activity_model_maps_onto_dul_soma_triples(kb: KnowledgeBase) -> None:
     assert truth(kb, f"triple(act, '{SOMA}hasExecutionState', '{SOMA}ExecutionState_Succeeded')") == "true"
     assert truth(kb, "action_status(act, soma:'ExecutionState_Succeeded')") == "true"
     assert truth(kb, "action_failed(act)") == "unknown"
+
+
+def test_tracebot_fluent_and_condition_predicates(tmp_path) -> None:
+    # QUERY_LANGUAGE.md section 2, with TraceBotOntology.owl's names (the process ontology has them).
+    process = Path(__file__).resolve().parents[1] / "ontology" / "tracebot-process.ttl"
+    with KnowledgeBase(ontologies=[process]) as kb:
+        kb.tell("[has_fluent(tracebot:'CurrentState', tracebot:fl1), about(tracebot:fl1, tracebot:can1),"
+                " has_fluent_type(tracebot:fl1, \"Free_graspable\"), has_truth_value(tracebot:fl1, true)]")
+        assert truth(kb, "triple(tracebot:'CurrentState', tracebot:has_fluent, tracebot:fl1)") == "true"
+        assert truth(kb, f"triple(tracebot:fl1, tracebot:has_truth_value, 'true'^^'{XSD}boolean')") == "true"
+        assert kb.ask("has_fluent(tracebot:'CurrentState', F), about(F, X), has_fluent_type(F, \"Free_graspable\"),"
+                      " has_truth_value(F, true)")["solutions"] == [{"F": {"@id": TB + "fl1"}, "X": {"@id": TB + "can1"}}]
+        assert truth(kb, "has_truth_value(tracebot:fl1, false)") == "false"   # functional
+        assert truth(kb, "about(tracebot:fl1, tracebot:other)") == "unknown"
+        # A transition via the action goes from its precondition to its postcondition state;
+        # viaAction is has_transition's inverse.
+        kb.tell("[triple(tracebot:t1, tracebot:viaAction, tracebot:grab1), triple(tracebot:t1, tracebot:from, tracebot:s0),"
+                " triple(tracebot:t1, tracebot:to, tracebot:s1)]")
+        assert truth(kb, "precondition_of(tracebot:s0, tracebot:grab1)") == "true"
+        assert truth(kb, "postcondition_of(tracebot:s1, tracebot:grab1)") == "true"
+        assert values(kb, "precondition_of(S, tracebot:grab1)", "S") == [{"@id": TB + "s0"}]
+        assert values(kb, "postcondition_of(tracebot:s1, A)", "A") == [{"@id": TB + "grab1"}]
+        assert truth(kb, "precondition_of(tracebot:s1, tracebot:grab1)") == "unknown"
+        with pytest.raises(QueryError) as err:
+            kb.tell("precondition_of(tracebot:s0, tracebot:grab2)")
+        assert err.value.type == "permission_error"
 
 
 def test_holds_forms_and_property_wrappers(kb: KnowledgeBase) -> None:

@@ -5,6 +5,7 @@
             subproperty_of/3,         % ?Sub, ?Super, +View
             model_definition/2,       % ?Head, -Body
             model_head/1,             % ?Head
+            ask_only_head/1,          % ?Head
             iri/2                     % +PrefixedName, -IRI
           ]).
 :- use_module(library(lists)).
@@ -144,6 +145,30 @@ model_source(has_quality(E, Q),      triple(E, dul:hasQuality, Q)).
 model_source(satisfies(S, D),        triple(S, dul:satisfies, D)).
 model_source(has_parameter(A, P),    triple(A, dul:hasParameter, P)).
 model_source(instance_of(X, C),      has_type(X, C)).
+%  TraceBot's world state (QUERY_LANGUAGE.md section 2), with the names of
+%  TraceBotOntology.owl: a state's fluents, what a fluent is about, its
+%  type and truth value.
+model_source(has_fluent(S, F),       triple(S, tracebot:has_fluent, F)).
+model_source(about(F, X),            triple(F, tracebot:about, X)).
+model_source(has_fluent_type(F, T),  triple(F, tracebot:has_fluent_type, T)).
+model_source(has_truth_value(F, V),  triple(F, tracebot:has_truth_value, V)).
+%  A state is a pre- (post-)condition of an action when a transition via
+%  the action goes from (to) it: TraceBotOntology.owl's GrabTransition is
+%  `from` a GrabPrecondition, `to` a GrabPostcondition, `viaAction` a Grab.
+%  holds/3 reads viaAction as the inverse of has_transition.
+model_source(precondition_of(S, A),
+             (holds(A, tracebot:has_transition, T), triple(T, tracebot:from, S))).
+model_source(postcondition_of(S, A),
+             (holds(A, tracebot:has_transition, T), triple(T, tracebot:to, S))).
+
+%! ask_only_head(?Head) is nondet.
+%
+%  Head is answered but not projected: its body relates the arguments
+%  through an individual (the transition) that a projection would have
+%  to invent.
+
+ask_only_head(precondition_of(_, _)).
+ask_only_head(postcondition_of(_, _)).
 
 load_model :-
     retractall(model_definition_(_, _)),

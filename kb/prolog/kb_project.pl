@@ -120,6 +120,9 @@ specs(has_type(X, Class), Scope, C) --> !,
     triple_specs(X, Type, Class, Scope, C).
 specs(event_interval(E, B, U), Scope, C) --> !,
     interval_specs(E, B, U, Scope, C).
+specs(G, _, _) -->
+    { ask_only_head(G) }, !,
+    { not_projectable(G) }.
 specs(G, Scope, C) -->
     { model_definition(G, Body) }, !,
     specs(Body, Scope, C).
@@ -314,6 +317,9 @@ patterns(holds(S, P, O), C) --> !,
 patterns(has_type(X, Class), C) --> !,
     { iri(rdf:type, Type) },
     triple_pattern(X, Type, Class, C).
+patterns(G, _) -->
+    { ask_only_head(G) }, !,
+    { not_projectable(G) }.
 patterns(G, C) -->
     { model_definition(G, Body) }, !,
     patterns(Body, C).
