@@ -143,7 +143,9 @@ model_source(action_failed(A),
 model_source(has_region(E, R),       triple(E, dul:hasRegion, R)).
 model_source(has_quality(E, Q),      triple(E, dul:hasQuality, Q)).
 model_source(satisfies(S, D),        triple(S, dul:satisfies, D)).
-model_source(has_parameter(A, P),    triple(A, dul:hasParameter, P)).
+%  TraceBot's parameter property, which its ontology's rules read (DUL's
+%  hasParameter relates a Concept to a Parameter, not an action to one).
+model_source(has_parameter(A, P),    triple(A, tracebot:has_parameter, P)).
 model_source(instance_of(X, C),      has_type(X, C)).
 %  TraceBot's world state (QUERY_LANGUAGE.md section 2), with the names of
 %  TraceBotOntology.owl: a state's fluents, what a fluent is about, its

@@ -24,9 +24,10 @@ and what those events own one step further: their tasks
 dul:hasParameter), and the roles the tasks define (dul:isTaskOf).  The
 episode's facts are every fact about an owned node, plus the type, label
 and roles (rdf:type, rdfs:label, dul:hasRole) of each participant
-(dul:hasParticipant): a participant such as a canister is world
-knowledge shared by episodes, so the rest of what is known about it is
-not part of the NEEM.
+(dul:hasParticipant) and of each object an action takes as its parameter
+(tracebot:has_parameter, what has_parameter/2 tells): a participant such
+as a canister is world knowledge shared by episodes, so the rest of what
+is known about it is not part of the NEEM.
 
 Requests (kb_api's `neem(Request)`), in a view `none` (now) or Unix
 seconds (as of then):
@@ -113,6 +114,9 @@ owned_nodes(E, View, Nodes) :-
     append([Events, Owned, Roles], Nodes0),
     sort(Nodes0, Nodes).
 
+participant_link(dul:hasParticipant).
+participant_link(tracebot:has_parameter).
+
 participant_property(rdf:type).
 participant_property(rdfs:label).
 participant_property(dul:hasRole).
@@ -121,8 +125,9 @@ episode_facts(Nodes, View, Facts) :-
     findall(f(S, P, O, Si, Un),
             ( member(S, Nodes), stored(pos, S, P, O, Si, Un, _, View) ),
             Own),
-    iri(dul:hasParticipant, HasP),
-    findall(X, ( member(S, Nodes), stored(pos, S, HasP, X, _, _, _, View), atom(X) ), Xs0),
+    findall(L, ( participant_link(L0), iri(L0, L) ), Links),
+    findall(X, ( member(S, Nodes), member(L, Links),
+                 stored(pos, S, L, X, _, _, _, View), atom(X) ), Xs0),
     sort(Xs0, Xs1),
     ord_subtract(Xs1, Nodes, Xs),
     findall(P, ( participant_property(P0), iri(P0, P) ), PPs),
