@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import pytest
 
@@ -140,6 +141,32 @@ def test_activity_model_maps_onto_dul_soma_triples(kb: KnowledgeBase) -> None:
     assert truth(kb, "action_failed(act)") == "unknown"
 
 
+def test_tracebot_fluent_and_condition_predicates(tmp_path) -> None:
+    # QUERY_LANGUAGE.md section 2, with TraceBotOntology.owl's names (the process ontology has them).
+    process = Path(__file__).resolve().parents[1] / "ontology" / "tracebot-process.ttl"
+    with KnowledgeBase(ontologies=[process]) as kb:
+        kb.tell("[has_fluent(tracebot:'CurrentState', tracebot:fl1), about(tracebot:fl1, tracebot:can1),"
+                " has_fluent_type(tracebot:fl1, \"Free_graspable\"), has_truth_value(tracebot:fl1, true)]")
+        assert truth(kb, "triple(tracebot:'CurrentState', tracebot:has_fluent, tracebot:fl1)") == "true"
+        assert truth(kb, f"triple(tracebot:fl1, tracebot:has_truth_value, 'true'^^'{XSD}boolean')") == "true"
+        assert kb.ask("has_fluent(tracebot:'CurrentState', F), about(F, X), has_fluent_type(F, \"Free_graspable\"),"
+                      " has_truth_value(F, true)")["solutions"] == [{"F": {"@id": TB + "fl1"}, "X": {"@id": TB + "can1"}}]
+        assert truth(kb, "has_truth_value(tracebot:fl1, false)") == "false"   # functional
+        assert truth(kb, "about(tracebot:fl1, tracebot:other)") == "unknown"
+        # A transition via the action goes from its precondition to its postcondition state;
+        # viaAction is has_transition's inverse.
+        kb.tell("[triple(tracebot:t1, tracebot:viaAction, tracebot:grab1), triple(tracebot:t1, tracebot:from, tracebot:s0),"
+                " triple(tracebot:t1, tracebot:to, tracebot:s1)]")
+        assert truth(kb, "precondition_of(tracebot:s0, tracebot:grab1)") == "true"
+        assert truth(kb, "postcondition_of(tracebot:s1, tracebot:grab1)") == "true"
+        assert values(kb, "precondition_of(S, tracebot:grab1)", "S") == [{"@id": TB + "s0"}]
+        assert values(kb, "postcondition_of(tracebot:s1, A)", "A") == [{"@id": TB + "grab1"}]
+        assert truth(kb, "precondition_of(tracebot:s1, tracebot:grab1)") == "unknown"
+        with pytest.raises(QueryError) as err:
+            kb.tell("precondition_of(tracebot:s0, tracebot:grab2)")
+        assert err.value.type == "permission_error"
+
+
 def test_holds_forms_and_property_wrappers(kb: KnowledgeBase) -> None:
     kb.tell("[triple(a, part, b), triple(b, part, c)]")
     assert truth(kb, "holds(a, part, b)") == "true"
@@ -149,6 +176,20 @@ def test_holds_forms_and_property_wrappers(kb: KnowledgeBase) -> None:
     assert truth(kb, "triple(a, reflexive(part), a)") == "true"
     kb.tell("[triple(i, rdf:type, sub), triple(sub, rdfs:subClassOf, sup)]")
     assert sorted(v["@id"] for v in values(kb, "triple(i, include_parents(rdf:type), X)", "X")) == ["sub", "sup"]
+
+
+def test_property_wrappers_nest(kb: KnowledgeBase) -> None:
+    kb.tell("[triple(a, part, b), triple(b, part, c), triple(x, rdf:type, k1), triple(k1, rdfs:subClassOf, k2)]")
+    assert sorted(v["@id"] for v in values(kb, "triple(a, transitive(reflexive(part)), X)", "X")) == ["a", "b", "c"]
+    assert sorted(v["@id"] for v in values(kb, "triple(a, reflexive(transitive(part)), X)", "X")) == ["a", "b", "c"]
+    assert truth(kb, "triple(a, transitive(reflexive(part)), a)") == "true"
+    assert truth(kb, "holds(a, transitive(reflexive(part)), c)") == "true"
+    assert truth(kb, "triple(c, transitive(reflexive(part)), a)") == "unknown"
+    assert sorted(v["@id"] for v in values(kb, "triple(S, transitive(reflexive(part)), c)", "S")) == ["a", "b", "c"]
+    assert sorted(v["@id"] for v in values(
+        kb, "triple(x, include_parents(transitive(rdf:type)), X)", "X")) == ["k1", "k2"]
+    assert sorted(v["@id"] for v in values(
+        kb, "triple(k1, transitive(reflexive(rdfs:subClassOf)), X)", "X")) == ["k1", "k2"]
 
 
 def test_event_intervals_occurs_and_allen_relations(kb: KnowledgeBase) -> None:
@@ -162,6 +203,23 @@ def test_event_intervals_occurs_and_allen_relations(kb: KnowledgeBase) -> None:
     assert truth(kb, "interval_before(e1, e3)") == "true"
     assert truth(kb, "interval_during([12, 18], e1)") == "true"
     assert truth(kb, "interval_before(e1, unknown_event)") == "unknown"
+
+
+def test_projecting_occurs_during_an_interval_tells_the_event_interval(kb: KnowledgeBase) -> None:
+    # KnowRob projects an event's time this way; asking it is overlap, endpoints included.
+    r = kb.tell("kb_project([new_iri(A, dul:'Action'), occurs(A) during [24, 464]])")
+    a = r["bindings"]["A"]["@id"]
+    assert kb.ask(f"event_interval('{a}', B, E)")["solutions"] == [{"B": 24.0, "E": 464.0}]
+    assert truth(kb, f"occurs('{a}') during [24, 464]") == "true"
+    assert truth(kb, f"occurs('{a}') during [400, 500]") == "true"
+    assert truth(kb, f"occurs('{a}') during [464, 470]") == "true"
+    assert truth(kb, f"occurs('{a}') during [465, 470]") == "false"
+    assert values(kb, "occurs(X) during [400, 500]", "X") == [{"@id": a}]
+    kb.tell("kb_project(occurs(ev2) during [10, 20])")
+    assert truth(kb, "occurs(ev2) during [15, 30]") == "true"
+    with pytest.raises(QueryError) as err:
+        kb.tell("kb_project(occurs(ev3) during [20, 10])")
+    assert err.value.type == "domain_error"
 
 
 def test_event_end_told_later_replaces_nothing_else(kb: KnowledgeBase) -> None:
