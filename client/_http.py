@@ -10,6 +10,7 @@ from typing import Any
 import httpx
 
 from .errors import CONNECTION_ERROR, TIMEOUT, KBError
+from .values import timestamp
 
 #: Transport failures after which the request certainly did not reach the server.
 NOT_SENT = (httpx.ConnectError, httpx.ConnectTimeout, httpx.PoolTimeout, httpx.UnsupportedProtocol)
@@ -30,10 +31,19 @@ def tell_body(query: str, reason: str | None) -> dict[str, Any]:
 
 
 def as_of_value(as_of: float | str | dt.datetime | None) -> float | str | None:
-    """An as-of time as the API takes it: Unix seconds or RFC 3339."""
-    if isinstance(as_of, dt.datetime):
-        return as_of.astimezone(dt.timezone.utc).isoformat() if as_of.tzinfo else as_of.astimezone().isoformat()
-    return as_of
+    """An as-of time as the API takes it: Unix seconds or RFC 3339 with its offset.
+
+    One the service would refuse (no offset, a naive `datetime`, not a time) raises the
+    `KBError` it would reply, 400 `domain_error` or `type_error`, before anything is sent."""
+    if as_of is None:
+        return None
+    try:
+        timestamp(as_of)
+    except TypeError as exc:
+        raise KBError(400, "type_error", str(exc)) from None
+    except ValueError as exc:
+        raise KBError(400, "domain_error", str(exc)) from None
+    return as_of.astimezone(dt.timezone.utc).isoformat() if isinstance(as_of, dt.datetime) else as_of
 
 
 def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: bool) -> dict[str, Any]:

@@ -40,7 +40,8 @@ HELP = """\
 Queries are kb_call goals ending in a full stop, e.g.  ?- is_action(A).
 After a solution: ; (or space) for the next one, Enter to stop.
   :why            explain the last query's truth value
-  :as_of TIME     ask as of a past time (Unix seconds or RFC 3339); :as_of now to go back
+  :as_of TIME     ask as of a past time (Unix seconds, or RFC 3339 with its offset:
+                  2026-12-13T09:00:00Z); :as_of now to go back
   :neems          list the episodes (NEEMs)
   :help           this text
   :quit           leave (or Ctrl-D)"""
@@ -193,9 +194,10 @@ class TopLevel:
             self.console.print("asking about now")
             return
         try:
-            self.as_of = float(argument)
-        except ValueError:
-            self.as_of = argument
+            self.as_of = values.timestamp(argument)
+        except ValueError as exc:  # refused now, not by every later query; the setting stays as it was
+            self.console.print(f"ERROR: domain_error: {exc}", style="red", markup=False)
+            return
         self.console.print(f"asking as of {argument}", markup=False)
 
     def query(self, text: str, show_truth: bool = True) -> None:

@@ -99,7 +99,8 @@ class KBClient:
 
     def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
             explain: bool = False) -> AskResult:
-        """`kb_call(query)`: at most `limit` solutions, as the KB knew it at `as_of` (Unix seconds, RFC 3339, datetime)."""
+        """`kb_call(query)`: at most `limit` solutions, as the KB knew it at `as_of`: Unix seconds, an RFC 3339
+        time with its UTC offset or a `datetime` with a time zone (else `KBError` 400, nothing sent)."""
         body = self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
         return AskResult.from_json(body)
 

@@ -23,10 +23,17 @@ be a datatype property. `resource()` is the separate, explicit rule for turning 
 Decoding (`from_json`) is the contract's JSON value encoding read back: `{"@id": iri}` is an
 `IRI`, `{"@value", "@type"}` a `TypedLiteral`, `{"term": text}` a `Term`, arrays are lists, and
 strings, numbers and booleans stay what they are. Decoded values encode back to equal terms.
+
+Times (`timestamp`): an `as_of` is Unix seconds or an RFC 3339 date-time *with* its UTC offset
+(`2026-12-16T16:50:00Z`, `...+01:00`). A time without an offset, or a date alone, would be read
+in the host's time zone, so the same question would get different answers on different hosts:
+both are refused. The engine, the service, the command line, the REPL and the clients all check
+with this one function, so a refusal reads the same wherever it is made.
 """
 
 from __future__ import annotations
 
+import datetime as dt
 import math
 import re
 from collections.abc import Mapping
@@ -39,6 +46,9 @@ XSD = "http://www.w3.org/2001/XMLSchema#"
 _VARIABLE = re.compile(r"[A-Z_][A-Za-z0-9_]*\Z")
 _PREFIXED = re.compile(r"([a-z][A-Za-z0-9_]*):(.+)\Z", re.DOTALL)
 _CONTROL = re.compile(r"[\x00-\x08\x0b\x0c\x0e-\x1f\x7f]")
+_SECONDS = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?\Z")
+_DATE_TIME = re.compile(r"(\d{4}-\d{2}-\d{2})[Tt ](\d{2}:\d{2}:\d{2})(?:\.(\d+))?([Zz]|[+-]\d{2}:\d{2})?\Z")
+_DATE = re.compile(r"\d{4}-\d{2}-\d{2}\Z")
 
 
 class IRI(str):
@@ -168,3 +178,45 @@ def from_json(value: Any) -> Any:
             return Term(str(value["term"]))
         return {key: from_json(item) for key, item in value.items()}
     return value
+
+
+def timestamp(value: float | int | str | dt.datetime) -> float:
+    """Unix seconds from an `as_of`: a finite number (also as text), an RFC 3339 date-time with
+    its UTC offset, or a `datetime` with a time zone.
+
+    Raises `TypeError` for a value of another type and `ValueError` for anything else, with
+    the message the service sends back (as `type_error` and `domain_error`)."""
+    if isinstance(value, dt.datetime):
+        if value.utcoffset() is None:
+            raise ValueError(f"as_of {value.isoformat()} has no time zone; give one, e.g. tzinfo=datetime.timezone.utc")
+        return value.timestamp()
+    if isinstance(value, str):
+        if _SECONDS.match(value):
+            value = float(value)
+        else:
+            return _rfc3339(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise TypeError("as_of must be Unix seconds or an RFC 3339 time")
+    if not math.isfinite(value):
+        raise ValueError(f"as_of must be a finite number of Unix seconds, not {value!r}")
+    return float(value)
+
+
+def _rfc3339(text: str) -> float:
+    match = _DATE_TIME.match(text)
+    shown = repr(text if len(text) <= 80 else text[:80] + "...")
+    if match is None:
+        if _DATE.match(text):
+            raise ValueError(f"as_of {shown} is a date, not a time; give an RFC 3339 time with its offset, "
+                             f"e.g. {text}T00:00:00Z")
+        raise ValueError(f"as_of {shown} is neither Unix seconds nor an RFC 3339 time such as 2026-12-16T16:50:00Z")
+    date, clock, fraction, offset = match.groups()
+    if offset is None:
+        raise ValueError(f"as_of {shown} has no UTC offset, so it would be read in the host's time zone; "
+                         f"RFC 3339 needs one, e.g. {date}T{clock}Z or {date}T{clock}+01:00")
+    # fromisoformat reads at most microseconds; finer digits cannot change a transaction time.
+    micro = "." + (fraction + "00000")[:6] if fraction else ""
+    try:
+        return dt.datetime.fromisoformat(f"{date}T{clock}{micro}{'+00:00' if offset in 'Zz' else offset}").timestamp()
+    except ValueError as exc:
+        raise ValueError(f"as_of {shown} is not a valid RFC 3339 time: {exc}") from None

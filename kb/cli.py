@@ -31,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     ask = commands.add_parser("ask", help="run kb_call(QUERY) and print the JSON answer")
     ask.add_argument("query")
     ask.add_argument("--limit", type=int, default=100)
-    ask.add_argument("--as-of", dest="as_of", help="Unix seconds or RFC 3339 time")
+    ask.add_argument("--as-of", dest="as_of", help="Unix seconds or an RFC 3339 time with its offset (...Z, ...+01:00)")
     ask.add_argument("--explain", action="store_true")
     _store_options(ask)
 
@@ -125,13 +125,7 @@ def main(argv: list[str] | None = None) -> int:
         kb = _open(args)
         try:
             if args.command == "ask":
-                as_of = args.as_of
-                if as_of is not None:
-                    try:
-                        as_of = float(as_of)
-                    except ValueError:
-                        pass
-                result = kb.ask(args.query, limit=args.limit, as_of=as_of, explain=args.explain)
+                result = kb.ask(args.query, limit=args.limit, as_of=args.as_of, explain=args.explain)
             elif args.command == "tell":
                 result = kb.tell(args.query, reason=args.reason)
             else:

@@ -22,7 +22,6 @@ import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -56,17 +55,17 @@ _open_instance: "KnowledgeBase | None" = None
 
 
 def parse_time(value: float | int | str) -> float:
-    """Unix seconds from a number or an RFC 3339 string."""
-    if isinstance(value, bool):
-        raise QueryError("type_error", "time must be a number or an RFC 3339 string")
-    if isinstance(value, (int, float)):
-        return float(value)
-    if isinstance(value, str):
-        try:
-            return datetime.fromisoformat(value.replace("Z", "+00:00")).timestamp()
-        except ValueError:
-            raise QueryError("domain_error", f"not an RFC 3339 time: {value!r}") from None
-    raise QueryError("type_error", "time must be a number or an RFC 3339 string")
+    """Unix seconds from a number or an RFC 3339 string with its UTC offset (`client.values.timestamp`)."""
+    # The clients check with the same function; imported here because the client package takes
+    # half a second to import, which an engine that is never asked about the past need not pay.
+    from client.values import timestamp
+
+    try:
+        return timestamp(value)
+    except TypeError as exc:
+        raise QueryError("type_error", str(exc)) from None
+    except ValueError as exc:
+        raise QueryError("domain_error", str(exc)) from None
 
 
 def nesting_depth(text: str) -> int:

@@ -22,7 +22,8 @@ class AskRequest(_Body):
     query: str = Field(min_length=1, description="A kb_call goal, with or without the wrapper.")
     limit: int = Field(default=100, ge=0, le=100_000, description="At most this many distinct solutions.")
     as_of: float | str | None = Field(
-        default=None, description="Answer as the knowledge base knew it then: Unix seconds or RFC 3339."
+        default=None, description="Answer as the knowledge base knew it then: Unix seconds or an RFC 3339 time "
+                                  "with its UTC offset (one without is refused: 400 domain_error)."
     )
     explain: bool = Field(default=False, description="Add the facts and missing atoms behind the truth value.")
 

@@ -14,7 +14,7 @@
 | `GET /neems/{id}/report`      | controller, auditor, admin | the audit report (HTML)               |
 
 `{id}` is the local name of the episode's IRI (`Episode_3f2a…`). Reads take `as_of` (Unix
-seconds or RFC 3339) to answer as the knowledge base knew it then. Every engine call runs on
+seconds or RFC 3339 with the offset) to answer as the knowledge base knew it then. Every engine call runs on
 the service's engine threads.
 """
 
@@ -40,16 +40,7 @@ Runner = Callable[..., Awaitable[Any]]
 Check = Callable[[Request], Awaitable[Principal]]
 
 ERRORS = error_responses({400: "Bad id, parameter or body.", 404: "No such episode or blob."})
-AS_OF = Query(default=None, description="Answer as the knowledge base knew it then: Unix seconds or RFC 3339.")
-
-
-def _as_of(value: str | None) -> float | str | None:
-    if value is None:
-        return None
-    try:
-        return float(value)
-    except ValueError:
-        return value
+AS_OF = Query(default=None, description="Answer as the knowledge base knew it then: Unix seconds or an RFC 3339 time with its UTC offset.")
 
 
 def blob_store(kb: KnowledgeBase) -> blobs.BlobStore:
@@ -94,13 +85,12 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check, sign
 
     @api.get("/neems", response_model=NeemList)
     async def list_neems(as_of: str | None = AS_OF, who: Principal = Depends(reader)) -> JSONResponse:
-        return JSONResponse({"neems": await engine(episodes.list_episodes, kb, _as_of(as_of))})
+        return JSONResponse({"neems": await engine(episodes.list_episodes, kb, as_of)})
 
     @api.get("/neems/{id}", response_model=Neem)
     async def get_neem(id: str, as_of: str | None = AS_OF, who: Principal = Depends(reader)) -> JSONResponse:
         def read() -> dict[str, Any]:
-            when = _as_of(as_of)
-            return episodes.tree(episodes.facts(kb, episodes.resolve(kb, id, when), when))
+            return episodes.tree(episodes.facts(kb, episodes.resolve(kb, id, as_of), as_of))
 
         return JSONResponse(await engine(read))
 
@@ -134,7 +124,7 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check, sign
                               "description": "The episode in the format, carrying its audit bundle."}})
     async def export(id: str, format: str = Query(description="One of " + ", ".join(exports.FORMATS)),
                      as_of: str | None = AS_OF, who: Principal = Depends(reader)) -> Response:
-        done = await engine(exports.export, kb, id, format, _as_of(as_of))
+        done = await engine(exports.export, kb, id, format, as_of)
         return Response(done.content, media_type=done.media_type,
                         headers={"Content-Disposition": f'attachment; filename="{done.filename}"'})
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -10,8 +11,8 @@ from pathlib import Path
 TRACEKB = Path(sys.executable).with_name("tracekb")
 
 
-def tracekb(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([str(TRACEKB), *args], capture_output=True, text=True, timeout=60)
+def tracekb(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(TRACEKB), *args], capture_output=True, text=True, timeout=60, env=env)
 
 
 def test_tell_then_ask_through_the_data_directory(data_dir: Path) -> None:
@@ -29,3 +30,20 @@ def test_bad_query_is_one_line_and_exit_1(data_dir: Path) -> None:
     assert result.stdout == ""
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tracekb: syntax_error:")
+
+
+def test_as_of_needs_its_utc_offset_whatever_the_host_time_zone(data_dir: Path) -> None:
+    assert tracekb("tell", "triple(a, p, b)", "--data", str(data_dir)).returncode == 0
+    answers = set()
+    for zone in ("UTC", "Europe/Berlin"):
+        env = dict(os.environ, TZ=zone)
+        refused = tracekb("ask", "triple(a, p, b)", "--data", str(data_dir), "--as-of", "2026-12-16T16:50:00", env=env)
+        assert refused.returncode == 1 and refused.stdout == ""
+        lines = refused.stderr.strip().splitlines()
+        assert len(lines) == 1 and lines[0].startswith("tracekb: domain_error: as_of '2026-12-16T16:50:00' has no UTC offset")
+        date_only = tracekb("ask", "true", "--data", str(data_dir), "--as-of", "2026-12-16", env=env)
+        assert date_only.returncode == 1 and "is a date, not a time" in date_only.stderr
+        asked = tracekb("ask", "triple(a, p, b)", "--data", str(data_dir), "--as-of", "2100-01-01T00:00:00+01:00", env=env)
+        assert asked.returncode == 0, asked.stderr
+        answers.add(asked.stdout)
+    assert len(answers) == 1

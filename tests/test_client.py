@@ -4,6 +4,7 @@ actions end to end against a real `tracekb serve` on 127.0.0.1."""
 from __future__ import annotations
 
 import asyncio
+import datetime
 import json
 import math
 import re
@@ -463,6 +464,34 @@ def test_errors_are_kberrors(server: Server, kb: KBClient) -> None:
         with pytest.raises(KBError) as caught:
             reader.tell("kb_project(triple(a, tracebot:b, c))")
         assert caught.value.status == 403
+
+
+@pytest.mark.parametrize("as_of", ["2026-12-16T16:50:00", "2026-12-16", "yesterday"])
+def test_as_of_without_an_offset_is_refused_as_the_server_refuses_it(server: Server, kb: KBClient, as_of: str) -> None:
+    served = httpx.post(server.url + "/ask", json={"query": "true", "as_of": as_of},
+                        headers={"Authorization": f"Bearer {server.token}"}).json()["error"]
+    with pytest.raises(KBError) as caught:
+        kb.ask("true", as_of=as_of)
+    assert (caught.value.status, caught.value.type, caught.value.message) == (400, served["type"], served["message"])
+    with pytest.raises(KBError) as caught:
+        kb.neems(as_of=as_of)
+    assert (caught.value.status, caught.value.type) == (400, "domain_error")
+
+    async def ask_async() -> None:
+        async with AsyncKBClient(server.url, server.token, outbox=kb.outbox) as client:
+            await client.ask("true", as_of=as_of)
+
+    with pytest.raises(KBError) as caught:
+        asyncio.run(ask_async())
+    assert caught.value.message == served["message"]
+
+
+def test_datetimes_need_a_time_zone(kb: KBClient) -> None:
+    with pytest.raises(KBError) as caught:
+        kb.ask("true", as_of=datetime.datetime(2026, 12, 16, 16, 50))  # was read in the host's zone
+    assert (caught.value.status, caught.value.type) == (400, "domain_error") and "no time zone" in caught.value.message
+    berlin = datetime.timezone(datetime.timedelta(hours=1))
+    assert kb.ask("true", as_of=datetime.datetime(2026, 12, 16, 17, 50, tzinfo=berlin)).is_true
 
 
 def test_query_time_limit_is_408(kb: KBClient) -> None:

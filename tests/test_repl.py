@@ -39,6 +39,11 @@ def spawn(*args: str, home: Path) -> pexpect.spawn:
 
 
 def finish(child: pexpect.spawn) -> None:
+    # Ctrl-D only once the top level waits at its prompt: sent while a query still runs, the
+    # terminal takes it for the end of a line rather than a key (the help text's end and the
+    # prompt after it say that everything typed before was read).
+    child.sendline(":help")
+    child.expect(r"leave \(or Ctrl-D\)\s+\?- ")
     child.send("\x04")
     child.expect(pexpect.EOF)
     child.close()
@@ -120,6 +125,10 @@ def test_a_running_service_through_its_http_api(tmp_path: Path) -> None:
         child = spawn("--url", srv.url, "--token", auditor, home=tmp_path)
         child.sendline("triple(robot, holds, X).")
         child.expect(r"X = canister\.")
+        child.sendline(":as_of 2026-12-16T16:50:00")
+        child.expect("ERROR: domain_error: as_of '2026-12-16T16:50:00' has no UTC offset")
+        child.sendline("triple(robot, holds, X).")
+        child.expect(r"X = canister\.")
         finish(child)
     finally:
         srv.stop()
@@ -131,3 +140,4 @@ def test_the_top_level_refuses_a_missing_directory(tmp_path: Path) -> None:
     child.expect(pexpect.EOF)
     child.close()
     assert child.exitstatus == 1
+

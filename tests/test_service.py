@@ -199,3 +199,22 @@ def test_the_bundled_process_ontology_and_rules_are_served(server: Server) -> No
     reply = call(server, "/ask", {"query": "swrl_rule(L, _, _)", "limit": 1000}).json()
     assert reply["truth"] == "true" and len(reply["solutions"]) > 10
     assert call(server, "/ask", {"query": "is_class(tracebot:'FitCanisterToDrain')"}).json()["truth"] == "true"
+
+
+# -- issue 13: as_of needs its UTC offset, failed logins are bounded, names are unique ------------
+
+
+@pytest.mark.parametrize("as_of, problem", [("2026-12-16T16:50:00", "has no UTC offset"),
+                                            ("2026-12-16", "is a date, not a time"),
+                                            ("yesterday", "neither Unix seconds nor an RFC 3339 time")])
+def test_as_of_without_an_offset_is_refused(server: Server, as_of: str, problem: str) -> None:
+    # Read in the host's time zone, the same question gave different answers under TZ=UTC and
+    # TZ=Europe/Berlin.
+    reply = call(server, "/ask", {"query": "true", "as_of": as_of})
+    assert reply.status_code == 400, reply.text
+    assert reply.json()["error"]["type"] == "domain_error" and problem in reply.json()["error"]["message"]
+    listed = httpx.get(server.url + "/neems", params={"as_of": as_of},
+                       headers={"Authorization": f"Bearer {server.admin}"})
+    assert listed.status_code == 400 and listed.json()["error"]["type"] == "domain_error"
+    for fine in ("2026-12-16T16:50:00Z", "2026-12-16T17:50:00+01:00", 1797439800, "1797439800"):
+        assert call(server, "/ask", {"query": "true", "as_of": fine}).status_code == 200, fine
