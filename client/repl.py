@@ -5,7 +5,7 @@ solution as swipl does (`A = tracebot:Grasping_x1` and `;` for the next one,
 Enter to stop), then the truth value, `unknown` included.  Commands:
 `:why` explains the last query, `:as_of TIME` asks as of a past time (`:as_of
 now` goes back), `:neems` lists the episodes, `:help`, `:quit`.  Input history
-is kept in `~/.tracekb_history`; Tab completes prefixes and the class and
+is kept in `~/.tracekb_history` (mode 0600); Tab completes prefixes and the class and
 property names of the loaded ontologies.  The top level only asks: it never
 tells, and with `--data` it opens the store read-only.
 """
@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import os
 import re
+import sys
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,12 +22,13 @@ from typing import Any, Protocol
 
 from prompt_toolkit import PromptSession
 from prompt_toolkit.completion import Completer, Completion
-from prompt_toolkit.history import FileHistory
+from prompt_toolkit.history import FileHistory, History, InMemoryHistory
 from rich.console import Console
 
 from . import values
 from .values import IRI, Term, TypedLiteral, from_json
 
+HISTORY_NAME = ".tracekb_history"
 PREFIXES = {
     "rdf": "http://www.w3.org/1999/02/22-rdf-syntax-ns#",
     "rdfs": "http://www.w3.org/2000/01/rdf-schema#",
@@ -248,7 +250,6 @@ class TopLevel:
 
 def read_key() -> str:
     """One key press from the terminal, without waiting for Enter."""
-    import sys
     import termios
     import tty
 
@@ -291,12 +292,24 @@ def local_asker(data: str) -> tuple[Asker, Callable[[], None]]:
     return ask, kb.close
 
 
+def private_history(path: Path) -> History:
+    """The input history in `path`, mode 0600 (it holds every query typed), also when an older
+    version made it readable by others; in memory only when the file cannot be written."""
+    try:
+        os.close(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o600))
+        os.chmod(path, 0o600)
+    except OSError as exc:
+        print(f"tracekb: input history not kept: {exc}", file=sys.stderr)
+        return InMemoryHistory()
+    return FileHistory(str(path))
+
+
 def main(url: str | None, token: str | None, data: str | None) -> int:
     """Runs the top level against a service (url, token) or a data directory."""
     ask, close = http_asker(url, token or "") if url else local_asker(data or "data")
     try:
-        history = FileHistory(str(Path.home() / ".tracekb_history"))
-        session: PromptSession[str] = PromptSession(history=history, completer=TermCompleter(vocabulary(ask)),
+        session: PromptSession[str] = PromptSession(history=private_history(Path.home() / HISTORY_NAME),
+                                                    completer=TermCompleter(vocabulary(ask)),
                                                     complete_while_typing=False)
         TopLevel(ask=ask, console=Console(highlight=False), read_line=lambda p: session.prompt(p),
                  read_key=read_key).run()

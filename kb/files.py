@@ -38,6 +38,13 @@ def write_durably(path: Path, data: bytes, mode: int = 0o644, exclusive: bool = 
     fsync_path(path.parent)
 
 
+def make_private(path: Path) -> None:
+    """Creates `path` empty if it is missing, and makes it readable by its owner only (mode 0600),
+    also when an older version created it readable by others."""
+    os.close(os.open(path, os.O_WRONLY | os.O_CREAT, 0o600))
+    os.chmod(path, 0o600)
+
+
 def sha256_file(path: Path) -> str:
     """The hex SHA-256 of a file's content, read in chunks."""
     digest = hashlib.sha256()

@@ -7,7 +7,7 @@ O, Since, Until)` for a fact added, `end(Polarity, S, P, O, Since, Until,
 BelievedSince)` for a belief ended, which is its whole old value.  Replaying
 the changes reproduces the store exactly; nothing re-runs `new_iri` or reads
 the clock.  The database runs in WAL mode with `synchronous=FULL`, so a
-committed row survives a crash.
+committed row survives a crash; it and its `-wal` and `-shm` files have mode 0600.
 
 The entries are the leaves of a Merkle tree (`kb.merkle`), in `seq` order.
 An entry's canonical bytes are the UTF-8 JSON object of the nine fields
@@ -30,6 +30,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
+from .files import make_private
 from .merkle import Frontier, leaf_hash
 
 FIELDS = ("seq", "time", "utc", "actor", "role", "op", "reason", "query", "changes")
@@ -112,6 +113,12 @@ class Journal:
             self._db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True,
                                        isolation_level=None, check_same_thread=False)
         else:
+            # The trail is as private as the key and the tokens.  SQLite creates the -wal and -shm
+            # files with the database file's mode; older ones are tightened here too.
+            make_private(path)
+            for side in (path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")):
+                if side.exists():
+                    make_private(side)
             self._db = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
             self._db.execute("PRAGMA journal_mode=WAL")
             self._db.execute("PRAGMA synchronous=FULL")

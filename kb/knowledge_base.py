@@ -29,7 +29,7 @@ from . import audit, imports, prolog_text, rdf
 from .bridge import PrologBridge
 from .checkpoints import Checkpoint, Checkpoints, load_frontier
 from .errors import QueryError
-from .files import fsync_path, sha256_file, write_durably
+from .files import fsync_path, make_private, sha256_file, write_durably
 from .journal import FIELDS, Entry, Journal, canonical, rfc3339
 from .merkle import leaf_hash
 
@@ -733,6 +733,9 @@ class KnowledgeBase:
     def _save_snapshot(self) -> None:
         assert self.data_dir is not None
         path = self.data_dir / SNAPSHOT_NAME
+        # The snapshot holds what the journal holds: Prolog writes it to `<path>.tmp` and renames
+        # that, so a temporary file made private first keeps its mode through both.
+        make_private(path.with_name(path.name + ".tmp"))
         with self._bridge.exclusive():
             self._reply(self._bridge.request(f"save_snapshot({prolog_text.atom(str(path))}, {self._seq})"))
         fsync_path(path)

@@ -27,7 +27,7 @@ from kb import Ask, KnowledgeBase, QueryError
 
 from . import neems
 from .asker import Asker
-from .auth import Principal, TokenStore
+from .auth import NameTaken, Principal, TokenStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import (AskReply, AskRequest, Health, TellReply, TellRequest, TokenReply, TokenRequest,
@@ -188,9 +188,13 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         body = await body_of(request, AskRequest)
         return JSONResponse(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
 
-    @app.post("/tokens", response_model=TokenReply, responses=ERRORS)
+    @app.post("/tokens", response_model=TokenReply,
+              responses={**ERRORS, **error_responses({409: "A token with this name exists already."})})
     async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:
-        token = tokens.create(body.name, body.role)
+        try:
+            token = tokens.create(body.name, body.role)
+        except NameTaken as exc:
+            raise APIError(409, "conflict_error", str(exc)) from None
         await run(kb.record, "token_created", who.name, f"token for {body.name!r} with role {body.role}", role=who.role)
         return {"token": token, "name": body.name, "role": body.role}
 

@@ -6,6 +6,10 @@ and lets secret scanners spot one).  Only their SHA-256 is kept,
 in `<data>/tokens.json` (mode 0600) or in memory.  Authentication compares the
 presented token's digest with every stored digest in constant time, so the
 time taken does not depend on which token matched.
+
+A token's name is what the journal records as the actor of everything done with
+it, so names are unique: a second token with a taken name is refused
+(`NameTaken`), and the name of the TRACEKB_ADMIN_TOKEN admin is reserved.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import hashlib
 import hmac
 import json
+import logging
 import secrets
 import threading
 from dataclasses import asdict, dataclass
@@ -20,8 +25,20 @@ from pathlib import Path
 
 from kb.files import write_durably
 
+log = logging.getLogger("tracekb.service")
+
 ROLES = ("controller", "auditor", "admin")
 TOKEN_PREFIX = "tkb_"
+ENV_ADMIN_NAME = "admin (TRACEKB_ADMIN_TOKEN)"
+
+
+class NameTaken(ValueError):
+    """A token with this name exists already (or the name is reserved)."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(f"a token named {name!r} exists already; each program needs a name of its own, "
+                         "so that the journal tells them apart")
+        self.name = name
 
 
 @dataclass(frozen=True)
@@ -57,21 +74,40 @@ class TokenStore:
         self._records: list[_TokenRecord] = []
         if path is not None and path.is_file():
             self._records = [_TokenRecord(**r) for r in json.loads(path.read_text())]
+        names = [r.name for r in self._records]
+        for name in sorted({n for n in names if names.count(n) > 1}):
+            # Stored before names had to be unique; what those tokens did cannot be told apart.
+            log.warning("%d tokens share the name %r in %s; their journal entries cannot be told apart",
+                        names.count(name), name, path)
 
     def __len__(self) -> int:
         return len(self._records)
 
+    def __contains__(self, name: object) -> bool:
+        return any(r.name == name for r in self._records)
+
     def add_secret(self, name: str, role: str, token: str, persist: bool = True) -> None:
-        """Accepts an existing secret (e.g. TRACEKB_ADMIN_TOKEN) as a token."""
+        """Accepts an existing secret (e.g. TRACEKB_ADMIN_TOKEN) as a token; `NameTaken` if the name is."""
         self._add(_TokenRecord(name, role, digest(token)), persist)
 
     def create(self, name: str, role: str) -> str:
-        """A new random token for name with role; only its digest is kept."""
+        """A new random token for name with role; only its digest is kept.  `NameTaken` when a token
+        has that name, or it is the reserved name of the TRACEKB_ADMIN_TOKEN admin."""
         if role not in ROLES:
             raise ValueError(f"unknown role {role!r}")
+        if name == ENV_ADMIN_NAME:
+            raise NameTaken(name)
         token = TOKEN_PREFIX + secrets.token_urlsafe(32)
         self._add(_TokenRecord(name, role, digest(token)), persist=True)
         return token
+
+    def free_name(self, base: str) -> str:
+        """`base`, or `base-2`, `base-3`, ... whichever no token has yet."""
+        name, n = base, 1
+        while name in self:
+            n += 1
+            name = f"{base}-{n}"
+        return name
 
     def authenticate(self, token: str) -> Principal | None:
         presented = digest(token)
@@ -83,10 +119,10 @@ class TokenStore:
 
     def _add(self, record: _TokenRecord, persist: bool) -> None:
         with self._lock:
-            self._records.append(record)
-            if persist and self._path is not None:
-                persistent = [r for r in self._records if r.name != ENV_ADMIN_NAME]
+            if record.name in self:
+                raise NameTaken(record.name)
+            records = [*self._records, record]
+            if persist and self._path is not None:  # written first: a failed write adds nothing
+                persistent = [r for r in records if r.name != ENV_ADMIN_NAME]
                 write_private(self._path, json.dumps([asdict(r) for r in persistent], indent=2))
-
-
-ENV_ADMIN_NAME = "admin (TRACEKB_ADMIN_TOKEN)"
+            self._records = records

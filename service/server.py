@@ -22,25 +22,29 @@ BUNDLED_RULES: tuple[Path, ...] = tuple(sorted((PROJECT_ROOT / "rules").glob("*.
 ADMIN_TOKEN_FILE = "admin.token"
 
 
-def admin_tokens(data_dir: Path | None) -> tuple[TokenStore, str]:
-    """The token store and a line saying where the admin token comes from.
+def admin_tokens(data_dir: Path | None) -> tuple[TokenStore, str, str | None]:
+    """The token store, a line saying where the admin token comes from, and the name of the
+    admin token made now (None when none was).
 
     TRACEKB_ADMIN_TOKEN, when set, is an admin token for this process.  Without
     it, and with no admin token stored yet, a new one is written to
     `admin.token` (mode 0600) in the data directory, or in a private temporary
-    directory with --memory.  The service never runs without a token.
+    directory with --memory.  When that file was removed, the new token gets
+    a name no token has (`admin-2`, ...): the old one stays valid, and the
+    journal tells the two apart.  The service never runs without a token.
     """
     store = TokenStore(data_dir / "tokens.json" if data_dir is not None else None)
     secret = os.environ.get("TRACEKB_ADMIN_TOKEN")
     if secret:
         store.add_secret(ENV_ADMIN_NAME, "admin", secret, persist=False)
-        return store, "admin token: TRACEKB_ADMIN_TOKEN"
+        return store, "admin token: TRACEKB_ADMIN_TOKEN", None
     folder = data_dir if data_dir is not None else Path(tempfile.mkdtemp(prefix="tracekb-"))
     token_file = folder / ADMIN_TOKEN_FILE
-    if len(store) == 0 or not token_file.is_file():
-        token = store.create("admin", "admin")
-        write_private(token_file, token + "\n")
-    return store, f"admin token: in {token_file}"
+    if len(store) > 0 and token_file.is_file():
+        return store, f"admin token: in {token_file}", None
+    name = store.free_name("admin")
+    write_private(token_file, store.create(name, "admin") + "\n")
+    return store, f"admin token {name!r}: in {token_file}", name
 
 
 def serve(
@@ -72,7 +76,9 @@ def serve(
                        checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
                        max_answer_bytes=max_answer_bytes)
     try:
-        tokens, where = admin_tokens(data_dir)
+        tokens, where, created = admin_tokens(data_dir)
+        if created is not None:
+            kb.record("token_created", "tracekb serve", f"token for {created!r} with role admin", role="local")
         print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
               file=sys.stderr, flush=True)
         # What start-up built (parsed ontologies, the app) lives as long as the process: frozen,

@@ -186,6 +186,19 @@ def test_the_service_journals_roles_and_refusals(tmp_path):
     assert all(auditor["token"] not in r["query"] for r in rows(tmp_path / "data"))
 
 
+def test_the_journal_and_the_snapshot_are_private(data_dir):
+    with KnowledgeBase(data_dir=data_dir) as kb:
+        kb.tell("triple(a, p, b)")
+    for name in ("journal.sqlite", "snapshot.kbs"):
+        assert stat.S_IMODE((data_dir / name).stat().st_mode) == 0o600, name
+    (data_dir / "journal.sqlite").chmod(0o644)  # as older versions made them
+    (data_dir / "snapshot.kbs").chmod(0o644)
+    with KnowledgeBase(data_dir=data_dir) as kb:
+        kb.tell("triple(a, p, c)")
+    for name in ("journal.sqlite", "snapshot.kbs"):
+        assert stat.S_IMODE((data_dir / name).stat().st_mode) == 0o600, name
+
+
 # -- checkpoints -------------------------------------------------------------------------
 
 

@@ -486,6 +486,13 @@ def test_as_of_without_an_offset_is_refused_as_the_server_refuses_it(server: Ser
     assert caught.value.message == served["message"]
 
 
+def test_a_taken_token_name_is_a_409(kb: KBClient) -> None:
+    kb.create_token("client-test-robot", "controller")
+    with pytest.raises(KBError) as caught:
+        kb.create_token("client-test-robot", "controller")
+    assert (caught.value.status, caught.value.type) == (409, "conflict_error") and not caught.value.transient
+
+
 def test_datetimes_need_a_time_zone(kb: KBClient) -> None:
     with pytest.raises(KBError) as caught:
         kb.ask("true", as_of=datetime.datetime(2026, 12, 16, 16, 50))  # was read in the host's zone

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import stat
 import sys
 import time
 from pathlib import Path
@@ -141,3 +142,31 @@ def test_the_top_level_refuses_a_missing_directory(tmp_path: Path) -> None:
     child.close()
     assert child.exitstatus == 1
 
+
+def test_a_bad_as_of_is_refused_at_once_and_the_history_is_private(store: tuple[Path, float], tmp_path: Path) -> None:
+    data, before_untell = store
+    (tmp_path / ".tracekb_history").write_text("")
+    (tmp_path / ".tracekb_history").chmod(0o644)  # as an older version made it
+    child = spawn("--data", str(data), home=tmp_path)
+    child.sendline(":as_of yesterday")
+    child.expect("ERROR: domain_error: as_of 'yesterday' is neither")
+    child.sendline("triple(a, p, c).")  # asked about now: the refused setting was not kept
+    child.expect(r"unknown\.")
+    child.sendline(":as_of 2026-12-16")
+    child.expect("is a date, not a time")
+    child.sendline(f":as_of {before_untell}")
+    child.expect("asking as of")
+    child.sendline("triple(a, p, c).")
+    child.expect(r"true\.")
+    finish(child)
+    assert stat.S_IMODE((tmp_path / ".tracekb_history").stat().st_mode) == 0o600
+    assert ":as_of yesterday" in (tmp_path / ".tracekb_history").read_text()
+
+
+def test_a_new_history_file_is_private(store: tuple[Path, float], tmp_path: Path) -> None:
+    data, _ = store
+    child = spawn("--data", str(data), home=tmp_path)
+    child.sendline("triple(a, p, b).")
+    child.expect(r"true\.")
+    finish(child)
+    assert stat.S_IMODE((tmp_path / ".tracekb_history").stat().st_mode) == 0o600

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import secrets
 import sqlite3
 import stat
@@ -218,3 +219,52 @@ def test_as_of_without_an_offset_is_refused(server: Server, as_of: str, problem:
     assert listed.status_code == 400 and listed.json()["error"]["type"] == "domain_error"
     for fine in ("2026-12-16T16:50:00Z", "2026-12-16T17:50:00+01:00", 1797439800, "1797439800"):
         assert call(server, "/ask", {"query": "true", "as_of": fine}).status_code == 200, fine
+
+
+def journal(data: Path) -> list[tuple[str, str]]:
+    with sqlite3.connect(f"{data.resolve().as_uri()}/journal.sqlite?mode=ro", uri=True) as db:
+        return db.execute("SELECT op, query FROM tx ORDER BY seq").fetchall()
+
+
+def test_token_names_are_unique(server: Server) -> None:
+    assert call(server, "/tokens", {"name": "unique-robot", "role": "controller"}).status_code == 200
+    for name, role in (("unique-robot", "controller"), ("unique-robot", "auditor"),
+                       ("admin (TRACEKB_ADMIN_TOKEN)", "admin")):
+        again = call(server, "/tokens", {"name": name, "role": role})
+        assert again.status_code == 409, again.text
+        assert again.json()["error"]["type"] == "conflict_error" and repr(name) in again.json()["error"]["message"]
+
+
+def test_a_new_admin_token_gets_a_name_of_its_own(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    start("--data", str(data)).stop()
+    first = (data / "admin.token").read_text().strip()
+    (data / "admin.token").unlink()  # lost: the next start makes another admin token
+    srv = start("--data", str(data))
+    try:
+        second = (data / "admin.token").read_text().strip()
+        for token in (first, second):
+            assert httpx.post(srv.url + "/ask", json={"query": "true"},
+                              headers={"Authorization": f"Bearer {token}"}).status_code == 200
+    finally:
+        err = srv.stop()
+    names = [r["name"] for r in json.loads((data / "tokens.json").read_text())]
+    assert names == ["admin", "admin-2"] and "'admin-2'" in err
+    created = [q for op, q in journal(data) if op == "token_created"]
+    assert created == ["token for 'admin' with role admin", "token for 'admin-2' with role admin"]
+
+
+def test_the_journal_and_its_side_files_are_private(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = start("--data", str(data), admin="private-admin-secret")
+    try:
+        told = httpx.post(srv.url + "/tell", json={"query": "triple(a, p, b)"},
+                          headers={"Authorization": "Bearer private-admin-secret"})
+        assert told.status_code == 200
+        for name in ("journal.sqlite", "journal.sqlite-wal", "journal.sqlite-shm"):
+            assert stat.S_IMODE((data / name).stat().st_mode) == 0o600, name
+    finally:
+        srv.stop()
+    (data / "journal.sqlite").chmod(0o644)  # as an older version made it
+    start("--data", str(data), admin="private-admin-secret").stop()
+    assert stat.S_IMODE((data / "journal.sqlite").stat().st_mode) == 0o600
