@@ -28,6 +28,7 @@ from kb import Ask, KnowledgeBase, QueryError
 from . import neems
 from .asker import Asker
 from .auth import NameTaken, Principal, TokenStore
+from .auth_failures import AuthFailures
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import (AskReply, AskRequest, Health, TellReply, TellRequest, TokenReply, TokenRequest,
@@ -65,8 +66,10 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
     return sorted({m for r in literal or routes for m in r.methods})
 
 
-def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4) -> FastAPI:
-    """The service for `kb`, authenticating against `tokens`."""
+def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4,
+               auth_failure_window: float = 60.0, auth_failure_sources: int = 16) -> FastAPI:
+    """The service for `kb`, authenticating against `tokens`.  Failed authentications are
+    journaled per `auth_failure_window` seconds and source address (`service.auth_failures`)."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
     # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
@@ -87,14 +90,19 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         loop = asyncio.get_running_loop()
         return await queued(loop.run_in_executor(engine, partial(fn, *args, **kwargs)))
 
+    async def journal_anonymous(op: str, detail: str) -> None:
+        await run(kb.record, op, "anonymous", detail, role="anonymous")
+
+    failures = AuthFailures(journal_anonymous, window=auth_failure_window, max_sources=auth_failure_sources,
+                            on_failure=metrics.auth_failures.inc)
+
     async def principal(request: Request) -> Principal:
         header = request.headers.get("authorization", "")
         scheme, _, token = header.partition(" ")
         found = tokens.authenticate(token.strip()) if scheme.lower() == "bearer" and token.strip() else None
         if found is None:
-            client = request.client.host if request.client else "unknown"
-            await run(kb.record, "auth_failure", "anonymous", f"{request.method} {request.url.path} from {client}",
-                      role="anonymous")
+            source = request.client.host if request.client else "unknown"
+            await failures.failed(source, f"{request.method} {request.url.path}")
             raise APIError(401, "authentication_error", "missing or unknown bearer token")
         return found
 
@@ -210,8 +218,27 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def openapi(who: Principal = Depends(allowed(*READERS))) -> dict[str, Any]:
         return app.openapi()
 
+    async def close_windows() -> None:
+        """Journals each window's failure counts when it ends, even if no failure follows."""
+        while True:
+            left = failures.seconds_left()
+            await asyncio.sleep(min(1.0, failures.window) if left is None else left + 0.01)
+            try:
+                await failures.flush_due()
+            except Exception:
+                pass  # logged by AuthFailures; the next window tries again
+
+    flusher: list[asyncio.Task[None]] = []
+
+    @app.on_event("startup")
+    async def start_flusher() -> None:
+        flusher.append(asyncio.create_task(close_windows()))
+
     @app.on_event("shutdown")
     async def stop_engine() -> None:
+        for task in flusher:
+            task.cancel()
+        await failures.close()  # before the engine stops: no count is lost at a clean shutdown
         asker.close()
         engine.shutdown(wait=True)
 

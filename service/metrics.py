@@ -25,6 +25,9 @@ class Metrics:
                                  registry=self.registry)
         self.engine_queue = Gauge("tracekb_engine_queue_depth", "Engine calls waiting or running.",
                                   registry=self.registry)
+        self.auth_failures = Counter("tracekb_auth_failures_total",
+                                     "Failed authentications (401), each journaled or counted in a summary.",
+                                     registry=self.registry)
         self.journal_entries = Gauge("tracekb_journal_entries", "Transactions in the journal.",
                                      registry=self.registry)
 

@@ -7,6 +7,7 @@ Everything runs against the real engine and real SQLite; `tracekb verify`,
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import json
 import sqlite3
@@ -184,6 +185,47 @@ def test_the_service_journals_roles_and_refusals(tmp_path):
     assert (by_op["permission_denied"]["actor"], by_op["permission_denied"]["role"]) == ("inspector", "auditor")
     assert by_op["auth_failure"]["role"] == "anonymous"
     assert all(auditor["token"] not in r["query"] for r in rows(tmp_path / "data"))
+
+
+def test_failed_logins_are_journaled_once_per_source_and_window_with_their_counts(data_dir):
+    """service.auth_failures with the clock driven, over a real journal: no minute has to pass."""
+    from service.auth_failures import AuthFailures
+
+    now = [1000.0]
+    counted = []
+    with KnowledgeBase(data_dir=data_dir) as kb:
+        async def journal(op, detail):
+            kb.record(op, "anonymous", detail, role="anonymous")
+
+        async def drive():
+            failures = AuthFailures(journal, window=60, max_sources=2, clock=lambda: now[0],
+                                    on_failure=lambda: counted.append(1))
+            for source in ("10.0.0.1", "10.0.0.1", "10.0.0.2", "10.0.0.3", "10.0.0.1"):
+                await failures.failed(source, "POST /ask")
+            now[0] = 1019.0                                 # the window [960, 1020) is still open
+            await failures.flush_due()
+            now[0] = 1020.0                                 # ... and now closed: its counts are written
+            await failures.flush_due()
+            await failures.failed("10.0.0.2", "GET /neems")  # a window with one failure needs no summary
+            now[0] = 1085.0
+            await failures.failed("10.0.0.2", "GET /neems")  # after it: a new window, the old one said it all
+            await failures.failed("10.0.0.2", "GET /neems")
+            now[0] = 1090.5
+            await failures.close()                           # at shutdown, the open window's counts
+
+        asyncio.run(drive())
+    entries = [(r["op"], r["actor"], r["role"], r["query"]) for r in rows(data_dir)]
+    assert entries[:2] == [("auth_failure", "anonymous", "anonymous", "POST /ask from 10.0.0.1"),
+                           ("auth_failure", "anonymous", "anonymous", "POST /ask from 10.0.0.2")]
+    assert entries[3] == ("auth_failure", "anonymous", "anonymous", "GET /neems from 10.0.0.2")
+    assert entries[4] == ("auth_failure", "anonymous", "anonymous", "GET /neems from 10.0.0.2")
+    assert [e[0] for e in entries] == ["auth_failure", "auth_failure", "auth_failure_summary",
+                                       "auth_failure", "auth_failure", "auth_failure_summary"]
+    assert json.loads(entries[2][3]) == {"from": rfc3339(960), "until": rfc3339(1020), "failures": 5,
+                                         "sources": {"10.0.0.1": 3, "10.0.0.2": 1}, "other_sources": 1}
+    assert json.loads(entries[5][3]) == {"from": rfc3339(1080), "until": rfc3339(1090.5), "failures": 2,
+                                         "sources": {"10.0.0.2": 2}, "other_sources": 0}
+    assert len(counted) == 8
 
 
 def test_the_journal_and_the_snapshot_are_private(data_dir):

@@ -14,6 +14,8 @@ import httpx
 import pytest
 from server import Server, start
 
+from kb import audit
+
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:
     srv = start("--memory", "--time-limit", "0.5", "--max-body-bytes", "65536", "--max-answer-bytes", "100000",
@@ -224,6 +226,36 @@ def test_as_of_without_an_offset_is_refused(server: Server, as_of: str, problem:
 def journal(data: Path) -> list[tuple[str, str]]:
     with sqlite3.connect(f"{data.resolve().as_uri()}/journal.sqlite?mode=ro", uri=True) as db:
         return db.execute("SELECT op, query FROM tx ORDER BY seq").fetchall()
+
+
+def test_anonymous_requests_add_a_bounded_number_of_entries(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = start("--data", str(data), admin="bounded-admin-secret")
+    try:
+        before = len(journal(data))
+        for _ in range(100):
+            assert httpx.post(srv.url + "/ask", json={"query": "true"},
+                              headers={"Authorization": "Bearer wrong"}).status_code == 401
+        # 20 more sources (all of 127.0.0.0/8 is this host): beyond the first 16 of the window,
+        # they are only counted.
+        for host in range(2, 22):
+            with httpx.Client(transport=httpx.HTTPTransport(local_address=f"127.0.0.{host}")) as other:
+                assert other.get(srv.url + "/neems").status_code == 401
+        running = journal(data)[before:]
+        assert [op for op, _ in running] == ["auth_failure"] * 16  # detected at once, not 120 times
+        assert running[0][1] == "POST /ask from 127.0.0.1" and running[1][1] == "GET /neems from 127.0.0.2"
+        metrics = httpx.get(srv.url + "/metrics", headers={"Authorization": "Bearer bounded-admin-secret"}).text
+        assert "tracekb_auth_failures_total 120.0" in metrics
+    finally:
+        srv.stop()
+    # A clean stop journals the counts of the open window: none is lost.
+    ops, details = zip(*journal(data)[before:])
+    assert ops == ("auth_failure",) * 16 + ("auth_failure_summary",)
+    summary = json.loads(details[-1])
+    assert summary["failures"] == 120 and summary["other_sources"] == 5
+    assert summary["sources"] == {"127.0.0.1": 100, **{f"127.0.0.{h}": 1 for h in range(2, 17)}}
+    assert summary["from"] <= summary["until"]
+    assert audit.verify_store(data).ok
 
 
 def test_token_names_are_unique(server: Server) -> None:
