@@ -1,8 +1,9 @@
 """Failed authentications on the audit trail, detected at once and reported in bounded space.
 
 Part 11 (§11.300(d)) wants attempts at unauthorized use detected and reported; a journal entry
-per 401 would let anyone grow the permanent trail without bound.  So time is cut into windows
-of `window` seconds (60 by default), aligned to the clock, and in each window:
+per 401 would let anyone grow the permanent trail without bound.  So failures are taken in
+windows of `window` seconds (60 by default), each opened by the first failure after the last
+one closed, and in each window:
 
 - the first failure from a source address is journaled at once, before its 401 is sent:
   `auth_failure`, detail `POST /ask from 10.0.0.7`;
@@ -25,7 +26,6 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
-import math
 import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
@@ -81,8 +81,7 @@ class AuthFailures:
         writes = self._close_due(now)
         window = self._current
         if window is None:
-            start = math.floor(now / self.window) * self.window
-            window = self._current = _Window(start, start + self.window)
+            window = self._current = _Window(now, now + self.window)
         if source in window.sources:
             window.sources[source] += 1
         elif len(window.sources) < self.max_sources:

@@ -201,16 +201,16 @@ def test_failed_logins_are_journaled_once_per_source_and_window_with_their_count
             failures = AuthFailures(journal, window=60, max_sources=2, clock=lambda: now[0],
                                     on_failure=lambda: counted.append(1))
             for source in ("10.0.0.1", "10.0.0.1", "10.0.0.2", "10.0.0.3", "10.0.0.1"):
-                await failures.failed(source, "POST /ask")
-            now[0] = 1019.0                                 # the window [960, 1020) is still open
+                await failures.failed(source, "POST /ask")  # the first opens the window [1000, 1060)
+            now[0] = 1059.0                                 # still open
             await failures.flush_due()
-            now[0] = 1020.0                                 # ... and now closed: its counts are written
+            now[0] = 1060.0                                 # closed: its counts are written
             await failures.flush_due()
-            await failures.failed("10.0.0.2", "GET /neems")  # a window with one failure needs no summary
-            now[0] = 1085.0
+            await failures.failed("10.0.0.2", "GET /neems")  # [1060, 1120), one failure: no summary needed
+            now[0] = 1125.0
             await failures.failed("10.0.0.2", "GET /neems")  # after it: a new window, the old one said it all
             await failures.failed("10.0.0.2", "GET /neems")
-            now[0] = 1090.5
+            now[0] = 1130.5
             await failures.close()                           # at shutdown, the open window's counts
 
         asyncio.run(drive())
@@ -221,9 +221,9 @@ def test_failed_logins_are_journaled_once_per_source_and_window_with_their_count
     assert entries[4] == ("auth_failure", "anonymous", "anonymous", "GET /neems from 10.0.0.2")
     assert [e[0] for e in entries] == ["auth_failure", "auth_failure", "auth_failure_summary",
                                        "auth_failure", "auth_failure", "auth_failure_summary"]
-    assert json.loads(entries[2][3]) == {"from": rfc3339(960), "until": rfc3339(1020), "failures": 5,
+    assert json.loads(entries[2][3]) == {"from": rfc3339(1000), "until": rfc3339(1060), "failures": 5,
                                          "sources": {"10.0.0.1": 3, "10.0.0.2": 1}, "other_sources": 1}
-    assert json.loads(entries[5][3]) == {"from": rfc3339(1080), "until": rfc3339(1090.5), "failures": 2,
+    assert json.loads(entries[5][3]) == {"from": rfc3339(1125), "until": rfc3339(1130.5), "failures": 2,
                                          "sources": {"10.0.0.2": 2}, "other_sources": 0}
     assert len(counted) == 8
 

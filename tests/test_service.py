@@ -233,6 +233,7 @@ def test_anonymous_requests_add_a_bounded_number_of_entries(tmp_path: Path) -> N
     srv = start("--data", str(data), admin="bounded-admin-secret")
     try:
         before = len(journal(data))
+        # The first failure opens a window of 60 s, which the 120 requests take a few seconds of.
         for _ in range(100):
             assert httpx.post(srv.url + "/ask", json={"query": "true"},
                               headers={"Authorization": "Bearer wrong"}).status_code == 401
