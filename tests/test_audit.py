@@ -7,6 +7,7 @@ Everything runs against the real engine and real SQLite; `tracekb verify`,
 
 from __future__ import annotations
 
+import asyncio
 import base64
 import json
 import sqlite3
@@ -184,6 +185,60 @@ def test_the_service_journals_roles_and_refusals(tmp_path):
     assert (by_op["permission_denied"]["actor"], by_op["permission_denied"]["role"]) == ("inspector", "auditor")
     assert by_op["auth_failure"]["role"] == "anonymous"
     assert all(auditor["token"] not in r["query"] for r in rows(tmp_path / "data"))
+
+
+def test_failed_logins_are_journaled_once_per_source_and_window_with_their_counts(data_dir):
+    """service.auth_failures with the clock driven, over a real journal: no minute has to pass."""
+    from service.auth_failures import AuthFailures
+
+    now = [1000.0]
+    counted = []
+    with KnowledgeBase(data_dir=data_dir) as kb:
+        async def journal(op, detail):
+            kb.record(op, "anonymous", detail, role="anonymous")
+
+        async def drive():
+            failures = AuthFailures(journal, window=60, max_sources=2, clock=lambda: now[0],
+                                    on_failure=lambda: counted.append(1))
+            for source in ("10.0.0.1", "10.0.0.1", "10.0.0.2", "10.0.0.3", "10.0.0.1"):
+                await failures.failed(source, "POST /ask")  # the first opens the window [1000, 1060)
+            now[0] = 1059.0                                 # still open
+            await failures.flush_due()
+            now[0] = 1060.0                                 # closed: its counts are written
+            await failures.flush_due()
+            await failures.failed("10.0.0.2", "GET /neems")  # [1060, 1120), one failure: no summary needed
+            now[0] = 1125.0
+            await failures.failed("10.0.0.2", "GET /neems")  # after it: a new window, the old one said it all
+            await failures.failed("10.0.0.2", "GET /neems")
+            now[0] = 1130.5
+            await failures.close()                           # at shutdown, the open window's counts
+
+        asyncio.run(drive())
+    entries = [(r["op"], r["actor"], r["role"], r["query"]) for r in rows(data_dir)]
+    assert entries[:2] == [("auth_failure", "anonymous", "anonymous", "POST /ask from 10.0.0.1"),
+                           ("auth_failure", "anonymous", "anonymous", "POST /ask from 10.0.0.2")]
+    assert entries[3] == ("auth_failure", "anonymous", "anonymous", "GET /neems from 10.0.0.2")
+    assert entries[4] == ("auth_failure", "anonymous", "anonymous", "GET /neems from 10.0.0.2")
+    assert [e[0] for e in entries] == ["auth_failure", "auth_failure", "auth_failure_summary",
+                                       "auth_failure", "auth_failure", "auth_failure_summary"]
+    assert json.loads(entries[2][3]) == {"from": rfc3339(1000), "until": rfc3339(1060), "failures": 5,
+                                         "sources": {"10.0.0.1": 3, "10.0.0.2": 1}, "other_sources": 1}
+    assert json.loads(entries[5][3]) == {"from": rfc3339(1125), "until": rfc3339(1130.5), "failures": 2,
+                                         "sources": {"10.0.0.2": 2}, "other_sources": 0}
+    assert len(counted) == 8
+
+
+def test_the_journal_and_the_snapshot_are_private(data_dir):
+    with KnowledgeBase(data_dir=data_dir) as kb:
+        kb.tell("triple(a, p, b)")
+    for name in ("journal.sqlite", "snapshot.kbs"):
+        assert stat.S_IMODE((data_dir / name).stat().st_mode) == 0o600, name
+    (data_dir / "journal.sqlite").chmod(0o644)  # as older versions made them
+    (data_dir / "snapshot.kbs").chmod(0o644)
+    with KnowledgeBase(data_dir=data_dir) as kb:
+        kb.tell("triple(a, p, c)")
+    for name in ("journal.sqlite", "snapshot.kbs"):
+        assert stat.S_IMODE((data_dir / name).stat().st_mode) == 0o600, name
 
 
 # -- checkpoints -------------------------------------------------------------------------

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import secrets
 import sqlite3
 import stat
@@ -12,6 +13,8 @@ from pathlib import Path
 import httpx
 import pytest
 from server import Server, start
+
+from kb import audit
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:
@@ -199,3 +202,102 @@ def test_the_bundled_process_ontology_and_rules_are_served(server: Server) -> No
     reply = call(server, "/ask", {"query": "swrl_rule(L, _, _)", "limit": 1000}).json()
     assert reply["truth"] == "true" and len(reply["solutions"]) > 10
     assert call(server, "/ask", {"query": "is_class(tracebot:'FitCanisterToDrain')"}).json()["truth"] == "true"
+
+
+# -- issue 13: as_of needs its UTC offset, failed logins are bounded, names are unique ------------
+
+
+@pytest.mark.parametrize("as_of, problem", [("2026-12-16T16:50:00", "has no UTC offset"),
+                                            ("2026-12-16", "is a date, not a time"),
+                                            ("yesterday", "neither Unix seconds nor an RFC 3339 time")])
+def test_as_of_without_an_offset_is_refused(server: Server, as_of: str, problem: str) -> None:
+    # Read in the host's time zone, the same question gave different answers under TZ=UTC and
+    # TZ=Europe/Berlin.
+    reply = call(server, "/ask", {"query": "true", "as_of": as_of})
+    assert reply.status_code == 400, reply.text
+    assert reply.json()["error"]["type"] == "domain_error" and problem in reply.json()["error"]["message"]
+    listed = httpx.get(server.url + "/neems", params={"as_of": as_of},
+                       headers={"Authorization": f"Bearer {server.admin}"})
+    assert listed.status_code == 400 and listed.json()["error"]["type"] == "domain_error"
+    for fine in ("2026-12-16T16:50:00Z", "2026-12-16T17:50:00+01:00", 1797439800, "1797439800"):
+        assert call(server, "/ask", {"query": "true", "as_of": fine}).status_code == 200, fine
+
+
+def journal(data: Path) -> list[tuple[str, str]]:
+    with sqlite3.connect(f"{data.resolve().as_uri()}/journal.sqlite?mode=ro", uri=True) as db:
+        return db.execute("SELECT op, query FROM tx ORDER BY seq").fetchall()
+
+
+def test_anonymous_requests_add_a_bounded_number_of_entries(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = start("--data", str(data), admin="bounded-admin-secret")
+    try:
+        before = len(journal(data))
+        # The first failure opens a window of 60 s, which the 120 requests take a few seconds of.
+        for _ in range(100):
+            assert httpx.post(srv.url + "/ask", json={"query": "true"},
+                              headers={"Authorization": "Bearer wrong"}).status_code == 401
+        # 20 more sources (all of 127.0.0.0/8 is this host): beyond the first 16 of the window,
+        # they are only counted.
+        for host in range(2, 22):
+            with httpx.Client(transport=httpx.HTTPTransport(local_address=f"127.0.0.{host}")) as other:
+                assert other.get(srv.url + "/neems").status_code == 401
+        running = journal(data)[before:]
+        assert [op for op, _ in running] == ["auth_failure"] * 16  # detected at once, not 120 times
+        assert running[0][1] == "POST /ask from 127.0.0.1" and running[1][1] == "GET /neems from 127.0.0.2"
+        metrics = httpx.get(srv.url + "/metrics", headers={"Authorization": "Bearer bounded-admin-secret"}).text
+        assert "tracekb_auth_failures_total 120.0" in metrics
+    finally:
+        srv.stop()
+    # A clean stop journals the counts of the open window: none is lost.
+    ops, details = zip(*journal(data)[before:])
+    assert ops == ("auth_failure",) * 16 + ("auth_failure_summary",)
+    summary = json.loads(details[-1])
+    assert summary["failures"] == 120 and summary["other_sources"] == 5
+    assert summary["sources"] == {"127.0.0.1": 100, **{f"127.0.0.{h}": 1 for h in range(2, 17)}}
+    assert summary["from"] <= summary["until"]
+    assert audit.verify_store(data).ok
+
+
+def test_token_names_are_unique(server: Server) -> None:
+    assert call(server, "/tokens", {"name": "unique-robot", "role": "controller"}).status_code == 200
+    for name, role in (("unique-robot", "controller"), ("unique-robot", "auditor"),
+                       ("admin (TRACEKB_ADMIN_TOKEN)", "admin")):
+        again = call(server, "/tokens", {"name": name, "role": role})
+        assert again.status_code == 409, again.text
+        assert again.json()["error"]["type"] == "conflict_error" and repr(name) in again.json()["error"]["message"]
+
+
+def test_a_new_admin_token_gets_a_name_of_its_own(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    start("--data", str(data)).stop()
+    first = (data / "admin.token").read_text().strip()
+    (data / "admin.token").unlink()  # lost: the next start makes another admin token
+    srv = start("--data", str(data))
+    try:
+        second = (data / "admin.token").read_text().strip()
+        for token in (first, second):
+            assert httpx.post(srv.url + "/ask", json={"query": "true"},
+                              headers={"Authorization": f"Bearer {token}"}).status_code == 200
+    finally:
+        err = srv.stop()
+    names = [r["name"] for r in json.loads((data / "tokens.json").read_text())]
+    assert names == ["admin", "admin-2"] and "'admin-2'" in err
+    created = [q for op, q in journal(data) if op == "token_created"]
+    assert created == ["token for 'admin' with role admin", "token for 'admin-2' with role admin"]
+
+
+def test_the_journal_and_its_side_files_are_private(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = start("--data", str(data), admin="private-admin-secret")
+    try:
+        told = httpx.post(srv.url + "/tell", json={"query": "triple(a, p, b)"},
+                          headers={"Authorization": "Bearer private-admin-secret"})
+        assert told.status_code == 200
+        for name in ("journal.sqlite", "journal.sqlite-wal", "journal.sqlite-shm"):
+            assert stat.S_IMODE((data / name).stat().st_mode) == 0o600, name
+    finally:
+        srv.stop()
+    (data / "journal.sqlite").chmod(0o644)  # as an older version made it
+    start("--data", str(data), admin="private-admin-secret").stop()
+    assert stat.S_IMODE((data / "journal.sqlite").stat().st_mode) == 0o600
