@@ -22,6 +22,23 @@ the journal.  It is a JSON object:
                      "index": its leaf index, seq - 1,
                      "path":  [hex of each hash of its RFC 9162 inclusion path]}, ...]}
 
+A bundle carried by an export (`kb.exports`) also has `"export": {"format",
+"content", "signature"}`: `content` is `sha256:<hex>` of the export's
+canonical content without the bundle (`kb.exports.bundle` defines it per
+format), `signature` the base64 Ed25519 signature, by the checkpoint key, of
+the *export statement*, six lines each ending in a newline:
+
+    tracekb export v1
+    <origin>
+    <format>
+    sha256:<hex of the content>
+    <checkpoint size> <base64 checkpoint root>
+    sha256:<hex of the SHA-256 of the entries' leaf hashes, in bundle order>
+
+So the content is bound to the entries it carries and to the checkpoint that
+proves them: a changed fact changes the content digest, other entries change
+the last line.
+
 A review signature is a journal entry with op `signature` whose query is the
 JSON object `{"digest", "episode", "iris", "meaning", "name", "role",
 "seqs"}`; `digest` is the hex SHA-256 of the leaf hashes of the entries
@@ -45,8 +62,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from . import merkle
-from .checkpoints import (DIRECTORY, OPEN_MARKER, Checkpoint, CheckpointError, Checkpoints, note_files,
-                          open_note, origin_of, public_key_of)
+from .checkpoints import (DIRECTORY, OPEN_MARKER, Checkpoint, CheckpointError, Checkpoints, Signer, note_files,
+                          open_note, origin_of, public_key_of, verify_bytes)
 from .files import fsync_path
 from .journal import FIELDS, Journal, canonical
 
@@ -438,6 +455,51 @@ def verify_bundle(bundle: Any, public_key: bytes | None = None) -> list[str]:
             problems.append(f"bundle entry {seq}: its inclusion proof does not verify against the "
                             f"checkpoint of {cp.size} entries (changed or not in the log)")
     return problems
+
+
+def export_statement(bundle: dict[str, Any], checkpoint: Checkpoint, format: str, digest: str) -> bytes:
+    """The bytes an export signature signs (module docstring); `digest` is the content's hex SHA-256."""
+    leaves = hashlib.sha256()
+    for item in bundle["entries"]:
+        leaves.update(merkle.leaf_hash(item["entry"].encode("utf-8")))
+    root = base64.b64encode(checkpoint.root).decode()
+    return (f"tracekb export v1\n{checkpoint.origin}\n{format}\nsha256:{digest}\n"
+            f"{checkpoint.size} {root}\nsha256:{leaves.hexdigest()}\n").encode()
+
+
+def sign_export(bundle: dict[str, Any], signer: Signer, format: str, digest: str) -> dict[str, Any]:
+    """`bundle` with its `export` signature over the content digest `digest` (hex SHA-256)."""
+    checkpoint = open_note(bundle["checkpoint"], signer.public_key)
+    signature = signer.sign_bytes(export_statement(bundle, checkpoint, format, digest))
+    return {**bundle, "export": {"format": format, "content": f"sha256:{digest}",
+                                 "signature": base64.b64encode(signature).decode()}}
+
+
+def verify_export(bundle: Any, format: str, digest: str, public_key: bytes | None = None) -> list[str]:
+    """The problems of an export's bundle (`verify_bundle`) and of its content: whether
+    `digest`, the hex SHA-256 of the export's canonical content in `format`, is the one
+    the bundle's export signature signs, with its entries and checkpoint."""
+    problems = verify_bundle(bundle, public_key)
+    if problems:
+        return problems
+    signed = bundle.get("export")
+    if not isinstance(signed, dict):
+        return ["the export's content is not signed (no export signature in its audit bundle): "
+                "nothing binds its facts to its proofs"]
+    key = base64.b64decode(bundle["public_key"])
+    cp = open_note(bundle["checkpoint"], key)
+    try:
+        signature = base64.b64decode(signed["signature"], validate=True)
+        claimed_format, claimed = signed["format"], signed["content"]
+    except (KeyError, TypeError, binascii.Error):
+        return ["the export signature lacks format, content or signature"]
+    if claimed_format != format:
+        return [f"the export signature is for a {claimed_format!r} export, this file is {format!r}"]
+    if claimed != f"sha256:{digest}":
+        return [f"the export's content was changed: its digest sha256:{digest} is not the signed {claimed}"]
+    if not verify_bytes(key, export_statement(bundle, cp, format, digest), signature):
+        return ["the export signature does not verify (its content, entries or checkpoint were changed)"]
+    return []
 
 
 # -- backup and restore -------------------------------------------------------------

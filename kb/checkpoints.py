@@ -111,6 +111,22 @@ class Signer:
             write_durably(public, (verifier_key(signer.public_key) + "\n").encode())
         return signer
 
+    @classmethod
+    def load(cls, data_dir: Path) -> "Signer":
+        """The existing key of a data directory (a read-only opener never creates one)."""
+        path = data_dir / KEY_NAME
+        try:
+            key = serialization.load_pem_private_key(path.read_bytes(), password=None)
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(f"cannot read the signing key {path}: {exc}") from None
+        if not isinstance(key, Ed25519PrivateKey):
+            raise CheckpointError(f"{path} is not an Ed25519 key")
+        return cls(key)
+
+    def sign_bytes(self, message: bytes) -> bytes:
+        """The raw Ed25519 signature of `message` (export statements, `kb.exports.binding`)."""
+        return self._key.sign(message)
+
     def sign(self, size: int, root: bytes) -> Checkpoint:
         text = f"{self.origin}\n{size}\n{base64.b64encode(root).decode()}\n"
         signature = self._key.sign(text.encode())
@@ -125,6 +141,15 @@ def public_key_of(data_dir: Path) -> bytes:
         return parse_verifier_key(path.read_text())
     except OSError as exc:
         raise CheckpointError(f"cannot read the public key {path}: {exc.strerror}") from None
+
+
+def verify_bytes(public_key: bytes, message: bytes, signature: bytes) -> bool:
+    """Whether `signature` is `public_key`'s Ed25519 signature of `message`."""
+    try:
+        Ed25519PublicKey.from_public_bytes(public_key).verify(signature, message)
+    except (InvalidSignature, ValueError):
+        return False
+    return True
 
 
 def open_note(note: str, public_key: bytes) -> Checkpoint:

@@ -62,7 +62,10 @@ def main(argv: list[str] | None = None) -> int:
     verify.add_argument("--data", help="data directory (default ./data unless --export is given)")
     verify.add_argument("--checkpoint", action="append", default=[], metavar="FILE",
                         help="also prove consistency with this checkpoint note (or directory of notes, e.g. a witness copy)")
-    verify.add_argument("--export", metavar="FILE", help="check the inclusion proofs carried by a NEEM export")
+    verify.add_argument("--export", metavar="FILE",
+                        help="check a NEEM export: its content against its export signature, and its inclusion proofs")
+    verify.add_argument("--key", metavar="FILE",
+                        help="the trusted verifier key (a copy of data/audit.pub); the default is --data's audit.pub")
 
     backup = commands.add_parser("backup", help="copy a data directory consistently (also while it is served)")
     backup.add_argument("target", metavar="DIR", help="a new or empty directory")
@@ -152,30 +155,7 @@ def _audit_command(args: argparse.Namespace) -> int:
 
     try:
         if args.command == "verify":
-            lines = []
-            if args.export:
-                from .checkpoints import public_key_of
-                from .exports import audit_bundle_from_file
-
-                pinned = public_key_of(Path(args.data)) if args.data else None
-                try:
-                    bundle = audit_bundle_from_file(args.export)
-                except Exception as exc:  # whatever a damaged or foreign file makes the reader raise
-                    print(f"tracekb: {args.export}: no audit bundle can be read: {exc}", file=sys.stderr)
-                    return 1
-                problems = audit.verify_bundle(bundle, pinned)
-                if problems:
-                    more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
-                    print(f"tracekb: {args.export}: {problems[0]}{more}", file=sys.stderr)
-                    return 1
-                lines.append(f"ok: the inclusion proofs of {args.export} verify")
-            if args.data or not args.export:
-                report = audit.verify_store(args.data or "data", args.checkpoint)
-                if not report.ok:
-                    print(f"tracekb: {report.summary()}", file=sys.stderr)
-                    return 1
-                lines.append(report.summary())
-            print("; ".join(lines))
+            return _verify(args)
         elif args.command == "backup":
             report = audit.backup(args.data, args.target)
             print(f"backed up {args.data} to {args.target}: {report.size} entries, root {report.root.hex()}")
@@ -186,6 +166,54 @@ def _audit_command(args: argparse.Namespace) -> int:
         message = f"{exc.type}: {exc.message}" if isinstance(exc, QueryError) else str(exc)
         print(f"tracekb: {args.command}: {message}".replace("\n", " "), file=sys.stderr)
         return 1
+    return 0
+
+
+#: `verify --export` without a trusted key: the export is consistent with the key it carries itself.
+UNTRUSTED = 3
+
+
+def _verify(args: argparse.Namespace) -> int:
+    """`verify`: exit 0 when verified against a trusted key, 1 when anything fails, and
+    `UNTRUSTED` when an export was only checked against the key it carries itself."""
+    from . import audit
+    from .checkpoints import parse_verifier_key, public_key_of
+
+    data = args.data or (None if args.export else "data")
+    trusted = parse_verifier_key(Path(args.key).read_text()) if args.key else None
+    if data is not None and (trusted is not None or args.export):  # verify_store reads audit.pub itself
+        own = public_key_of(Path(data))
+        if trusted is not None and own != trusted:
+            print(f"tracekb: verify: {data} is signed by another key than {args.key}", file=sys.stderr)
+            return 1
+        trusted = own
+    lines = []
+    if args.export:
+        from .exports import verify_file
+
+        try:
+            found, problems = verify_file(args.export, trusted)
+        except QueryError as exc:
+            print(f"tracekb: {args.export}: {exc.message}", file=sys.stderr)
+            return 1
+        if problems:
+            more = f" (and {len(problems) - 1} more)" if len(problems) > 1 else ""
+            print(f"tracekb: {args.export}: {problems[0]}{more}", file=sys.stderr)
+            return 1
+        what = (f"the {found.format} content of {args.export} is what its export signature signs, and its "
+                f"{len(found.bundle['entries'])} inclusion proofs verify against the signed checkpoint")
+        if trusted is None:
+            print(f"internally consistent only, not verified: {what}, both by the key the export carries "
+                  f"itself ({found.bundle['origin']}), which nothing vouches for; give --key FILE or --data DIR")
+            return UNTRUSTED
+        lines.append(f"ok: {what} of {found.bundle['origin']}")
+    if data is not None:
+        report = audit.verify_store(data, args.checkpoint)
+        if not report.ok:
+            print(f"tracekb: {report.summary()}", file=sys.stderr)
+            return 1
+        lines.append(report.summary())
+    print("; ".join(lines))
     return 0
 
 

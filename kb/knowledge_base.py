@@ -28,7 +28,7 @@ from typing import Any
 
 from . import audit, imports, prolog_text, rdf
 from .bridge import PrologBridge
-from .checkpoints import Checkpoint, Checkpoints, load_frontier
+from .checkpoints import Checkpoint, CheckpointError, Checkpoints, Signer, load_frontier
 from .errors import QueryError
 from .files import fsync_path, sha256_file, write_durably
 from .journal import FIELDS, Entry, Journal, canonical, rfc3339
@@ -396,6 +396,18 @@ class KnowledgeBase:
                 checkpoint = checkpoints.newest or self._write_checkpoint(force=True)
         assert checkpoint is not None
         return checkpoint.as_dict()
+
+    def signer(self) -> Signer:
+        """The data directory's Ed25519 key, which signs checkpoints and export statements
+        (read-only, it is read from `audit.key`; `permission_error` when it cannot be)."""
+        self._audit_journal()
+        if self._checkpoints is not None:
+            return self._checkpoints.signer
+        assert self.data_dir is not None
+        try:
+            return Signer.load(self.data_dir)
+        except CheckpointError as exc:
+            raise QueryError("permission_error", f"exports cannot be signed: {exc}") from None
 
     def entry(self, seq: int) -> dict[str, Any]:
         """Journal entry `seq` as a dict of its canonical fields (`kb.journal.FIELDS`)."""

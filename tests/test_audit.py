@@ -390,23 +390,35 @@ def test_restore_refuses_a_backup_that_does_not_verify(data_dir, tmp_path):
     assert not (tmp_path / "restored").exists()
 
 
-def test_verify_export_checks_the_carried_inclusion_proofs(data_dir, tmp_path):
+def test_verify_export_checks_the_content_and_the_carried_inclusion_proofs(data_dir, tmp_path):
+    from kb import exports
+
     with KnowledgeBase(data_dir=data_dir) as kb:
-        iris = episode(kb, "ep_export")
-        carried = audit.bundle(kb, kb.entries_mentioning(iris))
+        episode(kb, "ep_export")
+        made = exports.export(kb, "ep_export", "jsonld")
     export = tmp_path / "ep.jsonld"  # the JSON-LD carrier: the bundle under the top-level key "audit"
-    export.write_text(json.dumps({"@context": {"audit": None}, "audit": carried}))
+    export.write_bytes(made.content)
     done = tracekb("verify", "--export", str(export))
-    assert done.returncode == 0 and done.stdout.count("\n") == 1 and "inclusion proofs" in done.stdout
+    assert done.returncode == 3 and done.stdout.count("\n") == 1 and "internally consistent only" in done.stdout
     pinned = tracekb("verify", "--export", str(export), "--data", str(data_dir))
-    assert pinned.returncode == 0 and pinned.stdout.startswith("ok: the inclusion proofs"), pinned.stderr
+    assert pinned.returncode == 0 and pinned.stdout.startswith("ok: the jsonld content of"), pinned.stderr
+    assert "inclusion proofs verify" in pinned.stdout
+    doc = json.loads(made.content)
+    carried = doc["audit"]
+    unsigned = {k: v for k, v in carried.items() if k != "export"}
+    export.write_text(json.dumps({**doc, "audit": unsigned}))
+    failed = tracekb("verify", "--export", str(export))
+    assert failed.returncode == 1 and failed.stderr.count("\n") == 1 and "not signed" in failed.stderr
     carried["entries"][0]["entry"] = carried["entries"][0]["entry"].replace("ep_export", "ep_other")
-    export.write_text(json.dumps({"audit": carried}))
+    export.write_text(json.dumps(doc))
     failed = tracekb("verify", "--export", str(export))
     assert failed.returncode == 1 and failed.stderr.count("\n") == 1 and "inclusion proof" in failed.stderr
-    export.write_text("not an export")
-    unreadable = tracekb("verify", "--export", str(export))
-    assert unreadable.returncode == 1 and unreadable.stderr.count("\n") == 1 and "Traceback" not in unreadable.stderr
+    for junk in ("not an export", "{not json", "# TRACEKB AUDIT BUNDLE BEGIN\n"):
+        export.write_text(junk)
+        unreadable = tracekb("verify", "--export", str(export))
+        assert unreadable.returncode == 1 and unreadable.stderr.count("\n") == 1 and "Traceback" not in unreadable.stderr
+    missing = tracekb("verify", "--export", str(tmp_path / "nowhere.ttl"), "--key", str(tmp_path / "no.pub"))
+    assert missing.returncode == 1 and missing.stderr.count("\n") == 1 and "Traceback" not in missing.stderr
 
 
 def test_a_start_after_an_out_of_band_append_journals_an_integrity_alert(data_dir):

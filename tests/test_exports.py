@@ -8,7 +8,7 @@ import math
 import subprocess
 import tarfile
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import bson
@@ -111,25 +111,119 @@ def test_the_knowrob_export_is_a_mongodump_directory_of_knowrob_triples(source) 
     assert label["scope"]["time"] == {"since": 0.0, "until": math.inf}
 
 
-def test_every_export_carries_a_bundle_that_verifies(source, tmp_path: Path) -> None:
-    _, rec, files = source
+def verify(*args: str | Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(TRACEKB), "verify", *map(str, args)], capture_output=True, text=True, timeout=60)
+
+
+def data_of(srv: Server) -> Path:
+    return Path(srv.args[srv.args.index("--data") + 1])
+
+
+def test_every_export_verifies_against_a_trusted_key_and_only_as_consistent_without(source, tmp_path: Path) -> None:
+    srv, rec, files = source
+    data = data_of(srv)
     for fmt, content in files.items():
         path = tmp_path / f"neem.{FORMATS[fmt][1]}"
         path.write_bytes(content)
         bundle = audit_bundle_from_file(path)
-        assert audit.verify_bundle(bundle) == [], fmt
+        assert audit.verify_bundle(bundle) == [] and bundle["export"]["format"] == fmt, fmt
         named = [json.loads(e["entry"]) for e in bundle["entries"]]
         assert any(rec.episode in e["query"] for e in named), fmt
-        done = subprocess.run([str(TRACEKB), "verify", "--export", str(path)], capture_output=True, text=True, timeout=60)
-        assert done.returncode == 0, (fmt, done.stderr)
+        for trusted in (["--data", data], ["--key", data / "audit.pub"]):
+            done = verify("--export", path, *trusted)
+            assert done.returncode == 0 and done.stdout.startswith("ok: "), (fmt, done.stderr)
+            assert f"the {fmt} content" in done.stdout and done.stdout.count("\n") == 1
+        alone = verify("--export", path)  # nothing vouches for the key the export carries
+        assert alone.returncode == 3, (fmt, alone.stdout, alone.stderr)
+        assert alone.stdout.startswith("internally consistent only, not verified") and "ok" not in alone.stdout
     # one changed byte in a carried entry makes the proof fail
     bundle = json.loads(files["jsonld"])
     entry = bundle["audit"]["entries"][0]
     entry["entry"] = entry["entry"].replace('"op":"', '"op":"x', 1)
     (tmp_path / "tampered.jsonld").write_text(json.dumps(bundle))
-    done = subprocess.run([str(TRACEKB), "verify", "--export", str(tmp_path / "tampered.jsonld")],
-                          capture_output=True, text=True, timeout=60)
-    assert done.returncode != 0 and "inclusion proof" in done.stderr
+    done = verify("--export", tmp_path / "tampered.jsonld")
+    assert done.returncode == 1 and "inclusion proof" in done.stderr
+
+
+def _retar(content: bytes, change: dict[str, Callable[[bytes], bytes]]) -> bytes:
+    """The tar with the members whose base name is in `change` rewritten."""
+    out = io.BytesIO()
+    with tarfile.open(fileobj=io.BytesIO(content)) as src, tarfile.open(fileobj=out, mode="w") as dst:
+        for member in src.getmembers():
+            data = src.extractfile(member).read()
+            data = change.get(Path(member.name).name, lambda d: d)(data)
+            member.size = len(data)
+            dst.addfile(member, io.BytesIO(data))
+    return out.getvalue()
+
+
+def _forged_verdicts(files: dict[str, bytes], rec: neem_data.Recorded) -> dict[str, bytes]:
+    """Each export with the failed seal check's verdict turned into a pass, the bundle left alone."""
+    seal = rec.seal.rsplit("#", 1)[1]
+    ttl = files["turtle"].decode()
+    at = ttl.index(f"tracebot:{seal}\n")
+    forged = {"turtle": (ttl[:at] + ttl[at:].replace("tracebot:hasVerificationResult false",
+                                                      "tracebot:hasVerificationResult true", 1)).encode()}
+    owl = files["owl"].decode()
+    at = owl.index(f'rdf:about="{rec.seal}"')
+    forged["owl"] = (owl[:at] + owl[at:].replace('#boolean">false<', '#boolean">true<', 1)).encode()
+    doc = json.loads(files["jsonld"])
+    node = next(n for n in doc["@graph"] if n["@id"] == f"tracebot:{seal}")
+    node["tracebot:hasVerificationResult"] = [True]
+    forged["jsonld"] = json.dumps(doc, indent=1).encode()
+    doc = json.loads(files["prov-json"])
+    doc["entity"][f"tracebot:{seal}_result"]["prov:value"] = True
+    forged["prov-json"] = json.dumps(doc).encode()
+
+    def flip(triples: bytes) -> bytes:
+        docs = bson.decode_all(triples)
+        for d in docs:
+            if d["s"] == rec.seal and d["p"] == str(TB.hasVerificationResult):
+                d["o"] = True
+        return b"".join(bson.encode(d) for d in docs)
+
+    forged["knowrob"] = _retar(files["knowrob"], {"triples.bson": flip})
+    return forged
+
+
+def test_a_changed_fact_or_a_renamed_episode_fails_verification_in_every_format(source, tmp_path: Path) -> None:
+    srv, rec, files = source
+    data = data_of(srv)
+    renamed = {fmt: content.replace(rec.id.encode(), b"Episode_renamed") for fmt, content in files.items()
+               if fmt in ("turtle", "owl")}  # there the bundle is base64, untouched by the rename
+    for name, forgeries in (("verdict", _forged_verdicts(files, rec)), ("rename", renamed)):
+        for fmt, content in forgeries.items():
+            assert content != files[fmt], (name, fmt)
+            path = tmp_path / f"{name}.{FORMATS[fmt][1]}"
+            path.write_bytes(content)
+            assert audit.verify_bundle(audit_bundle_from_file(path)) == []  # the proofs alone still hold
+            for trusted in ([], ["--data", data]):
+                done = verify("--export", path, *trusted)
+                assert done.returncode == 1 and done.stdout == "", (name, fmt, trusted, done.stdout)
+                assert "content was changed" in done.stderr and done.stderr.count("\n") == 1, done.stderr
+    # the JSON formats are compared in canonical form: re-indenting changes no fact
+    path = tmp_path / "reindented.jsonld"
+    path.write_text(json.dumps(json.loads(files["jsonld"]), indent=2))
+    assert verify("--export", path, "--data", data).returncode == 0
+
+
+def test_an_export_signed_by_another_store_fails_against_the_trusted_key(source, tmp_path: Path) -> None:
+    srv, rec, files = source
+    target = Server("--data", str(tmp_path / "other"), admin=ADMIN).start()
+    try:
+        with KBClient(target.url, ADMIN) as other:
+            other.import_neem(files["knowrob"])
+            copy = other.export(rec.id, "turtle")  # the same facts, proven and signed by the other store
+    finally:
+        target.stop()
+    path = tmp_path / "copy.ttl"
+    path.write_bytes(copy)
+    assert verify("--export", path).returncode == 3
+    for trusted in (["--data", data_of(srv)], ["--key", data_of(srv) / "audit.pub"]):
+        done = verify("--export", path, *trusted)
+        assert done.returncode == 1 and "another key" in done.stderr and done.stderr.count("\n") == 1, done.stderr
+    done = verify("--data", data_of(target), "--key", data_of(srv) / "audit.pub")
+    assert done.returncode == 1 and "another key" in done.stderr
 
 
 def test_round_trip_through_knowrob_gives_the_same_answers(source, target) -> None:
@@ -144,6 +238,18 @@ def test_round_trip_through_knowrob_gives_the_same_answers(source, target) -> No
             assert sorted(map(repr, here.solutions)) == sorted(map(repr, there.solutions)), query
         assert b.neem(rec.id) == a.neem(rec.id)
         assert [n for n in b.neems() if n["id"] == rec.id] == [n for n in a.neems() if n["id"] == rec.id]
+
+
+def test_an_import_with_changed_facts_is_refused_and_tells_nothing(source, target) -> None:
+    _, rec, files = source
+    forged = _forged_verdicts(files, rec)["knowrob"]
+    with KBClient(target.url, ADMIN) as b:
+        before = b.ask("triple(S, P, O)", limit=100_000).solutions
+        with pytest.raises(KBError) as refused:
+            b.import_neem(forged)
+        assert refused.value.status == 400 and refused.value.type == "integrity_error"
+        assert "content was changed" in str(refused.value)
+        assert b.ask("triple(S, P, O)", limit=100_000).solutions == before
 
 
 def test_an_import_with_a_tampered_bundle_is_refused_and_tells_nothing(source, target) -> None:

@@ -1,20 +1,25 @@
 """Exports of an episode (NEEM) and the import of a KnowRob export.
 
 `export(kb, id, format)` gives the episode in one of `FORMATS`, each carrying the audit
-bundle of the episode's journal entries (`kb.exports.bundle` says where); `import_knowrob`
+bundle of the episode's journal entries with the export signature over its content
+(`kb.exports.bundle` says where and over what); `verify_file` checks both; `import_knowrob`
 tells a KnowRob export's facts; `audit_bundle_from_file` finds the bundle in any export.
 """
 
 from __future__ import annotations
 
+import functools
 import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from .. import audit as trail
 from .. import episodes
 from ..errors import QueryError
 from . import knowrob, prov, rdf
-from .bundle import audit_bundle_from_file
+from .bundle import Carried, Seal, carried
 
 if TYPE_CHECKING:
     from ..knowledge_base import KnowledgeBase
@@ -58,18 +63,42 @@ def export(kb: KnowledgeBase, id: str, format: str, as_of: float | str | None = 
     iri = episodes.resolve(kb, id, as_of)
     data = episodes.facts(kb, iri, as_of)
     audit = episodes.audit_bundle(kb, data)
+    seal: Seal | None = None if audit is None else functools.partial(trail.sign_export, audit, kb.signer(), format)
     if format == "turtle":
-        content = rdf.turtle(data, audit)
+        content = rdf.turtle(data, seal)
     elif format == "jsonld":
-        content = rdf.jsonld(data, audit)
+        content = rdf.jsonld(data, seal)
     elif format == "owl":
-        content = rdf.rdf_xml(data, audit)
+        content = rdf.rdf_xml(data, seal)
     elif format == "prov-json":
-        content = prov.prov_json(data, audit, _actors(audit))
+        content = prov.prov_json(data, seal, _actors(audit))
     else:
-        content = knowrob.export(data, audit, episodes.summary(data))
+        content = knowrob.export(data, seal, episodes.summary(data))
     media_type, extension = FORMATS[format]
     return Export(content, media_type, f"{data.id}.{extension}")
+
+
+def read_file(path: str | os.PathLike[str]) -> Carried:
+    """What an export file carries (`kb.exports.bundle.carried`); `QueryError` when it cannot be read."""
+    file = Path(path)
+    try:
+        content = file.read_bytes()
+    except OSError as exc:
+        raise QueryError("existence_error", f"cannot read the export {file}: {exc.strerror}") from None
+    return carried(content)
+
+
+def audit_bundle_from_file(path: str | os.PathLike[str]) -> dict[str, Any]:
+    """The audit bundle carried by an export file of any format."""
+    return read_file(path).bundle
+
+
+def verify_file(path: str | os.PathLike[str], public_key: bytes | None = None) -> tuple[Carried, list[str]]:
+    """What an export carries and its problems (`kb.audit.verify_export`): its inclusion proofs
+    and that its content is what its export signature signs, by `public_key` when given (a
+    trusted key), else by the key the bundle carries (internal consistency only)."""
+    found = read_file(path)
+    return found, trail.verify_export(found.bundle, found.format, found.digest, public_key)
 
 
 def import_knowrob(kb: KnowledgeBase, content: bytes, actor: str, role: str = "local") -> dict[str, Any]:
@@ -77,4 +106,4 @@ def import_knowrob(kb: KnowledgeBase, content: bytes, actor: str, role: str = "l
     return knowrob.import_tar(kb, content, actor, role)
 
 
-__all__ = ["Export", "FORMATS", "audit_bundle_from_file", "export", "import_knowrob"]
+__all__ = ["Export", "FORMATS", "audit_bundle_from_file", "export", "import_knowrob", "read_file", "verify_file"]

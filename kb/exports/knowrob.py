@@ -32,7 +32,7 @@ import bson
 from .. import prolog_text
 from ..episodes import RDF_TYPE, RDFS_LABEL, SOMA, EpisodeFacts, episode_id
 from ..errors import QueryError
-from .bundle import AUDIT_FILE
+from .bundle import AUDIT_FILE, Seal, carried, manifest_digest
 
 if TYPE_CHECKING:
     from ..knowledge_base import KnowledgeBase
@@ -91,22 +91,26 @@ def _add(tar: tarfile.TarFile, name: str, content: bytes, mtime: float) -> None:
     tar.addfile(info, io.BytesIO(content))
 
 
-def export(data: EpisodeFacts, audit: dict[str, Any] | None, summary: dict[str, Any]) -> bytes:
-    """The tar (uncompressed) of the episode's mongodump-style directory."""
+def export(data: EpisodeFacts, seal: Seal | None, summary: dict[str, Any]) -> bytes:
+    """The tar (uncompressed) of the episode's mongodump-style directory; `audit.json` holds
+    the bundle `seal` gives for the digest of the other members (`kb.exports.bundle`)."""
     now = time.time()
-    triples = b"".join(bson.encode(doc) for doc in documents(data))
     meta = {"id": data.id, "iri": data.iri, "name": summary.get("label"), "begin": summary.get("begin"),
             "end": summary.get("end"), "status": summary.get("status"), "facts": len(data.facts),
             "exported": now, "format": "knowrob-1 mongodump (tracekb)"}
+    root = data.id
+    members = {
+        f"{root}/triples.bson": b"".join(bson.encode(doc) for doc in documents(data)),
+        f"{root}/triples.metadata.json":
+            json.dumps({"options": {}, "indexes": INDEXES, "collectionName": "triples"}).encode(),
+        f"{root}/neem.json": json.dumps(meta, indent=2).encode(),
+    }
+    if seal is not None:
+        members[f"{root}/{AUDIT_FILE}"] = json.dumps(seal(manifest_digest(members))).encode()
     out = io.BytesIO()
     with tarfile.open(fileobj=out, mode="w", format=tarfile.PAX_FORMAT) as tar:
-        root = data.id
-        _add(tar, f"{root}/triples.bson", triples, now)
-        _add(tar, f"{root}/triples.metadata.json",
-             json.dumps({"options": {}, "indexes": INDEXES, "collectionName": "triples"}).encode(), now)
-        _add(tar, f"{root}/neem.json", json.dumps(meta, indent=2).encode(), now)
-        if audit is not None:
-            _add(tar, f"{root}/{AUDIT_FILE}", json.dumps(audit).encode(), now)
+        for name, content in members.items():
+            _add(tar, name, content, now)
     return out.getvalue()
 
 
@@ -217,7 +221,8 @@ def import_tar(kb: KnowledgeBase, content: bytes, actor: str, role: str = "local
     """Tells the facts of a KnowRob export; returns `{"id", "iri", "facts", "tx", "audit"}`.
 
     Everything is checked before anything is told: every document, and the archive's audit
-    bundle if it has one (`integrity_error` when its proofs do not verify; `audit` is then
+    bundle if it has one (`integrity_error` when its proofs or its export signature over the
+    other members do not verify, against the key it carries; `audit` is then
     `{"verified": true, "entries": n}`, else None). The facts are told in transactions of at
     most `chunk_bytes` of query text; if one is refused, those already told are untold again
     (with a reason), so an import is applied whole or not at all as far as current beliefs go.
@@ -227,7 +232,10 @@ def import_tar(kb: KnowledgeBase, content: bytes, actor: str, role: str = "local
     docs, meta, bundle = read_tar(content)
     checked = None
     if bundle is not None:
-        problems = audit.verify_bundle(bundle)
+        try:
+            problems = audit.verify_export(bundle, "knowrob", carried(content).digest)
+        except QueryError as exc:
+            problems = [exc.message]
         if problems:
             raise QueryError("integrity_error", "the export's audit bundle does not verify: " + problems[0])
         checked = {"verified": True, "entries": len(bundle["entries"])}

@@ -29,7 +29,8 @@ from prov.identifier import Namespace
 
 from .. import episodes as ep
 from ..episodes import EpisodeFacts
-from .bundle import PROV_ENTITY
+from . import bundle as embed
+from .bundle import Seal
 
 TRACEKB = Namespace("tracekb", "urn:tracekb:")
 _NAMESPACES = {
@@ -83,7 +84,7 @@ def _value(value: Any) -> Any:
     return value
 
 
-def document(data: EpisodeFacts, audit: dict[str, Any] | None, agents: list[str]) -> ProvDocument:
+def document(data: EpisodeFacts, agents: list[str]) -> ProvDocument:
     """The episode as a PROV document; `agents` name the robot when no performer was told."""
     doc = ProvDocument()
     q = _Names(doc)
@@ -137,10 +138,10 @@ def document(data: EpisodeFacts, audit: dict[str, Any] | None, agents: list[str]
             activity(child, node)
 
     activity(root, None)
-    if audit is not None:
-        doc.entity(PROV_ENTITY, {PROV_TYPE: TRACEKB["AuditBundle"], PROV_VALUE: json.dumps(audit)})
     return doc
 
 
-def prov_json(data: EpisodeFacts, audit: dict[str, Any] | None, agents: list[str]) -> bytes:
-    return document(data, audit, agents).serialize(format="json").encode()
+def prov_json(data: EpisodeFacts, seal: Seal | None, agents: list[str]) -> bytes:
+    """The document as canonical JSON (`kb.exports.bundle`), with the sealed bundle's entity."""
+    body = embed.canonical_json(json.loads(document(data, agents).serialize(format="json")))
+    return body if seal is None else embed.prov_with(body, seal(embed.sha256(body)))

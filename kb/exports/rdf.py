@@ -12,8 +12,9 @@ the three give the same graph.
 
 The audit bundle rides along without breaking the format: a comment block (base64 of its
 JSON, see `kb.exports.bundle`) at the end of Turtle and RDF/XML, and an `audit` key, mapped
-to null in the `@context` so that JSON-LD processors ignore it, in JSON-LD. A knowledge base
-without a journal (in memory) has no bundle to carry: the block is absent, `audit` null.
+to null in the `@context` so that JSON-LD processors ignore it, in JSON-LD. Each writer takes
+a `seal`, which signs the digest of what it wrote into the bundle to carry; a knowledge base
+without a journal (in memory) has none: the block is absent, `audit` null.
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from xml.sax.saxutils import escape, quoteattr
 from ..episodes import EpisodeFacts
 from ..errors import QueryError
 from . import bundle as embed
+from .bundle import Seal
 
 XSD = "http://www.w3.org/2001/XMLSchema#"
 RDF = "http://www.w3.org/1999/02/22-rdf-syntax-ns#"
@@ -112,7 +114,11 @@ def _turtle_object(value: Any, names: _Names) -> str:
     return f"{text}^^{_turtle_node(datatype, names)}"
 
 
-def turtle(data: EpisodeFacts, audit: dict[str, Any] | None) -> bytes:
+def _sealed(format: str, body: bytes, seal: Seal | None) -> bytes:
+    return body if seal is None else body + embed.comment(format, seal(embed.sha256(body)))
+
+
+def turtle(data: EpisodeFacts, seal: Seal | None) -> bytes:
     names = _Names()
     out = [f"@prefix {prefix}: <{ns}> .\n" for prefix, ns in PREFIXES.items()]
     out.append("\n")
@@ -121,10 +127,7 @@ def turtle(data: EpisodeFacts, audit: dict[str, Any] | None) -> bytes:
         out.append("\n    ")
         out.append(" ;\n    ".join(f"{_turtle_node(p, names)} {_turtle_object(o, names)}" for p, o in pos))
         out.append(" .\n")
-    if audit is not None:
-        out.append("\n")
-        out.append(embed.comment_block(audit, "# "))
-    return "".join(out).encode()
+    return _sealed("turtle", "".join(out).encode(), seal)
 
 
 # -- RDF/XML --------------------------------------------------------------------------------
@@ -135,7 +138,7 @@ def _xml_text(text: str) -> str:
     return escape(_XML_INVALID.sub("\ufffd", text))
 
 
-def rdf_xml(data: EpisodeFacts, audit: dict[str, Any] | None) -> bytes:
+def rdf_xml(data: EpisodeFacts, seal: Seal | None) -> bytes:
     """RDF/XML; a literal's characters that XML 1.0 forbids become U+FFFD."""
     namespaces = dict(PREFIXES)
     by_namespace = {ns: prefix for prefix, ns in namespaces.items()}
@@ -166,9 +169,7 @@ def rdf_xml(data: EpisodeFacts, audit: dict[str, Any] | None) -> bytes:
             out.append(f"    <{tag}{typed}>{_xml_text(lexical)}</{tag}>\n")
         out.append("  </rdf:Description>\n")
     out.append("</rdf:RDF>\n")
-    if audit is not None:
-        out.append("<!--\n" + embed.comment_block(audit, "") + "-->\n")
-    return "".join(out).encode()
+    return _sealed("owl", "".join(out).encode(), seal)
 
 
 # -- JSON-LD --------------------------------------------------------------------------------
@@ -185,7 +186,7 @@ def _jsonld_object(value: Any, names: _Names) -> Any:
     return {"@value": lexical, "@type": names.qname(datatype) or datatype}
 
 
-def jsonld(data: EpisodeFacts, audit: dict[str, Any] | None) -> bytes:
+def jsonld(data: EpisodeFacts, seal: Seal | None) -> bytes:
     names = _Names()
     graph = []
     for s, pos in _grouped(data):
@@ -193,5 +194,5 @@ def jsonld(data: EpisodeFacts, audit: dict[str, Any] | None) -> bytes:
         for p, o in pos:
             node.setdefault(names.qname(p) or p, []).append(_jsonld_object(o, names))
         graph.append(node)
-    doc = {"@context": {**PREFIXES, "audit": None}, "@graph": graph, "audit": audit}
-    return json.dumps(doc, ensure_ascii=False).encode()
+    body = embed.canonical_json({"@context": {**PREFIXES, "audit": None}, "@graph": graph})
+    return body[:-1] + b',"audit":null}' if seal is None else embed.jsonld_with(body, seal(embed.sha256(body)))
