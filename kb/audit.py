@@ -90,10 +90,24 @@ class Report:
     signatures: int = 0
     problems: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    #: the entries that fail verification, as inclusive ranges of seqs
+    failed: list[tuple[int, int]] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
         return not self.problems
+
+    def fail(self, first: int, last: int | None = None) -> None:
+        """Entries `first` to `last` (default `first`) fail verification."""
+        span = (first, first if last is None else last)
+        if not self.failed or self.failed[-1] != span:
+            self.failed.append(span)
+
+    def unexplained(self, size: int) -> None:
+        """The first `size` entries do not give a signed root: when no entry among them was
+        found changed, which one is unknown, so they all fail."""
+        if not any(first <= size for first, _ in self.failed):
+            self.fail(1, size)
 
     def problem(self, text: str) -> None:
         if len(self.problems) < MAX_PROBLEMS:
@@ -111,7 +125,8 @@ class Report:
     def as_dict(self) -> dict[str, Any]:
         return {"ok": self.ok, "size": self.size, "root": self.root.hex(), "checkpoints": self.checkpoints,
                 "newest_checkpoint": self.newest, "signatures": self.signatures,
-                "problems": list(self.problems), "warnings": list(self.warnings)}
+                "problems": list(self.problems), "warnings": list(self.warnings),
+                "failed": [list(r) for r in self.failed]}
 
 
 class _Leaves(Sequence[bytes]):
@@ -202,6 +217,8 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
         if cp.size > report.size:
             report.problem(f"the journal has {report.size} entries but {name} covers {cp.size}: "
                            f"entries were removed or the journal truncated")
+    if report.size > report.newest and not writer_open:
+        report.fail(report.newest + 1, report.size)  # no saved checkpoint proves them
     if report.problems:
         return report
     tree: merkle.Tree | None = None
@@ -214,6 +231,7 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
             proof = tree.consistency_proof(size)
             if not merkle.verify_consistency(size, report.size, cp.root, report.root, proof):
                 report.problem(f"the journal is not an extension of {name}")
+                report.unexplained(size)
     if report.size > report.newest:
         tail = report.size - report.newest
         if not saved and not writer_open:
@@ -267,17 +285,21 @@ def _scan(path: Path, report: Report, leaves: _Leaves, by_size: dict[int, list[t
                 if seq != expected:
                     report.problem(f"entry {expected} is missing (the next one is {seq})" if seq > expected
                                    else f"entry {seq} is out of place")
+                    report.fail(seq)
                     expected = seq
                 if not isinstance(time, float) or not time > previous:
                     report.problem(f"entry {seq}: its time is not after the entry before it (reordered or edited)")
+                    report.fail(seq)
                 else:
                     previous = time
                 content = leaf_hash(canonical(row[:9]))
                 stored = row[9]
                 if stored is None:
                     report.problem(f"entry {seq} has no leaf hash: written outside TraceKB")
+                    report.fail(seq)
                 elif stored != content:
                     report.problem(f"entry {seq} was changed: its content does not match its leaf hash")
+                    report.fail(seq)
                 append(content)
                 frontier_append(content)
                 expected += 1
@@ -293,6 +315,7 @@ def _scan(path: Path, report: Report, leaves: _Leaves, by_size: dict[int, list[t
                         if cp.root != root:
                             report.problem(f"the journal does not match {name}: an entry at or below "
                                            f"{cp.size} was changed, removed or reordered")
+                            report.unexplained(cp.size)
         report.root = frontier.root()
     finally:
         conn.close()
@@ -420,40 +443,46 @@ def verify_bundle(bundle: Any, public_key: bytes | None = None) -> list[str]:
 
     `public_key` (raw Ed25519), when given, must be the bundle's key: without
     it the bundle only proves itself consistent with the key it carries."""
+    return [text for _, text in bundle_problems(bundle, public_key)]
+
+
+def bundle_problems(bundle: Any, public_key: bytes | None = None) -> list[tuple[int | None, str]]:
+    """`verify_bundle`'s problems, each with the entry it concerns (None: the whole bundle)."""
     if not isinstance(bundle, dict):
-        return ["the audit bundle is not a JSON object"]
+        return [(None, "the audit bundle is not a JSON object")]
     try:
         key = base64.b64decode(bundle["public_key"], validate=True)
         note, origin, entries = bundle["checkpoint"], bundle["origin"], bundle["entries"]
     except (KeyError, TypeError, binascii.Error):
-        return ["the audit bundle lacks public_key, checkpoint, origin or entries"]
+        return [(None, "the audit bundle lacks public_key, checkpoint, origin or entries")]
     if len(key) != 32:
-        return ["the audit bundle's public key is not an Ed25519 key"]
+        return [(None, "the audit bundle's public key is not an Ed25519 key")]
     if public_key is not None and key != public_key:
-        return ["the audit bundle is signed by another key than the data directory's"]
+        return [(None, "the audit bundle is signed by another key than the data directory's")]
     if not isinstance(note, str) or not isinstance(entries, list):
-        return ["the audit bundle's checkpoint or entries have the wrong type"]
+        return [(None, "the audit bundle's checkpoint or entries have the wrong type")]
     try:
         cp = open_note(note, key)
     except CheckpointError as exc:
-        return [f"the audit bundle's checkpoint: {exc}"]
-    problems = []
+        return [(None, f"the audit bundle's checkpoint: {exc}")]
+    problems: list[tuple[int | None, str]] = []
     if origin != cp.origin or origin != origin_of(key):
-        problems.append(f"the audit bundle's origin {origin!r} is not its checkpoint's")
+        problems.append((None, f"the audit bundle's origin {origin!r} is not its checkpoint's"))
     for item in entries:
         try:
             seq, text, index, path = item["seq"], item["entry"], item["index"], [bytes.fromhex(h) for h in item["path"]]
             fields = json.loads(text)
         except (KeyError, TypeError, ValueError):
-            problems.append(f"bundle entry {item.get('seq') if isinstance(item, dict) else item!r} is malformed")
+            problems.append((None, f"bundle entry {item.get('seq') if isinstance(item, dict) else item!r} is malformed"))
             continue
         if not isinstance(fields, dict) or fields.get("seq") != seq or index != seq - 1:
-            problems.append(f"bundle entry {seq}: its seq and index do not match its content")
+            problems.append((seq if isinstance(seq, int) else None,
+                             f"bundle entry {seq}: its seq and index do not match its content"))
             continue
         leaf = merkle.leaf_hash(text.encode("utf-8"))
         if not merkle.verify_inclusion(leaf, index, cp.size, path, cp.root):
-            problems.append(f"bundle entry {seq}: its inclusion proof does not verify against the "
-                            f"checkpoint of {cp.size} entries (changed or not in the log)")
+            problems.append((seq, f"bundle entry {seq}: its inclusion proof does not verify against the "
+                                  f"checkpoint of {cp.size} entries (changed or not in the log)"))
     return problems
 
 

@@ -469,11 +469,12 @@ class KnowledgeBase:
         return [s for s in audit.signatures(self._audit_journal()) if s["episode"] == episode]
 
     def integrity(self) -> dict[str, Any]:
-        """`kb.audit.verify_store` of the data directory: `{"ok", "size", "root", "checkpoints", "problems", ...}`."""
+        """`kb.audit.verify_store` of the data directory: `{"ok", "size", "root", "checkpoints", "problems",
+        "failed" (the failing entries as [first, last] ranges), ...}`."""
         self._check_open()
         if self.data_dir is None:
             return {"ok": False, "size": self._seq, "root": None, "checkpoints": 0, "signatures": 0,
-                    "problems": ["in memory: there is no journal to verify"]}
+                    "problems": ["in memory: there is no journal to verify"], "failed": []}
         return audit.verify_store(self.data_dir).as_dict()
 
     def _audit_journal(self) -> Journal:

@@ -4,12 +4,14 @@
 action tree, each verification with its evidence digests and verdict, what the knowledge
 base knew when each action began (`is_feasible` asked *as of* the action's begin, with the
 explanation), the review signatures and the integrity status (the journal's offline
-verification and the inclusion proofs of the episode's own entries). No script, no
+verification and the inclusion proofs of the episode's own entries; a verification whose
+entries fail either is marked NOT VERIFIED on its own row). No script, no
 external resource: the page is the same file wherever it is opened.
 """
 
 from __future__ import annotations
 
+import json
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -17,7 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
-from . import episodes, prolog_text
+from . import audit, episodes, prolog_text
 from .blobs import BlobStore
 from .errors import QueryError
 
@@ -148,22 +150,43 @@ def _evidence(node: dict[str, Any], store: BlobStore | None) -> list[dict[str, A
 
 
 def _integrity(kb: KnowledgeBase, data: episodes.EpisodeFacts) -> dict[str, Any]:
-    from . import audit
-
+    """The journal's verification and the episode's inclusion proofs; `texts` are the episode's
+    entries (seq -> (query, changes)), `failed` the problem of each that fails either, and
+    `unproven` the problem that leaves every entry unproven (None when there is none)."""
     journal = kb.integrity()
-    out: dict[str, Any] = {"journal": journal, "entries": None, "checkpoint_size": None, "problems": []}
+    out: dict[str, Any] = {"journal": journal, "entries": None, "checkpoint_size": None, "problems": [],
+                           "texts": {}, "failed": {}, "unproven": None}
     try:
         bundle = episodes.audit_bundle(kb, data)
     except QueryError as exc:
         out["problems"] = [f"{exc.type}: {exc.message}"]
+        out["unproven"] = out["problems"][0]
         return out
     if bundle is None:
         out["problems"] = ["in memory: no journal, so no inclusion proofs"]
+        out["unproven"] = out["problems"][0]
         return out
     out["entries"] = len(bundle["entries"])
     out["checkpoint_size"] = int(bundle["checkpoint"].splitlines()[1])
-    out["problems"] = audit.verify_bundle(bundle)
+    found = audit.bundle_problems(bundle)
+    out["problems"] = [text for _, text in found]
+    out["unproven"] = next((text for seq, text in found if seq is None), None)
+    failed = out["failed"]
+    failed.update((seq, text) for seq, text in found if seq is not None)
+    for item in bundle["entries"]:
+        entry = json.loads(item["entry"])
+        out["texts"][item["seq"]] = (entry["query"], entry["changes"])
+        if item["seq"] not in failed and any(lo <= item["seq"] <= hi for lo, hi in journal["failed"]):
+            failed[item["seq"]] = f"journal entry {item['seq']} fails the journal's verification"
     return out
+
+
+def _row_problems(node: dict[str, Any], integrity: dict[str, Any]) -> list[str]:
+    """Why the entries that tell about `node` do not verify (empty when they all do)."""
+    if integrity["unproven"] is not None:
+        return [f"its entries cannot be proven: {integrity['unproven']}"]
+    return [integrity["failed"][seq] for seq, texts in sorted(integrity["texts"].items())
+            if seq in integrity["failed"] and audit.mentions(texts, [node["iri"]])]
 
 
 def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
@@ -176,7 +199,9 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
         blobs = BlobStore(kb.data_dir / "blobs")
     depths = _depths(root)
     actions = [n for _, n in depths]
-    verifications = [{"node": n, "verdict": verdict(n), "outcome": outcome(n), "evidence": _evidence(n, blobs)}
+    integrity = _integrity(kb, data)
+    verifications = [{"node": n, "verdict": verdict(n), "outcome": outcome(n), "evidence": _evidence(n, blobs),
+                      "problems": _row_problems(n, integrity)}
                      for n in actions if n["verification"] is not None]
     feasibility, skipped = _feasibility(kb, actions)
     try:
@@ -185,7 +210,6 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
         signatures, signature_problem = [], f"{exc.type}: {exc.message}"
     else:
         signature_problem = None
-    integrity = _integrity(kb, data)
     return _env.get_template("report.html.j2").render(
         root=root, timeline=_timeline(root, depths), actions=actions, verifications=verifications,
         feasibility=feasibility, feasibility_skipped=skipped, max_as_of=MAX_AS_OF,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 import sqlite3
 import subprocess
 from collections.abc import Iterator
@@ -122,3 +123,35 @@ def test_tracekb_report_writes_the_page_and_shows_a_tampered_journal(recorded, b
     missing = subprocess.run([str(TRACEKB), "report", "Episode_nope", "--html", str(out), "--data", str(data)],
                              capture_output=True, text=True, timeout=120)
     assert missing.returncode == 1 and missing.stderr.count("\n") == 1 and "no episode" in missing.stderr
+
+
+def test_a_forged_verification_row_is_marked_not_verified(recorded, browser, tmp_path: Path) -> None:
+    data, rec, _, _ = recorded
+    forged = tmp_path / "data"
+    shutil.copytree(data, forged)
+    with sqlite3.connect(forged / "journal.sqlite") as db:  # the failed seal check turned into a pass
+        (seq, query, changes), = db.execute("SELECT seq, query, changes FROM tx WHERE changes LIKE ? AND changes LIKE ?",
+                                            (f"%{rec.seal}%", "%hasVerificationResult',^^(false%")).fetchall()
+        db.execute("UPDATE tx SET query = ?, changes = ? WHERE seq = ?",
+                   (query.replace("false", "true"), changes.replace("hasVerificationResult',^^(false",
+                                                                    "hasVerificationResult',^^(true"), seq))
+    for name in ("snapshot.kbs", "snapshot.kbs.sha256"):  # so that the forged entry is replayed
+        (forged / name).unlink(missing_ok=True)
+    out = tmp_path / "forged.html"
+    done = subprocess.run([str(TRACEKB), "report", rec.id, "--html", str(out), "--data", str(forged)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    page = open_page(browser, out)
+    try:
+        assert page.locator("#integrity-status").inner_text() == "NOT VERIFIED"
+        rows = page.locator("tr.verification")
+        assert [rows.nth(i).locator(".verdict").inner_text() for i in range(2)] == ["PASS", "PASS"]  # forged
+        grasped, seal = rows.nth(0), rows.nth(1)
+        assert seal.get_attribute("data-action") == rec.seal.rsplit("#", 1)[1]
+        marker = seal.locator(".row-status")
+        assert marker.is_visible() and marker.inner_text() == "NOT VERIFIED"
+        assert f"entry {seq}" in seal.locator(".row-problem").first.inner_text()
+        assert seal.evaluate("e => getComputedStyle(e).backgroundColor") != "rgba(0, 0, 0, 0)"
+        assert grasped.locator(".row-status").count() == 0  # its entries still verify
+    finally:
+        page.close()
