@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 from .errors import QueryError
@@ -63,7 +64,8 @@ def main(argv: list[str] | None = None) -> int:
     verify.add_argument("--checkpoint", action="append", default=[], metavar="FILE",
                         help="also prove consistency with this checkpoint note (or directory of notes, e.g. a witness copy)")
     verify.add_argument("--export", metavar="FILE",
-                        help="check a NEEM export: its content against its export signature, and its inclusion proofs")
+                        help="check a NEEM export: its content against its export signature, and its inclusion "
+                             "proofs (exit 3 when no trusted key is given: internally consistent only)")
     verify.add_argument("--key", metavar="FILE",
                         help="the trusted verifier key (a copy of data/audit.pub); the default is --data's audit.pub")
 
@@ -208,7 +210,13 @@ def _verify(args: argparse.Namespace) -> int:
             return UNTRUSTED
         lines.append(f"ok: {what} of {found.bundle['origin']}")
     if data is not None:
-        report = audit.verify_store(data, args.checkpoint)
+        with tempfile.TemporaryDirectory(prefix="tracekb-verify-") as tmp:
+            given = list(args.checkpoint)
+            if args.export:  # the export's checkpoint must be one of this journal's trees
+                note = Path(tmp) / f"{Path(args.export).name}.checkpoint"
+                note.write_text(found.bundle["checkpoint"], encoding="utf-8")
+                given.append(str(note))
+            report = audit.verify_store(data, given)
         if not report.ok:
             print(f"tracekb: {report.summary()}", file=sys.stderr)
             return 1

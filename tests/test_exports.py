@@ -21,7 +21,7 @@ from rdflib.namespace import RDF
 import neem_data
 from client import KBClient, KBError
 from client.values import TRACEBOT
-from kb import audit
+from kb import KnowledgeBase, audit, exports
 from kb.exports import FORMATS, audit_bundle_from_file
 from server import TRACEKB, Server
 
@@ -238,6 +238,22 @@ def test_round_trip_through_knowrob_gives_the_same_answers(source, target) -> No
             assert sorted(map(repr, here.solutions)) == sorted(map(repr, there.solutions)), query
         assert b.neem(rec.id) == a.neem(rec.id)
         assert [n for n in b.neems() if n["id"] == rec.id] == [n for n in a.neems() if n["id"] == rec.id]
+
+
+def test_an_export_from_a_fork_of_the_store_fails_against_the_original(source, tmp_path: Path) -> None:
+    srv, rec, _ = source
+    data, fork = data_of(srv), tmp_path / "fork"
+    assert subprocess.run([str(TRACEKB), "backup", str(fork), "--data", str(data)], capture_output=True).returncode == 0
+    with KnowledgeBase(data_dir=fork) as kb:  # the same key, a journal of its own from here on
+        kb.tell("triple(tracebot:fork_marker, rdfs:label, \"only in the fork\")")
+        copy = exports.export(kb, rec.id, "turtle").content
+    with KBClient(srv.url, ADMIN) as kb:
+        kb.tell("triple(tracebot:fork_marker, rdfs:label, \"only in the original\")")
+    path = tmp_path / "fork.ttl"
+    path.write_bytes(copy)
+    assert verify("--export", path, "--key", data / "audit.pub").returncode == 0  # the key alone cannot tell
+    done = verify("--export", path, "--data", data)
+    assert done.returncode == 1 and "fork.ttl.checkpoint" in done.stderr and done.stderr.count("\n") == 1, done.stderr
 
 
 def test_an_import_with_changed_facts_is_refused_and_tells_nothing(source, target) -> None:
