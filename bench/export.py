@@ -5,8 +5,10 @@
 into a journaled knowledge base on a temporary data directory, K actions per tell (default
 20, so the episode has N/K*2 journal entries to prove), and times `kb.exports.export` for each
 format: the facts read out of the store, the audit bundle (a fresh signed checkpoint and an
-inclusion proof per entry), and writing the format. Alongside, the named alternative for the
-RDF formats: building an rdflib graph of the same facts and serialising it as Turtle.
+inclusion proof per entry), and writing the format with its export signature; and times
+`kb.exports.verify_file` on each export (proofs, content digest, signature). Alongside, the
+named alternative for the RDF formats: building an rdflib graph of the same facts and
+serialising it as Turtle.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import json
 import sys
 import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 from client import neem
@@ -101,7 +104,11 @@ def run(actions: int, per_tell: int) -> dict[str, Any]:
             }
             for fmt in exports.FORMATS:
                 done, seconds = timed(exports.export, kb, id, fmt)
-                result["formats"][fmt] = {"seconds": seconds, "bytes": len(done.content)}
+                path = Path(tmp) / done.filename
+                path.write_bytes(done.content)
+                (_, problems), verify_s = timed(exports.verify_file, path)
+                assert not problems, problems
+                result["formats"][fmt] = {"seconds": seconds, "bytes": len(done.content), "verify_s": verify_s}
             size, seconds = timed(rdflib_turtle, data)
             result["rdflib_turtle"] = {"seconds": seconds, "bytes": size}
         finally:
@@ -113,10 +120,10 @@ def report(r: dict[str, Any]) -> str:
     lines = [f"NEEM of {r['actions']:,} actions: {r['facts']:,} facts, {r['journal_entries']:,} journal entries "
              f"({r['bundle_entries']:,} in its audit bundle); recorded in {r['record_s']:.1f} s",
              f"  parts of every export: facts out of the store {r['facts_s']:.2f} s, audit bundle {r['bundle_s']:.2f} s",
-             f"  {'format':<10} {'seconds':>8} {'MB':>8}  target <= {TARGET_S:.0f} s"]
+             f"  {'format':<10} {'seconds':>8} {'MB':>8}  target <= {TARGET_S:.0f} s  verify s"]
     for fmt, f in r["formats"].items():
-        ok = "ok" if f["seconds"] <= TARGET_S else "MISSED"
-        lines.append(f"  {fmt:<10} {f['seconds']:>8.2f} {f['bytes'] / 1e6:>8.1f}  {ok}")
+        ok = "ok    " if f["seconds"] <= TARGET_S else "MISSED"
+        lines.append(f"  {fmt:<10} {f['seconds']:>8.2f} {f['bytes'] / 1e6:>8.1f}  {ok}{f['verify_s']:>17.2f}")
     alt, ours = r["rdflib_turtle"], r["formats"]["turtle"]
     writing = max(ours["seconds"] - r["facts_s"] - r["bundle_s"], 1e-9)
     lines.append(f"  alternative: rdflib graph + Turtle serialiser {alt['seconds']:.2f} s for the writing alone, "
