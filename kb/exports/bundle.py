@@ -75,9 +75,8 @@ def jsonld_with(canonical: bytes, audit: dict[str, Any]) -> bytes:
     return canonical[:-1] + b',"audit":' + canonical_json(audit) + b"}"
 
 
-def prov_with(canonical: bytes, audit: dict[str, Any]) -> bytes:
-    """A canonical PROV-JSON document with the bundle's entity added."""
-    doc = json.loads(canonical)
+def prov_with(doc: dict[str, Any], audit: dict[str, Any]) -> bytes:
+    """A PROV-JSON document, as canonical JSON, with the bundle's entity added (to `doc` too)."""
     doc.setdefault("entity", {})[PROV_ENTITY] = {
         "prov:type": {"$": "tracekb:AuditBundle", "type": "prov:QUALIFIED_NAME"},
         "prov:value": json.dumps(audit)}

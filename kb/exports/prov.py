@@ -143,5 +143,6 @@ def document(data: EpisodeFacts, agents: list[str]) -> ProvDocument:
 
 def prov_json(data: EpisodeFacts, seal: Seal | None, agents: list[str]) -> bytes:
     """The document as canonical JSON (`kb.exports.bundle`), with the sealed bundle's entity."""
-    body = embed.canonical_json(json.loads(document(data, agents).serialize(format="json")))
-    return body if seal is None else embed.prov_with(body, seal(embed.sha256(body)))
+    doc = json.loads(document(data, agents).serialize(format="json"))
+    body = embed.canonical_json(doc)
+    return body if seal is None else embed.prov_with(doc, seal(embed.sha256(body)))
