@@ -48,7 +48,7 @@ from . import merkle
 from .checkpoints import (DIRECTORY, OPEN_MARKER, Checkpoint, CheckpointError, Checkpoints, note_files,
                           open_note, origin_of, public_key_of)
 from .files import fsync_path
-from .journal import FIELDS, Journal, canonical
+from .journal import FIELDS, Journal, canonical, connect_read_only
 
 if TYPE_CHECKING:
     from .knowledge_base import KnowledgeBase
@@ -208,7 +208,7 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
         else:
             report.problem(f"{tail} entries after the final checkpoint at {report.newest}: "
                            f"appended outside TraceKB")
-    conn = _connect_ro(journal_path)
+    conn = connect_read_only(journal_path)
     try:
         for seq, detail in signatures:
             report.signatures += 1
@@ -221,10 +221,6 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
     return report
 
 
-def _connect_ro(path: Path) -> sqlite3.Connection:
-    return sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, isolation_level=None)
-
-
 def _texts(conn: sqlite3.Connection, seq: int) -> tuple[str, str] | None:
     row = conn.execute("SELECT query, changes FROM tx WHERE seq = ?", (seq,)).fetchone()
     return (row[0], row[1]) if row and isinstance(row[0], str) and isinstance(row[1], str) else None
@@ -233,7 +229,7 @@ def _texts(conn: sqlite3.Connection, seq: int) -> tuple[str, str] | None:
 def _scan(path: Path, report: Report, leaves: _Leaves, by_size: dict[int, list[tuple[str, Checkpoint]]],
           signatures: list[tuple[int, str]]) -> None:
     """Recomputes every leaf and the root at every checkpoint's size."""
-    conn = _connect_ro(path)
+    conn = connect_read_only(path)
     try:
         columns = {row[1] for row in conn.execute("PRAGMA table_info(tx)")}
         role = "role" if "role" in columns else "NULL"
@@ -463,7 +459,7 @@ def _copy_store(source: Path, target: Path) -> None:
             (target / relative).mkdir(exist_ok=True)
         elif path.is_file():
             shutil.copy2(path, target / relative)
-    src = _connect_ro(source / JOURNAL_NAME)
+    src = connect_read_only(source / JOURNAL_NAME)
     dst = sqlite3.connect(target / JOURNAL_NAME)
     try:
         src.backup(dst)

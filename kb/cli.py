@@ -12,9 +12,12 @@ from .errors import QueryError
 
 
 def _open(args: argparse.Namespace):
+    """The store of ask, tell or untell; ask opens a data directory read-only."""
     from .knowledge_base import KnowledgeBase
 
-    return KnowledgeBase(data_dir=None if args.memory else args.data, ontologies=args.ontology)
+    if args.memory:
+        return KnowledgeBase(ontologies=args.ontology)
+    return KnowledgeBase(data_dir=args.data, ontologies=args.ontology, read_only=args.command == "ask")
 
 
 def _store_options(parser: argparse.ArgumentParser) -> None:
@@ -28,7 +31,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tracekb", description="TraceKB knowledge service")
     commands = parser.add_subparsers(dest="command", required=True)
 
-    ask = commands.add_parser("ask", help="run kb_call(QUERY) and print the JSON answer")
+    ask = commands.add_parser("ask", help="run kb_call(QUERY) and print the JSON answer (--data is only read)")
     ask.add_argument("query")
     ask.add_argument("--limit", type=int, default=100)
     ask.add_argument("--as-of", dest="as_of", help="Unix seconds or RFC 3339 time")
@@ -121,6 +124,10 @@ def main(argv: list[str] | None = None) -> int:
         except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1
+    if args.command == "ask" and args.ontology and not args.memory:
+        print("tracekb: ask only reads --data, so it cannot load --ontology; use --memory, "
+              "or load the ontology with tell or serve", file=sys.stderr)
+        return 2
     try:
         kb = _open(args)
         try:

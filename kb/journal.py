@@ -76,6 +76,28 @@ def canonical(row: Sequence[Any]) -> bytes:
                       ensure_ascii=False, default=repr).encode("utf-8", "backslashreplace")
 
 
+def connect_read_only(path: Path, check_same_thread: bool = True) -> sqlite3.Connection:
+    """A read-only connection to a journal that creates and changes no file, SQLite's
+    `-wal` and `-shm` included, so it works on read-only media too.
+
+    While a writer has the journal open, or after one died, its `-wal` and `-shm`
+    exist: they are read with `readonly_shm`, which never writes the shared index,
+    so every committed entry is seen.  Without them the database file is the whole
+    journal and is opened `immutable`, since a plain `mode=ro` open of a WAL
+    database creates both files.  A writer that starts after that open is not seen.
+    """
+    wal, shm = Path(f"{path}-wal"), Path(f"{path}-shm")
+    if wal.exists() and shm.exists():
+        parameters = "mode=ro&readonly_shm=1"
+    elif wal.exists() and wal.stat().st_size > 0:
+        raise sqlite3.OperationalError(f"{wal} has entries but {shm.name} is missing; a writer "
+                                       f"(tracekb serve) recovers them when it opens the journal")
+    else:
+        parameters = "immutable=1"
+    return sqlite3.connect(f"{path.resolve().as_uri()}?{parameters}", uri=True, isolation_level=None,
+                           check_same_thread=check_same_thread)
+
+
 @dataclass(frozen=True)
 class Entry:
     """One journal entry."""
@@ -109,8 +131,7 @@ class Journal:
         if read_only:
             if not path.is_file():
                 raise FileNotFoundError(f"no journal at {path}")
-            self._db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True,
-                                       isolation_level=None, check_same_thread=False)
+            self._db = connect_read_only(path, check_same_thread=False)
         else:
             self._db = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
             self._db.execute("PRAGMA journal_mode=WAL")

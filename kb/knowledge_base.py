@@ -119,8 +119,9 @@ class KnowledgeBase:
     triples are told with the universal scope when the base opens.
     `read_only=True` opens an existing data directory for questions only (an
     auditor's session beside a running service): the journal is opened
-    read-only, nothing is told, no snapshot is written.  Only one knowledge
-    base can be open per process, because the Prolog store is process-wide.
+    read-only, nothing is told, and no file in the directory is created or
+    changed.  Only one knowledge base can be open per process, because the
+    Prolog store is process-wide.
 
     With a data directory the journal is an audit trail (see `kb.journal`,
     `kb.checkpoints`, `kb.audit`): a signed checkpoint is written every

@@ -436,7 +436,7 @@ def test_read_only_open_answers_and_writes_nothing(data_dir):
         kb.untell("triple(audited, p, o)")
         kb.tell("triple(kept, p, o)")
     (data_dir / "snapshot.kbs").unlink()
-    before = sorted((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in data_dir.iterdir())
+    before = sorted((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in [data_dir, *data_dir.iterdir()])
     with KnowledgeBase(data_dir=data_dir, read_only=True) as kb:
         assert kb.ask("triple(kept, p, o)")["truth"] == "true"
         assert kb.ask("triple(audited, p, o)")["truth"] == "unknown"
@@ -444,9 +444,8 @@ def test_read_only_open_answers_and_writes_nothing(data_dir):
             with pytest.raises(QueryError) as err:
                 write()
             assert err.value.type == "permission_error"
-    after = sorted((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in data_dir.iterdir()
-                   if not p.name.endswith(("-wal", "-shm")))
-    assert after == [b for b in before if not b[0].endswith(("-wal", "-shm"))]
+    after = sorted((p.name, p.stat().st_mtime_ns, p.stat().st_size) for p in [data_dir, *data_dir.iterdir()])
+    assert after == before, "not even SQLite's -wal and -shm files are created"
 
 
 def test_read_only_open_of_a_missing_directory_is_an_error(tmp_path):

@@ -1,0 +1,152 @@
+"""A data directory's life cycle, against the real `tracekb serve` and command line.
+
+- `ask`, `report`, `verify` and `repl` leave a data directory exactly as they
+  found it (no file created or changed, SQLite's `-wal` and `-shm` included)
+  beside a running writer, after a clean stop, after a crash, and on a
+  read-only mount.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+import httpx
+import pexpect
+import pytest
+
+import neem_data
+from server import TRACEKB, Server
+
+ADMIN = "lifecycle-admin-secret"
+AUTH = {"Authorization": f"Bearer {ADMIN}"}
+
+
+def tracekb(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([str(TRACEKB), *args], capture_output=True, text=True, timeout=120)
+
+
+def tell(url: str, query: str) -> int:
+    with httpx.Client(base_url=url, headers=AUTH, timeout=30) as client:
+        reply = client.post("/tell", json={"query": query})
+    assert reply.status_code == 200, reply.text
+    return reply.json()["tx"]
+
+
+def fingerprint(root: Path) -> dict[str, tuple[int, int, int, str]]:
+    """Every entry under root, root included: mode, size, mtime and a file's SHA-256."""
+    found = {}
+    for path in [root, *sorted(root.rglob("*"))]:
+        st = path.lstat()
+        digest = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
+        found[str(path.relative_to(root))] = (st.st_mode, st.st_size, st.st_mtime_ns, digest)
+    return found
+
+
+# -- read-only commands -----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """A cleanly stopped data directory holding a recorded episode; the episode's id."""
+    root = tmp_path_factory.mktemp("recorded")
+    with Server("--data", str(root / "data"), admin=ADMIN) as srv:
+        episode = neem_data.record(srv.url, ADMIN, root / "outbox.sqlite").id
+    return root / "data", episode
+
+
+@contextmanager
+def read_only_mount(source: Path, target: Path) -> Iterator[Path]:
+    """source bind-mounted read-only at target (needs root); skips the test where that is not allowed."""
+    target.mkdir()
+    if os.geteuid() != 0 or shutil.which("mount") is None:
+        pytest.skip("a read-only bind mount needs root")
+    done = subprocess.run(["mount", "--bind", str(source), str(target)], capture_output=True, text=True)
+    if done.returncode != 0:
+        pytest.skip(f"cannot bind-mount here: {done.stderr.strip()}")
+    try:
+        subprocess.run(["mount", "-o", "remount,ro,bind", str(target)], check=True, capture_output=True)
+        yield target
+    finally:
+        subprocess.run(["umount", "-l", str(target)], check=False)
+
+
+@contextmanager
+def store_in_state(state: str, base: Path, tmp_path: Path) -> Iterator[Path]:
+    """A copy of `base` in `state`; while the block runs a writer serves it when `running`.
+
+    `running` and `crashed` hold an acknowledged fact, `triple(late, p, o)`, told after the episode."""
+    data = tmp_path / "data"
+    shutil.copytree(base, data)
+    if state == "stopped":
+        yield data
+        return
+    if state == "backup-on-read-only-mount":
+        assert tracekb("backup", str(tmp_path / "backup"), "--data", str(data)).returncode == 0
+        with read_only_mount(tmp_path / "backup", tmp_path / "media") as media:
+            yield media
+        return
+    srv = Server("--data", str(data), "--checkpoint-interval", "3600", admin=ADMIN).start()
+    try:
+        tell(srv.url, "triple(late, p, o)")
+        if state == "running":
+            yield data
+            return
+        assert srv.process is not None
+        srv.process.kill()
+        srv.process.wait(60)
+    finally:
+        srv.stop()
+    assert (data / "journal.sqlite-wal").exists() and (data / "checkpoints" / "writer.open").exists()
+    if state == "crashed":
+        yield data
+    else:
+        with read_only_mount(data, tmp_path / "media") as media:
+            yield media
+
+
+@pytest.mark.parametrize("state", ["running", "stopped", "crashed", "backup-on-read-only-mount",
+                                   "crashed-on-read-only-mount"])
+def test_read_only_commands_leave_the_directory_as_they_found_it(recorded: tuple[Path, str], tmp_path: Path,
+                                                                 state: str) -> None:
+    base, episode = recorded
+    with store_in_state(state, base, tmp_path) as data:
+        before = fingerprint(data)
+        # The fact told last is in the WAL of a running or crashed writer: it must be read.
+        late = ", triple(late, p, o)" if state in ("running", "crashed", "crashed-on-read-only-mount") else ""
+        asked = tracekb("ask", "is_episode(E)" + late, "--data", str(data))
+        assert asked.returncode == 0, asked.stderr
+        assert json.loads(asked.stdout)["truth"] == "true"
+        verified = tracekb("verify", "--data", str(data))
+        assert verified.returncode == 0 and verified.stdout.startswith("ok:"), verified.stderr
+        page = tmp_path / "report.html"
+        reported = tracekb("report", episode, "--html", str(page), "--data", str(data))
+        assert reported.returncode == 0 and "sterility-test-7" in page.read_text(), reported.stderr
+        child = pexpect.spawn(str(TRACEKB), ["repl", "--data", str(data)],
+                              env=dict(os.environ, HOME=str(tmp_path), TERM="dumb"), encoding="utf-8", timeout=60,
+                              dimensions=(40, 160))
+        child.expect(r"\?- ")
+        child.sendline("is_episode(E).")  # the one episode: no key to press for more
+        child.expect(r"E = [^\r\n]+\.\r\n")
+        child.expect(r"\?- ")
+        child.send("\x04")
+        child.expect(pexpect.EOF)
+        child.close()
+        assert child.exitstatus == 0
+        assert fingerprint(data) == before
+
+
+def test_ask_does_not_load_an_ontology_into_a_directory_it_only_reads(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    assert tracekb("tell", "triple(a, p, o)", "--data", str(data)).returncode == 0
+    ontology = next((Path(__file__).parents[1] / "ontology").glob("*.ttl"))
+    asked = tracekb("ask", "triple(a, p, o)", "--data", str(data), "--ontology", str(ontology))
+    assert asked.returncode == 2 and asked.stdout == ""
+    [line] = asked.stderr.strip().splitlines()
+    assert line.startswith("tracekb: ask only reads --data")
