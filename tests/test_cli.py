@@ -24,8 +24,17 @@ def test_tell_then_ask_through_the_data_directory(data_dir: Path) -> None:
 
 
 def test_bad_query_is_one_line_and_exit_1(data_dir: Path) -> None:
+    assert tracekb("tell", "triple(a, b, c)", "--data", str(data_dir)).returncode == 0
     result = tracekb("ask", "triple(a, b", "--data", str(data_dir))
     assert result.returncode == 1
     assert result.stdout == ""
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tracekb: syntax_error:")
+
+
+def test_ask_on_a_missing_directory_is_one_line_and_creates_nothing(data_dir: Path) -> None:
+    result = tracekb("ask", "triple(a, b, X)", "--data", str(data_dir))
+    assert result.returncode == 1 and result.stdout == ""
+    [line] = result.stderr.strip().splitlines()
+    assert line.startswith("tracekb: existence_error: cannot open the journal in ")
+    assert not data_dir.exists()
