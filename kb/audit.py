@@ -49,6 +49,7 @@ from .checkpoints import (DIRECTORY, OPEN_MARKER, Checkpoint, CheckpointError, C
                           open_note, origin_of, public_key_of)
 from .files import fsync_path
 from .journal import FIELDS, Journal, canonical, connect_read_only
+from .lock import LOCK_NAME
 
 if TYPE_CHECKING:
     from .knowledge_base import KnowledgeBase
@@ -444,12 +445,12 @@ def _is_empty_dir(path: Path) -> bool:
 
 
 def _copy_store(source: Path, target: Path) -> None:
-    """Copies a data directory: every file but the journal (and its WAL) by file,
+    """Copies a data directory: every file but the journal (and its WAL) and the writer lock by file,
     then the journal through SQLite's online backup API, so the copy is
     consistent while a writer keeps committing.  Checkpoints are copied before
     the journal, so none covers more than the copied journal holds."""
     target.mkdir(parents=True, exist_ok=True)
-    skip = {JOURNAL_NAME, JOURNAL_NAME + "-wal", JOURNAL_NAME + "-shm", MANIFEST_NAME}
+    skip = {JOURNAL_NAME, JOURNAL_NAME + "-wal", JOURNAL_NAME + "-shm", MANIFEST_NAME, LOCK_NAME}
     for path in sorted(source.rglob("*")):
         relative = path.relative_to(source)
         if relative.name in skip and relative.parent == Path(".") or relative.name == OPEN_MARKER \

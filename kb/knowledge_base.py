@@ -32,6 +32,7 @@ from .checkpoints import Checkpoint, Checkpoints, load_frontier
 from .errors import QueryError
 from .files import fsync_path, sha256_file, write_durably
 from .journal import FIELDS, Entry, Journal, canonical, rfc3339
+from .lock import WriterLock
 from .merkle import leaf_hash
 
 log = logging.getLogger("tracekb.kb")
@@ -120,8 +121,9 @@ class KnowledgeBase:
     `read_only=True` opens an existing data directory for questions only (an
     auditor's session beside a running service): the journal is opened
     read-only, nothing is told, and no file in the directory is created or
-    changed.  Only one knowledge base can be open per process, because the
-    Prolog store is process-wide.
+    changed.  A writable open takes the directory's writer lock (`kb.lock`)
+    first, so a second writer is refused.  Only one knowledge base can be open
+    per process, because the Prolog store is process-wide.
 
     With a data directory the journal is an audit trail (see `kb.journal`,
     `kb.checkpoints`, `kb.audit`): a signed checkpoint is written every
@@ -174,6 +176,7 @@ class KnowledgeBase:
         self._bridge.request("clear")
         self.data_dir = Path(data_dir) if data_dir is not None else None
         self._journal: Journal | None = None
+        self._lock: WriterLock | None = None
         self._seq = 0
         self._last_time = 0.0
         self._clock_step: tuple[float, float] | None = None
@@ -182,6 +185,7 @@ class KnowledgeBase:
             if self.data_dir is not None:
                 if not read_only:
                     self.data_dir.mkdir(parents=True, exist_ok=True)
+                    self._lock = WriterLock(self.data_dir)
                     self._checkpoints = Checkpoints(self.data_dir, checkpoint_every, checkpoint_interval,
                                                     Path(witness_dir) if witness_dir is not None else None)
                 try:
@@ -789,6 +793,8 @@ class KnowledgeBase:
         self._closed = True
         if self._journal is not None:
             self._journal.close()
+        if self._lock is not None:
+            self._lock.release()
         self._bridge.request("clear")
         with _open_lock:
             if _open_instance is self:

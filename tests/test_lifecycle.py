@@ -4,6 +4,9 @@
   found it (no file created or changed, SQLite's `-wal` and `-shm` included)
   beside a running writer, after a clean stop, after a crash, and on a
   read-only mount.
+- One writer at a time: a second one (`tracekb tell`, another `serve`) is
+  refused with one line naming the holder's pid, and the service goes on; the
+  lock goes with its process, also on SIGKILL.
 """
 
 from __future__ import annotations
@@ -22,7 +25,7 @@ import pexpect
 import pytest
 
 import neem_data
-from server import TRACEKB, Server
+from server import TRACEKB, Server, free_port
 
 ADMIN = "lifecycle-admin-secret"
 AUTH = {"Authorization": f"Bearer {ADMIN}"}
@@ -150,3 +153,40 @@ def test_ask_does_not_load_an_ontology_into_a_directory_it_only_reads(tmp_path: 
     assert asked.returncode == 2 and asked.stdout == ""
     [line] = asked.stderr.strip().splitlines()
     assert line.startswith("tracekb: ask only reads --data")
+
+
+# -- one writer -----------------------------------------------------------------------
+
+
+def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = Server("--data", str(data), admin=ADMIN).start()
+    try:
+        assert srv.process is not None
+        holder = f"pid {srv.process.pid}"
+        told = tracekb("tell", "triple(intruder, p, o)", "--data", str(data))
+        assert told.returncode == 1 and told.stdout == ""
+        [line] = told.stderr.strip().splitlines()
+        assert line.startswith("tracekb: permission_error:") and holder in line
+        second = subprocess.run([str(TRACEKB), "serve", "--data", str(data), "--port", str(free_port())],
+                                env=dict(os.environ, TRACEKB_ADMIN_TOKEN=ADMIN), capture_output=True, text=True,
+                                timeout=120)
+        assert second.returncode == 1
+        [line] = second.stderr.strip().splitlines()
+        assert line.startswith("tracekb: permission_error:") and holder in line
+        assert (data / "checkpoints" / "writer.open").exists(), "the refused writers left the marker alone"
+
+        tx = tell(srv.url, "triple(served, p, o)")
+        with httpx.Client(base_url=srv.url, headers=AUTH, timeout=30) as client:
+            assert client.get("/health").json() == {"status": "ok"}
+            assert client.post("/ask", json={"query": "triple(intruder, p, o)"}).json()["truth"] == "unknown"
+            assert httpx.get(srv.url + "/metrics").status_code == 401, "its failed login is journaled"
+            assert client.post("/tell", json={"query": "triple(next, p, o)"}).json()["tx"] == tx + 2
+        asked = tracekb("ask", "triple(served, p, o)", "--data", str(data))
+        assert asked.returncode == 0 and json.loads(asked.stdout)["truth"] == "true", "a reader works beside it"
+        srv.process.kill()
+        srv.process.wait(60)
+    finally:
+        srv.stop()
+    told = tracekb("tell", "triple(after, p, o)", "--data", str(data))
+    assert told.returncode == 0, "the OS dropped the killed writer's lock: " + told.stderr
