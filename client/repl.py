@@ -14,9 +14,11 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import FrameType
 from typing import Any, Protocol
 
 from prompt_toolkit import PromptSession
@@ -289,9 +291,17 @@ def local_asker(data: str) -> tuple[Asker, Callable[[], None]]:
     return ask, kb.close
 
 
+def _leave(signum: int, frame: FrameType | None) -> None:
+    # SystemExit, because asyncio (under prompt_toolkit) swallows other exceptions of a handler.
+    raise SystemExit(0)
+
+
 def main(url: str | None, token: str | None, data: str | None) -> int:
-    """Runs the top level against a service (url, token) or a data directory."""
+    """Runs the top level against a service (url, token) or a data directory.
+
+    SIGTERM leaves it as Ctrl-D does (the store closed, the terminal restored), with exit code 0."""
     ask, close = http_asker(url, token or "") if url else local_asker(data or "data")
+    signal.signal(signal.SIGTERM, _leave)
     try:
         history = FileHistory(str(Path.home() / ".tracekb_history"))
         session: PromptSession[str] = PromptSession(history=history, completer=TermCompleter(vocabulary(ask)),

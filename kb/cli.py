@@ -238,7 +238,10 @@ def run() -> None:
     would otherwise print a warning about the engine thread after the
     command's one line of output.
     """
-    code = main()
+    try:
+        code = main()
+    except SystemExit as exc:  # argparse's usage errors, uvicorn's start-up failures, a repl's SIGTERM
+        code = exc.code if isinstance(exc.code, int) else 0 if exc.code is None else 1
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

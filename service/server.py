@@ -5,14 +5,20 @@ from __future__ import annotations
 import gc
 import logging
 import os
+import signal
 import sys
 import tempfile
 from pathlib import Path
+from types import FrameType
+from typing import TYPE_CHECKING
 
 from kb import KnowledgeBase
 
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
+
+if TYPE_CHECKING:
+    import uvicorn
 
 # The project's own TraceBot process ontology and rule base (ontology/, rules/),
 # which --ontology and --rules add to.
@@ -58,7 +64,11 @@ def serve(
     checkpoint_interval: float = 60.0,
     max_answer_bytes: int = 64 << 20,
 ) -> int:
-    """Runs the service in the foreground until interrupted; returns the exit code."""
+    """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
+
+    Either signal stops it the same way: uvicorn finishes the requests in flight, then
+    the store closes (final checkpoint, its witness copy, snapshot) and the exit code
+    is 0.  A signal while the store opens is kept: the service stops right after."""
     import uvicorn
 
     # An engine thread comes back from Prolog needing the GIL while the event loop holds it;
@@ -67,21 +77,47 @@ def serve(
     sys.setswitchinterval(1e-4)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s %(message)s")
     data_dir = Path(data) if data is not None else None
-    kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
-                       rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
-                       checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
-                       max_answer_bytes=max_answer_bytes)
+    stop = _Stop()
+    previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        tokens, where = admin_tokens(data_dir)
-        print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
-              file=sys.stderr, flush=True)
-        # What start-up built (parsed ontologies, the app) lives as long as the process: frozen,
-        # the collector stops re-scanning it, which took tens of ms off the p99 (bench.http).
-        gc.collect()
-        gc.freeze()
-        app = create_app(kb, tokens, max_body_bytes=max_body_bytes)
-        uvicorn.run(app, host=host, port=port, loop="uvloop", http="httptools", log_level="info",
-                    access_log=False, server_header=False)
+        kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
+                           rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
+                           checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
+                           max_answer_bytes=max_answer_bytes)
+        try:
+            tokens, where = admin_tokens(data_dir)
+            print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
+                  file=sys.stderr, flush=True)
+            # What start-up built (parsed ontologies, the app) lives as long as the process: frozen,
+            # the collector stops re-scanning it, which took tens of ms off the p99 (bench.http).
+            gc.collect()
+            gc.freeze()
+            app = create_app(kb, tokens, max_body_bytes=max_body_bytes)
+            server = stop.server = uvicorn.Server(uvicorn.Config(
+                app, host=host, port=port, loop="uvloop", http="httptools", log_level="info", access_log=False,
+                server_header=False))
+            server.should_exit = stop.requested
+            server.run()
+        finally:
+            kb.close()  # signs the final checkpoint
     finally:
-        kb.close()  # signs the final checkpoint
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0
+
+
+class _Stop:
+    """The SIGINT and SIGTERM handler: stops the server, also when the signal came before it ran.
+
+    uvicorn has handlers of its own while it serves; afterwards it restores these and
+    raises the signal again, which with SIGTERM's default action killed the process
+    before the store was closed.  Here that second delivery changes nothing."""
+
+    def __init__(self) -> None:
+        self.server: uvicorn.Server | None = None
+        self.requested = False
+
+    def __call__(self, signum: int, frame: FrameType | None) -> None:
+        self.requested = True
+        if self.server is not None:
+            self.server.should_exit = True

@@ -7,6 +7,9 @@
 - One writer at a time: a second one (`tracekb tell`, another `serve`) is
   refused with one line naming the holder's pid, and the service goes on; the
   lock goes with its process, also on SIGKILL.
+- SIGTERM (docker stop, systemd, kill) and SIGINT stop the service cleanly: a
+  final checkpoint, its witness copy, a snapshot, exit code 0.  SIGTERM leaves
+  the repl as Ctrl-D does.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import hashlib
 import json
 import os
 import shutil
+import signal
 import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -25,6 +29,8 @@ import pexpect
 import pytest
 
 import neem_data
+from kb import audit
+from kb.checkpoints import note_files
 from server import TRACEKB, Server, free_port
 
 ADMIN = "lifecycle-admin-secret"
@@ -190,3 +196,43 @@ def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path: Path) -> None
         srv.stop()
     told = tracekb("tell", "triple(after, p, o)", "--data", str(data))
     assert told.returncode == 0, "the OS dropped the killed writer's lock: " + told.stderr
+
+
+# -- stopping -------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT], ids=["SIGTERM", "SIGINT"])
+def test_a_stop_signal_closes_the_store(tmp_path: Path, sig: signal.Signals) -> None:
+    data, witness = tmp_path / "data", tmp_path / "witness"
+    srv = Server("--data", str(data), "--witness", str(witness), "--checkpoint-interval", "3600",
+                 admin=ADMIN).start()
+    try:
+        size = max(tell(srv.url, f"triple(s{i}, p, o)") for i in range(3))
+        assert srv.process is not None
+        srv.process.send_signal(sig)
+        assert srv.process.wait(60) == 0
+    finally:
+        log = srv.stop()
+    assert "Traceback" not in log
+    final = f"{size:012d}.note"
+    assert note_files(data / "checkpoints")[-1].name == final, "the final checkpoint covers every entry"
+    assert (witness / final).read_bytes() == (data / "checkpoints" / final).read_bytes()
+    assert not (data / "checkpoints" / "writer.open").exists()
+    assert (data / "snapshot.kbs").is_file() and (data / "snapshot.kbs.sha256").is_file()
+    report = audit.verify_store(data)
+    assert report.ok and report.size == report.newest == size and not report.warnings, report.as_dict()
+
+
+def test_sigterm_leaves_the_repl_with_exit_code_0(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    assert tracekb("tell", "triple(a, p, o)", "--data", str(data)).returncode == 0
+    before = fingerprint(data)
+    child = pexpect.spawn(str(TRACEKB), ["repl", "--data", str(data)], env=dict(os.environ, HOME=str(tmp_path),
+                          TERM="dumb"), encoding="utf-8", timeout=30)
+    child.expect(r"\?- ")
+    child.kill(signal.SIGTERM)
+    child.expect(pexpect.EOF)
+    child.close()
+    assert (child.exitstatus, child.signalstatus) == (0, None)
+    assert "Traceback" not in (child.before or "")
+    assert fingerprint(data) == before
