@@ -177,6 +177,7 @@ class KnowledgeBase:
         self.data_dir = Path(data_dir) if data_dir is not None else None
         self._journal: Journal | None = None
         self._lock: WriterLock | None = None
+        self._commit_failure: tuple[float, str] | None = None
         self._seq = 0
         self._last_time = 0.0
         self._clock_step: tuple[float, float] | None = None
@@ -385,6 +386,23 @@ class KnowledgeBase:
             except (sqlite3.Error, OSError) as exc:
                 raise QueryError("system_error", f"journal commit failed: {exc}") from None
             return {"tx": entry.seq, "utc": utc, "detail": entry.query}
+
+    def journal_problem(self) -> str | None:
+        """Why the journal cannot commit, or None when it can.
+
+        After a failed commit this tries one: it journals a `journal_recovered` event
+        naming the first failure, so the answer is None again once commits work, and
+        the audit trail shows the outage."""
+        failure = self._commit_failure
+        if failure is None:
+            return None
+        try:
+            self.record("journal_recovered", "tracekb", f"journal commits failed from {rfc3339(failure[0])}: "
+                        f"{failure[1]}", role="system")
+        except QueryError:
+            since, reason = self._commit_failure or failure
+            return f"the journal cannot commit (since {rfc3339(since)}): {reason}"
+        return None
 
     # -- audit trail (see kb.audit for the formats) -------------------------------
 
@@ -668,7 +686,13 @@ class KnowledgeBase:
         if not entries:
             return
         if self._journal is not None:
-            self._journal.append(entries)
+            try:
+                self._journal.append(entries)
+            except Exception as exc:
+                since = self._commit_failure[0] if self._commit_failure else time.time()
+                self._commit_failure = (since, str(exc))
+                raise
+            self._commit_failure = None
         self._seq = entries[-1].seq
         self._changes_since_snapshot += changes
         if self._checkpoints is not None and self._checkpoints.due(self._seq):

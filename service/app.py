@@ -30,7 +30,7 @@ from .asker import Asker
 from .auth import Principal, TokenStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
-from .models import (AskReply, AskRequest, Health, TellReply, TellRequest, TokenReply, TokenRequest,
+from .models import (AskReply, AskRequest, ErrorReply, Health, TellReply, TellRequest, TokenReply, TokenRequest,
                      error_responses, request_body)
 
 log = logging.getLogger("tracekb.service")
@@ -160,8 +160,13 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         log.exception("unexpected error")
         return error_response(500, "system_error", "internal error; the request changed nothing")
 
-    @app.get("/health", response_model=Health)
-    async def health() -> dict[str, str]:
+    @app.get("/health", response_model=Health,
+             responses={503: {"model": ErrorReply, "description": "The journal cannot commit (system_error): "
+                                                                  "writes are refused until it can."}})
+    async def health() -> Any:
+        problem = await run(kb.journal_problem)
+        if problem is not None:
+            return error_response(503, "system_error", problem)
         return {"status": "ok"}
 
     # TELL, UNTELL and ASK authorize the caller, then read their body: resolving FastAPI

@@ -7,8 +7,8 @@
   below a saved checkpoint, rows appended out of band, a forged checkpoint:
   `tracekb verify` exits 1 with one line for each.
 - The disk fills up (a tmpfs mount, as root): tells fail with 503
-  `system_error`, nothing acknowledged is lost, and the service takes tells
-  again once space returns.
+  `system_error`, `/health` says so with 503, nothing acknowledged is lost,
+  and the service is healthy and takes tells again once space returns.
 """
 
 from __future__ import annotations
@@ -369,8 +369,10 @@ def test_a_full_disk_fails_tells_clearly_loses_nothing_and_recovers(small_disk):
                 assert reply.status_code == 503
                 error = reply.json()["error"]
                 assert error["type"] == "system_error" and "full" in error["message"]
-            assert client.get("/health").status_code == 200
+            health = client.get("/health")
+            assert health.status_code == 503 and "full" in health.json()["error"]["message"]
             filler.unlink()
+            assert client.get("/health").status_code == 200, "healed without a tell: its probe commits"
             for i in range(20):
                 assert tell(f"after_{i}").status_code == 200, "the service takes tells again"
             answer = client.post("/ask", json={"query": "triple(after_19, p, X)"}).json()
@@ -382,6 +384,8 @@ def test_a_full_disk_fails_tells_clearly_loses_nothing_and_recovers(small_disk):
         assert queries[tx].startswith(f"triple({name}, p, ")
     assert len(set(acked.values())) == len(acked)
     assert_verifies(data)
+    recovered = [q for q in queries.values() if q.startswith("journal commits failed from ")]
+    assert len(recovered) == 1 and "full" in recovered[0], "the audit trail shows the outage"
     with KnowledgeBase(data_dir=data) as kb:
         assert all(kb.ask(f"triple({name}, p, X)")["truth"] == "true" for name in acked)
         assert kb.ask("triple(full_399, p, X)")["truth"] == "unknown" or "full_399" in acked

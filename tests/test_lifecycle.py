@@ -10,6 +10,7 @@
 - SIGTERM (docker stop, systemd, kill) and SIGINT stop the service cleanly: a
   final checkpoint, its witness copy, a snapshot, exit code 0.  SIGTERM leaves
   the repl as Ctrl-D does.
+- `/health` answers 503 while the journal cannot commit.
 """
 
 from __future__ import annotations
@@ -19,9 +20,11 @@ import json
 import os
 import shutil
 import signal
+import sqlite3
 import subprocess
+import time
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from pathlib import Path
 
 import httpx
@@ -236,3 +239,29 @@ def test_sigterm_leaves_the_repl_with_exit_code_0(tmp_path: Path) -> None:
     assert (child.exitstatus, child.signalstatus) == (0, None)
     assert "Traceback" not in (child.before or "")
     assert fingerprint(data) == before
+
+
+# -- health -------------------------------------------------------------------------------
+
+
+def test_health_reports_a_journal_that_cannot_commit(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    srv = Server("--data", str(data), admin=ADMIN).start()
+    try:
+        with httpx.Client(base_url=srv.url, headers=AUTH, timeout=30) as client:
+            tx = tell(srv.url, "triple(a, p, o)")
+            # A writer that bypasses the lock (the sqlite3 shell, say) takes the next number.
+            with closing(sqlite3.connect(data / "journal.sqlite")) as outsider:
+                outsider.execute("INSERT INTO tx (seq, time, utc, actor, op, query, changes) "
+                                 "VALUES (?, ?, '', 'outsider', 'tell', 'x', '[]')", (tx + 1, time.time()))
+                outsider.commit()
+            refused = client.post("/tell", json={"query": "triple(b, p, o)"})
+            assert refused.status_code == 503 and "UNIQUE" in refused.json()["error"]["message"]
+            for _ in range(2):  # every probe tries a commit, and it keeps failing
+                health = client.get("/health")
+                assert health.status_code == 503
+                error = health.json()["error"]
+                assert error["type"] == "system_error"
+                assert error["message"].startswith("the journal cannot commit (since ") and "UNIQUE" in error["message"]
+    finally:
+        srv.stop()
