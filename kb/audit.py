@@ -65,7 +65,8 @@ from . import merkle
 from .checkpoints import (DIRECTORY, OPEN_MARKER, Checkpoint, CheckpointError, Checkpoints, Signer, note_files,
                           open_note, origin_of, public_key_of, verify_bytes)
 from .files import fsync_path
-from .journal import FIELDS, Journal, canonical
+from .journal import FIELDS, Journal, canonical, connect_read_only
+from .lock import LOCK_NAME
 
 if TYPE_CHECKING:
     from .knowledge_base import KnowledgeBase
@@ -243,7 +244,7 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
         else:
             report.problem(f"{tail} entries after the final checkpoint at {report.newest}: "
                            f"appended outside TraceKB")
-    conn = _connect_ro(journal_path)
+    conn = connect_read_only(journal_path)
     try:
         for seq, detail in signatures:
             report.signatures += 1
@@ -256,10 +257,6 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
     return report
 
 
-def _connect_ro(path: Path) -> sqlite3.Connection:
-    return sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True, isolation_level=None)
-
-
 def _texts(conn: sqlite3.Connection, seq: int) -> tuple[str, str] | None:
     row = conn.execute("SELECT query, changes FROM tx WHERE seq = ?", (seq,)).fetchone()
     return (row[0], row[1]) if row and isinstance(row[0], str) and isinstance(row[1], str) else None
@@ -268,7 +265,7 @@ def _texts(conn: sqlite3.Connection, seq: int) -> tuple[str, str] | None:
 def _scan(path: Path, report: Report, leaves: _Leaves, by_size: dict[int, list[tuple[str, Checkpoint]]],
           signatures: list[tuple[int, str]]) -> None:
     """Recomputes every leaf and the root at every checkpoint's size."""
-    conn = _connect_ro(path)
+    conn = connect_read_only(path)
     try:
         columns = {row[1] for row in conn.execute("PRAGMA table_info(tx)")}
         role = "role" if "role" in columns else "NULL"
@@ -539,12 +536,12 @@ def _is_empty_dir(path: Path) -> bool:
 
 
 def _copy_store(source: Path, target: Path) -> None:
-    """Copies a data directory: every file but the journal (and its WAL) by file,
+    """Copies a data directory: every file but the journal (and its WAL) and the writer lock by file,
     then the journal through SQLite's online backup API, so the copy is
     consistent while a writer keeps committing.  Checkpoints are copied before
     the journal, so none covers more than the copied journal holds."""
     target.mkdir(parents=True, exist_ok=True)
-    skip = {JOURNAL_NAME, JOURNAL_NAME + "-wal", JOURNAL_NAME + "-shm", MANIFEST_NAME}
+    skip = {JOURNAL_NAME, JOURNAL_NAME + "-wal", JOURNAL_NAME + "-shm", MANIFEST_NAME, LOCK_NAME}
     for path in sorted(source.rglob("*")):
         relative = path.relative_to(source)
         if relative.name in skip and relative.parent == Path(".") or relative.name == OPEN_MARKER \
@@ -554,7 +551,7 @@ def _copy_store(source: Path, target: Path) -> None:
             (target / relative).mkdir(exist_ok=True)
         elif path.is_file():
             shutil.copy2(path, target / relative)
-    src = _connect_ro(source / JOURNAL_NAME)
+    src = connect_read_only(source / JOURNAL_NAME)
     dst = sqlite3.connect(target / JOURNAL_NAME)
     try:
         src.backup(dst)

@@ -31,6 +31,7 @@ from .checkpoints import Checkpoint, CheckpointError, Checkpoints, Signer, load_
 from .errors import QueryError
 from .files import fsync_path, make_private, sha256_file, write_durably
 from .journal import FIELDS, Entry, Journal, canonical, rfc3339
+from .lock import WriterLock
 from .merkle import leaf_hash
 
 log = logging.getLogger("tracekb.kb")
@@ -118,8 +119,10 @@ class KnowledgeBase:
     triples are told with the universal scope when the base opens.
     `read_only=True` opens an existing data directory for questions only (an
     auditor's session beside a running service): the journal is opened
-    read-only, nothing is told, no snapshot is written.  Only one knowledge
-    base can be open per process, because the Prolog store is process-wide.
+    read-only, nothing is told, and no file in the directory is created or
+    changed.  A writable open takes the directory's writer lock (`kb.lock`)
+    first, so a second writer is refused.  Only one knowledge base can be open
+    per process, because the Prolog store is process-wide.
 
     With a data directory the journal is an audit trail (see `kb.journal`,
     `kb.checkpoints`, `kb.audit`): a signed checkpoint is written every
@@ -172,6 +175,8 @@ class KnowledgeBase:
         self._bridge.request("clear")
         self.data_dir = Path(data_dir) if data_dir is not None else None
         self._journal: Journal | None = None
+        self._lock: WriterLock | None = None
+        self._commit_failure: tuple[float, str] | None = None
         self._seq = 0
         self._last_time = 0.0
         self._clock_step: tuple[float, float] | None = None
@@ -180,6 +185,7 @@ class KnowledgeBase:
             if self.data_dir is not None:
                 if not read_only:
                     self.data_dir.mkdir(parents=True, exist_ok=True)
+                    self._lock = WriterLock(self.data_dir)
                     self._checkpoints = Checkpoints(self.data_dir, checkpoint_every, checkpoint_interval,
                                                     Path(witness_dir) if witness_dir is not None else None)
                 try:
@@ -379,6 +385,23 @@ class KnowledgeBase:
             except (sqlite3.Error, OSError) as exc:
                 raise QueryError("system_error", f"journal commit failed: {exc}") from None
             return {"tx": entry.seq, "utc": utc, "detail": entry.query}
+
+    def journal_problem(self) -> str | None:
+        """Why the journal cannot commit, or None when it can.
+
+        After a failed commit this tries one: it journals a `journal_recovered` event
+        naming the first failure, so the answer is None again once commits work, and
+        the audit trail shows the outage."""
+        failure = self._commit_failure
+        if failure is None:
+            return None
+        try:
+            self.record("journal_recovered", "tracekb", f"journal commits failed from {rfc3339(failure[0])}: "
+                        f"{failure[1]}", role="system")
+        except QueryError:
+            since, reason = self._commit_failure or failure
+            return f"the journal cannot commit (since {rfc3339(since)}): {reason}"
+        return None
 
     # -- audit trail (see kb.audit for the formats) -------------------------------
 
@@ -675,7 +698,13 @@ class KnowledgeBase:
         if not entries:
             return
         if self._journal is not None:
-            self._journal.append(entries)
+            try:
+                self._journal.append(entries)
+            except Exception as exc:
+                since = self._commit_failure[0] if self._commit_failure else time.time()
+                self._commit_failure = (since, str(exc))
+                raise
+            self._commit_failure = None
         self._seq = entries[-1].seq
         self._changes_since_snapshot += changes
         if self._checkpoints is not None and self._checkpoints.due(self._seq):
@@ -803,6 +832,8 @@ class KnowledgeBase:
         self._closed = True
         if self._journal is not None:
             self._journal.close()
+        if self._lock is not None:
+            self._lock.release()
         self._bridge.request("clear")
         with _open_lock:
             if _open_instance is self:
