@@ -173,6 +173,58 @@ def test_clamp_detector_on_unseen_seeds() -> None:
     assert all(0.5 <= v.score <= 1.0 and v.model_version.startswith("clamp@") for v in verdicts)
 
 
+def _at_rate(recording: Recording, rate_hz: float) -> Recording:
+    """The same samples and segments, labelled with another piezo rate (what a 5 or 20 kHz lab file holds)."""
+    seconds = rate_hz / recording.piezo_rate_hz
+    return Recording(recording.piezo, recording.frames, recording.sensor_ids, rate_hz, recording.frames_rate_hz,
+                     [Segment(s.label, s.start / seconds, s.end / seconds, s.note) for s in recording.segments])
+
+
+@pytest.mark.parametrize("rate_hz", [5_000.0, 20_000.0])
+def test_a_recording_at_another_rate_is_refused(rate_hz: float, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    one = Recording(sim.clamp_trial(7111, True), np.zeros((50, 8, 8)), ["p0"])
+    wrong = _at_rate(one, rate_hz)
+    expected = f"sampled at {rate_hz:g} Hz, but the clamp model reads 10000 Hz"
+    for detect in (clamp.ClampDetector().detect, clamp.ClampDetector().detect_trials):
+        with pytest.raises(RecordingError, match=expected):
+            detect(wrong)
+    with pytest.raises(RecordingError, match="needle model reads 10000 Hz"):
+        needle.NeedleDetector().detect(wrong)
+    with pytest.raises(RecordingError, match="slip model reads 10000 Hz"):
+        slip.detect(_at_rate(sim.session(7112, "slip", 1), rate_hz))
+    with pytest.raises(ModelError, match=f"sampled at {rate_hz:g} Hz, not the model's 10000 Hz"):
+        train.examples(_at_rate(sim.session(7113, "clamp", 2), rate_hz).trials(), clamp.CLASSES)
+    path = wrong.save(tmp_path / "wrong.tactile.npz")
+    assert tactile_cli(["detect", "clamp", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err
+    # a clock a little off its nominal rate is still that rate
+    assert clamp.ClampDetector().detect(_at_rate(one, 10_000.5)).result is True
+
+
+def test_a_verdict_per_trial() -> None:
+    detector = clamp.ClampDetector()
+    session = sim.session(7102, "clamp", 4)
+    with pytest.raises(RecordingError, match="4 operating segments .*detect_trials"):
+        detector.detect(session)                   # one verdict cannot stand for four trials
+    verdicts = detector.detect_trials(session)
+    operating = [s for s in session.segments if s.label == "operating"]
+    assert [v.result for v in verdicts] == [True, False, True, False]
+    assert [v.details["annotated"] for v in verdicts] == ["success", "failure"] * 2
+    assert [(v.details["segment"], v.details["start_s"], v.details["end_s"]) for v in verdicts] == [
+        (i, s.start, s.end) for i, s in enumerate(operating)]
+    # a single segment (what a SegmentRecorder returns) or none: one verdict, as before
+    one = Recording(session.trials()[1].piezo, np.zeros((1, 50, 8, 8)), ["p0"])
+    alone = detector.detect(one)
+    assert alone.result is False and "segment" not in alone.details
+    assert [v.result for v in detector.detect_trials(one)] == [False]
+    slips = slip.detect_trials(sim.session(7114, "slip", 4))
+    assert [v.result for v in slips] == [False, True, False, True]            # slip, still, slip, vibration
+    with pytest.raises(RecordingError, match="4 operating segments"):
+        slip.detect(sim.session(7114, "slip", 4))
+
+
 def test_needle_detector_separates_the_failure_modes() -> None:
     detector = needle.NeedleDetector()
     signals, labels = sim.needle_dataset(7201, 80)
@@ -328,6 +380,10 @@ def test_cli_inspect_detect_simulate(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert tactile_cli(["detect", "clamp", str(tmp_path / "one.tactile.npz")]) == 0
     verdict = json.loads(capsys.readouterr().out)
     assert verdict["result"] is True and verdict["model_version"].startswith("clamp@")
+    assert tactile_cli(["detect", "clamp", str(path)]) == 0                       # a session: one per trial
+    verdicts = json.loads(capsys.readouterr().out)
+    assert [(v["segment"], v["result"], v["annotated"]) for v in verdicts] == [
+        (0, True, "success"), (1, False, "failure"), (2, True, "success"), (3, False, "failure")]
     assert tactile_cli(["detect", "slip", str(tmp_path / "one.tactile.npz"),
                         "--model", str(tmp_path / "c.tactile.npz")]) == 1
     assert capsys.readouterr().err == "tracekb tactile: model metadata does not say format 'tracekb-tactile-model'\n"

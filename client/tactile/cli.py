@@ -4,6 +4,7 @@
 tracekb tactile inspect session.tactile.npz           # sensors, rates, segments, trials
 tracekb tactile inspect session.tactile.npz --json
 tracekb tactile detect clamp segment.tactile.npz      # the verdict as JSON (shipped or --model FILE)
+tracekb tactile detect clamp session.tactile.npz      # several trials: a JSON list, a verdict per trial
 tracekb tactile simulate clamp out.tactile.npz --trials 10 --seed 1
 tracekb tactile train clamp model.npz a.tactile.npz b.tactile.npz   # needs the `train` extra (torch)
 ```
@@ -59,24 +60,29 @@ def _text(info: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def _detect(kind: str, path: str, model_path: str | None) -> dict[str, Any]:
+def _detect(kind: str, path: str, model_path: str | None) -> dict[str, Any] | list[dict[str, Any]]:
+    """One verdict for a recording with at most one operating segment, a list (one per segment,
+    in time order) for a session of several trials."""
     from . import clamp, grasp, needle, slip
     from .model import load as load_model
 
     recording = load(path)
     model = load_model(model_path) if model_path else None
     if kind == "grasp":
-        verdict = grasp.GraspChecker().detect(recording)
-    elif kind == "slip":
+        return grasp.GraspChecker().detect(recording).evidence()
+    several = len(recording.operating()) > 1
+    if kind == "slip":
         if model is not None and not isinstance(model, SlipModel):
             raise ModelError(f"{model_path} is not a slip model")
-        verdict = slip.detect(recording, model)
-    else:
-        if model is not None and not isinstance(model, EventModel):
-            raise ModelError(f"{model_path} is not an event model")
-        detector = clamp.ClampDetector(model) if kind == "clamp" else needle.NeedleDetector(model)
-        verdict = detector.detect(recording)
-    return verdict.evidence()
+        if several:
+            return [verdict.evidence() for verdict in slip.detect_trials(recording, model)]
+        return slip.detect(recording, model).evidence()
+    if model is not None and not isinstance(model, EventModel):
+        raise ModelError(f"{model_path} is not an event model")
+    detector = clamp.ClampDetector(model) if kind == "clamp" else needle.NeedleDetector(model)
+    if several:
+        return [verdict.evidence() for verdict in detector.detect_trials(recording)]
+    return detector.detect(recording).evidence()
 
 
 def _train(args: argparse.Namespace) -> EventModel | SlipModel:
@@ -100,7 +106,7 @@ def _train(args: argparse.Namespace) -> EventModel | SlipModel:
     trials = [trial for recording in recordings for trial in recording.trials()]
     if not trials:
         raise RecordingError("the recordings hold no annotated trials (operating segments followed by an outcome)")
-    signals, labels = training.examples(trials, task.CLASSES)
+    signals, labels = training.examples(trials, task.CLASSES, rate_hz=task.PREPROCESSING.rate_hz)
     return task.train(signals, labels, copies=args.copies, **fit)
 
 
@@ -110,7 +116,7 @@ def main(argv: list[str] | None = None) -> int:
     inspect = commands.add_parser("inspect", help="describe a recording file")
     inspect.add_argument("file")
     inspect.add_argument("--json", action="store_true", help="print JSON")
-    detect = commands.add_parser("detect", help="run a detector on a recording's operating segment")
+    detect = commands.add_parser("detect", help="run a detector on each of a recording's operating segments")
     detect.add_argument("detector", choices=("clamp", "needle", "slip", "grasp"))
     detect.add_argument("file")
     detect.add_argument("--model", help="a model file (default: the shipped one, trained on the simulator)")

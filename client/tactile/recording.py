@@ -140,13 +140,10 @@ class Recording:
         a, b = (int(round(t * self.piezo_rate_hz)) for t in (start, end))
         return self.piezo[patch, max(a, 0):max(b, 0)]
 
-    def trials(self) -> list[Trial]:
-        """Every `operating` segment with the outcome (`success`/`failure`) that follows it.
-
-        An operating segment with no outcome after it, before the next operating one, is not a
-        trial (it was not annotated) and is skipped.
-        """
-        result: list[Trial] = []
+    def operating(self) -> list[tuple[Segment, Segment | None]]:
+        """Every `operating` segment, in time order, with the outcome (`success`/`failure`)
+        segment that follows it before the next operating one, or None when it has none."""
+        result: list[tuple[Segment, Segment | None]] = []
         ordered = self.segments
         for i, seg in enumerate(ordered):
             if seg.label != "operating":
@@ -158,6 +155,17 @@ class Recording:
                 if later.label in OUTCOMES:
                     outcome = later
                     break
+            result.append((seg, outcome))
+        return result
+
+    def trials(self) -> list[Trial]:
+        """Every `operating` segment with the outcome (`success`/`failure`) that follows it.
+
+        An operating segment with no outcome after it, before the next operating one, is not a
+        trial (it was not annotated) and is skipped.
+        """
+        result: list[Trial] = []
+        for seg, outcome in self.operating():
             if outcome is None:
                 continue
             a, b = (int(round(t * self.piezo_rate_hz)) for t in (seg.start, seg.end))

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .detector import Verdict, operating_signal
+from .detector import Stretch, Verdict, check_rate, operating_signal, operating_stretches
 from .model import SlipModel, load_default
 from .preprocessing import SPECTRUM_HOP, SPECTRUM_WINDOW, spectra
-from .recording import Recording, RecordingError
+from .recording import PIEZO_RATE_HZ, Recording, RecordingError
 
 
 @dataclass(frozen=True)
@@ -99,6 +99,7 @@ def tests_from(recordings: Sequence[Recording], patch: int = 0) -> tuple[list[np
     signals: list[np.ndarray] = []
     onsets: list[float | None] = []
     for recording in recordings:
+        check_rate(recording, PIEZO_RATE_HZ, "slip")
         slips = [s.start for s in recording.segments if s.label == "slip"]
         for seg in recording.segments:
             if seg.label != "operating":
@@ -109,15 +110,29 @@ def tests_from(recordings: Sequence[Recording], patch: int = 0) -> tuple[list[np
     return signals, onsets
 
 
-def detect(recording: Recording, model: SlipModel | None = None, patch: int | str = 0) -> Verdict:
-    """Replay a recording's operating segment through a `SlipMonitor`, in 100-sample blocks."""
-    monitor = SlipMonitor(model, rate_hz=recording.piezo_rate_hz)
-    signal = operating_signal(recording, patch)
+def _replay(stretch: Stretch, model: SlipModel | None) -> Verdict:
+    signal = stretch.signal
     if len(signal) < SPECTRUM_WINDOW:
         raise RecordingError(f"slip detection needs at least {SPECTRUM_WINDOW} piezoelectric samples, not {len(signal)}")
+    monitor = SlipMonitor(model)
     for start in range(0, len(signal), SPECTRUM_HOP):
         monitor.push(signal[start:start + SPECTRUM_HOP])
-    return monitor.verdict()
+    verdict = monitor.verdict()
+    return Verdict(verdict.detector, verdict.result, verdict.score, verdict.label, verdict.model,
+                   verdict.model_version, {**verdict.details, **stretch.details})
+
+
+def detect(recording: Recording, model: SlipModel | None = None, patch: int | str = 0) -> Verdict:
+    """Replay a recording's one operating segment (all of it if none) through a `SlipMonitor`, in
+    100-sample blocks; several operating segments, or a rate other than 10 kHz, are refused."""
+    check_rate(recording, PIEZO_RATE_HZ, "slip")
+    return _replay(Stretch(operating_signal(recording, patch), {}), model)
+
+
+def detect_trials(recording: Recording, model: SlipModel | None = None, patch: int | str = 0) -> list[Verdict]:
+    """`detect` on every operating segment, in time order (details as `EventDetector.detect_trials`)."""
+    check_rate(recording, PIEZO_RATE_HZ, "slip")
+    return [_replay(stretch, model) for stretch in operating_stretches(recording, patch)]
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ number (0-3) of random spikes of about `spike_lsb` (~10 LSB), and every other co
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -29,7 +30,8 @@ import numpy as np
 
 from .model import EventModel, SlipModel
 from .preprocessing import SPECTRUM_BINS, ModelError, Preprocessing, spectra
-from .recording import Trial
+from .detector import RATE_TOLERANCE
+from .recording import PIEZO_RATE_HZ, Trial
 
 
 def _torch() -> Any:
@@ -42,8 +44,9 @@ def _torch() -> Any:
 
 # ---- data ------------------------------------------------------------------------------------
 
-def examples(trials: Sequence[Trial], classes: Sequence[str], patch: int = 0) -> tuple[list[np.ndarray], np.ndarray]:
-    """Signals and class indices of annotated trials (`Recording.trials()`).
+def examples(trials: Sequence[Trial], classes: Sequence[str], patch: int = 0,
+             rate_hz: float = PIEZO_RATE_HZ) -> tuple[list[np.ndarray], np.ndarray]:
+    """Signals and class indices of annotated trials (`Recording.trials()`), all at `rate_hz`.
 
     With classes `("success", "failure")` the label is the trial's outcome; with more classes
     (e.g. `("success", "border", "miss", "cap")`) a failure's label is its segment `note`.
@@ -51,6 +54,9 @@ def examples(trials: Sequence[Trial], classes: Sequence[str], patch: int = 0) ->
     classes = list(classes)
     signals, labels = [], []
     for trial in trials:
+        if not math.isclose(trial.piezo_rate_hz, rate_hz, rel_tol=RATE_TOLERANCE):
+            raise ModelError(f"trial at {trial.start:.3f} s is sampled at {trial.piezo_rate_hz:g} Hz, not the"
+                             f" model's {rate_hz:g} Hz; resample the recording to {rate_hz:g} Hz")
         label = trial.outcome if len(classes) == 2 or trial.outcome == "success" else trial.note
         if label not in classes:
             raise ModelError(f"trial at {trial.start:.3f} s is labelled {label!r}, not one of {', '.join(classes)}")
