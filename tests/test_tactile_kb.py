@@ -190,3 +190,20 @@ def test_async_episode(server: Server, tmp_path: Path) -> None:
 
     with pytest.raises(TypeError, match="atell_verdict"):
         asyncio.run(wrong_kind())
+
+
+def test_a_session_of_trials_gives_a_verification_per_trial(kb: KBClient) -> None:
+    """Issue 19: a session of several clamp closures is not one verification; each trial is one."""
+    session = sim.session(8012, "clamp", 3)
+    with kb.episode("clamp-session-8012") as ep:
+        verifier = TactileVerifier(ep, ClampDetector(), SegmentRecorder(["tactipatch-sim-0"]))
+        with pytest.raises(RecordingError, match="3 operating segments"):
+            verifier.verify(session)                                 # nothing is told for the whole session
+        told = []
+        for verdict in ClampDetector().detect_trials(session):
+            with ep.traceable(task="tracebot:ClosingClamp") as action:
+                told.append((action.iri, tell_verdict(ep, verdict, verifies=action)))
+    ep.flush()
+    assert [_only(kb, f"triple({to_text(v)}, tracebot:hasVerificationResult, R)", "R") for _, v in told] == [
+        True, False, True]
+    assert [kb.ask(f"is_successful({to_text(a)})").is_true for a, _ in told] == [True, False, True]

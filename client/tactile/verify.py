@@ -147,7 +147,8 @@ class TactileVerifier:
 
     def verify(self, recording: Recording, verifies: Action | IRI | str | None = None,
                participants: Sequence[str] = ()) -> Check:
-        """Detect on a finished recording and tell the verdict."""
+        """Detect on a finished recording and tell the verdict (`detect`'s refusals, e.g. of a
+        session of several trials or of another sample rate, propagate: nothing is told)."""
         verdict = self.detector.detect(recording)
         begin = recording.start_time or None
         end = None if begin is None else begin + recording.duration
