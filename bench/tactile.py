@@ -1,12 +1,15 @@
 """Tactile detectors benchmark, on the simulator (figures on simulated data, not on real sensors).
 
-`python -m bench.tactile [--json] [--save-models DIR]` trains every detector from simulator
+`python -m bench.tactile [--json] [--save-models DIR] [--only clamp ...]` trains every detector from simulator
 seeds and evaluates it on seeds the training never saw, printing each figure beside its
 target and the named alternatives:
 
 - clamp click (4.4): a kernel-count/size search for the shallow network, its test accuracy,
   next to an amplitude threshold and the generic residual model (4.6); the transfer test
-  (trained on the `panda` setup, evaluated on the `finger` setup);
+  (trained on the `panda` setup, evaluated on the `finger` setup); two stress cases outside
+  the simulated trials: a click with a knock louder than it (next to the same weights with
+  the window on the raw peak) and quiet clicks on noise alone (next to the same network
+  trained without the gain augmentation);
 - needle insertion (4.5): the residual network's 4-class accuracy (success and the three
   failure modes) and its success/failure accuracy, next to the shallow network; transfer;
 - slip (4.7): per-10-ms-decision accuracy and mean detection delay of the 4-layer GRU, next
@@ -16,7 +19,7 @@ target and the named alternatives:
 - NumPy inference against PyTorch on the same weights (largest absolute difference of logits).
 
 `--save-models DIR` writes the trained clamp, needle and slip models as the shipped defaults
-(`DIR/{clamp,needle,slip}-sim.npz`). Runs on one thread; a few minutes on one core.
+(`DIR/{clamp,needle,slip}-sim.npz`; with `--only`, those trained). Runs on one thread; a few minutes on one core.
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import argparse  # noqa: E402
 import json  # noqa: E402
 import time  # noqa: E402
+from dataclasses import replace  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any  # noqa: E402
 
@@ -40,7 +44,7 @@ from client.tactile.model import EventModel, SlipModel  # noqa: E402
 from client.tactile.preprocessing import spectra  # noqa: E402
 
 # Seeds: training and validation use x01 and x02; every evaluation uses other seeds.
-CLAMP_TRAIN, CLAMP_VAL, CLAMP_TESTS, CLAMP_FINGER = 101, 102, (103, 105, 106), 104
+CLAMP_TRAIN, CLAMP_VAL, CLAMP_TESTS, CLAMP_FINGER, CLAMP_STRESS = 101, 102, (103, 105, 106), 104, 107
 NEEDLE_TRAIN, NEEDLE_VAL, NEEDLE_TESTS, NEEDLE_FINGER = 201, 202, (203, 205, 206), 204
 SLIP_TRAIN, SLIP_TEST = 301, 303
 GRASP_TEST = 403
@@ -108,6 +112,19 @@ def bench_clamp() -> tuple[dict[str, Any], EventModel]:
     generic = train.train_event_model("clamp-generic", xs, ys, clamp.CLASSES, clamp.PREPROCESSING, arch="residual",
                                       kernels=4, kernel_size=7, hidden=8, l2=1e-4, epochs=4, lr=0.003, copies=216)
     inputs = clamp.PREPROCESSING(np.asarray(tx[:64]))
+    # stress cases outside the simulated trials: a knock louder than the click, quiet clicks
+    rng = np.random.default_rng(CLAMP_STRESS)
+    knocked = [sim.knocked_click(rng) for _ in range(400)]
+    quiet = {amp: [sim.quiet_click(rng, amp) for _ in range(200)] for amp in (10, 15, 20, 30, 40)}
+    noise = [sim.quiet_click(rng, 0.0) for _ in range(200)]
+    raw_peak = EventModel(model.name, model.arch, model.classes, model.weights, model.hyper, model.info,
+                          replace(model.preprocessing, peak_low_hz=0.0, peak_high_hz=0.0))
+    no_gain = clamp.train(xs, ys, kernels=model.hyper["kernels"], kernel_size=model.hyper["kernel_size"], epochs=4,
+                          copies=216, gain=(1.0, 1.0))
+
+    def accepted(m: EventModel, signals: list[np.ndarray]) -> float:
+        return train.accuracy(m, signals, np.zeros(len(signals), int))
+
     result = {
         "test_trials": len(tx), "search": table, "search_s": search_s,
         "chosen": {"kernels": model.hyper["kernels"], "kernel_size": model.hyper["kernel_size"],
@@ -117,6 +134,11 @@ def bench_clamp() -> tuple[dict[str, Any], EventModel]:
         "test_accuracy_threshold": _threshold_accuracy(xs, ys, tx, ty),
         "test_accuracy_generic_residual": train.accuracy(generic, tx, ty),
         "transfer_accuracy_finger": train.accuracy(model, fx, fy),
+        "knock_louder_than_click_accepted": accepted(model, knocked),
+        "knock_louder_than_click_accepted_raw_peak_window": accepted(raw_peak, knocked),
+        "quiet_click_accepted": {amp: accepted(model, s) for amp, s in quiet.items()},
+        "quiet_click_accepted_without_gain_augmentation": {amp: accepted(no_gain, s) for amp, s in quiet.items()},
+        "noise_only_rejected": 1.0 - accepted(model, noise),
         "latency": _latency(lambda s: model.probabilities(s), tx[:200]),
         "numpy_vs_torch_max_abs": _torch_gap(model, inputs),
         "model_version": model.model_version,
@@ -203,38 +225,52 @@ def bench_grasp() -> dict[str, Any]:
 TARGETS = {"clamp": 0.99, "needle": 0.99, "slip_accuracy": 0.986, "slip_delay_ms": 8.5, "event_ms": 1.0, "slip_step_ms": 2.0}
 
 
-def report(r: dict[str, Any]) -> str:
-    c, n, s, g = r["clamp"], r["needle"], r["slip"], r["grasp"]
-    ok = lambda good: "met" if good else "NOT met"  # noqa: E731
-    lines = ["tactile detectors on the SIMULATOR (seeds unseen in training; not figures on real sensors)", "",
-             "clamp click (4.4)",
-             "  kernel search (count x size -> val accuracy/log-loss, params): " + "; ".join(
-                 f"{t['kernels']}x{t['kernel_size']} {t['val_accuracy']:.3f}/{t['val_log_loss']:.4f} {t['parameters']}p"
-                 for t in c["search"]),
-             f"  chosen {c['chosen']['kernels']} kernels of {c['chosen']['kernel_size']}, {c['chosen']['parameters']} parameters,"
-             f" {c['augmented_training_samples']} augmented training windows, search {c['search_s']:.0f} s",
-             f"  test accuracy on {c['test_trials']} trials {c['test_accuracy']:.4f} (target >= {TARGETS['clamp']}: {ok(c['test_accuracy'] >= TARGETS['clamp'])})"
-             f" | amplitude threshold {c['test_accuracy_threshold']:.4f} | generic residual model {c['test_accuracy_generic_residual']:.4f}",
-             f"  transfer panda -> finger {c['transfer_accuracy_finger']:.4f} (the report: 90 % on the real finger)",
-             f"  per decision {_latency_text(c['latency'], TARGETS['event_ms'])}; NumPy vs torch {c['numpy_vs_torch_max_abs']:.1e}",
-             "", "needle insertion (4.5)",
-             f"  residual, {n['parameters']} parameters, {n['augmented_training_samples']} augmented windows;"
-             f" validation {n['validation_accuracy']:.4f}",
-             f"  test accuracy on {n['test_trials']} trials, 4-class {n['test_accuracy_4class']:.4f} (target >= {TARGETS['needle']}:"
-             f" {ok(n['test_accuracy_4class'] >= TARGETS['needle'])}), success/failure {n['test_accuracy_success_vs_failure']:.4f}"
-             f" | shallow network 4-class {n['test_accuracy_4class_shallow']:.4f}",
-             f"  confusion (rows true, cols predicted: {', '.join(n['test_confusion']['rows_true_cols_predicted'])}):"
-             f" {n['test_confusion']['counts']}",
-             f"  transfer panda -> finger 4-class {n['transfer_accuracy_4class_finger']:.4f},"
-             f" success/failure {n['transfer_accuracy_success_vs_failure_finger']:.4f}",
-             f"  per decision {_latency_text(n['latency'], TARGETS['event_ms'])}; NumPy vs torch {n['numpy_vs_torch_max_abs']:.1e}",
-             "", f"slip (4.7), {s['training_tests']} training tests, {s['test_tests']} test tests"]
+def _ok(good: bool) -> str:
+    return "met" if good else "NOT met"
+
+
+def _clamp_lines(c: dict[str, Any]) -> list[str]:
+    return ["clamp click (4.4)",
+            "  kernel search (count x size -> val accuracy/log-loss, params): " + "; ".join(
+                f"{t['kernels']}x{t['kernel_size']} {t['val_accuracy']:.3f}/{t['val_log_loss']:.4f} {t['parameters']}p"
+                for t in c["search"]),
+            f"  chosen {c['chosen']['kernels']} kernels of {c['chosen']['kernel_size']}, {c['chosen']['parameters']} parameters,"
+            f" {c['augmented_training_samples']} augmented training windows, search {c['search_s']:.0f} s",
+            f"  test accuracy on {c['test_trials']} trials {c['test_accuracy']:.4f} (target >= {TARGETS['clamp']}: {_ok(c['test_accuracy'] >= TARGETS['clamp'])})"
+            f" | amplitude threshold {c['test_accuracy_threshold']:.4f} | generic residual model {c['test_accuracy_generic_residual']:.4f}",
+            f"  transfer panda -> finger {c['transfer_accuracy_finger']:.4f} (the report: 90 % on the real finger)",
+            f"  click with a knock 1.5-3x louder, accepted {c['knock_louder_than_click_accepted']:.4f}"
+            f" | same weights, window on the raw peak {c['knock_louder_than_click_accepted_raw_peak_window']:.4f}",
+            "  quiet clicks on noise (2.5 LSB) accepted: " + ", ".join(
+                f"{amp} LSB {share:.3f}" for amp, share in c["quiet_click_accepted"].items())
+            + " | trained without the gain augmentation: " + ", ".join(
+                f"{amp} LSB {share:.3f}" for amp, share in c["quiet_click_accepted_without_gain_augmentation"].items())
+            + f"; noise alone rejected {c['noise_only_rejected']:.3f}",
+            f"  per decision {_latency_text(c['latency'], TARGETS['event_ms'])}; NumPy vs torch {c['numpy_vs_torch_max_abs']:.1e}"]
+
+
+def _needle_lines(n: dict[str, Any]) -> list[str]:
+    return ["needle insertion (4.5)",
+            f"  residual, {n['parameters']} parameters, {n['augmented_training_samples']} augmented windows;"
+            f" validation {n['validation_accuracy']:.4f}",
+            f"  test accuracy on {n['test_trials']} trials, 4-class {n['test_accuracy_4class']:.4f} (target >= {TARGETS['needle']}:"
+            f" {_ok(n['test_accuracy_4class'] >= TARGETS['needle'])}), success/failure {n['test_accuracy_success_vs_failure']:.4f}"
+            f" | shallow network 4-class {n['test_accuracy_4class_shallow']:.4f}",
+            f"  confusion (rows true, cols predicted: {', '.join(n['test_confusion']['rows_true_cols_predicted'])}):"
+            f" {n['test_confusion']['counts']}",
+            f"  transfer panda -> finger 4-class {n['transfer_accuracy_4class_finger']:.4f},"
+            f" success/failure {n['transfer_accuracy_success_vs_failure_finger']:.4f}",
+            f"  per decision {_latency_text(n['latency'], TARGETS['event_ms'])}; NumPy vs torch {n['numpy_vs_torch_max_abs']:.1e}"]
+
+
+def _slip_lines(s: dict[str, Any]) -> list[str]:
+    lines = [f"slip (4.7), {s['training_tests']} training tests, {s['test_tests']} test tests"]
     for arch in ("gru", "mlp", "tcn"):
         a = s[arch]
         target = ""
         if arch == "gru":
-            target = (f" (targets >= 0.986: {ok(a['accuracy'] >= TARGETS['slip_accuracy'])},"
-                      f" <= 8.5 ms: {ok(a['mean_delay_ms'] <= TARGETS['slip_delay_ms'])})")
+            target = (f" (targets >= 0.986: {_ok(a['accuracy'] >= TARGETS['slip_accuracy'])},"
+                      f" <= 8.5 ms: {_ok(a['mean_delay_ms'] <= TARGETS['slip_delay_ms'])})")
         lines.append(f"  {arch:<4} accuracy {a['accuracy']:.4f}, mean delay {a['mean_delay_ms']:.2f} ms{target},"
                      f" missed {a['missed_within_80ms']}/{a['detected'] + a['missed_within_80ms']},"
                      f" tests with a false alarm {a['false_alarm_tests']}/{s['test_tests']}, {a['parameters']} params,"
@@ -242,9 +278,23 @@ def report(r: dict[str, Any]) -> str:
         lines.append(f"       per step {_latency_text(a['step_latency'], TARGETS['slip_step_ms'])}")
     gru = s["gru"]["accuracy"]
     lines.append(f"  GRU vs MLP accuracy ratio {gru / s['mlp']['accuracy']:.4f}, GRU vs TCN {gru / s['tcn']['accuracy']:.4f}")
-    lines += ["", "grasp presence (4.3)",
-              f"  kinematic check {g['accuracy']:.4f} | sensel count only {g['accuracy_sensel_count_only']:.4f};"
-              f" {g['ms_per_check']:.3f} ms per check"]
+    return lines
+
+
+def _grasp_lines(g: dict[str, Any]) -> list[str]:
+    return ["grasp presence (4.3)",
+            f"  kinematic check {g['accuracy']:.4f} | sensel count only {g['accuracy_sensel_count_only']:.4f};"
+            f" {g['ms_per_check']:.3f} ms per check"]
+
+
+SECTIONS = {"clamp": _clamp_lines, "needle": _needle_lines, "slip": _slip_lines, "grasp": _grasp_lines}
+
+
+def report(r: dict[str, Any]) -> str:
+    lines = ["tactile detectors on the SIMULATOR (seeds unseen in training; not figures on real sensors)"]
+    for name, section in SECTIONS.items():
+        if name in r:
+            lines += ["", *section(r[name])]
     return "\n".join(lines)
 
 
@@ -252,15 +302,21 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--json", action="store_true")
     parser.add_argument("--save-models", metavar="DIR", help="write the trained models as the shipped defaults")
+    parser.add_argument("--only", choices=tuple(SECTIONS), action="append",
+                        help="run this detector's part only (repeatable; default: all)")
     args = parser.parse_args()
-    clamp_result, clamp_model = bench_clamp()
-    needle_result, needle_model = bench_needle()
-    slip_result, slip_model = bench_slip()
-    result = {"clamp": clamp_result, "needle": needle_result, "slip": slip_result, "grasp": bench_grasp()}
+    only = args.only or tuple(SECTIONS)
+    result: dict[str, Any] = {}
+    models: dict[str, EventModel | SlipModel] = {}
+    for name, run in (("clamp", bench_clamp), ("needle", bench_needle), ("slip", bench_slip)):
+        if name in only:
+            result[name], models[name] = run()
+    if "grasp" in only:
+        result["grasp"] = bench_grasp()
     if args.save_models:
         folder = Path(args.save_models)
         folder.mkdir(parents=True, exist_ok=True)
-        for name, model in (("clamp", clamp_model), ("needle", needle_model), ("slip", slip_model)):
+        for name, model in models.items():
             model.save(folder / f"{name}-sim.npz")
     print(json.dumps(result, indent=2) if args.json else report(result))
 

@@ -125,6 +125,21 @@ def test_preprocessing_windows_the_peak() -> None:
     assert Preprocessing(window=40)(near_edge)[0].argmin() == 20
 
 
+def test_the_peak_window_survives_a_louder_knock() -> None:
+    rng = np.random.default_rng(7120)
+    x = rng.normal(0.0, 2.5, 5000)
+    x[2000:2200] += sim.click(rng, sim.PANDA, 60.0)
+    x[4000:4080] += sim.impact(rng, sim.PANDA, 150.0)               # 2.5x the click, rings at 400-900 Hz
+    assert np.abs(x).argmax() >= 4000                               # the loudest sample is the knock's ...
+    assert Preprocessing(window=40).peaks(x[None])[0] >= 4000       # ... where the plain window goes
+    assert 2000 <= clamp.PREPROCESSING.peaks(x[None])[0] < 2040     # the click's band finds the click
+    clean = x.copy()
+    clean[4000:4080] = rng.normal(0.0, 2.5, 80)
+    assert clamp.PREPROCESSING.peaks(clean[None])[0] == Preprocessing(window=40).peaks(clean[None])[0]
+    with pytest.raises(ModelError, match="peak band"):
+        Preprocessing(peak_low_hz=3000.0, peak_high_hz=2000.0)
+
+
 def test_lowpass_and_decimation() -> None:
     p = Preprocessing(window=10_000, lowpass_hz=100.0, decimation=50)
     t = np.arange(20_000) / 10_000
@@ -144,6 +159,9 @@ def test_augmentation_multiplies_by_216() -> None:
     copies = train.augment(signal, rng)
     assert copies.shape == (216, 4000)
     noise = copies[copies.std(axis=1).argmin()]
+    quieter = train.augment(np.ones(10), np.random.default_rng(2), copies=50, noise_lsb=0.0, spike_lsb=0.0,
+                            gain=(0.2, 1.0))
+    assert 0.2 <= np.abs(quieter).min() and np.abs(quieter).max() <= 1.0 and np.abs(quieter).min() < 0.3
     assert 2.2 < np.median(np.abs(copies - np.median(copies)) / 0.6745) < 2.8     # sigma ~2.5 LSB
     assert 8.0 < np.abs(copies).max() < 25.0                     # ~10 LSB spikes on ~2.5 LSB noise
     base = sim.clamp_trial(1, True)
@@ -223,6 +241,19 @@ def test_a_verdict_per_trial() -> None:
     assert [v.result for v in slips] == [False, True, False, True]            # slip, still, slip, vibration
     with pytest.raises(RecordingError, match="4 operating segments"):
         slip.detect(sim.session(7114, "slip", 4))
+
+
+def test_clamp_detector_is_not_an_amplitude_threshold() -> None:
+    """Issue 19: a click louder than the noise but quieter than the training clicks, and a click
+    beside a louder knock, are clicks; noise alone is not."""
+    model = load_default("clamp")
+    rng = np.random.default_rng(7130)
+    quiet = [sim.quiet_click(rng, 20.0) for _ in range(100)]          # 8x the noise; trained on 50-200 LSB
+    knocked = [sim.knocked_click(rng) for _ in range(100)]
+    noise = [sim.quiet_click(rng, 0.0) for _ in range(100)]
+    assert train.accuracy(model, quiet, np.zeros(100, int)) >= 0.9
+    assert train.accuracy(model, knocked, np.zeros(100, int)) >= 0.95
+    assert train.accuracy(model, noise, np.ones(100, int)) >= 0.99
 
 
 def test_needle_detector_separates_the_failure_modes() -> None:
@@ -327,6 +358,10 @@ def test_model_files_round_trip_and_version(tmp_path: Path) -> None:
     back = from_bytes(path.read_bytes())
     assert isinstance(back, EventModel) and back.model_version == model.model_version
     assert back.preprocessing == needle.PREPROCESSING and back.classes == list(needle.CLASSES)
+    # a model without a peak band keeps the metadata (so the version) it had before the band existed
+    assert "peak_high_hz" not in json.loads(np.load(path)["meta"].tobytes())["preprocessing"]
+    banded = load_default("clamp")
+    assert from_bytes(banded.to_bytes()).preprocessing == banded.preprocessing == clamp.PREPROCESSING
     back.weights["out.bias"] = back.weights["out.bias"] + 1.0
     assert back.model_version != model.model_version
     with pytest.raises(ModelError, match="not a tactile model"):

@@ -1,9 +1,11 @@
 """Clamp-closure verification by its click (D4.2 section 4.4).
 
 Activate a `SegmentRecorder` before closing the clamp, deactivate it after; the detector
-centres the piezoelectric signal, cuts 40 samples around its largest absolute value, removes
-their mean and feeds them to the tiny network (`shallow`: ~128 parameters). The result is
-"the clamp closed" (the click was there) with the model's probability as its score.
+centres the piezoelectric signal, cuts 40 samples around its largest absolute value in the
+click's band (1.8-4.5 kHz, so that a louder knock, ringing at 400-900 Hz, does not take the
+window), removes their mean and feeds them to the tiny network (`shallow`: the report's has
+~128 parameters; the shipped one, chosen by `search`, 94). The result is "the clamp closed"
+(the click was there) with the model's probability as its score.
 
 ```python
 detector = ClampDetector()                  # the shipped model, trained on the simulator only
@@ -25,7 +27,11 @@ from .model import EventModel, load_default
 from .preprocessing import Preprocessing
 
 CLASSES = ("success", "failure")
-PREPROCESSING = Preprocessing(window=40, lowpass_hz=0.0, decimation=1, scale=50.0)
+PREPROCESSING = Preprocessing(window=40, lowpass_hz=0.0, decimation=1, scale=50.0,
+                              peak_low_hz=1800.0, peak_high_hz=4500.0)
+GAIN = (0.2, 1.0)
+"""The augmentation's random gain: the training clicks (50-200 LSB in the simulator) are also
+shown down to a fifth, 4x the noise, or the network learns a minimum amplitude, not the click."""
 
 
 class ClampDetector(EventDetector):
@@ -46,6 +52,7 @@ def train(signals: Sequence[np.ndarray], labels: np.ndarray, *, kernels: int = 8
     """A clamp model from signals and labels (0 = success, 1 = failure); see `train.train_event_model`."""
     from . import train as training
 
+    fit.setdefault("gain", GAIN)
     return training.train_event_model(name, signals, labels, CLASSES, preprocessing, arch="shallow",
                                       kernels=kernels, kernel_size=kernel_size, hidden=hidden, **fit)
 
@@ -56,6 +63,7 @@ def search(signals: Sequence[np.ndarray], labels: np.ndarray, val_signals: Seque
     """Kernel count and size by grid search on validation accuracy (4.4); returns the best model and the table."""
     from . import train as training
 
+    fit.setdefault("gain", GAIN)
     best, table = training.search_kernels(signals, labels, val_signals, val_labels, CLASSES, PREPROCESSING,
                                           counts, sizes, arch="shallow", **fit)
     best.name = "clamp"

@@ -148,7 +148,12 @@ class EventModel(_Model):
             raise ModelError(f"the {self.arch} weights do not fit together: {exc}") from None
 
     def _preprocessing_meta(self) -> dict[str, Any]:
-        return asdict(self.preprocessing)
+        meta = asdict(self.preprocessing)
+        if not self.preprocessing.peak_high_hz:
+            # models without a peak band keep the metadata, and so the version, they had before it
+            for key in ("peak_low_hz", "peak_high_hz", "peak_taps"):
+                del meta[key]
+        return meta
 
     def logits(self, inputs: np.ndarray) -> np.ndarray:
         """Network input (B, length), already preprocessed, to logits (B, classes)."""

@@ -10,7 +10,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import cached_property
+from functools import cached_property, lru_cache
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -29,6 +29,9 @@ class Preprocessing:
     """Section 4.4/4.5's pipeline: centre, window at the peak, low-pass, decimate, centre, scale.
 
     `window` samples around the maximum of |x - mean(x)| (zero-padded at the edges); when
+    `peak_high_hz` > 0 the maximum is taken on the signal band-passed to [`peak_low_hz`,
+    `peak_high_hz`] (a `peak_taps`-coefficient linear-phase FIR), so that a louder event outside
+    the band (a knock) does not take the window, which still cuts the unfiltered signal; when
     `lowpass_hz` > 0, a linear-phase FIR low-pass (`taps` coefficients, Hamming-windowed sinc)
     evaluated only at every `decimation`-th sample; then the window's mean is removed and the
     result divided by `scale` (LSB).
@@ -40,12 +43,18 @@ class Preprocessing:
     scale: float = 50.0
     rate_hz: float = 10_000.0
     taps: int = 401
+    peak_low_hz: float = 0.0
+    peak_high_hz: float = 0.0
+    peak_taps: int = 63
 
     def __post_init__(self) -> None:
         if self.window < 2 or self.decimation < 1 or self.window % self.decimation:
             raise ModelError(f"window {self.window} must be >= 2 and a multiple of decimation {self.decimation}")
         if self.lowpass_hz < 0 or self.lowpass_hz >= self.rate_hz / 2 or self.scale <= 0 or self.taps % 2 == 0:
             raise ModelError("lowpass_hz must be in [0, rate/2), scale > 0 and taps odd")
+        if self.peak_high_hz and not (0 <= self.peak_low_hz < self.peak_high_hz < self.rate_hz / 2
+                                      and self.peak_taps % 2):
+            raise ModelError("the peak band must satisfy 0 <= peak_low_hz < peak_high_hz < rate/2, with peak_taps odd")
 
     @property
     def length(self) -> int:
@@ -54,10 +63,27 @@ class Preprocessing:
 
     @cached_property
     def fir(self) -> np.ndarray:
-        n = np.arange(self.taps) - (self.taps - 1) / 2
-        cutoff = self.lowpass_hz / self.rate_hz
-        h = 2 * cutoff * np.sinc(2 * cutoff * n) * np.hamming(self.taps)
-        return h / h.sum()
+        return _lowpass(self.lowpass_hz / self.rate_hz, self.taps)
+
+    @cached_property
+    def peak_fir(self) -> np.ndarray:
+        """The band-pass the peak is located on: the difference of two low-passes."""
+        high = _lowpass(self.peak_high_hz / self.rate_hz, self.peak_taps)
+        if self.peak_low_hz == 0:
+            return high
+        low = _lowpass(self.peak_low_hz / self.rate_hz, self.peak_taps)
+        return high - low
+
+    def peaks(self, x: np.ndarray) -> np.ndarray:
+        """The sample each centred signal of (B, n) is windowed around."""
+        if self.peak_high_hz:
+            # the full linear convolution by FFT (cheaper than direct here); the filter's linear
+            # phase delays it by taps // 2 samples, cut off to align it with the input
+            taps, n = len(self.peak_fir), x.shape[1]
+            size = _fast_length(n + taps - 1)
+            full = np.fft.irfft(np.fft.rfft(x, size, axis=1) * _peak_spectrum(self, size), size, axis=1)
+            x = full[:, taps // 2: taps // 2 + n]
+        return np.abs(x).argmax(axis=1)
 
     def __call__(self, signal: np.ndarray) -> np.ndarray:
         """One signal (n,) or a batch (B, n) to network input (B, length), float32."""
@@ -65,7 +91,7 @@ class Preprocessing:
         if x.shape[1] == 0:
             raise ModelError("cannot detect on an empty signal")
         x = x - x.mean(axis=1, keepdims=True)
-        peak = np.abs(x).argmax(axis=1)
+        peak = self.peaks(x)
         half = self.window // 2
         reach = self.taps // 2 if self.lowpass_hz > 0 else 0
         span = self.window + 2 * reach
@@ -82,6 +108,33 @@ class Preprocessing:
             out = region[:, :: self.decimation]
         out = out - out.mean(axis=1, keepdims=True)
         return (out / self.scale).astype(np.float32)
+
+
+@lru_cache(maxsize=64)
+def _peak_spectrum(preprocessing: Preprocessing, size: int) -> np.ndarray:
+    """The peak band-pass's spectrum for an FFT of `size` (segments of one length recur)."""
+    return np.fft.rfft(preprocessing.peak_fir, size)
+
+
+def _fast_length(n: int) -> int:
+    """The smallest 2^a 3^b 5^c >= n: an FFT of a length with a large prime factor is ~10x slower."""
+    best = 1 << max(n - 1, 0).bit_length()
+    fives = 1
+    while fives < best:
+        threes = fives
+        while threes < best:
+            length = threes << max(0, (n - 1) // threes).bit_length()   # threes * 2^k >= n
+            best = min(best, length)
+            threes *= 3
+        fives *= 5
+    return best
+
+
+def _lowpass(cutoff: float, taps: int) -> np.ndarray:
+    """A Hamming-windowed sinc low-pass at `cutoff` (cycles per sample), unit gain at DC."""
+    n = np.arange(taps) - (taps - 1) / 2
+    h = 2 * cutoff * np.sinc(2 * cutoff * n) * np.hamming(taps)
+    return h / h.sum()
 
 
 def spectra(signal: np.ndarray) -> np.ndarray:

@@ -156,6 +156,33 @@ def clamp_trial(seed: int | np.random.Generator, success: bool, setup: Setup = P
     return x.astype(np.float32)
 
 
+def knocked_click(seed: int | np.random.Generator, setup: Setup = PANDA, ratio: tuple[float, float] = (1.5, 3.0),
+                  duration_s: float = 0.5) -> np.ndarray:
+    """A stress case outside `clamp_trial`'s trials: a successful closure whose click (50-200 LSB)
+    is at least 300 samples away from a knock `ratio` times louder."""
+    rng = _rng(seed)
+    n = int(duration_s * FS)
+    x = background(rng, n, setup, impacts=False)
+    amplitude = rng.uniform(50.0, 200.0)
+    at = int(rng.uniform(0.3, 0.7) * n)
+    _add(x, at, click(rng, setup, amplitude))
+    knock = at
+    while abs(knock - at) < 300:
+        knock = int(rng.integers(0, n - 100))
+    _add(x, knock, impact(rng, setup, amplitude * rng.uniform(*ratio)))
+    return x.astype(np.float32)
+
+
+def quiet_click(seed: int | np.random.Generator, amplitude: float, setup: Setup = PANDA,
+                duration_s: float = 0.5) -> np.ndarray:
+    """A stress case: a click of `amplitude` LSB in the middle of sensor noise alone."""
+    rng = _rng(seed)
+    n = int(duration_s * FS)
+    x = rng.normal(0.0, setup.noise_lsb, n)
+    _add(x, n // 2, click(rng, setup, amplitude))
+    return x.astype(np.float32)
+
+
 def needle_trial(seed: int | np.random.Generator, outcome: str, setup: Setup = PANDA,
                  duration_s: float = 2.0) -> np.ndarray:
     """One needle insertion's piezoelectric signal (LSB); `outcome` in `NEEDLE_OUTCOMES`."""

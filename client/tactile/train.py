@@ -18,6 +18,8 @@ model.save("clamp.npz")
 Augmentation (4.4): every training signal is copied `copies` times (216 by default, the
 report's factor): each copy gets fresh Gaussian noise (sigma `noise_lsb` ~ 2.5 LSB), a random
 number (0-3) of random spikes of about `spike_lsb` (~10 LSB), and every other copy is inverted.
+With `gain=(lo, hi)` each copy is first scaled by a log-uniform gain in that range, so that the
+network sees quieter events than the recordings hold (the clamp's: see `clamp.GAIN`).
 """
 
 from __future__ import annotations
@@ -66,10 +68,13 @@ def examples(trials: Sequence[Trial], classes: Sequence[str], patch: int = 0,
 
 
 def augment(signal: np.ndarray, rng: np.random.Generator, copies: int = 216, noise_lsb: float = 2.5,
-            spike_lsb: float = 10.0, max_spikes: int = 3) -> np.ndarray:
+            spike_lsb: float = 10.0, max_spikes: int = 3, gain: tuple[float, float] = (1.0, 1.0)) -> np.ndarray:
     """`copies` augmented versions of one signal, (copies, n) (see the module docstring)."""
     x = np.asarray(signal, np.float64)
-    out = np.repeat(x[None, :], copies, axis=0) + rng.normal(0.0, noise_lsb, (copies, x.shape[0]))
+    out = np.repeat(x[None, :], copies, axis=0)
+    if tuple(gain) != (1.0, 1.0):       # (no draw otherwise: the other models' data stay as they were)
+        out *= np.exp(rng.uniform(np.log(gain[0]), np.log(gain[1]), copies))[:, None]
+    out += rng.normal(0.0, noise_lsb, (copies, x.shape[0]))
     for i in range(copies):
         count = int(rng.integers(0, max_spikes + 1))
         where = rng.integers(0, x.shape[0], count)
@@ -79,12 +84,13 @@ def augment(signal: np.ndarray, rng: np.random.Generator, copies: int = 216, noi
 
 
 def event_inputs(signals: Sequence[np.ndarray], labels: np.ndarray, preprocessing: Preprocessing,
-                 copies: int = 216, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                 copies: int = 216, seed: int = 0,
+                 gain: tuple[float, float] = (1.0, 1.0)) -> tuple[np.ndarray, np.ndarray]:
     """Augmented, preprocessed network inputs (N * copies, length) and their labels."""
     rng = np.random.default_rng(seed)
     xs, ys = [], []
     for signal, label in zip(signals, labels):
-        batch = augment(signal, rng, copies) if copies > 1 else np.asarray(signal, np.float64)[None]
+        batch = augment(signal, rng, copies, gain=gain) if copies > 1 else np.asarray(signal, np.float64)[None]
         for chunk in range(0, len(batch), 32):          # bounds the FIR's working memory
             xs.append(preprocessing(batch[chunk:chunk + 32]))
         ys.append(np.full(len(batch), label))
@@ -213,19 +219,21 @@ def _fit(network: Any, x: np.ndarray, y: np.ndarray, epochs: int, batch: int, lr
 
 def train_event_model(name: str, signals: Sequence[np.ndarray], labels: np.ndarray, classes: Sequence[str],
                       preprocessing: Preprocessing, *, arch: str = "shallow", kernels: int = 8, kernel_size: int = 9,
-                      hidden: int = 4, copies: int = 216, epochs: int = 8, batch: int = 128, lr: float = 0.01,
-                      l2: float = 0.0, seed: int = 0, info: dict[str, Any] | None = None,
+                      hidden: int = 4, copies: int = 216, gain: tuple[float, float] = (1.0, 1.0), epochs: int = 8,
+                      batch: int = 128, lr: float = 0.01, l2: float = 0.0, seed: int = 0,
+                      info: dict[str, Any] | None = None,
                       inputs: tuple[np.ndarray, np.ndarray] | None = None) -> EventModel:
     """Augment, preprocess and fit an event model; `inputs` reuses already augmented inputs."""
     torch = _torch()
     torch.set_num_threads(1)
-    x, y = inputs if inputs is not None else event_inputs(signals, labels, preprocessing, copies, seed)
+    x, y = inputs if inputs is not None else event_inputs(signals, labels, preprocessing, copies, seed, gain)
     network = _event_network(arch, preprocessing.length, len(classes), kernels, kernel_size, hidden)
     _fit(network, x, y, epochs, batch, lr, l2, seed)
     return EventModel(name, arch, list(classes), _weights(network),
                       {"kernels": kernels, "kernel_size": kernel_size, "hidden": hidden},
                       {"trained_on": len(signals), "augmented": len(x), "copies": copies, "epochs": epochs,
-                       "l2": l2, "seed": seed, **(info or {})}, preprocessing)
+                       "l2": l2, "seed": seed, **({"gain": list(gain)} if tuple(gain) != (1.0, 1.0) else {}),
+                       **(info or {})}, preprocessing)
 
 
 def _probabilities(model: EventModel, signals: Sequence[np.ndarray] | np.ndarray) -> np.ndarray:
@@ -248,7 +256,8 @@ def search_kernels(signals: Sequence[np.ndarray], labels: np.ndarray, val_signal
                    counts: Sequence[int], sizes: Sequence[int], **fit: Any) -> tuple[EventModel, list[dict[str, Any]]]:
     """Grid search of kernel count and size (4.4): the best validation accuracy, then the lowest
     validation log-loss (on a simulator accuracy often saturates), then the fewest parameters."""
-    inputs = event_inputs(signals, labels, preprocessing, fit.pop("copies", 216), fit.get("seed", 0))
+    inputs = event_inputs(signals, labels, preprocessing, fit.pop("copies", 216), fit.get("seed", 0),
+                          fit.get("gain", (1.0, 1.0)))
     table, best, best_key = [], None, None
     for count in counts:
         for size in sizes:
