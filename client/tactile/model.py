@@ -1,10 +1,11 @@
 """The detector models: one versioned file each, pure-NumPy inference (D4.2 sections 4.4-4.7).
 
 `EventModel` is the generic parametrised model of section 4.6: the preprocessing parameters
-(window size, low-pass bandwidth, decimation, input scale) and the network weights are one
-model, saved in one file. The clamp-click detector and the needle-insertion detector are two
-instances: the clamp's has a 40-sample window, no filter and no decimation; the needle's a
-10,000-sample window, a 100 Hz low-pass and decimation by 50. Two network families exist:
+(window size, the band its peak is found in, low-pass bandwidth, decimation, input scale) and
+the network weights are one model, saved in one file. The clamp-click detector and the
+needle-insertion detector are two instances: the clamp's has a 40-sample window found in the
+click's band, no filter and no decimation; the needle's a 10,000-sample window, a 100 Hz
+low-pass and decimation by 50. Two network families exist:
 
 - `shallow` (4.4): Conv1d(1->K, S) - ReLU - global average pooling - Dense(K->H) - ReLU -
   Dense(H->classes); with K=8, S=9, H=4 it has 126 parameters;
