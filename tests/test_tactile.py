@@ -393,6 +393,20 @@ def test_training_and_kernel_search_on_a_tiny_set() -> None:
     assert best.info["augmented"] == 40 * 24
 
 
+def test_training_is_deterministic() -> None:
+    """The same data and seed give the same model, whatever ran before in the process."""
+    torch = pytest.importorskip("torch")
+    xs, ys = sim.clamp_dataset(7811, 8)
+    first = clamp.train(xs, ys, kernels=2, kernel_size=5, copies=4, epochs=1)
+    torch.rand(5)                                                   # other torch work in between
+    again = clamp.train(xs, ys, kernels=2, kernel_size=5, copies=4, epochs=1)
+    assert first.model_version == again.model_version
+    tests = sim.slip_dataset(7812, 2)
+    slips = [train.train_slip_model("s", [t.piezo for t in tests], [t.onset for t in tests], hidden=4, layers=1,
+                                    epochs=0) for _ in range(2)]
+    assert slips[0].model_version == slips[1].model_version
+
+
 def test_training_needs_labels_it_knows() -> None:
     trials = sim.session(7803, "needle", 2).trials()
     with pytest.raises(ModelError, match="not one of"):

@@ -227,6 +227,7 @@ def train_event_model(name: str, signals: Sequence[np.ndarray], labels: np.ndarr
     torch = _torch()
     torch.set_num_threads(1)
     x, y = inputs if inputs is not None else event_inputs(signals, labels, preprocessing, copies, seed, gain)
+    torch.manual_seed(seed)     # the initial weights too: torch's own seed is random per process
     network = _event_network(arch, preprocessing.length, len(classes), kernels, kernel_size, hidden)
     _fit(network, x, y, epochs, batch, lr, l2, seed)
     return EventModel(name, arch, list(classes), _weights(network),
@@ -297,6 +298,7 @@ def train_slip_model(name: str, signals: Sequence[np.ndarray], onsets: Sequence[
         x[i, :len(f)], y[i, :len(f)], mask[i, :len(f)] = f, slip_labels(len(f), onset), 1.0
     flat = np.concatenate(feats)
     mean, std = flat.mean(axis=0), flat.std(axis=0) + 1e-3
+    torch.manual_seed(seed)
     network = _slip_network(arch, hidden, layers, kernel_size)
     _fit(network, (x - mean) / std, y, epochs, batch, lr, 0.0, seed, mask)
     weights = _weights(network)
