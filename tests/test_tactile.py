@@ -125,6 +125,21 @@ def test_preprocessing_windows_the_peak() -> None:
     assert Preprocessing(window=40)(near_edge)[0].argmin() == 20
 
 
+def test_the_peak_window_survives_a_louder_knock() -> None:
+    rng = np.random.default_rng(7120)
+    x = rng.normal(0.0, 2.5, 5000)
+    x[2000:2200] += sim.click(rng, sim.PANDA, 60.0)
+    x[4000:4080] += sim.impact(rng, sim.PANDA, 150.0)               # 2.5x the click, rings at 400-900 Hz
+    assert np.abs(x).argmax() >= 4000                               # the loudest sample is the knock's ...
+    assert Preprocessing(window=40).peaks(x[None])[0] >= 4000       # ... where the plain window goes
+    assert 2000 <= clamp.PREPROCESSING.peaks(x[None])[0] < 2040     # the click's band finds the click
+    clean = x.copy()
+    clean[4000:4080] = rng.normal(0.0, 2.5, 80)
+    assert clamp.PREPROCESSING.peaks(clean[None])[0] == Preprocessing(window=40).peaks(clean[None])[0]
+    with pytest.raises(ModelError, match="peak band"):
+        Preprocessing(peak_low_hz=3000.0, peak_high_hz=2000.0)
+
+
 def test_lowpass_and_decimation() -> None:
     p = Preprocessing(window=10_000, lowpass_hz=100.0, decimation=50)
     t = np.arange(20_000) / 10_000
@@ -144,6 +159,9 @@ def test_augmentation_multiplies_by_216() -> None:
     copies = train.augment(signal, rng)
     assert copies.shape == (216, 4000)
     noise = copies[copies.std(axis=1).argmin()]
+    quieter = train.augment(np.ones(10), np.random.default_rng(2), copies=50, noise_lsb=0.0, spike_lsb=0.0,
+                            gain=(0.2, 1.0))
+    assert 0.2 <= np.abs(quieter).min() and np.abs(quieter).max() <= 1.0 and np.abs(quieter).min() < 0.3
     assert 2.2 < np.median(np.abs(copies - np.median(copies)) / 0.6745) < 2.8     # sigma ~2.5 LSB
     assert 8.0 < np.abs(copies).max() < 25.0                     # ~10 LSB spikes on ~2.5 LSB noise
     base = sim.clamp_trial(1, True)
@@ -171,6 +189,71 @@ def test_clamp_detector_on_unseen_seeds() -> None:
     verdicts = [detector.detect_signal(t.piezo[0]) for t in session.trials()]
     assert [v.result for v in verdicts] == [True, False, True, False]
     assert all(0.5 <= v.score <= 1.0 and v.model_version.startswith("clamp@") for v in verdicts)
+
+
+def _at_rate(recording: Recording, rate_hz: float) -> Recording:
+    """The same samples and segments, labelled with another piezo rate (what a 5 or 20 kHz lab file holds)."""
+    seconds = rate_hz / recording.piezo_rate_hz
+    return Recording(recording.piezo, recording.frames, recording.sensor_ids, rate_hz, recording.frames_rate_hz,
+                     [Segment(s.label, s.start / seconds, s.end / seconds, s.note) for s in recording.segments])
+
+
+@pytest.mark.parametrize("rate_hz", [5_000.0, 20_000.0])
+def test_a_recording_at_another_rate_is_refused(rate_hz: float, tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    one = Recording(sim.clamp_trial(7111, True), np.zeros((50, 8, 8)), ["p0"])
+    wrong = _at_rate(one, rate_hz)
+    expected = f"sampled at {rate_hz:g} Hz, but the clamp model reads 10000 Hz"
+    for detect in (clamp.ClampDetector().detect, clamp.ClampDetector().detect_trials):
+        with pytest.raises(RecordingError, match=expected):
+            detect(wrong)
+    with pytest.raises(RecordingError, match="needle model reads 10000 Hz"):
+        needle.NeedleDetector().detect(wrong)
+    with pytest.raises(RecordingError, match="slip model reads 10000 Hz"):
+        slip.detect(_at_rate(sim.session(7112, "slip", 1), rate_hz))
+    with pytest.raises(ModelError, match=f"sampled at {rate_hz:g} Hz, not the model's 10000 Hz"):
+        train.examples(_at_rate(sim.session(7113, "clamp", 2), rate_hz).trials(), clamp.CLASSES)
+    path = wrong.save(tmp_path / "wrong.tactile.npz")
+    assert tactile_cli(["detect", "clamp", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err
+    # a clock a little off its nominal rate is still that rate
+    assert clamp.ClampDetector().detect(_at_rate(one, 10_000.5)).result is True
+
+
+def test_a_verdict_per_trial() -> None:
+    detector = clamp.ClampDetector()
+    session = sim.session(7102, "clamp", 4)
+    with pytest.raises(RecordingError, match="4 operating segments .*detect_trials"):
+        detector.detect(session)                   # one verdict cannot stand for four trials
+    verdicts = detector.detect_trials(session)
+    operating = [s for s in session.segments if s.label == "operating"]
+    assert [v.result for v in verdicts] == [True, False, True, False]
+    assert [v.details["annotated"] for v in verdicts] == ["success", "failure"] * 2
+    assert [(v.details["segment"], v.details["start_s"], v.details["end_s"]) for v in verdicts] == [
+        (i, s.start, s.end) for i, s in enumerate(operating)]
+    # a single segment (what a SegmentRecorder returns) or none: one verdict, as before
+    one = Recording(session.trials()[1].piezo, np.zeros((1, 50, 8, 8)), ["p0"])
+    alone = detector.detect(one)
+    assert alone.result is False and "segment" not in alone.details
+    assert [v.result for v in detector.detect_trials(one)] == [False]
+    slips = slip.detect_trials(sim.session(7114, "slip", 4))
+    assert [v.result for v in slips] == [False, True, False, True]            # slip, still, slip, vibration
+    with pytest.raises(RecordingError, match="4 operating segments"):
+        slip.detect(sim.session(7114, "slip", 4))
+
+
+def test_clamp_detector_is_not_an_amplitude_threshold() -> None:
+    """Issue 19: a click louder than the noise but quieter than the training clicks, and a click
+    beside a louder knock, are clicks; noise alone is not."""
+    model = load_default("clamp")
+    rng = np.random.default_rng(7130)
+    quiet = [sim.quiet_click(rng, 20.0) for _ in range(100)]          # 8x the noise; trained on 50-200 LSB
+    knocked = [sim.knocked_click(rng) for _ in range(100)]
+    noise = [sim.quiet_click(rng, 0.0) for _ in range(100)]
+    assert train.accuracy(model, quiet, np.zeros(100, int)) >= 0.9
+    assert train.accuracy(model, knocked, np.zeros(100, int)) >= 0.95
+    assert train.accuracy(model, noise, np.ones(100, int)) >= 0.99
 
 
 def test_needle_detector_separates_the_failure_modes() -> None:
@@ -275,6 +358,10 @@ def test_model_files_round_trip_and_version(tmp_path: Path) -> None:
     back = from_bytes(path.read_bytes())
     assert isinstance(back, EventModel) and back.model_version == model.model_version
     assert back.preprocessing == needle.PREPROCESSING and back.classes == list(needle.CLASSES)
+    # a model without a peak band keeps the metadata (so the version) it had before the band existed
+    assert "peak_high_hz" not in json.loads(np.load(path)["meta"].tobytes())["preprocessing"]
+    banded = load_default("clamp")
+    assert from_bytes(banded.to_bytes()).preprocessing == banded.preprocessing == clamp.PREPROCESSING
     back.weights["out.bias"] = back.weights["out.bias"] + 1.0
     assert back.model_version != model.model_version
     with pytest.raises(ModelError, match="not a tactile model"):
@@ -306,6 +393,20 @@ def test_training_and_kernel_search_on_a_tiny_set() -> None:
     assert best.info["augmented"] == 40 * 24
 
 
+def test_training_is_deterministic() -> None:
+    """The same data and seed give the same model, whatever ran before in the process."""
+    torch = pytest.importorskip("torch")
+    xs, ys = sim.clamp_dataset(7811, 8)
+    first = clamp.train(xs, ys, kernels=2, kernel_size=5, copies=4, epochs=1)
+    torch.rand(5)                                                   # other torch work in between
+    again = clamp.train(xs, ys, kernels=2, kernel_size=5, copies=4, epochs=1)
+    assert first.model_version == again.model_version
+    tests = sim.slip_dataset(7812, 2)
+    slips = [train.train_slip_model("s", [t.piezo for t in tests], [t.onset for t in tests], hidden=4, layers=1,
+                                    epochs=0) for _ in range(2)]
+    assert slips[0].model_version == slips[1].model_version
+
+
 def test_training_needs_labels_it_knows() -> None:
     trials = sim.session(7803, "needle", 2).trials()
     with pytest.raises(ModelError, match="not one of"):
@@ -328,6 +429,10 @@ def test_cli_inspect_detect_simulate(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert tactile_cli(["detect", "clamp", str(tmp_path / "one.tactile.npz")]) == 0
     verdict = json.loads(capsys.readouterr().out)
     assert verdict["result"] is True and verdict["model_version"].startswith("clamp@")
+    assert tactile_cli(["detect", "clamp", str(path)]) == 0                       # a session: one per trial
+    verdicts = json.loads(capsys.readouterr().out)
+    assert [(v["segment"], v["result"], v["annotated"]) for v in verdicts] == [
+        (0, True, "success"), (1, False, "failure"), (2, True, "success"), (3, False, "failure")]
     assert tactile_cli(["detect", "slip", str(tmp_path / "one.tactile.npz"),
                         "--model", str(tmp_path / "c.tactile.npz")]) == 1
     assert capsys.readouterr().err == "tracekb tactile: model metadata does not say format 'tracekb-tactile-model'\n"

@@ -1,10 +1,11 @@
 """The detector models: one versioned file each, pure-NumPy inference (D4.2 sections 4.4-4.7).
 
 `EventModel` is the generic parametrised model of section 4.6: the preprocessing parameters
-(window size, low-pass bandwidth, decimation, input scale) and the network weights are one
-model, saved in one file. The clamp-click detector and the needle-insertion detector are two
-instances: the clamp's has a 40-sample window, no filter and no decimation; the needle's a
-10,000-sample window, a 100 Hz low-pass and decimation by 50. Two network families exist:
+(window size, the band its peak is found in, low-pass bandwidth, decimation, input scale) and
+the network weights are one model, saved in one file. The clamp-click detector and the
+needle-insertion detector are two instances: the clamp's has a 40-sample window found in the
+click's band, no filter and no decimation; the needle's a 10,000-sample window, a 100 Hz
+low-pass and decimation by 50. Two network families exist:
 
 - `shallow` (4.4): Conv1d(1->K, S) - ReLU - global average pooling - Dense(K->H) - ReLU -
   Dense(H->classes); with K=8, S=9, H=4 it has 126 parameters;
@@ -148,7 +149,12 @@ class EventModel(_Model):
             raise ModelError(f"the {self.arch} weights do not fit together: {exc}") from None
 
     def _preprocessing_meta(self) -> dict[str, Any]:
-        return asdict(self.preprocessing)
+        meta = asdict(self.preprocessing)
+        if not self.preprocessing.peak_high_hz:
+            # models without a peak band keep the metadata, and so the version, they had before it
+            for key in ("peak_low_hz", "peak_high_hz", "peak_taps"):
+                del meta[key]
+        return meta
 
     def logits(self, inputs: np.ndarray) -> np.ndarray:
         """Network input (B, length), already preprocessed, to logits (B, classes)."""
