@@ -11,7 +11,9 @@ HOST   ?= 127.0.0.1
 PORT   ?= 8000
 DATA   ?= data
 
-.PHONY: run test bench install swipl cc wrk chromium clean
+ROS_STAMP := $(VENV)/.ros-installed
+
+.PHONY: run test bench install swipl cc ros-debs wrk chromium clean
 
 # $(call apt-unless,TEST,PACKAGES): installs PACKAGES with apt, without questions, as root
 # or through sudo, unless the shell command TEST succeeds.
@@ -28,7 +30,7 @@ apt-install = $(call apt-unless,command -v $(1),$(2))
 HAS_PYTHON_H = $(PYTHON) -c "import os, sys, sysconfig; \
   sys.exit(not os.path.isfile(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))"
 
-install: $(STAMP)
+install: $(STAMP) $(ROS_STAMP)
 
 swipl:
 	@$(call apt-install,swipl,swi-prolog-nox)
@@ -42,6 +44,18 @@ $(STAMP): pyproject.toml setup.py kb/_swipl.c | swipl cc
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[test,bench,train]'
 	@touch $(STAMP)
+
+# Debian's ROS 1 for `tracekb ros`: rospy, actionlib, genpy, the rosmaster (std_msgs and
+# actionlib_msgs come with them).  Built for the system Python; tracekb_ros/install.py links
+# just these modules into the venv and generates our message classes with genpy.
+HAS_ROS = command -v rosmaster && /usr/bin/python3 -c "import rospy, actionlib, genpy, std_msgs.msg, actionlib_msgs.msg"
+
+ros-debs:
+	@$(call apt-unless,$(HAS_ROS),python3-rospy python3-actionlib python3-rosmaster python3-genpy python3-std-msgs python3-actionlib-msgs)
+
+$(ROS_STAMP): $(STAMP) tracekb_ros/install.py $(wildcard tracekb_ros/interfaces/*/*/*) | ros-debs
+	$(PY) -m tracekb_ros.install
+	@touch $(ROS_STAMP)
 
 run: install
 	$(VENV)/bin/tracekb serve --data $(DATA) --host $(HOST) --port $(PORT)
