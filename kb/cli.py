@@ -88,6 +88,20 @@ def main(argv: list[str] | None = None) -> int:
     source.add_argument("--data", help="a data directory, opened read-only")
     repl.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token (or TRACEKB_TOKEN)")
 
+    ros = commands.add_parser("ros", help="serve KnowRob's rosprolog services and tracekb/ask, tell, untell (ROS 1)")
+    ros_source = ros.add_mutually_exclusive_group()
+    ros_source.add_argument("--data", help="data directory (default ./data)")
+    ros_source.add_argument("--memory", action="store_true", help="keep everything in memory")
+    ros_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
+    ros.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
+    ros.add_argument("--namespace", default="/rosprolog", help="of the rosprolog services (default /rosprolog)")
+    ros.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
+    ros.add_argument("--rules", action="append", default=[], metavar="FILE", help="add a SWRL rule file")
+    ros.add_argument("--read-only", action="store_true", help="an auditor's node: asks only, tell and untell refused")
+    ros.add_argument("--limit", type=int, default=1000, help="solutions per query at most (default 1000)")
+    ros.add_argument("--time-limit", type=float, default=5.0, help="seconds per query with --data (default 5)")
+    ros.add_argument("--name", default="tracekb", help="the ROS node name (default tracekb)")
+
     raw = sys.argv[1:] if argv is None else argv
     if raw[:1] == ["tactile"]:  # its own parser, so that `tracekb tactile -h` reaches it
         from client.tactile.cli import main as run_tactile
@@ -98,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
         return _audit_command(args)
     if args.command == "report":
         return _report_command(args)
+    if args.command == "ros":
+        return _ros_command(args)
     if args.command == "repl":
         from client.repl import main as run_repl
 
@@ -222,6 +238,50 @@ def _report_command(args: argparse.Namespace) -> int:
         return 1
     print(f"wrote the report of {args.neem} to {args.html}")
     return 0
+
+
+def _ros_command(args: argparse.Namespace) -> int:
+    """`ros`: the node in the foreground, registered with the master of ROS_MASTER_URI."""
+    if args.url and not args.token:
+        print("tracekb: ros --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+        return 2
+    if args.url and (args.ontology or args.rules):
+        print("tracekb: ros --url: --ontology and --rules belong to the service (tracekb serve)", file=sys.stderr)
+        return 2
+    if args.limit < 0:
+        print("tracekb: ros: --limit must be a non-negative integer", file=sys.stderr)
+        return 2
+    master = os.environ.get("ROS_MASTER_URI")
+    if not master:
+        print("tracekb: ros: ROS_MASTER_URI is not set (e.g. http://127.0.0.1:11311)", file=sys.stderr)
+        return 2
+    try:
+        import rosgraph
+
+        from tracekb_ros import node
+    except ImportError as exc:
+        print(f"tracekb: ros: ROS is not importable ({exc}); run make to install it", file=sys.stderr)
+        return 1
+    if not rosgraph.is_master_online(master):
+        print(f"tracekb: ros: no ROS master answers at {master}", file=sys.stderr)
+        return 1
+    from tracekb_ros.backends import BackendError, LocalBackend, RemoteBackend
+
+    role = "auditor" if args.read_only else "controller"
+    try:
+        if args.url:
+            backend = RemoteBackend(args.url, args.token, args.time_limit)
+        else:
+            backend = LocalBackend(None if args.memory else (args.data or "data"), args.ontology, args.rules,
+                                   actor=f"ros:{args.name}", role=role, read_only=args.read_only,
+                                   time_limit=args.time_limit)
+    except (BackendError, OSError) as exc:
+        print(f"tracekb: ros: {exc}", file=sys.stderr)
+        return 1
+    try:
+        return node.run(backend, args.namespace, args.limit, read_only=args.read_only, name=args.name)
+    finally:
+        backend.close()
 
 
 def run() -> None:

@@ -1,0 +1,298 @@
+"""`tracekb ros` against a real rosmaster, with rospy clients making rosprolog round trips.
+
+Every process runs on 127.0.0.1: the master on a free port, the nodes with ROS_IP and
+ROS_HOSTNAME set to it.  Readiness is polled with generous timeouts, never slept for.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tests.server import Server, free_port
+
+rospy = pytest.importorskip("rospy", reason="ROS 1 is not installed (make installs Debian's python3-rospy)")
+prolog_srv = pytest.importorskip("json_prolog_msgs.srv", reason="json_prolog_msgs not generated (run make)")
+tracekb_srv = pytest.importorskip("tracekb_msgs.srv", reason="tracekb_msgs not generated (run make)")
+if shutil.which("rosmaster") is None:
+    pytest.skip("rosmaster is not installed (make installs Debian's python3-rosmaster)", allow_module_level=True)
+
+import rosgraph  # noqa: E402  (after the skips: only there when ROS is)
+
+TRACEKB = Path(sys.executable).with_name("tracekb")
+READY_WITHIN = 120.0  # seconds; a loaded machine is slow, and nothing here depends on speed
+TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
+NO_SOLUTION, WRONG_ID, QUERY_FAILED, OK = 0, 1, 2, 3
+
+
+def _wait(predicate, what: str, process: subprocess.Popen | None = None, log: Path | None = None) -> None:
+    deadline = time.monotonic() + READY_WITHIN
+    while time.monotonic() < deadline:
+        if process is not None and process.poll() is not None:
+            raise RuntimeError(f"{what} exited {process.returncode}: {log.read_text() if log else ''}")
+        if predicate():
+            return
+        time.sleep(0.1)
+    raise RuntimeError(f"{what} was not ready within {READY_WITHIN:.0f} s")
+
+
+def _stop(process: subprocess.Popen) -> None:
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(READY_WITHIN)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+@pytest.fixture(scope="module")
+def ros_env() -> Iterator[dict[str, str]]:
+    """A rosmaster on a free loopback port; os.environ points this process's rospy at it."""
+    home = Path(tempfile.mkdtemp(prefix="tracekb-ros-"))
+    port = free_port()
+    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}", "ROS_IP": "127.0.0.1",
+           "ROS_HOSTNAME": "127.0.0.1", "ROS_HOME": str(home), "ROS_LOG_DIR": str(home / "log")}
+    env.pop("TRACEKB_TOKEN", None)
+    saved = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
+    log = home / "master.log"
+    with log.open("w") as out:
+        master = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=out, stderr=out)
+    try:
+        _wait(lambda: rosgraph.is_master_online(env["ROS_MASTER_URI"]), "rosmaster", master, log)
+        yield env
+    finally:
+        _stop(master)
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+        shutil.rmtree(home, ignore_errors=True)
+
+
+class Node:
+    """`tracekb ros ARGS` as a process, ready once its services are registered."""
+
+    def __init__(self, env: dict[str, str], *args: str, name: str = "tracekb", namespace: str = "/rosprolog") -> None:
+        self.name, self.namespace = name, namespace
+        self.log = Path(env["ROS_HOME"]) / f"{name}.log"
+        with self.log.open("w") as out:
+            self.process = subprocess.Popen([str(TRACEKB), "ros", "--name", name, "--namespace", namespace, *args],
+                                            env=env, stdout=out, stderr=out)
+        try:
+            for service in (f"{namespace}/finish", f"/{name}/untell"):
+                _wait(lambda: _registered(service), f"tracekb ros ({service})", self.process, self.log)
+        except BaseException:
+            _stop(self.process)
+            raise
+        self.query = rospy.ServiceProxy(f"{namespace}/query", prolog_srv.PrologQuery)
+        self.next_solution = rospy.ServiceProxy(f"{namespace}/next_solution", prolog_srv.PrologNextSolution)
+        self.finish = rospy.ServiceProxy(f"{namespace}/finish", prolog_srv.PrologFinish)
+        self.ask = rospy.ServiceProxy(f"/{name}/ask", tracekb_srv.Ask)
+        self.tell = rospy.ServiceProxy(f"/{name}/tell", tracekb_srv.Tell)
+        self.untell = rospy.ServiceProxy(f"/{name}/untell", tracekb_srv.Tell)
+
+    def solutions(self, id: str) -> list[dict]:
+        """Every solution of an open query, as a rosprolog client reads them, then finish."""
+        found = []
+        try:
+            while (reply := self.next_solution(id=id)).status == OK:
+                found.append(json.loads(reply.solution))
+            assert reply.status == NO_SOLUTION, reply
+        finally:
+            self.finish(id=id)
+        return found
+
+    def stop(self) -> str:
+        _stop(self.process)
+        return self.log.read_text()
+
+
+def _registered(service: str) -> bool:
+    try:
+        rospy.wait_for_service(service, timeout=0.5)
+        return True
+    except rospy.ROSException:
+        return False
+
+
+@pytest.fixture(scope="module")
+def node(ros_env: dict[str, str]) -> Iterator[Node]:
+    """`tracekb ros --memory` with two facts told through its own tell service."""
+    started = Node(ros_env, "--memory")
+    try:
+        told = started.tell(query=f"kb_project([triple(tracebot:a, tracebot:p, tracebot:b), "
+                                  f"triple(tracebot:a, tracebot:p, tracebot:c)])", reason="test facts")
+        assert told.ok and told.tx > 0, told
+        yield started
+    finally:
+        assert "Traceback" not in started.stop()
+
+
+def test_one_solution_at_a_time(node: Node) -> None:
+    assert node.query(mode=1, id="q1", query="triple(tracebot:a, tracebot:p, X)").ok
+    first = node.next_solution(id="q1")
+    second = node.next_solution(id="q1")
+    assert (first.status, second.status) == (OK, OK)
+    assert {json.loads(first.solution)["X"], json.loads(second.solution)["X"]} == {TB + "b", TB + "c"}
+    assert node.next_solution(id="q1").status == NO_SOLUTION
+    node.finish(id="q1")
+    assert node.next_solution(id="q1").status == WRONG_ID
+
+
+def test_all_solutions_at_the_first_call(node: Node) -> None:
+    """Mode 0 computes its solutions when opened: a change told afterwards is not among them;
+    mode 1 evaluates at its first next_solution, so it sees that change."""
+    assert node.query(mode=0, id="all", query="triple(tracebot:m, tracebot:p, X)").ok
+    assert node.query(mode=1, id="lazy", query="triple(tracebot:m, tracebot:p, X)").ok
+    assert node.tell(query="kb_project(triple(tracebot:m, tracebot:p, tracebot:n))", reason="after").ok
+    assert node.solutions("all") == []
+    assert node.solutions("lazy") == [{"X": TB + "n"}]
+
+
+def test_ground_query_has_one_empty_solution(node: Node) -> None:
+    assert node.query(mode=1, id="g", query="triple(tracebot:a, tracebot:p, tracebot:b)").ok
+    assert node.solutions("g") == [{}]
+    assert node.query(mode=1, id="f", query="triple(tracebot:a, tracebot:p, tracebot:zzz)").ok
+    assert node.solutions("f") == []
+
+
+def test_bindings_in_rosprolog_encoding(node: Node) -> None:
+    query = 'X = f(tracebot:a, "s", [1, 2.5], 1-2, g(_)), S = "text", N = 7, L = [tracebot:a, "b"], _Hidden = 1'
+    assert node.query(mode=0, id="enc", query=query).ok
+    [solution] = node.solutions("enc")
+    assert solution == {
+        "X": {"term": ["f", TB + "a", '"s"', [1, 2.5], {"term": ["-", 1, 2]}, {"term": ["g", "_"]}]},
+        "S": '"text"', "N": 7, "L": [TB + "a", '"b"'],
+    }
+
+
+def test_finish_star_finishes_every_query(node: Node) -> None:
+    for id in ("s1", "s2", "s3"):
+        assert node.query(mode=1, id=id, query="triple(tracebot:a, tracebot:p, X)").ok
+    assert node.next_solution(id="s2").status == OK
+    node.finish(id="*")
+    assert [node.next_solution(id=id).status for id in ("s1", "s2", "s3")] == [WRONG_ID] * 3
+
+
+def test_wrong_and_duplicate_ids(node: Node) -> None:
+    assert node.next_solution(id="never-opened").status == WRONG_ID
+    node.finish(id="never-opened")  # as in rosprolog: finishing an unknown id is no error
+    assert node.query(mode=1, id="dup", query="true").ok
+    again = node.query(mode=1, id="dup", query="true")
+    assert not again.ok and again.message.startswith("permission_error:"), again
+    node.finish(id="dup")
+    assert node.query(mode=1, id="dup", query="true").ok  # a finished id can be used again
+    node.finish(id="dup")
+
+
+def test_bad_queries(node: Node) -> None:
+    syntax = node.query(mode=0, id="bad", query="triple(a, P")
+    assert not syntax.ok and syntax.message.startswith("syntax_error:"), syntax
+    assert node.next_solution(id="bad").status == WRONG_ID  # a refused query is not open
+    unknown = node.query(mode=0, id="bad", query="no_such_predicate(X)")
+    assert not unknown.ok and unknown.message.startswith("existence_error:"), unknown
+    mode = node.query(mode=7, id="bad", query="true")
+    assert not mode.ok and mode.message.startswith("domain_error:"), mode
+    # One at a time, the query is evaluated at the first next_solution, so it fails there.
+    assert node.query(mode=1, id="late", query="no_such_predicate(X)").ok
+    failed = node.next_solution(id="late")
+    assert failed.status == QUERY_FAILED and failed.solution.startswith("existence_error:"), failed
+    node.finish(id="late")
+
+
+def test_concurrent_ids(node: Node) -> None:
+    results: dict[int, list[dict]] = {}
+    errors: list[BaseException] = []
+
+    def client(i: int) -> None:
+        try:
+            assert node.query(mode=i % 2, id=f"c{i}", query="triple(tracebot:a, tracebot:p, X)").ok
+            results[i] = node.solutions(f"c{i}")
+        except BaseException as exc:  # reported below, from the test's thread
+            errors.append(exc)
+
+    threads = [threading.Thread(target=client, args=(i,)) for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(READY_WITHIN)
+    assert not errors, errors
+    assert len(results) == 8
+    assert all(sorted(s["X"] for s in found) == [TB + "b", TB + "c"] for found in results.values())
+
+
+def test_ask_gives_the_truth_value(node: Node) -> None:
+    true = node.ask(query="triple(tracebot:a, tracebot:p, X)", explain=False)
+    assert true.ok and true.truth == "true" and true.explanation == ""
+    assert sorted(s["X"]["@id"] for s in json.loads(true.solutions)) == [TB + "b", TB + "c"]
+    unknown = node.ask(query="triple(tracebot:a, tracebot:p, tracebot:zzz)", explain=True)
+    assert unknown.ok and unknown.truth == "unknown" and json.loads(unknown.solutions) == []
+    assert json.loads(unknown.explanation)["truth"] == "unknown"
+    bad = node.ask(query="triple(a, P", explain=False)
+    assert not bad.ok and bad.message.startswith("syntax_error:")
+
+
+def test_untell_with_a_reason(node: Node) -> None:
+    assert node.tell(query="kb_project(triple(tracebot:u, tracebot:p, tracebot:v))", reason="to undo").ok
+    untold = node.untell(query="triple(tracebot:u, tracebot:p, tracebot:v)", reason="undone")
+    assert untold.ok and untold.tx > 0
+    assert node.ask(query="triple(tracebot:u, tracebot:p, tracebot:v)", explain=False).truth != "true"
+    refused = node.tell(query="kb_project(triple(tracebot:u, nope:p, tracebot:v))", reason="")
+    assert not refused.ok and refused.message.split(":")[0].endswith("_error"), refused
+
+
+def test_over_url_and_read_only(ros_env: dict[str, str]) -> None:
+    """A node over a real `tracekb serve`: its tells reach the service; a read-only node
+    (an auditor's token) asks but is refused tell and untell."""
+    from client import KBClient
+
+    with Server("--memory", admin=secrets.token_urlsafe(24)) as server:
+        with KBClient(server.url, server.token) as admin:
+            auditor = admin.create_token("ros-auditor", "auditor").token
+        controller = Node(ros_env, "--url", server.url, "--token", server.token,
+                          name="tracekb_remote", namespace="/remote")
+        try:
+            assert controller.tell(query="kb_project(triple(tracebot:r, tracebot:p, tracebot:s))", reason="ros").ok
+            with KBClient(server.url, server.token) as admin:
+                assert admin.ask("triple(tracebot:r, tracebot:p, tracebot:s)").is_true
+            assert controller.query(mode=1, id="r", query="triple(tracebot:r, tracebot:p, X)").ok
+            assert controller.solutions("r") == [{"X": TB + "s"}]
+        finally:
+            log = controller.stop()
+        assert server.token not in log  # never a token in the log
+        reader = Node(ros_env, "--url", server.url, "--token", auditor, "--read-only", name="tracekb_audit", namespace="/audit")
+        try:
+            refused = reader.tell(query="kb_project(triple(tracebot:r, tracebot:p, tracebot:t))", reason="no")
+            assert not refused.ok and refused.message.startswith("permission_error:"), refused
+            assert reader.ask(query="triple(tracebot:r, tracebot:p, tracebot:s)", explain=False).truth == "true"
+        finally:
+            reader.stop()
+
+
+def test_command_line_errors(ros_env: dict[str, str]) -> None:
+    env = {k: v for k, v in ros_env.items() if k != "ROS_MASTER_URI"}
+    unset = subprocess.run([str(TRACEKB), "ros", "--memory"], env=env, capture_output=True, text=True,
+                           timeout=READY_WITHIN)
+    assert unset.returncode == 2 and unset.stderr.count("\n") == 1 and "ROS_MASTER_URI" in unset.stderr
+    nobody = {**env, "ROS_MASTER_URI": f"http://127.0.0.1:{free_port()}"}
+    absent = subprocess.run([str(TRACEKB), "ros", "--memory"], env=nobody, capture_output=True, text=True,
+                            timeout=READY_WITHIN)
+    assert absent.returncode == 1 and absent.stderr.count("\n") == 1 and "no ROS master" in absent.stderr
+    tokenless = subprocess.run([str(TRACEKB), "ros", "--url", "http://127.0.0.1:1"], env=ros_env,
+                               capture_output=True, text=True, timeout=READY_WITHIN)
+    assert tokenless.returncode == 2 and "--token" in tokenless.stderr

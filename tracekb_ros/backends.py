@@ -1,0 +1,118 @@
+"""What the ROS node asks and tells through: an embedded store or a running service.
+
+Both give answers in the HTTP API's JSON encoding and raise `BackendError(type, message)`,
+so that the ROS layer above does not care which one it has.  This module imports no ROS,
+so that a ROS 2 node can share it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any, Protocol
+
+
+class BackendError(Exception):
+    """A refused ask or change: `type` is the error kind (`syntax_error`, `permission_error`, ...)."""
+
+    def __init__(self, type: str, message: str) -> None:
+        super().__init__(f"{type}: {message}")
+        self.type = type
+        self.message = message
+
+
+class Backend(Protocol):
+    def ask(self, query: str, limit: int, explain: bool) -> dict[str, Any]: ...
+    def tell(self, query: str, reason: str | None) -> dict[str, Any]: ...
+    def untell(self, query: str, reason: str | None) -> dict[str, Any]: ...
+    def close(self) -> None: ...
+
+
+class LocalBackend:
+    """An embedded `KnowledgeBase` over a data directory, acting as `actor` with `role`."""
+
+    def __init__(self, data: str | None, ontologies: Iterable[str], rules: Iterable[str], *,
+                 actor: str, role: str, read_only: bool, time_limit: float) -> None:
+        from kb.errors import QueryError
+        from kb.knowledge_base import KnowledgeBase
+
+        self._error = QueryError
+        try:
+            self.kb = KnowledgeBase(data_dir=data, ontologies=ontologies, rules=rules,
+                                    read_only=read_only, time_limit=time_limit)
+        except QueryError as exc:
+            raise BackendError(exc.type, exc.message) from None
+        self.actor, self.role = actor, role
+
+    def ask(self, query: str, limit: int, explain: bool) -> dict[str, Any]:
+        try:
+            return self.kb.ask(query, limit=limit, explain=explain)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
+
+    def tell(self, query: str, reason: str | None) -> dict[str, Any]:
+        return self._change(self.kb.tell, query, reason)
+
+    def untell(self, query: str, reason: str | None) -> dict[str, Any]:
+        return self._change(self.kb.untell, query, reason)
+
+    def _change(self, change: Any, query: str, reason: str | None) -> dict[str, Any]:
+        try:
+            return change(query, reason=reason, actor=self.actor, role=self.role)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
+
+    def close(self) -> None:
+        self.kb.close()
+
+
+class RemoteBackend:
+    """A running `tracekb serve`, through `KBClient` under one token (whose role decides)."""
+
+    def __init__(self, url: str, token: str, time_limit: float) -> None:
+        from client import KBClient, KBError
+
+        self._error = KBError
+        # The service enforces its own time limit; the client waits a little longer for it.
+        self.client = KBClient(url, token, timeout=time_limit + 10.0)
+
+    def ask(self, query: str, limit: int, explain: bool) -> dict[str, Any]:
+        try:
+            result = self.client.ask(query, limit=limit, explain=explain)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
+        answer: dict[str, Any] = {"truth": result.truth,
+                                  "solutions": [{k: _to_json(v) for k, v in s.items()} for s in result.solutions]}
+        if result.explanation is not None:
+            answer["explanation"] = result.explanation
+        return answer
+
+    def tell(self, query: str, reason: str | None) -> dict[str, Any]:
+        return self._change(self.client.tell, query, reason)
+
+    def untell(self, query: str, reason: str | None) -> dict[str, Any]:
+        return self._change(self.client.untell, query, reason)
+
+    def _change(self, change: Any, query: str, reason: str | None) -> dict[str, Any]:
+        try:
+            result = change(query, reason)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
+        return {"ok": result.ok, "tx": result.tx, "bindings": {k: _to_json(v) for k, v in result.bindings.items()}}
+
+    def close(self) -> None:
+        self.client.close()
+
+
+def _to_json(value: Any) -> Any:
+    """The inverse of `client.values.from_json`: the HTTP API's encoding again."""
+    from client.values import IRI, Term, TypedLiteral
+
+    if isinstance(value, IRI):
+        return {"@id": str(value)}
+    if isinstance(value, TypedLiteral):
+        return {"@value": value.value, "@type": value.datatype}
+    if isinstance(value, Term):
+        return {"term": value.text}
+    if isinstance(value, list):
+        return [_to_json(v) for v in value]
+    return value

@@ -1,0 +1,86 @@
+"""The ROS 1 node: rosprolog's services, and TraceKB's ask/tell/untell, over a backend.
+
+The only module here that imports rospy.  `<namespace>/query`, `/next_solution` and
+`/finish` have KnowRob's json_prolog_msgs types, so an unchanged rosprolog client works;
+`~ask` adds the truth value, `~tell` and `~untell` change the store with a reason: private
+names, `/tracekb/ask` etc. for the default node name, so that several nodes can share a master.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from typing import Any
+
+import rospy
+from json_prolog_msgs import srv as prolog_srv
+from tracekb_msgs import srv as tracekb_srv
+
+from .backends import Backend, BackendError
+from .queries import Queries, answer_json
+
+
+class Node:
+    """The services of one `tracekb ros` process."""
+
+    def __init__(self, backend: Backend, namespace: str, limit: int, read_only: bool = False) -> None:
+        self.backend = backend
+        self.read_only = read_only
+        self.queries = Queries(backend, limit)
+        self.limit = limit
+        ns = namespace.rstrip("/")
+        self.services = [
+            rospy.Service(f"{ns}/query", prolog_srv.PrologQuery, self._query),
+            rospy.Service(f"{ns}/next_solution", prolog_srv.PrologNextSolution, self._next_solution),
+            rospy.Service(f"{ns}/finish", prolog_srv.PrologFinish, self._finish),
+            rospy.Service("~ask", tracekb_srv.Ask, self._ask),
+            rospy.Service("~tell", tracekb_srv.Tell, lambda r: self._change(backend.tell, r)),
+            rospy.Service("~untell", tracekb_srv.Tell, lambda r: self._change(backend.untell, r)),
+        ]
+
+    def _query(self, request: prolog_srv.PrologQueryRequest) -> prolog_srv.PrologQueryResponse:
+        ok, message = self.queries.query(request.mode, request.id, request.query)
+        return prolog_srv.PrologQueryResponse(ok=ok, message=message)
+
+    def _next_solution(self, request: prolog_srv.PrologNextSolutionRequest) -> prolog_srv.PrologNextSolutionResponse:
+        status, solution = self.queries.next_solution(request.id)
+        return prolog_srv.PrologNextSolutionResponse(status=status, solution=solution)
+
+    def _finish(self, request: prolog_srv.PrologFinishRequest) -> prolog_srv.PrologFinishResponse:
+        self.queries.finish(request.id)
+        return prolog_srv.PrologFinishResponse()
+
+    def _ask(self, request: tracekb_srv.AskRequest) -> tracekb_srv.AskResponse:
+        try:
+            truth, solutions, explanation = answer_json(self.backend.ask(request.query, self.limit, request.explain))
+        except BackendError as exc:
+            return tracekb_srv.AskResponse(ok=False, message=f"{exc.type}: {exc.message}")
+        return tracekb_srv.AskResponse(ok=True, truth=truth, solutions=solutions, explanation=explanation)
+
+    def _change(self, change: Callable[[str, str | None], dict[str, Any]], request: tracekb_srv.TellRequest) -> tracekb_srv.TellResponse:
+        if self.read_only:  # refused here, whatever the token's role would allow
+            return tracekb_srv.TellResponse(ok=False, message="permission_error: this node is read-only (--read-only)")
+        try:
+            result = change(request.query, request.reason or None)
+        except BackendError as exc:
+            return tracekb_srv.TellResponse(ok=False, message=f"{exc.type}: {exc.message}")
+        return tracekb_srv.TellResponse(ok=True, tx=result["tx"],
+                                        bindings=json.dumps(result.get("bindings", {}), ensure_ascii=False))
+
+    def shutdown(self) -> None:
+        for service in self.services:
+            service.shutdown()
+
+
+def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, name: str = "tracekb") -> int:
+    """Registers with the ROS master of ROS_MASTER_URI and serves until shut down (SIGINT, SIGTERM)."""
+    # disable_signals=False: rospy's own handlers end rospy.spin() on SIGINT and SIGTERM.
+    rospy.init_node(name, anonymous=False, disable_rosout=True)
+    node = Node(backend, namespace, limit, read_only)
+    print(f"tracekb ros: serving {namespace.rstrip('/')}/query, /next_solution, /finish and "
+          f"{rospy.resolve_name('~ask')}, ~tell, ~untell", flush=True)
+    try:
+        rospy.spin()
+    finally:
+        node.shutdown()
+    return 0
