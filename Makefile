@@ -48,7 +48,7 @@ $(STAMP): pyproject.toml setup.py kb/_swipl.c | swipl cc
 # Debian's ROS 1 for `tracekb ros`: rospy, actionlib, genpy, the rosmaster (std_msgs and
 # actionlib_msgs come with them).  Built for the system Python; tracekb_ros/install.py links
 # just these modules into the venv and generates our message classes with genpy.
-HAS_ROS = command -v rosmaster && /usr/bin/python3 -c "import rospy, actionlib, genpy, std_msgs.msg, actionlib_msgs.msg"
+HAS_ROS = { command -v rosmaster && /usr/bin/python3 -c "import rospy, actionlib, genpy, std_msgs.msg, actionlib_msgs.msg"; }
 
 ros-debs:
 	@$(call apt-unless,$(HAS_ROS),python3-rospy python3-actionlib python3-rosmaster python3-genpy python3-std-msgs python3-actionlib-msgs)
