@@ -262,7 +262,12 @@ def _ros_command(args: argparse.Namespace) -> int:
     except ImportError as exc:
         print(f"tracekb: ros: ROS is not importable ({exc}); run make to install it", file=sys.stderr)
         return 1
-    if not rosgraph.is_master_online(master):
+    try:
+        online = rosgraph.is_master_online(master)
+    except ValueError:  # rosgraph's word for a URI it cannot parse
+        print(f"tracekb: ros: ROS_MASTER_URI is not an http://host:port URI: {master}", file=sys.stderr)
+        return 2
+    if not online:
         print(f"tracekb: ros: no ROS master answers at {master}", file=sys.stderr)
         return 1
     from tracekb_ros.backends import BackendError, LocalBackend, RemoteBackend

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.server import Server, free_port
+from server import Server, free_port
 
 rospy = pytest.importorskip("rospy", reason="ROS 1 is not installed (make installs Debian's python3-rospy)")
 prolog_srv = pytest.importorskip("json_prolog_msgs.srv", reason="json_prolog_msgs not generated (run make)")
@@ -172,12 +172,13 @@ def test_ground_query_has_one_empty_solution(node: Node) -> None:
 
 
 def test_bindings_in_rosprolog_encoding(node: Node) -> None:
-    query = 'X = f(tracebot:a, "s", [1, 2.5], 1-2, g(_)), S = "text", N = 7, L = [tracebot:a, "b"], _Hidden = 1'
+    query = ('X = f(tracebot:a, "s", [1, 2.5], 1-2, g(_)), S = "text", N = 7, L = [tracebot:a, "b"], '
+             '_Hidden = 1, U = V')
     assert node.query(mode=0, id="enc", query=query).ok
     [solution] = node.solutions("enc")
     assert solution == {
         "X": {"term": ["f", TB + "a", '"s"', [1, 2.5], {"term": ["-", 1, 2]}, {"term": ["g", "_"]}]},
-        "S": '"text"', "N": 7, "L": [TB + "a", '"b"'],
+        "S": '"text"', "N": 7, "L": [TB + "a", '"b"'], "U": "_", "V": "_",
     }
 
 
@@ -293,6 +294,9 @@ def test_command_line_errors(ros_env: dict[str, str]) -> None:
     absent = subprocess.run([str(TRACEKB), "ros", "--memory"], env=nobody, capture_output=True, text=True,
                             timeout=READY_WITHIN)
     assert absent.returncode == 1 and absent.stderr.count("\n") == 1 and "no ROS master" in absent.stderr
+    invalid = subprocess.run([str(TRACEKB), "ros", "--memory"], env={**env, "ROS_MASTER_URI": "localhost"},
+                             capture_output=True, text=True, timeout=READY_WITHIN)
+    assert invalid.returncode == 2 and invalid.stderr.count("\n") == 1 and "not an http" in invalid.stderr
     tokenless = subprocess.run([str(TRACEKB), "ros", "--url", "http://127.0.0.1:1"], env=ros_env,
                                capture_output=True, text=True, timeout=READY_WITHIN)
     assert tokenless.returncode == 2 and "--token" in tokenless.stderr

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 
 import pytest
 
 from kb import KnowledgeBase
-from tracekb_ros.encoding import TermSyntaxError, encode_solution, encode_value, read_term
+from tracekb_ros.encoding import TermSyntaxError, encode_solution, encode_value, query_variables, read_term
 
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
 
@@ -34,6 +36,8 @@ def test_values_of_the_http_encoding() -> None:
     assert encode_value({"@value": "5", "@type": "http://t"}) == {"term": ["^^", "5", "http://t"]}
     assert encode_value({"term": "_G123"}) == "_"
     assert encode_solution({"X": 1, "_Y": 2}) == '{"X": 1}'
+    assert json.loads(encode_solution({"X": 1}, ["X", "Free"])) == {"X": 1, "Free": "_"}
+    assert query_variables("triple(S, 'Not a Var', \"Nor This\"), _Skip = S, T = [S|_]") == ["S", "T"]
 
 
 def test_unreadable_text_is_an_error() -> None:
@@ -41,3 +45,12 @@ def test_unreadable_text_is_an_error() -> None:
         read_term("f(a")
     with pytest.raises(TermSyntaxError):
         read_term("a b")
+
+
+def test_other_commands_never_import_ros() -> None:
+    """The ROS wing is imported by `tracekb ros` alone, so the rest needs no rospy."""
+    code = ("import sys, kb.cli; kb.cli.main(['ask', '--memory', 'true']); "
+            "print(sorted(m for m in ('rospy', 'tracekb_ros.node', 'genpy') if m in sys.modules))")
+    ran = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert ran.returncode == 0, ran.stderr
+    assert ran.stdout.strip().splitlines()[-1] == "[]"

@@ -17,7 +17,7 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["encode_solution", "encode_value", "read_term", "TermSyntaxError"]
+__all__ = ["encode_solution", "encode_value", "query_variables", "read_term", "TermSyntaxError"]
 
 
 class TermSyntaxError(ValueError):
@@ -270,7 +270,22 @@ def encode_value(value: Any) -> Any:
     raise TypeError(f"not a value of the HTTP API: {value!r}")
 
 
-def encode_solution(solution: dict[str, Any]) -> str:
-    """A solution as rosprolog's JSON object, leaving out variables named `_...`."""
-    return json.dumps({name: encode_value(v) for name, v in solution.items() if not name.startswith("_")},
-                      ensure_ascii=False)
+def query_variables(query: str) -> list[str]:
+    """The named variables of a query text (not `_...`), in order; [] for text this reader cannot take."""
+    try:
+        tokens = _Reader(query).tokens
+    except TermSyntaxError:
+        return []
+    return list(dict.fromkeys(t for kind, t, _ in tokens if kind == "var" and not t.startswith("_")))
+
+
+def encode_solution(solution: dict[str, Any], variables: list[str] = ()) -> str:
+    """A solution as rosprolog's JSON object, leaving out variables named `_...`.
+
+    The engine leaves out variables a solution does not bind; rosprolog gives them as `"_"`,
+    so each of `variables` missing from the solution is added so.
+    """
+    encoded = {name: encode_value(v) for name, v in solution.items() if not name.startswith("_")}
+    for name in variables:
+        encoded.setdefault(name, "_")
+    return json.dumps(encoded, ensure_ascii=False)

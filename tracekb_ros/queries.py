@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from .backends import Backend, BackendError
-from .encoding import TermSyntaxError, encode_solution
+from .encoding import TermSyntaxError, encode_solution, query_variables
 
 ALL_AT_ONCE, INCREMENTAL = 0, 1
 # PrologNextSolution's status constants.
@@ -90,7 +90,8 @@ class Queries:
     def _evaluate(self, query: _Query) -> None:
         try:
             answer = self.backend.ask(query.text, self.limit, False)
-            query.solutions = [encode_solution(s) for s in answer["solutions"]]
+            variables = query_variables(query.text)
+            query.solutions = [encode_solution(s, variables) for s in answer["solutions"]]
         except BackendError as exc:
             query.error = f"{exc.type}: {exc.message}"
         except TermSyntaxError as exc:  # a value whose text this reader cannot take apart
