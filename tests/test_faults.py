@@ -31,29 +31,29 @@ HANG = 60.0
 # -- helpers ------------------------------------------------------------------
 
 
-@pytest.fixture
-def fast_kb() -> Iterator[KnowledgeBase]:
-    """An in-memory base with a short time limit, holding one canary fact."""
-    base = KnowledgeBase(time_limit=0.5)
+def canary_base(time_limit: float) -> Iterator[KnowledgeBase]:
+    """An in-memory base with `time_limit`, holding one canary fact."""
+    base = KnowledgeBase(time_limit=time_limit)
     try:
         base.tell(CANARY)
         yield base
     finally:
         base.close()
+
+
+@pytest.fixture
+def fast_kb() -> Iterator[KnowledgeBase]:
+    """The canary base with a short time limit."""
+    yield from canary_base(0.5)
 
 
 @pytest.fixture
 def roomy_kb() -> Iterator[KnowledgeBase]:
-    """An in-memory base holding the canary, with a time limit no test here comes near.
+    """The canary base with a time limit no test here comes near.
 
     For tests of other limits than time: under a short time limit, their heavy asks would
     hit it first on a loaded machine."""
-    base = KnowledgeBase(time_limit=60.0)
-    try:
-        base.tell(CANARY)
-        yield base
-    finally:
-        base.close()
+    yield from canary_base(60.0)
 
 
 @pytest.fixture
