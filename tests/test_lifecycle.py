@@ -35,6 +35,7 @@ import neem_data
 from kb import audit
 from kb.checkpoints import note_files
 from server import TRACEKB, Server, free_port
+from terminal import press_ctrl_d_until_it_leaves
 
 ADMIN = "lifecycle-admin-secret"
 AUTH = {"Authorization": f"Bearer {ADMIN}"}
@@ -147,10 +148,7 @@ def test_read_only_commands_leave_the_directory_as_they_found_it(recorded: tuple
         child.sendline("is_episode(E).")  # the one episode: no key to press for more
         child.expect(r"E = [^\r\n]+\.\r\n")
         child.expect(r"\?- ")
-        child.send("\x04")
-        child.expect(pexpect.EOF)
-        child.close()
-        assert child.exitstatus == 0
+        press_ctrl_d_until_it_leaves(child)
         assert fingerprint(data) == before
 
 

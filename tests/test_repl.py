@@ -13,6 +13,7 @@ import httpx
 import pexpect
 import pytest
 from server import Server, start
+from terminal import press_ctrl_d_until_it_leaves
 
 from kb import KnowledgeBase
 
@@ -40,15 +41,9 @@ def spawn(*args: str, home: Path) -> pexpect.spawn:
 
 
 def finish(child: pexpect.spawn) -> None:
-    # Ctrl-D only once the top level waits at its prompt: sent while a query still runs, the
-    # terminal takes it for the end of a line rather than a key (the help text's end and the
-    # prompt after it say that everything typed before was read).
     child.sendline(":help")
     child.expect(r"leave \(or Ctrl-D\)\s+\?- ")
-    child.send("\x04")
-    child.expect(pexpect.EOF)
-    child.close()
-    assert child.exitstatus == 0
+    press_ctrl_d_until_it_leaves(child)
 
 
 def test_solutions_one_by_one_truth_values_and_commands(store: tuple[Path, float], tmp_path: Path) -> None:
