@@ -24,15 +24,16 @@ from pydantic import BaseModel, ValidationError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from kb import Ask, KnowledgeBase, QueryError
+from kb.journal import rfc3339
 
 from . import neems
 from .asker import Asker
-from .auth import NameTaken, Principal, TokenStore
+from .auth import FromEnvironment, NameTaken, NoSuchToken, NotChangeable, Principal, Refused, TokenStore
 from .auth_failures import AuthFailures
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
-from .models import (AskReply, AskRequest, ErrorReply, Health, TellReply, TellRequest, TokenReply, TokenRequest,
-                     error_responses, request_body)
+from .models import (AskReply, AskRequest, ErrorReply, Health, RevokeRequest, RotateRequest, TellReply, TellRequest,
+                     TokenList, TokenReply, TokenRequest, TokenRevoked, error_responses, request_body)
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")
@@ -67,9 +68,11 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 
 
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4,
-               auth_failure_window: float = 60.0, auth_failure_sources: int = 16) -> FastAPI:
+               auth_failure_window: float = 60.0, auth_failure_sources: int = 16,
+               usage_interval: float = 60.0) -> FastAPI:
     """The service for `kb`, authenticating against `tokens`.  Failed authentications are
-    journaled per `auth_failure_window` seconds and source address (`service.auth_failures`)."""
+    journaled per `auth_failure_window` seconds and source address (`service.auth_failures`);
+    when tokens were last used is written every `usage_interval` seconds and at shutdown."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
     # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
@@ -99,9 +102,13 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def principal(request: Request) -> Principal:
         header = request.headers.get("authorization", "")
         scheme, _, token = header.partition(" ")
-        found = tokens.authenticate(token.strip()) if scheme.lower() == "bearer" and token.strip() else None
+        source = request.client.host if request.client else "unknown"
+        try:
+            found = tokens.authenticate(token.strip()) if scheme.lower() == "bearer" and token.strip() else None
+        except Refused as exc:  # the same bounded path as unknown tokens, naming the token for detection
+            await failures.failed(source, f"{request.method} {request.url.path}", f"{exc.type} {exc.name!r}")
+            raise APIError(401, exc.type, exc.message) from None
         if found is None:
-            source = request.client.host if request.client else "unknown"
             await failures.failed(source, f"{request.method} {request.url.path}")
             raise APIError(401, "authentication_error", "missing or unknown bearer token")
         return found
@@ -201,15 +208,63 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         body = await body_of(request, AskRequest)
         return JSONResponse(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
 
+    # Tokens (issue 18: listing, expiry, revocation, rotation).  Each change is journaled with
+    # who (the admin's token name) and why (the request's reason), after the token file is
+    # written: a change that could not be stored is neither in effect nor journaled.
+
+    token_errors = error_responses({403: "The TRACEKB_ADMIN_TOKEN admin cannot be changed over HTTP.",
+                                    404: "No token has this name.",
+                                    409: "The token is revoked already."})
+
+    def token_change_error(exc: Exception) -> APIError:
+        if isinstance(exc, NoSuchToken):
+            return APIError(404, "existence_error", str(exc))
+        if isinstance(exc, FromEnvironment):
+            return APIError(403, "permission_error", str(exc))
+        return APIError(409, "conflict_error", str(exc))
+
+    def expiry_note(expires: float | None) -> str:
+        return "" if expires is None else f", expires {rfc3339(expires)}"
+
+    @app.get("/tokens", response_model=TokenList)
+    async def list_tokens(who: Principal = Depends(allowed("admin"))) -> dict[str, Any]:
+        return {"tokens": tokens.listing()}
+
     @app.post("/tokens", response_model=TokenReply,
               responses={**ERRORS, **error_responses({409: "A token with this name exists already."})})
-    async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, str]:
+    async def create_token(body: TokenRequest, who: Principal = Depends(allowed("admin"))) -> dict[str, Any]:
         try:
-            token = tokens.create(body.name, body.role)
+            token, expires = tokens.create(body.name, body.role, body.expires_in)
         except NameTaken as exc:
             raise APIError(409, "conflict_error", str(exc)) from None
-        await run(kb.record, "token_created", who.name, f"token for {body.name!r} with role {body.role}", role=who.role)
-        return {"token": token, "name": body.name, "role": body.role}
+        await run(kb.record, "token_created", who.name,
+                  f"token for {body.name!r} with role {body.role}{expiry_note(expires)}", reason=body.reason,
+                  role=who.role)
+        return {"token": token, "name": body.name, "role": body.role, "expires": expires and rfc3339(expires)}
+
+    @app.delete("/tokens/{name:path}", response_model=TokenRevoked, responses={**ERRORS, **token_errors},
+                openapi_extra=request_body(RevokeRequest))
+    async def revoke_token(name: str, request: Request, who: Principal = Depends(allowed("admin"))) -> dict[str, Any]:
+        body = await body_of(request, RevokeRequest)
+        try:
+            when = tokens.revoke(name)
+        except (NoSuchToken, NotChangeable) as exc:
+            raise token_change_error(exc) from None
+        await run(kb.record, "token_revoked", who.name, f"token {name!r}", reason=body.reason, role=who.role)
+        return {"name": name, "revoked": rfc3339(when)}
+
+    @app.post("/tokens/{name:path}/rotate", response_model=TokenReply, responses={**ERRORS, **token_errors},
+              openapi_extra=request_body(RotateRequest))
+    async def rotate_token(name: str, request: Request, who: Principal = Depends(allowed("admin"))) -> dict[str, Any]:
+        raw = await request.body()
+        body = await body_of(request, RotateRequest) if raw.strip() else RotateRequest()
+        try:
+            token, role, expires = tokens.rotate(name, body.expires_in)
+        except (NoSuchToken, NotChangeable) as exc:
+            raise token_change_error(exc) from None
+        await run(kb.record, "token_rotated", who.name, f"token {name!r}{expiry_note(expires)}", reason=body.reason,
+                  role=who.role)
+        return {"token": token, "name": name, "role": role, "expires": expires and rfc3339(expires)}
 
     @app.get("/metrics", response_class=Response, responses={200: {"content": {CONTENT_TYPE: {}}}})
     async def prometheus(who: Principal = Depends(allowed(*READERS))) -> Response:
@@ -233,17 +288,32 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             except Exception:
                 pass  # logged by AuthFailures; the next window tries again
 
+    async def write_usage() -> None:
+        """Writes when tokens were last used, every `usage_interval` seconds: not per request,
+        which would be an fsync per request."""
+        while True:
+            await asyncio.sleep(usage_interval)
+            try:
+                await run(tokens.flush_usage)
+            except OSError as exc:
+                log.error("cannot write when tokens were last used: %s", exc)  # the next flush tries again
+
     flusher: list[asyncio.Task[None]] = []
 
     @app.on_event("startup")
     async def start_flusher() -> None:
         flusher.append(asyncio.create_task(close_windows()))
+        flusher.append(asyncio.create_task(write_usage()))
 
     @app.on_event("shutdown")
     async def stop_engine() -> None:
         for task in flusher:
             task.cancel()
         await failures.close()  # before the engine stops: no count is lost at a clean shutdown
+        try:
+            tokens.flush_usage()
+        except OSError as exc:
+            log.error("cannot write when tokens were last used: %s", exc)
         asker.close()
         engine.shutdown(wait=True)
 

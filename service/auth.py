@@ -1,4 +1,4 @@
-"""Bearer tokens and roles.
+"""Bearer tokens and roles, and their lifecycle (issue 18).
 
 Tokens are random (`tkb_` and `secrets.token_urlsafe(32)`; the prefix keeps a
 token from starting with `-`, which a command line would take for an option,
@@ -9,7 +9,17 @@ time taken does not depend on which token matched.
 
 A token's name is what the journal records as the actor of everything done with
 it, so names are unique: a second token with a taken name is refused
-(`NameTaken`), and the name of the TRACEKB_ADMIN_TOKEN admin is reserved.
+(`NameTaken`), and the name of the TRACEKB_ADMIN_TOKEN admin is reserved.  A
+revoked token keeps its name for the same reason: its record stays, marked revoked,
+and the name is never given again.
+
+Lifecycle: a token may expire (`expires`, Unix seconds, set at creation or rotation),
+be revoked, or be rotated (a new secret for the same name and role; the old secret
+is refused at once, no grace period).  Presenting a revoked, expired or rotated-away
+secret raises `Refused` with the reason, instead of the None of an unknown token.
+When each token was last used is kept in memory and written by `flush_usage`, which
+the service calls every minute and at shutdown, never per request: an fsync per
+request would cost more than the request.
 """
 
 from __future__ import annotations
@@ -20,10 +30,14 @@ import json
 import logging
 import secrets
 import threading
-from dataclasses import asdict, dataclass
+import time
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from kb.files import write_durably
+from kb.journal import rfc3339
 
 log = logging.getLogger("tracekb.service")
 
@@ -41,6 +55,33 @@ class NameTaken(ValueError):
         self.name = name
 
 
+class NoSuchToken(LookupError):
+    """No token has this name."""
+
+    def __init__(self, name: str) -> None:
+        super().__init__(f"no token is named {name!r}")
+        self.name = name
+
+
+class NotChangeable(ValueError):
+    """The token cannot be changed: it is revoked."""
+
+
+class FromEnvironment(NotChangeable):
+    """The token is the TRACEKB_ADMIN_TOKEN admin, which only the service's environment withdraws."""
+
+
+class Refused(Exception):
+    """A known secret that no longer authenticates; `type` is `token_revoked`, `token_expired`
+    or `token_rotated`, `name` the token's name."""
+
+    def __init__(self, type: str, name: str, message: str) -> None:
+        super().__init__(message)
+        self.type = type
+        self.name = name
+        self.message = message
+
+
 @dataclass(frozen=True)
 class Principal:
     """Who made a request."""
@@ -54,6 +95,15 @@ class _TokenRecord:
     name: str
     role: str
     sha256: str
+    created: float | None = None  # None: stored before issue 18
+    expires: float | None = None
+    revoked: float | None = None
+    retired: tuple[str, ...] = ()  # digests of the secrets rotation replaced
+    last_used: float | None = None  # as last flushed; newer uses are in TokenStore._used
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> _TokenRecord:
+        return cls(**{**data, "retired": tuple(data.get("retired", ()))})
 
 
 def digest(token: str) -> str:
@@ -65,15 +115,25 @@ def write_private(path: Path, text: str) -> None:
     write_durably(path, text.encode("utf-8"), mode=0o600)
 
 
-class TokenStore:
-    """The known tokens; persistent when given a path."""
+def _time(seconds: float | None) -> str | None:
+    return None if seconds is None else rfc3339(seconds)
 
-    def __init__(self, path: Path | None = None) -> None:
+
+def new_secret() -> str:
+    return TOKEN_PREFIX + secrets.token_urlsafe(32)
+
+
+class TokenStore:
+    """The known tokens; persistent when given a path.  `clock` (Unix seconds) decides expiry."""
+
+    def __init__(self, path: Path | None = None, clock: Callable[[], float] = time.time) -> None:
         self._path = path
+        self._clock = clock
         self._lock = threading.Lock()
         self._records: list[_TokenRecord] = []
+        self._used: dict[str, float] = {}  # name -> last use not yet written
         if path is not None and path.is_file():
-            self._records = [_TokenRecord(**r) for r in json.loads(path.read_text())]
+            self._records = [_TokenRecord.from_json(r) for r in json.loads(path.read_text())]
         names = [r.name for r in self._records]
         for name in sorted({n for n in names if names.count(n) > 1}):
             # Stored before names had to be unique; what those tokens did cannot be told apart.
@@ -88,18 +148,57 @@ class TokenStore:
 
     def add_secret(self, name: str, role: str, token: str, persist: bool = True) -> None:
         """Accepts an existing secret (e.g. TRACEKB_ADMIN_TOKEN) as a token; `NameTaken` if the name is."""
-        self._add(_TokenRecord(name, role, digest(token)), persist)
+        with self._lock:
+            self._add(_TokenRecord(name, role, digest(token), created=self._clock()), persist)
 
-    def create(self, name: str, role: str) -> str:
-        """A new random token for name with role; only its digest is kept.  `NameTaken` when a token
-        has that name, or it is the reserved name of the TRACEKB_ADMIN_TOKEN admin."""
+    def create(self, name: str, role: str, expires_in: float | None = None) -> tuple[str, float | None]:
+        """A new random token for name with role, and when it expires (None: never); only its
+        digest is kept.  `NameTaken` when a token has (or had) that name, or it is the reserved
+        name of the TRACEKB_ADMIN_TOKEN admin."""
         if role not in ROLES:
             raise ValueError(f"unknown role {role!r}")
         if name == ENV_ADMIN_NAME:
             raise NameTaken(name)
-        token = TOKEN_PREFIX + secrets.token_urlsafe(32)
-        self._add(_TokenRecord(name, role, digest(token)), persist=True)
-        return token
+        token = new_secret()
+        now = self._clock()
+        expires = None if expires_in is None else now + expires_in
+        with self._lock:
+            self._add(_TokenRecord(name, role, digest(token), created=now, expires=expires), persist=True)
+        return token, expires
+
+    def revoke(self, name: str) -> float:
+        """Revokes the token named `name`: refused from the next request on; returns when.
+        `NoSuchToken`, `NotChangeable` when it is revoked already or is the TRACEKB_ADMIN_TOKEN admin."""
+        with self._lock:
+            record = self._changeable(name)
+            now = self._clock()
+            self._replace(record, replace(record, revoked=now))
+        return now
+
+    def rotate(self, name: str, expires_in: float | None = None) -> tuple[str, str, float | None]:
+        """A new secret for the token named `name`, its role (unchanged) and when it expires
+        (`expires_in` from now, else as before).  The old secret is refused at once.
+        Errors as `revoke`."""
+        token = new_secret()
+        with self._lock:
+            record = self._changeable(name)
+            expires = record.expires if expires_in is None else self._clock() + expires_in
+            self._replace(record, replace(record, sha256=digest(token), expires=expires,
+                                          retired=(*record.retired, record.sha256)))
+        return token, record.role, expires
+
+    def listing(self) -> list[dict[str, Any]]:
+        """Every token, revoked ones too, without its secret: name, role, state (`active`,
+        `expired` or `revoked`), created, expires, last_used, revoked (RFC 3339 or None) and
+        whether it comes from TRACEKB_ADMIN_TOKEN."""
+        now = self._clock()
+        out = []
+        for r in self._records:
+            state = "revoked" if r.revoked is not None else "expired" if self._expired(r, now) else "active"
+            out.append({"name": r.name, "role": r.role, "state": state, "created": _time(r.created),
+                        "expires": _time(r.expires), "last_used": _time(self._used.get(r.name, r.last_used)),
+                        "revoked": _time(r.revoked), "environment": r.name == ENV_ADMIN_NAME})
+        return out
 
     def free_name(self, base: str) -> str:
         """`base`, or `base-2`, `base-3`, ... whichever no token has yet."""
@@ -110,19 +209,77 @@ class TokenStore:
         return name
 
     def authenticate(self, token: str) -> Principal | None:
+        """The principal of a valid token, None for an unknown one; `Refused` for a revoked,
+        expired or rotated-away one.  Notes the use (see `flush_usage`)."""
         presented = digest(token)
         found: _TokenRecord | None = None
-        for record in self._records:
+        retired: _TokenRecord | None = None
+        for record in self._records:  # every digest compared: the time says nothing about which matched
             if hmac.compare_digest(presented, record.sha256):
                 found = record
-        return Principal(found.name, found.role) if found else None
+            for old in record.retired:
+                if hmac.compare_digest(presented, old):
+                    retired = record
+        now = self._clock()
+        if found is None:
+            if retired is not None:
+                raise Refused("token_rotated", retired.name,
+                              f"token {retired.name!r} was rotated; this secret is no longer valid")
+            return None
+        if found.revoked is not None:
+            raise Refused("token_revoked", found.name,
+                          f"token {found.name!r} was revoked at {rfc3339(found.revoked)}")
+        if self._expired(found, now):
+            raise Refused("token_expired", found.name,
+                          f"token {found.name!r} expired at {rfc3339(found.expires or 0)}")
+        self._used[found.name] = now
+        return Principal(found.name, found.role)
+
+    def flush_usage(self) -> None:
+        """Writes the last uses noted since the last flush (an fsync; call it off the event loop)."""
+        with self._lock:
+            if not self._used:
+                return
+            used, self._used = self._used, {}
+            records = [replace(r, last_used=used.get(r.name, r.last_used)) for r in self._records]
+            try:
+                self._write(records)
+            except OSError:
+                self._used = {**used, **self._used}  # tried again at the next flush
+                raise
+            self._records = records
+
+    @staticmethod
+    def _expired(record: _TokenRecord, now: float) -> bool:
+        return record.expires is not None and now >= record.expires
+
+    def _changeable(self, name: str) -> _TokenRecord:
+        if name == ENV_ADMIN_NAME:
+            raise FromEnvironment(f"{name!r} is the secret in the service's environment; unset "
+                                "TRACEKB_ADMIN_TOKEN and restart the service to withdraw it")
+        record = next((r for r in self._records if r.name == name), None)
+        if record is None:
+            raise NoSuchToken(name)
+        if record.revoked is not None:
+            raise NotChangeable(f"token {name!r} was revoked at {rfc3339(record.revoked)}")
+        return record
+
+    def _replace(self, old: _TokenRecord, new: _TokenRecord) -> None:
+        records = [new if r is old else r for r in self._records]
+        self._write(records)  # first: a failed write changes nothing
+        self._records = records
 
     def _add(self, record: _TokenRecord, persist: bool) -> None:
-        with self._lock:
-            if record.name in self:
-                raise NameTaken(record.name)
-            records = [*self._records, record]
-            if persist and self._path is not None:  # written first: a failed write adds nothing
-                persistent = [r for r in records if r.name != ENV_ADMIN_NAME]
-                write_private(self._path, json.dumps([asdict(r) for r in persistent], indent=2))
-            self._records = records
+        if record.name in self:
+            raise NameTaken(record.name)
+        records = [*self._records, record]
+        if persist:
+            self._write(records)
+        self._records = records
+
+    def _write(self, records: list[_TokenRecord]) -> None:
+        if self._path is None:
+            return
+        persistent = [{**asdict(r), "last_used": self._used.get(r.name, r.last_used)}
+                      for r in records if r.name != ENV_ADMIN_NAME]
+        write_private(self._path, json.dumps(persistent, indent=2))

@@ -6,7 +6,8 @@ windows of `window` seconds (60 by default), each opened by the first failure af
 one closed, and in each window:
 
 - the first failure from a source address is journaled at once, before its 401 is sent:
-  `auth_failure`, detail `POST /ask from 10.0.0.7`;
+  `auth_failure`, detail `POST /ask from 10.0.0.7`, or, when a known token was refused
+  (issue 18), `POST /ask from 10.0.0.7: token_revoked 'robot-1'`;
 - further failures from that address are only counted, and so are all failures from addresses
   beyond the first `max_sources` (16) of the window;
 - after the window, one `auth_failure_summary` entry gives its counts, when they say more than
@@ -74,8 +75,9 @@ class AuthFailures:
         # FIFO, so that entries reach the journal in the order the failures came.
         self._writing = asyncio.Lock()
 
-    async def failed(self, source: str, what: str) -> None:
-        """Takes note of one failure from `source` (an address) doing `what` (method and path)."""
+    async def failed(self, source: str, what: str, refused: str | None = None) -> None:
+        """Takes note of one failure from `source` (an address) doing `what` (method and path);
+        `refused` says which known token was refused and why (`token_expired 'robot-1'`)."""
         self._on_failure()
         now = self._clock()
         writes = self._close_due(now)
@@ -86,7 +88,8 @@ class AuthFailures:
             window.sources[source] += 1
         elif len(window.sources) < self.max_sources:
             window.sources[source] = 1
-            writes.append(("auth_failure", f"{what[:200]} from {source}"))
+            detail = f"{what[:200]} from {source}"
+            writes.append(("auth_failure", f"{detail}: {refused}" if refused else detail))
         else:
             window.other_sources += 1
         await self._write(writes)

@@ -28,9 +28,25 @@ class AskRequest(_Body):
     explain: bool = Field(default=False, description="Add the facts and missing atoms behind the truth value.")
 
 
+MAX_EXPIRES_IN = 10 * 366 * 86400  # ten years; "never" is leaving expires_in out
+
+
 class TokenRequest(_Body):
     name: str = Field(min_length=1, max_length=200)
     role: Role
+    expires_in: int | None = Field(default=None, ge=1, le=MAX_EXPIRES_IN, strict=True,
+                                   description="Seconds from now until the token expires; none: it does not.")
+    reason: str | None = Field(default=None, max_length=10_000, description="Why the token is made; journaled.")
+
+
+class RevokeRequest(_Body):
+    reason: str = Field(min_length=1, max_length=10_000, description="Why the token is revoked; journaled.")
+
+
+class RotateRequest(_Body):
+    expires_in: int | None = Field(default=None, ge=1, le=MAX_EXPIRES_IN, strict=True,
+                                   description="Seconds from now until the new secret expires; none: as before.")
+    reason: str | None = Field(default=None, max_length=10_000, description="Why the secret is replaced; journaled.")
 
 
 class TellReply(BaseModel):
@@ -49,6 +65,28 @@ class TokenReply(BaseModel):
     token: str
     name: str
     role: Role
+    expires: str | None = Field(default=None, description="RFC 3339 UTC; null: never.")
+
+
+class TokenInfo(BaseModel):
+    name: str
+    role: Role
+    state: Literal["active", "expired", "revoked"]
+    created: str | None = Field(description="RFC 3339 UTC; null for a token made before issue 18.")
+    expires: str | None = Field(description="RFC 3339 UTC; null: never.")
+    last_used: str | None = Field(description="RFC 3339 UTC, to within a minute (kept in memory, written "
+                                              "every minute and at shutdown); null: never used.")
+    revoked: str | None = Field(description="RFC 3339 UTC; null: not revoked.")
+    environment: bool = Field(description="The TRACEKB_ADMIN_TOKEN admin, which HTTP cannot revoke or rotate.")
+
+
+class TokenList(BaseModel):
+    tokens: list[TokenInfo]
+
+
+class TokenRevoked(BaseModel):
+    name: str
+    revoked: str = Field(description="RFC 3339 UTC.")
 
 
 class Health(BaseModel):

@@ -49,7 +49,7 @@ def admin_tokens(data_dir: Path | None) -> tuple[TokenStore, str, str | None]:
     if len(store) > 0 and token_file.is_file():
         return store, f"admin token: in {token_file}", None
     name = store.free_name("admin")
-    write_private(token_file, store.create(name, "admin") + "\n")
+    write_private(token_file, store.create(name, "admin")[0] + "\n")
     return store, f"admin token {name!r}: in {token_file}", name
 
 
