@@ -5,6 +5,7 @@ from __future__ import annotations
 import datetime as dt
 import hashlib
 import json
+import urllib.parse
 from typing import Any
 
 import httpx
@@ -21,6 +22,16 @@ def headers(token: str | None) -> dict[str, str]:
     if token is not None:
         out["Authorization"] = f"Bearer {token}"
     return out
+
+
+def quote(segment: str) -> str:
+    """`segment` as one path segment (a token name may hold `/`, spaces, ...)."""
+    return urllib.parse.quote(segment, safe="")
+
+
+def token_body(**fields: Any) -> dict[str, Any]:
+    """A token request's body: the fields that are not None."""
+    return {k: v for k, v in fields.items() if v is not None}
 
 
 def tell_body(query: str, reason: str | None) -> dict[str, Any]:

@@ -12,7 +12,7 @@ import httpx
 from . import _http
 from .blobs import Blob, spool_for
 from .errors import KBError
-from .results import AskResult, TellResult, TokenResult
+from .results import AskResult, TellResult, TokenInfo, TokenResult
 from .retry import OfflineBackoff, RetryPolicy
 from .sync_client import OutboxArg, log, make_outbox
 from .tracing import AsyncEpisode
@@ -84,9 +84,29 @@ class AsyncKBClient:
         """`GET /health`."""
         return await self._request("GET", "/health", idempotent=True)
 
-    async def create_token(self, name: str, role: str) -> TokenResult:
-        """A new token for `role`; needs an admin token."""
-        body = await self._request("POST", "/tokens", {"name": name, "role": role}, idempotent=False)
+    async def create_token(self, name: str, role: str, *, expires_in: int | None = None,
+                     reason: str | None = None) -> TokenResult:
+        """A new token for `role` (`controller`, `auditor` or `admin`), expiring `expires_in` seconds
+        from now (None: never); `reason` is journaled.  Needs an admin token."""
+        body = await self._request("POST", "/tokens", _http.token_body(name=name, role=role, expires_in=expires_in,
+                                                                   reason=reason), idempotent=False)
+        return TokenResult.from_json(body)
+
+    async def list_tokens(self) -> list[TokenInfo]:
+        """Every token (revoked ones too), never a secret; needs an admin token."""
+        body = await self._request("GET", "/tokens", idempotent=True)
+        return [TokenInfo.from_json(t) for t in body["tokens"]]
+
+    async def revoke_token(self, name: str, reason: str) -> str:
+        """Revokes the token `name` (refused from the next request on) for `reason`; returns when (RFC 3339)."""
+        body = await self._request("DELETE", f"/tokens/{_http.quote(name)}", {"reason": reason}, idempotent=False)
+        return str(body["revoked"])
+
+    async def rotate_token(self, name: str, *, expires_in: int | None = None, reason: str | None = None) -> TokenResult:
+        """A new secret for the token `name`, same name and role; the old one is refused at once.
+        `expires_in` seconds from now, else the expiry stays as it was."""
+        body = await self._request("POST", f"/tokens/{_http.quote(name)}/rotate",
+                                 _http.token_body(expires_in=expires_in, reason=reason), idempotent=False)
         return TokenResult.from_json(body)
 
     async def _request_raw(self, method: str, path: str, *, params: dict[str, Any] | None = None,

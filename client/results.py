@@ -60,12 +60,34 @@ class AskResult:
 
 @dataclass(frozen=True)
 class TokenResult:
-    """Reply of `/tokens`."""
+    """Reply of `POST /tokens` and `POST /tokens/{name}/rotate`: the secret, shown only here.
+    `expires` is RFC 3339 UTC, None for never."""
 
     token: str
     name: str
     role: str
+    expires: str | None = None
 
     @classmethod
     def from_json(cls, body: dict[str, Any]) -> TokenResult:
-        return cls(str(body["token"]), str(body["name"]), str(body["role"]))
+        return cls(str(body["token"]), str(body["name"]), str(body["role"]), body.get("expires"))
+
+
+@dataclass(frozen=True)
+class TokenInfo:
+    """One token of `GET /tokens` (never its secret); times are RFC 3339 UTC or None.
+    `state` is `active`, `expired` or `revoked`; `environment` marks the TRACEKB_ADMIN_TOKEN admin."""
+
+    name: str
+    role: str
+    state: str
+    created: str | None
+    expires: str | None
+    last_used: str | None
+    revoked: str | None
+    environment: bool
+
+    @classmethod
+    def from_json(cls, body: dict[str, Any]) -> TokenInfo:
+        return cls(str(body["name"]), str(body["role"]), str(body["state"]), body.get("created"),
+                   body.get("expires"), body.get("last_used"), body.get("revoked"), bool(body.get("environment")))

@@ -15,7 +15,7 @@ from . import _http
 from .blobs import Blob, spool_for
 from .errors import KBError
 from .outbox import Outbox, default_path
-from .results import AskResult, TellResult, TokenResult
+from .results import AskResult, TellResult, TokenInfo, TokenResult
 from .retry import OfflineBackoff, RetryPolicy
 from .tracing import Episode
 
@@ -108,9 +108,29 @@ class KBClient:
         """`GET /health`: `{"status": "ok"}` when the service is ready."""
         return self._request("GET", "/health", idempotent=True)
 
-    def create_token(self, name: str, role: str) -> TokenResult:
-        """A new token for `role` (`controller`, `auditor` or `admin`); needs an admin token."""
-        body = self._request("POST", "/tokens", {"name": name, "role": role}, idempotent=False)
+    def create_token(self, name: str, role: str, *, expires_in: int | None = None,
+                     reason: str | None = None) -> TokenResult:
+        """A new token for `role` (`controller`, `auditor` or `admin`), expiring `expires_in` seconds
+        from now (None: never); `reason` is journaled.  Needs an admin token."""
+        body = self._request("POST", "/tokens", _http.token_body(name=name, role=role, expires_in=expires_in,
+                                                                   reason=reason), idempotent=False)
+        return TokenResult.from_json(body)
+
+    def list_tokens(self) -> list[TokenInfo]:
+        """Every token (revoked ones too), never a secret; needs an admin token."""
+        body = self._request("GET", "/tokens", idempotent=True)
+        return [TokenInfo.from_json(t) for t in body["tokens"]]
+
+    def revoke_token(self, name: str, reason: str) -> str:
+        """Revokes the token `name` (refused from the next request on) for `reason`; returns when (RFC 3339)."""
+        body = self._request("DELETE", f"/tokens/{_http.quote(name)}", {"reason": reason}, idempotent=False)
+        return str(body["revoked"])
+
+    def rotate_token(self, name: str, *, expires_in: int | None = None, reason: str | None = None) -> TokenResult:
+        """A new secret for the token `name`, same name and role; the old one is refused at once.
+        `expires_in` seconds from now, else the expiry stays as it was."""
+        body = self._request("POST", f"/tokens/{_http.quote(name)}/rotate",
+                                 _http.token_body(expires_in=expires_in, reason=reason), idempotent=False)
         return TokenResult.from_json(body)
 
     def _request_raw(self, method: str, path: str, *, params: dict[str, Any] | None = None,

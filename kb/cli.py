@@ -28,6 +28,33 @@ def _store_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
 
 
+def _tokens_parser(commands: argparse._SubParsersAction, url: str, token: str | None) -> None:  # type: ignore[type-arg]
+    """Adds `tokens` and its subcommands (client/token_admin.py runs them)."""
+    tokens = commands.add_parser("tokens", help="list, create, revoke or rotate tokens (through a running service)")
+    actions = tokens.add_subparsers(dest="action", required=True)
+
+    def action(name: str, help_text: str) -> argparse.ArgumentParser:
+        sub = actions.add_parser(name, help=help_text)
+        sub.add_argument("--url", default=url, help=f"the service (default {url})")
+        sub.add_argument("--token", default=token, help="an admin's bearer token (or TRACEKB_TOKEN)")
+        return sub
+
+    action("list", "every token, revoked ones too, as JSON (never a secret)")
+    create = action("create", "a new token; prints its secret")
+    create.add_argument("name")
+    create.add_argument("--role", required=True, choices=("controller", "auditor", "admin"))
+    create.add_argument("--expires-in", type=int, metavar="SECONDS", help="it expires this many seconds from now")
+    create.add_argument("--reason", help="why; journaled")
+    revoke = action("revoke", "revoke a token: refused from the next request on")
+    revoke.add_argument("name")
+    revoke.add_argument("--reason", required=True, help="why; journaled")
+    rotate = action("rotate", "a new secret for a token (same name and role); prints it, the old one is refused at once")
+    rotate.add_argument("name")
+    rotate.add_argument("--expires-in", type=int, metavar="SECONDS", help="the new secret expires this many seconds "
+                                                                        "from now (default: as before)")
+    rotate.add_argument("--reason", help="why; journaled")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tracekb", description="TraceKB knowledge service")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -110,6 +137,8 @@ def main(argv: list[str] | None = None) -> int:
     ros.add_argument("--time-limit", type=float, default=5.0, help="seconds per query with --data (default 5)")
     ros.add_argument("--name", default="tracekb", help="the ROS node name (default tracekb)")
 
+    _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
+
     raw = sys.argv[1:] if argv is None else argv
     if raw[:1] == ["tactile"]:  # its own parser, so that `tracekb tactile -h` reaches it
         from client.tactile.cli import main as run_tactile
@@ -122,6 +151,10 @@ def main(argv: list[str] | None = None) -> int:
         return _report_command(args)
     if args.command == "ros":
         return _ros_command(args)
+    if args.command == "tokens":
+        from client.token_admin import run as run_tokens
+
+        return run_tokens(args)
     if args.command == "repl":
         from client.repl import main as run_repl
 
