@@ -21,6 +21,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
 from fastapi.routing import APIRoute
 from pydantic import BaseModel, ValidationError
+from starlette.convertors import Convertor, register_url_convertor
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from kb import Ask, KnowledgeBase, QueryError
@@ -44,6 +45,22 @@ ERRORS = error_responses({400: "The query or body was refused.", 408: "The query
 
 WRITERS = ("controller", "admin")
 READERS = ("controller", "auditor", "admin")
+
+
+class TokenName(Convertor[str]):
+    """A token name in a path: any text, `/` too (names may hold one), except that it does not end
+    in `/rotate`, so that `DELETE /tokens/{name}` does not also claim `/tokens/{name}/rotate`."""
+
+    regex = r"(?:(?!/rotate$)[\s\S])+"
+
+    def convert(self, value: str) -> str:
+        return value
+
+    def to_string(self, value: str) -> str:
+        return value
+
+
+register_url_convertor("token_name", TokenName())
 
 
 class APIError(Exception):
@@ -242,7 +259,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
                   role=who.role)
         return {"token": token, "name": body.name, "role": body.role, "expires": expires and rfc3339(expires)}
 
-    @app.delete("/tokens/{name:path}", response_model=TokenRevoked, responses={**ERRORS, **token_errors},
+    @app.delete("/tokens/{name:token_name}", response_model=TokenRevoked, responses={**ERRORS, **token_errors},
                 openapi_extra=request_body(RevokeRequest))
     async def revoke_token(name: str, request: Request, who: Principal = Depends(allowed("admin"))) -> dict[str, Any]:
         body = await body_of(request, RevokeRequest)
@@ -253,7 +270,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         await run(kb.record, "token_revoked", who.name, f"token {name!r}", reason=body.reason, role=who.role)
         return {"name": name, "revoked": rfc3339(when)}
 
-    @app.post("/tokens/{name:path}/rotate", response_model=TokenReply, responses={**ERRORS, **token_errors},
+    @app.post("/tokens/{name:token_name}/rotate", response_model=TokenReply, responses={**ERRORS, **token_errors},
               openapi_extra=request_body(RotateRequest))
     async def rotate_token(name: str, request: Request, who: Principal = Depends(allowed("admin"))) -> dict[str, Any]:
         raw = await request.body()
