@@ -13,7 +13,13 @@ ontology and rule base (ontology/, rules/, as `tracekb serve` loads them):
 - `is_feasible/1` of the report's grasp action (true) and of an action whose
   fluent is missing (unknown), and `is_successful/1` of a clamp-closing step whose
   verification was told true, told false, or not told (unknown), with 10,000 other
-  facts told: p50/p99 through the Python API.
+  facts told: p50/p99 through the Python API;
+- composed OWL property entailment (holds/3) over DUL + SOMA with two told links `a P b`,
+  `b P c` per named object property and one path per property chain (the data of
+  tests/test_owl_property_closure.py): p50/p99 of three ground asks that need the rules
+  composed (the issue-16 examples: `c associatedWith a` over a sub-property's links, `c follows
+  a` over `precedes` links, a chain's conclusion read through its inverse) with their truth, and
+  the time to enumerate `holds(S, P, O)` for every object property.
 """
 
 from __future__ import annotations
@@ -80,8 +86,70 @@ def timed_open(data: Path, cache: Path) -> float:
     return round(float(out.strip().splitlines()[-1]), 3)
 
 
-def latency(kb: Any, query: str, truth: str, n: int) -> dict[str, float]:
-    assert kb.ask(query)["truth"] == truth, (query, kb.ask(query))
+CLOSURE = "http://example.org/closure#"
+
+
+def closure_links(ontology: Any) -> tuple[list[Any], list[tuple[Any, Any, Any]], list[tuple[Any, tuple[Any, ...]]]]:
+    """The named object properties of an rdflib graph, sorted, the links told about them (`a P b`,
+    `b P c` per property, individuals `p<n>_a` ...; a path `chain<n>_0 P1 chain<n>_1 ...` per
+    property chain) and the chains."""
+    from rdflib import OWL, RDF, URIRef
+    from rdflib.collection import Collection
+
+    properties = sorted(p for p in ontology.subjects(RDF.type, OWL.ObjectProperty) if isinstance(p, URIRef))
+    links = []
+    for n, p in enumerate(properties):
+        a, b, c = (URIRef(f"{CLOSURE}p{n}_{x}") for x in "abc")
+        links += [(a, p, b), (b, p, c)]
+    chains = sorted((p, tuple(Collection(ontology, items)))
+                    for p, items in ontology.subject_objects(OWL.propertyChainAxiom) if isinstance(p, URIRef))
+    for n, (_, chain) in enumerate(chains):
+        nodes = [URIRef(f"{CLOSURE}chain{n}_{i}") for i in range(len(chain) + 1)]
+        links += [(nodes[i], q, nodes[i + 1]) for i, q in enumerate(chain)]
+    return properties, links, chains
+
+
+def tell_links(kb: Any, links: list[tuple[Any, Any, Any]]) -> None:
+    for start in range(0, len(links), 500):
+        kb.tell("[" + ", ".join(f"triple('{s}', '{p}', '{o}')" for s, p, o in links[start:start + 500]) + "]")
+
+
+def composed_entailment(kb: Any, n: int) -> dict[str, Any]:
+    """The composed-entailment figures (see the module's docstring)."""
+    import rdflib
+    from rdflib import OWL
+
+    ontology = rdflib.Graph()
+    for path in ONTOLOGIES[:2]:
+        ontology.parse(path)
+    properties, links, chains = closure_links(ontology)
+    tell_links(kb, links)
+    index = {str(p): i for i, p in enumerate(properties)}
+    dul = "http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#"
+    part = index[dul + "hasParticipant"]
+    precedes = index[dul + "precedes"]
+    chain, (head, steps) = next((i, c) for i, c in enumerate(chains) if ontology.value(c[0], OWL.inverseOf))
+    inverse = ontology.value(head, OWL.inverseOf)
+    asks = {
+        "associated_with": f"holds('{CLOSURE}p{part}_c', '{dul}associatedWith', '{CLOSURE}p{part}_a')",
+        "follows": f"holds('{CLOSURE}p{precedes}_c', '{dul}follows', '{CLOSURE}p{precedes}_a')",
+        "chain_inverse": f"holds('{CLOSURE}chain{chain}_{len(steps)}', '{inverse}', '{CLOSURE}chain{chain}_0')",
+    }
+    result: dict[str, Any] = {name: {"truth": kb.ask(q)["truth"], **latency(kb, q, None, n)} for name, q in asks.items()}
+    from kb import Ask
+
+    t = time.perf_counter()
+    solutions = 0
+    for p in properties:
+        solutions += len(kb.ask_each([Ask(f"holds(S, '{p}', O)", limit=100000)])[0]["solutions"])
+    result["enumerate_s"] = round(time.perf_counter() - t, 3)
+    result["enumerate_solutions"] = solutions
+    result["properties"], result["links"] = len(properties), len(links)
+    return result
+
+
+def latency(kb: Any, query: str, truth: str | None, n: int) -> dict[str, float]:
+    assert truth is None or kb.ask(query)["truth"] == truth, (query, kb.ask(query))
     for _ in range(20):
         kb.ask(query)
     times = []
@@ -114,6 +182,7 @@ def run(n: int) -> dict[str, Any]:
                 "feasible_unknown": latency(kb, "is_feasible(tracebot:lonely_Grab)", "unknown", max(20, n // 20)),
                 **{f"successful_{name}": latency(kb, f"is_successful(tracebot:clamp_{name})", name, max(20, n // 5))
                    for name in CLAMPS},
+                "composed": composed_entailment(kb, max(20, n // 5)),
             }
     return result
 
@@ -131,6 +200,13 @@ def report(r: dict[str, Any]) -> str:
         "   target p50 <= 1 ms",
         *(f"is_successful, {name:<8}p50 {r['successful_' + name]['p50_us']:9.1f} µs"
           f"  p99 {r['successful_' + name]['p99_us']:9.1f} µs   target p50 <= 1 ms" for name in CLAMPS),
+        f"composed OWL property entailment, DUL + SOMA, {r['composed']['links']} links over"
+        f" {r['composed']['properties']} object properties:",
+        *(f"  holds/3 {name:<16}p50 {r['composed'][name]['p50_us']:9.1f} µs"
+          f"  p99 {r['composed'][name]['p99_us']:9.1f} µs   {r['composed'][name]['truth']}"
+          for name in ("associated_with", "follows", "chain_inverse")),
+        f"  holds(S, P, O) for every property  {r['composed']['enumerate_s']:8.3f} s"
+        f"   {r['composed']['enumerate_solutions']} solutions",
     ])
 
 

@@ -67,7 +67,8 @@ def test_inverse_of_a_sub_property_entails_the_super_property(kb) -> None:
     kb.tell(f"[has_type({x('g2')}, {x('Gripper')}), triple({x('n2')}, {x('grippedBy')}, {x('g2')})]")
     assert kb.ask(f"holds({x('g2')}, {x('grips')}, {x('n2')})")["truth"] == "true"
     assert kb.ask(f"holds({x('g2')}, {x('holds')}, {x('n2')})")["truth"] == "true"
-    assert kb.ask(f"holds({x('n2')}, {x('heldBy')}, {x('g2')})")["truth"] == "unknown"  # heldBy ⊒ grippedBy not told
+    # The rules compose: grippedBy = grips⁻ ⊑ holds⁻ = heldBy.
+    assert kb.ask(f"holds({x('n2')}, {x('heldBy')}, {x('g2')})")["truth"] == "true"
 
 
 def test_rule_bodies_use_the_inverse(kb) -> None:
