@@ -93,7 +93,7 @@ def closure_links(ontology: Any) -> tuple[list[Any], list[tuple[Any, Any, Any]],
     """The named object properties of an rdflib graph, sorted, the links told about them (`a P b`,
     `b P c` per property, individuals `p<n>_a` ...; a path `chain<n>_0 P1 chain<n>_1 ...` per
     property chain) and the chains."""
-    from rdflib import OWL, RDF, URIRef
+    from rdflib import OWL, RDF, BNode, URIRef
     from rdflib.collection import Collection
 
     properties = sorted(p for p in ontology.subjects(RDF.type, OWL.ObjectProperty) if isinstance(p, URIRef))
@@ -105,7 +105,10 @@ def closure_links(ontology: Any) -> tuple[list[Any], list[tuple[Any, Any, Any]],
                     for p, items in ontology.subject_objects(OWL.propertyChainAxiom) if isinstance(p, URIRef))
     for n, (_, chain) in enumerate(chains):
         nodes = [URIRef(f"{CLOSURE}chain{n}_{i}") for i in range(len(chain) + 1)]
-        links += [(nodes[i], q, nodes[i + 1]) for i, q in enumerate(chain)]
+        for i, q in enumerate(chain):
+            # A step `inverse(Q)` (a blank node, named differently in the KB) is told as a Q-link back.
+            inverse = ontology.value(q, OWL.inverseOf) if isinstance(q, BNode) else None
+            links.append((nodes[i], q, nodes[i + 1]) if inverse is None else (nodes[i + 1], inverse, nodes[i]))
     return properties, links, chains
 
 
