@@ -142,11 +142,16 @@ def composed_entailment(kb: Any, n: int) -> dict[str, Any]:
     from kb import Ask
 
     t = time.perf_counter()
-    solutions = 0
+    solutions, errors = 0, []
     for p in properties:
-        solutions += len(kb.ask_each([Ask(f"holds(S, '{p}', O)", limit=100000)])[0]["solutions"])
+        reply = kb.ask_each([Ask(f"holds(S, '{p}', O)", limit=10000)])[0]
+        if isinstance(reply, Exception):
+            errors.append(f"{p}: {reply}")
+        else:
+            solutions += len(reply["solutions"])
     result["enumerate_s"] = round(time.perf_counter() - t, 3)
     result["enumerate_solutions"] = solutions
+    result["enumerate_errors"] = errors
     result["properties"], result["links"] = len(properties), len(links)
     return result
 
@@ -209,7 +214,8 @@ def report(r: dict[str, Any]) -> str:
           f"  p99 {r['composed'][name]['p99_us']:9.1f} µs   {r['composed'][name]['truth']}"
           for name in ("associated_with", "follows", "chain_inverse")),
         f"  holds(S, P, O) for every property  {r['composed']['enumerate_s']:8.3f} s"
-        f"   {r['composed']['enumerate_solutions']} solutions",
+        f"   {r['composed']['enumerate_solutions']} solutions, {len(r['composed']['enumerate_errors'])} errors",
+        *(f"    {e}" for e in r['composed']['enumerate_errors'][:3]),
     ])
 
 
