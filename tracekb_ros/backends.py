@@ -7,8 +7,12 @@ so that a ROS 2 node can share it.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Iterable
 from typing import Any, Protocol
+
+
+_JOURNAL_ENTRIES = re.compile(r"^tracekb_journal_entries\s+(\S+)$", re.MULTILINE)
 
 
 class BackendError(Exception):
@@ -21,7 +25,8 @@ class BackendError(Exception):
 
 
 class Backend(Protocol):
-    def ask(self, query: str, limit: int, explain: bool) -> dict[str, Any]: ...
+    def ask(self, query: str, limit: int, explain: bool, as_of: str | None = None) -> dict[str, Any]: ...
+    def tx(self) -> int: ...
     def tell(self, query: str, reason: str | None) -> dict[str, Any]: ...
     def untell(self, query: str, reason: str | None) -> dict[str, Any]: ...
     def close(self) -> None: ...
@@ -43,11 +48,15 @@ class LocalBackend:
             raise BackendError(exc.type, exc.message) from None
         self.actor, self.role = actor, role
 
-    def ask(self, query: str, limit: int, explain: bool) -> dict[str, Any]:
+    def ask(self, query: str, limit: int, explain: bool, as_of: str | None = None) -> dict[str, Any]:
         try:
-            return self.kb.ask(query, limit=limit, explain=explain)
+            return self.kb.ask(query, limit=limit, explain=explain, as_of=as_of)
         except self._error as exc:
             raise BackendError(exc.type, exc.message) from None
+
+    def tx(self) -> int:
+        """The store's position: its newest transaction."""
+        return self.kb.tx
 
     def tell(self, query: str, reason: str | None) -> dict[str, Any]:
         return self._change(self.kb.tell, query, reason)
@@ -75,9 +84,9 @@ class RemoteBackend:
         # The service enforces its own time limit; the client waits a little longer for it.
         self.client = KBClient(url, token, timeout=time_limit + 10.0)
 
-    def ask(self, query: str, limit: int, explain: bool) -> dict[str, Any]:
+    def ask(self, query: str, limit: int, explain: bool, as_of: str | None = None) -> dict[str, Any]:
         try:
-            result = self.client.ask(query, limit=limit, explain=explain)
+            result = self.client.ask(query, limit=limit, explain=explain, as_of=as_of)
         except self._error as exc:
             raise BackendError(exc.type, exc.message) from None
         answer: dict[str, Any] = {"truth": result.truth,
@@ -85,6 +94,18 @@ class RemoteBackend:
         if result.explanation is not None:
             answer["explanation"] = result.explanation
         return answer
+
+    def tx(self) -> int:
+        """The service's position, from the `tracekb_journal_entries` gauge of `GET /metrics`
+        (the HTTP API's only reader-visible view of it; an ask reply does not carry one)."""
+        try:
+            text = self.client._request_raw("GET", "/metrics").text
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
+        match = _JOURNAL_ENTRIES.search(text)
+        if match is None:
+            raise BackendError("system_error", "the service's /metrics has no tracekb_journal_entries")
+        return int(float(match.group(1)))
 
     def tell(self, query: str, reason: str | None) -> dict[str, Any]:
         return self._change(self.client.tell, query, reason)

@@ -2,7 +2,8 @@
 
 The only module here that imports rospy.  `<namespace>/query`, `/next_solution` and
 `/finish` have KnowRob's json_prolog_msgs types, so an unchanged rosprolog client works;
-`~ask` adds the truth value, `~tell` and `~untell` change the store with a reason: private
+`~ask` adds the truth value, `~tell` and `~untell` change the store with a reason, and the
+`~verify` action (actionlib) answers a check with the transaction it was read at: private
 names, `/tracekb/ask` etc. for the default node name, so that several nodes can share a master.
 """
 
@@ -12,12 +13,15 @@ import json
 from collections.abc import Callable
 from typing import Any
 
+import actionlib
 import rospy
 from json_prolog_msgs import srv as prolog_srv
+from tracekb_msgs import msg as tracekb_msg
 from tracekb_msgs import srv as tracekb_srv
 
 from .backends import Backend, BackendError
 from .queries import Queries, answer_json
+from .verify import verify
 
 
 class Node:
@@ -37,6 +41,23 @@ class Node:
             rospy.Service("~tell", tracekb_srv.Tell, lambda r: self._change(backend.tell, r)),
             rospy.Service("~untell", tracekb_srv.Tell, lambda r: self._change(backend.untell, r)),
         ]
+        # One goal at a time, as SimpleActionServer runs them; a new goal preempts a waiting one.
+        self.verifier = actionlib.SimpleActionServer("~verify", tracekb_msg.VerifyAction, self._verify, auto_start=False)
+        self.verifier.start()
+
+    def _verify(self, goal: tracekb_msg.VerifyGoal) -> None:
+        def feedback(stage: str, query: str, truth: str) -> None:
+            self.verifier.publish_feedback(tracekb_msg.VerifyFeedback(stage=stage, query=query, truth=truth))
+
+        try:
+            verdict = verify(self.backend, goal.action, goal.check, goal.query, goal.explain, goal.as_of,
+                             self.limit, feedback)
+        except BackendError as exc:
+            message = f"{exc.type}: {exc.message}"
+            self.verifier.set_aborted(tracekb_msg.VerifyResult(message=message), message)
+            return
+        self.verifier.set_succeeded(tracekb_msg.VerifyResult(truth=verdict.truth, explanation=verdict.explanation,
+                                                             tx=verdict.tx, query=verdict.query))
 
     def _query(self, request: prolog_srv.PrologQueryRequest) -> prolog_srv.PrologQueryResponse:
         ok, message = self.queries.query(request.mode, request.id, request.query)
@@ -70,6 +91,7 @@ class Node:
     def shutdown(self) -> None:
         for service in self.services:
             service.shutdown()
+        self.verifier.action_server.stop()
 
 
 def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, name: str = "tracekb") -> int:
@@ -78,7 +100,7 @@ def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, n
     rospy.init_node(name, anonymous=False, disable_rosout=True)
     node = Node(backend, namespace, limit, read_only)
     print(f"tracekb ros: serving {namespace.rstrip('/')}/query, /next_solution, /finish and "
-          f"{rospy.resolve_name('~ask')}, ~tell, ~untell", flush=True)
+          f"{rospy.resolve_name('~ask')}, ~tell, ~untell and the ~verify action", flush=True)
     try:
         rospy.spin()
     finally:
