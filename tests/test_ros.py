@@ -26,12 +26,19 @@ from server import Server, free_port
 rospy = pytest.importorskip("rospy", reason="ROS 1 is not installed (make installs Debian's python3-rospy)")
 prolog_srv = pytest.importorskip("json_prolog_msgs.srv", reason="json_prolog_msgs not generated (run make)")
 tracekb_srv = pytest.importorskip("tracekb_msgs.srv", reason="tracekb_msgs not generated (run make)")
+tracekb_msg = pytest.importorskip("tracekb_msgs.msg", reason="tracekb_msgs' actions not generated (run make)")
+actionlib = pytest.importorskip("actionlib", reason="actionlib is not installed (make installs python3-actionlib)")
 if shutil.which("rosmaster") is None:
     pytest.skip("rosmaster is not installed (make installs Debian's python3-rosmaster)", allow_module_level=True)
 
 import rosgraph  # noqa: E402  (after the skips: only there when ROS is)
+from actionlib_msgs.msg import GoalStatus  # noqa: E402
 
 TRACEKB = Path(sys.executable).with_name("tracekb")
+ROOT = Path(__file__).resolve().parents[1]
+PROCESS = ("--ontology", str(ROOT / "ontology" / "tracebot-process.ttl"),
+           "--rules", str(ROOT / "rules" / "tracebot-process.swrl"))
+TRUE, FALSE = "'true'^^xsd:boolean", "'false'^^xsd:boolean"
 READY_WITHIN = 120.0  # seconds; a loaded machine is slow, and nothing here depends on speed
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
 NO_SOLUTION, WRONG_ID, QUERY_FAILED, OK = 0, 1, 2, 3
@@ -132,8 +139,8 @@ def _registered(service: str) -> bool:
 
 @pytest.fixture(scope="module")
 def node(ros_env: dict[str, str]) -> Iterator[Node]:
-    """`tracekb ros --memory` with two facts told through its own tell service."""
-    started = Node(ros_env, "--memory")
+    """`tracekb ros --memory` over the process rules, with two facts told through its own tell service."""
+    started = Node(ros_env, "--memory", *PROCESS)
     try:
         told = started.tell(query=f"kb_project([triple(tracebot:a, tracebot:p, tracebot:b), "
                                   f"triple(tracebot:a, tracebot:p, tracebot:c)])", reason="test facts")
@@ -257,7 +264,7 @@ def test_untell_with_a_reason(node: Node) -> None:
     assert not refused.ok and refused.message.split(":")[0].endswith("_error"), refused
 
 
-def test_over_url_and_read_only(ros_env: dict[str, str]) -> None:
+def test_over_url_and_read_only(ros_env: dict[str, str], ros_client: None) -> None:
     """A node over a real `tracekb serve`: its tells reach the service; a read-only node
     (an auditor's token) asks but is refused tell and untell."""
     from client import KBClient
@@ -265,7 +272,7 @@ def test_over_url_and_read_only(ros_env: dict[str, str]) -> None:
     with Server("--memory", admin=secrets.token_urlsafe(24)) as server:
         with KBClient(server.url, server.token) as admin:
             auditor = admin.create_token("ros-auditor", "auditor").token
-        controller = Node(ros_env, "--url", server.url, "--token", server.token,
+        controller = Node(ros_env, "--url", server.url, f"--token={server.token}",
                           name="tracekb_remote", namespace="/remote")
         try:
             assert controller.tell(query="kb_project(triple(tracebot:r, tracebot:p, tracebot:s))", reason="ros").ok
@@ -273,16 +280,150 @@ def test_over_url_and_read_only(ros_env: dict[str, str]) -> None:
                 assert admin.ask("triple(tracebot:r, tracebot:p, tracebot:s)").is_true
             assert controller.query(mode=1, id="r", query="triple(tracebot:r, tracebot:p, X)").ok
             assert controller.solutions("r") == [{"X": TB + "s"}]
+            # The verify action over HTTP: the tx is the service's position (GET /metrics).
+            told = controller.tell(query="triple(tracebot:r, tracebot:p, tracebot:v)", reason="verify")
+            remote = Verifier(controller.name)
+            state, result, feedback = remote(query="triple(tracebot:r, tracebot:p, tracebot:v)")
+            remote.close()
+            assert (state, result.truth, result.tx, feedback[-1][0]) == (GoalStatus.SUCCEEDED, "true", told.tx, "answered")
         finally:
             log = controller.stop()
         assert server.token not in log  # never a token in the log
-        reader = Node(ros_env, "--url", server.url, "--token", auditor, "--read-only", name="tracekb_audit", namespace="/audit")
+        reader = Node(ros_env, "--url", server.url, f"--token={auditor}", "--read-only", name="tracekb_audit", namespace="/audit")
         try:
             refused = reader.tell(query="kb_project(triple(tracebot:r, tracebot:p, tracebot:t))", reason="no")
             assert not refused.ok and refused.message.startswith("permission_error:"), refused
             assert reader.ask(query="triple(tracebot:r, tracebot:p, tracebot:s)", explain=False).truth == "true"
         finally:
             reader.stop()
+
+
+@pytest.fixture(scope="module")
+def ros_client(ros_env: dict[str, str]) -> None:
+    """This process as a ROS node, which an action client needs (services do not)."""
+    if not rospy.core.is_initialized():
+        rospy.init_node("tracekb_test", anonymous=True, disable_signals=True, disable_rosout=True)
+
+
+class Verifier:
+    """A SimpleActionClient of `/<node>/verify`, and a subscriber of its feedback topic.
+
+    rospy's SimpleActionClient drops what comes before `send_goal` has returned (its goal
+    handle is not set yet): a goal answered at once, such as a bad one, would never end for
+    `wait_for_result`.  So the end is polled on the goal handle, which sees everything, and
+    feedback is read from the topic by goal id (ROS orders no messages across topics, so the
+    last feedback may also come after the result).  Nothing here depends on speed."""
+
+    def __init__(self, name: str) -> None:
+        self.client = actionlib.SimpleActionClient(f"/{name}/verify", tracekb_msg.VerifyAction)
+        self.feedback: dict[str, list[tuple[str, str, str]]] = {}
+        self.subscriber = rospy.Subscriber(f"/{name}/verify/feedback", tracekb_msg.VerifyActionFeedback, self._heard)
+        assert self.client.wait_for_server(rospy.Duration(READY_WITHIN)), f"no /{name}/verify"
+        _wait(lambda: self.subscriber.get_num_connections() > 0, f"/{name}/verify/feedback")
+
+    def _heard(self, message: tracekb_msg.VerifyActionFeedback) -> None:
+        f = message.feedback
+        self.feedback.setdefault(message.status.goal_id.id, []).append((f.stage, f.query, f.truth))
+
+    def __call__(self, check: str = "", action: str = "", query: str = "", explain: bool = False,
+                 as_of: str = "") -> tuple[int, tracekb_msg.VerifyResult, list[tuple[str, str, str]]]:
+        """The goal's final state, result and feedback (stage, query, truth): both feedback
+        messages of a goal that succeeded, what came of an aborted one's."""
+        goal = tracekb_msg.VerifyGoal(action=action, check=check, query=query, explain=explain, as_of=as_of)
+        self.client.send_goal(goal)
+        handle = self.client.gh
+        id = handle.comm_state_machine.action_goal.goal_id.id
+        _wait(lambda: handle.get_comm_state() == actionlib.CommState.DONE, f"the verify goal {goal}")
+        state = self.client.get_state()
+        if state == GoalStatus.SUCCEEDED:
+            _wait(lambda: len(self.feedback.get(id, ())) >= 2, "the verify feedback")
+        return state, self.client.get_result(), self.feedback.get(id, [])
+
+    def close(self) -> None:
+        self.subscriber.unregister()
+
+
+@pytest.fixture(scope="module")
+def verifier(node: Node, ros_client: None) -> Iterator[Verifier]:
+    client = Verifier(node.name)
+    yield client
+    client.close()
+
+
+_episodes = iter(range(10**6))
+
+
+def verified_step(node: Node, outcome: str) -> tuple[str, int]:
+    """An OpenPack action and its verification (tests/test_process.py's `verified`), the
+    verification's result told unless `outcome` is "unknown"; the action and the last tx."""
+    n = next(_episodes)
+    act, ver = f"tracebot:ros{n}_OpenPack", f"tracebot:ros{n}_VerifyFoilRemoved"
+    told = node.tell(query=f"[has_type({act}, tracebot:'OpenPack'), has_type({ver}, tracebot:'VerifyFoilRemoved'),"
+                           f" triple({act}, tracebot:isVerifiedBy, {ver}), triple({ver}, tracebot:verifies, {act}),"
+                           f" closed(triple({act}, tracebot:isVerifiedBy, _))]", reason="the step")
+    assert told.ok, told
+    if outcome != "unknown":
+        told = node.tell(query=f"triple({ver}, tracebot:hasVerificationResult, {TRUE if outcome == 'true' else FALSE})",
+                         reason="the verification's report")
+        assert told.ok, told
+    return act, told.tx
+
+
+@pytest.mark.parametrize("outcome", ["true", "false", "unknown"])
+def test_verify_is_successful(node: Node, verifier: Verifier, outcome: str) -> None:
+    act, tx = verified_step(node, outcome)
+    state, result, feedback = verifier(check="successful", action=act, explain=True)
+    assert state == GoalStatus.SUCCEEDED, result
+    query = f"is_successful({act})"
+    assert (result.truth, result.query, result.tx, result.message) == (outcome, query, tx, "")
+    explanation = json.loads(result.explanation)
+    assert explanation["truth"] == outcome
+    assert "Success:OpenPack" in {item.get("rule") for item in explanation["because"]}, explanation
+    assert feedback == [("asking", query, ""), ("answered", query, outcome)]
+    # The same check of a full IRI, without an explanation.
+    state, plain, _ = verifier(check="successful", action=act.replace("tracebot:", TB))
+    assert (state, plain.truth, plain.explanation, plain.tx) == (GoalStatus.SUCCEEDED, outcome, "", tx)
+
+
+def test_verify_a_free_query(node: Node, verifier: Verifier) -> None:
+    tx = node.tell(query="triple(tracebot:fq, tracebot:p, tracebot:o)", reason="free").tx
+    state, result, feedback = verifier(query="triple(tracebot:fq, tracebot:p, X)")
+    assert (state, result.truth, result.tx) == (GoalStatus.SUCCEEDED, "true", tx)
+    assert [stage for stage, _, _ in feedback] == ["asking", "answered"]
+    state, result, _ = verifier(query="triple(tracebot:fq, tracebot:p, tracebot:zzz)")
+    assert (state, result.truth) == (GoalStatus.SUCCEEDED, "unknown")
+
+
+@pytest.mark.parametrize("goal, error", [
+    ({"check": "clean", "action": "tracebot:x"}, "domain_error"),
+    ({"check": "successful", "action": "tracebot:x", "as_of": "yesterday"}, "domain_error"),
+    ({"check": "successful", "action": "tracebot:x", "as_of": "2026-12-16T10:00:00"}, "domain_error"),
+    ({"check": "successful", "action": "x), true, (y"}, "domain_error"),
+    ({"check": "successful"}, "domain_error"),
+    ({"check": "successful", "action": "tracebot:x", "query": "true"}, "domain_error"),
+    ({}, "domain_error"),
+    ({"query": "triple(a, P"}, "syntax_error"),
+    ({"query": "no_such_predicate(X)"}, "existence_error"),
+    ({"check": "feasible", "action": "nope:x"}, "existence_error"),
+])
+def test_verify_a_bad_goal_is_aborted(verifier: Verifier, goal: dict, error: str) -> None:
+    state, result, _ = verifier(**goal)
+    assert state == GoalStatus.ABORTED, result
+    assert result.message.startswith(f"{error}: ") and "Traceback" not in result.message, result
+    assert verifier.client.get_goal_status_text() == result.message
+
+
+def test_verify_as_of_before_the_report(node: Node, verifier: Verifier) -> None:
+    act, before = verified_step(node, "unknown")
+    moment = time.time()
+    while time.time() <= moment:  # the report's transaction time is after the moment
+        time.sleep(0.001)
+    ver = act.replace("OpenPack", "VerifyFoilRemoved")
+    assert node.tell(query=f"triple({ver}, tracebot:hasVerificationResult, {TRUE})", reason="report").ok
+    _, now, _ = verifier(check="successful", action=act)
+    _, then, _ = verifier(check="successful", action=act, as_of=repr(moment))
+    assert (now.truth, then.truth) == ("true", "unknown")
+    assert then.tx == now.tx > before  # both read at the newest position; as_of chose the moment
 
 
 def test_command_line_errors(ros_env: dict[str, str]) -> None:
