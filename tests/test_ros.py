@@ -385,6 +385,18 @@ def test_verify_is_successful(node: Node, verifier: Verifier, outcome: str) -> N
     assert (state, plain.truth, plain.explanation, plain.tx) == (GoalStatus.SUCCEEDED, outcome, "", tx)
 
 
+def test_verify_goals_at_once(node: Node, verifier: Verifier) -> None:
+    """Goals sent together all end, each with its own answer (none is cancelled for another)."""
+    steps = [(outcome, verified_step(node, outcome)[0]) for outcome in ["true", "false", "unknown"] * 3]
+    client = actionlib.ActionClient(f"/{node.name}/verify", tracekb_msg.VerifyAction)
+    assert client.wait_for_server(rospy.Duration(READY_WITHIN))
+    handles = [client.send_goal(tracekb_msg.VerifyGoal(check="successful", action=act)) for _, act in steps]
+    _wait(lambda: all(h.get_comm_state() == actionlib.CommState.DONE for h in handles), "goals sent at once")
+    assert [h.get_goal_status() for h in handles] == [GoalStatus.SUCCEEDED] * len(steps)
+    assert [h.get_result().truth for h in handles] == [outcome for outcome, _ in steps]
+    client.stop()
+
+
 def test_verify_a_free_query(node: Node, verifier: Verifier) -> None:
     tx = node.tell(query="triple(tracebot:fq, tracebot:p, tracebot:o)", reason="free").tx
     state, result, feedback = verifier(query="triple(tracebot:fq, tracebot:p, X)")

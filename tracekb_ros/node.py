@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import actionlib
@@ -22,6 +23,8 @@ from tracekb_msgs import srv as tracekb_srv
 from .backends import Backend, BackendError
 from .queries import Queries, answer_json
 from .verify import verify
+
+VERIFY_THREADS = 4
 
 
 class Node:
@@ -41,23 +44,36 @@ class Node:
             rospy.Service("~tell", tracekb_srv.Tell, lambda r: self._change(backend.tell, r)),
             rospy.Service("~untell", tracekb_srv.Tell, lambda r: self._change(backend.untell, r)),
         ]
-        # One goal at a time, as SimpleActionServer runs them; a new goal preempts a waiting one.
-        self.verifier = actionlib.SimpleActionServer("~verify", tracekb_msg.VerifyAction, self._verify, auto_start=False)
+        # Goals run on a few threads, so that several clients verify at once (SimpleActionServer
+        # runs one and cancels all but one waiting); a local store answers one at a time anyway.
+        self._goals = ThreadPoolExecutor(max_workers=VERIFY_THREADS, thread_name_prefix="tracekb-verify")
+        self.verifier = actionlib.ActionServer("~verify", tracekb_msg.VerifyAction, self._accept, auto_start=False)
         self.verifier.start()
 
-    def _verify(self, goal: tracekb_msg.VerifyGoal) -> None:
+    def _accept(self, handle: actionlib.ServerGoalHandle) -> None:
+        handle.set_accepted()
+        self._goals.submit(self._verify, handle)
+
+    def _verify(self, handle: actionlib.ServerGoalHandle) -> None:
+        """A goal to its end: succeeded with the verdict, or aborted with "<type>: <text>"."""
+        goal: tracekb_msg.VerifyGoal = handle.get_goal()
+
         def feedback(stage: str, query: str, truth: str) -> None:
-            self.verifier.publish_feedback(tracekb_msg.VerifyFeedback(stage=stage, query=query, truth=truth))
+            handle.publish_feedback(tracekb_msg.VerifyFeedback(stage=stage, query=query, truth=truth))
 
         try:
             verdict = verify(self.backend, goal.action, goal.check, goal.query, goal.explain, goal.as_of,
                              self.limit, feedback)
         except BackendError as exc:
             message = f"{exc.type}: {exc.message}"
-            self.verifier.set_aborted(tracekb_msg.VerifyResult(message=message), message)
+            handle.set_aborted(tracekb_msg.VerifyResult(message=message), message)
             return
-        self.verifier.set_succeeded(tracekb_msg.VerifyResult(truth=verdict.truth, explanation=verdict.explanation,
-                                                             tx=verdict.tx, query=verdict.query))
+        except Exception as exc:  # never a goal left active; the node's log has the rest
+            rospy.logerr("tracekb verify: %r", exc)
+            handle.set_aborted(tracekb_msg.VerifyResult(message=f"system_error: {exc}"), f"system_error: {exc}")
+            return
+        handle.set_succeeded(tracekb_msg.VerifyResult(truth=verdict.truth, explanation=verdict.explanation,
+                                                      tx=verdict.tx, query=verdict.query))
 
     def _query(self, request: prolog_srv.PrologQueryRequest) -> prolog_srv.PrologQueryResponse:
         ok, message = self.queries.query(request.mode, request.id, request.query)
@@ -91,7 +107,8 @@ class Node:
     def shutdown(self) -> None:
         for service in self.services:
             service.shutdown()
-        self.verifier.action_server.stop()
+        self._goals.shutdown(wait=True)
+        self.verifier.stop()
 
 
 def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, name: str = "tracekb") -> int:
