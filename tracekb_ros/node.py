@@ -116,10 +116,10 @@ def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, n
     # disable_signals=False: rospy's own handlers end rospy.spin() on SIGINT and SIGTERM.
     rospy.init_node(name, anonymous=False, disable_rosout=True)
     node = Node(backend, namespace, limit, read_only)
+    # A client shutdown hook runs before rospy closes its topics: the action server's status
+    # timer must stop first, or it publishes to a closed topic (a traceback in the log).
+    rospy.on_shutdown(node.shutdown)
     print(f"tracekb ros: serving {namespace.rstrip('/')}/query, /next_solution, /finish and "
           f"{rospy.resolve_name('~ask')}, ~tell, ~untell and the ~verify action", flush=True)
-    try:
-        rospy.spin()
-    finally:
-        node.shutdown()
+    rospy.spin()
     return 0
