@@ -2,7 +2,8 @@
 
 The only module here that imports rospy.  `<namespace>/query`, `/next_solution` and
 `/finish` have KnowRob's json_prolog_msgs types, so an unchanged rosprolog client works;
-`~ask` adds the truth value, `~tell` and `~untell` change the store with a reason: private
+`~ask` adds the truth value, `~tell` and `~untell` change the store with a reason, and the
+`~verify` action (actionlib) answers a check with the transaction it was read at: private
 names, `/tracekb/ask` etc. for the default node name, so that several nodes can share a master.
 """
 
@@ -10,14 +11,20 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
+import actionlib
 import rospy
 from json_prolog_msgs import srv as prolog_srv
+from tracekb_msgs import msg as tracekb_msg
 from tracekb_msgs import srv as tracekb_srv
 
 from .backends import Backend, BackendError
 from .queries import Queries, answer_json
+from .verify import verify
+
+VERIFY_THREADS = 4
 
 
 class Node:
@@ -37,6 +44,36 @@ class Node:
             rospy.Service("~tell", tracekb_srv.Tell, lambda r: self._change(backend.tell, r)),
             rospy.Service("~untell", tracekb_srv.Tell, lambda r: self._change(backend.untell, r)),
         ]
+        # Goals run on a few threads, so that several clients verify at once (SimpleActionServer
+        # runs one and cancels all but one waiting); a local store answers one at a time anyway.
+        self._goals = ThreadPoolExecutor(max_workers=VERIFY_THREADS, thread_name_prefix="tracekb-verify")
+        self.verifier = actionlib.ActionServer("~verify", tracekb_msg.VerifyAction, self._accept, auto_start=False)
+        self.verifier.start()
+
+    def _accept(self, handle: actionlib.ServerGoalHandle) -> None:
+        handle.set_accepted()
+        self._goals.submit(self._verify, handle)
+
+    def _verify(self, handle: actionlib.ServerGoalHandle) -> None:
+        """A goal to its end: succeeded with the verdict, or aborted with "<type>: <text>"."""
+        goal: tracekb_msg.VerifyGoal = handle.get_goal()
+
+        def feedback(stage: str, query: str, truth: str) -> None:
+            handle.publish_feedback(tracekb_msg.VerifyFeedback(stage=stage, query=query, truth=truth))
+
+        try:
+            verdict = verify(self.backend, goal.action, goal.check, goal.query, goal.explain, goal.as_of,
+                             self.limit, feedback)
+        except BackendError as exc:
+            message = f"{exc.type}: {exc.message}"
+            handle.set_aborted(tracekb_msg.VerifyResult(message=message), message)
+            return
+        except Exception as exc:  # never a goal left active; the node's log has the rest
+            rospy.logerr("tracekb verify: %r", exc)
+            handle.set_aborted(tracekb_msg.VerifyResult(message=f"system_error: {exc}"), f"system_error: {exc}")
+            return
+        handle.set_succeeded(tracekb_msg.VerifyResult(truth=verdict.truth, explanation=verdict.explanation,
+                                                      tx=verdict.tx, query=verdict.query))
 
     def _query(self, request: prolog_srv.PrologQueryRequest) -> prolog_srv.PrologQueryResponse:
         ok, message = self.queries.query(request.mode, request.id, request.query)
@@ -70,6 +107,8 @@ class Node:
     def shutdown(self) -> None:
         for service in self.services:
             service.shutdown()
+        self._goals.shutdown(wait=True)
+        self.verifier.stop()
 
 
 def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, name: str = "tracekb") -> int:
@@ -77,10 +116,10 @@ def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, n
     # disable_signals=False: rospy's own handlers end rospy.spin() on SIGINT and SIGTERM.
     rospy.init_node(name, anonymous=False, disable_rosout=True)
     node = Node(backend, namespace, limit, read_only)
+    # A client shutdown hook runs before rospy closes its topics: the action server's status
+    # timer must stop first, or it publishes to a closed topic (a traceback in the log).
+    rospy.on_shutdown(node.shutdown)
     print(f"tracekb ros: serving {namespace.rstrip('/')}/query, /next_solution, /finish and "
-          f"{rospy.resolve_name('~ask')}, ~tell, ~untell", flush=True)
-    try:
-        rospy.spin()
-    finally:
-        node.shutdown()
+          f"{rospy.resolve_name('~ask')}, ~tell, ~untell and the ~verify action", flush=True)
+    rospy.spin()
     return 0
