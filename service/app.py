@@ -157,7 +157,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     @app.exception_handler(StarletteHTTPException)
     async def http_error(request: Request, exc: StarletteHTTPException) -> JSONResponse:
-        kind = {404: "existence_error", 405: "permission_error"}.get(exc.status_code, "http_error")
+        kind = {404: "existence_error", 405: "method_not_allowed"}.get(exc.status_code, "http_error")
         headers = exc.headers
         if exc.status_code == 405:  # Starlette names only the first route of the path (GET and POST /neems are two)
             headers = {"Allow": ", ".join(allowed_methods(app, request.url.path))}

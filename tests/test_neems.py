@@ -188,6 +188,9 @@ def test_precise_errors_for_exports_and_imports(served) -> None:
     assert missing.status_code == 400 and missing.json()["error"]["type"] == "instantiation_error"
     garbage = post(srv, "/neems/import", content=b"this is not a tar archive" * 40)
     assert garbage.status_code == 400 and garbage.json()["error"]["type"] == "syntax_error"
+    # one line saying what was expected, not tarfile's attempt at each compression (issue 17)
+    assert garbage.json()["error"]["message"] == ("expected a KnowRob export: a tar, as "
+                                                  "GET /neems/{id}/export?format=knowrob gives it")
     with pytest.raises(KBError) as refused, KBClient(srv.url, ADMIN) as kb:
         kb.import_neem(b"")
     assert refused.value.status == 400

@@ -137,6 +137,12 @@ def test_roles(server: Server) -> None:
     assert call(server, "/tokens", {"name": "x", "role": "root"}).status_code == 400
 
 
+def test_a_method_the_path_does_not_serve_is_405_method_not_allowed(server: Server) -> None:
+    reply = httpx.get(server.url + "/ask", headers={"Authorization": f"Bearer {server.admin}"})
+    assert reply.status_code == 405 and reply.headers["allow"] == "POST"
+    assert reply.json()["error"]["type"] == "method_not_allowed"  # not a role's permission (issue 17)
+
+
 def test_openapi_schema_describes_the_contract(server: Server) -> None:
     schema = httpx.get(server.url + "/openapi.json", headers={"Authorization": f"Bearer {server.admin}"}).json()
     assert {"/health", "/tell", "/untell", "/ask", "/tokens"} <= set(schema["paths"])

@@ -40,6 +40,9 @@ if TYPE_CHECKING:
 XSD = "http://www.w3.org/2001/XMLSchema#"
 GRAPH = "user"
 MAX_MEMBER_BYTES = 256 << 20
+# One line for every body that is not a tar: tarfile's own messages list each compression it
+# tried, which tells the sender nothing about what to send.
+NOT_AN_EXPORT = "expected a KnowRob export: a tar, as GET /neems/{id}/export?format=knowrob gives it"
 INDEXES = [
     {"v": 2, "key": {"_id": 1}, "name": "_id_"},
     *({"v": 2, "key": {k: 1 for k in keys}, "name": "_".join(f"{k}_1" for k in keys)}
@@ -124,8 +127,8 @@ def read_tar(content: bytes) -> tuple[list[dict[str, Any]], dict[str, Any] | Non
     escape anywhere. Raises `QueryError` (`syntax_error`) for anything that is not such a tar."""
     try:
         tar = tarfile.open(fileobj=io.BytesIO(content), mode="r:*")
-    except (tarfile.TarError, EOFError, OSError) as exc:
-        raise QueryError("syntax_error", f"not a tar archive: {exc}") from None
+    except (tarfile.TarError, EOFError, OSError):
+        raise QueryError("syntax_error", NOT_AN_EXPORT) from None
     found: dict[str, bytes] = {}
     with tar:
         try:
@@ -140,8 +143,8 @@ def read_tar(content: bytes) -> tuple[list[dict[str, Any]], dict[str, Any] | Non
                 f = tar.extractfile(member)
                 assert f is not None
                 found[name] = f.read()
-        except (tarfile.TarError, EOFError, OSError) as exc:
-            raise QueryError("syntax_error", f"damaged tar archive: {exc}") from None
+        except (tarfile.TarError, EOFError, OSError):
+            raise QueryError("syntax_error", "damaged tar archive; " + NOT_AN_EXPORT) from None
     if "triples.bson" not in found:
         raise QueryError("existence_error", "the archive has no triples.bson (not a KnowRob NEEM export)")
     try:
