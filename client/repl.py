@@ -2,9 +2,11 @@
 
 It reads a query up to its full stop (`?- is_successful(A).`), prints each
 solution as swipl does (`A = tracebot:Grasping_x1` and `;` for the next one,
-Enter to stop), then the truth value, `unknown` included.  Commands:
-`:why` explains the last query, `:as_of TIME` asks as of a past time (`:as_of
-now` goes back), `:neems` lists the episodes, `:help`, `:quit`.  Input history
+Enter to stop, as swipl's keys), then the truth value, `unknown` included;
+`halt.` leaves, as in swipl.  Commands: `:why` explains the last query (valid
+and belief times as RFC 3339 UTC dates), `:as_of TIME` asks as of a past time
+(`:as_of now` goes back), `:neems` lists the episodes with their label, begin
+and status, `:help`, `:quit`.  A wrong token or URL is refused at start.  Input history
 is kept in `~/.tracekb_history` (mode 0600); Tab completes prefixes and the class and
 property names of the loaded ontologies.  The top level only asks: it never
 tells, and with `--data` it opens the store read-only.
@@ -12,6 +14,8 @@ tells, and with `--data` it opens the store read-only.
 
 from __future__ import annotations
 
+import datetime as dt
+import math
 import os
 import re
 import signal
@@ -41,8 +45,8 @@ PREFIXES = {
     "tracebot": "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#",
 }
 HELP = """\
-Queries are kb_call goals ending in a full stop, e.g.  ?- is_action(A).
-After a solution: ; (or space) for the next one, Enter to stop.
+Queries are kb_call goals ending in a full stop, e.g.  ?- is_action(A).  halt. leaves.
+After a solution: ; (or n, r, space, Tab) for the next one, Enter (or c, a, .) to stop.
   :why            explain the last query's truth value
   :as_of TIME     ask as of a past time (Unix seconds, or RFC 3339 with its offset:
                   2026-12-13T09:00:00Z); :as_of now to go back
@@ -55,6 +59,36 @@ class Asker(Protocol):
     """What the top level needs: an ask returning `truth`, decoded `solutions`, `explanation`."""
 
     def __call__(self, query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]: ...
+
+
+#: The episodes as of a time, as `GET /neems` lists them (`iri`, `label`, `begin`, `status`, ...).
+Lister = Callable[[float | str | None], list[dict[str, Any]]]
+
+#: Keys at the "more?" prompt, as swipl's top level takes them.
+NEXT_KEYS = (";", "n", "r", " ", "\t")
+STOP_KEYS = ("\r", "\n", "c", "a", ".")
+KEY_HELP = "Actions: ; (n, r, space, Tab) next solution, Enter (c, a, .) stop, h help"
+
+
+@dataclass(frozen=True)
+class Backend:
+    """Where the top level's answers come from, and how to let go of it."""
+
+    ask: Asker
+    neems: Lister
+    close: Callable[[], None]
+
+
+def date(seconds: float | str | None) -> str:
+    """A time (Unix seconds, "inf" for none) as an RFC 3339 UTC date; 0 is "since ever", inf "open"."""
+    if seconds is None or seconds == "inf" or (isinstance(seconds, float) and math.isinf(seconds)):
+        return "open"
+    if seconds == 0:
+        return "since ever"
+    try:
+        return dt.datetime.fromtimestamp(float(seconds), dt.timezone.utc).isoformat().replace("+00:00", "Z")
+    except (OverflowError, OSError, ValueError):
+        return str(seconds)  # outside the calendar: the number itself
 
 
 def compact(iri: str) -> str:
@@ -95,16 +129,27 @@ def show_item(item: dict[str, Any]) -> str:
     if "fact" in item or "negative_fact" in item:
         negative = "negative_fact" in item
         f = item["negative_fact" if negative else "fact"]
-        since, until = item.get("valid", [0, "inf"])
         text = f"triple({show(f['s'])}, {show(f['p'])}, {show(f['o'])})"
         if negative:
             text = "\\+ " + text
-        return f"{'refuted by' if negative else 'fact'}  {text}  valid [{since}, {until}]"
+        return f"{'refuted by' if negative else 'fact'}  {text}  {times(item)}"
     if "closure" in item:
         c = item["closure"]
-        return f"closed  all {show(c['p'])} values of {show(c['s'])} are known"
+        return f"closed  all {show(c['p'])} values of {show(c['s'])} are known  {times(item)}"
+    if "event" in item:
+        begin, end = item.get("interval", [0, "inf"])
+        return f"event  {show(item['event'])}  from {date(begin)} to {date(end)}"
     key, value = next(iter(item.items()))
     return f"{key}  {value}"
+
+
+def times(item: dict[str, Any]) -> str:
+    """An explanation item's valid time and, when it carries it, since when the KB believed it."""
+    since, until = item.get("valid", [0, "inf"])
+    text = f"valid [{date(since)}, {date(until)}]"
+    if item.get("believed_since") is not None:
+        text += f", believed since {date(item['believed_since'])}"
+    return text
 
 
 class TermCompleter(Completer):
@@ -127,13 +172,13 @@ _WORD = re.compile(r"[\w:']+")
 
 
 def vocabulary(ask: Asker) -> list[str]:
-    """Class and property names of the store, prefixed, for completion."""
+    """Class and property names of the store, prefixed, for completion.
+
+    Raises what the asks raise: they are the top level's first, so a wrong token or an
+    unreachable service is refused at start rather than found out as an empty completion."""
     words: list[str] = []
     for query in ("is_class(X)", "is_property(X)"):
-        try:
-            reply = ask(query, limit=20_000, as_of=None, explain=False)
-        except Exception:
-            continue
+        reply = ask(query, limit=20_000, as_of=None, explain=False)
         for solution in reply.get("solutions", []):
             value = solution.get("X")
             if isinstance(value, IRI):
@@ -146,6 +191,7 @@ class TopLevel:
     """The read-eval-print loop, independent of where answers come from."""
 
     ask: Asker
+    neems: Lister
     console: Console
     read_line: Callable[[str], str]
     read_key: Callable[[], str]
@@ -173,6 +219,8 @@ class TopLevel:
             text = "\n".join(self.pending).strip()
             if text.endswith("."):
                 self.pending.clear()
+                if re.fullmatch(r"halt\s*\.", text):  # as swipl's top level: leave
+                    return
                 self.query(text)
 
     def command(self, line: str) -> bool:
@@ -187,7 +235,7 @@ class TopLevel:
         elif name == ":as_of":
             self.set_as_of(argument)
         elif name == ":neems":
-            self.query("is_episode(E).", show_truth=False)
+            self.list_neems()
         else:
             self.console.print(f"unknown command {name}; :help lists them", style="red", markup=False)
         return True
@@ -204,16 +252,44 @@ class TopLevel:
             return
         self.console.print(f"asking as of {argument}", markup=False)
 
+    def error(self, exc: Exception) -> None:
+        """The backend's error (its one error type carries .type and .message) on one line."""
+        kind = getattr(exc, "type", type(exc).__name__)
+        message = getattr(exc, "message", str(exc))
+        self.console.print(f"ERROR: {kind}: {message}", style="red", markup=False)
+
+    def list_neems(self) -> None:
+        try:
+            listed = self.neems(self.as_of)
+        except Exception as exc:
+            self.error(exc)
+            return
+        if not listed:
+            self.console.print("no episodes.", markup=False)
+        for n in listed:
+            label = values.string(n["label"]) if n.get("label") is not None else "(no label)"
+            begin = "no begin" if n.get("begin") is None else "begin " + date(n["begin"])
+            self.console.print(f"{compact(n['iri'])}  {label}  {begin}  {n.get('status')}",
+                               markup=False, highlight=False)
+
     def query(self, text: str, show_truth: bool = True) -> None:
         self.last_query = text
         try:
             reply = self.ask(text, limit=self.limit, as_of=self.as_of, explain=False)
-        except Exception as exc:  # the backend's one error type carries .type
-            kind = getattr(exc, "type", type(exc).__name__)
-            message = getattr(exc, "message", str(exc))
-            self.console.print(f"ERROR: {kind}: {message}", style="red", markup=False)
+        except Exception as exc:
+            self.error(exc)
             return
         self.print_answer(reply, show_truth)
+
+    def more(self) -> bool:
+        """Whether the user asks for the next solution; other keys get swipl's help, not lost."""
+        while True:
+            key = self.read_key()
+            if key in NEXT_KEYS or key in STOP_KEYS:
+                return key in NEXT_KEYS
+            if key not in ("h", "?"):
+                self.console.print(f"\nUnknown action: {key!r} (h for help)", markup=False, highlight=False)
+            self.console.print(KEY_HELP + "\nAction? ", end="", markup=False, highlight=False)
 
     def print_answer(self, reply: dict[str, Any], show_truth: bool = True) -> None:
         solutions = [s for s in reply["solutions"] if s]
@@ -224,8 +300,7 @@ class TopLevel:
                 self.console.print(bindings + ".", markup=False, highlight=False)
                 return
             self.console.print(bindings + " ", end="", markup=False, highlight=False)
-            key = self.read_key()
-            if key in (";", " ", "n"):
+            if self.more():
                 self.console.print(";")
                 continue
             self.console.print(".")
@@ -241,8 +316,7 @@ class TopLevel:
         try:
             reply = self.ask(self.last_query, limit=self.limit, as_of=self.as_of, explain=True)
         except Exception as exc:
-            self.console.print(f"ERROR: {getattr(exc, 'type', '')}: {getattr(exc, 'message', exc)}",
-                               style="red", markup=False)
+            self.error(exc)
             return
         explanation = reply.get("explanation", {})
         self.console.print(f"{explanation.get('truth', reply['truth'])} because:", markup=False)
@@ -251,22 +325,34 @@ class TopLevel:
 
 
 def read_key() -> str:
-    """One key press from the terminal, without waiting for Enter."""
+    """One key press from the terminal, without waiting for Enter.
+
+    Exactly one character is taken from the descriptor: what was typed after it stays there
+    for the next prompt.  Neither is typed-ahead input flushed (cbreak mode TCSANOW, not
+    tty's default TCSAFLUSH), nor is it read into `sys.stdin`'s buffer, which prompt_toolkit
+    never looks at."""
     import termios
     import tty
 
     fd = sys.stdin.fileno()
-    if not os.isatty(fd):
-        return sys.stdin.read(1)
-    old = termios.tcgetattr(fd)
+    tty_in = os.isatty(fd)
+    old = termios.tcgetattr(fd) if tty_in else None
     try:
-        tty.setcbreak(fd)
-        return sys.stdin.read(1)
+        if tty_in:
+            tty.setcbreak(fd, termios.TCSANOW)
+        data = os.read(fd, 1)
+        while data and data[0] >= 0xC0 and len(data) < 4:  # the rest of a UTF-8 character
+            try:
+                return data.decode()
+            except UnicodeDecodeError:
+                data += os.read(fd, 1)
+        return data.decode(errors="replace")
     finally:
-        termios.tcsetattr(fd, termios.TCSADRAIN, old)
+        if old is not None:
+            termios.tcsetattr(fd, termios.TCSADRAIN, old)
 
 
-def http_asker(url: str, token: str) -> tuple[Asker, Callable[[], None]]:
+def http_backend(url: str, token: str) -> Backend:
     from .sync_client import KBClient
 
     kb = KBClient(url, token)
@@ -278,11 +364,11 @@ def http_asker(url: str, token: str) -> tuple[Asker, Callable[[], None]]:
             reply["explanation"] = result.explanation
         return reply
 
-    return ask, kb.close
+    return Backend(ask, kb.neems, kb.close)
 
 
-def local_asker(data: str) -> tuple[Asker, Callable[[], None]]:
-    from kb import KnowledgeBase
+def local_backend(data: str) -> Backend:
+    from kb import KnowledgeBase, episodes
 
     kb = KnowledgeBase(data_dir=data, read_only=True)
 
@@ -291,7 +377,7 @@ def local_asker(data: str) -> tuple[Asker, Callable[[], None]]:
         reply["solutions"] = [{k: from_json(v) for k, v in s.items()} for s in reply["solutions"]]
         return reply
 
-    return ask, kb.close
+    return Backend(ask, lambda as_of: episodes.list_episodes(kb, as_of), kb.close)
 
 
 def private_history(path: Path) -> History:
@@ -314,15 +400,22 @@ def _leave(signum: int, frame: FrameType | None) -> None:
 def main(url: str | None, token: str | None, data: str | None) -> int:
     """Runs the top level against a service (url, token) or a data directory.
 
-    SIGTERM leaves it as Ctrl-D does (the store closed, the terminal restored), with exit code 0."""
-    ask, close = http_asker(url, token or "") if url else local_asker(data or "data")
+    SIGTERM leaves it as Ctrl-D does (the store closed, the terminal restored), with exit code 0.
+    A service that refuses the token, or cannot be reached, ends it at once: one line, exit 1."""
+    from .errors import KBError
+
+    backend = http_backend(url, token or "") if url else local_backend(data or "data")
     signal.signal(signal.SIGTERM, _leave)
     try:
+        try:
+            words = vocabulary(backend.ask)
+        except KBError as exc:
+            print(f"tracekb: {url}: {exc.type}: {exc.message}", file=sys.stderr)
+            return 1
         session: PromptSession[str] = PromptSession(history=private_history(Path.home() / HISTORY_NAME),
-                                                    completer=TermCompleter(vocabulary(ask)),
-                                                    complete_while_typing=False)
-        TopLevel(ask=ask, console=Console(highlight=False), read_line=lambda p: session.prompt(p),
-                 read_key=read_key).run()
+                                                    completer=TermCompleter(words), complete_while_typing=False)
+        TopLevel(ask=backend.ask, neems=backend.neems, console=Console(highlight=False),
+                 read_line=lambda p: session.prompt(p), read_key=read_key).run()
     finally:
-        close()
+        backend.close()
     return 0
