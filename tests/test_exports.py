@@ -9,14 +9,17 @@ import subprocess
 import tarfile
 import time
 from collections.abc import Callable, Iterator
+from datetime import datetime
+from decimal import Decimal
 from pathlib import Path
 
 import bson
 import pytest
+import rdflib
 from prov.model import ProvDocument
 from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.compare import isomorphic
-from rdflib.namespace import RDF
+from rdflib.namespace import RDF, XSD
 
 import neem_data
 from client import KBClient, KBError
@@ -70,6 +73,23 @@ def test_the_rdf_formats_parse_and_hold_the_same_graph(source) -> None:
     assert (grasp, DUL.hasParticipant, TB.canister_1) in g and (TB.canister_1, DUL.hasRole, TB.canister_role_7) in g
     interval = g.value(grasp, DUL.hasTimeInterval)
     assert g.value(interval, SOMA.hasIntervalBegin).toPython() < g.value(interval, SOMA.hasIntervalEnd).toPython()
+
+
+def test_interval_times_are_utc_date_times_with_the_exact_value_in_our_namespace(source, monkeypatch) -> None:
+    srv, rec, files = source
+    monkeypatch.setattr(rdflib, "NORMALIZE_LITERALS", False)  # the lexical forms as written, not to the µs
+    with KBClient(srv.url, ADMIN) as kb:
+        grasp_node = kb.neem(rec.id)["children"][0]
+    for fmt, parser in (("turtle", "turtle"), ("owl", "xml"), ("jsonld", "json-ld")):
+        g = Graph().parse(data=files[fmt], format=parser)
+        interval = g.value(URIRef(rec.grasp), DUL.hasTimeInterval)
+        assert str(interval).startswith(TRACEBOT + "TimeInterval_"), fmt  # not minted in DUL's namespace
+        for prop, seconds in ((SOMA.hasIntervalBegin, grasp_node["begin"]), (SOMA.hasIntervalEnd, grasp_node["end"])):
+            value = g.value(interval, prop)
+            assert value.datatype == XSD.dateTime and str(value).endswith("Z"), (fmt, value)
+            whole, _, fraction = str(value)[:-1].partition(".")
+            exact = Decimal(int(datetime.fromisoformat(whole + "+00:00").timestamp())) + Decimal("0." + (fraction or "0"))
+            assert float(exact) == seconds, (fmt, value, seconds)
 
 
 def test_prov_json_has_activities_agents_qualified_usage_and_derived_results(source) -> None:

@@ -10,6 +10,11 @@ Turtle serialiser take about 15 s, this writer well under a second (`python -m
 bench.export` prints both). rdflib reads every format back in the tests, which check that
 the three give the same graph.
 
+Interval begins and ends (`soma:hasIntervalBegin`/`End`), Unix seconds in the store, are
+written as `xsd:dateTime` in UTC, as PROV and OWL-Time users expect. The fraction of a second
+has every digit of the number's shortest decimal form, so the exact stored value can be read
+back; a time outside years 1970-9999 stays `xsd:double`.
+
 The audit bundle rides along without breaking the format: a comment block (base64 of its
 JSON, see `kb.exports.bundle`) at the end of Turtle and RDF/XML, and an `audit` key, mapped
 to null in the `@context` so that JSON-LD processors ignore it, in JSON-LD. Each writer takes
@@ -23,10 +28,12 @@ import json
 import math
 import re
 from collections.abc import Iterator
+from datetime import datetime, timezone
+from decimal import Decimal
 from typing import Any
 from xml.sax.saxutils import escape, quoteattr
 
-from ..episodes import EpisodeFacts
+from ..episodes import HAS_BEGIN, HAS_END, EpisodeFacts
 from ..errors import QueryError
 from . import bundle as embed
 from .bundle import Seal
@@ -64,11 +71,25 @@ class _Names:
         return f"{prefix}:{local}" if prefix is not None and _LOCAL.match(local) else None
 
 
+def date_time(seconds: Any) -> Any:
+    """Unix seconds as an `xsd:dateTime` literal in UTC (JSON value encoding), with every
+    digit of the number's fraction; anything else, or a time outside 1970-9999, as it is."""
+    if isinstance(seconds, bool) or not isinstance(seconds, (int, float)) or not 0 <= seconds < 253402300800:
+        return seconds
+    whole, _, fraction = format(Decimal(repr(seconds)), "f").partition(".")
+    stamp = datetime.fromtimestamp(int(whole), timezone.utc).strftime("%Y-%m-%dT%H:%M:%S")
+    fraction = fraction.rstrip("0")
+    return {"@value": f"{stamp}{'.' + fraction if fraction else ''}Z", "@type": XSD + "dateTime"}
+
+
+_TIMES = (HAS_BEGIN, HAS_END)
+
+
 def _grouped(data: EpisodeFacts) -> Iterator[tuple[str, list[tuple[str, Any]]]]:
-    """(subject, [(predicate, object)]) in the facts' order of subjects."""
+    """(subject, [(predicate, object)]) in the facts' order of subjects; interval times as dates."""
     groups: dict[str, list[tuple[str, Any]]] = {}
     for s, p, o, _, _ in data.facts:
-        groups.setdefault(s, []).append((p, o))
+        groups.setdefault(s, []).append((p, date_time(o) if p in _TIMES else o))
     return iter(groups.items())
 
 

@@ -145,7 +145,9 @@ negated([spec(_, S, P, O, _)|_]) -->
 %  since the interval is data about E, not the valid time of a fact.
 %
 %  An event's interval individual is reused when the event has one;
-%  begin and end replace earlier values.  An endpoint left unbound is
+%  begin and end replace earlier values.  A new one is a dul:TimeInterval
+%  minted in the store's own namespace (tracebot:TimeInterval_...), as
+%  new_iri/1 mints there too: DUL's namespace is DUL's, not ours.  An endpoint left unbound is
 %  not stated, so an action can be told when it starts and when it ends.
 
 interval_specs(E, B0, U0, Scope, C) -->
@@ -156,7 +158,7 @@ interval_specs(E, B0, U0, Scope, C) -->
       iri(soma:hasIntervalEnd, HasE),
       (   current_record(pos, E, HasI, I, _, _, _)
       ->  Fresh = false
-      ;   eval(new_iri(I, dul:'TimeInterval'), C, _),
+      ;   eval(new_iri(I, tracebot:'TimeInterval'), C, _),
           Fresh = true
       )
     },
