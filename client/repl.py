@@ -272,14 +272,14 @@ class TopLevel:
             self.console.print(f"{compact(n['iri'])}  {label}  {begin}  {n.get('status')}",
                                markup=False, highlight=False)
 
-    def query(self, text: str, show_truth: bool = True) -> None:
+    def query(self, text: str) -> None:
         self.last_query = text
         try:
             reply = self.ask(text, limit=self.limit, as_of=self.as_of, explain=False)
         except Exception as exc:
             self.error(exc)
             return
-        self.print_answer(reply, show_truth)
+        self.print_answer(reply)
 
     def more(self) -> bool:
         """Whether the user asks for the next solution; other keys get swipl's help, not lost."""
@@ -291,7 +291,7 @@ class TopLevel:
                 self.console.print(f"\nUnknown action: {key!r} (h for help)", markup=False, highlight=False)
             self.console.print(KEY_HELP + "\nAction? ", end="", markup=False, highlight=False)
 
-    def print_answer(self, reply: dict[str, Any], show_truth: bool = True) -> None:
+    def print_answer(self, reply: dict[str, Any]) -> None:
         solutions = [s for s in reply["solutions"] if s]
         truth = reply["truth"]
         for index, solution in enumerate(solutions):
@@ -305,9 +305,8 @@ class TopLevel:
                 continue
             self.console.print(".")
             return
-        if show_truth or not solutions:
-            style = {"true": "green", "false": "red", "unknown": "yellow"}[truth]
-            self.console.print(f"{truth}.", style=style, markup=False)
+        style = {"true": "green", "false": "red", "unknown": "yellow"}[truth]
+        self.console.print(f"{truth}.", style=style, markup=False)
 
     def why(self) -> None:
         if self.last_query is None:
