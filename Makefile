@@ -1,7 +1,7 @@
 # Two commands on a fresh machine: `make run` and `make test`.
 # Each installs only what is missing: SWI-Prolog from the distribution, then
 # the virtual environment with the project installed editable (which compiles
-# kb/_swipl.c, the C side of the Prolog bridge, with the machine's gcc).
+# kb/engine/_swipl.c, the C side of the Prolog bridge, with the machine's gcc).
 
 PYTHON ?= python3
 VENV   := .venv
@@ -26,7 +26,7 @@ apt-unless = $(1) >/dev/null 2>&1 || { \
 # $(call apt-install,COMMAND,PACKAGES): installs PACKAGES when COMMAND is not on the PATH.
 apt-install = $(call apt-unless,command -v $(1),$(2))
 
-# Whether $(PYTHON) has its C headers, which compiling kb/_swipl.c needs.
+# Whether $(PYTHON) has its C headers, which compiling kb/engine/_swipl.c needs.
 HAS_PYTHON_H = $(PYTHON) -c "import os, sys, sysconfig; \
   sys.exit(not os.path.isfile(os.path.join(sysconfig.get_paths()['include'], 'Python.h')))"
 
@@ -39,22 +39,22 @@ cc:
 	@$(call apt-install,gcc,gcc libc6-dev)
 	@$(call apt-unless,$(HAS_PYTHON_H),python3-dev)
 
-$(STAMP): pyproject.toml setup.py kb/_swipl.c | swipl cc
+$(STAMP): pyproject.toml client/pyproject.toml setup.py kb/engine/_swipl.c | swipl cc
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[test,bench,train]'
+	$(PY) -m pip install -q -e ./client -e '.[test,bench,train]'
 	@touch $(STAMP)
 
 # Debian's ROS 1 for `tracekb ros`: rospy, actionlib, genpy, the rosmaster (std_msgs and
-# actionlib_msgs come with them).  Built for the system Python; tracekb_ros/install.py links
+# actionlib_msgs come with them).  Built for the system Python; service/ros/install.py links
 # just these modules into the venv and generates our message classes with genpy.
 HAS_ROS = { command -v rosmaster && /usr/bin/python3 -c "import rospy, actionlib, genpy, std_msgs.msg, actionlib_msgs.msg"; }
 
 ros-debs:
 	@$(call apt-unless,$(HAS_ROS),python3-rospy python3-actionlib python3-rosmaster python3-genpy python3-std-msgs python3-actionlib-msgs)
 
-$(ROS_STAMP): $(STAMP) tracekb_ros/install.py $(wildcard tracekb_ros/interfaces/*/*/*) | ros-debs
-	$(PY) -m tracekb_ros.install
+$(ROS_STAMP): $(STAMP) service/ros/install.py $(wildcard service/ros/interfaces/*/*/*) | ros-debs
+	$(PY) -m tracekb.service.ros.install
 	@touch $(ROS_STAMP)
 
 run: install

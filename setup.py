@@ -1,4 +1,4 @@
-"""Builds kb._swipl, the C side of the Prolog bridge, against the installed SWI-Prolog.
+"""Builds tracekb.kb.engine._swipl, the C side of the Prolog bridge, against the installed SWI-Prolog.
 
 Everything else about the package is in pyproject.toml; this file exists only
 because the extension's include and library directories come from `swipl`.
@@ -28,8 +28,8 @@ library_dir = str(Path(variables["PLLIBSWIPL"]).parent)
 setup(
     ext_modules=[
         Extension(
-            "kb._swipl",
-            sources=["kb/_swipl.c"],
+            "tracekb.kb.engine._swipl",
+            sources=["kb/engine/_swipl.c"],
             include_dirs=[str(Path(variables["PLBASE"]) / "include")],
             library_dirs=[library_dir],
             runtime_library_dirs=[library_dir],

@@ -15,8 +15,8 @@ What is measured, in one run
    that one; no switch in the product turns the trail off).
    Ratios are audited / plain (target >= 0.8).
 2. **verify of N entries** (default 1,000,000): a journal of N single-fact
-   tell entries is written directly through ``kb.journal`` (with a checkpoint
-   every 1000 entries), then ``kb.audit.verify_store`` is timed, and the
+   tell entries is written directly through ``tracekb.kb.trail.journal`` (with a checkpoint
+   every 1000 entries), then ``tracekb.kb.trail.audit.verify_store`` is timed, and the
    ``tracekb verify`` command as a whole process (target <= 10 s).
 """
 
@@ -65,9 +65,9 @@ def durable_tells(tmp: Path, audited: bool, single: int, batched: int, batch_siz
 
 
 def build_journal(data: Path, n: int, every: int = 1000) -> None:
-    """n single-fact tell entries written straight through kb.journal, checkpointed every `every`."""
-    from kb.checkpoints import Checkpoints
-    from kb.journal import Entry, Journal
+    """n single-fact tell entries written straight through tracekb.kb.trail.journal, checkpointed every `every`."""
+    from tracekb.kb.trail.checkpoints import Checkpoints
+    from tracekb.kb.trail.journal import Entry, Journal
 
     data.mkdir(parents=True)
     checkpoints = Checkpoints(data, every=every)
@@ -88,7 +88,7 @@ def build_journal(data: Path, n: int, every: int = 1000) -> None:
 
 
 def bench_verify(tmp: Path, n: int) -> dict[str, Any]:
-    from kb import audit
+    from tracekb.kb.trail import audit
 
     data = Path(tempfile.mkdtemp(prefix="tracekb-verify-", dir=tmp)) / "data"
     try:
@@ -150,7 +150,7 @@ def print_table(r: dict[str, Any]) -> None:
     print(f"{'checkpoints written':<40}{a['checkpoints']:>12}{p['checkpoints']:>12}")
     v = r["verify"]
     print(f"\nverify of {v['entries']:,} entries ({v['journal_mb']} MB journal, {v['checkpoints']} checkpoints): "
-          f"{v['verify_s']} s in kb.audit.verify_store, {v['command_s']} s for the tracekb verify process "
+          f"{v['verify_s']} s in tracekb.kb.trail.audit.verify_store, {v['command_s']} s for the tracekb verify process "
           f"({v['verify_s'] / TARGET_VERIFY_S:.2f} of the 10 s budget); journal built in {v['build_s']} s")
     print(f"\n{'target':<28}{'value':>10}  {'target':<10}met")
     for name, t in r["targets"].items():

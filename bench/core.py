@@ -74,7 +74,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
 BASE = "http://example.org/"
 PREDICATES = 100
@@ -394,7 +394,7 @@ def bench_durable_tells(tmp: Path, single: int, batched: int, batch_size: int = 
 
     `prepare` is called on the new knowledge base before the first tell (bench.audit uses it to
     measure the journal without its audit trail)."""
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     data_dir = Path(tempfile.mkdtemp(prefix="tracekb-tells-", dir=tmp))
     try:
@@ -440,7 +440,7 @@ def bench_durable_tells(tmp: Path, single: int, batched: int, batch_size: int = 
 
 def child_startup(data_dir: str, make_snapshot: bool) -> None:
     """Child process: times KnowledgeBase(data_dir), prints one JSON line."""
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     snapshot = Path(data_dir) / "data" / "snapshot.kbs"
     had_snapshot = snapshot.is_file()
@@ -466,7 +466,7 @@ def child_memory(n: int) -> None:
     """Child process: RSS before opening vs. after telling n facts; one JSON line."""
     import psutil
 
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     proc = psutil.Process()
     gc.collect()
@@ -499,7 +499,7 @@ def run_child(call: str) -> tuple[dict[str, Any], float]:
 
 def build_journal(root: Path, n: int) -> dict[str, Any]:
     """Tells n facts durably into root/data, closes, deletes the snapshot."""
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     data = root / "data"
     kb = KnowledgeBase(data_dir=data)
@@ -663,7 +663,7 @@ def print_table(r: dict[str, Any]) -> None:
 
 def bench_queries(n: int, work: Workload, iterations: int, seed: int, rounds: int) -> dict[str, Any]:
     """Loads the three engines side by side and times their queries in turns."""
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     kb = KnowledgeBase()
     try:

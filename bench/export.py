@@ -3,10 +3,10 @@
 `python -m bench.export [--actions N] [--per-tell K] [--json]` records an episode of N actions
 (default 10,000; every tenth a verification with an evidence digest, every seventh a failure)
 into a journaled knowledge base on a temporary data directory, K actions per tell (default
-20, so the episode has N/K*2 journal entries to prove), and times `kb.exports.export` for each
+20, so the episode has N/K*2 journal entries to prove), and times `tracekb.kb.neem.exports.export` for each
 format: the facts read out of the store, the audit bundle (a fresh signed checkpoint and an
 inclusion proof per entry), and writing the format with its export signature; and times
-`kb.exports.verify_file` on each export (proofs, content digest, signature). Alongside, the
+`tracekb.kb.neem.exports.verify_file` on each export (proofs, content digest, signature). Alongside, the
 named alternative for the RDF formats: building an rdflib graph of the same facts and
 serialising it as Turtle.
 """
@@ -21,8 +21,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from client import neem
-from kb import KnowledgeBase, episodes, exports
+from tracekb.client import neem
+from tracekb.kb import KnowledgeBase
+from tracekb.kb.neem import episodes, exports
 
 TARGET_S = 5.0
 

@@ -4,10 +4,10 @@
 
 For each file of ../shared/ontologies/external (and the bundled Turtle ontology) it times,
 in turns within each round so that every loader meets the same spell of the machine:
-- `rdflib parse`: `kb.rdf.parse_graph`, the parse TraceKB does;
-- `TraceKB compile`: `kb.rdf.compile_terms`, that parse plus the facts, rules and class
+- `rdflib parse`: `tracekb.kb.owl.rdf.parse_graph`, the parse TraceKB does;
+- `TraceKB compile`: `tracekb.kb.owl.rdf.compile_terms`, that parse plus the facts, rules and class
   definitions the store loads (what a cold start pays per file);
-- `TraceKB cached`: `kb.rdf.load_terms` with a warm compile cache (what a restart pays);
+- `TraceKB cached`: `tracekb.kb.owl.rdf.load_terms` with a warm compile cache (what a restart pays);
 - `owlready2 load`: `World().get_ontology(...).load()`, imports resolved from the file's
   own folder (there is no network here).
 
@@ -60,7 +60,7 @@ def timed(fn: Callable[[], object]) -> tuple[float | None, str | None]:
 
 
 def measure(rounds: int) -> list[dict[str, object]]:
-    from kb import rdf
+    from tracekb.kb.owl import rdf
 
     results = []
     with tempfile.TemporaryDirectory() as cache:

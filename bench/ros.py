@@ -69,7 +69,7 @@ def main() -> None:
     from tracekb_msgs.msg import VerifyAction
     from tracekb_msgs.srv import Ask, Tell
 
-    from client import KBClient
+    from tracekb.client import KBClient
 
     log = (home / "processes.log").open("w")
     processes = [subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=log, stderr=log)]

@@ -7,7 +7,7 @@ ontology and rule base (ontology/, rules/, as `tracekb serve` loads them):
 - cold start: a new data directory, SOMA.owl + DUL.owl + TraceBotOntology.owl
   parsed, compiled and journaled (a fresh process, an empty compile cache);
 - new store, compiled: another new data directory, the compiled ontologies
-  read from the compile cache (kb.rdf) and journaled;
+  read from the compile cache (tracekb.kb.owl.rdf) and journaled;
 - warm start: the same data directory opened again (snapshot, ontologies
   recognised by digest; a fresh process);
 - `is_feasible/1` of the report's grasp action (true) and of an action whose
@@ -72,7 +72,7 @@ CLAMP_SCENARIO = [
 OPEN = """
 import sys, time
 t = time.perf_counter()
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 kb = KnowledgeBase(data_dir=sys.argv[1], ontologies=sys.argv[2:-1], rules=sys.argv[-1:])
 print(time.perf_counter() - t)
 kb.close()
@@ -139,7 +139,7 @@ def composed_entailment(kb: Any, n: int) -> dict[str, Any]:
         "chain_inverse": f"holds('{CLOSURE}chain{chain}_{len(steps)}', '{inverse}', '{CLOSURE}chain{chain}_0')",
     }
     result: dict[str, Any] = {name: {"truth": kb.ask(q)["truth"], **latency(kb, q, None, n)} for name, q in asks.items()}
-    from kb import Ask
+    from tracekb.kb import Ask
 
     t = time.perf_counter()
     solutions, errors = 0, []
@@ -170,7 +170,7 @@ def latency(kb: Any, query: str, truth: str | None, n: int) -> dict[str, float]:
 
 
 def run(n: int) -> dict[str, Any]:
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     with tempfile.TemporaryDirectory() as tmp:
         data, cache = Path(tmp) / "data", Path(tmp) / "cache"

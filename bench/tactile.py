@@ -38,10 +38,10 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from client.tactile import clamp, needle, simulator as sim, slip, train  # noqa: E402
-from client.tactile.grasp import GraspChecker  # noqa: E402
-from client.tactile.model import EventModel, SlipModel  # noqa: E402
-from client.tactile.preprocessing import spectra  # noqa: E402
+from tracekb.client.tactile import clamp, needle, simulator as sim, slip, train  # noqa: E402
+from tracekb.client.tactile.grasp import GraspChecker  # noqa: E402
+from tracekb.client.tactile.model import EventModel, SlipModel  # noqa: E402
+from tracekb.client.tactile.preprocessing import spectra  # noqa: E402
 
 # Seeds: training and validation use x01 and x02; every evaluation uses other seeds.
 CLAMP_TRAIN, CLAMP_VAL, CLAMP_TESTS, CLAMP_FINGER, CLAMP_STRESS = 101, 102, (103, 105, 106), 104, 107

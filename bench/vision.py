@@ -30,13 +30,18 @@ import numpy as np
 import trimesh
 from scipy import ndimage
 
-from client.vision import (
-    Observation, check_placement, check_plausibility, check_relative_pose, check_silhouette, refine_pose,
+from tracekb.client.vision import (
+    Observation,
+    check_placement,
+    check_plausibility,
+    check_relative_pose,
+    check_silhouette,
+    refine_pose,
+    synthetic,
 )
-from client.vision import synthetic
-from client.vision.edges import contour
-from client.vision.poses import pose_error
-from client.vision.render import render_visible
+from tracekb.client.vision.edges import contour
+from tracekb.client.vision.poses import pose_error
+from tracekb.client.vision.render import render_visible
 
 SEED = 10_000
 

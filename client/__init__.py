@@ -1,7 +1,7 @@
 """Python client of TraceKB: the HTTP contract, traceable actions, and a durable outbox.
 
 ```python
-from client import KBClient, tracebot
+from . import KBClient, tracebot
 
 with KBClient("http://127.0.0.1:8000", token) as kb:
     kb.tell('kb_project(triple(tracebot:canister_1, tracebot:hasColor, "white"))')

@@ -366,19 +366,6 @@ def http_backend(url: str, token: str) -> Backend:
     return Backend(ask, kb.neems, kb.close)
 
 
-def local_backend(data: str) -> Backend:
-    from kb import KnowledgeBase, episodes
-
-    kb = KnowledgeBase(data_dir=data, read_only=True)
-
-    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]:
-        reply = kb.ask(query, limit=limit, as_of=as_of, explain=explain)
-        reply["solutions"] = [{k: from_json(v) for k, v in s.items()} for s in reply["solutions"]]
-        return reply
-
-    return Backend(ask, lambda as_of: episodes.list_episodes(kb, as_of), kb.close)
-
-
 def private_history(path: Path) -> History:
     """The input history in `path`, mode 0600 (it holds every query typed), also when an older
     version made it readable by others; in memory only when the file cannot be written."""
@@ -396,20 +383,20 @@ def _leave(signum: int, frame: FrameType | None) -> None:
     raise SystemExit(0)
 
 
-def main(url: str | None, token: str | None, data: str | None) -> int:
-    """Runs the top level against a service (url, token) or a data directory.
+def main(backend: Backend, url: str | None = None) -> int:
+    """Runs the top level against `backend`: `http_backend(url, token)` for a service; the
+    `tracekb` command builds one on a data directory (`tracekb repl --data`), which needs the engine.
 
     SIGTERM leaves it as Ctrl-D does (the store closed, the terminal restored), with exit code 0.
     A service that refuses the token, or cannot be reached, ends it at once: one line, exit 1."""
     from .errors import KBError
 
-    backend = http_backend(url, token or "") if url else local_backend(data or "data")
     signal.signal(signal.SIGTERM, _leave)
     try:
         try:
             words = vocabulary(backend.ask)
         except KBError as exc:
-            print(f"tracekb: {url}: {exc.type}: {exc.message}", file=sys.stderr)
+            print(f"tracekb: {url or 'repl'}: {exc.type}: {exc.message}", file=sys.stderr)
             return 1
         session: PromptSession[str] = PromptSession(history=private_history(Path.home() / HISTORY_NAME),
                                                     completer=TermCompleter(words), complete_while_typing=False)
@@ -418,3 +405,17 @@ def main(url: str | None, token: str | None, data: str | None) -> int:
     finally:
         backend.close()
     return 0
+
+
+def run(argv: list[str] | None = None) -> int:
+    """`tracekb-repl --url URL [--token T]`: the top level over HTTP, for a client-only install."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="tracekb-repl", description="the auditor's Prolog top level (read-only)")
+    parser.add_argument("--url", default="http://127.0.0.1:8000", help="the service (default http://127.0.0.1:8000)")
+    parser.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token (or TRACEKB_TOKEN)")
+    args = parser.parse_args(argv)
+    if not args.token:
+        print("tracekb-repl: needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+        return 2
+    return main(http_backend(args.url, args.token), args.url)

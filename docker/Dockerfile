@@ -1,5 +1,5 @@
 # TraceKB service image: Debian's SWI-Prolog plus the project in a venv
-# (gcc compiles kb/_swipl.c, the C side of the Prolog bridge).
+# (gcc compiles kb/engine/_swipl.c, the C side of the Prolog bridge).
 # Build from the repository root:  docker build -f docker/Dockerfile -t tracekb .
 FROM python:3.11-slim-bookworm
 
@@ -13,12 +13,11 @@ COPY pyproject.toml setup.py README.md ./
 COPY kb ./kb
 COPY service ./service
 COPY client ./client
-COPY bench ./bench
 COPY ontology ./ontology
 COPY rules ./rules
 # Editable, so the service finds the bundled ontology/ and rules/ beside its code.
 RUN python -m venv /opt/tracekb/.venv \
- && /opt/tracekb/.venv/bin/pip install --no-cache-dir -e .
+ && /opt/tracekb/.venv/bin/pip install --no-cache-dir -e ./client -e .
 
 USER tracekb
 VOLUME ["/data"]

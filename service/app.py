@@ -24,8 +24,8 @@ from pydantic import BaseModel, ValidationError
 from starlette.convertors import Convertor, register_url_convertor
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from kb import Ask, KnowledgeBase, QueryError
-from kb.journal import rfc3339
+from tracekb.kb import Ask, KnowledgeBase, QueryError
+from tracekb.kb.trail.journal import rfc3339
 
 from . import neems
 from .asker import Asker
@@ -33,8 +33,22 @@ from .auth import FromEnvironment, NameTaken, NoSuchToken, NotChangeable, Princi
 from .auth_failures import AuthFailures
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
-from .models import (AskReply, AskRequest, ErrorReply, Health, RevokeRequest, RotateRequest, TellReply, TellRequest,
-                     TokenList, TokenReply, TokenRequest, TokenRevoked, error_responses, request_body)
+from .models import (
+    AskReply,
+    AskRequest,
+    ErrorReply,
+    Health,
+    RevokeRequest,
+    RotateRequest,
+    TellReply,
+    TellRequest,
+    TokenList,
+    TokenReply,
+    TokenRequest,
+    TokenRevoked,
+    error_responses,
+    request_body,
+)
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")

@@ -14,7 +14,7 @@ import queue
 import threading
 from typing import Any
 
-from kb import Ask, KnowledgeBase
+from tracekb.kb import Ask, KnowledgeBase
 
 Result = dict[str, Any] | BaseException
 _Item = tuple[Ask, asyncio.AbstractEventLoop, "asyncio.Future[dict[str, Any]]"]

@@ -32,12 +32,12 @@ import secrets
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from kb.files import write_durably
-from kb.journal import rfc3339
+from tracekb.kb.files import write_durably
+from tracekb.kb.trail.journal import rfc3339
 
 log = logging.getLogger("tracekb.service")
 

@@ -31,7 +31,7 @@ import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 
-from kb.journal import rfc3339
+from tracekb.kb.trail.journal import rfc3339
 
 log = logging.getLogger("tracekb.service")
 

@@ -28,12 +28,24 @@ from typing import Any, TypeVar
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.responses import HTMLResponse, JSONResponse, Response
 
-from kb import KnowledgeBase, QueryError, blobs, episodes, exports, report
-from kb.errors import NotFound
+from tracekb.kb import KnowledgeBase, QueryError
+from tracekb.kb.errors import NotFound
+from tracekb.kb.neem import blobs, episodes, exports, report
 
 from .auth import Principal
-from .models import (BlobStored, Neem, NeemCreate, NeemCreated, NeemEnd, NeemEnded, NeemImported,
-                     NeemList, Signature, SignRequest, error_responses)
+from .models import (
+    BlobStored,
+    Neem,
+    NeemCreate,
+    NeemCreated,
+    NeemEnd,
+    NeemEnded,
+    NeemImported,
+    NeemList,
+    Signature,
+    SignRequest,
+    error_responses,
+)
 
 T = TypeVar("T")
 Runner = Callable[..., Awaitable[Any]]

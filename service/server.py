@@ -12,7 +12,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 
 def explained(kb: KnowledgeBase, query: str) -> dict[str, Any]:

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 
 @pytest.fixture

@@ -10,8 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from client import Blob, KBClient
-from client.values import IRI, atom
+from tracekb.client import Blob, KBClient
+from tracekb.client.values import IRI, atom
 
 TACTILE = Blob(b"\x93NUMPY tactile buffer " + bytes(range(256)) * 4, "application/x-npy")
 IMAGE = Blob(b"\x89PNG\r\n\x1a\n seal image " + bytes(range(255, -1, -1)) * 4, "image/png")

@@ -9,8 +9,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from kb import Ask, KnowledgeBase, QueryError
-from service.asker import Asker
+from tracekb.kb import Ask, KnowledgeBase, QueryError
+from tracekb.service.asker import Asker
 
 ASKS = [
     Ask("triple(s1, p, X)"),

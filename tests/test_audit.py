@@ -19,13 +19,13 @@ from pathlib import Path
 
 import httpx
 import pytest
-
-from kb import KnowledgeBase, QueryError, audit, merkle
-from kb import knowledge_base as kb_module
-from kb.checkpoints import key_hash, note_files, open_note, public_key_of
-from kb.journal import FIELDS, canonical, rfc3339
-
 from server import start
+
+from tracekb.kb import KnowledgeBase, QueryError
+from tracekb.kb.engine import knowledge_base as kb_module
+from tracekb.kb.trail import audit, merkle
+from tracekb.kb.trail.checkpoints import key_hash, note_files, open_note, public_key_of
+from tracekb.kb.trail.journal import FIELDS, canonical, rfc3339
 
 TRACEKB = Path(sys.executable).with_name("tracekb")
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
@@ -189,7 +189,7 @@ def test_the_service_journals_roles_and_refusals(tmp_path):
 
 def test_failed_logins_are_journaled_once_per_source_and_window_with_their_counts(data_dir):
     """service.auth_failures with the clock driven, over a real journal: no minute has to pass."""
-    from service.auth_failures import AuthFailures
+    from tracekb.service.auth_failures import AuthFailures
 
     now = [1000.0]
     counted = []
@@ -341,7 +341,7 @@ def test_bundles_prove_inclusion_and_reject_tampering(data_dir):
     with KnowledgeBase(data_dir=data_dir) as kb:
         for i in range(13):
             kb.tell(f"triple(s{i}, p, o)")
-        made = audit.bundle(kb, [3, 7, 13])
+        made = kb.audit_bundle([3, 7, 13])
         single = kb.inclusion_proof(5)
         key = public_key_of(data_dir)
     assert audit.verify_bundle(made) == [] and audit.verify_bundle(made, key) == []
@@ -446,7 +446,7 @@ def test_restore_refuses_a_backup_that_does_not_verify(data_dir, tmp_path):
 
 
 def test_verify_export_checks_the_content_and_the_carried_inclusion_proofs(data_dir, tmp_path):
-    from kb import exports
+    from tracekb.kb.neem import exports
 
     with KnowledgeBase(data_dir=data_dir) as kb:
         episode(kb, "ep_export")

@@ -27,11 +27,11 @@ from pathlib import Path
 
 import httpx
 import pytest
-
-from kb import KnowledgeBase, audit, merkle
-from kb.journal import FIELDS, canonical, rfc3339
-
 from server import Server
+
+from tracekb.kb import KnowledgeBase
+from tracekb.kb.trail import audit, merkle
+from tracekb.kb.trail.journal import FIELDS, canonical, rfc3339
 
 TRACEKB = Path(sys.executable).with_name("tracekb")
 
@@ -40,7 +40,7 @@ TRACEKB = Path(sys.executable).with_name("tracekb")
 WRITER = textwrap.dedent(
     """
     import sys, threading
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     kb = KnowledgeBase(data_dir=sys.argv[1], checkpoint_every=16)
     run = sys.argv[2]
@@ -289,7 +289,7 @@ def test_verify_detects_tampering_with_one_line(store, fault):
 
 
 def test_a_witness_copy_catches_a_journal_cut_with_its_checkpoints(store, tmp_path):
-    from kb.checkpoints import export_witness
+    from tracekb.kb.trail.checkpoints import export_witness
 
     witness = tmp_path / "witness"
     assert export_witness(store, witness) == 1 + ENTRIES // 50

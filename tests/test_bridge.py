@@ -1,4 +1,4 @@
-"""The C bridge to SWI-Prolog (kb/_swipl.c): text in and out, threads, engines."""
+"""The C bridge to SWI-Prolog (kb/engine/_swipl.c): text in and out, threads, engines."""
 
 from __future__ import annotations
 
@@ -6,7 +6,8 @@ import threading
 
 import pytest
 
-from kb import KnowledgeBase, _swipl, prolog_text
+from tracekb.kb import KnowledgeBase, prolog_text
+from tracekb.kb.engine import _swipl
 
 
 @pytest.fixture()

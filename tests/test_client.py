@@ -19,14 +19,29 @@ import httpx
 import pytest
 from server import Server
 
-from client import (
-    IRI, AskResult, AsyncKBClient, KBClient, KBError, Outbox, TellResult, Term, TypedLiteral, Var,
-    current_action, current_episode, from_json, resource, to_text, traceable, tracebot,
+from tracekb.client import (
+    IRI,
+    AskResult,
+    AsyncKBClient,
+    KBClient,
+    KBError,
+    Outbox,
+    TellResult,
+    Term,
+    TypedLiteral,
+    Var,
+    current_action,
+    current_episode,
+    from_json,
+    neem,
+    resource,
+    to_text,
+    traceable,
+    tracebot,
 )
-from client import neem
-from client.errors import CONNECTION_ERROR, TIMEOUT
-from client.retry import OfflineBackoff, RetryPolicy
-from client.tracing import call_inputs
+from tracekb.client.errors import CONNECTION_ERROR, TIMEOUT
+from tracekb.client.retry import OfflineBackoff, RetryPolicy
+from tracekb.client.tracing import call_inputs
 
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
 MINTED = re.compile(re.escape(TB) + r"(\w+)_[0-9a-f]{32}\Z")

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 KNOWROB = Path(__file__).resolve().parents[2] / "shared" / "ontologies" / "external" / "knowrob-test"
 SWRL_OWL = KNOWROB / "swrl.owl"

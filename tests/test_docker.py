@@ -43,7 +43,7 @@ def test_compose_builds_this_dockerfile_and_publishes_on_loopback_only() -> None
 
 
 def test_build_context_leaves_out_local_builds() -> None:
-    """The image compiles kb/_swipl.c for itself; a host-built extension or venv copied in
+    """The image compiles kb/engine/_swipl.c for itself; a host-built extension or venv copied in
     could be taken as up to date by the image's install."""
     ignored = (ROOT / ".dockerignore").read_text().splitlines()
     assert "**/*.so" in ignored and ".venv" in ignored

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import pytest
 
-from kb import KnowledgeBase, QueryError
+from tracekb.kb import KnowledgeBase, QueryError
 
 SNAPSHOT = "snapshot.kbs"
 FRESH_VARIABLE = re.compile(r"\b_G?\d+\b")
@@ -42,7 +42,7 @@ FRESH_VARIABLE = re.compile(r"\b_G?\d+\b")
 WRITER = textwrap.dedent(
     """
     import sys
-    from kb import KnowledgeBase
+    from tracekb.kb import KnowledgeBase
 
     kb = KnowledgeBase(data_dir=sys.argv[1])
     i = kb.statistics()["tx"]
@@ -272,7 +272,7 @@ def test_reopen_replays_the_journal_tail_after_the_snapshot(data_dir):
     child = textwrap.dedent(
         """
         import os, sys, time
-        from kb import KnowledgeBase
+        from tracekb.kb import KnowledgeBase
         kb = KnowledgeBase(data_dir=sys.argv[1])
         kb.tell("triple(new, p, o)")
         print(repr(time.time()), flush=True)
@@ -323,7 +323,7 @@ PER_THREAD = 50
 CONCURRENT_WRITERS = textwrap.dedent(
     """
     import json, sys, threading
-    from kb import KnowledgeBase, QueryError
+    from tracekb.kb import KnowledgeBase, QueryError
 
     data_dir, threads, per_thread, bad_every = sys.argv[1], *map(int, sys.argv[2:5])
     kb = KnowledgeBase(data_dir=data_dir)

@@ -14,19 +14,21 @@ from decimal import Decimal
 from pathlib import Path
 
 import bson
+import neem_data
 import pytest
 import rdflib
 from prov.model import ProvDocument
 from rdflib import Graph, Literal, Namespace, URIRef
 from rdflib.compare import isomorphic
 from rdflib.namespace import RDF, XSD
-
-import neem_data
-from client import KBClient, KBError
-from client.values import TRACEBOT
-from kb import KnowledgeBase, audit, exports
-from kb.exports import FORMATS, audit_bundle_from_file
 from server import TRACEKB, Server
+
+from tracekb.client import KBClient, KBError
+from tracekb.client.values import TRACEBOT
+from tracekb.kb import KnowledgeBase
+from tracekb.kb.neem import exports
+from tracekb.kb.neem.exports import FORMATS, audit_bundle_from_file
+from tracekb.kb.trail import audit
 
 ADMIN = "exports-admin-secret"
 TB = Namespace(TRACEBOT)

@@ -18,8 +18,8 @@ from collections.abc import Iterator
 
 import pytest
 
-from kb import KnowledgeBase, QueryError
-from kb.knowledge_base import Ask
+from tracekb.kb import KnowledgeBase, QueryError
+from tracekb.kb.engine.knowledge_base import Ask
 
 CANARY = "triple(canary, sings, loudly)"
 # How long a refused query may take before the test calls it hung: generous, because
@@ -90,7 +90,7 @@ def run_isolated(body: str, timeout: float = 60.0) -> dict:
     script = textwrap.dedent(
         """
         import json, sys
-        from kb import KnowledgeBase, QueryError
+        from tracekb.kb import KnowledgeBase, QueryError
 
         def attempt(fn, *args, **kwargs):
             try:

@@ -28,14 +28,14 @@ from contextlib import closing, contextmanager
 from pathlib import Path
 
 import httpx
+import neem_data
 import pexpect
 import pytest
-
-import neem_data
-from kb import audit
-from kb.checkpoints import note_files
 from server import TRACEKB, Server, free_port
 from terminal import press_ctrl_d_until_it_leaves
+
+from tracekb.kb.trail import audit
+from tracekb.kb.trail.checkpoints import note_files
 
 ADMIN = "lifecycle-admin-secret"
 AUTH = {"Authorization": f"Bearer {ADMIN}"}

@@ -1,4 +1,4 @@
-"""The RFC 6962 / 9162 Merkle tree of `kb.merkle`: published test vectors and pymerkle as a reference.
+"""The RFC 6962 / 9162 Merkle tree of `tracekb.kb.trail.merkle`: published test vectors and pymerkle as a reference.
 
 The vectors are the certificate-transparency reference test data
 (merkle_tree_test.cc / RFC 9162's examples): eight leaves, the root of every
@@ -13,7 +13,7 @@ import random
 import pymerkle
 import pytest
 
-from kb import merkle
+from tracekb.kb.trail import merkle
 
 LEAVES = [b"", b"\x00", b"\x10", b"\x20\x21", b"\x30\x31", b"\x40\x41\x42\x43",
           b"\x50\x51\x52\x53\x54\x55\x56\x57", bytes(range(0x60, 0x70))]

@@ -9,12 +9,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-import pytest
-
 import neem_data
-from client import AsyncKBClient, Blob, KBClient, KBError
-from client.values import TRACEBOT
+import pytest
 from server import Server, free_port
+
+from tracekb.client import AsyncKBClient, Blob, KBClient, KBError
+from tracekb.client.values import TRACEBOT
 
 ADMIN = "neems-admin-secret"
 

@@ -1,4 +1,4 @@
-"""The compile cache: an ontology file is parsed and compiled once per content (kb.rdf)."""
+"""The compile cache: an ontology file is parsed and compiled once per content (tracekb.kb.owl.rdf)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from kb import KnowledgeBase, rdf
+from tracekb.kb import KnowledgeBase
+from tracekb.kb.owl import rdf
 
 TURTLE = """@prefix ex: <http://example.org/cache#> .
 @prefix owl: <http://www.w3.org/2002/07/owl#> .

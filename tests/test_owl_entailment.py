@@ -14,7 +14,7 @@ import time
 
 import pytest
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 EX = "http://example.org/owl#"
 TURTLE = f"""@prefix ex: <{EX}> .

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 ROOT = Path(__file__).resolve().parents[1]
 PROCESS = ROOT / "ontology" / "tracebot-process.ttl"

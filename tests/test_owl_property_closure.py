@@ -19,7 +19,7 @@ from pathlib import Path
 import pytest
 
 from bench.rules import closure_links, tell_links
-from kb import Ask, KnowledgeBase
+from tracekb.kb import Ask, KnowledgeBase
 
 EXTERNAL = Path(__file__).resolve().parents[2] / "shared" / "ontologies" / "external"
 DUL = EXTERNAL / "soma" / "DUL.owl"

@@ -1,5 +1,5 @@
 """OWL/XML (`.owx`) files: converted to the RDF graph the W3C mapping gives, then loaded
-and reasoned over like any ontology (kb.owl_xml)."""
+and reasoned over like any ontology (tracekb.kb.owl.owl_xml)."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import pytest
 import rdflib
 from rdflib.compare import graph_diff, isomorphic, to_isomorphic
 
-from kb import KnowledgeBase
-from kb.errors import QueryError
-from kb.owl_xml import is_owl_xml, parse
+from tracekb.kb import KnowledgeBase
+from tracekb.kb.errors import QueryError
+from tracekb.kb.owl.owl_xml import is_owl_xml, parse
 
 BOOL = 'datatypeIRI="http://www.w3.org/2001/XMLSchema#boolean"'
 OWX = f"""<?xml version="1.0"?>

@@ -16,10 +16,9 @@ import itertools
 from pathlib import Path
 
 import pytest
-
-from kb import KnowledgeBase
-
 from answers import explained
+
+from tracekb.kb import KnowledgeBase
 
 ROOT = Path(__file__).resolve().parents[1]
 ONTOLOGY = ROOT / "ontology" / "tracebot-process.ttl"

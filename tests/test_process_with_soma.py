@@ -12,10 +12,10 @@ max-cardinality restriction.
 from __future__ import annotations
 
 import pytest
-
-from kb import KnowledgeBase
 from test_process import *  # noqa: F403  (the scenarios, collected again here)
 from test_process import ONTOLOGY, RULES, SOMA, TRACEBOT_OWL
+
+from tracekb.kb import KnowledgeBase
 
 
 @pytest.fixture(scope="module")

@@ -15,7 +15,7 @@ import pytest
 from server import Server, start
 from terminal import press_ctrl_d_until_it_leaves
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 TRACEKB = str(Path(sys.executable).with_name("tracekb"))
 

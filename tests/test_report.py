@@ -8,11 +8,11 @@ import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
-import pytest
-
 import neem_data
-from client import KBClient
+import pytest
 from server import TRACEKB, Server
+
+from tracekb.client import KBClient
 
 playwright = pytest.importorskip("playwright.sync_api")
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase
 
 REPORT = Path(__file__).resolve().parents[2] / "shared" / "background" / "D4.2-task-verification.md"
 ROOT = Path(__file__).resolve().parents[1]
@@ -64,7 +64,7 @@ def test_the_report_dialogue_runs_as_written(kb: KnowledgeBase) -> None:
 
 
 def test_a_neem_holds_the_parameter_and_its_type_but_not_the_rest_of_the_object(kb: KnowledgeBase) -> None:
-    from kb import episodes
+    from tracekb.kb.neem import episodes
 
     kb.tell("[has_type(tracebot:ep1, soma:'Episode'), has_subevent(tracebot:ep1, tracebot:grasp1),"
             " is_action(tracebot:grasp1), has_parameter(tracebot:grasp1, tracebot:can1),"

@@ -20,7 +20,6 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-
 from server import Server, free_port
 
 rospy = pytest.importorskip("rospy", reason="ROS 1 is not installed (make installs Debian's python3-rospy)")
@@ -267,7 +266,7 @@ def test_untell_with_a_reason(node: Node) -> None:
 def test_over_url_and_read_only(ros_env: dict[str, str], ros_client: None) -> None:
     """A node over a real `tracekb serve`: its tells reach the service; a read-only node
     (an auditor's token) asks but is refused tell and untell."""
-    from client import KBClient
+    from tracekb.client import KBClient
 
     with Server("--memory", admin=secrets.token_urlsafe(24)) as server:
         with KBClient(server.url, server.token) as admin:

@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from kb import KnowledgeBase
-from tracekb_ros.encoding import TermSyntaxError, encode_solution, encode_value, query_variables, read_term
+from tracekb.kb import KnowledgeBase
+from tracekb.service.ros.encoding import TermSyntaxError, encode_solution, encode_value, query_variables, read_term
 
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
 
@@ -49,8 +49,8 @@ def test_unreadable_text_is_an_error() -> None:
 
 def test_other_commands_never_import_ros() -> None:
     """The ROS wing is imported by `tracekb ros` alone, so the rest needs no rospy."""
-    code = ("import sys, kb.cli; kb.cli.main(['ask', '--memory', 'true']); "
-            "print(sorted(m for m in ('rospy', 'tracekb_ros.node', 'genpy') if m in sys.modules))")
+    code = ("import sys, tracekb.service.cli as cli; cli.main(['ask', '--memory', 'true']); "
+            "print(sorted(m for m in ('rospy', 'tracekb.service.ros.node', 'genpy') if m in sys.modules))")
     ran = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert ran.returncode == 0, ran.stderr
     assert ran.stdout.strip().splitlines()[-1] == "[]"

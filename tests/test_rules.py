@@ -12,10 +12,9 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-
-from kb import KnowledgeBase
-
 from answers import explained
+
+from tracekb.kb import KnowledgeBase
 
 TRACEBOT = (Path(__file__).resolve().parents[2] / "shared" / "ontologies" / "external"
             / "tracebot-naivphys4rp" / "TraceBotOntology.owl")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from kb import KnowledgeBase, QueryError
+from tracekb.kb import KnowledgeBase, QueryError
 
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
 DUL = "http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#"

@@ -14,7 +14,8 @@ import httpx
 import pytest
 from server import Server, start
 
-from kb import audit
+from tracekb.kb.trail import audit
+
 
 @pytest.fixture(scope="module")
 def server() -> Iterator[Server]:

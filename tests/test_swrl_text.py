@@ -1,4 +1,4 @@
-"""SWRL rule files in the human-readable syntax (kb.swrl_text), on KnowRob's own test rules."""
+"""SWRL rule files in the human-readable syntax (tracekb.kb.owl.swrl_text), on KnowRob's own test rules."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ from pathlib import Path
 import pytest
 import rdflib
 
-from kb.errors import QueryError
-from kb.swrl_text import parse_rules
+from tracekb.kb.errors import QueryError
+from tracekb.kb.owl.swrl_text import parse_rules
 
 KNOWROB_TEST = Path(__file__).resolve().parents[2] / "shared" / "ontologies" / "external" / "knowrob-test"
 RULES = KNOWROB_TEST / "test.swrl"

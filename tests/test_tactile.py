@@ -16,12 +16,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from client.tactile import clamp, needle, simulator as sim, slip, train
-from client.tactile.cli import main as tactile_cli
-from client.tactile.grasp import GraspChecker, sensel_positions
-from client.tactile.model import EventModel, ModelError, SlipModel, from_bytes, load_default
-from client.tactile.preprocessing import Preprocessing, spectra
-from client.tactile.recording import Recording, RecordingError, Segment, SegmentRecorder, from_bytes as recording_from_bytes, load
+from tracekb.client.tactile import clamp, needle, simulator as sim, slip, train
+from tracekb.client.tactile.cli import main as tactile_cli
+from tracekb.client.tactile.grasp import GraspChecker, sensel_positions
+from tracekb.client.tactile.model import EventModel, ModelError, SlipModel, from_bytes, load_default
+from tracekb.client.tactile.preprocessing import Preprocessing, spectra
+from tracekb.client.tactile.recording import (
+    Recording,
+    RecordingError,
+    Segment,
+    SegmentRecorder,
+    from_bytes as recording_from_bytes,
+    load,
+)
 
 TRACEKB = Path(sys.executable).with_name("tracekb")
 

@@ -15,11 +15,18 @@ import numpy as np
 import pytest
 from server import Server
 
-from client import IRI, AsyncKBClient, KBClient, to_text
-from client.tactile import ClampDetector, GraspChecker, NeedleDetector, SegmentRecorder, TactileVerifier, simulator as sim
-from client.tactile.recording import Recording, RecordingError, from_bytes as recording_from_bytes
-from client.tactile.slip import SlipMonitor
-from client.tactile.verify import atell_verdict, tell_verdict
+from tracekb.client import IRI, AsyncKBClient, KBClient, to_text
+from tracekb.client.tactile import (
+    ClampDetector,
+    GraspChecker,
+    NeedleDetector,
+    SegmentRecorder,
+    TactileVerifier,
+    simulator as sim,
+)
+from tracekb.client.tactile.recording import Recording, RecordingError, from_bytes as recording_from_bytes
+from tracekb.client.tactile.slip import SlipMonitor
+from tracekb.client.tactile.verify import atell_verdict, tell_verdict
 
 
 @pytest.fixture(scope="module")

@@ -17,9 +17,9 @@ import httpx
 import pytest
 from server import Server
 
-from client import AsyncKBClient, KBClient, KBError
-from kb import audit
-from service.auth import ENV_ADMIN_NAME, Refused, TokenStore
+from tracekb.client import AsyncKBClient, KBClient, KBError
+from tracekb.kb.trail import audit
+from tracekb.service.auth import ENV_ADMIN_NAME, Refused, TokenStore
 
 TRACEKB = Path(sys.executable).with_name("tracekb")
 ADMIN = "lifecycle-admin-secret"

@@ -13,12 +13,31 @@ import pytest
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from client.vision import (
-    Camera, Observation, Placed, Plane, Scene, check_placement, check_plausibility, check_relative_pose, check_silhouette,
-    combine, contour, depth_edges, image_edges, iou, make_pose, models, perturb, pose_error, refine_pose,
-    render, render_visible, synthetic,
+from tracekb.client.vision import (
+    Camera,
+    Observation,
+    Placed,
+    Plane,
+    Scene,
+    check_placement,
+    check_plausibility,
+    check_relative_pose,
+    check_silhouette,
+    combine,
+    contour,
+    depth_edges,
+    image_edges,
+    iou,
+    make_pose,
+    models,
+    perturb,
+    pose_error,
+    refine_pose,
+    render,
+    render_visible,
+    synthetic,
 )
-from client.vision.verdict import Verdict, read_masks, tolerance_score
+from tracekb.client.vision.verdict import Verdict, read_masks, tolerance_score
 
 CAN = synthetic.canister()
 TABLE = Plane.horizontal(0.0)

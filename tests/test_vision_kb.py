@@ -19,10 +19,10 @@ import httpx
 import pytest
 from server import Server
 
-from client import AsyncKBClient, KBClient, neem
-from client.values import IRI, atom
-from client.vision import atell_verdict, check_placement, refine_pose, synthetic, tell_verdict
-from client.vision.verdict import read_masks
+from tracekb.client import AsyncKBClient, KBClient, neem
+from tracekb.client.values import IRI, atom
+from tracekb.client.vision import atell_verdict, check_placement, refine_pose, synthetic, tell_verdict
+from tracekb.client.vision.verdict import read_masks
 
 STEPS = {"hasLocatingStep": "tracebot:'TraceableLocating'", "hasGraspingStep": "soma:'Grasping'",
          "hasLiftingStep": "soma:'Lifting'", "hasInsertingStep": "tracebot:'TraceableInserting'",

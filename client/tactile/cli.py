@@ -86,8 +86,7 @@ def _detect(kind: str, path: str, model_path: str | None) -> dict[str, Any] | li
 
 
 def _train(args: argparse.Namespace) -> EventModel | SlipModel:
-    from . import clamp, needle, slip
-    from . import train as training
+    from . import clamp, needle, slip, train as training
 
     recordings = [load(path) for path in args.files]
     fit: dict[str, Any] = {"seed": args.seed, "info": {"recordings": [str(p) for p in args.files]}}

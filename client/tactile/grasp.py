@@ -12,17 +12,14 @@ same contract: patch frames and joints in, (P, 8, 8, 3) millimetres in the gripp
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import hashlib
 import json
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 from .detector import Verdict
 from .recording import Recording, RecordingError
-
 
 
 @dataclass(frozen=True)

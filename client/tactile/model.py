@@ -335,4 +335,4 @@ def load_default(name: str) -> EventModel | SlipModel:
     """A model shipped with the package (`clamp`, `needle`, `slip`), trained on the simulator only."""
     if name not in DEFAULTS:
         raise ModelError(f"no shipped model {name!r}; shipped: {', '.join(DEFAULTS)}")
-    return from_bytes(resources.files("client.tactile").joinpath(f"models/{name}-sim.npz").read_bytes())
+    return from_bytes(resources.files("tracekb.client.tactile").joinpath(f"models/{name}-sim.npz").read_bytes())

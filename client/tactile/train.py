@@ -5,8 +5,8 @@ Only this module imports torch, and only when a training function runs; inferenc
 weights are the trained torch parameters, so what was evaluated here is what the robot runs.
 
 ```python
-from client.tactile import recording, train
-from client.tactile.model import Preprocessing
+from . import recording, train
+from .model import Preprocessing
 
 trials = recording.load_trials(["session1.tactile.npz", "session2.tactile.npz"])
 signals, labels = train.examples(trials, classes=("success", "failure"))
@@ -30,9 +30,9 @@ from typing import Any
 
 import numpy as np
 
+from .detector import RATE_TOLERANCE
 from .model import EventModel, SlipModel
 from .preprocessing import SPECTRUM_BINS, ModelError, Preprocessing, spectra
-from .detector import RATE_TOLERANCE
 from .recording import PIEZO_RATE_HZ, Trial
 
 

@@ -23,9 +23,8 @@ from datetime import datetime, timezone
 from typing import Any
 
 from prov.constants import PROV, PROV_LABEL, PROV_ROLE, PROV_TYPE, PROV_VALUE
-from prov.model import Literal as ProvLiteral
-from prov.model import ProvDocument
 from prov.identifier import Namespace
+from prov.model import Literal as ProvLiteral, ProvDocument
 
 from .. import episodes as ep
 from ..episodes import EpisodeFacts
@@ -142,7 +141,7 @@ def document(data: EpisodeFacts, agents: list[str]) -> ProvDocument:
 
 
 def prov_json(data: EpisodeFacts, seal: Seal | None, agents: list[str]) -> bytes:
-    """The document as canonical JSON (`kb.exports.bundle`), with the sealed bundle's entity."""
+    """The document as canonical JSON (`tracekb.kb.neem.exports.bundle`), with the sealed bundle's entity."""
     doc = json.loads(document(data, agents).serialize(format="json"))
     body = embed.canonical_json(doc)
     return body if seal is None else embed.prov_with(doc, seal(embed.sha256(body)))

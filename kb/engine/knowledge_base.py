@@ -25,14 +25,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from . import audit, imports, prolog_text, rdf
+from tracekb.kb import prolog_text
+from tracekb.kb.errors import QueryError
+from tracekb.kb.files import fsync_path, make_private, sha256_file, write_durably
+from tracekb.kb.owl import imports, rdf
+from tracekb.kb.trail import audit
+from tracekb.kb.trail.checkpoints import Checkpoint, CheckpointError, Checkpoints, Signer, load_frontier
+from tracekb.kb.trail.journal import FIELDS, Entry, Journal, canonical, rfc3339
+from tracekb.kb.trail.lock import WriterLock
+from tracekb.kb.trail.merkle import leaf_hash
+
 from .bridge import PrologBridge
-from .checkpoints import Checkpoint, CheckpointError, Checkpoints, Signer, load_frontier
-from .errors import QueryError
-from .files import fsync_path, make_private, sha256_file, write_durably
-from .journal import FIELDS, Entry, Journal, canonical, rfc3339
-from .lock import WriterLock
-from .merkle import leaf_hash
 
 log = logging.getLogger("tracekb.kb")
 
@@ -59,7 +62,7 @@ def parse_time(value: float | int | str) -> float:
     """Unix seconds from a number or an RFC 3339 string with its UTC offset (`client.values.timestamp`)."""
     # The clients check with the same function; imported here because the client package takes
     # half a second to import, which an engine that is never asked about the past need not pay.
-    from client.values import timestamp
+    from tracekb.client.values import timestamp
 
     try:
         return timestamp(value)
@@ -120,12 +123,12 @@ class KnowledgeBase:
     `read_only=True` opens an existing data directory for questions only (an
     auditor's session beside a running service): the journal is opened
     read-only, nothing is told, and no file in the directory is created or
-    changed.  A writable open takes the directory's writer lock (`kb.lock`)
+    changed.  A writable open takes the directory's writer lock (`tracekb.kb.trail.lock`)
     first, so a second writer is refused.  Only one knowledge base can be open
     per process, because the Prolog store is process-wide.
 
-    With a data directory the journal is an audit trail (see `kb.journal`,
-    `kb.checkpoints`, `kb.audit`): a signed checkpoint is written every
+    With a data directory the journal is an audit trail (see `tracekb.kb.trail.journal`,
+    `tracekb.kb.trail.checkpoints`, `tracekb.kb.trail.audit`): a signed checkpoint is written every
     `checkpoint_every` entries or `checkpoint_interval` seconds, on
     `checkpoint()` and on `close()`, also into `witness_dir` when given.
     `gmp=True` refuses, with `domain_error`, a change that ends a belief
@@ -266,7 +269,7 @@ class KnowledgeBase:
         A file whose content was told before is not told again, so a restart
         with the same `ontologies` neither duplicates blank nodes nor revives
         triples that were untold since.  Its `owl:imports` are loaded first
-        from local files (`kb.imports`); one that is not found is a warning.
+        from local files (`tracekb.kb.owl.imports`); one that is not found is a warning.
         """
         source = self._new_source(path, "ontology")
         if source is None:
@@ -283,13 +286,13 @@ class KnowledgeBase:
         return {"ok": True, "tx": tx, "changes": count, "warnings": warnings}
 
     def load_rules(self, path: str | os.PathLike[str], actor: str = "local") -> dict[str, Any]:
-        """Adds the rules of a SWRL rule file (human-readable syntax, see `kb.swrl_text`).
+        """Adds the rules of a SWRL rule file (human-readable syntax, see `tracekb.kb.owl.swrl_text`).
 
         Names resolve against the loaded ontologies (QUERY_LANGUAGE.md section
         6), so load those first.  Like an ontology, a file is added once per
         content; a rule that cannot be read is skipped with a warning.
         """
-        from . import swrl_text
+        from tracekb.kb.owl import swrl_text
 
         source = self._new_source(path, "rule")
         if source is None:
@@ -403,7 +406,7 @@ class KnowledgeBase:
             return f"the journal cannot commit (since {rfc3339(since)}): {reason}"
         return None
 
-    # -- audit trail (see kb.audit for the formats) -------------------------------
+    # -- audit trail (see tracekb.kb.trail.audit for the formats) -------------------------------
 
     def checkpoint(self) -> dict[str, Any]:
         """A signed checkpoint covering the whole journal now: `{"size", "root" (hex), "note"}`.
@@ -432,15 +435,27 @@ class KnowledgeBase:
             raise QueryError("permission_error", f"exports cannot be signed: {exc}") from None
 
     def entry(self, seq: int) -> dict[str, Any]:
-        """Journal entry `seq` as a dict of its canonical fields (`kb.journal.FIELDS`)."""
+        """Journal entry `seq` as a dict of its canonical fields (`tracekb.kb.trail.journal.FIELDS`)."""
         row = self._audit_journal().row(seq) if isinstance(seq, int) and not isinstance(seq, bool) else None
         if row is None:
             raise QueryError("existence_error", f"no journal entry {seq!r}")
         return dict(zip(FIELDS, row))
 
     def inclusion_proof(self, seq: int) -> dict[str, Any]:
-        """Proof that entry `seq` is in the tree of a fresh checkpoint (`kb.audit.bundle` format)."""
-        return audit.bundle(self, [seq])
+        """Proof that entry `seq` is in the tree of a fresh checkpoint (`tracekb.kb.trail.audit.bundle` format)."""
+        return self.audit_bundle([seq])
+
+    def audit_bundle(self, seqs: Iterable[int]) -> dict[str, Any]:
+        """The audit bundle of entries `seqs`; an open store signs a fresh checkpoint for it, a
+        read-only one uses the newest saved checkpoint (`tracekb.kb.trail.audit.bundle`)."""
+        if self.read_only or self.data_dir is None:
+            if self.data_dir is None:
+                raise QueryError("existence_error", "an in-memory store keeps no audit trail")
+            return audit.bundle(self.data_dir, seqs)
+        wanted = audit.entry_numbers(seqs)
+        checkpoint = self.checkpoint()
+        return audit.bundle_of(self._audit_journal(), checkpoint["note"], checkpoint["size"],
+                               audit.public_key_of(self.data_dir), wanted)
 
     def entries_mentioning(self, iris: Iterable[str], intervals: Iterable[str] | None = None) -> list[int]:
         """Seqs of the entries whose query or changes name one of `iris` (full IRIs, as quoted atoms),
@@ -491,7 +506,7 @@ class KnowledgeBase:
         return [s for s in audit.signatures(self._audit_journal()) if s["episode"] == episode]
 
     def integrity(self) -> dict[str, Any]:
-        """`kb.audit.verify_store` of the data directory: `{"ok", "size", "root", "checkpoints", "problems",
+        """`tracekb.kb.trail.audit.verify_store` of the data directory: `{"ok", "size", "root", "checkpoints", "problems",
         "failed" (the failing entries as [first, last] ranges), ...}`."""
         self._check_open()
         if self.data_dir is None:
@@ -583,7 +598,7 @@ class KnowledgeBase:
     def read(self, request: str) -> dict[str, Any]:
         """The reply of a read-only extension request (a `kb_api` clause such as `neem(...)`).
 
-        `request` is term text built from trusted values with `kb.prolog_text`."""
+        `request` is term text built from trusted values with `tracekb.kb.prolog_text`."""
         self._check_open()
         return self._reply(self._bridge.request(request))
 

@@ -10,7 +10,7 @@ The tar holds one directory, named after the episode id, as `mongodump` writes a
   form) also has `datatype`, the XSD datatype IRI, so it is never mistaken for an IRI;
 - `triples.metadata.json`: the collection's indexes, as mongodump writes them;
 - `neem.json`: the episode's id, IRI, name, interval, export time, fact count;
-- `audit.json`: the audit bundle of the episode's journal entries (`kb.audit.bundle`);
+- `audit.json`: the audit bundle of the episode's journal entries (`tracekb.kb.trail.audit.bundle`);
   absent when the knowledge base has no journal (in memory).
 
 `import_tar` reads such a tar (or a KnowRob dump without `datatype` fields: a string is an
@@ -29,13 +29,14 @@ from typing import TYPE_CHECKING, Any
 
 import bson
 
-from .. import prolog_text
+from tracekb.kb import prolog_text
+from tracekb.kb.errors import QueryError
+
 from ..episodes import RDF_TYPE, RDFS_LABEL, SOMA, EpisodeFacts, episode_id
-from ..errors import QueryError
 from .bundle import AUDIT_FILE, Seal, carried, manifest_digest
 
 if TYPE_CHECKING:
-    from ..knowledge_base import KnowledgeBase
+    from tracekb.kb.engine.knowledge_base import KnowledgeBase
 
 XSD = "http://www.w3.org/2001/XMLSchema#"
 GRAPH = "user"
@@ -96,7 +97,7 @@ def _add(tar: tarfile.TarFile, name: str, content: bytes, mtime: float) -> None:
 
 def export(data: EpisodeFacts, seal: Seal | None, summary: dict[str, Any]) -> bytes:
     """The tar (uncompressed) of the episode's mongodump-style directory; `audit.json` holds
-    the bundle `seal` gives for the digest of the other members (`kb.exports.bundle`)."""
+    the bundle `seal` gives for the digest of the other members (`tracekb.kb.neem.exports.bundle`)."""
     now = time.time()
     meta = {"id": data.id, "iri": data.iri, "name": summary.get("label"), "begin": summary.get("begin"),
             "end": summary.get("end"), "status": summary.get("status"), "facts": len(data.facts),
@@ -230,7 +231,7 @@ def import_tar(kb: KnowledgeBase, content: bytes, actor: str, role: str = "local
     most `chunk_bytes` of query text; if one is refused, those already told are untold again
     (with a reason), so an import is applied whole or not at all as far as current beliefs go.
     """
-    from .. import audit
+    from tracekb.kb.trail import audit
 
     docs, meta, bundle = read_tar(content)
     checked = None

@@ -14,7 +14,7 @@ after the comment's own prefix; an export carries exactly one. Canonical JSON is
 `json.dumps(doc, sort_keys=True, separators=(",", ":"), ensure_ascii=False)` in UTF-8, read
 with duplicate keys refused. The writers emit their content in canonical form, so the
 SHA-256 of what they wrote is the content digest the export signature covers
-(`kb.audit.sign_export`); `carried` recomputes it from a file, so any change outside the
+(`tracekb.kb.trail.audit.sign_export`); `carried` recomputes it from a file, so any change outside the
 bundle, byte for byte in the text formats, changes it.
 """
 
@@ -31,7 +31,7 @@ from dataclasses import dataclass
 from pathlib import PurePosixPath
 from typing import Any
 
-from ..errors import QueryError
+from tracekb.kb.errors import QueryError
 
 BEGIN = "TRACEKB AUDIT BUNDLE BEGIN"
 END = "TRACEKB AUDIT BUNDLE END"

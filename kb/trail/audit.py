@@ -1,9 +1,9 @@
 """Offline verification of the audit trail, audit bundles, backup and restore.
 
 `verify_store(data_dir)` needs no running service and no Prolog: it reads the
-journal read-only, recomputes every entry's canonical bytes (`kb.journal`) and
-the RFC 9162 tree (`kb.merkle`), checks every checkpoint's Ed25519 signature
-(`kb.checkpoints`) and that the recomputed root at each checkpoint's size is
+journal read-only, recomputes every entry's canonical bytes (`tracekb.kb.trail.journal`) and
+the RFC 9162 tree (`tracekb.kb.trail.merkle`), checks every checkpoint's Ed25519 signature
+(`tracekb.kb.trail.checkpoints`) and that the recomputed root at each checkpoint's size is
 that checkpoint's root, proves consistency (RFC 9162 consistency proof) from
 the newest saved checkpoint and from any extra checkpoint (a witness copy) to
 the current tree, and checks every review signature.  It reports a problem
@@ -22,9 +22,9 @@ the journal.  It is a JSON object:
                      "index": its leaf index, seq - 1,
                      "path":  [hex of each hash of its RFC 9162 inclusion path]}, ...]}
 
-A bundle carried by an export (`kb.exports`) also has `"export": {"format",
+A bundle carried by an export (`tracekb.kb.neem.exports`) also has `"export": {"format",
 "content", "signature"}`: `content` is `sha256:<hex>` of the export's
-canonical content without the bundle (`kb.exports.bundle` defines it per
+canonical content without the bundle (`tracekb.kb.neem.exports.bundle` defines it per
 format), `signature` the base64 Ed25519 signature, by the checkpoint key, of
 the *export statement*, six lines each ending in a newline:
 
@@ -59,17 +59,26 @@ import sqlite3
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
+
+from tracekb.kb.files import fsync_path
 
 from . import merkle
-from .checkpoints import (DIRECTORY, OPEN_MARKER, Checkpoint, CheckpointError, Checkpoints, Signer, note_files,
-                          open_note, origin_of, public_key_of, verify_bytes)
-from .files import fsync_path
+from .checkpoints import (
+    DIRECTORY,
+    OPEN_MARKER,
+    Checkpoint,
+    CheckpointError,
+    Checkpoints,
+    Signer,
+    note_files,
+    open_note,
+    origin_of,
+    public_key_of,
+    verify_bytes,
+)
 from .journal import FIELDS, Journal, canonical, connect_read_only
 from .lock import LOCK_NAME
-
-if TYPE_CHECKING:
-    from .knowledge_base import KnowledgeBase
 
 JOURNAL_NAME = "journal.sqlite"
 MANIFEST_NAME = "backup.json"
@@ -387,24 +396,14 @@ def signatures(journal: Journal) -> list[dict[str, Any]]:
 # -- audit bundles ---------------------------------------------------------------
 
 
-def bundle(source: "KnowledgeBase | str | os.PathLike[str]", seqs: Iterable[int]) -> dict[str, Any]:
-    """An audit bundle for entries `seqs` (format in the module docstring).
+def bundle(data: str | os.PathLike[str], seqs: Iterable[int]) -> dict[str, Any]:
+    """An audit bundle for entries `seqs` of data directory `data` (format in the module
+    docstring), against the newest saved checkpoint, which must cover the entries.  An open
+    store signs a fresh checkpoint first: `KnowledgeBase.audit_bundle`."""
+    from tracekb.kb.errors import QueryError
 
-    From an open KnowledgeBase, a fresh checkpoint is signed first; from a data
-    directory, the newest saved checkpoint is used and must cover the entries."""
-    from .errors import QueryError
-    from .knowledge_base import KnowledgeBase
-
-    wanted = sorted(set(seqs))
-    if not all(isinstance(s, int) and not isinstance(s, bool) for s in wanted):
-        raise QueryError("type_error", "entry numbers must be integers")
-    if isinstance(source, KnowledgeBase):
-        journal = source._audit_journal()
-        checkpoint = source.checkpoint()
-        note, size = checkpoint["note"], checkpoint["size"]
-        public_key = public_key_of(source.data_dir)  # type: ignore[arg-type]
-        return _bundle(journal, note, size, public_key, wanted)
-    data = Path(source)
+    wanted = entry_numbers(seqs)
+    data = Path(data)
     newest = note_files(data / DIRECTORY)
     if not newest:
         raise QueryError("existence_error", f"no checkpoint in {data}")
@@ -412,13 +411,25 @@ def bundle(source: "KnowledgeBase | str | os.PathLike[str]", seqs: Iterable[int]
     cp = open_note(newest[-1].read_text(), public_key)
     journal = Journal(data / JOURNAL_NAME, read_only=True)
     try:
-        return _bundle(journal, cp.note, cp.size, public_key, wanted)
+        return bundle_of(journal, cp.note, cp.size, public_key, wanted)
     finally:
         journal.close()
 
 
-def _bundle(journal: Journal, note: str, size: int, public_key: bytes, seqs: list[int]) -> dict[str, Any]:
-    from .errors import QueryError
+def entry_numbers(seqs: Iterable[int]) -> list[int]:
+    """`seqs` sorted without repeats; a QueryError unless each is an int."""
+    from tracekb.kb.errors import QueryError
+
+    wanted = sorted(set(seqs))
+    if not all(isinstance(s, int) and not isinstance(s, bool) for s in wanted):
+        raise QueryError("type_error", "entry numbers must be integers")
+    return wanted
+
+
+def bundle_of(journal: Journal, note: str, size: int, public_key: bytes, seqs: list[int]) -> dict[str, Any]:
+    """The audit bundle of entries `seqs` (sorted, see `entry_numbers`) of `journal`, proved
+    against the signed checkpoint `note` of the journal's first `size` entries."""
+    from tracekb.kb.errors import QueryError
 
     for s in seqs:
         if not 0 < s <= size:

@@ -10,7 +10,7 @@ A file is a sequence of statements, each ending with `.`:
 
 Atoms are class atoms `C(?x)`, class-expression atoms `(Man or (p some C))(?x)`,
 property atoms `p(?x, ?y)` and built-ins `greaterThan(?a, 17)`.  Each head atom
-becomes one Prolog term text in exactly the format `kb.swrl` produces for
+becomes one Prolog term text in exactly the format `tracekb.kb.owl.swrl` produces for
 rules embedded in OWL files:
 
     rule("Label", triple(S, P, O), [Body...])
@@ -37,8 +37,8 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Union
 
-from . import prolog_text
-from .errors import QueryError
+from tracekb.kb import prolog_text
+from tracekb.kb.errors import QueryError
 
 Resolve = Callable[[str, Union[str, None]], str]
 

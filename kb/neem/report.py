@@ -19,12 +19,15 @@ from typing import TYPE_CHECKING, Any
 
 from jinja2 import Environment, FileSystemLoader, select_autoescape
 
-from . import audit, episodes, prolog_text
+from tracekb.kb import prolog_text
+from tracekb.kb.errors import QueryError
+from tracekb.kb.trail import audit
+
+from . import episodes
 from .blobs import BlobStore
-from .errors import QueryError
 
 if TYPE_CHECKING:
-    from .knowledge_base import KnowledgeBase
+    from tracekb.kb.engine.knowledge_base import KnowledgeBase
 
 #: Feasibility is asked as of the begin of at most this many actions (the earliest ones).
 MAX_AS_OF = 100

@@ -1,6 +1,6 @@
 """Make Debian's ROS importable from the project's venv and generate our message classes.
 
-Run by `make` with the venv's interpreter: `python -m tracekb_ros.install`.
+Run by `make` with the venv's interpreter: `python -m tracekb.service.ros.install`.
 
 Debian builds rospy for the system Python (3.11, as is the venv's).  Rather than adding
 all of /usr/lib/python3/dist-packages to the venv, which would let Debian's copies of
@@ -47,14 +47,14 @@ def link_modules(site: Path) -> None:
     for name in MODULES:
         source, target = DIST / name, site / name
         if not source.exists():
-            raise SystemExit(f"tracekb_ros.install: {source} is missing; install Debian's ROS packages (make)")
+            raise SystemExit(f"tracekb ros install: {source} is missing; install Debian's ROS packages (make)")
         if target.is_symlink() or target.exists():
             target.unlink()
         target.symlink_to(source)
 
 
 def write_pth(site: Path) -> Path:
-    pth = Path(sysconfig.get_paths()["purelib"]) / "tracekb_ros.pth"
+    pth = Path(sysconfig.get_paths()["purelib"]) / "tracekb-ros.pth"
     pth.write_text(f"{site}\n", encoding="utf-8")
     return pth
 
@@ -67,7 +67,7 @@ def expand_action(action: Path, out: Path) -> list[Path]:
     lines = action.read_text(encoding="utf-8").splitlines()
     cuts = [i for i, line in enumerate(lines) if line.strip() == "---"]
     if len(cuts) != 2:
-        raise SystemExit(f"tracekb_ros.install: {action} needs goal, result and feedback separated by two ---")
+        raise SystemExit(f"tracekb ros install: {action} needs goal, result and feedback separated by two ---")
     sections = ("\n".join(lines[:cuts[0]]), "\n".join(lines[cuts[0] + 1:cuts[1]]), "\n".join(lines[cuts[1] + 1:]))
     texts = {f"{name}{part}": _AUTOGEN + text + "\n" for part, text in zip(("Goal", "Result", "Feedback"), sections)}
     texts[f"{name}ActionGoal"] = _AUTOGEN + f"Header header\nactionlib_msgs/GoalID goal_id\n{name}Goal goal\n"
@@ -107,7 +107,7 @@ def dependency_sources(build: Path) -> dict[str, list[str]]:
         msg_loader.load_depends(context, spec, search)
         cls = getattr(importlib.import_module(f"{package}.msg"), name)
         if gentools.compute_md5(context, spec) != cls._md5sum:
-            raise SystemExit(f"tracekb_ros.install: {ros_name}'s definition does not match Debian's class")
+            raise SystemExit(f"tracekb ros install: {ros_name}'s definition does not match Debian's class")
     return search
 
 
@@ -136,13 +136,13 @@ def generate(site: Path) -> None:
             search[package] = [str(msg_dir)]
             (out / "msg").mkdir()
             if MsgGenerator().generate_messages(package, sorted(msgs), str(out / "msg"), search):
-                raise SystemExit(f"tracekb_ros.install: genpy could not generate {package}'s actions")
+                raise SystemExit(f"tracekb ros install: genpy could not generate {package}'s actions")
             write_modules(str(out / "msg"))
         files = sorted(str(f) for f in (INTERFACES / package / "srv").glob("*.srv"))
         if files:
             (out / "srv").mkdir()
             if SrvGenerator().generate_messages(package, files, str(out / "srv"), search):
-                raise SystemExit(f"tracekb_ros.install: genpy could not generate {package}")
+                raise SystemExit(f"tracekb ros install: genpy could not generate {package}")
             write_modules(str(out / "srv"))
 
 

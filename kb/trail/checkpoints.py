@@ -31,7 +31,8 @@ from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
-from .files import write_durably
+from tracekb.kb.files import write_durably
+
 from .merkle import Frontier
 
 KEY_NAME = "audit.key"
@@ -124,7 +125,7 @@ class Signer:
         return cls(key)
 
     def sign_bytes(self, message: bytes) -> bytes:
-        """The raw Ed25519 signature of `message` (export statements, `kb.exports.binding`)."""
+        """The raw Ed25519 signature of `message` (export statements, `tracekb.kb.neem.exports.binding`)."""
         return self._key.sign(message)
 
     def sign(self, size: int, root: bytes) -> Checkpoint:

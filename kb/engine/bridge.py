@@ -6,7 +6,7 @@ so swapping in janus-swi later touches this module only.
 pyswip is used to find and initialise libswipl.  Requests do not go through
 pyswip's query objects (which fail with NestedQueryError when several threads
 use them); they call the single entry point `kb_api:tracekb_request/3`
-through `kb._swipl`, a small C extension (kb/_swipl.c), in one foreign call
+through `_swipl`, a small C extension (kb/engine/_swipl.c), in one foreign call
 that also turns the reply term into Python values (no JSON text in between).
 Through ctypes the same request took ten foreign calls, about 6 µs.  A
 process-wide lock lets one request run at a time.  The calling thread runs it
@@ -23,9 +23,9 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from kb import _swipl
+from . import _swipl
 
-PROLOG_DIR = Path(__file__).parent / "prolog"
+PROLOG_DIR = Path(__file__).parents[1] / "prolog"
 ENTRY_MODULE = PROLOG_DIR / "kb_api.pl"
 
 _init_lock = threading.Lock()

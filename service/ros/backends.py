@@ -11,7 +11,6 @@ import re
 from collections.abc import Iterable
 from typing import Any, Protocol
 
-
 _JOURNAL_ENTRIES = re.compile(r"^tracekb_journal_entries\s+(\S+)$", re.MULTILINE)
 
 
@@ -37,8 +36,8 @@ class LocalBackend:
 
     def __init__(self, data: str | None, ontologies: Iterable[str], rules: Iterable[str], *,
                  actor: str, role: str, read_only: bool, time_limit: float) -> None:
-        from kb.errors import QueryError
-        from kb.knowledge_base import KnowledgeBase
+        from tracekb.kb.engine.knowledge_base import KnowledgeBase
+        from tracekb.kb.errors import QueryError
 
         self._error = QueryError
         try:
@@ -78,7 +77,7 @@ class RemoteBackend:
     """A running `tracekb serve`, through `KBClient` under one token (whose role decides)."""
 
     def __init__(self, url: str, token: str, time_limit: float) -> None:
-        from client import KBClient, KBError
+        from tracekb.client import KBClient, KBError
 
         self._error = KBError
         # The service enforces its own time limit; the client waits a little longer for it.
@@ -126,7 +125,7 @@ class RemoteBackend:
 
 def _to_json(value: Any) -> Any:
     """The inverse of `client.values.from_json`: the HTTP API's encoding again."""
-    from client.values import IRI, Term, TypedLiteral
+    from tracekb.client.values import IRI, Term, TypedLiteral
 
     if isinstance(value, IRI):
         return {"@id": str(value)}

@@ -17,8 +17,7 @@ from typing import Any
 import actionlib
 import rospy
 from json_prolog_msgs import srv as prolog_srv
-from tracekb_msgs import msg as tracekb_msg
-from tracekb_msgs import srv as tracekb_srv
+from tracekb_msgs import msg as tracekb_msg, srv as tracekb_srv
 
 from .backends import Backend, BackendError
 from .queries import Queries, answer_json

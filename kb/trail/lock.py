@@ -11,7 +11,7 @@ import fcntl
 import os
 from pathlib import Path
 
-from .errors import QueryError
+from tracekb.kb.errors import QueryError
 
 LOCK_NAME = "writer.lock"
 

@@ -1,6 +1,6 @@
 """Turtle, JSON-LD and RDF/XML exports of an episode.
 
-The documents hold the episode's facts (`kb.episodes.facts`), grouped by subject, with the
+The documents hold the episode's facts (`tracekb.kb.neem.episodes.facts`), grouped by subject, with the
 usual prefixes. RDF has no valid time, so a fact told for a bounded interval appears as a
 plain triple; the KnowRob export keeps the scopes.
 
@@ -16,7 +16,7 @@ has every digit of the number's shortest decimal form, so the exact stored value
 back; a time outside years 1970-9999 stays `xsd:double`.
 
 The audit bundle rides along without breaking the format: a comment block (base64 of its
-JSON, see `kb.exports.bundle`) at the end of Turtle and RDF/XML, and an `audit` key, mapped
+JSON, see `tracekb.kb.neem.exports.bundle`) at the end of Turtle and RDF/XML, and an `audit` key, mapped
 to null in the `@context` so that JSON-LD processors ignore it, in JSON-LD. Each writer takes
 a `seal`, which signs the digest of what it wrote into the bundle to carry; a knowledge base
 without a journal (in memory) has none: the block is absent, `audit` null.
@@ -33,8 +33,9 @@ from decimal import Decimal
 from typing import Any
 from xml.sax.saxutils import escape, quoteattr
 
+from tracekb.kb.errors import QueryError
+
 from ..episodes import HAS_BEGIN, HAS_END, EpisodeFacts
-from ..errors import QueryError
 from . import bundle as embed
 from .bundle import Seal
 

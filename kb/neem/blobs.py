@@ -15,8 +15,8 @@ import os
 import re
 from pathlib import Path
 
-from .errors import NotFound, QueryError
-from .files import write_durably
+from tracekb.kb.errors import NotFound, QueryError
+from tracekb.kb.files import write_durably
 
 DEFAULT_MAX_BYTES = 64 << 20
 DEFAULT_MEDIA_TYPE = "application/octet-stream"

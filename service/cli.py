@@ -1,4 +1,7 @@
-"""The `tracekb` command line."""
+"""The `tracekb` command line: the composition root, which alone wires every wing together.
+
+Each subcommand imports the wing it runs when it runs, so `tracekb verify` loads no Prolog.
+"""
 
 from __future__ import annotations
 
@@ -8,13 +11,17 @@ import os
 import sys
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from .errors import QueryError
+from tracekb.kb.errors import QueryError
+
+if TYPE_CHECKING:
+    from tracekb.client.repl import Backend
 
 
 def _open(args: argparse.Namespace):
     """The store of ask, tell or untell; ask opens a data directory read-only."""
-    from .knowledge_base import KnowledgeBase
+    from tracekb.kb.engine.knowledge_base import KnowledgeBase
 
     if args.memory:
         return KnowledgeBase(ontologies=args.ontology)
@@ -141,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
 
     raw = sys.argv[1:] if argv is None else argv
     if raw[:1] == ["tactile"]:  # its own parser, so that `tracekb tactile -h` reaches it
-        from client.tactile.cli import main as run_tactile
+        from tracekb.client.tactile.cli import main as run_tactile
 
         return run_tactile(raw[1:])
     args = parser.parse_args(argv)
@@ -152,22 +159,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "ros":
         return _ros_command(args)
     if args.command == "tokens":
-        from client.token_admin import run as run_tokens
+        from tracekb.client.token_admin import run as run_tokens
 
         return run_tokens(args)
     if args.command == "repl":
-        from client.repl import main as run_repl
+        from tracekb.client.repl import http_backend, main as run_repl
 
         if args.url and not args.token:
             print("tracekb: repl --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
             return 2
         try:
-            return run_repl(args.url, args.token, args.data)
+            backend = http_backend(args.url, args.token) if args.url else _local_repl_backend(args.data)
+            return run_repl(backend, args.url)
         except QueryError as exc:
             print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
             return 1
     if args.command == "serve":
-        from service.server import serve as run_service
+        from .server import serve as run_service
 
         try:
             return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
@@ -202,8 +210,8 @@ def main(argv: list[str] | None = None) -> int:
 
 def _audit_command(args: argparse.Namespace) -> int:
     """`verify`, `backup`, `restore`: one line on stdout when fine, one on stderr (exit 1) when not."""
-    from . import audit
-    from .checkpoints import CheckpointError
+    from tracekb.kb.trail import audit
+    from tracekb.kb.trail.checkpoints import CheckpointError
 
     try:
         if args.command == "verify":
@@ -228,8 +236,8 @@ UNTRUSTED = 3
 def _verify(args: argparse.Namespace) -> int:
     """`verify`: exit 0 when verified against a trusted key, 1 when anything fails, and
     `UNTRUSTED` when an export was only checked against the key it carries itself."""
-    from . import audit
-    from .checkpoints import parse_verifier_key, public_key_of
+    from tracekb.kb.trail import audit
+    from tracekb.kb.trail.checkpoints import parse_verifier_key, public_key_of
 
     data = args.data or (None if args.export else "data")
     trusted = parse_verifier_key(Path(args.key).read_text()) if args.key else None
@@ -241,7 +249,7 @@ def _verify(args: argparse.Namespace) -> int:
         trusted = own
     lines = []
     if args.export:
-        from .exports import verify_file
+        from tracekb.kb.neem.exports import verify_file
 
         try:
             found, problems = verify_file(args.export, trusted)
@@ -279,7 +287,7 @@ def _report_command(args: argparse.Namespace) -> int:
     """`report`: the page from a running service (--url) or a data directory opened read-only."""
     try:
         if args.url:
-            from client import KBClient, KBError
+            from tracekb.client import KBClient, KBError
 
             if not args.token:
                 print("tracekb: report --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
@@ -291,8 +299,8 @@ def _report_command(args: argparse.Namespace) -> int:
                 print(f"tracekb: report: {exc}", file=sys.stderr)
                 return 1
         else:
-            from .knowledge_base import KnowledgeBase
-            from .report import render
+            from tracekb.kb.engine.knowledge_base import KnowledgeBase
+            from tracekb.kb.neem.report import render
 
             kb = KnowledgeBase(data_dir=args.data, read_only=True)
             try:
@@ -328,7 +336,7 @@ def _ros_command(args: argparse.Namespace) -> int:
     try:
         import rosgraph
 
-        from tracekb_ros import node
+        from .ros import node
     except ImportError as exc:
         print(f"tracekb: ros: ROS is not importable ({exc}); run make to install it", file=sys.stderr)
         return 1
@@ -340,7 +348,7 @@ def _ros_command(args: argparse.Namespace) -> int:
     if not online:
         print(f"tracekb: ros: no ROS master answers at {master}", file=sys.stderr)
         return 1
-    from tracekb_ros.backends import BackendError, LocalBackend, RemoteBackend
+    from .ros.backends import BackendError, LocalBackend, RemoteBackend
 
     role = "auditor" if args.read_only else "controller"
     try:
@@ -377,3 +385,20 @@ def run() -> None:
 
 if __name__ == "__main__":
     run()
+
+
+def _local_repl_backend(data: str | None) -> Backend:
+    """The REPL's backend on a data directory, opened read-only (`tracekb repl --data`)."""
+    from tracekb.client.repl import Backend
+    from tracekb.client.values import from_json
+    from tracekb.kb import KnowledgeBase
+    from tracekb.kb.neem import episodes
+
+    kb = KnowledgeBase(data_dir=data or "data", read_only=True)
+
+    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]:
+        reply = kb.ask(query, limit=limit, as_of=as_of, explain=explain)
+        reply["solutions"] = [{k: from_json(v) for k, v in s.items()} for s in reply["solutions"]]
+        return reply
+
+    return Backend(ask, lambda as_of: episodes.list_episodes(kb, as_of), kb.close)

@@ -9,7 +9,7 @@ the changes reproduces the store exactly; nothing re-runs `new_iri` or reads
 the clock.  The database runs in WAL mode with `synchronous=FULL`, so a
 committed row survives a crash; it and its `-wal` and `-shm` files have mode 0600.
 
-The entries are the leaves of a Merkle tree (`kb.merkle`), in `seq` order.
+The entries are the leaves of a Merkle tree (`tracekb.kb.trail.merkle`), in `seq` order.
 An entry's canonical bytes are the UTF-8 JSON object of the nine fields
 `FIELDS` with sorted keys, `,` and `:` separators and no other whitespace,
 non-ASCII characters unescaped, `seq` an integer, `time` the shortest decimal
@@ -30,7 +30,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from .files import make_private
+from tracekb.kb.files import make_private
+
 from .merkle import Frontier, leaf_hash
 
 FIELDS = ("seq", "time", "utc", "actor", "role", "op", "reason", "query", "changes")

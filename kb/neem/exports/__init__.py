@@ -2,7 +2,7 @@
 
 `export(kb, id, format)` gives the episode in one of `FORMATS`, each carrying the audit
 bundle of the episode's journal entries with the export signature over its content
-(`kb.exports.bundle` says where and over what); `verify_file` checks both; `import_knowrob`
+(`tracekb.kb.neem.exports.bundle` says where and over what); `verify_file` checks both; `import_knowrob`
 tells a KnowRob export's facts; `audit_bundle_from_file` finds the bundle in any export.
 """
 
@@ -15,14 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .. import audit as trail
+from tracekb.kb.errors import QueryError
+from tracekb.kb.trail import audit as trail
+
 from .. import episodes
-from ..errors import QueryError
 from . import knowrob, prov, rdf
 from .bundle import Carried, Seal, carried
 
 if TYPE_CHECKING:
-    from ..knowledge_base import KnowledgeBase
+    from tracekb.kb.engine.knowledge_base import KnowledgeBase
 
 #: format name -> (media type, file extension)
 FORMATS: dict[str, tuple[str, str]] = {
@@ -79,7 +80,7 @@ def export(kb: KnowledgeBase, id: str, format: str, as_of: float | str | None = 
 
 
 def read_file(path: str | os.PathLike[str]) -> Carried:
-    """What an export file carries (`kb.exports.bundle.carried`); `QueryError` when it cannot be read."""
+    """What an export file carries (`tracekb.kb.neem.exports.bundle.carried`); `QueryError` when it cannot be read."""
     file = Path(path)
     try:
         content = file.read_bytes()
@@ -94,7 +95,7 @@ def audit_bundle_from_file(path: str | os.PathLike[str]) -> dict[str, Any]:
 
 
 def verify_file(path: str | os.PathLike[str], public_key: bytes | None = None) -> tuple[Carried, list[str]]:
-    """What an export carries and its problems (`kb.audit.verify_export`): its inclusion proofs
+    """What an export carries and its problems (`tracekb.kb.trail.audit.verify_export`): its inclusion proofs
     and that its content is what its export signature signs, by `public_key` when given (a
     trusted key), else by the key the bundle carries (internal consistency only)."""
     found = read_file(path)

@@ -18,12 +18,12 @@ import uuid
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from . import prolog_text
-from .errors import NotFound, QueryError
-from .knowledge_base import parse_time
+from tracekb.kb import prolog_text
+from tracekb.kb.engine.knowledge_base import parse_time
+from tracekb.kb.errors import NotFound, QueryError
 
 if TYPE_CHECKING:
-    from .knowledge_base import KnowledgeBase
+    from tracekb.kb.engine.knowledge_base import KnowledgeBase
 
 TRACEBOT = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
 DUL = "http://www.ontologydesignpatterns.org/ont/dul/DUL.owl#"
@@ -289,15 +289,13 @@ def evidence_digests(node: dict[str, Any]) -> list[str]:
 
 
 def audit_bundle(kb: KnowledgeBase, data: EpisodeFacts) -> dict[str, Any] | None:
-    """The audit bundle (`kb.audit.bundle`) of the journal entries that mention the episode's
+    """The audit bundle (`tracekb.kb.trail.audit.bundle`) of the journal entries that mention the episode's
     nodes, against a fresh checkpoint (the newest saved one when `kb` is read-only); None for a
     knowledge base without a journal (in memory)."""
-    from . import audit
-
     if kb.data_dir is None:
         return None
     nodes = set(data.nodes)
     intervals = [o["@id"] for s, p, o, _, _ in data.facts
                  if p == HAS_TIME_INTERVAL and s in nodes and isinstance(o, dict) and "@id" in o]
     seqs = kb.entries_mentioning(nodes, intervals)
-    return audit.bundle(kb.data_dir if kb.read_only else kb, seqs)
+    return kb.audit_bundle(seqs)

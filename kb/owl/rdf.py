@@ -11,9 +11,11 @@ from pathlib import Path
 import rdflib
 from rdflib.term import BNode, Literal, URIRef
 
-from . import owl_xml, prolog_text, swrl
-from .errors import QueryError
-from .files import write_durably
+from tracekb.kb import prolog_text
+from tracekb.kb.errors import QueryError
+from tracekb.kb.files import write_durably
+
+from . import owl_xml, swrl
 
 log = logging.getLogger("tracekb.rdf")
 
@@ -78,8 +80,9 @@ def _compiler_digest() -> str:
     """SHA-256 of the modules that compile an ontology: a change to them invalidates the cache."""
     if not _compiler:
         digest = hashlib.sha256()
-        for module in ("rdf.py", "swrl.py", "owl_xml.py", "prolog_text.py"):
-            digest.update((Path(__file__).parent / module).read_bytes())
+        here = Path(__file__).parent
+        for module in (here / "rdf.py", here / "swrl.py", here / "owl_xml.py", here.parent / "prolog_text.py"):
+            digest.update(module.read_bytes())
         _compiler.append(digest.hexdigest())
     return _compiler[0]
 
@@ -97,7 +100,7 @@ def compile_terms(data: bytes, path: Path) -> tuple[str, list[str], list[str]]:
     """Parses an ontology file's bytes; returns the Prolog text of its content and warnings.
 
     The text is a list of `prefix(P, NS)`, `t(S, P, O)`, `rule(Label, Head,
-    Body)` and `definition(Class, Expression)` terms (see `kb.swrl`), then
+    Body)` and `definition(Class, Expression)` terms (see `tracekb.kb.owl.swrl`), then
     warnings, then the IRIs the file imports (`owl:imports`).  Blank nodes
     are named after the file's digest, so they do not collide with those of
     other files.
@@ -144,7 +147,7 @@ def parse_graph(data: bytes, path: Path) -> tuple[rdflib.Graph, list[str]]:
     """The RDF graph of an ontology file, and the parser's warnings.
 
     OWL/XML (`.owx`, or any XML file whose root is owl:Ontology) is read by
-    `kb.owl_xml`; everything else by rdflib, the format chosen by suffix.
+    `tracekb.kb.owl.owl_xml`; everything else by rdflib, the format chosen by suffix.
     """
     fmt = _FORMATS.get(path.suffix.lower())
     if path.suffix.lower() == ".owx" or (fmt in (None, "xml") and owl_xml.is_owl_xml(data)):

@@ -5,7 +5,7 @@ elements onto RDF triples as the W3C "OWL 2 Web Ontology Language: Mapping to
 RDF Graphs" does, for the constructs ontologies and Protégé actually write:
 declarations, class and property axioms, class expressions, data ranges,
 assertions, annotations and SWRL rules (`DLSafeRule`, written out as
-`swrl:Imp` resources, so `kb.swrl` reads them like rules in RDF/XML).  An
+`swrl:Imp` resources, so `tracekb.kb.owl.swrl` reads them like rules in RDF/XML).  An
 element it does not know is reported, once per element name, and left out:
 the rest of the file still loads.  Axiom annotations are dropped (their RDF
 form is a reification nobody queries), except the labels of rules.
@@ -21,7 +21,8 @@ from urllib.parse import urljoin
 from rdflib import OWL, RDF, RDFS, XSD, BNode, Graph, Literal, URIRef
 from rdflib.term import Node
 
-from .errors import QueryError
+from tracekb.kb.errors import QueryError
+
 from .swrl import SWRL
 
 NS = "{http://www.w3.org/2002/07/owl#}"
