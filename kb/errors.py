@@ -1,9 +1,25 @@
-"""The one exception type of the engine API."""
+"""The exceptions TraceKB's server side raises on purpose, each with a message for the user.
+
+    TraceKBError           base class: catch it to handle every refusal at once
+     +-- QueryError        a query or change the engine refused; `type` is the kind of error
+     |    |                (`syntax_error`, `existence_error`, `time_limit_exceeded`, ...),
+     |    |                exactly as HTTP replies carry it
+     |    +-- NotFound     a named thing (an episode, an evidence blob) that does not exist
+     +-- AuditError        a backup, restore or audit bundle that cannot be made
+     +-- CheckpointError   a checkpoint note that is malformed or whose signature does not verify
+
+The client distribution cannot import this module; its errors are `tracekb.client.KBError`,
+which carries the same `type` from an HTTP reply.
+"""
 
 from __future__ import annotations
 
 
-class QueryError(Exception):
+class TraceKBError(Exception):
+    """Base class of the errors above."""
+
+
+class QueryError(TraceKBError):
     """A query or change the knowledge base refused.
 
     `type` is the kind of the Prolog error term (`syntax_error`,
@@ -25,3 +41,11 @@ class NotFound(QueryError):
 
     def __init__(self, message: str) -> None:
         super().__init__("existence_error", message)
+
+
+class AuditError(TraceKBError):
+    """A backup, restore or bundle that cannot be made; the message is one line for the user."""
+
+
+class CheckpointError(TraceKBError):
+    """A checkpoint note that is malformed or whose signature does not verify."""

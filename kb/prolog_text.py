@@ -1,35 +1,18 @@
-"""Writing Python values as Prolog term text for the bridge."""
+"""Python values as Prolog term text for the bridge.
+
+The escaping is the client's (`tracekb.client.values`), defined once for both sides: what
+a client writes into a query and what the engine writes into a request read back alike.
+"""
 
 from __future__ import annotations
 
-import re
+from tracekb.client.values import atom, string
+from tracekb.client.values import number as _number
 
-_ESCAPES = {"\\": "\\\\", "\n": "\\n", "\t": "\\t", "\r": "\\r"}
-_CONTROL = re.compile(r"[\x00-\x1f\x7f]")
-
-
-def _escape(text: str, quote: str) -> str:
-    out = text.replace("\\", "\\\\").replace(quote, "\\" + quote)
-    out = out.replace("\n", "\\n").replace("\t", "\\t").replace("\r", "\\r")
-    return _CONTROL.sub(lambda m: "\\x%x\\" % ord(m.group()), out)
-
-
-def atom(text: str) -> str:
-    """A quoted Prolog atom."""
-    return "'" + _escape(text, "'") + "'"
-
-
-def string(text: str) -> str:
-    """A double-quoted Prolog string."""
-    return '"' + _escape(text, '"') + '"'
+__all__ = ["atom", "number", "string"]
 
 
 def number(value: float) -> str:
-    """A float as Prolog reads it back to the same double."""
-    text = repr(float(value))
-    if "inf" in text:
-        return "1.0Inf" if value > 0 else "-1.0Inf"
-    if "e" in text and "." not in text.split("e")[0]:
-        mantissa, exponent = text.split("e")
-        text = f"{mantissa}.0e{exponent}"
-    return text
+    """`value` as a Prolog float that reads back to the same double.  Always a float, also
+    for an int, since the engine's times and limits are floats and `5 = 5.0` fails."""
+    return _number(float(value))

@@ -29,7 +29,17 @@ from tracekb.kb.trail.journal import rfc3339
 
 from . import neems
 from .asker import Asker
-from .auth import FromEnvironment, NameTaken, NoSuchToken, NotChangeable, Principal, Refused, TokenStore
+from .auth import (
+    READERS,
+    WRITERS,
+    FromEnvironment,
+    NameTaken,
+    NoSuchToken,
+    NotChangeable,
+    Principal,
+    Refused,
+    TokenStore,
+)
 from .auth_failures import AuthFailures
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
@@ -56,9 +66,6 @@ B = TypeVar("B", bound=BaseModel)
 
 ERRORS = error_responses({400: "The query or body was refused.", 408: "The query's time limit was hit.",
                           503: "The journal could not commit (e.g. the disk is full); nothing changed."})
-
-WRITERS = ("controller", "admin")
-READERS = ("controller", "auditor", "admin")
 
 
 class TokenName(Convertor[str]):

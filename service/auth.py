@@ -34,14 +34,19 @@ import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, get_args
 
 from tracekb.kb.files import write_durably
 from tracekb.kb.trail.journal import rfc3339
 
 log = logging.getLogger("tracekb.service")
 
-ROLES = ("controller", "auditor", "admin")
+#: Who may do what: controllers tell and ask, auditors ask and sign reviews, admins do both
+#: and manage tokens.  The one definition; the API models and the routes use these names.
+Role = Literal["controller", "auditor", "admin"]
+ROLES: tuple[Role, ...] = get_args(Role)
+WRITERS: tuple[Role, ...] = ("controller", "admin")
+READERS: tuple[Role, ...] = ROLES
 TOKEN_PREFIX = "tkb_"
 ENV_ADMIN_NAME = "admin (TRACEKB_ADMIN_TOKEN)"
 

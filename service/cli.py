@@ -13,7 +13,9 @@ import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from tracekb.kb.errors import QueryError
+from tracekb.kb.errors import QueryError, TraceKBError
+
+from .auth import ROLES
 
 if TYPE_CHECKING:
     from tracekb.client.repl import Backend
@@ -49,7 +51,7 @@ def _tokens_parser(commands: argparse._SubParsersAction, url: str, token: str | 
     action("list", "every token, revoked ones too, as JSON (never a secret)")
     create = action("create", "a new token; prints its secret")
     create.add_argument("name")
-    create.add_argument("--role", required=True, choices=("controller", "auditor", "admin"))
+    create.add_argument("--role", required=True, choices=ROLES)
     create.add_argument("--expires-in", type=int, metavar="SECONDS", help="it expires this many seconds from now")
     create.add_argument("--reason", help="why; journaled")
     revoke = action("revoke", "revoke a token: refused from the next request on")
@@ -211,7 +213,6 @@ def main(argv: list[str] | None = None) -> int:
 def _audit_command(args: argparse.Namespace) -> int:
     """`verify`, `backup`, `restore`: one line on stdout when fine, one on stderr (exit 1) when not."""
     from tracekb.kb.trail import audit
-    from tracekb.kb.trail.checkpoints import CheckpointError
 
     try:
         if args.command == "verify":
@@ -222,7 +223,7 @@ def _audit_command(args: argparse.Namespace) -> int:
         else:
             report = audit.restore(args.backup, args.data)
             print(f"restored {args.backup} into {args.data}: {report.size} entries, root {report.root.hex()}")
-    except (audit.AuditError, CheckpointError, QueryError, OSError, ValueError) as exc:
+    except (TraceKBError, OSError, ValueError) as exc:
         message = f"{exc.type}: {exc.message}" if isinstance(exc, QueryError) else str(exc)
         print(f"tracekb: {args.command}: {message}".replace("\n", " "), file=sys.stderr)
         return 1

@@ -6,7 +6,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-Role = Literal["controller", "auditor", "admin"]
+from .auth import Role
 
 
 class _Body(BaseModel):

@@ -11,6 +11,7 @@ from pathlib import Path
 import rdflib
 from rdflib.term import BNode, Literal, URIRef
 
+from tracekb.client import values
 from tracekb.kb import prolog_text
 from tracekb.kb.errors import QueryError
 from tracekb.kb.files import write_durably
@@ -81,7 +82,8 @@ def _compiler_digest() -> str:
     if not _compiler:
         digest = hashlib.sha256()
         here = Path(__file__).parent
-        for module in (here / "rdf.py", here / "swrl.py", here / "owl_xml.py", here.parent / "prolog_text.py"):
+        for module in (here / "rdf.py", here / "swrl.py", here / "owl_xml.py", here.parent / "prolog_text.py",
+                       Path(values.__file__)):
             digest.update(module.read_bytes())
         _compiler.append(digest.hexdigest())
     return _compiler[0]

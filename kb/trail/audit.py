@@ -61,6 +61,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from tracekb.kb.errors import AuditError, CheckpointError, QueryError
 from tracekb.kb.files import fsync_path
 
 from . import merkle
@@ -68,7 +69,6 @@ from .checkpoints import (
     DIRECTORY,
     OPEN_MARKER,
     Checkpoint,
-    CheckpointError,
     Checkpoints,
     Signer,
     note_files,
@@ -83,10 +83,6 @@ from .lock import LOCK_NAME
 JOURNAL_NAME = "journal.sqlite"
 MANIFEST_NAME = "backup.json"
 MAX_PROBLEMS = 20
-
-
-class AuditError(Exception):
-    """A backup, restore or bundle that cannot be made; the message is one line for the user."""
 
 
 @dataclass
@@ -400,8 +396,6 @@ def bundle(data: str | os.PathLike[str], seqs: Iterable[int]) -> dict[str, Any]:
     """An audit bundle for entries `seqs` of data directory `data` (format in the module
     docstring), against the newest saved checkpoint, which must cover the entries.  An open
     store signs a fresh checkpoint first: `KnowledgeBase.audit_bundle`."""
-    from tracekb.kb.errors import QueryError
-
     wanted = entry_numbers(seqs)
     data = Path(data)
     newest = note_files(data / DIRECTORY)
@@ -418,8 +412,6 @@ def bundle(data: str | os.PathLike[str], seqs: Iterable[int]) -> dict[str, Any]:
 
 def entry_numbers(seqs: Iterable[int]) -> list[int]:
     """`seqs` sorted without repeats; a QueryError unless each is an int."""
-    from tracekb.kb.errors import QueryError
-
     wanted = sorted(set(seqs))
     if not all(isinstance(s, int) and not isinstance(s, bool) for s in wanted):
         raise QueryError("type_error", "entry numbers must be integers")
@@ -429,8 +421,6 @@ def entry_numbers(seqs: Iterable[int]) -> list[int]:
 def bundle_of(journal: Journal, note: str, size: int, public_key: bytes, seqs: list[int]) -> dict[str, Any]:
     """The audit bundle of entries `seqs` (sorted, see `entry_numbers`) of `journal`, proved
     against the signed checkpoint `note` of the journal's first `size` entries."""
-    from tracekb.kb.errors import QueryError
-
     for s in seqs:
         if not 0 < s <= size:
             raise QueryError("existence_error", f"entry {s} is not covered by the checkpoint of {size} entries")

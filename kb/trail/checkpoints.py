@@ -31,6 +31,7 @@ from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives import serialization
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
+from tracekb.kb.errors import CheckpointError
 from tracekb.kb.files import write_durably
 
 from .merkle import Frontier
@@ -42,10 +43,6 @@ FRONTIER_NAME = "frontier.json"
 OPEN_MARKER = "writer.open"
 _NOTE_FILE = re.compile(r"^(\d{12})\.note$")
 _DASH = "\u2014"
-
-
-class CheckpointError(Exception):
-    """A checkpoint note that is malformed or whose signature does not verify."""
 
 
 @dataclass(frozen=True)
