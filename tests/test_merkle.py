@@ -178,3 +178,25 @@ def test_tree_proofs_against_a_smaller_size_match_the_smaller_tree():
             assert big.inclusion_proof(index, size) == small.inclusion_proof(index)
         for old in range(1, size + 1, 5):
             assert big.consistency_proof(old, size) == small.consistency_proof(old)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_a_tree_grown_piece_by_piece_is_the_tree_built_at_once(seed):
+    """`extend` rehashes only each level's tail; the result must be the same tree, whose root
+    is the frontier's and whose proofs pymerkle accepts."""
+    rng = random.Random(seed)
+    size = rng.randint(1, 300)
+    data = [rng.randbytes(rng.randint(0, 40)) for _ in range(size)]
+    hashes = [merkle.leaf_hash(d) for d in data]
+    grown, done = merkle.Tree(), 0
+    while done < size:
+        step = rng.randint(1, 40)
+        grown.extend(hashes[done:done + step])
+        done = min(size, done + step)
+        assert grown.size == done and grown.root() == merkle.root(hashes[:done])
+    assert [bytes(level) for level in grown.levels] == [bytes(level) for level in merkle.Tree(hashes).levels]
+    ref = reference(data)
+    for _ in range(10):
+        index = rng.randrange(size)
+        smaller = rng.randint(index + 1, size)
+        assert ref.prove_inclusion(index + 1, smaller).path == [hashes[index], *grown.inclusion_proof(index, smaller)]

@@ -424,14 +424,12 @@ def bundle_of(journal: Journal, note: str, size: int, public_key: bytes, seqs: l
     for s in seqs:
         if not 0 < s <= size:
             raise QueryError("existence_error", f"entry {s} is not covered by the checkpoint of {size} entries")
-    leaves = [leaf for batch in journal.leaves(upto=size) for leaf in batch]
-    tree = merkle.Tree(leaves)
     entries = []
-    for s in seqs:
+    for s, path in zip(seqs, journal.inclusion_proofs(seqs, size)):
         row = journal.row(s)
         assert row is not None
         entries.append({"seq": s, "entry": canonical(row).decode("utf-8"), "index": s - 1,
-                        "path": [h.hex() for h in tree.inclusion_proof(s - 1)]})
+                        "path": [h.hex() for h in path]})
     return {"origin": origin_of(public_key), "checkpoint": note,
             "public_key": base64.b64encode(public_key).decode(), "entries": entries}
 

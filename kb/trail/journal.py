@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import sqlite3
 import threading
+from array import array
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -32,7 +33,7 @@ from typing import Any
 
 from tracekb.kb.files import make_private
 
-from .merkle import Frontier, leaf_hash
+from .merkle import Frontier, Tree, leaf_hash
 
 FIELDS = ("seq", "time", "utc", "actor", "role", "op", "reason", "query", "changes")
 
@@ -151,6 +152,14 @@ class Journal:
         self._has_leaf = "leaf" in columns
         self._lock = threading.Lock()
         self.frontier = None if read_only else self._frontier(frontier)
+        # The whole tree, for proofs: built on the first one, then extended with the entries
+        # committed since, so a proof costs O(new entries + log n) instead of a rebuild.
+        self._tree = Tree()
+        self._tree_lock = threading.Lock()
+        # IRI -> the seqs of the entries that mention it (see `mentioning`)
+        self._mentions: dict[str, array[int]] = {}
+        self._mentions_upto = 0
+        self._mentions_lock = threading.Lock()
 
     def _migrate(self) -> None:
         """Adds the columns of older journals; their rows get their leaf hashes once."""
@@ -254,24 +263,54 @@ class Journal:
         while rows := cursor.fetchmany(batch):
             yield [r[9] if isinstance(r[9], bytes) and len(r[9]) == 32 else leaf_hash(canonical(r[:9])) for r in rows]
 
-    def mentioning(self, atoms: Iterable[str]) -> list[int]:
-        """Seqs of the entries whose query or changes contain one of `atoms` as a quoted atom.
+    def inclusion_proofs(self, seqs: Iterable[int], size: int) -> list[list[bytes]]:
+        """The audit path of each entry `seqs` (1-based) in the tree of the first `size` entries."""
+        with self._tree_lock:
+            if size > self._tree.size:
+                self._tree.extend(b"".join(b"".join(batch) for batch in self.leaves(after=self._tree.size, upto=size)))
+            return [self._tree.inclusion_proof(seq - 1, size) for seq in seqs]
 
-        Splitting at quotes finds every quoted atom of Prolog text among the
-        pieces, much faster than a regular expression would."""
+    def mentioning(self, atoms: Iterable[str]) -> list[int]:
+        """Seqs of the committed entries whose query or changes contain one of `atoms` as a quoted atom.
+
+        Splitting at quotes finds every quoted atom of Prolog text among the pieces.  For
+        IRIs (atoms with a colon) an index of them answers, built on the first call and then
+        extended with the entries committed since, so an export's bundle does not read the
+        whole journal again; other atoms are looked for by reading it."""
         wanted = set()
         for a in atoms:
             wanted.add(a)
             wanted.add(a.replace("\\", "\\\\").replace("'", "\\'"))
         if not wanted:
             return []
-        found = []
-        cursor = self._db.execute("SELECT seq, query, changes FROM tx ORDER BY seq")
+        if not all(":" in a for a in wanted):
+            return [seq for seq, pieces in self._pieces(0, None) if not wanted.isdisjoint(pieces)]
+        with self._mentions_lock:
+            committed = self._committed()
+            for seq, pieces in self._pieces(self._mentions_upto, committed):
+                for piece in pieces:
+                    if ":" in piece:
+                        self._mentions.setdefault(piece, array("I")).append(seq)
+            self._mentions_upto = max(self._mentions_upto, committed)
+            found = set()
+            for a in wanted:
+                found.update(self._mentions.get(a, ()))
+        return sorted(found)
+
+    def _committed(self) -> int:
+        """Entries committed so far: a writer's rows inside an open transaction are not yet."""
+        if self.frontier is None:
+            return self.count()
+        with self._lock:
+            return self.frontier.size
+
+    def _pieces(self, after: int, upto: int | None) -> Iterator[tuple[int, set[str]]]:
+        """(seq, the pieces of its query and changes between quotes) of the entries in (after, upto]."""
+        sql = "SELECT seq, query, changes FROM tx WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
+        cursor = self._db.execute(sql + " ORDER BY seq", (after,) if upto is None else (after, upto))
         while rows := cursor.fetchmany(5000):
             for seq, query, changes in rows:
-                if not wanted.isdisjoint(changes.split("'")) or not wanted.isdisjoint(query.split("'")):
-                    found.append(seq)
-        return found
+                yield seq, set(changes.split("'")).union(query.split("'"))
 
     def close(self) -> None:
         with self._lock:

@@ -72,22 +72,42 @@ class Tree:
     Level h holds the hashes of leaves [j * 2**h, (j + 1) * 2**h) cut at the
     size, which are exactly the RFC's subtrees: a last node without a sibling
     moves up a level unchanged.  Levels are kept as concatenated 32-byte
-    hashes, so a million leaves take 64 MB."""
+    hashes, so a million leaves take 64 MB.  It grows with `extend`, and proves
+    inclusion and consistency for any size up to its own."""
 
-    def __init__(self, leaves: Sequence[bytes] | bytes | bytearray) -> None:
+    def __init__(self, leaves: Sequence[bytes] | bytes | bytearray = b"") -> None:
         """`leaves` are leaf hashes, or them packed (32 bytes each) in one buffer."""
-        level = bytes(leaves) if isinstance(leaves, (bytes, bytearray)) else b"".join(leaves)
-        self.size = len(level) // 32
-        self.levels = [level]
-        while len(level) > 32:
-            nodes = [node_hash(level[i:i + 32], level[i + 32:i + 64]) for i in range(0, len(level) - 32, 64)]
-            if (len(level) // 32) & 1:
-                nodes.append(level[-32:])
-            level = b"".join(nodes)
-            self.levels.append(level)
+        self.size = 0
+        self.levels: list[bytearray] = [bytearray()]
+        self.extend(leaves)
+
+    def extend(self, leaves: Sequence[bytes] | bytes | bytearray) -> None:
+        """Appends leaf hashes.  Complete subtrees never change, so each level is rehashed only
+        from the parent of its first changed node on: k leaves onto n cost O(k + log n)."""
+        added = bytes(leaves) if isinstance(leaves, (bytes, bytearray)) else b"".join(leaves)
+        if not added:
+            return
+        dirty = self.size  # the first node of the level below that changed
+        self.levels[0] += added
+        self.size = len(self.levels[0]) // 32
+        height = 0
+        while len(self.levels[height]) > 32:
+            below = self.levels[height]
+            count = len(below) // 32
+            first = dirty // 2
+            if height + 1 == len(self.levels):
+                self.levels.append(bytearray())
+            above = self.levels[height + 1]
+            del above[32 * first:]
+            for i in range(2 * first, count - 1, 2):
+                above += node_hash(below[32 * i:32 * i + 32], below[32 * i + 32:32 * i + 64])
+            if count & 1:
+                above += below[-32:]
+            dirty = first
+            height += 1
 
     def _node(self, height: int, index: int) -> bytes:
-        return self.levels[height][32 * index:32 * index + 32]
+        return bytes(self.levels[height][32 * index:32 * index + 32])
 
     def root(self) -> bytes:
         return self._node(len(self.levels) - 1, 0) if self.size else EMPTY_ROOT
