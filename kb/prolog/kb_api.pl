@@ -30,24 +30,8 @@ and the reply names it `converted(Index)`.  It never throws: errors come back as
 `{"error": {"type", "message"}}` where type is the kind of the Prolog
 error term (HTTP_API.md).
 
-Requests:
-
-  - ask(Limit, AsOf, Now, Explain, TimeLimit): kb_call of the payload;
-    AsOf is `none` or a transaction time, Now a time or `now` (the
-    clock's time when the ask starts).
-  - ask_each(Asks): a list of ask/5 requests, the payload the list of
-    their query texts as Prolog strings; replies the list of their
-    replies, errors in their places.
-  - tell(Op, Tx, TimeLimit): Op is `project` or `unproject`; replies
-    the bindings and the concrete changes (term text) for the journal.
-  - load(Tx, Digest): payload is a list of `t(S,P,O)`, `prefix(P,NS)`,
-    `rule(Label, Head, Body)` and `definition(Class, Expression)` terms,
-    the content of the ontology file with SHA-256 Digest.
-  - ontology_loaded(Digest): whether that file has been told already.
-  - replay: payload is a list of `tx(Time, Changes)`.
-  - undo(Tx): payload is the change list of a transaction to revert.
-  - save_snapshot(File, Position), load_snapshot(File), statistics.
-  - neem(Request): episodes and their facts, see kb_neem.
+Requests: the grammar, one Python function per handle/3 clause, is in
+kb/engine/protocol.py, which builds every request text.
 */
 
 %! tracekb_request(+Request:string, +Payload:string, -Reply) is det.
@@ -393,7 +377,8 @@ compact(T, C) :-
 
 %  TELL / UNTELL
 
-tell(Op, Query0, Bindings, Tx, _{bindings: B, changes: ChangesText, count: N}) :-
+tell(Op, Query0, Bindings, Tx, _{bindings: B, changes: ChangesText, count: N,
+                                 ends_belief: EndsBelief, ended_intervals: Intervals}) :-
     wrapper(Op, Wrapper),
     unwrap(Wrapper, Query0, Query1, QScope, _),
     expand_term_iris(Query1, Query2),
@@ -402,6 +387,7 @@ tell(Op, Query0, Bindings, Tx, _{bindings: B, changes: ChangesText, count: N}) :
     call(Op, Query, Tx, Ctx, Changes),
     length(Changes, N),
     changes_text(Changes, ChangesText),
+    change_flags(Changes, EndsBelief, Intervals),
     (   Op == project
     ->  include([_=V]>>ground(V), Bindings, Bound),
         B = bindings(Bound)
@@ -413,6 +399,20 @@ wrapper(unproject, kb_unproject).
 
 changes_text(Changes, Text) :-
     format(string(Text), "~k", [Changes]).
+
+%  change_flags(+Changes, -EndsBelief, -Intervals): whether Changes end a
+%  belief (--gmp wants a reason then), and the intervals they give an end
+%  in their order (an episode's end is checkpointed), so that the Python
+%  side need not read them out of the change text.
+
+change_flags(Changes, EndsBelief, Intervals) :-
+    (   memberchk(end(_, _, _, _, _, _, _), Changes)
+    ->  EndsBelief = true
+    ;   EndsBelief = false
+    ),
+    iri(soma:hasIntervalEnd, HasEnd),
+    findall(I, member(add(pos, I, HasEnd, _, _, _), Changes), Is),
+    list_to_set(Is, Intervals).
 
 %  Errors
 
