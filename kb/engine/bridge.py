@@ -1,7 +1,8 @@
 """The bridge to SWI-Prolog: one crossing per request, one request at a time.
 
 Everything else in the package talks to Prolog through `PrologBridge.request`,
-so swapping in janus-swi later touches this module only.
+so swapping in janus-swi later touches this module only; the request texts it
+carries are built by `tracekb.kb.engine.protocol`.
 
 pyswip is used to find and initialise libswipl.  Requests do not go through
 pyswip's query objects (which fail with NestedQueryError when several threads
@@ -23,7 +24,7 @@ import threading
 from pathlib import Path
 from typing import Any
 
-from . import _swipl
+from . import _swipl, protocol
 
 PROLOG_DIR = Path(__file__).parents[1] / "prolog"
 ENTRY_MODULE = PROLOG_DIR / "kb_api.pl"
@@ -62,10 +63,10 @@ class _Runtime:
         if _swipl.attach_engine():
             self.local.engine = _ThreadEngine()
         self.local.ready = True
-        self.call(f"configure({int(self.stack_limit)})", "")
+        self.call(protocol.configure(self.stack_limit), "")
 
     def _shutdown(self) -> None:
-        self.call("shutdown", "")
+        self.call(protocol.shutdown(), "")
 
 
 class _ThreadEngine:

@@ -19,7 +19,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from tracekb.kb import prolog_text
-from tracekb.kb.engine.knowledge_base import parse_time
+from tracekb.kb.engine import protocol
+from tracekb.kb.engine.checks import parse_time
 from tracekb.kb.errors import NotFound, QueryError
 
 if TYPE_CHECKING:
@@ -65,14 +66,14 @@ def episode_id(iri: str) -> str:
     return local_name(iri)
 
 
-def _view(as_of: float | str | None) -> str:
-    """The Prolog view of an as-of time: `none` for now, else Unix seconds."""
-    return "none" if as_of is None else prolog_text.number(parse_time(as_of))
+def _view(as_of: float | str | None) -> float | None:
+    """An as-of time as Unix seconds, None for now."""
+    return None if as_of is None else parse_time(as_of)
 
 
 def list_episodes(kb: KnowledgeBase, as_of: float | str | None = None) -> list[dict[str, Any]]:
     """Every episode: id, iri, label, begin, end, status, exception and counts, oldest first."""
-    reply = kb.read(f"neem(episodes({_view(as_of)}))")
+    reply = kb.read(protocol.neem_episodes(_view(as_of)))
     out = []
     for e in reply["episodes"]:
         e["id"] = episode_id(e["iri"])
@@ -92,7 +93,7 @@ def resolve(kb: KnowledgeBase, id: str, as_of: float | str | None = None) -> str
     """The IRI of the episode with this id; `NotFound` when there is none."""
     if not isinstance(id, str) or not _ID.match(id):
         raise QueryError("domain_error", f"not an episode id: {id!r} (letters, digits, '_', '.', '-')")
-    if kb.read(f"neem(exists({prolog_text.atom(TRACEBOT + id)}, {_view(as_of)}))")["exists"]:
+    if kb.read(protocol.neem_exists(TRACEBOT + id, _view(as_of)))["exists"]:
         return TRACEBOT + id
     for e in list_episodes(kb, as_of):
         if e["id"] == id:
@@ -118,7 +119,7 @@ class EpisodeFacts:
 
 def facts(kb: KnowledgeBase, iri: str, as_of: float | str | None = None) -> EpisodeFacts:
     """The facts of the episode `iri` (now, or as of a past time); `NotFound` if none."""
-    reply = kb.read(f"neem(facts({prolog_text.atom(iri)}, {_view(as_of)}))")
+    reply = kb.read(protocol.neem_facts(iri, _view(as_of)))
     if not reply["found"]:
         raise NotFound(f"no episode {iri}")
     names = reply["iris"]

@@ -1,0 +1,155 @@
+"""The request protocol of the Prolog side: the text of every request `kb_api` understands.
+
+Each request crosses the bridge (`tracekb.kb.engine.bridge`) as two texts: the request, a
+Prolog term read by `kb_api:tracekb_request/3`, and a payload string (query text, change
+lists, terms of a file).  The request is built here and nowhere else, one function per
+clause of `kb_api:handle/3`, named after it, from trusted values escaped with
+`tracekb.kb.prolog_text`; a payload with a format of its own (`ask_each_payload`,
+`replay_payload`) is built here too.  The reply is one JSON-shaped term turned into
+Python values by the bridge's C side; an error is `{"error": {"type", "message"}}`
+(HTTP_API.md).
+
+The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` is a dict):
+
+    ask(Limit, AsOf, Now, Explain, TimeLimit)   payload: query text
+        kb_call of the payload.  AsOf is `none` or a transaction time, Now a time or `now`
+        (the clock's time when the ask starts).  Replies `{truth, solutions[, explanation]}`.
+    ask_each(Asks)                              payload: [QueryString, ...]
+        Asks is a list of ask/5 requests, the payload the list of their query texts as
+        Prolog strings; replies the list of their replies, errors in their places.
+    tell(Op, Tx, TimeLimit)                     payload: query text
+        Op is `project` or `unproject`.  Replies `{bindings, changes, count, ends_belief,
+        ended_intervals}`: the concrete changes as term text for the journal, their number,
+        whether one of them ends a belief (an `end(...)` change), and the intervals they
+        give an end (`soma:hasIntervalEnd` added), in the order of the changes.
+    local_names                                 replies `{resources: [[Local, IRI]], prefixes: [[P, NS]]}`
+    ontology_loaded(Digest)                     replies `{loaded}`: whether that file was told already
+    load(Tx, Digest)                            payload: [t(S,P,O) | prefix(P,NS) | rule(Label,Head,Body)
+                                                          | definition(Class,Expression), ...]
+        The content of the ontology or rule file with SHA-256 Digest; replies `{changes, count}`.
+    replay                                      payload: [tx(Time, Changes), ...]; replies `{replayed}`
+    undo(Tx)                                    payload: the change list of a transaction to revert
+    save_snapshot(File, Position)               replies `{saved}`
+    load_snapshot(File)                         replies `{position}`
+    shutdown                                    ends the watchdog thread so Prolog can halt
+    clear                                       empties the store and the prefixes
+    statistics                                  replies the store's counts
+    neem(Request)                               episodes and their facts (`kb_neem:neem_reply/2`):
+        episodes(AsOf), exists(Episode, AsOf), facts(Episode, AsOf)
+    configure(StackLimit)                       a thread's engine flags, set once per thread
+
+Requests that carry no time (most asks) have the same text every time, and Prolog keeps
+the last one it read per engine, so `ask` is cached: the same arguments give the same
+string object without formatting it again.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Iterable, Sequence
+
+from tracekb.kb import prolog_text
+
+
+def _time(value: float | None, absent: str) -> str:
+    """A time argument: `absent` (an atom) for None, else the number."""
+    return absent if value is None else prolog_text.number(value)
+
+
+@functools.lru_cache(maxsize=64)
+def ask(limit: int, as_of: float | None, now: float | None, explain: bool, time_limit: float) -> str:
+    """`ask/5`: kb_call of the payload, as of `as_of` (None: `none`, the current store) with
+    `now` as the current time (None: `now`, the clock when the ask starts)."""
+    return (f"ask({limit}, {_time(as_of, 'none')}, {_time(now, 'now')}, {'true' if explain else 'false'}, "
+            f"{prolog_text.number(time_limit)})")
+
+
+def ask_each(asks: Sequence[str]) -> str:
+    """`ask_each/1`: the requests `asks` (each made by `ask`) in one crossing."""
+    return "ask_each([" + ", ".join(asks) + "])"
+
+
+def ask_each_payload(queries: Iterable[str]) -> str:
+    """The payload of `ask_each`: the query texts, in the order of its asks."""
+    return "[" + ", ".join(prolog_text.string(query) for query in queries) + "]"
+
+
+def tell(op: str, tx: float, time_limit: float) -> str:
+    """`tell/3`: `op` (`project` or `unproject`) of the payload's query at transaction time `tx`."""
+    assert op in ("project", "unproject"), op
+    return f"tell({op}, {prolog_text.number(tx)}, {prolog_text.number(time_limit)})"
+
+
+def local_names() -> str:
+    """`local_names`: the IRIs in current facts by local name, and the prefixes."""
+    return "local_names"
+
+
+def ontology_loaded(digest: str) -> str:
+    """`ontology_loaded/1`: whether the file with this SHA-256 (hex) was told."""
+    return f"ontology_loaded({prolog_text.atom(digest)})"
+
+
+def load(tx: float, digest: str) -> str:
+    """`load/2`: tells the payload's file terms at `tx`, noting the file's SHA-256 `digest`."""
+    return f"load({prolog_text.number(tx)}, {prolog_text.atom(digest)})"
+
+
+def replay() -> str:
+    """`replay`: applies the payload's journaled transactions (`replay_payload`)."""
+    return "replay"
+
+
+def replay_payload(transactions: Iterable[tuple[float, str]]) -> str:
+    """The payload of `replay`: (time, change list text) pairs as `tx(Time, Changes)` terms."""
+    return "[" + ",".join(f"tx({prolog_text.number(t)},{changes})" for t, changes in transactions) + "]"
+
+
+def undo(tx: float) -> str:
+    """`undo/1`: reverts the payload's change list, applied at `tx`."""
+    return f"undo({prolog_text.number(tx)})"
+
+
+def save_snapshot(file: str, position: int) -> str:
+    """`save_snapshot/2`: writes the store to `file`, noting the journal `position` it holds."""
+    return f"save_snapshot({prolog_text.atom(file)}, {int(position)})"
+
+
+def load_snapshot(file: str) -> str:
+    """`load_snapshot/1`: replaces the store by the snapshot in `file`; replies its position."""
+    return f"load_snapshot({prolog_text.atom(file)})"
+
+
+def shutdown() -> str:
+    """`shutdown`: stops the watchdog thread (a later time-limited request starts it again)."""
+    return "shutdown"
+
+
+def clear() -> str:
+    """`clear`: empties the store and the prefix table."""
+    return "clear"
+
+
+def statistics() -> str:
+    """`statistics`: the counts of stored records."""
+    return "statistics"
+
+
+def neem_episodes(as_of: float | None) -> str:
+    """`neem(episodes(AsOf))`: every episode with its summary, now (None) or as of a time."""
+    return f"neem(episodes({_time(as_of, 'none')}))"
+
+
+def neem_exists(episode: str, as_of: float | None) -> str:
+    """`neem(exists(Episode, AsOf))`: whether the IRI `episode` is an episode."""
+    return f"neem(exists({prolog_text.atom(episode)}, {_time(as_of, 'none')}))"
+
+
+def neem_facts(episode: str, as_of: float | None) -> str:
+    """`neem(facts(Episode, AsOf))`: the facts of the episode `episode` and of its nodes."""
+    return f"neem(facts({prolog_text.atom(episode)}, {_time(as_of, 'none')}))"
+
+
+def configure(stack_limit: int) -> str:
+    """`configure/1`: the calling thread's Prolog stack limit (bytes) and float flags."""
+    return f"configure({int(stack_limit)})"

@@ -1,0 +1,52 @@
+"""Opening a data directory's journal and bringing the Prolog store up to its end."""
+
+from __future__ import annotations
+
+import sqlite3
+from dataclasses import dataclass
+from pathlib import Path
+
+from tracekb.kb.errors import QueryError
+from tracekb.kb.trail.checkpoints import load_frontier
+from tracekb.kb.trail.journal import Journal
+
+from . import protocol, snapshots
+from .bridge import PrologBridge
+
+JOURNAL_NAME = "journal.sqlite"
+
+
+@dataclass(frozen=True)
+class Recovered:
+    """Where recovery left the store: the journal's last entry and time, and the number of
+    fact changes replayed from the journal (toward the next snapshot)."""
+
+    seq: int
+    last_time: float
+    replayed: int
+
+
+def open_journal(data_dir: Path, read_only: bool) -> Journal:
+    """The data directory's journal, checked against its saved frontier; `existence_error`
+    when it cannot be opened."""
+    try:
+        return Journal(data_dir / JOURNAL_NAME, read_only=read_only, frontier=load_frontier(data_dir))
+    except (FileNotFoundError, sqlite3.Error) as exc:
+        raise QueryError("existence_error", f"cannot open the journal in {data_dir}: {exc}") from None
+
+
+def recover(bridge: PrologBridge, journal: Journal, data_dir: Path) -> Recovered:
+    """Loads the snapshot, if intact and not ahead of the journal, then replays the entries after it."""
+    position = snapshots.load(bridge, data_dir)
+    last_seq, last_time = journal.last()
+    if position > last_seq:
+        # A snapshot ahead of the journal cannot be trusted: rebuild.
+        bridge.request(protocol.clear())
+        position = 0
+    replayed = 0
+    for rows in journal.entries(after=position):
+        reply = bridge.request(protocol.replay(), protocol.replay_payload((t, changes) for _, t, changes in rows))
+        if "error" in reply:
+            raise QueryError(reply["error"]["type"], reply["error"]["message"])
+        replayed += reply["replayed"]
+    return Recovered(last_seq, last_time, replayed)
