@@ -63,7 +63,8 @@ class AuthFailures:
     `on_failure` is called once per failure (the Prometheus counter)."""
 
     def __init__(self, journal: Journal, *, window: float = 60.0, max_sources: int = 16,
-                 clock: Callable[[], float] = time.time, on_failure: Callable[[], None] = lambda: None) -> None:
+                 clock: Callable[[], float] = time.time, on_failure: Callable[[], None] = lambda: None,
+                 op: str = "auth_failure") -> None:
         if not window > 0 or max_sources < 1:
             raise ValueError("window must be positive and max_sources at least 1")
         self._journal = journal
@@ -71,6 +72,7 @@ class AuthFailures:
         self.max_sources = max_sources
         self._clock = clock
         self._on_failure = on_failure
+        self.op = op  # the entries' op, and `<op>_summary` (service.signing uses `signature_failure`)
         self._current: _Window | None = None
         # FIFO, so that entries reach the journal in the order the failures came.
         self._writing = asyncio.Lock()
@@ -89,7 +91,7 @@ class AuthFailures:
         elif len(window.sources) < self.max_sources:
             window.sources[source] = 1
             detail = f"{what[:200]} from {source}"
-            writes.append(("auth_failure", f"{detail}: {refused}" if refused else detail))
+            writes.append((self.op, f"{detail}: {refused}" if refused else detail))
         else:
             window.other_sources += 1
         await self._write(writes)
@@ -103,7 +105,7 @@ class AuthFailures:
         now = self._clock()
         window, self._current = self._current, None
         summary = window.summary(now) if window is not None else None
-        await self._write([("auth_failure_summary", summary)] if summary else [])
+        await self._write([(f"{self.op}_summary", summary)] if summary else [])
 
     def seconds_left(self) -> float | None:
         """Until the open window ends; None when there is none."""
@@ -115,7 +117,7 @@ class AuthFailures:
             return []
         self._current = None
         summary = window.summary(now)
-        return [("auth_failure_summary", summary)] if summary else []
+        return [(f"{self.op}_summary", summary)] if summary else []
 
     async def _write(self, writes: list[tuple[str, str]]) -> None:
         if not writes:
