@@ -24,14 +24,14 @@ from .blobs import Blob
 from .errors import KBError
 from .namespaces import Namespace, dul, owl, rdf, rdfs, soma, tracebot, xsd
 from .outbox import Outbox
-from .results import AskResult, TellResult, TokenInfo, TokenResult
+from .results import AskResult, SignerInfo, TellResult, TokenInfo, TokenResult
 from .sync_client import KBClient
 from .tracing import Action, AsyncEpisode, Episode, Traceable, current_action, current_episode, traceable
 from .values import IRI, Term, TypedLiteral, Var, from_json, resource, to_text
 
 __all__ = [
     "Action", "AskResult", "AsyncEpisode", "Blob", "AsyncKBClient", "Episode", "IRI", "KBClient", "KBError",
-    "Namespace", "Outbox", "TellResult", "Term", "TokenInfo", "TokenResult", "Traceable", "TypedLiteral", "Var",
+    "Namespace", "Outbox", "SignerInfo", "TellResult", "Term", "TokenInfo", "TokenResult", "Traceable", "TypedLiteral", "Var",
     "current_action", "current_episode", "dul", "from_json", "owl", "rdf", "rdfs", "resource", "soma",
     "to_text", "tracebot", "traceable", "xsd",
 ]

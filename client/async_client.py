@@ -12,7 +12,7 @@ import httpx
 from . import _http
 from .blobs import Blob, spool_for
 from .errors import KBError
-from .results import AskResult, TellResult, TokenInfo, TokenResult
+from .results import AskResult, SignerInfo, TellResult, TokenInfo, TokenResult
 from .retry import OfflineBackoff, RetryPolicy
 from .sync_client import OutboxArg, log, make_outbox
 from .tracing import AsyncEpisode
@@ -178,9 +178,49 @@ class AsyncKBClient:
                                            content_type="application/x-tar", retry=RetryPolicy(retries=0))
         return response.json()
 
-    async def sign(self, id: str, meaning: str) -> dict[str, Any]:
-        """`POST /neems/{id}/sign`."""
-        return await self._request("POST", f"/neems/{id}/sign", {"meaning": meaning}, idempotent=False)
+    async def sign(self, id: str, meaning: str, *, signer: str, password: str,
+             digest: str | None = None) -> dict[str, Any]:
+        """`POST /neems/{id}/sign` (auditor or admin token): a `reviewed` or `approved` signature by
+        the person `signer`, who re-authenticates with `password` (sent in the body, bound to this
+        episode; never logged, never retried).  `digest` (from `signatures(id)["record"]`) binds it to
+        the record as reviewed.  The same signature again returns the first, `"existing": True`."""
+        body = {"meaning": meaning, "episode": id, "signer": signer, "password": password}
+        if digest is not None:
+            body["digest"] = digest
+        return await self._request("POST", f"/neems/{id}/sign", body, idempotent=False, retry=RetryPolicy(retries=0))
+
+    async def signatures(self, id: str) -> dict[str, Any]:
+        """`GET /neems/{id}/signatures`: `{"episode", "record": {"entries", "digest"}, "signatures": [...]}`,
+        each signature's manifestation (printed name, signer, meaning, `signed` time, `text`, ...)."""
+        return await self._request("GET", f"/neems/{id}/signatures", idempotent=True)
+
+    # -- signers (admin; the password change is the signer's own) ---------------------------
+
+    async def create_signer(self, signer: str, printed_name: str, password: str, *,
+                      reason: str | None = None) -> SignerInfo:
+        """`POST /signers`: a signing credential for a named person; needs an admin token."""
+        body = _http.token_body(signer=signer, printed_name=printed_name, password=password, reason=reason)
+        return SignerInfo.from_json(await self._request("POST", "/signers", body, idempotent=False))
+
+    async def list_signers(self) -> list[SignerInfo]:
+        """`GET /signers`: every signer, disabled ones too; needs an admin token."""
+        return [SignerInfo.from_json(s) for s in (await self._request("GET", "/signers", idempotent=True))["signers"]]
+
+    async def disable_signer(self, signer: str, reason: str) -> SignerInfo:
+        """`DELETE /signers/{signer}`: disabled for good (its id stays taken); needs an admin token."""
+        return SignerInfo.from_json(await self._request("DELETE", f"/signers/{_http.quote(signer)}", {"reason": reason},
+                                                       idempotent=False))
+
+    async def unlock_signer(self, signer: str, reason: str) -> SignerInfo:
+        """`POST /signers/{signer}/unlock` after a lockout; needs an admin token."""
+        return SignerInfo.from_json(await self._request("POST", f"/signers/{_http.quote(signer)}/unlock",
+                                                       {"reason": reason}, idempotent=False))
+
+    async def change_signer_password(self, signer: str, password: str, new_password: str) -> SignerInfo:
+        """`POST /signers/{signer}/password`: the signer replaces their password (auditor or admin token)."""
+        return SignerInfo.from_json(await self._request("POST", f"/signers/{_http.quote(signer)}/password",
+                                                       {"password": password, "new_password": new_password},
+                                                       idempotent=False, retry=RetryPolicy(retries=0)))
 
     async def report(self, id: str) -> str:
         """`GET /neems/{id}/report`."""

@@ -6,7 +6,8 @@ Enter to stop, as swipl's keys), then the truth value, `unknown` included;
 `halt.` leaves, as in swipl.  Commands: `:why` explains the last query (valid
 and belief times as RFC 3339 UTC dates), `:as_of TIME` asks as of a past time
 (`:as_of now` goes back), `:neems` lists the episodes with their label, begin
-and status, `:help`, `:quit`.  A wrong token or URL is refused at start.  Input history
+and status, `:signatures ID` an episode's review signatures (printed name, meaning, UTC time),
+`:help`, `:quit`.  A wrong token or URL is refused at start.  Input history
 is kept in `~/.tracekb_history` (mode 0600); Tab completes prefixes and the class and
 property names of the loaded ontologies.  The top level only asks: it never
 tells, and with `--data` it opens the store read-only.
@@ -51,6 +52,7 @@ After a solution: ; (or n, r, space, Tab) for the next one, Enter (or c, a, .) t
   :as_of TIME     ask as of a past time (Unix seconds, or RFC 3339 with its offset:
                   2026-12-13T09:00:00Z); :as_of now to go back
   :neems          list the episodes (NEEMs)
+  :signatures ID  the review signatures of episode ID: printed name, meaning, time (UTC)
   :help           this text
   :quit           leave (or Ctrl-D)"""
 
@@ -63,6 +65,9 @@ class Asker(Protocol):
 
 #: The episodes as of a time, as `GET /neems` lists them (`iri`, `label`, `begin`, `status`, ...).
 Lister = Callable[[float | str | None], list[dict[str, Any]]]
+
+#: An episode's review signatures (by its id), as `GET /neems/{id}/signatures` lists them.
+Signatures = Callable[[str], list[dict[str, Any]]]
 
 #: Keys at the "more?" prompt, as swipl's top level takes them.
 NEXT_KEYS = (";", "n", "r", " ", "\t")
@@ -77,6 +82,7 @@ class Backend:
     ask: Asker
     neems: Lister
     close: Callable[[], None]
+    signatures: Signatures | None = None
 
 
 def date(seconds: float | str | None) -> str:
@@ -199,6 +205,7 @@ class TopLevel:
     last_query: str | None = None
     limit: int = 1000
     pending: list[str] = field(default_factory=list)
+    signatures: Signatures | None = None
 
     def run(self) -> None:
         self.console.print("TraceKB top level. :help for help, Ctrl-D to leave.")
@@ -236,6 +243,8 @@ class TopLevel:
             self.set_as_of(argument)
         elif name == ":neems":
             self.list_neems()
+        elif name == ":signatures":
+            self.list_signatures(argument)
         else:
             self.console.print(f"unknown command {name}; :help lists them", style="red", markup=False)
         return True
@@ -271,6 +280,25 @@ class TopLevel:
             begin = "no begin" if n.get("begin") is None else "begin " + date(n["begin"])
             self.console.print(f"{compact(n['iri'])}  {label}  {begin}  {n.get('status')}",
                                markup=False, highlight=False)
+
+    def list_signatures(self, id: str) -> None:
+        """Each signature's manifestation (Part 11 §11.50): printed name and signer, meaning, time."""
+        if self.signatures is None:
+            self.console.print("signatures cannot be read here", style="red", markup=False)
+            return
+        if not id:
+            self.console.print("usage: :signatures ID (an episode id, see :neems)", style="red", markup=False)
+            return
+        try:
+            listed = self.signatures(id.split(":")[-1])
+        except Exception as exc:
+            self.error(exc)
+            return
+        if not listed:
+            self.console.print("not signed.", markup=False)
+        for s in listed:
+            valid = "valid" if s.get("valid") else f"INVALID: {s.get('problem')}"
+            self.console.print(f"{s['text']}  ({valid}; entry {s['tx']})", markup=False, highlight=False)
 
     def query(self, text: str) -> None:
         self.last_query = text
@@ -363,7 +391,7 @@ def http_backend(url: str, token: str) -> Backend:
             reply["explanation"] = result.explanation
         return reply
 
-    return Backend(ask, kb.neems, kb.close)
+    return Backend(ask, kb.neems, kb.close, lambda id: kb.signatures(id)["signatures"])
 
 
 def private_history(path: Path) -> History:
@@ -400,7 +428,7 @@ def main(backend: Backend, url: str | None = None) -> int:
             return 1
         session: PromptSession[str] = PromptSession(history=private_history(Path.home() / HISTORY_NAME),
                                                     completer=TermCompleter(words), complete_while_typing=False)
-        TopLevel(ask=backend.ask, neems=backend.neems, console=Console(highlight=False),
+        TopLevel(ask=backend.ask, neems=backend.neems, signatures=backend.signatures, console=Console(highlight=False),
                  read_line=lambda p: session.prompt(p), read_key=read_key).run()
     finally:
         backend.close()

@@ -91,3 +91,23 @@ class TokenInfo:
     def from_json(cls, body: dict[str, Any]) -> TokenInfo:
         return cls(str(body["name"]), str(body["role"]), str(body["state"]), body.get("created"),
                    body.get("expires"), body.get("last_used"), body.get("revoked"), bool(body.get("environment")))
+
+
+@dataclass(frozen=True)
+class SignerInfo:
+    """One signer of `GET /signers` (never a password or its hash); times are RFC 3339 UTC or None.
+    `state` is `active`, `locked` or `disabled`; `failures` counts consecutive failed signing attempts."""
+
+    signer: str
+    printed_name: str
+    state: str
+    created: str
+    password_changed: str
+    failures: int
+    locked: str | None
+    disabled: str | None
+
+    @classmethod
+    def from_json(cls, body: dict[str, Any]) -> SignerInfo:
+        return cls(str(body["signer"]), str(body["printed_name"]), str(body["state"]), str(body["created"]),
+                   str(body["password_changed"]), int(body["failures"]), body.get("locked"), body.get("disabled"))

@@ -15,7 +15,7 @@ from . import _http
 from .blobs import Blob, spool_for
 from .errors import KBError
 from .outbox import Outbox, default_path
-from .results import AskResult, TellResult, TokenInfo, TokenResult
+from .results import AskResult, SignerInfo, TellResult, TokenInfo, TokenResult
 from .retry import OfflineBackoff, RetryPolicy
 from .tracing import Episode
 
@@ -202,9 +202,49 @@ class KBClient:
                                      retry=RetryPolicy(retries=0))
         return response.json()
 
-    def sign(self, id: str, meaning: str) -> dict[str, Any]:
-        """`POST /neems/{id}/sign` (auditor or admin): a `reviewed` or `approved` signature."""
-        return self._request("POST", f"/neems/{id}/sign", {"meaning": meaning}, idempotent=False)
+    def sign(self, id: str, meaning: str, *, signer: str, password: str,
+             digest: str | None = None) -> dict[str, Any]:
+        """`POST /neems/{id}/sign` (auditor or admin token): a `reviewed` or `approved` signature by
+        the person `signer`, who re-authenticates with `password` (sent in the body, bound to this
+        episode; never logged, never retried).  `digest` (from `signatures(id)["record"]`) binds it to
+        the record as reviewed.  The same signature again returns the first, `"existing": True`."""
+        body = {"meaning": meaning, "episode": id, "signer": signer, "password": password}
+        if digest is not None:
+            body["digest"] = digest
+        return self._request("POST", f"/neems/{id}/sign", body, idempotent=False, retry=RetryPolicy(retries=0))
+
+    def signatures(self, id: str) -> dict[str, Any]:
+        """`GET /neems/{id}/signatures`: `{"episode", "record": {"entries", "digest"}, "signatures": [...]}`,
+        each signature's manifestation (printed name, signer, meaning, `signed` time, `text`, ...)."""
+        return self._request("GET", f"/neems/{id}/signatures", idempotent=True)
+
+    # -- signers (admin; the password change is the signer's own) ---------------------------
+
+    def create_signer(self, signer: str, printed_name: str, password: str, *,
+                      reason: str | None = None) -> SignerInfo:
+        """`POST /signers`: a signing credential for a named person; needs an admin token."""
+        body = _http.token_body(signer=signer, printed_name=printed_name, password=password, reason=reason)
+        return SignerInfo.from_json(self._request("POST", "/signers", body, idempotent=False))
+
+    def list_signers(self) -> list[SignerInfo]:
+        """`GET /signers`: every signer, disabled ones too; needs an admin token."""
+        return [SignerInfo.from_json(s) for s in (self._request("GET", "/signers", idempotent=True))["signers"]]
+
+    def disable_signer(self, signer: str, reason: str) -> SignerInfo:
+        """`DELETE /signers/{signer}`: disabled for good (its id stays taken); needs an admin token."""
+        return SignerInfo.from_json(self._request("DELETE", f"/signers/{_http.quote(signer)}", {"reason": reason},
+                                                       idempotent=False))
+
+    def unlock_signer(self, signer: str, reason: str) -> SignerInfo:
+        """`POST /signers/{signer}/unlock` after a lockout; needs an admin token."""
+        return SignerInfo.from_json(self._request("POST", f"/signers/{_http.quote(signer)}/unlock",
+                                                       {"reason": reason}, idempotent=False))
+
+    def change_signer_password(self, signer: str, password: str, new_password: str) -> SignerInfo:
+        """`POST /signers/{signer}/password`: the signer replaces their password (auditor or admin token)."""
+        return SignerInfo.from_json(self._request("POST", f"/signers/{_http.quote(signer)}/password",
+                                                       {"password": password, "new_password": new_password},
+                                                       idempotent=False, retry=RetryPolicy(retries=0)))
 
     def report(self, id: str) -> str:
         """`GET /neems/{id}/report`: the audit report, one HTML page."""

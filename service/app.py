@@ -27,7 +27,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from tracekb.kb import Ask, KnowledgeBase, QueryError
 from tracekb.kb.trail.journal import rfc3339
 
-from . import neems
+from . import neems, signing
 from .asker import Asker
 from .auth import (
     READERS,
@@ -41,6 +41,7 @@ from .auth import (
     TokenStore,
 )
 from .auth_failures import AuthFailures
+from .signers import SignerStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import (
@@ -107,8 +108,9 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4,
                auth_failure_window: float = 60.0, auth_failure_sources: int = 16,
-               usage_interval: float = 60.0) -> FastAPI:
-    """The service for `kb`, authenticating against `tokens`.  Failed authentications are
+               usage_interval: float = 60.0, signers: SignerStore | None = None) -> FastAPI:
+    """The service for `kb`, authenticating against `tokens`; signatures re-authenticate
+    against `signers` (in memory when not given; `service.signing`).  Failed authentications are
     journaled per `auth_failure_window` seconds and source address (`service.auth_failures`);
     when tokens were last used is written every `usage_interval` seconds and at shutdown."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
@@ -136,6 +138,9 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     failures = AuthFailures(journal_anonymous, window=auth_failure_window, max_sources=auth_failure_sources,
                             on_failure=metrics.auth_failures.inc)
+
+    signatures = signing.Signing(kb, signers if signers is not None else SignerStore(), run,
+                                 window=auth_failure_window)
 
     async def principal(request: Request) -> Principal:
         header = request.headers.get("authorization", "")
@@ -309,8 +314,9 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         metrics.journal_entries.set(kb.tx)
         return Response(metrics.render(), media_type=CONTENT_TYPE)
 
-    app.include_router(neems.router(kb, run, writer=allowed(*WRITERS), reader=allowed(*READERS),
-                                    signer=allowed("auditor", "admin")))
+    app.include_router(neems.router(kb, run, writer=allowed(*WRITERS), reader=allowed(*READERS)))
+    app.include_router(signing.router(kb, signatures, admin=allowed("admin"), signer_role=allowed("auditor", "admin"),
+                                      reader=allowed(*READERS), body_of=body_of))
 
     @app.get("/openapi.json", include_in_schema=False)
     async def openapi(who: Principal = Depends(allowed(*READERS))) -> dict[str, Any]:
@@ -342,12 +348,14 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def start_flusher() -> None:
         flusher.append(asyncio.create_task(close_windows()))
         flusher.append(asyncio.create_task(write_usage()))
+        signatures.start()
 
     @app.on_event("shutdown")
     async def stop_engine() -> None:
         for task in flusher:
             task.cancel()
-        await failures.close()  # before the engine stops: no count is lost at a clean shutdown
+        await signatures.close()  # before the engine stops: no count is lost at a clean shutdown
+        await failures.close()
         try:
             tokens.flush_usage()
         except OSError as exc:

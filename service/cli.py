@@ -64,6 +64,31 @@ def _tokens_parser(commands: argparse._SubParsersAction, url: str, token: str | 
     rotate.add_argument("--reason", help="why; journaled")
 
 
+def _signers_parser(commands: argparse._SubParsersAction, url: str, token: str | None) -> None:  # type: ignore[type-arg]
+    """Adds `signers` and its subcommands (client/signer_admin.py runs them)."""
+    signers = commands.add_parser("signers", help="list, create, disable or unlock signers, or change a signing "
+                                                  "password (through a running service)")
+    actions = signers.add_subparsers(dest="action", required=True)
+
+    def action(name: str, help_text: str) -> argparse.ArgumentParser:
+        sub = actions.add_parser(name, help=help_text)
+        sub.add_argument("--url", default=url, help=f"the service (default {url})")
+        sub.add_argument("--token", default=token, help="an admin's bearer token (or TRACEKB_TOKEN)")
+        return sub
+
+    action("list", "every signer, disabled ones too, as JSON (never a password)")
+    create = action("create", "a signer; the password is asked for (or read from stdin)")
+    create.add_argument("signer", help="the signer's id")
+    create.add_argument("--name", required=True, help="the printed name shown with each signature")
+    create.add_argument("--reason", help="why; journaled")
+    for name, text in (("disable", "disable a signer for good"), ("unlock", "unlock a signer locked after failures")):
+        sub = action(name, text)
+        sub.add_argument("signer")
+        sub.add_argument("--reason", required=True, help="why; journaled")
+    password = action("password", "change a signing password (the current one, then the new one)")
+    password.add_argument("signer")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="tracekb", description="TraceKB knowledge service")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -147,6 +172,7 @@ def main(argv: list[str] | None = None) -> int:
     ros.add_argument("--name", default="tracekb", help="the ROS node name (default tracekb)")
 
     _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
+    _signers_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
 
     raw = sys.argv[1:] if argv is None else argv
     if raw[:1] == ["tactile"]:  # its own parser, so that `tracekb tactile -h` reaches it
@@ -164,6 +190,10 @@ def main(argv: list[str] | None = None) -> int:
         from tracekb.client.token_admin import run as run_tokens
 
         return run_tokens(args)
+    if args.command == "signers":
+        from tracekb.client.signer_admin import run as run_signers
+
+        return run_signers(args)
     if args.command == "repl":
         from tracekb.client.repl import http_backend, main as run_repl
 
@@ -402,4 +432,9 @@ def _local_repl_backend(data: str | None) -> Backend:
         reply["solutions"] = [{k: from_json(v) for k, v in s.items()} for s in reply["solutions"]]
         return reply
 
-    return Backend(ask, lambda as_of: episodes.list_episodes(kb, as_of), kb.close)
+    def signed(id: str) -> list[dict[str, Any]]:
+        from tracekb.kb.neem import signatures
+
+        return signatures.manifestations(kb, episodes.resolve(kb, id))
+
+    return Backend(ask, lambda as_of: episodes.list_episodes(kb, as_of), kb.close, signed)

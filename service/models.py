@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, SecretStr
 
 from .auth import Role
 
@@ -184,6 +184,8 @@ class NeemNode(BaseModel):
 
 class Neem(NeemNode):
     status: Literal["running", "completed", "failed"]
+    signatures: list[Manifestation] = Field(default_factory=list,
+                                            description="Its review signatures (made by as_of, when given).")
 
 
 class BlobStored(BaseModel):
@@ -204,15 +206,79 @@ class NeemImported(BaseModel):
 
 class SignRequest(_Body):
     meaning: Literal["reviewed", "approved"]
+    episode: str = Field(min_length=1, max_length=2000,
+                         description="The episode signed: its id (as in the path) or IRI. It binds the request "
+                                     "to its record: the same body sent for another episode is refused (400).")
+    signer: str = Field(min_length=1, max_length=100, description="The signer's id (POST /signers).")
+    password: SecretStr = Field(description="The signer's password, checked at each signature; never stored or logged.")
+    digest: str | None = Field(default=None, pattern=r"^[0-9a-f]{64}$",
+                               description="The record as reviewed (GET /neems/{id}/signatures: record.digest); "
+                                           "when given and the record changed since, 409 conflict_error.")
 
 
-class Signature(BaseModel):
-    model_config = ConfigDict(extra="allow")
-    tx: int
-    utc: str
-    digest: str
+class Manifestation(BaseModel):
+    """A review signature as every view of the signed record shows it (Part 11 §11.50)."""
+
+    tx: int = Field(description="The signature's journal entry.")
+    signed: str = Field(description="When it was signed, RFC 3339 UTC.")
+    printed_name: str | None = Field(description="The signer's printed name; null before issue 18 (no signer).")
+    signer: str | None
     meaning: str
-    name: str
+    program: str = Field(description="The API token's name: the program the signer used.")
+    role: str
+    digest: str = Field(description="Hex SHA-256 of the signed entries' leaf hashes.")
+    entries: int
+    valid: bool = Field(description="The digest still matches the signed entries, and they concern the episode.")
+    problem: str | None
+    text: str = Field(description="The manifestation in one line: printed name (signer), meaning, time.")
+
+
+class Signature(Manifestation):
+    model_config = ConfigDict(extra="allow")
+    utc: str = Field(description="The same as signed.")
+    name: str = Field(description="The API token's name (as program).")
+    episode: str
+    existing: bool = Field(description="True: the same signer had signed this unchanged record with this "
+                                       "meaning already; this is that signature, nothing was journaled.")
+
+
+class SignatureList(BaseModel):
+    episode: str
+    record: dict[str, Any] | None = Field(description='What a signature would cover now: {"entries", "digest"}; '
+                                                      "null in memory.")
+    signatures: list[Manifestation]
+
+
+class SignerCreate(_Body):
+    signer: str = Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9][A-Za-z0-9_.@\-]*$",
+                        description="The signer's id, unique forever.")
+    printed_name: str = Field(min_length=1, max_length=200, description="Shown with every signature.")
+    password: SecretStr = Field(description="8 to 1024 characters; kept only as an Argon2id hash.")
+    reason: str | None = Field(default=None, max_length=10_000, description="Why; journaled.")
+
+
+class SignerChange(_Body):
+    reason: str = Field(min_length=1, max_length=10_000, description="Why; journaled.")
+
+
+class PasswordChange(_Body):
+    password: SecretStr = Field(description="The current password.")
+    new_password: SecretStr = Field(description="8 to 1024 characters.")
+
+
+class SignerInfo(BaseModel):
+    signer: str
+    printed_name: str
+    state: Literal["active", "locked", "disabled"]
+    created: str
+    password_changed: str
+    failures: int = Field(description="Consecutive failed signing attempts now.")
+    locked: str | None
+    disabled: str | None
+
+
+class SignerList(BaseModel):
+    signers: list[SignerInfo]
 
 
 def error_responses(extra: dict[int, str]) -> dict[int | str, dict[str, Any]]:
@@ -227,3 +293,6 @@ def request_body(model: type[BaseModel]) -> dict[str, Any]:
     and validates its body itself, after authorizing the caller."""
     schema = model.model_json_schema()
     return {"requestBody": {"required": True, "content": {"application/json": {"schema": schema}}}}
+
+
+Neem.model_rebuild()  # its signatures' model comes after it

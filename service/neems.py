@@ -5,12 +5,12 @@
 | `POST /neems`                 | controller, admin          | creates an episode → `{"id", "iri", "tx"}` |
 | `POST /neems/{id}/end`        | controller, admin          | ends it and signs a checkpoint        |
 | `GET /neems`                  | controller, auditor, admin | lists episodes with time, status, counts |
-| `GET /neems/{id}`             | controller, auditor, admin | the action tree                       |
+| `GET /neems/{id}`             | controller, auditor, admin | the action tree and its signatures    |
 | `POST /blobs`                 | controller, admin          | stores evidence (raw body) → `{"sha256", ...}` |
 | `GET /blobs/{sha256}`         | controller, auditor, admin | the evidence bytes                    |
 | `GET /neems/{id}/export`      | controller, auditor, admin | `?format=turtle|jsonld|owl|prov-json|knowrob` |
 | `POST /neems/import`          | controller, admin          | tells a KnowRob export (raw tar body) |
-| `POST /neems/{id}/sign`       | auditor, admin             | an electronic review signature        |
+| `POST /neems/{id}/sign`       | auditor, admin             | a review signature (`service.signing`) |
 | `GET /neems/{id}/report`      | controller, auditor, admin | the audit report (HTML)               |
 
 `{id}` is the local name of the episode's IRI (`Episode_3f2a…`). Reads take `as_of` (Unix
@@ -30,7 +30,7 @@ from fastapi.responses import HTMLResponse, JSONResponse, Response
 
 from tracekb.kb import KnowledgeBase, QueryError
 from tracekb.kb.errors import NotFound
-from tracekb.kb.neem import blobs, episodes, exports, report
+from tracekb.kb.neem import blobs, episodes, exports, report, signatures
 
 from .auth import Principal
 from .models import (
@@ -42,8 +42,6 @@ from .models import (
     NeemEnded,
     NeemImported,
     NeemList,
-    Signature,
-    SignRequest,
     error_responses,
 )
 
@@ -61,8 +59,9 @@ def blob_store(kb: KnowledgeBase) -> blobs.BlobStore:
     return blobs.BlobStore(root)
 
 
-def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check, signer: Check) -> APIRouter:
-    """The NEEM routes over `kb`; `run` hands a call to the engine threads; the checks authorise."""
+def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check) -> APIRouter:
+    """The NEEM routes over `kb`; `run` hands a call to the engine threads; the checks authorise.
+    The signature routes are `service.signing`'s."""
     api = APIRouter(tags=["neems"], responses=ERRORS)
     store = blob_store(kb)
 
@@ -102,7 +101,9 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check, sign
     @api.get("/neems/{id}", response_model=Neem)
     async def get_neem(id: str, as_of: str | None = AS_OF, who: Principal = Depends(reader)) -> JSONResponse:
         def read() -> dict[str, Any]:
-            return episodes.tree(episodes.facts(kb, episodes.resolve(kb, id, as_of), as_of))
+            iri = episodes.resolve(kb, id, as_of)
+            # Part 11 §11.50: the signatures' manifestation wherever the signed record is shown
+            return {**episodes.tree(episodes.facts(kb, iri, as_of)), "signatures": signatures.manifestations(kb, iri, as_of)}
 
         return JSONResponse(await engine(read))
 
@@ -139,15 +140,6 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check, sign
         done = await engine(exports.export, kb, id, format, as_of)
         return Response(done.content, media_type=done.media_type,
                         headers={"Content-Disposition": f'attachment; filename="{done.filename}"'})
-
-    @api.post("/neems/{id}/sign", response_model=Signature)
-    async def sign(id: str, body: SignRequest, who: Principal = Depends(signer)) -> JSONResponse:
-        def sign_it() -> dict[str, Any]:
-            data = episodes.facts(kb, episodes.resolve(kb, id))
-            nodes = [data.iri, *(n for n in data.nodes if n != data.iri)]
-            return kb.sign_episode(data.iri, body.meaning, who.name, who.role, kb.entries_mentioning(nodes), nodes)
-
-        return JSONResponse(await engine(sign_it))
 
     @api.get("/neems/{id}/report", response_class=Response,
              responses={200: {"content": {"text/html": {}}, "description": "The audit report, one self-contained page."}})

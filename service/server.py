@@ -16,6 +16,7 @@ from tracekb.kb import KnowledgeBase
 
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
+from .signers import SignerStore
 
 if TYPE_CHECKING:
     import uvicorn
@@ -98,7 +99,8 @@ def serve(
             # the collector stops re-scanning it, which took tens of ms off the p99 (bench.http).
             gc.collect()
             gc.freeze()
-            app = create_app(kb, tokens, max_body_bytes=max_body_bytes)
+            signers = SignerStore(data_dir / "signers.json" if data_dir is not None else None)
+            app = create_app(kb, tokens, max_body_bytes=max_body_bytes, signers=signers)
             server = stop.server = uvicorn.Server(uvicorn.Config(
                 app, host=host, port=port, loop="uvloop", http="httptools", log_level="info", access_log=False,
                 server_header=False))

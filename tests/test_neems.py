@@ -159,11 +159,15 @@ def test_roles(served) -> None:
 
 def test_signing_records_the_auditor_and_binds_the_episode(served) -> None:
     srv, rec, tokens, _ = served
+    with KBClient(srv.url, ADMIN) as admin:
+        admin.create_signer("ann", "Ann Auditor", "anns password")
     with KBClient(srv.url, tokens["auditor"]) as kb:
-        signature = kb.sign(rec.id, "reviewed")
+        signature = kb.sign(rec.id, "reviewed", signer="ann", password="anns password")
     assert signature["meaning"] == "reviewed" and signature["name"] == "auditor-1" and signature["utc"].endswith("Z")
+    assert signature["printed_name"] == "Ann Auditor"  # the person; tests/test_signatures.py has the rest
     assert len(signature["digest"]) == 64 and signature["tx"] > 0
-    bad = post(srv, f"/neems/{rec.id}/sign", tokens["auditor"], json={"meaning": "liked"})
+    bad = post(srv, f"/neems/{rec.id}/sign", tokens["auditor"],
+               json={"meaning": "liked", "episode": rec.id, "signer": "ann", "password": "anns password"})
     assert bad.status_code == 400
 
 

@@ -34,9 +34,10 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, n
     try:
         rec = neem_data.record(srv.url, ADMIN, root / "outbox.sqlite")
         with KBClient(srv.url, ADMIN) as admin:
-            auditor = admin.create_token("Dr. Ada Auditor", "auditor").token
+            auditor = admin.create_token("qa-workstation", "auditor").token
+            admin.create_signer("ada", "Dr. Ada Auditor", "ada's signing password")
         with KBClient(srv.url, auditor) as kb:
-            kb.sign(rec.id, "reviewed")
+            kb.sign(rec.id, "reviewed", signer="ada", password="ada's signing password")
             begin = kb.neem(rec.id)["children"][0]["begin"]
             feasible_then = kb.ask(f"is_feasible('{rec.grasp}')", as_of=begin).truth
             page = root / "report.html"
@@ -89,6 +90,9 @@ def test_the_report_shows_timeline_verdicts_feasibility_signatures_and_integrity
         assert signature.count() == 1
         text = signature.inner_text()
         assert "Dr. Ada Auditor" in text and "auditor" in text and "reviewed" in text and "valid" in text
+        # the manifestation (Part 11 §11.50): printed name, signer id and program, meaning, UTC time
+        assert page.locator("tr.signature .printed-name").inner_text() == "Dr. Ada Auditor"
+        assert "signer ada, through qa-workstation" in text
         assert page.locator("#integrity-status").inner_text() == "VERIFIED"
         assert page.get_by_text("all verify").is_visible()
         tree = page.locator("ul.tree").inner_text()

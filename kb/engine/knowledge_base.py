@@ -466,14 +466,16 @@ class KnowledgeBase:
         return self._audit_journal().mentioning(wanted | found)
 
     def sign_episode(self, episode: str, meaning: str, actor: str, role: str,
-                     seqs: list[int], iris: list[str]) -> dict[str, Any]:
+                     seqs: list[int], iris: list[str], signer: dict[str, str] | None = None) -> dict[str, Any]:
         """Journals an electronic review signature over the entries `seqs` of `episode`.
 
         `iris` are the episode's tree (the episode first); their time
         intervals are added.  The entry's detail is the JSON object
         `{"digest", "episode", "iris", "meaning", "name", "role", "seqs"}`,
         `digest` being the hex SHA-256 of the covered entries' leaf hashes in
-        seq order.  Returns `{"tx", "utc", "digest", "meaning", "name", ...}`."""
+        seq order.  `signer` (`{"signer", "printed_name"}`, the person who re-authenticated,
+        issue 18) is added to the detail and the reply.  Returns `{"tx", "utc", "digest",
+        "meaning", "name", ...}`."""
         journal = self._audit_journal()
         if meaning not in MEANINGS:
             raise QueryError("domain_error", f"meaning must be one of {', '.join(MEANINGS)}, not {meaning!r}")
@@ -491,7 +493,7 @@ class KnowledgeBase:
         named = [episode, *(i for i in dict.fromkeys(iris) if i != episode)]
         named += sorted(self._intervals_of(set(named)) - set(named))
         detail = json.dumps({"digest": digest.hexdigest(), "episode": episode, "iris": named, "meaning": meaning,
-                             "name": actor, "role": role, "seqs": covered}, sort_keys=True, separators=(",", ":"),
+                             "name": actor, "role": role, "seqs": covered, **(signer or {})}, sort_keys=True, separators=(",", ":"),
                             ensure_ascii=False)
         problem = audit.check_signature(self._seq + 1, detail, lambda q: leaf_hash(canonical(journal.row(q))),
                                         lambda q: journal.row(q)[7:9])
@@ -499,7 +501,7 @@ class KnowledgeBase:
             raise QueryError("domain_error", f"cannot sign: {problem}")
         recorded = self._record("signature", actor, role, lambda _: detail, meaning)
         return {"tx": recorded["tx"], "utc": recorded["utc"], "digest": digest.hexdigest(), "meaning": meaning,
-                "name": actor, "role": role, "episode": episode, "seqs": covered}
+                "name": actor, "role": role, "episode": episode, "seqs": covered, **(signer or {})}
 
     def signatures(self, episode: str) -> list[dict[str, Any]]:
         """The review signatures of `episode`, oldest first, each with `valid` (its digest still matches)."""

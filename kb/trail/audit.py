@@ -42,7 +42,8 @@ the last line.
 A review signature is a journal entry with op `signature` whose query is the
 JSON object `{"digest", "episode", "iris", "meaning", "name", "role",
 "seqs"}`; `digest` is the hex SHA-256 of the leaf hashes of the entries
-`seqs` (ascending), `iris` starts with the episode.  It is valid when the
+`seqs` (ascending), `iris` starts with the episode; since issue 18 it also has `"signer"`
+and `"printed_name"`, the person who re-authenticated to sign (`name` is the API token's).  It is valid when the
 digest matches and the covered entries are older than it, each mentions one
 of `iris`, and one mentions the episode itself.
 """
@@ -385,7 +386,8 @@ def signatures(journal: Journal) -> list[dict[str, Any]]:
             found.append({"tx": entry["seq"], "utc": entry["utc"], "name": sig.get("name", entry["actor"]),
                           "role": sig.get("role", entry["role"]), "meaning": sig.get("meaning"),
                           "episode": sig.get("episode"), "digest": sig.get("digest"), "seqs": sig.get("seqs", []),
-                          "iris": sig.get("iris", []), "valid": problem is None, "problem": problem})
+                          "iris": sig.get("iris", []), "valid": problem is None, "problem": problem,
+                          "signer": sig.get("signer"), "printed_name": sig.get("printed_name")})
     return found
 
 

@@ -2,12 +2,15 @@
 
 `export(kb, id, format)` gives the episode in one of `FORMATS`, each carrying the audit
 bundle of the episode's journal entries with the export signature over its content
-(`tracekb.kb.neem.exports.bundle` says where and over what); `verify_file` checks both; `import_knowrob`
+(`tracekb.kb.neem.exports.bundle` says where and over what), and the manifestation of its review
+signatures (`tracekb.kb.neem.signatures`: as facts in Turtle, JSON-LD and RDF/XML, as activities
+in PROV-JSON; the KnowRob tar, which is for re-import, carries the bundle only); `verify_file` checks both; `import_knowrob`
 tells a KnowRob export's facts; `audit_bundle_from_file` finds the bundle in any export.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import os
@@ -18,7 +21,7 @@ from typing import TYPE_CHECKING, Any
 from tracekb.kb.errors import QueryError
 from tracekb.kb.trail import audit as trail
 
-from .. import episodes
+from .. import episodes, signatures
 from . import knowrob, prov, rdf
 from .bundle import Carried, Seal, carried
 
@@ -64,6 +67,9 @@ def export(kb: KnowledgeBase, id: str, format: str, as_of: float | str | None = 
     iri = episodes.resolve(kb, id, as_of)
     data = episodes.facts(kb, iri, as_of)
     audit = episodes.audit_bundle(kb, data)
+    signed = signatures.manifestations(kb, iri, as_of)  # Part 11 §11.50: shown with the record
+    if format in ("turtle", "jsonld", "owl") and signed:
+        data = dataclasses.replace(data, facts=[*data.facts, *signatures.rdf_facts(signed, iri)])
     seal: Seal | None = None if audit is None else functools.partial(trail.sign_export, audit, kb.signer(), format)
     if format == "turtle":
         content = rdf.turtle(data, seal)
@@ -72,7 +78,7 @@ def export(kb: KnowledgeBase, id: str, format: str, as_of: float | str | None = 
     elif format == "owl":
         content = rdf.rdf_xml(data, seal)
     elif format == "prov-json":
-        content = prov.prov_json(data, seal, _actors(audit))
+        content = prov.prov_json(data, seal, _actors(audit), signed)
     else:
         content = knowrob.export(data, seal, episodes.summary(data))
     media_type, extension = FORMATS[format]

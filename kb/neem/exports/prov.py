@@ -11,6 +11,9 @@
   verdict as `prov:value` and its score, derived from each evidence blob (`sha256:<hex>`,
   namespace `urn:sha256:`).
 
+Each review signature is an activity associated with the person who signed (issue 18, the
+manifestation: printed name, time, meaning).
+
 The audit bundle is the entity `tracekb:audit_bundle` whose `prov:value` is the bundle's
 JSON (absent without a journal): PROV-JSON readers refuse unknown top-level keys.
 """
@@ -20,6 +23,7 @@ from __future__ import annotations
 import json
 import re
 from datetime import datetime, timezone
+from collections.abc import Sequence
 from typing import Any
 
 from prov.constants import PROV, PROV_LABEL, PROV_ROLE, PROV_TYPE, PROV_VALUE
@@ -83,8 +87,9 @@ def _value(value: Any) -> Any:
     return value
 
 
-def document(data: EpisodeFacts, agents: list[str]) -> ProvDocument:
-    """The episode as a PROV document; `agents` name the robot when no performer was told."""
+def document(data: EpisodeFacts, agents: list[str], signed: Sequence[dict[str, Any]] = ()) -> ProvDocument:
+    """The episode as a PROV document; `agents` name the robot when no performer was told;
+    `signed` are its review signatures' manifestations (`tracekb.kb.neem.signatures`)."""
     doc = ProvDocument()
     q = _Names(doc)
     root = ep.tree(data)
@@ -137,11 +142,36 @@ def document(data: EpisodeFacts, agents: list[str]) -> ProvDocument:
             activity(child, node)
 
     activity(root, None)
+    signers: set[str] = set()
+    for m in signed:
+        _signature(doc, q, m, data.iri, signers)
     return doc
 
 
-def prov_json(data: EpisodeFacts, seal: Seal | None, agents: list[str]) -> bytes:
+def _signature(doc: ProvDocument, q: _Names, m: dict[str, Any], episode: str, agents: set[str]) -> None:
+    """A review signature: an activity `tracekb:signature_<tx>` at its time, with its meaning and
+    manifestation, informed by the episode, associated with the signer (a `prov:Person` labelled
+    with the printed name), or with the API token's program for a signature before issue 18."""
+    when = datetime.fromisoformat(m["signed"].replace("Z", "+00:00"))
+    act = doc.activity(TRACEKB[f"signature_{m['tx']}"], when, when, {
+        PROV_TYPE: TRACEKB["ReviewSignature"], PROV_LABEL: m["text"], TRACEKB["meaning"]: m["meaning"],
+        TRACEKB["digest"]: m["digest"], TRACEKB["program"]: m["program"], TRACEKB["valid"]: m["valid"]})
+    doc.wasInformedBy(act, q(episode))
+    if m["printed_name"]:
+        who = TRACEKB["signer_" + re.sub(r"[^A-Za-z0-9_.-]", "_", m["signer"])]
+        attributes = {PROV_TYPE: PROV["Person"], PROV_LABEL: m["printed_name"], TRACEKB["signer"]: m["signer"]}
+    else:
+        who = TRACEKB["program_" + re.sub(r"[^A-Za-z0-9_.-]", "_", m["program"])]
+        attributes = {PROV_TYPE: PROV["SoftwareAgent"], PROV_LABEL: m["program"]}
+    if str(who) not in agents:  # one agent per person, however often they signed
+        agents.add(str(who))
+        doc.agent(who, attributes)
+    doc.wasAssociatedWith(act, who)
+
+
+def prov_json(data: EpisodeFacts, seal: Seal | None, agents: list[str],
+              signed: Sequence[dict[str, Any]] = ()) -> bytes:
     """The document as canonical JSON (`tracekb.kb.neem.exports.bundle`), with the sealed bundle's entity."""
-    doc = json.loads(document(data, agents).serialize(format="json"))
+    doc = json.loads(document(data, agents, signed).serialize(format="json"))
     body = embed.canonical_json(doc)
     return body if seal is None else embed.prov_with(doc, seal(embed.sha256(body)))
