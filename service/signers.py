@@ -45,8 +45,8 @@ from cryptography.hazmat.primitives.kdf.argon2 import Argon2id
 from tracekb.kb.files import write_durably
 from tracekb.kb.trail.journal import rfc3339
 
-#: OWASP Password Storage Cheat Sheet, Argon2id: m=19 MiB, t=2, p=1.  About 0.1 s on one idle
-#: core, 0.5 s on a loaded 2-core machine: cheap for a person signing, dear for a guesser.
+#: OWASP Password Storage Cheat Sheet, Argon2id: m=19 MiB, t=2, p=1.  0.45 s on the 2-core
+#: development machine under a load of 8: cheap for a person signing, dear for a guesser.
 ARGON2ID = {"memory_cost": 19456, "iterations": 2, "lanes": 1, "length": 32}
 SALT_BYTES = 16
 MAX_FAILURES = 5
