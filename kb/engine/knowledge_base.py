@@ -262,9 +262,9 @@ class KnowledgeBase:
         return self._audit.entries_mentioning(iris, intervals)
 
     def sign_episode(self, episode: str, meaning: str, actor: str, role: str,
-                     seqs: list[int], iris: list[str]) -> dict[str, Any]:
+                     seqs: list[int], iris: list[str], signer: dict[str, str] | None = None) -> dict[str, Any]:
         """Journals an electronic review signature over the entries `seqs` of `episode`."""
-        return self._audit.sign_episode(episode, meaning, actor, role, seqs, iris)
+        return self._audit.sign_episode(episode, meaning, actor, role, seqs, iris, signer)
 
     def signatures(self, episode: str) -> list[dict[str, Any]]:
         """The review signatures of `episode`, oldest first, each with `valid`."""
