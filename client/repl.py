@@ -5,8 +5,8 @@ solution as swipl does (`A = tracebot:Grasping_x1` and `;` for the next one,
 Enter to stop, as swipl's keys), then the truth value, `unknown` included;
 `halt.` leaves, as in swipl.  Commands: `:why` explains the last query (valid
 and belief times as RFC 3339 UTC dates), `:as_of TIME` asks as of a past time
-(`:as_of now` goes back), `:neems` lists the episodes with their label, begin
-and status, `:help`, `:quit`.  A wrong token or URL is refused at start.  Input history
+(`:as_of now` goes back), `:neems` lists the episodes with their label, begin,
+state and counts, `:help`, `:quit`.  A wrong token or URL is refused at start.  Input history
 is kept in `~/.tracekb_history` (mode 0600); Tab completes prefixes and the class and
 property names of the loaded ontologies.  The top level only asks: it never
 tells, and with `--data` it opens the store read-only.
@@ -61,7 +61,7 @@ class Asker(Protocol):
     def __call__(self, query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]: ...
 
 
-#: The episodes as of a time, as `GET /neems` lists them (`iri`, `label`, `begin`, `status`, ...).
+#: The episodes as of a time, as `GET /neems` lists them (`iri`, `label`, `begin`, `state`, counts, ...).
 Lister = Callable[[float | str | None], list[dict[str, Any]]]
 
 #: Keys at the "more?" prompt, as swipl's top level takes them.
@@ -89,6 +89,18 @@ def date(seconds: float | str | None) -> str:
         return dt.datetime.fromtimestamp(float(seconds), dt.timezone.utc).isoformat().replace("+00:00", "Z")
     except (OverflowError, OSError, ValueError):
         return str(seconds)  # outside the calendar: the number itself
+
+
+def outcome_counts(n: dict[str, Any]) -> str:
+    """An episode's counts as `GET /neems` lists them, in the words the service uses (its
+    `kb/neem/outcomes.py`): `5 actions: 4 succeeded, 1 failed; 2 verifications: 1 failed`."""
+    actions, verifications = n.get("actions", 0), n.get("verifications", 0)
+    words = ", ".join(f"{k} {w}" for w, k in (("succeeded", n.get("succeeded", 0)), ("failed", n.get("failed", 0))) if k)
+    text = f"{actions} action{'' if actions == 1 else 's'}" + (f": {words}" if words else "")
+    if verifications:
+        failed = n.get("verifications_failed", 0)
+        text += f"; {verifications} verification{'' if verifications == 1 else 's'}" + (f": {failed} failed" if failed else "")
+    return text
 
 
 def compact(iri: str) -> str:
@@ -269,8 +281,8 @@ class TopLevel:
         for n in listed:
             label = values.string(n["label"]) if n.get("label") is not None else "(no label)"
             begin = "no begin" if n.get("begin") is None else "begin " + date(n["begin"])
-            self.console.print(f"{compact(n['iri'])}  {label}  {begin}  {n.get('status')}",
-                               markup=False, highlight=False)
+            self.console.print(f"{compact(n['iri'])}  {label}  {begin}  {n.get('state', n.get('status'))}  "
+                               f"{outcome_counts(n)}", markup=False, highlight=False)
 
     def query(self, text: str) -> None:
         self.last_query = text

@@ -91,6 +91,8 @@ class TokenRevoked(BaseModel):
 
 class Health(BaseModel):
     status: Literal["ok"]
+    gmp: bool = Field(description="Whether the service runs with --gmp; the client's traced actions then refuse "
+                                  "a class the loaded ontology does not define.")
 
 
 class ErrorDetail(BaseModel):
@@ -128,13 +130,19 @@ class NeemEnded(BaseModel):
     checkpoint: dict[str, Any] | None = Field(description="The checkpoint signed at the end ({size, root, note}); null in memory.")
 
 
+EpisodeState = Literal["succeeded", "failed", "running"]
+EPISODE_STATE = ("The episode's execution state (kb/neem/outcomes.py): running without an end, failed with an "
+                 "exception or a failed action, else succeeded.")
+
+
 class NeemSummary(BaseModel):
     id: str
     iri: str
     label: Any = None
     begin: float | None
     end: float | None
-    status: Literal["running", "completed", "failed"]
+    state: EpisodeState = Field(description=EPISODE_STATE)
+    status: EpisodeState = Field(description="The same word as state (its older name).")
     exception: Any = None
     actions: int
     succeeded: int
@@ -159,7 +167,9 @@ class NeemParticipant(BaseModel):
 
 
 class NeemVerification(BaseModel):
-    result: Any = Field(description="The verdict, tracebot:hasVerificationResult (usually a boolean).")
+    result: Any = Field(description="tracebot:hasVerificationResult as told (usually a boolean).")
+    verdict: Literal["passed", "failed", "undecided"] = Field(
+        description="The result in words: passed (true), failed (false), undecided (no boolean result).")
     score: Any = None
     evidence: list[Any] = Field(description='tracebot:hasEvidence values; blobs as "sha256:<hex>".')
 
@@ -174,7 +184,9 @@ class NeemNode(BaseModel):
     performed_by: list[str]
     begin: float | None
     end: float | None
-    state: str = Field(description="succeeded, failed, running (no end yet) or unknown.")
+    state: str = Field(description="The execution state (kb/neem/outcomes.py): succeeded, failed, cancelled, "
+                                   "paused, pending, running (SOMA's Active, or no end yet) or unknown (ended, "
+                                   "no state told). A verification action that ran has succeeded, whatever its verdict.")
     exception: Any = None
     inputs: dict[str, Any]
     outputs: dict[str, Any]
@@ -183,7 +195,13 @@ class NeemNode(BaseModel):
 
 
 class Neem(NeemNode):
-    status: Literal["running", "completed", "failed"]
+    state: EpisodeState = Field(description=EPISODE_STATE)  # type: ignore[assignment]
+    status: EpisodeState = Field(description="The same word as state (its older name).")
+    actions: int
+    succeeded: int
+    failed: int
+    verifications: int
+    verifications_failed: int
 
 
 class BlobStored(BaseModel):

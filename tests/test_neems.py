@@ -46,7 +46,7 @@ def test_a_client_episode_is_listed_with_time_status_and_counts(served) -> None:
     listed = {n["id"]: n for n in get(srv, "/neems").json()["neems"]}
     neem = listed[rec.id]
     assert neem["iri"] == rec.episode and neem["label"] == "sterility-test-7"
-    assert neem["status"] == "failed"  # the pour failed
+    assert neem["state"] == neem["status"] == "failed"  # the pour failed
     assert (neem["actions"], neem["succeeded"], neem["failed"]) == (4, 3, 1)
     assert (neem["verifications"], neem["verifications_failed"]) == (2, 1)
     assert neem["begin"] < neem["end"]
@@ -64,7 +64,9 @@ def test_the_tree_has_hierarchy_intervals_states_and_verdicts(served) -> None:
     assert pour["state"] == "failed" and pour["exception"] == "ValueError: spilled"
     (grasped,) = grasp["children"]
     assert grasped["iri"] == rec.grasped
-    assert grasped["verification"] == {"result": True, "score": 0.97, "evidence": [neem_data.TACTILE.reference]}
+    assert grasped["verification"] == {"result": True, "verdict": "passed", "score": 0.97,
+                                       "evidence": [neem_data.TACTILE.reference]}
+    assert seal["state"] == "succeeded" and seal["verification"]["verdict"] == "failed"  # it ran, and found false
     assert seal["verification"]["result"] is False and seal["verification"]["evidence"] == [neem_data.IMAGE.reference]
 
 
@@ -117,7 +119,8 @@ def test_the_async_client_records_evidence_and_reads_neems(served, tmp_path: Pat
             id = ep.iri.local_name
             assert id in {n["id"] for n in await kb.neems()}
             (check,) = (await kb.neem(id))["children"]
-            assert check["verification"] == {"result": True, "score": 0.8, "evidence": [blob.reference]}
+            assert check["verification"] == {"result": True, "verdict": "passed", "score": 0.8,
+                                             "evidence": [blob.reference]}
             assert (await kb.export(id, "turtle")).startswith(b"@prefix")
 
     asyncio.run(robot())
@@ -134,7 +137,7 @@ def test_post_neems_creates_an_episode_and_ending_it_signs_a_checkpoint(served) 
     ended = post(srv, f"/neems/{id}/end", tokens["controller"], json={})
     assert ended.status_code == 200
     assert ended.json()["checkpoint"]["size"] == ended.json()["tx"]  # the checkpoint covers the end
-    assert get(srv, f"/neems/{id}").json()["status"] == "completed"
+    assert get(srv, f"/neems/{id}").json()["state"] == "succeeded"
 
 
 def test_as_of_answers_as_the_knowledge_base_knew_it_then(served) -> None:

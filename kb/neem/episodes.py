@@ -22,6 +22,8 @@ from tracekb.kb import prolog_text
 from tracekb.kb.engine.knowledge_base import parse_time
 from tracekb.kb.errors import NotFound, QueryError
 
+from . import outcomes
+
 if TYPE_CHECKING:
     from tracekb.kb.engine.knowledge_base import KnowledgeBase
 
@@ -50,7 +52,7 @@ VERIFY = TRACEBOT + "Verify"
 HAS_RESULT = TRACEBOT + "hasVerificationResult"
 HAS_SCORE = TRACEBOT + "hasVerificationScore"
 HAS_EVIDENCE = TRACEBOT + "hasEvidence"
-STATES = {SOMA + "ExecutionState_Succeeded": "succeeded", SOMA + "ExecutionState_Failed": "failed"}
+STATES = outcomes.SOMA_STATES  # the words of execution states are defined in outcomes
 
 _ID = re.compile(r"[A-Za-z0-9_.\-]{1,200}\Z")
 
@@ -71,21 +73,20 @@ def _view(as_of: float | str | None) -> str:
 
 
 def list_episodes(kb: KnowledgeBase, as_of: float | str | None = None) -> list[dict[str, Any]]:
-    """Every episode: id, iri, label, begin, end, status, exception and counts, oldest first."""
+    """Every episode: id, iri, label, begin, end, state (`outcomes.episode_state`; `status` is
+    the same word), exception and counts (`outcomes.tally`'s), oldest first."""
     reply = kb.read(f"neem(episodes({_view(as_of)}))")
     out = []
     for e in reply["episodes"]:
         e["id"] = episode_id(e["iri"])
-        e["status"] = status(e["end"], e["exception"], e["failed"])
+        e["state"] = e["status"] = status(e["end"], e["exception"], e["failed"])
         out.append(e)
     return sorted(out, key=lambda e: (e["begin"] is None, e["begin"] or 0.0, e["id"]))
 
 
 def status(end: float | None, exception: Any, failed_actions: int) -> str:
-    """`running` without an end, `failed` with an exception or a failed action, else `completed`."""
-    if end is None:
-        return "running"
-    return "failed" if exception is not None or failed_actions else "completed"
+    """The episode's state: `outcomes.episode_state`."""
+    return outcomes.episode_state(end, exception, failed_actions)
 
 
 def resolve(kb: KnowledgeBase, id: str, as_of: float | str | None = None) -> str:
@@ -190,10 +191,7 @@ def _number(value: Any) -> float | None:
 
 
 def _state(index: _Index, action: str, end: float | None) -> str:
-    states = index.iris(action, HAS_STATE)
-    if states:
-        return STATES.get(states[0], local_name(states[0]))
-    return "running" if end is None else "unknown"
+    return outcomes.action_state(index.iris(action, HAS_STATE), end)
 
 
 def _parameters(index: _Index, action: str, prop: str) -> dict[str, Any]:
@@ -226,8 +224,9 @@ def _node(index: _Index, iri: str, parents: dict[str, list[str]]) -> dict[str, A
         "verification": None,
     }
     if VERIFY in types or index.values(iri, HAS_RESULT):
-        node["verification"] = {"result": index.one(iri, HAS_RESULT), "score": index.one(iri, HAS_SCORE),
-                                "evidence": index.values(iri, HAS_EVIDENCE)}
+        result = index.one(iri, HAS_RESULT)
+        node["verification"] = {"result": result, "verdict": outcomes.verdict(result),
+                                "score": index.one(iri, HAS_SCORE), "evidence": index.values(iri, HAS_EVIDENCE)}
     children = [_node(index, c, parents) for c in parents.get(iri, [])]
     node["children"] = sorted(children, key=lambda n: (n["begin"] is None, n["begin"] or 0.0, n["id"]))
     return node
@@ -238,9 +237,12 @@ def tree(data: EpisodeFacts) -> dict[str, Any]:
 
     Each node has id, iri, label, types, tasks, participants (with the roles they have,
     `dul:hasRole`, among those the action's task defines, `dul:isTaskOf`), performed_by,
-    begin, end, state (`succeeded`, `failed`, `running` without an end, else `unknown`),
-    exception, inputs, outputs (by parameter name), verification (`{"result", "score",
-    "evidence"}` for a verification action, else None) and children ordered by begin.
+    begin, end, state (an execution state of `outcomes`), exception, inputs, outputs (by
+    parameter name), verification (`{"result", "verdict", "score", "evidence"}` for a
+    verification action, `verdict` one of `outcomes.VERDICTS`, else None) and children
+    ordered by begin. The episode node's `state` is the episode's (`outcomes.episode_state`;
+    `status` is the same word) and it carries the counts of `outcomes.tally` (without
+    `states` and `verdicts`, which `tally(walk(root))` gives).
     """
     index = _Index(data.facts)
     nodes = set(data.nodes)
@@ -255,20 +257,22 @@ def tree(data: EpisodeFacts) -> dict[str, Any]:
                 parents.setdefault(parent, []).append(child)
                 queue.append(child)
     root = _node(index, data.iri, parents)
-    root["status"] = status(root["end"], root["exception"],
-                            sum(1 for a in walk(root) if a["state"] == "failed"))
+    counts = outcomes.tally(walk(root))
+    root["state"] = root["status"] = status(root["end"], root["exception"], counts["failed"])
+    root.update((k, v) for k, v in counts.items() if k not in ("states", "verdicts"))
     return root
 
 
 def summary(data: EpisodeFacts) -> dict[str, Any]:
-    """The episode's label, begin, end and status, without building its tree."""
+    """The episode's label, begin, end and state (`status` the same), without building its tree."""
     index = _Index(data.facts)
     interval = index.iris(data.iri, HAS_TIME_INTERVAL)
     end = _number(index.one(interval[0], HAS_END)) if interval else None
     failed = sum(1 for n in data.nodes if n != data.iri and SOMA + "ExecutionState_Failed" in index.iris(n, HAS_STATE))
     return {"label": index.one(data.iri, RDFS_LABEL),
             "begin": _number(index.one(interval[0], HAS_BEGIN)) if interval else None,
-            "end": end, "status": status(end, index.one(data.iri, HAS_EXCEPTION), failed)}
+            "end": end, "state": (state := status(end, index.one(data.iri, HAS_EXCEPTION), failed)),
+            "status": state}
 
 
 def walk(node: dict[str, Any]) -> list[dict[str, Any]]:

@@ -100,7 +100,7 @@ def export(data: EpisodeFacts, seal: Seal | None, summary: dict[str, Any]) -> by
     the bundle `seal` gives for the digest of the other members (`tracekb.kb.neem.exports.bundle`)."""
     now = time.time()
     meta = {"id": data.id, "iri": data.iri, "name": summary.get("label"), "begin": summary.get("begin"),
-            "end": summary.get("end"), "status": summary.get("status"), "facts": len(data.facts),
+            "end": summary.get("end"), "state": summary.get("state"), "status": summary.get("status"), "facts": len(data.facts),
             "exported": now, "format": "knowrob-1 mongodump (tracekb)"}
     root = data.id
     members = {

@@ -124,6 +124,7 @@ def document(data: EpisodeFacts, agents: list[str]) -> ProvDocument:
             attributes = {PROV_TYPE: q(ep.TRACEBOT + "VerificationResult")}
             if verification["result"] is not None:
                 attributes[PROV_VALUE] = _value(verification["result"])
+            attributes[q(ep.TRACEBOT + "verdict")] = verification["verdict"]  # outcomes.VERDICTS
             if verification["score"] is not None:
                 attributes[q(ep.HAS_SCORE)] = _value(verification["score"])
             result = entity(node["iri"] + "_result", attributes)
