@@ -13,7 +13,7 @@ DATA   ?= data
 
 ROS_STAMP := $(VENV)/.ros-installed
 
-.PHONY: run test bench install swipl cc ros-debs wrk chromium clean
+.PHONY: run test bench install swipl cc ros-debs wrk chromium poppler clean
 
 # $(call apt-unless,TEST,PACKAGES): installs PACKAGES with apt, without questions, as root
 # or through sudo, unless the shell command TEST succeeds.
@@ -60,7 +60,7 @@ $(ROS_STAMP): $(STAMP) service/ros/install.py $(wildcard service/ros/interfaces/
 run: install
 	$(VENV)/bin/tracekb serve --data $(DATA) --host $(HOST) --port $(PORT)
 
-test: install chromium
+test: install chromium poppler
 	$(PY) -m pytest -q
 
 wrk:
@@ -69,6 +69,10 @@ wrk:
 # The audit report's test renders the page in a real headless browser.
 chromium:
 	@$(call apt-install,chromium,chromium)
+
+# ... and prints it to PDF, which the test rasterises and reads with poppler's tools.
+poppler:
+	@$(call apt-install,pdftoppm,poppler-utils)
 
 bench: install wrk
 	$(PY) -m bench.core

@@ -2,7 +2,8 @@
 
 Recorded the way a robot does it, through the client's traceable actions: a grasp with a
 verification inside it (tactile evidence, passed), a pour that fails, and a seal check
-(image evidence, failed). The canister has a role in the grasp's task, told directly.
+(image evidence, failed). The canister has a role in the grasp's task, told directly, and the
+grasp is a `tracebot:PlanStep`, so that a feasibility rule applies to it.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ IMAGE = Blob(b"\x89PNG\r\n\x1a\n seal image " + bytes(range(255, -1, -1)) * 4, "
 
 #: KnowRob-style queries over a NEEM ({e}: the episode) and their numbers of solutions.
 QUERIES = {
-    "has_subevent({e}, A), executes_task(A, T), instance_of(T, tracebot:'Grasping')": 1,
+    "has_subevent({e}, A), executes_task(A, T), instance_of(T, soma:'Grasping')": 1,
     "has_subevent({e}, A), has_subevent(A, V), has_type(V, tracebot:'Verify'), "
     "triple(V, tracebot:hasVerificationResult, R), triple(V, tracebot:hasEvidence, D)": 1,
     "has_subevent({e}, A), action_failed(A), triple(A, tracebot:hasException, X)": 1,
@@ -54,16 +55,18 @@ def record(url: str, token: str, outbox: Path, name: str = "sterility-test-7") -
     with KBClient(url, token, outbox=outbox) as kb:
         with kb.episode(name) as ep:
             out = Recorded(ep.iri, ep.iri.local_name)
-            with ep.traceable(task="tracebot:Grasping", participants=["canister_1"],
+            with ep.traceable(task="soma:Grasping", participants=["canister_1"],
                               parameters={"force": 3.0}) as grasp:
                 out.grasp = grasp.iri
-                kb.tell(f"kb_project([has_type(tracebot:canister_role_7, soma:'Patient'), "
+                # The grasp is a step of a plan, so that the precondition rule of grasps applies to it.
+                kb.tell(f"kb_project([has_type({atom(grasp.iri)}, tracebot:'PlanStep'), "
+                        f"has_type(tracebot:canister_role_7, soma:'Patient'), "
                         f"has_role(tracebot:canister_1, tracebot:canister_role_7), "
                         f"triple({atom(grasp.task)}, dul:isTaskOf, tracebot:canister_role_7)])")
                 out.grasped = ep.verify("canister_grasped", True, score=0.97, participants=["canister_1"],
                                         evidence=[TACTILE])
 
-            @ep.traceable(task="tracebot:Pouring", participants=["canister_1"])
+            @ep.traceable(task="soma:Delivering", participants=["canister_1"])
             def pour() -> None:
                 raise ValueError("spilled")
 

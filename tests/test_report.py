@@ -20,7 +20,7 @@ ADMIN = "report-admin-secret"
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
         "--disable-background-networking", "--disable-component-update", "--disable-sync"]
-COLOURS = {"succeeded": "rgb(46, 125, 50)", "failed": "rgb(198, 40, 40)", "rejected": "rgb(239, 108, 0)"}
+COLOURS = {"succeeded": "rgb(46, 125, 50)", "passed": "rgb(46, 125, 50)", "failed": "rgb(198, 40, 40)"}
 
 pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium is not installed (make chromium)")
 
@@ -67,24 +67,38 @@ def test_the_report_shows_timeline_verdicts_feasibility_signatures_and_integrity
     page = open_page(browser, path)
     try:
         assert page.locator("h1").inner_text() == "Audit report: sterility-test-7"
-        bars = page.locator(".gantt .bar")
-        assert bars.count() == 4  # grasp, its verification, pour, seal check
-        outcomes = [bars.nth(i).get_attribute("data-outcome") for i in range(4)]
-        assert outcomes == ["succeeded", "succeeded", "failed", "rejected"]
-        for i, outcome in enumerate(outcomes):
-            colour = bars.nth(i).evaluate("e => getComputedStyle(e).backgroundColor")
-            assert colour == COLOURS[outcome]
-            assert bars.nth(i).is_visible() and bars.nth(i).bounding_box()["width"] > 0
+        assert page.locator("#episode-state").inner_text() == "failed"  # the pour failed
+        assert page.locator("#counts").inner_text() == \
+            "4 actions: 3 succeeded, 1 failed; 2 verifications: 1 passed, 1 failed"
+        bars = page.locator(".gantt .bar")  # actions: coloured by their execution state
+        assert [bars.nth(i).get_attribute("data-state") for i in range(bars.count())] == ["succeeded", "failed"]
+        markers = page.locator(".gantt .marker")  # verifications: coloured by their verdict
+        assert [markers.nth(i).get_attribute("data-verdict") for i in range(markers.count())] == ["passed", "failed"]
+        for shape, word in [*((bars.nth(i), "data-state") for i in range(2)),
+                            *((markers.nth(i), "data-verdict") for i in range(2))]:
+            colour = shape.evaluate("e => getComputedStyle(e).backgroundColor")
+            assert colour == COLOURS[shape.get_attribute(word)]
+            assert shape.is_visible() and shape.bounding_box()["width"] > 0
+        seal = page.locator(f"ul.tree li[data-action='{rec.seal.rsplit('#', 1)[1]}']")
+        assert seal.locator(".state").first.inner_text() == "succeeded"  # it ran ...
+        assert seal.locator(".verdict-badge").first.inner_text() == "verdict failed"  # ... and found false
         rows = page.locator("tr.verification")
         assert rows.count() == 2
-        assert [rows.nth(i).locator(".verdict").inner_text() for i in range(2)] == ["PASS", "FAIL"]
+        assert [rows.nth(i).locator(".verdict").inner_text() for i in range(2)] == ["passed", "failed"]
         assert neem_data.TACTILE.reference in rows.nth(0).inner_text()
         assert neem_data.IMAGE.reference in rows.nth(1).inner_text()
         assert "stored, content matches" in rows.nth(1).inner_text()
-        feasibility = page.locator("tr.feasibility")
-        assert feasibility.count() == 4
-        grasp = feasibility.filter(has_text="Grasping")
+        feasibility = page.locator("tr.feasibility")  # only the grasp, a plan step, has a feasibility rule
+        assert feasibility.count() == 1
+        grasp = feasibility.first
+        assert grasp.get_attribute("data-action") == rec.grasp.rsplit("#", 1)[1]
         assert grasp.locator("td").nth(2).inner_text() == feasible_then  # the as-of answer, as the KB gives it
+        assert grasp.locator("td").nth(3).inner_text() == "Precondition:Grasping"
+        because = grasp.locator("td").nth(4).inner_text()
+        assert because != "–" and "RemoveKit" not in because  # only what the rule that applies found or missed
+        no_rule = page.locator("#no-feasibility-rule").inner_text()
+        assert no_rule.startswith("No feasibility rule applies to ") and "pour" in no_rule
+        assert "canister_grasped" in no_rule and "seal_intact" in no_rule
         signature = page.locator("tr.signature")
         assert signature.count() == 1
         text = signature.inner_text()
@@ -106,7 +120,7 @@ def test_tracekb_report_writes_the_page_and_shows_a_tampered_journal(recorded, b
     page = open_page(browser, out)
     try:
         assert page.locator("#integrity-status").inner_text() == "VERIFIED"
-        assert page.locator(".gantt .bar").count() == 4
+        assert page.locator(".gantt .bar").count() == 2 and page.locator(".gantt .marker").count() == 2
     finally:
         page.close()
     with sqlite3.connect(data / "journal.sqlite") as db:  # an edit behind TraceKB's back
@@ -145,7 +159,7 @@ def test_a_forged_verification_row_is_marked_not_verified(recorded, browser, tmp
     try:
         assert page.locator("#integrity-status").inner_text() == "NOT VERIFIED"
         rows = page.locator("tr.verification")
-        assert [rows.nth(i).locator(".verdict").inner_text() for i in range(2)] == ["PASS", "PASS"]  # forged
+        assert [rows.nth(i).locator(".verdict").inner_text() for i in range(2)] == ["passed", "passed"]  # forged
         grasped, seal = rows.nth(0), rows.nth(1)
         assert seal.get_attribute("data-action") == rec.seal.rsplit("#", 1)[1]
         marker = seal.locator(".row-status")

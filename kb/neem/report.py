@@ -1,17 +1,22 @@
 """The audit report of an episode: one self-contained HTML page an inspector can read.
 
-`render(kb, id)` shows the episode's timeline (a bar per action, coloured by outcome), its
-action tree, each verification with its evidence digests and verdict, what the knowledge
-base knew when each action began (`is_feasible` asked *as of* the action's begin, with the
-explanation), the review signatures and the integrity status (the journal's offline
-verification and the inclusion proofs of the episode's own entries; a verification whose
-entries fail either is marked NOT VERIFIED on its own row). No script, no
-external resource: the page is the same file wherever it is opened.
+`render(kb, id)` shows the episode's timeline (a bar per action coloured by its execution
+state, a marker per verification coloured by its verdict, both in the words of `outcomes`,
+on a time axis with ticks), its action tree, each verification with its evidence digests and
+verdict, what the knowledge base knew when each action began (`is_feasible` asked *as of*
+the action's begin, for the actions a feasibility rule applies to, with the lines of the
+explanation that concern those rules; the others are named as having none), the review
+signatures and the integrity status (the journal's offline verification and the inclusion
+proofs of the episode's own entries; a verification whose entries fail either is marked NOT
+VERIFIED on its own row). No script, no external resource: the page is the same file
+wherever it is opened, and prints on A4 (`@media print`).
 """
 
 from __future__ import annotations
 
 import json
+import math
+import re
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -23,7 +28,7 @@ from tracekb.kb import prolog_text
 from tracekb.kb.errors import QueryError
 from tracekb.kb.trail import audit
 
-from . import episodes
+from . import episodes, outcomes
 from .blobs import BlobStore
 
 if TYPE_CHECKING:
@@ -31,17 +36,26 @@ if TYPE_CHECKING:
 
 #: Feasibility is asked as of the begin of at most this many actions (the earliest ones).
 MAX_AS_OF = 100
-OUTCOMES = {  # outcome -> (colour, legend)
-    "succeeded": ("#2e7d32", "succeeded"),
-    "failed": ("#c62828", "failed"),
-    "rejected": ("#ef6c00", "verification found the condition false"),
-    "running": ("#1565c0", "running (no end)"),
-    "unknown": ("#757575", "outcome unknown"),
+#: The colour of each word of `outcomes`: execution states (bars) and verdicts (markers).
+#: The same word has the same colour wherever it appears.
+STATE_COLOURS = {
+    outcomes.SUCCEEDED: "#2e7d32", outcomes.FAILED: "#c62828", outcomes.CANCELLED: "#6d4c41",
+    outcomes.PAUSED: "#8e24aa", outcomes.PENDING: "#00838f", outcomes.RUNNING: "#1565c0",
+    outcomes.UNKNOWN: "#757575",
 }
+VERDICT_COLOURS = {outcomes.PASSED: "#2e7d32", outcomes.FAILED: "#c62828", outcomes.UNDECIDED: "#757575"}
+#: Tick steps of the time axis, in seconds; the smallest that gives at most `MAX_TICKS` ticks.
+TICK_STEPS = (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.5, 1, 2, 5, 10, 15, 30, 60, 120, 300, 600,
+              900, 1800, 3600, 7200, 10800, 21600, 43200, 86400)
+MAX_TICKS = 6
+RDF_TYPE = "http://www.w3.org/1999/02/22-rdf-syntax-ns#type"
+#: The leading class atom of a rule body as the store writes it: `triple(_G1,'rdf:type','Class')`.
+_CLASS_ATOM = re.compile(r"triple\((_\w*),'" + re.escape(RDF_TYPE) + r"','((?:[^'\\]|\\.)*)'\)\Z")
 
 _env = Environment(loader=FileSystemLoader(Path(__file__).with_name("templates")),
                    autoescape=select_autoescape(["html", "j2"]), trim_blocks=True, lstrip_blocks=True)
 _env.filters["local"] = episodes.local_name
+_env.filters["local_or_any"] = lambda iri: "any action" if iri is None else episodes.local_name(iri)
 
 
 def utc(seconds: float | None) -> str:
@@ -54,17 +68,36 @@ def utc(seconds: float | None) -> str:
         return f"{seconds!r} s"
 
 
-def outcome(node: dict[str, Any]) -> str:
-    """A node's outcome for its colour: a verification's verdict, else its execution state."""
-    verification = node["verification"]
-    if node["state"] == "succeeded" and verification is not None and verification["result"] is False:
-        return "rejected"
-    return node["state"] if node["state"] in OUTCOMES else "unknown"
+def verdict(node: dict[str, Any]) -> str | None:
+    """A verification node's verdict (`outcomes.VERDICTS`); None for another action."""
+    return None if node["verification"] is None else node["verification"]["verdict"]
 
 
-def verdict(node: dict[str, Any]) -> str:
-    result = (node["verification"] or {}).get("result")
-    return {True: "PASS", False: "FAIL"}.get(result, "UNKNOWN") if isinstance(result, bool) or result is None else str(result)
+def _ticks(start: float, stop: float) -> list[dict[str, Any]]:
+    """Ticks at round multiples of a step, inside [start, stop]: `{"left": %, "label"}`.
+
+    Labels are UTC times of day (with milliseconds when the step is under a second); the
+    axis' two ends carry the full dates."""
+    span = stop - start
+    if span <= 0:
+        return []
+    step = next((s for s in TICK_STEPS if span / s <= MAX_TICKS), None)
+    if step is None:  # longer than six days: whole days
+        step = 86400 * math.ceil(span / 86400 / MAX_TICKS)
+    first = math.ceil(start / step) * step
+    out = []
+    k = 0
+    while (t := first + k * step) <= stop + 1e-9:
+        try:
+            when = datetime.fromtimestamp(t, timezone.utc)
+        except (OverflowError, OSError, ValueError):
+            return []
+        label = when.strftime("%H:%M:%S.%f")[:-3] if step < 1 else when.strftime("%H:%M:%S")
+        if step >= 86400:
+            label = when.strftime("%Y-%m-%d")
+        out.append({"left": round((t - start) / span * 100, 3), "label": label})
+        k += 1
+    return out
 
 
 def _timeline(root: dict[str, Any], actions: list[tuple[int, dict[str, Any]]]) -> dict[str, Any]:
@@ -74,13 +107,19 @@ def _timeline(root: dict[str, Any], actions: list[tuple[int, dict[str, Any]]]) -
     span = max(stop - start, 1e-6)
     rows = []
     for depth, node in actions:
-        row = {"node": node, "depth": depth, "outcome": outcome(node), "bar": None}
+        # An action is a bar coloured by its execution state; a verification, which takes
+        # no time worth drawing, a marker at its begin coloured by its verdict.
+        row = {"node": node, "depth": depth, "state": node["state"], "verdict": verdict(node), "bar": None,
+               "marker": None}
         if node["begin"] is not None:
-            end = node["end"] if node["end"] is not None else stop
-            left = (node["begin"] - start) / span * 100
-            row["bar"] = {"left": round(left, 3), "width": round(max((end - node["begin"]) / span * 100, 0.4), 3)}
+            left = round((node["begin"] - start) / span * 100, 3)
+            if row["verdict"] is not None:
+                row["marker"] = {"left": left}
+            else:
+                end = node["end"] if node["end"] is not None else stop
+                row["bar"] = {"left": left, "width": round(max((end - node["begin"]) / span * 100, 0.4), 3)}
         rows.append(row)
-    return {"start": start, "stop": stop, "rows": rows}
+    return {"start": start, "stop": stop, "rows": rows, "ticks": _ticks(start, stop)}
 
 
 def _depths(node: dict[str, Any], depth: int = 0) -> list[tuple[int, dict[str, Any]]]:
@@ -100,10 +139,13 @@ def _show(value: Any) -> str:
     return str(value)
 
 
-def _because(explanation: dict[str, Any] | None) -> list[str]:
-    """The first lines of an explanation (`explain: true`), for the page."""
+def _because(explanation: dict[str, Any] | None, rules: set[str]) -> list[str]:
+    """The lines of an explanation (`explain: true`) that concern `rules`: facts, and what the
+    bodies of those rules miss; not the other rules' gaps, which do not apply."""
     lines = []
-    for item in (explanation or {}).get("because", [])[:4]:
+    for item in (explanation or {}).get("because", []):
+        if "rule" in item and item["rule"] not in rules or "undecided" in item:
+            continue
         rule = f" (rule {item['rule']})" if "rule" in item else ""
         if "fact" in item:
             f = item["fact"]
@@ -114,22 +156,68 @@ def _because(explanation: dict[str, Any] | None) -> list[str]:
         else:
             kind = next(iter(k for k in item if k != "rule"), "item")
             lines.append(f"{kind.replace('_', ' ')} {_show(item[kind])}{rule}")
+        if len(lines) == MAX_BECAUSE:
+            break
     return lines
 
 
-def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], int]:
-    """`is_feasible(A)` as of each action's begin, for the earliest `MAX_AS_OF` actions."""
-    timed = sorted((a for a in actions if a["begin"] is not None), key=lambda a: a["begin"])
+MAX_BECAUSE = 6
+
+
+def feasibility_rules(kb: KnowledgeBase) -> list[tuple[str, str | None]]:
+    """The loaded rules that conclude `is_feasible`: (label, the class their body starts with,
+    or None when it starts otherwise, so that it may apply to any action)."""
+    reply = kb.ask("swrl_rule(L, triple(_, tracebot:is_feasible, _), B)", limit=10_000)
     out = []
-    for action in timed[:MAX_AS_OF]:
+    for s in reply["solutions"]:
+        body = s.get("B") or []
+        first = body[0].get("term", "") if body and isinstance(body[0], dict) else ""
+        match = _CLASS_ATOM.match(first)
+        out.append((str(s["L"]), match.group(2).replace("\\'", "'") if match else None))
+    return out
+
+
+def _applicable(kb: KnowledgeBase, action: dict[str, Any], rules: list[tuple[str, str | None]]) -> list[str]:
+    """The labels of the feasibility rules whose leading class the action is an instance of.
+
+    Asked now, not as of the action's begin: an action's class is told with its start, which
+    the knowledge base learns a moment after the robot's clock read the begin."""
+    if not rules:
+        return []
+    reply = kb.ask(f"has_type({prolog_text.atom(action['iri'])}, C)", limit=10_000)
+    classes = {c["@id"] for c in (s.get("C") for s in reply["solutions"]) if isinstance(c, dict) and "@id" in c}
+    return [label for label, cls in rules if cls is None or cls in classes]
+
+
+def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]]) -> dict[str, Any]:
+    """`is_feasible(A)` as of each action's begin, for the earliest `MAX_AS_OF` actions that a
+    feasibility rule applies to, each with the lines of its explanation that concern those rules.
+
+    `rows`, `skipped` (later actions not asked), `without` (actions no rule applies to) and
+    `rules` (label, class) of the knowledge base."""
+    try:
+        rules = feasibility_rules(kb)
+    except QueryError as exc:
+        return {"rows": [], "skipped": 0, "without": [], "rules": [], "problem": f"{exc.type}: {exc.message}"}
+    timed = sorted((a for a in actions if a["begin"] is not None), key=lambda a: a["begin"])
+    rows, without, skipped = [], [], 0
+    for action in timed:
+        applicable = _applicable(kb, action, rules)
+        if not applicable:
+            without.append(action)
+            continue
+        if len(rows) == MAX_AS_OF:
+            skipped += 1
+            continue
         try:
             answer = kb.ask(f"is_feasible({prolog_text.atom(action['iri'])})", limit=1, as_of=action["begin"],
                             explain=True)
-            truth, because = answer["truth"], _because(answer.get("explanation"))
+            truth, because = answer["truth"], _because(answer.get("explanation"), set(applicable))
         except QueryError as exc:
             truth, because = "error", [f"{exc.type}: {exc.message}"]
-        out.append({"node": action, "as_of": utc(action["begin"]), "truth": truth, "because": because})
-    return out, max(len(timed) - MAX_AS_OF, 0)
+        rows.append({"node": action, "as_of": action["begin"], "truth": truth, "rules": applicable,
+                     "because": because})
+    return {"rows": rows, "skipped": skipped, "without": without, "rules": rules, "problem": None}
 
 
 def _evidence(node: dict[str, Any], store: BlobStore | None) -> list[dict[str, Any]]:
@@ -203,19 +291,20 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
     depths = _depths(root)
     actions = [n for _, n in depths]
     integrity = _integrity(kb, data)
-    verifications = [{"node": n, "verdict": verdict(n), "outcome": outcome(n), "evidence": _evidence(n, blobs),
+    verifications = [{"node": n, "verdict": verdict(n), "evidence": _evidence(n, blobs),
                       "problems": _row_problems(n, integrity)}
                      for n in actions if n["verification"] is not None]
-    feasibility, skipped = _feasibility(kb, actions)
+    feasibility = _feasibility(kb, actions)
     try:
         signatures = kb.signatures(iri)
     except QueryError as exc:
         signatures, signature_problem = [], f"{exc.type}: {exc.message}"
     else:
         signature_problem = None
+    counts = outcomes.tally(actions)
     return _env.get_template("report.html.j2").render(
         root=root, timeline=_timeline(root, depths), actions=actions, verifications=verifications,
-        feasibility=feasibility, feasibility_skipped=skipped, max_as_of=MAX_AS_OF,
+        feasibility=feasibility, max_as_of=MAX_AS_OF,
         signatures=signatures, signature_problem=signature_problem, integrity=integrity,
-        outcomes=OUTCOMES, utc=utc, local=episodes.local_name, generated=utc(time.time()), tx=kb.tx,
-        counts={k: sum(1 for a in actions if outcome(a) == k) for k in OUTCOMES})
+        state_colours=STATE_COLOURS, verdict_colours=VERDICT_COLOURS, utc=utc, local=episodes.local_name,
+        generated=utc(time.time()), tx=kb.tx, counts=counts, described=outcomes.describe(counts))
