@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import shutil
 import sqlite3
 import subprocess
@@ -169,3 +170,88 @@ def test_a_forged_verification_row_is_marked_not_verified(recorded, browser, tmp
         assert grasped.locator(".row-status").count() == 0  # its entries still verify
     finally:
         page.close()
+
+
+PDFTOPPM = shutil.which("pdftoppm")
+TIMESTAMP = re.compile(r"\d{4}-\d{2}-\d{2}T\d{2}:\d{2}:\d{2}(?:\.\d{1,6})?Z")
+
+
+def _overlap(a: dict[str, float], b: dict[str, float]) -> bool:
+    return a["x"] < b["x"] + b["width"] and b["x"] < a["x"] + a["width"] and \
+        a["y"] < b["y"] + b["height"] and b["y"] < a["y"] + a["height"]
+
+
+@pytest.mark.parametrize("width", [1280, 420])
+def test_the_report_reads_at_a_desktop_and_a_phone_width(recorded, browser, tmp_path: Path, width: int) -> None:
+    """What a person sees, checked on the rendered page: nothing wider than the screen,
+    markers one can see, tick labels apart, timestamps on one line."""
+    _, _, path, _ = recorded
+    page = browser.new_page(viewport={"width": width, "height": 900})
+    try:
+        page.goto(path.as_uri())
+        shot = tmp_path / f"report-{width}.png"
+        page.screenshot(path=str(shot), full_page=True)
+        assert shot.read_bytes().startswith(b"\x89PNG") and shot.stat().st_size > 10_000
+        assert page.evaluate("document.documentElement.scrollWidth") <= width  # no horizontal overflow
+        tracks = page.locator(".gantt .track")
+        for shape in (".gantt .marker", ".gantt .bar"):
+            found = page.locator(shape)
+            assert found.count() == 2
+            for i in range(2):
+                box = found.nth(i).bounding_box()
+                row = found.nth(i).locator("xpath=..").bounding_box()
+                assert found.nth(i).is_visible() and box["height"] >= 8 and box["width"] >= (8 if "marker" in shape else 3)
+                assert row["x"] - box["width"] <= box["x"] and box["x"] + box["width"] <= row["x"] + row["width"] + box["width"]
+        rows = [tracks.nth(i).bounding_box() for i in range(tracks.count())]
+        assert all(not _overlap(a, b) for a, b in zip(rows, rows[1:]))
+        labels = [b for b in (page.locator(".tick-label").nth(i) for i in range(page.locator(".tick-label").count()))
+                  if b.is_visible()]
+        assert len(labels) >= (2 if width > 700 else 1)  # narrow: only the major ticks' labels
+        boxes = [b.bounding_box() for b in labels + [page.locator(".axis-ends .ts").nth(i) for i in range(2)]]
+        assert all(0 <= b["x"] and b["x"] + b["width"] <= width for b in boxes)
+        assert all(not _overlap(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1:])
+        stamps = page.locator(".ts")
+        assert stamps.count() >= 10
+        lines = stamps.evaluate_all("es => es.map(e => e.getClientRects().length)")
+        assert set(lines) == {1}  # not one timestamp broken over two lines
+    finally:
+        page.close()
+
+
+@pytest.mark.skipif(PDFTOPPM is None, reason="poppler-utils is not installed (make poppler)")
+def test_the_report_prints_to_an_a4_pdf_with_its_colours(recorded, tmp_path: Path) -> None:
+    """Printed by headless Chromium as an auditor's browser would, then read back with poppler."""
+    _, _, path, _ = recorded
+    pdf = tmp_path / "report.pdf"
+    done = subprocess.run([str(CHROMIUM), *ARGS, "--no-pdf-header-footer", f"--print-to-pdf={pdf}", path.as_uri()],
+                          capture_output=True, text=True, timeout=180)
+    assert done.returncode == 0 and pdf.exists(), done.stderr[-2000:]
+    info = subprocess.run(["pdfinfo", str(pdf)], capture_output=True, text=True, timeout=60, check=True).stdout
+    pages = int(re.search(r"^Pages:\s+(\d+)", info, re.M).group(1))
+    assert 1 <= pages <= 4
+    assert re.search(r"^Page size:.*\(A4\)", info, re.M), info
+    first = subprocess.run(["pdftotext", "-f", "1", "-l", "1", "-layout", str(pdf), "-"], capture_output=True,
+                           text=True, timeout=60, check=True).stdout
+    assert "Audit report: sterility-test-7" in first and "Timeline" in first
+    assert "4 actions: 3 succeeded, 1 failed; 2 verifications: 1 passed, 1 failed" in " ".join(first.split())
+    text = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True, text=True, timeout=60,
+                          check=True).stdout
+    for heading in ("Action tree", "Verifications", "Signatures", "Integrity"):
+        assert heading in text
+    starts = re.findall(r"\d{4}-\d{2}-\d{2}T", text)
+    assert len(starts) >= 10 and len(TIMESTAMP.findall(text)) == len(starts)  # every date whole on its line
+    # Rasterised, the first page shows the bars in their colours: printing keeps backgrounds.
+    subprocess.run([PDFTOPPM, "-r", "40", "-f", "1", "-l", "1", str(pdf), str(tmp_path / "page")],
+                   check=True, timeout=60)
+    (ppm,) = tmp_path.glob("page*.ppm")
+    width, height, pixels = _ppm(ppm.read_bytes())
+    colours = {tuple(pixels[i:i + 3]) for i in range(0, len(pixels), 3)}
+    for name, rgb in (("succeeded", (46, 125, 50)), ("failed", (198, 40, 40))):
+        assert any(all(abs(c - r) <= 24 for c, r in zip(px, rgb)) for px in colours), f"no {name} colour on page 1"
+
+
+def _ppm(data: bytes) -> tuple[int, int, bytes]:
+    """Width, height and RGB bytes of a binary PPM (P6, 8 bits), as pdftoppm writes it."""
+    fields = re.match(rb"P6\s+(\d+)\s+(\d+)\s+(\d+)\s", data)
+    assert fields is not None and fields.group(3) == b"255"
+    return int(fields.group(1)), int(fields.group(2)), data[fields.end():]

@@ -74,20 +74,19 @@ def verdict(node: dict[str, Any]) -> str | None:
 
 
 def _ticks(start: float, stop: float) -> list[dict[str, Any]]:
-    """Ticks at round multiples of a step, inside [start, stop]: `{"left": %, "label"}`.
+    """Ticks at round multiples of a step, inside [start, stop]: `{"left": %, "label", "major"}`.
 
-    Labels are UTC times of day (with milliseconds when the step is under a second); the
-    axis' two ends carry the full dates."""
+    At most `MAX_TICKS`; the `major` ones, at most three, are those narrow screens label. Labels are UTC times of day (with milliseconds when
+    the step is under a second); the axis' two ends carry the full dates."""
     span = stop - start
     if span <= 0:
         return []
     step = next((s for s in TICK_STEPS if span / s <= MAX_TICKS), None)
     if step is None:  # longer than six days: whole days
         step = 86400 * math.ceil(span / 86400 / MAX_TICKS)
-    first = math.ceil(start / step) * step
+    n = math.ceil(start / step - 1e-9)
     out = []
-    k = 0
-    while (t := first + k * step) <= stop + 1e-9:
+    while (t := n * step) <= stop + 1e-9:
         try:
             when = datetime.fromtimestamp(t, timezone.utc)
         except (OverflowError, OSError, ValueError):
@@ -95,8 +94,13 @@ def _ticks(start: float, stop: float) -> list[dict[str, Any]]:
         label = when.strftime("%H:%M:%S.%f")[:-3] if step < 1 else when.strftime("%H:%M:%S")
         if step >= 86400:
             label = when.strftime("%Y-%m-%d")
-        out.append({"left": round((t - start) / span * 100, 3), "label": label})
-        k += 1
+        out.append({"left": round(max(t - start, 0.0) / span * 100, 3), "label": label})
+        n += 1
+    # Every other tick is major (every third of six): labels then lie at least two steps,
+    # a third of the axis, apart.
+    every = 1 if len(out) <= 2 else max(2, math.ceil(len(out) / 3))
+    for i, tick in enumerate(out):
+        tick["major"] = i % every == 0
     return out
 
 
