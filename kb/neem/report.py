@@ -76,7 +76,7 @@ def verdict(node: dict[str, Any]) -> str | None:
 def _ticks(start: float, stop: float) -> list[dict[str, Any]]:
     """Ticks at round multiples of a step, inside [start, stop]: `{"left": %, "label", "major"}`.
 
-    At most `MAX_TICKS`; the `major` ones, at most three, are those narrow screens label. Labels are UTC times of day (with milliseconds when
+    At most `MAX_TICKS`; the `major` ones, one or two, are those narrow screens and print label. Labels are UTC times of day (with milliseconds when
     the step is under a second); the axis' two ends carry the full dates."""
     span = stop - start
     if span <= 0:
@@ -96,9 +96,10 @@ def _ticks(start: float, stop: float) -> list[dict[str, Any]]:
             label = when.strftime("%Y-%m-%d")
         out.append({"left": round(max(t - start, 0.0) / span * 100, 3), "label": label})
         n += 1
-    # Every other tick is major (every third of six): labels then lie at least two steps,
-    # a third of the axis, apart.
-    every = 1 if len(out) <= 2 else max(2, math.ceil(len(out) / 3))
+    # N ticks span less than N + 1 steps, so majors every second tick of up to four, or every
+    # third of five or six, lie at least two fifths of the axis apart: room for a label that
+    # is anchored at an end of the axis beside one that is centred.
+    every = 2 if len(out) <= 4 else 3
     for i, tick in enumerate(out):
         tick["major"] = i % every == 0
     return out
