@@ -1,14 +1,14 @@
 """Python client of TraceKB: the HTTP contract, traceable actions, and a durable outbox.
 
 ```python
-from . import KBClient, tracebot
+from tracekb.client import KBClient, soma
 
 with KBClient("http://127.0.0.1:8000", token) as kb:
     kb.tell('kb_project(triple(tracebot:canister_1, tracebot:hasColor, "white"))')
     kb.ask("triple(tracebot:canister_1, P, O)").solutions
 
     with kb.episode("sterility-test-42") as ep:
-        @ep.traceable(task=tracebot.Grasping, participants=["canister_1"])
+        @ep.traceable(task=soma.Grasping, participants=["canister_1"])
         def grasp(obj, force=3.0): ...
         grasp("canister_1")
         ep.verify("canister_grasped", True, score=0.97, participants=["canister_1"])
@@ -21,7 +21,7 @@ Modules: `values` (Python values to query text and back), `namespaces`, `errors`
 
 from .async_client import AsyncKBClient
 from .blobs import Blob
-from .errors import KBError
+from .errors import KBError, UnknownClassError, UnknownClassWarning
 from .namespaces import Namespace, dul, owl, rdf, rdfs, soma, tracebot, xsd
 from .outbox import Outbox
 from .results import AskResult, TellResult, TokenInfo, TokenResult
@@ -33,5 +33,5 @@ __all__ = [
     "Action", "AskResult", "AsyncEpisode", "Blob", "AsyncKBClient", "Episode", "IRI", "KBClient", "KBError",
     "Namespace", "Outbox", "TellResult", "Term", "TokenInfo", "TokenResult", "Traceable", "TypedLiteral", "Var",
     "current_action", "current_episode", "dul", "from_json", "owl", "rdf", "rdfs", "resource", "soma",
-    "to_text", "tracebot", "traceable", "xsd",
+    "to_text", "tracebot", "traceable", "xsd", "UnknownClassError", "UnknownClassWarning",
 ]

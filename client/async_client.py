@@ -84,6 +84,19 @@ class AsyncKBClient:
         """`GET /health`."""
         return await self._request("GET", "/health", idempotent=True)
 
+    async def probe(self, method: str, path: str, body: dict[str, Any] | None = None) -> dict[str, Any] | None:
+        """`KBClient.probe`, awaited."""
+        async with self._lock:
+            if self._offline.waiting():
+                return None
+            try:
+                return await self._request(method, path, body, idempotent=True, retry=RetryPolicy(retries=0))
+            except KBError as error:
+                if error.transient:
+                    self._offline.failed()
+                    return None
+                raise
+
     async def create_token(self, name: str, role: str, *, expires_in: int | None = None,
                      reason: str | None = None) -> TokenResult:
         """A new token for `role` (`controller`, `auditor` or `admin`), expiring `expires_in` seconds

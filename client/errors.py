@@ -41,3 +41,19 @@ class KBError(Exception):
         A 400 or 413 is the request's own fault and stays so.
         """
         return self.status is None or self.status >= 500 or self.status in (401, 403, 408, 429)
+
+
+class UnknownClassWarning(UserWarning):
+    """A traced action names a class the service's loaded ontology does not define
+    (`is_class` is not true): likely a typo. The action is recorded with it all the same,
+    since the knowledge base is open-world."""
+
+
+class UnknownClassError(ValueError):
+    """The same, refused: the service runs with `--gmp`. Raised before anything of the action
+    is told. `cls` is the class as given, `suggestion` the nearest known class (or None)."""
+
+    def __init__(self, message: str, cls: str, suggestion: str | None) -> None:
+        super().__init__(message)
+        self.cls = cls
+        self.suggestion = suggestion

@@ -105,8 +105,23 @@ class KBClient:
         return AskResult.from_json(body)
 
     def health(self) -> dict[str, Any]:
-        """`GET /health`: `{"status": "ok"}` when the service is ready."""
+        """`GET /health`: `{"status": "ok", "gmp": bool}` when the service is ready."""
         return self._request("GET", "/health", idempotent=True)
+
+    def probe(self, method: str, path: str, body: dict[str, Any] | None = None) -> dict[str, Any] | None:
+        """One idempotent request without retries, for checks that must never hold the robot up:
+        None while the client waits out an unreachable KB (see `record`), or when this request
+        finds it unreachable (which starts that wait); `KBError` for any other refusal."""
+        with self._lock:
+            if self._offline.waiting():
+                return None
+            try:
+                return self._request(method, path, body, idempotent=True, retry=RetryPolicy(retries=0))
+            except KBError as error:
+                if error.transient:
+                    self._offline.failed()
+                    return None
+                raise
 
     def create_token(self, name: str, role: str, *, expires_in: int | None = None,
                      reason: str | None = None) -> TokenResult:

@@ -41,15 +41,21 @@ from __future__ import annotations
 
 import asyncio
 import contextvars
+import difflib
 import functools
 import inspect
+import os
+import sys
 import time
+import warnings
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any, TypeVar
 
-from . import neem
+from . import _http, neem
 from .blobs import Blob
-from .values import IRI
+from .errors import KBError, UnknownClassError, UnknownClassWarning
+from .namespaces import dul, owl, rdf, rdfs, soma, tracebot, xsd
+from .values import IRI, resource
 
 if TYPE_CHECKING:
     from .async_client import AsyncKBClient
@@ -61,6 +67,37 @@ _episode: contextvars.ContextVar[_EpisodeBase | None] = contextvars.ContextVar("
 _action: contextvars.ContextVar[Action | None] = contextvars.ContextVar("tracekb_action", default=None)
 
 VERIFICATION_TASK = "tracebot:VerificationTask"
+#: Classes listed to find the nearest known one to an unknown class (the bundled ontology has ~100).
+MAX_CLASSES = 10_000
+_PACKAGE = os.path.dirname(os.path.abspath(__file__))
+_PREFIXES = {"tracebot": tracebot, "soma": soma, "dul": dul, "rdf": rdf, "rdfs": rdfs, "owl": owl, "xsd": xsd}
+
+
+def _user_level() -> int:
+    """The `stacklevel` of the first caller outside this package, so that a warning names the
+    robot's line, not ours."""
+    frame = sys._getframe(1)
+    level = 1
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(_PACKAGE + os.sep):
+        frame = frame.f_back  # type: ignore[assignment]
+        level += 1
+    return level
+
+
+def _short(iri: str) -> str:
+    """An IRI with a built-in prefix where it has one: `soma:Grasping`."""
+    for prefix, ns in _PREFIXES.items():
+        if iri in ns:
+            return f"{prefix}:{iri[len(ns.base):]}"
+    return iri
+
+
+def _shown(cls: str) -> str:
+    return _short(cls) if isinstance(cls, IRI) or "://" in cls else cls
+
+
+def _local(cls: str) -> str:
+    return IRI(cls).local_name if "#" in cls or "/" in cls else cls.split(":")[-1]
 
 
 def current_episode() -> Episode | AsyncEpisode | None:
@@ -155,12 +192,21 @@ class Traceable:
         self.parameters = dict(parameters or {})
         self._entered: list[tuple[Action, contextvars.Token[Action | None]]] = []
 
-    def _start(self, label: str, inputs: Iterable[tuple[str, Any]]) -> Action:
+    def _episode_of(self, label: str) -> _EpisodeBase:
         episode = self._episode or _episode.get()
         if episode is None:
             raise RuntimeError(f"traced action {label!r} called outside an episode")
+        return episode
+
+    def _start(self, label: str, inputs: Iterable[tuple[str, Any]]) -> Action:
+        episode = self._episode_of(label)
+        episode._check_sync([self.task])  # before any tell of the action
         episode._start_sync()
         return Action(episode, self.task, self.participants, label, inputs)
+
+    async def _acheck(self, label: str) -> None:
+        """The class check of an async path, awaited (then `_start` finds it cached)."""
+        await self._episode_of(label)._acheck([self.task])
 
     def _label(self, fn: Callable[..., Any] | None = None) -> str:
         if self.name is not None:
@@ -174,6 +220,7 @@ class Traceable:
         if inspect.iscoroutinefunction(fn):
             @functools.wraps(fn)
             async def traced_async(*args: Any, **kwargs: Any) -> Any:
+                await self._acheck(label)
                 action = self._start(label, [*call_inputs(fn, args, kwargs), *self.parameters.items()])
                 token = _action.set(action)
                 try:
@@ -224,6 +271,7 @@ class Traceable:
         action.episode._emit(action.end_query(exc))
 
     async def __aenter__(self) -> Action:
+        await self._acheck(self._label())
         action = self._start(self._label(), self.parameters.items())
         self._entered.append((action, _action.set(action)))
         await action.episode._aemit(action.start_query())
@@ -261,11 +309,124 @@ class _EpisodeBase:
         self.iri = neem.mint("Episode")
         self.begin: float | None = None
         self._token: contextvars.Token[_EpisodeBase | None] | None = None
+        # The class check (see `check_classes`): per class (its query text) whether the
+        # service's ontology defines it; whether it runs with --gmp; what was warned.
+        self._known: dict[str, bool] = {}
+        self._gmp: bool | None = None
+        self._classes: list[str] | None = None
+        self._warned: set[str] = set()
+        self._skipped = False
 
     def traceable(self, task: str, participants: Sequence[str] = (), name: str | None = None,
                   parameters: Mapping[str, Any] | None = None) -> Traceable:
-        """Trace calls of the decorated function, or the body of a `with` block, as actions of this episode."""
+        """Trace calls of the decorated function, or the body of a `with` block, as actions of this episode.
+
+        `task` is checked at once (see `check_classes`): an unknown class warns, or raises
+        `UnknownClassError` when the service runs with `--gmp`."""
+        self._check_sync([task])
         return Traceable(self, task, participants, name, parameters)
+
+    # -- checking classes ------------------------------------------------------------------
+
+    def _todo(self, classes: Sequence[str]) -> list[str]:
+        return [c for c in dict.fromkeys(classes) if c and resource(c) not in self._known]
+
+    def _check_sync(self, classes: Sequence[str]) -> None:
+        """Ask what is not known yet (`probe`: one try, never while the KB is away), then judge."""
+        todo = self._todo(classes)
+        try:
+            if todo and self._gmp is None:
+                health = self.client.probe("GET", "/health")
+                if health is None:
+                    return self._skip()
+                self._gmp = bool(health.get("gmp", False))
+            for c in todo:
+                try:
+                    reply = self.client.probe("POST", "/ask", _http.ask_body(f"is_class({resource(c)})", 1, None, False))
+                except KBError as error:  # a 400: the service cannot read the name (an unknown prefix)
+                    if error.status != 400:
+                        raise
+                    reply = {"truth": "false"}
+                if self._ask_class(c, reply) is None:
+                    return self._skip()
+            if self._needs_classes(classes):
+                listed = self.client.probe("POST", "/ask", _http.ask_body("is_class(C)", MAX_CLASSES, None, False))
+                self._list_classes(listed)
+        except KBError:  # a refusal of the check itself (a revoked token, ...): the tells will say
+            return self._skip()
+        self._judge(classes)
+
+    async def _acheck(self, classes: Sequence[str]) -> None:
+        """`_check_sync` of an `AsyncEpisode`, awaited."""
+        todo = self._todo(classes)
+        try:
+            if todo and self._gmp is None:
+                health = await self.client.probe("GET", "/health")
+                if health is None:
+                    return self._skip()
+                self._gmp = bool(health.get("gmp", False))
+            for c in todo:
+                try:
+                    reply = await self.client.probe("POST", "/ask", _http.ask_body(f"is_class({resource(c)})", 1,
+                                                                                    None, False))
+                except KBError as error:
+                    if error.status != 400:
+                        raise
+                    reply = {"truth": "false"}
+                if self._ask_class(c, reply) is None:
+                    return self._skip()
+            if self._needs_classes(classes):
+                self._list_classes(await self.client.probe("POST", "/ask",
+                                                           _http.ask_body("is_class(C)", MAX_CLASSES, None, False)))
+        except KBError:
+            return self._skip()
+        self._judge(classes)
+
+    def _ask_class(self, cls: str, reply: dict[str, Any] | None) -> dict[str, Any] | None:
+        if reply is not None:
+            self._known[resource(cls)] = reply.get("truth") == "true"
+        return reply
+
+    def _needs_classes(self, classes: Sequence[str]) -> bool:
+        """Whether the known classes are to be listed, once, for a suggestion."""
+        return self._classes is None and any(self._known.get(resource(c), True) is False for c in classes)
+
+    def _list_classes(self, reply: dict[str, Any] | None) -> None:
+        if reply is not None:
+            found = (s.get("C") for s in reply.get("solutions", []))
+            self._classes = [c["@id"] for c in found if isinstance(c, dict) and "@id" in c]
+
+    def _nearest(self, cls: str) -> str | None:
+        """The known class whose local name is nearest to `cls`'s (None when none is near)."""
+        by_name: dict[str, str] = {}
+        for iri in self._classes or []:
+            by_name.setdefault(IRI(iri).local_name.lower(), iri)
+        match = difflib.get_close_matches(_local(cls).lower(), list(by_name), n=1, cutoff=0.6)
+        return _short(by_name[match[0]]) if match else None
+
+    def _judge(self, classes: Sequence[str]) -> None:
+        for c in dict.fromkeys(classes):
+            if not c or self._known.get(resource(c), True):
+                continue
+            nearest = self._nearest(c)
+            hint = f"; did you mean {nearest}?" if nearest else "."
+            what = (f"{_shown(c)} is not a class of the knowledge base's ontology "
+                    f"(is_class({resource(c)}) is not true){hint}")
+            if self._gmp:
+                raise UnknownClassError(f"{what} Refused, before anything was told: the service runs with --gmp, "
+                                        "so a traced action must name a class its ontology defines.", c, nearest)
+            if resource(c) not in self._warned:
+                self._warned.add(resource(c))
+                warnings.warn(f"{what} Recorded as given: the knowledge base is open-world, so this mints "
+                              "a new class.", UnknownClassWarning, stacklevel=_user_level())
+
+    def _skip(self) -> None:
+        """The KB cannot be asked now: the check is skipped, with one warning per episode."""
+        if not self._skipped:
+            self._skipped = True
+            warnings.warn(f"the knowledge base at {self.client.url} cannot be asked now: the classes of episode "
+                          f"{self.name!r}'s traced actions are not checked while it is away (the actions are "
+                          "queued in the outbox as usual)", UserWarning, stacklevel=_user_level())
 
     def pending(self) -> int:
         """Tells of the client's outbox not yet delivered."""
@@ -335,13 +496,25 @@ class Episode(_EpisodeBase):
         (an `Action` or its IRI) this is *the* verification of, so that the process rules decide
         its success; `types` more classes of the verification (e.g. `tracebot:VerifyCanisterPose`).
         The verification action itself succeeded: it ran and found `result`. Returns its IRI.
+        `task` and `types` are checked first (see `check_classes`).
         """
+        self._check_sync([task, *types])
         self._start_sync()
         evidence = [self.client.record_blob(e) if isinstance(e, Blob) else e for e in _evidence_items(evidence)]
         action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end,
                                            verifies, types)
         self._emit(query)
         return action
+
+    def check_classes(self, *classes: str) -> None:
+        """Check classes against the service's loaded ontology, as traced actions do with theirs.
+
+        Each class is asked once per episode (`is_class`); one the ontology does not define
+        warns `UnknownClassWarning`, naming the nearest known class, or raises
+        `UnknownClassError` when the service runs with `--gmp` (`GET /health` says so). While
+        the KB cannot be asked (the outbox queues), the check is skipped with one warning per
+        episode: it never holds the robot up. The knowledge base itself stays open-world."""
+        self._check_sync(classes)
 
     def flush(self) -> int:
         """`client.flush()`: deliver everything queued (raises `KBError` if the KB is unreachable)."""
@@ -376,12 +549,22 @@ class AsyncEpisode(_EpisodeBase):
                      end: float | None = None, verifies: Action | IRI | str | None = None,
                      types: Sequence[str] = ()) -> IRI:
         """Record a verification action and its result (see `Episode.verify`)."""
+        await self._acheck([task, *types])
         await self._start()
         evidence = [await self.client.record_blob(e) if isinstance(e, Blob) else e for e in _evidence_items(evidence)]
         action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end,
                                            verifies, types)
         await self._aemit(query)
         return action
+
+    async def check_classes(self, *classes: str) -> None:
+        """`Episode.check_classes`, awaited."""
+        await self._acheck(classes)
+
+    def _check_sync(self, classes: Sequence[str]) -> None:
+        # Synchronous code cannot wait for an async client: it judges what an awaited path
+        # (an async traced function, `async with`, `verify`) has checked before.
+        self._judge(classes)
 
     async def flush(self) -> int:
         """`await client.flush()`."""

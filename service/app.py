@@ -213,7 +213,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         problem = await run(kb.journal_problem)
         if problem is not None:
             return error_response(503, "system_error", problem)
-        return {"status": "ok"}
+        return {"status": "ok", "gmp": kb.gmp}  # traced clients refuse unknown classes under --gmp
 
     # TELL, UNTELL and ASK authorize the caller, then read their body: resolving FastAPI
     # dependencies and body parameters took a third of the time an ask spent in the app

@@ -454,7 +454,7 @@ def test_tell_ask_round_trip(kb: KBClient) -> None:
     untold = kb.untell(f"triple({to_text(episode)}, tracebot:hasColor, _)")
     assert untold.ok and untold.tx > told.tx
     assert kb.ask(f"triple({to_text(episode)}, tracebot:hasColor, C)").is_unknown
-    assert kb.health() == {"status": "ok"}
+    assert kb.health() == {"status": "ok", "gmp": False}
 
 
 def test_strings_survive_the_round_trip(kb: KBClient) -> None:
@@ -483,7 +483,7 @@ def test_errors_are_kberrors(server: Server, kb: KBClient) -> None:
         with pytest.raises(KBError) as caught:
             stranger.ask("true")
         assert caught.value.status == 401
-        assert stranger.health() == {"status": "ok"}
+        assert stranger.health() == {"status": "ok", "gmp": False}
     auditor = kb.create_token("client-test-auditor", "auditor")
     assert (auditor.name, auditor.role) == ("client-test-auditor", "auditor")
     with KBClient(server.url, auditor.token, outbox=kb.outbox) as reader:

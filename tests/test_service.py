@@ -33,7 +33,7 @@ def call(srv: Server, path: str, body: dict, token: str | None = None) -> httpx.
 
 
 def test_health_needs_no_token(server: Server) -> None:
-    assert httpx.get(server.url + "/health").json() == {"status": "ok"}
+    assert httpx.get(server.url + "/health").json() == {"status": "ok", "gmp": False}
 
 
 def test_tell_ask_untell_round_trip_with_bindings_and_as_of(server: Server) -> None:

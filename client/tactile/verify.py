@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
 from ..blobs import Blob
+from ..tracing import VERIFICATION_TASK
 from ..values import IRI, resource
 from .detector import Verdict
 from .recording import Recording, SegmentRecorder
@@ -76,6 +77,13 @@ def _verification_class(verdict: Verdict, verification_class: str | None) -> str
     return verification_class or VERIFICATION_CLASSES.get(verdict.detector, TACTILE_VERIFICATION)
 
 
+def _classes(verdict: Verdict, verifies: Action | IRI | str | None, step_class: str | None,
+             verification_class: str | None) -> list[str]:
+    """The classes a verdict's tells name: the verification task, its class, the step's class."""
+    step = "" if verifies is None else STEP_CLASSES.get(verdict.detector, "") if step_class is None else step_class
+    return [VERIFICATION_TASK, _verification_class(verdict, verification_class), *([step] if step else [])]
+
+
 def _step(verdict: Verdict, verifies: Action | IRI | str | None, step_class: str | None) -> str | None:
     """The tell typing the verified action with its process step, if there is one to type."""
     if verifies is None:
@@ -101,6 +109,7 @@ def tell_verdict(episode: Episode, verdict: Verdict, *, recording: Recording | N
     """
     if inspect.iscoroutinefunction(episode.verify):
         raise TypeError("tell_verdict needs a KBClient episode; with an AsyncKBClient use atell_verdict")
+    episode.check_classes(*_classes(verdict, verifies, step_class, verification_class))  # before any tell
     step = _step(verdict, verifies, step_class)
     if step is not None:
         episode.client.record(step)
@@ -114,6 +123,7 @@ async def atell_verdict(episode: AsyncEpisode, verdict: Verdict, *, recording: R
                         verification_class: str | None = None, participants: Sequence[str] = (),
                         name: str | None = None, begin: float | None = None, end: float | None = None) -> IRI:
     """`tell_verdict` for an `AsyncKBClient` episode."""
+    await episode.check_classes(*_classes(verdict, verifies, step_class, verification_class))
     step = _step(verdict, verifies, step_class)
     if step is not None:
         await episode.client.record(step)
