@@ -2,7 +2,7 @@
 
 ```python
 with client.episode("sterility-test-42") as ep:
-    @ep.traceable(task=tracebot.Grasping, participants=["canister_1"])
+    @ep.traceable(task=soma.Grasping, participants=["canister_1"])
     def grasp(obj, force=3.0): ...
 
     grasp("canister_1")            # one action in the KB, a sub-event of the episode
@@ -23,7 +23,12 @@ tells (see `client.neem` for the exact facts):
   `action_succeeded`, or `action_failed` with the exception (`"ValueError: message"`), which is
   then re-raised unchanged.
 
-Names: `task` and `participants` are IRIs (`tracebot.Grasping`, `"http://..."`), prefixed names
+Classes are checked (`Episode.check_classes`): each episode asks `is_class` once per class
+its traced actions and verifications name; an unknown one warns `UnknownClassWarning` with
+the nearest known class, or raises `UnknownClassError` before anything is told when the
+service runs with `--gmp`. An unreachable KB skips the check with one warning.
+
+Names: `task` and `participants` are IRIs (`soma.Grasping`, `"http://..."`), prefixed names
 (`"soma:Grasping"`, `"tracebot:canister_1"`) or bare local names, which mean the TraceBot
 namespace (`"canister_1"` is `tracebot:canister_1`); see `values.resource`.
 
