@@ -7,6 +7,7 @@ import shutil
 import sqlite3
 import subprocess
 from collections.abc import Iterator
+from datetime import datetime, timezone
 from pathlib import Path
 
 import neem_data
@@ -27,9 +28,10 @@ pytestmark = pytest.mark.skipif(not CHROMIUM.exists(), reason="Debian chromium i
 
 
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, neem_data.Recorded, Path, str]]:
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, neem_data.Recorded, Path, tuple[str, float]]]:
     """A recorded, signed episode; the report fetched over HTTP; is_feasible of the grasp as of
-    its begin; the server stopped (its data left)."""
+    when the knowledge base learned of it (its first journal entry, found by reading the journal
+    whole), which is later than its begin; the server stopped (its data left)."""
     root = tmp_path_factory.mktemp("report")
     srv = Server("--data", str(root / "data"), admin=ADMIN).start()
     try:
@@ -40,9 +42,13 @@ def recorded(tmp_path_factory: pytest.TempPathFactory) -> Iterator[tuple[Path, n
         with KBClient(srv.url, auditor) as kb:
             kb.sign(rec.id, "reviewed", signer="ada", password="ada's signing password")
             begin = kb.neem(rec.id)["children"][0]["begin"]
-            feasible_then = kb.ask(f"is_feasible('{rec.grasp}')", as_of=begin).truth
             page = root / "report.html"
             page.write_text(kb.report(rec.id))
+            with sqlite3.connect(f"file:{root / 'data' / 'journal.sqlite'}?mode=ro", uri=True) as db:
+                learned = min(t for t, changes in db.execute("SELECT time, changes FROM tx") if rec.grasp in changes)
+            assert learned > begin  # the robot's clock read the begin before the tell left it
+            assert kb.ask(f"has_type('{rec.grasp}', dul:'Action')", as_of=begin).truth == "unknown"
+            feasible_then = kb.ask(f"is_feasible('{rec.grasp}')", as_of=learned).truth, learned
     finally:
         srv.stop()
     yield root / "data", rec, page, feasible_then
@@ -65,7 +71,7 @@ def open_page(browser, path: Path):
 
 
 def test_the_report_shows_timeline_verdicts_feasibility_signatures_and_integrity(recorded, browser) -> None:
-    _, rec, path, feasible_then = recorded
+    _, rec, path, (feasible_then, learned) = recorded
     page = open_page(browser, path)
     try:
         assert page.locator("h1").inner_text() == "Audit report: sterility-test-7"
@@ -94,6 +100,8 @@ def test_the_report_shows_timeline_verdicts_feasibility_signatures_and_integrity
         assert feasibility.count() == 1
         grasp = feasibility.first
         assert grasp.get_attribute("data-action") == rec.grasp.rsplit("#", 1)[1]
+        assert grasp.locator("td").nth(1).inner_text() == datetime.fromtimestamp(learned, timezone.utc).strftime(
+            "%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"  # when the knowledge base learned of the grasp, not its begin
         assert grasp.locator("td").nth(2).inner_text() == feasible_then  # the as-of answer, as the KB gives it
         assert grasp.locator("td").nth(3).inner_text() == "Precondition:Grasping"
         because = grasp.locator("td").nth(4).inner_text()

@@ -3,8 +3,9 @@
 `render(kb, id)` shows the episode's timeline (a bar per action coloured by its execution
 state, a marker per verification coloured by its verdict, both in the words of `outcomes`,
 on a time axis with ticks), its action tree, each verification with its evidence digests and
-verdict, what the knowledge base knew when each action began (`is_feasible` asked *as of*
-the action's begin, for the actions a feasibility rule applies to, with the lines of the
+verdict, what the knowledge base knew when each action was decided (`is_feasible` asked *as
+of* the action's begin, or of the moment the knowledge base learned of it if later, for the
+actions a feasibility rule applies to, with the lines of the
 explanation that concern those rules; the others are named as having none), the review
 signatures and the integrity status (the journal's offline verification and the inclusion
 proofs of the episode's own entries; a verification whose entries fail either is marked NOT
@@ -194,9 +195,23 @@ def _applicable(kb: KnowledgeBase, action: dict[str, Any], rules: list[tuple[str
     return [label for label, cls in rules if cls is None or cls in classes]
 
 
+def decided_at(kb: KnowledgeBase, action: dict[str, Any]) -> float:
+    """When the robot decided to run `action`, as the knowledge base saw it: its begin, or, if
+    later, the transaction time of the first journal entry naming it.  A traced action is told
+    with its start, a moment after the robot's clock read the begin; asked as of the begin
+    itself, the knowledge base did not yet know the action, so every precondition was unknown.
+    Without a journal (in memory) it is the begin."""
+    begin = float(action["begin"])
+    if kb.data_dir is None:
+        return begin
+    seqs = kb.entries_mentioning([action["iri"]], intervals=[])
+    return max(begin, float(kb.entry(seqs[0])["time"])) if seqs else begin
+
+
 def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]]) -> dict[str, Any]:
-    """`is_feasible(A)` as of each action's begin, for the earliest `MAX_AS_OF` actions that a
-    feasibility rule applies to, each with the lines of its explanation that concern those rules.
+    """`is_feasible(A)` as of when each action was decided (`decided_at`), for the earliest
+    `MAX_AS_OF` actions that a feasibility rule applies to, each with the lines of its
+    explanation that concern those rules.
 
     `rows`, `skipped` (later actions not asked), `without` (actions no rule applies to) and
     `rules` (label, class) of the knowledge base."""
@@ -215,13 +230,12 @@ def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]]) -> dict[str, 
             skipped += 1
             continue
         try:
-            answer = kb.ask(f"is_feasible({prolog_text.atom(action['iri'])})", limit=1, as_of=action["begin"],
-                            explain=True)
+            as_of = decided_at(kb, action)
+            answer = kb.ask(f"is_feasible({prolog_text.atom(action['iri'])})", limit=1, as_of=as_of, explain=True)
             truth, because = answer["truth"], _because(answer.get("explanation"), set(applicable))
         except QueryError as exc:
-            truth, because = "error", [f"{exc.type}: {exc.message}"]
-        rows.append({"node": action, "as_of": action["begin"], "truth": truth, "rules": applicable,
-                     "because": because})
+            as_of, truth, because = action["begin"], "error", [f"{exc.type}: {exc.message}"]
+        rows.append({"node": action, "as_of": as_of, "truth": truth, "rules": applicable, "because": because})
     return {"rows": rows, "skipped": skipped, "without": without, "rules": rules, "problem": None}
 
 
