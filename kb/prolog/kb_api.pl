@@ -11,9 +11,20 @@
 :- use_module(kb_terms).
 :- use_module(kb_store).
 :- use_module(kb_model).
-:- use_module(kb_eval).
+:- use_module(kb_ctx, [new_ctx/5, found/1, set_found/1]).
+:- use_module(kb_eval, [eval/3]).
+:- use_module(kb_whitelist, [check_goal/1]).
+:- use_module(kb_memo, [memoised/1]).
 :- use_module(kb_project).
 :- use_module(kb_neem).
+%  The term files plug into kb_eval through its hooks: loaded, not imported.
+:- use_module(kb_scope, []).
+:- use_module(kb_term_triple, []).
+:- use_module(kb_term_temporal, []).
+:- use_module(kb_term_activity, []).
+:- use_module(kb_term_terminology, []).
+:- use_module(kb_term_verification, []).
+:- use_module(kb_builtins, []).
 
 /** <module> Requests across the Python bridge
 

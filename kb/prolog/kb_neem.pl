@@ -11,7 +11,7 @@
 :- use_module(kb_terms).
 :- use_module(kb_store).
 :- use_module(kb_model).
-:- use_module(kb_eval, [time_value/2]).
+:- use_module(kb_scope, [time_value/2]).
 
 /** <module> Episodes and their sub-graphs
 

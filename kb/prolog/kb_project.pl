@@ -12,7 +12,12 @@
 :- use_module(kb_terms).
 :- use_module(kb_store).
 :- use_module(kb_model).
-:- use_module(kb_eval).
+:- use_module(kb_eval, [eval/3]).
+:- use_module(kb_whitelist, [check_goal/1]).
+:- use_module(kb_scope, [time_value/2]).
+:- use_module(kb_facts, [boolean_property/2, check_resource/1]).
+:- use_module(kb_term_triple, [unit_value/3]).
+:- use_module(kb_term_activity, [model_definition/2, ask_only_head/1]).
 
 /** <module> Projection: telling and untelling
 

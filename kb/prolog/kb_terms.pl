@@ -9,6 +9,7 @@
             expand_resource/2,        % +Term, -IRI
             literal_value/2,          % +Literal, -Number
             numeric_literal/1,        % @Term
+            same_value/2,             % +Value1, +Value2
             value_json/2,             % +Value, -JSON
             xsd/2                     % ?Local, ?IRI
           ]).
@@ -220,6 +221,18 @@ literal_value(N, N) :-
     number(N), !.
 literal_value(N^^_, N) :-
     number(N).
+
+%! same_value(+Value1, +Value2) is semidet.
+%
+%  The values are identical or numeric literals of equal value.
+
+same_value(A, B) :-
+    A == B,
+    !.
+same_value(A, B) :-
+    literal_value(A, VA),
+    literal_value(B, VB),
+    VA =:= VB.
 
 %! value_json(+Value, -JSON) is det.
 %

@@ -1,0 +1,139 @@
+/*  TraceKB: the verification predicates, and completed (defined) heads.
+*/
+:- module(kb_term_verification,
+          [ completed_atom/4,         % +P, +O0, +Ctx, -O
+            eval_completed/5          % +S, +P, +O, +Ctx, -Result
+          ]).
+:- use_module(library(lists)).
+:- use_module(library(apply)).
+:- use_module(kb_syntax).
+:- use_module(kb_terms, [xsd/2]).
+:- use_module(kb_store, [defined_head/2]).
+:- use_module(kb_model, [iri/2]).
+:- use_module(kb_expand).
+:- use_module(kb_ctx, [universal/1]).
+:- use_module(kb_facts, [triple_true/5, normalise_object/4]).
+:- use_module(kb_owl, [owl_entailed/5]).
+:- use_module(kb_refute, [triple_false/6]).
+:- use_module(kb_swrl, [derived/6]).
+:- use_module(kb_eval, []).
+
+goal_expansion(G0, G) :- kb_goal_expansion(G0, G).
+
+/** <module> Verification: is_feasible/1, is_successful/1, is_functional/1
+
+TraceBot's verification predicates (QUERY_LANGUAGE.md section 2) as a
+term file, and the completion of defined heads they rest on (section
+6): a defined head is true when a told fact or a rule body says so,
+false when refuted or when every rule body for the head is false,
+unknown otherwise.  The verification predicates are defined; so is every
+head a rule file declares with `defined(Name/Arity)`: a class (arity 1)
+or a property (arity 2).  `is_feasible(A)` is the completed atom
+`triple(A, tracebot:is_feasible, true)`; triple/3 and holds/3 of a
+defined head (kb_term_triple.pl) are completed the same way, through
+completed_atom/4 and eval_completed/5.
+*/
+
+:- multifile
+    kb_eval:term_goal/2,
+    kb_eval:term_eval/3.
+
+:- discontiguous verification_property/1.
+
+%  verification_(Name): a verification predicate Name/1, the property
+%  tracebot:Name with the object `true`.  Each becomes its term's hook
+%  clauses and a verification_property/1 fact with the full IRI
+%  (first-argument indexed: every atom of a triple asks it).
+
+term_expansion(verification_(Name), Clauses) :-
+    iri(tracebot:Name, IRI),
+    functor(Head, Name, 1),
+    arg(1, Head, Thing),
+    Clauses = [ verification_property(IRI),
+                kb_eval:term_goal(Head, []),
+                (kb_eval:term_eval(Head, C, R) :- eval_verification(Thing, IRI, C, R))
+              ].
+
+verification_(is_feasible).
+verification_(is_successful).
+verification_(is_functional).
+
+eval_verification(Thing, Property, C, R) :-
+    xsd(boolean, Bool),
+    eval_completed(Thing, Property, true^^Bool, C, R).
+
+%! completed_atom(+P, +O0, +Ctx, -O) is semidet.
+%
+%  triple(S, P, O0) is an atom of a defined head, O0 normalised to O.  In
+%  rule bodies too, so `is_successful(?s, true)` of a sub-step that is
+%  false makes its parent false.
+
+completed_atom(P, O0, C, O) :-
+    (   iri(rdf:type, P)
+    ->  atom(O0),
+        defined_head(O0, 1),
+        O = O0
+    ;   verification_property(P)
+    ->  normalise_object(P, O0, C, O),
+        xsd(boolean, Bool),
+        O == true^^Bool
+    ;   ground(O0),
+        defined_head(P, 2),
+        normalise_object(P, O0, C, O)
+    ),
+    !.
+
+%! eval_completed(+S, +P, +O, +Ctx, -Result) is det.
+%
+%  The one result of the completed atom triple(S, P, O).
+
+eval_completed(S, P, O, C, r(T, I, Support)) :-
+    universal(I),
+    (   triple_true(S, P, O, C, r(true, _, Sup))
+    ->  T = true, Support = Sup
+    ;   opposite_boolean(O, O2),
+        triple_true(S, P, O2, C, r(true, _, Sup))
+    ->  T = false, Support = Sup
+    ;   once(owl_entailed(S, P, O, C, r(true, _, Sup)))
+    ->  T = true, Support = Sup
+    ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
+    ->  T = false, Support = Sup
+    ;   % Each rule is evaluated once: up to the first true body, else all of them.
+        findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
+                           ( R = r(true, _, _) -> ! ; true ) ),
+                Results),
+        (   last(Results, Label-r(true, _, Sup))
+        ->  T = true, Support = [rule(Label)|Sup]
+        ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
+            completed(Results, Head, T, Support)
+        )
+    ).
+
+opposite_boolean(O, O2) :-
+    xsd(boolean, Bool),
+    (   O == true^^Bool -> O2 = false^^Bool
+    ;   O == false^^Bool -> O2 = true^^Bool
+    ).
+
+%  When no body is true, the rule results decide a defined head: false
+%  if there are rules and every body is false, else unknown with what the
+%  bodies miss.
+
+completed(Results, P, false, [completed(P)|Support]) :-
+    Results \== [],
+    forall(member(_-r(T, _, _), Results), T == false),
+    !,
+    findall(rule(L, S), member(L-r(_, _, S), Results), Support).
+completed(Results, P, unknown, [undecided(P)|Missing]) :-
+    findall(Item, ( member(L-r(unknown, _, S), Results),
+                    undecided_item(L, S, Item) ), Missing0),
+    list_to_set(Missing0, Missing).
+
+%  What an undecided body lacks: its missing atoms, or else the rule
+%  itself (its gap lies in a nested defined head).
+
+undecided_item(Label, Support, rule(Label, M)) :-
+    member(M, Support),
+    M = missing(_).
+undecided_item(Label, Support, rule(Label)) :-
+    \+ memberchk(missing(_), Support).
