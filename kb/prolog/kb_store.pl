@@ -62,6 +62,10 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     definition_/2,                   % Class, equivalent class expression
     defined_/2.                      % IRI, Arity: a head a rule file declares defined
 
+%! ontology_loaded(?Digest) is nondet.
+%
+%  The ontology file with SHA-256 Digest has been told (dynamic).
+
 %! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
 %
 %  Enumerates the records of Kind believed in View.
