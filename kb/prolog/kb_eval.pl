@@ -315,7 +315,7 @@ eval_if(Cond, Then, Else, C0, R) :-
 prepend_support(S0, r(T, I, S), r(T, I, S1)) :-
     append(S0, S, S1).
 
-%! builtin_result(:Goal, +Ctx, -Result) is det.
+%! builtin_result(:Goal, +Ctx, -Result) is nondet.
 %
 %  Goal, a closed-world Prolog goal, as a result: true (binding Goal's
 %  variables, on backtracking once per solution) or false, supported by

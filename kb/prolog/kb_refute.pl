@@ -1,8 +1,7 @@
 /*  TraceKB: what refutes a ground atom.
 */
 :- module(kb_refute,
-          [ triple_false/6,           % +Level, ?S, ?P, ?O, +Ctx, -Result
-            known_true/4              % +S, +P, +O, +Ctx
+          [ triple_false/6            % +Level, ?S, ?P, ?O, +Ctx, -Result
           ]).
 :- use_module(library(lists)).
 :- use_module(kb_terms, [same_value/2]).
@@ -125,11 +124,9 @@ triple_false(_, S, P, O, C, r(false, I, [disjoint(O, T), fact(S, P, T, Si, Un, T
     universal(I).
 
 
-%! known_true(+S, +P, +O, +Ctx) is semidet.
-%
-%  A stored or entailed fact, rules aside.  A closure never refutes one,
-%  at either level: triple/3 not seeing an entailed fact leaves it
-%  unknown, not false.
+%  known_true(+S, +P, +O, +Ctx): a stored or entailed fact, rules aside.
+%  A closure never refutes one, at either level: triple/3 not seeing an
+%  entailed fact leaves it unknown, not false.
 
 known_true(S, P, O, C) :-
     triple_true(S, P, O, C, _),
