@@ -5,7 +5,6 @@
             safe_builtin/1,           % @Goal
             unknown_goal/1            % +Goal
           ]).
-:- use_module(library(apply), [maplist/2]).
 :- use_module(library(error), [existence_error/2, type_error/2]).
 
 /** <module> The whitelist: what a query may call
@@ -38,16 +37,24 @@ check_goal(G) :-
 check_goal(G) :-
     control(G, Subgoals),
     !,
-    maplist(check_goal, Subgoals).
+    check_goals(Subgoals).
 check_goal(G) :-
     kb_eval:term_goal(G, Subgoals),
     !,
-    maplist(check_goal, Subgoals).
+    check_goals(Subgoals).
 check_goal(G) :-
     safe_builtin(G),
     !.
 check_goal(G) :-
     unknown_goal(G).
+
+%  check_goals(+Goals): as maplist(check_goal, Goals), one call cheaper
+%  for the empty list most terms have (every ask checks its atoms).
+
+check_goals([]).
+check_goals([G|Gs]) :-
+    check_goal(G),
+    check_goals(Gs).
 
 %! unknown_goal(+Goal) is det.
 %
