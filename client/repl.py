@@ -99,13 +99,14 @@ def date(seconds: float | str | None) -> str:
 
 def outcome_counts(n: dict[str, Any]) -> str:
     """An episode's counts as `GET /neems` lists them, in the words the service uses (its
-    `kb/neem/outcomes.py`): `5 actions: 4 succeeded, 1 failed; 2 verifications: 1 failed`."""
+    `kb/neem/outcomes.py`): `5 actions: 4 succeeded, 1 failed; 2 verifications: 1 passed, 1 failed`."""
     actions, verifications = n.get("actions", 0), n.get("verifications", 0)
     words = ", ".join(f"{k} {w}" for w, k in (("succeeded", n.get("succeeded", 0)), ("failed", n.get("failed", 0))) if k)
     text = f"{actions} action{'' if actions == 1 else 's'}" + (f": {words}" if words else "")
     if verifications:
-        failed = n.get("verifications_failed", 0)
-        text += f"; {verifications} verification{'' if verifications == 1 else 's'}" + (f": {failed} failed" if failed else "")
+        verdicts = ", ".join(f"{k} {w}" for w, k in (("passed", n.get("verifications_passed", 0)),
+                                                     ("failed", n.get("verifications_failed", 0))) if k)
+        text += f"; {verifications} verification{'' if verifications == 1 else 's'}" + (f": {verdicts}" if verdicts else "")
     return text
 
 

@@ -148,6 +148,7 @@ class NeemSummary(BaseModel):
     succeeded: int
     failed: int
     verifications: int
+    verifications_passed: int
     verifications_failed: int
 
 
@@ -201,6 +202,7 @@ class Neem(NeemNode):
     succeeded: int
     failed: int
     verifications: int
+    verifications_passed: int
     verifications_failed: int
     signatures: list[Manifestation] = Field(default_factory=list,
                                             description="Its review signatures (made by as_of, when given).")

@@ -99,7 +99,8 @@ def test_a_client_only_install_records_a_traced_episode(client_venv: Path, serve
         listed = {n["id"]: n for n in admin.neems()}
         neem = listed[result["episode"]]
         assert neem["label"] == "installed-alone"
-        assert (neem["actions"], neem["verifications"], neem["verifications_failed"]) == (2, 1, 0)
+        assert (neem["actions"], neem["verifications"], neem["verifications_passed"], neem["verifications_failed"]) \
+            == (2, 1, 1, 0)
         tree = admin.neem(result["episode"])
     (grasp,) = [c for c in tree["children"] if c["inputs"]]
     assert grasp["state"] == "succeeded" and grasp["inputs"] == {"obj": "canister_1", "force": 3.0}

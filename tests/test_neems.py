@@ -48,7 +48,7 @@ def test_a_client_episode_is_listed_with_time_status_and_counts(served) -> None:
     assert neem["iri"] == rec.episode and neem["label"] == "sterility-test-7"
     assert neem["state"] == neem["status"] == "failed"  # the pour failed
     assert (neem["actions"], neem["succeeded"], neem["failed"]) == (4, 3, 1)
-    assert (neem["verifications"], neem["verifications_failed"]) == (2, 1)
+    assert (neem["verifications"], neem["verifications_passed"], neem["verifications_failed"]) == (2, 1, 1)
     assert neem["begin"] < neem["end"]
 
 

@@ -116,7 +116,8 @@ def test_every_view_of_the_episode_uses_the_same_words_and_counts(served, tmp_pa
     assert states == {"pick_and_place": "succeeded", "grasp": "succeeded", "open_lid": "failed",
                       "canister_grasped": "succeeded", "seal_intact": "succeeded"}
     assert verdicts == {"canister_grasped": "passed", "seal_intact": "failed"}
-    counts = {"actions": 5, "succeeded": 4, "failed": 1, "verifications": 2, "verifications_failed": 1}
+    counts = {"actions": 5, "succeeded": 4, "failed": 1, "verifications": 2, "verifications_passed": 1,
+              "verifications_failed": 1}
 
     # GET /neems and the tree's root
     assert listed["state"] == listed["status"] == tree["state"] == tree["status"] == "failed"  # open_lid failed
@@ -157,7 +158,7 @@ def test_every_view_of_the_episode_uses_the_same_words_and_counts(served, tmp_pa
     child.sendline(":neems")
     child.expect(re.compile(r"\"sterility-test-42\"\s+begin\s+\S+(.*?)\?- ", re.DOTALL))
     line = " ".join(child.match.group(1).split())  # rich wraps long lines at the terminal's width
-    assert line == "failed 5 actions: 4 succeeded, 1 failed; 2 verifications: 1 failed"
+    assert line == "failed 5 actions: 4 succeeded, 1 failed; 2 verifications: 1 passed, 1 failed"  # as the report says
     press_ctrl_d_until_it_leaves(child)
 
 

@@ -86,7 +86,8 @@ def verdict(result: Any) -> str:
 def tally(nodes: Iterable[dict[str, Any]]) -> dict[str, Any]:
     """Counts over tree nodes (`episodes.tree`'s actions, the episode itself excluded).
 
-    `actions`, `succeeded`, `failed`, `verifications` and `verifications_failed`, the numbers
+    `actions`, `succeeded`, `failed`, `verifications`, `verifications_passed` and
+    `verifications_failed`, the numbers
     `GET /neems` lists, plus `states` (every execution state: its count) and `verdicts`
     (every verdict: its count)."""
     states = dict.fromkeys(STATES, 0)
@@ -96,7 +97,8 @@ def tally(nodes: Iterable[dict[str, Any]]) -> dict[str, Any]:
         if node.get("verification") is not None:
             verdicts[node["verification"]["verdict"]] += 1
     return {"actions": sum(states.values()), "succeeded": states[SUCCEEDED], "failed": states[FAILED],
-            "verifications": sum(verdicts.values()), "verifications_failed": verdicts[FAILED],
+            "verifications": sum(verdicts.values()), "verifications_passed": verdicts[PASSED],
+            "verifications_failed": verdicts[FAILED],
             "states": states, "verdicts": verdicts}
 
 

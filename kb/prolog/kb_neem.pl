@@ -205,6 +205,8 @@ episode_summary(View, E, Summary) :-
     iri(tracebot:hasVerificationResult, HasResult),
     include(refuted(HasResult, View), Actions, Refuted),
     length(Refuted, NRefuted),
+    include(confirmed(HasResult, View), Actions, Confirmed),
+    length(Confirmed, NConfirmed),
     iri(rdfs:label, Label),
     optional_value(E, Label, View, LabelJ),
     interval(E, View, Begin, End),
@@ -212,7 +214,8 @@ episode_summary(View, E, Summary) :-
     optional_value(E, HasExc, View, Exception),
     Summary = _{iri: E, label: LabelJ, begin: Begin, end: End, exception: Exception,
                 actions: NActions, succeeded: NSucceeded, failed: NFailed,
-                verifications: NVerifications, verifications_failed: NRefuted}.
+                verifications: NVerifications, verifications_passed: NConfirmed,
+                verifications_failed: NRefuted}.
 
 count_with(Xs, P, O, View, N) :-
     aggregate_all(count, ( member(X, Xs), once(stored(pos, X, P, O, _, _, _, View)) ), N).
@@ -224,6 +227,14 @@ refuted(HasResult, View, A) :-
 
 false_literal('^^'(false, _)).
 false_literal(false).
+
+confirmed(HasResult, View, A) :-
+    stored(pos, A, HasResult, V, _, _, _, View),
+    true_literal(V),
+    !.
+
+true_literal('^^'(true, _)).
+true_literal(true).
 
 optional_value(S, P, View, J) :-
     (   stored(pos, S, P, O, _, _, _, View)
