@@ -10,6 +10,7 @@ import json
 import os
 import sys
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -37,16 +38,25 @@ def _store_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
 
 
-def _tokens_parser(commands: argparse._SubParsersAction, url: str, token: str | None) -> None:  # type: ignore[type-arg]
-    """Adds `tokens` and its subcommands (client/token_admin.py runs them)."""
-    tokens = commands.add_parser("tokens", help="list, create, revoke or rotate tokens (through a running service)")
-    actions = tokens.add_subparsers(dest="action", required=True)
+def _admin_actions(parser: argparse.ArgumentParser, url: str, token: str | None
+                   ) -> Callable[[str, str], argparse.ArgumentParser]:
+    """A maker of `parser`'s subcommands that talk to a running service as an admin (`--url`,
+    `--token`): what `tokens` and `signers` share."""
+    actions = parser.add_subparsers(dest="action", required=True)
 
     def action(name: str, help_text: str) -> argparse.ArgumentParser:
         sub = actions.add_parser(name, help=help_text)
         sub.add_argument("--url", default=url, help=f"the service (default {url})")
         sub.add_argument("--token", default=token, help="an admin's bearer token (or TRACEKB_TOKEN)")
         return sub
+
+    return action
+
+
+def _tokens_parser(commands: argparse._SubParsersAction, url: str, token: str | None) -> None:  # type: ignore[type-arg]
+    """Adds `tokens` and its subcommands (client/token_admin.py runs them)."""
+    tokens = commands.add_parser("tokens", help="list, create, revoke or rotate tokens (through a running service)")
+    action = _admin_actions(tokens, url, token)
 
     action("list", "every token, revoked ones too, as JSON (never a secret)")
     create = action("create", "a new token; prints its secret")
@@ -68,13 +78,7 @@ def _signers_parser(commands: argparse._SubParsersAction, url: str, token: str |
     """Adds `signers` and its subcommands (client/signer_admin.py runs them)."""
     signers = commands.add_parser("signers", help="list, create, disable or unlock signers, or change a signing "
                                                   "password (through a running service)")
-    actions = signers.add_subparsers(dest="action", required=True)
-
-    def action(name: str, help_text: str) -> argparse.ArgumentParser:
-        sub = actions.add_parser(name, help=help_text)
-        sub.add_argument("--url", default=url, help=f"the service (default {url})")
-        sub.add_argument("--token", default=token, help="an admin's bearer token (or TRACEKB_TOKEN)")
-        return sub
+    action = _admin_actions(signers, url, token)
 
     action("list", "every signer, disabled ones too, as JSON (never a password)")
     create = action("create", "a signer; the password is asked for (or read from stdin)")
