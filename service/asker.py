@@ -5,37 +5,67 @@ the loop and that thread costs more than a simple ask itself (the two threads ta
 the GIL, and each wake-up goes through the kernel), so the thread takes all the asks queued
 while it was busy and answers them with one `KnowledgeBase.ask_each`, then settles their
 futures with one call into the loop.  Under light load a batch is a single ask.
+
+Cheaper still is no hand-off at all: when nothing is queued and no other thread's request
+holds the bridge, an ask is first answered inline, on the event loop's thread, under a short
+time limit (`inline_limit`).  One that runs longer is stopped and handed to the ask thread with
+the rest of its time, so the loop is never blocked for longer than about that limit (plus the
+10 ms the time-limit watchdog may take to notice).
 """
 
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import queue
 import threading
+import time
 from typing import Any
 
-from tracekb.kb import Ask, KnowledgeBase
+from tracekb.kb import Ask, KnowledgeBase, QueryError
 
 Result = dict[str, Any] | BaseException
 _Item = tuple[Ask, asyncio.AbstractEventLoop, "asyncio.Future[dict[str, Any]]"]
 
 
 class Asker:
-    """Answers asks on a thread of its own, at most `max_batch` per crossing of the bridge."""
+    """Answers asks on a thread of its own, at most `max_batch` per crossing of the bridge;
+    first inline for at most `inline_limit` seconds when the bridge is free (0: never)."""
 
-    def __init__(self, kb: KnowledgeBase, max_batch: int = 64) -> None:
+    def __init__(self, kb: KnowledgeBase, max_batch: int = 64, inline_limit: float = 0.0) -> None:
         self._kb = kb
         self._max_batch = max_batch
+        self._inline_limit = inline_limit
         self._queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._serve, name="tracekb-ask", daemon=True)
         self._thread.start()
 
     async def ask(self, ask: Ask) -> dict[str, Any]:
         """The reply to `ask`; raises its `QueryError`."""
+        if self._inline_limit > 0 and self._queue.empty():
+            answered, ask = self._inline(ask)
+            if answered is not None:
+                return answered
         loop = asyncio.get_running_loop()
         future: asyncio.Future[dict[str, Any]] = loop.create_future()
         self._queue.put((ask, loop, future))
         return await future
+
+    def _inline(self, ask: Ask) -> tuple[dict[str, Any] | None, Ask]:
+        """The reply to `ask` answered on this thread, or None and the ask for the ask thread:
+        with the rest of its time when the short limit stopped it, as it was when the bridge
+        was busy."""
+        limit = self._kb.time_limit if ask.time_limit is None else ask.time_limit
+        if limit <= self._inline_limit:
+            return self._kb.try_ask(ask), ask
+        start = time.monotonic()
+        try:
+            return self._kb.try_ask(dataclasses.replace(ask, time_limit=self._inline_limit)), ask
+        except QueryError as error:
+            left = limit - (time.monotonic() - start)
+            if error.type != "time_limit_exceeded" or left <= 0:
+                raise
+            return None, dataclasses.replace(ask, time_limit=left)
 
     def close(self) -> None:
         """Answers the asks already queued, then stops the thread."""

@@ -4,6 +4,7 @@ thread, which batches the asks waiting for it."""
 from __future__ import annotations
 
 import asyncio
+import threading
 import time
 from collections.abc import Iterator
 
@@ -105,3 +106,76 @@ def test_a_failing_batch_fails_each_of_its_asks(kb: KnowledgeBase, monkeypatch: 
     finally:
         asker.close()
     assert [r.type for r in results] == ["permission_error", "permission_error"]
+
+
+def run_asks(asker: Asker, asks: list[Ask]) -> list:
+    async def each_in_turn() -> list:
+        results = []
+        for ask in asks:
+            try:
+                results.append(normal(await asker.ask(ask)))
+            except QueryError as error:
+                results.append((error.type, error.message))
+        return results
+
+    try:
+        return asyncio.run(each_in_turn())
+    finally:
+        asker.close()
+
+
+def test_inline_asks_answer_as_ask_does_without_the_ask_thread(kb: KnowledgeBase,
+                                                               monkeypatch: pytest.MonkeyPatch) -> None:
+    expected = [one_by_one(kb, ask) for ask in ASKS]
+    crossed: list[Ask] = []
+    real = kb.ask_each
+    monkeypatch.setattr(kb, "ask_each", lambda asks: crossed.extend(asks) or real(asks))
+    assert run_asks(Asker(kb, inline_limit=0.2), ASKS) == expected
+    assert crossed == []  # each was answered on the loop's thread
+
+
+def test_an_ask_longer_than_the_inline_limit_goes_on_on_the_ask_thread(kb: KnowledgeBase,
+                                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    # Counting to 20,000 takes longer than 1 ms on any machine, and far less than 20 s.
+    slow = Ask("between(1, 20000, X), X < 0", time_limit=20.0)
+    crossed: list[Ask] = []
+    real = kb.ask_each
+    monkeypatch.setattr(kb, "ask_each", lambda asks: crossed.extend(asks) or real(asks))
+    forever = Ask("between(1, inf, X), X < 0")
+    results = run_asks(Asker(kb, inline_limit=0.001), [slow, forever, Ask("triple(s1, p, X)")])
+    assert results[0] == {"truth": "false", "solutions": []}
+    assert results[1][0] == "time_limit_exceeded"  # the whole limit still holds
+    assert results[2] == one_by_one(kb, Ask("triple(s1, p, X)"))
+    assert [ask.query for ask in crossed] == [slow.query, forever.query]
+    assert 0 < crossed[0].time_limit < 20.0 and 0 < crossed[1].time_limit < kb.time_limit  # the rest of each
+
+
+def test_an_ask_waits_for_the_ask_thread_while_another_request_holds_the_bridge(
+        kb: KnowledgeBase, monkeypatch: pytest.MonkeyPatch) -> None:
+    crossed: list[Ask] = []
+    real = kb.ask_each
+    monkeypatch.setattr(kb, "ask_each", lambda asks: crossed.extend(asks) or real(asks))
+    asker = Asker(kb, inline_limit=0.2)
+
+    async def ask_while_busy() -> dict:
+        held, release = threading.Event(), threading.Event()
+
+        def hold() -> None:
+            with kb._bridge.exclusive():
+                held.set()
+                release.wait(30)
+
+        holder = threading.Thread(target=hold)
+        holder.start()
+        held.wait(30)
+        pending = asyncio.ensure_future(asker.ask(Ask("triple(s2, p, X)")))
+        await asyncio.sleep(0.05)
+        release.set()
+        holder.join()
+        return await pending
+
+    try:
+        assert normal(asyncio.run(ask_while_busy())) == one_by_one(kb, Ask("triple(s2, p, X)"))
+    finally:
+        asker.close()
+    assert [ask.query for ask in crossed] == ["triple(s2, p, X)"]

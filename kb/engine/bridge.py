@@ -30,6 +30,9 @@ PROLOG_DIR = Path(__file__).parents[1] / "prolog"
 ENTRY_MODULE = PROLOG_DIR / "kb_api.pl"
 
 _init_lock = threading.Lock()
+
+#: What `PrologBridge.request(..., wait=False)` returns when another thread's request is running.
+BUSY: Any = object()
 _runtime: "_Runtime | None" = None
 
 
@@ -48,12 +51,17 @@ class _Runtime:
         # so Prolog halts with no thread of ours still running.
         atexit.register(self._shutdown)
 
-    def call(self, request: str, payload: str, max_bytes: int = 0) -> Any:
-        """Calls `kb_api:tracekb_request/3`; returns its reply as Python values."""
-        with self.lock:
+    def call(self, request: str, payload: str, max_bytes: int = 0, wait: bool = True) -> Any:
+        """Calls `kb_api:tracekb_request/3`; returns its reply as Python values.  With `wait`
+        false it returns `BUSY` at once instead of waiting for another thread's request."""
+        if not self.lock.acquire(wait):
+            return BUSY
+        try:
             if not getattr(self.local, "ready", False):
                 self._prepare_thread()
             reply = _swipl.request(request, payload, max_bytes)
+        finally:
+            self.lock.release()
         if reply is None:
             raise RuntimeError(f"Prolog request failed: {request}")
         return reply
@@ -95,10 +103,11 @@ class PrologBridge:
         this thread goes on making its own (`with bridge.exclusive(): ...`)."""
         return self._rt.lock
 
-    def request(self, request: str, payload: str = "", max_bytes: int = 0) -> Any:
+    def request(self, request: str, payload: str = "", max_bytes: int = 0, wait: bool = True) -> Any:
         """Runs one request; returns its reply as JSON-able Python values.
 
         An ask's answer (each answer of an `ask_each`) over `max_bytes`, counted as
         8 bytes a value plus the UTF-8 bytes of its texts, is a `resource_error`
-        reply instead; 0 is no limit.  Other replies have no size limit."""
-        return self._rt.call(request, payload, max_bytes)
+        reply instead; 0 is no limit.  Other replies have no size limit.  With `wait`
+        false, a request that would wait for another thread's returns `BUSY` instead."""
+        return self._rt.call(request, payload, max_bytes, wait)

@@ -24,7 +24,7 @@ from tracekb.kb.trail.lock import WriterLock
 
 from . import protocol, recovery, snapshots
 from .audit_view import AuditTrail
-from .bridge import PrologBridge
+from .bridge import BUSY, PrologBridge
 from .checks import check_query, parse_time
 from .sources import Sources
 from .writer import Write, Writer
@@ -43,6 +43,8 @@ class Ask:
     limit: int = 100
     as_of: float | int | str | None = None
     explain: bool = False
+    #: Seconds the ask may run; None is the knowledge base's `time_limit`.
+    time_limit: float | None = None
 
 
 class KnowledgeBase:
@@ -168,7 +170,7 @@ class KnowledgeBase:
         requests: list[str | QueryError] = []
         for ask in asks:
             try:
-                requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain))
+                requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit))
             except QueryError as error:
                 requests.append(error)
         sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
@@ -177,13 +179,23 @@ class KnowledgeBase:
         replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
         return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
-    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: bool) -> str:
+    def try_ask(self, ask: Ask) -> dict[str, Any] | None:
+        """`ask` answered at once on the calling thread, as `ask` answers it, or None when
+        another thread's request holds the bridge (the caller then waits its turn elsewhere:
+        the service's event loop hands such an ask to its ask thread)."""
+        self._check_open()
+        request = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit)
+        reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False)
+        return None if reply is BUSY else self._reply(reply)
+
+    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: bool,
+                     time_limit: float | None = None) -> str:
         """The bridge request for an ask, its arguments checked."""
         check_query(query, self.max_query_bytes)
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
         moment = None if as_of is None else parse_time(as_of)
-        return protocol.ask(limit, moment, moment, explain, self.time_limit)
+        return protocol.ask(limit, moment, moment, explain, self.time_limit if time_limit is None else time_limit)
 
     def load_ontology(self, path: str | os.PathLike[str], actor: str = "local",
                       _importing: frozenset[Path] = frozenset()) -> dict[str, Any]:
