@@ -109,6 +109,8 @@ def facts_present(url: str, token: str) -> int:
     query = "findall(X, triple(X, loadp, o), L), length(L, N)"
     reply = httpx.post(url + "/ask", json={"query": query}, headers={"Authorization": f"Bearer {token}"},
                        timeout=60).json()
+    if "solutions" not in reply:
+        raise RuntimeError(f"the count of facts failed: {reply}")
     return reply["solutions"][0]["N"]
 
 

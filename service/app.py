@@ -1,8 +1,11 @@
 """The FastAPI application: TELL/ASK over HTTP with bearer tokens and roles.
 
-Engine calls never run on the event loop: each is handed to a small pool of
-engine threads (the bridge serialises them and lets concurrent tells share one
-journal commit).  Errors always come back as `{"error": {"type", "message"}}`.
+Engine calls other than asks never run on the event loop: each is handed to a
+small pool of engine threads (the bridge serialises them and lets concurrent
+tells share one journal commit); a short ask may be answered on the loop itself
+(`service/asker.py`).  `POST /ask` is served ahead of FastAPI's routing and
+dependency machinery (`FastRoute`).  Errors always come back as
+`{"error": {"type", "message"}}`.
 Replies are the engine's dicts as they are: the response models document the
 contract in the OpenAPI schema, and the engine already produces that shape.
 """
@@ -10,12 +13,14 @@ contract in the OpenAPI schema, and the engine already produces that shape.
 from __future__ import annotations
 
 import asyncio
+import json
 import logging
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
 from typing import Any, TypeVar
 
+import orjson
 from fastapi import Depends, FastAPI, Request
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse, Response
@@ -23,6 +28,8 @@ from fastapi.routing import APIRoute
 from pydantic import BaseModel, ValidationError
 from starlette.convertors import Convertor, register_url_convertor
 from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.requests import ClientDisconnect
+from starlette.types import ASGIApp, Receive, Scope, Send
 
 from tracekb.kb import Ask, KnowledgeBase, QueryError
 from tracekb.kb.trail.journal import rfc3339
@@ -41,7 +48,6 @@ from .auth import (
     TokenStore,
 )
 from .auth_failures import AuthFailures
-from .signers import SignerStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import (
@@ -60,10 +66,14 @@ from .models import (
     error_responses,
     request_body,
 )
+from .signers import SignerStore
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")
 B = TypeVar("B", bound=BaseModel)
+
+#: How long an ask may run on the event loop before it is handed to the ask thread.
+INLINE_ASK_SECONDS = 0.005
 
 ERRORS = error_responses({400: "The query or body was refused.", 408: "The query's time limit was hit.",
                           503: "The journal could not commit (e.g. the disk is full); nothing changed."})
@@ -99,6 +109,49 @@ def error_response(status: int, type: str, message: str, headers: dict[str, str]
     return JSONResponse({"error": {"type": type, "message": message}}, status_code=status, headers=headers)
 
 
+class JSONBytes(Response):
+    """A JSON reply written by orjson, a tenth of `json.dumps`'s time for an answer; an integer
+    beyond 64 bits, which orjson refuses, is written by `json.dumps` as `JSONResponse` does."""
+
+    media_type = "application/json"
+
+    def render(self, content: Any) -> bytes:
+        try:
+            return orjson.dumps(content)
+        except TypeError:
+            return json.dumps(content, ensure_ascii=False, allow_nan=False, separators=(",", ":")).encode()
+
+
+class FastRoute:
+    """An ASGI app: `method path` is served by `handler`, a plain ASGI app, ahead of FastAPI
+    (its telemetry check, middleware stack, routing and dependency machinery: together several
+    times an ask's own time, bench.http); every other request, and the lifespan, goes to `app`."""
+
+    def __init__(self, app: ASGIApp, method: str, path: str, handler: ASGIApp) -> None:
+        self.app = app
+        self.method = method
+        self.path = path
+        self.handler = handler
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] == "http" and scope["path"] == self.path and scope["method"] == self.method:
+            await self.handler(scope, receive, send)
+        else:
+            await self.app(scope, receive, send)
+
+
+async def read_body(receive: Receive) -> bytes:
+    """A request's body, as `Request.body` reads it but without its async generator."""
+    chunks = []
+    while True:
+        message = await receive()
+        if message["type"] == "http.disconnect":
+            raise ClientDisconnect
+        chunks.append(message.get("body", b""))
+        if not message.get("more_body", False):
+            return b"".join(chunks)
+
+
 def allowed_methods(app: FastAPI, path: str) -> list[str]:
     """The methods of the routes serving `path`: those of its literal route if it has one."""
     routes = [r for r in app.routes if isinstance(r, APIRoute) and r.path_regex.match(path)]
@@ -108,7 +161,7 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4,
                auth_failure_window: float = 60.0, auth_failure_sources: int = 16,
-               usage_interval: float = 60.0, signers: SignerStore | None = None) -> FastAPI:
+               usage_interval: float = 60.0, signers: SignerStore | None = None) -> FastRoute:
     """The service for `kb`, authenticating against `tokens`; signatures re-authenticate
     against `signers` (in memory when not given; `service.signing`).  Failed authentications are
     journaled per `auth_failure_window` seconds and source address (`service.auth_failures`);
@@ -117,7 +170,9 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
     # overlap (bench.http).
-    asker = Asker(kb)
+    # Short asks are answered on the event loop when the bridge is free: the hand-off to the
+    # ask thread costs more than they do (bench.http).
+    asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit))
     metrics = Metrics()
 
     async def queued(call: Awaitable[T]) -> T:
@@ -244,12 +299,48 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         body = await body_of(request, TellRequest)
         return JSONResponse(await run(kb.untell, body.query, reason=body.reason, actor=who.name, role=who.role))
 
+    # POST /ask is served by `serve_ask` ahead of FastAPI (FastRoute, at the end); the route
+    # declares it for the OpenAPI schema and answers the same way.
+
     @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS,
               openapi_extra=request_body(AskRequest))
-    async def ask(request: Request) -> JSONResponse:
-        await authorize(request, READERS)
-        body = await body_of(request, AskRequest)
-        return JSONResponse(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
+    async def ask(request: Request) -> Response:
+        try:
+            await authorize(request, READERS)
+        except APIError as exc:
+            return await api_error(request, exc)
+        return await answer(request, await request.body())
+
+    async def answer(request: Request, raw: bytes) -> Response:
+        """The reply to an authorized ask of body `raw`: 400 for a refused body, else the
+        answer or its error."""
+        try:
+            body = AskRequest.model_validate_json(raw)
+        except ValidationError as exc:
+            return await invalid_body(request, RequestValidationError(exc.errors()))
+        try:
+            return JSONBytes(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
+        except QueryError as exc:
+            return await query_error(request, exc)
+        except Exception as exc:
+            return await unexpected(request, exc)
+
+    ask_route = next(r for r in app.routes if isinstance(r, APIRoute) and r.path == "/ask")
+
+    async def serve_ask(scope: Scope, receive: Receive, send: Send) -> None:
+        scope["route"] = ask_route  # named in the metrics as FastAPI's routing names it
+        request = Request(scope, receive)
+        try:
+            await authorize(request, READERS)
+        except APIError as exc:
+            response = await api_error(request, exc)
+        else:
+            try:
+                raw = await read_body(receive)  # an oversized body is BodySizeLimit's 413
+            except ClientDisconnect:
+                return
+            response = await answer(request, raw)
+        await response(scope, receive, send)
 
     # Tokens (issue 18: listing, expiry, revocation, rotation).  Each change is journaled with
     # who (the admin's token name) and why (the request's reason), after the token file is
@@ -363,4 +454,5 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         asker.close()
         engine.shutdown(wait=True)
 
-    return app
+    # Counted and size-limited as every request is, by the same middleware.
+    return FastRoute(app, "POST", "/ask", RequestLog(BodySizeLimit(serve_ask, max_bytes=max_body_bytes), metrics=metrics))
