@@ -421,6 +421,26 @@ def test_solution_limit_and_distinct_solutions(kb: KnowledgeBase) -> None:
     assert kb.ask("triple(s, p, X)", limit=0) == {"truth": "true", "solutions": []}
 
 
+def test_an_ask_stops_evaluating_at_its_limit() -> None:
+    with KnowledgeBase(time_limit=0.5) as kb:
+        stops_at_its_limit(kb)
+
+
+def stops_at_its_limit(kb: KnowledgeBase) -> None:
+    # Past the 50th solution the only way on runs forever: an ask that evaluated every solution
+    # before cutting at its limit would end in time_limit_exceeded instead.
+    kb.tell("[" + ", ".join(f"triple(s{i}, p, 7)" for i in range(200)) + "]")
+    endless = "(between(1, inf, _), fail)"
+    reply = kb.ask(f"(triple(S, p, 7) ; {endless})", limit=50)
+    assert reply["truth"] == "true" and len(reply["solutions"]) == 50
+    # Duplicates among the first solutions are evaluated again with distinct/2, which stops too.
+    reply = kb.ask(f"(member(X, [1, 1, 2, 3]) ; {endless})", limit=3)
+    assert reply["solutions"] == [{"X": 1}, {"X": 2}, {"X": 3}]
+    with pytest.raises(QueryError) as err:  # the endless branch is reached when the limit asks for it
+        kb.ask(f"(member(X, [1, 2]) ; {endless})", limit=3)
+    assert err.value.type == "time_limit_exceeded"
+
+
 # -- ontologies ------------------------------------------------------------------------------
 
 
