@@ -82,6 +82,14 @@ def test_time_limit_is_408(server: Server) -> None:
     assert call(server, "/ask", {"query": "true"}).json()["truth"] == "true"
 
 
+def test_answers_of_every_kind_of_value_are_written_as_json(server: Server) -> None:
+    # orjson writes the replies; an integer beyond 64 bits, which it refuses, is written too.
+    big = 2 ** 70
+    reply = call(server, "/ask", {"query": f'X = {big}, Y = "é \\u2603", Z = -0.5, W = [1, "a", b]'})
+    assert reply.status_code == 200 and reply.headers["content-type"] == "application/json"
+    assert reply.json()["solutions"] == [{"X": big, "Y": "é \u2603", "Z": -0.5, "W": [1, "a", {"@id": "b"}]}]
+
+
 def test_answer_over_max_answer_bytes_is_400_resource_error(server: Server) -> None:
     reply = call(server, "/ask", {"query": "numlist(1, 20000, L)"})
     assert reply.status_code == 400
