@@ -10,7 +10,12 @@ same uvicorn settings, a constant JSON reply), and drives each with wrk
 - C concurrent connections for S seconds: asks/s, errors, p99;
 - mixed 90 % ask / 10 % tell of fresh facts: requests/s, errors, and, for
   TraceKB, that the facts present afterwards are at least the acknowledged
-  tells (each tell adds one new fact, so none acknowledged was lost).
+  tells (each tell adds one new fact, so none acknowledged was lost);
+- the same ask in process (`KnowledgeBase.ask` on the same facts and the
+  bundled ontology and rules that `tracekb serve` loads), p50 over 2,000
+  random asks, for issue 21's goals: asks/s at C connections at least half
+  the floor's, and a single-connection p50 within the floor's plus twice the
+  in-process ask.
 
 wrk comes from Debian (`make bench` installs it when missing).
 """
@@ -114,6 +119,22 @@ def facts_present(url: str, token: str) -> int:
     return reply["solutions"][0]["N"]
 
 
+def in_process_p50_ms() -> float:
+    """p50 of the benchmark's ask in process, on what `tracekb serve --memory` holds."""
+    import random
+
+    from bench.core import call_samples, latency
+    from tracekb.kb import KnowledgeBase
+    from tracekb.service.server import BUNDLED_ONTOLOGIES, BUNDLED_RULES
+
+    with KnowledgeBase(ontologies=BUNDLED_ONTOLOGIES, rules=BUNDLED_RULES) as kb:
+        for start in range(0, FACTS, 1000):
+            kb.tell("[" + ",".join(f"triple(s{i}, p, o{i})" for i in range(start, start + 1000)) + "]")
+        rng = random.Random(21)
+        asks = [f"triple(s{i}, p, o{i})" for i in (rng.randrange(FACTS) for _ in range(2000))]
+        return latency(call_samples(kb.ask, asks)).p50_us / 1000
+
+
 def run(seconds: float, connections: int) -> dict[str, Any]:
     token = secrets.token_urlsafe(16)
     results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS}
@@ -131,6 +152,7 @@ def run(seconds: float, connections: int) -> dict[str, Any]:
         finally:
             process.terminate()
             process.wait(timeout=30)
+    results["in_process_p50_ms"] = round(in_process_p50_ms(), 4)
     return results
 
 
@@ -153,6 +175,12 @@ def report(r: dict[str, Any]) -> str:
     lines.append(f"TraceKB errors: ask {kb['concurrent_ask']['errors']}, mixed {mixed['errors']}; tells sent "
                  f"{mixed['tells_sent']}, acknowledged {mixed['tells_acknowledged']}, facts present "
                  f"{mixed['facts_present']} (acknowledged but missing: {lost})")
+    share = kb["concurrent_ask"]["per_second"] / floor["concurrent_ask"]["per_second"]
+    bound = floor["single"]["p50_ms"] + 2 * r["in_process_p50_ms"]
+    lines += [f"in-process ask p50 {r['in_process_p50_ms']:.3f} ms; asks/s {share:.3f} of the floor's "
+              f"(issue 21: >= 0.5, {'met' if share >= 0.5 else 'NOT met'}); single p50 "
+              f"{kb['single']['p50_ms']:.3f} ms against the floor's plus twice in process, {bound:.3f} ms "
+              f"({'met' if kb['single']['p50_ms'] <= bound else 'NOT met'})"]
     lines += ["", "targets: single p50 <= 1 ms; >= 2,000 asks/s with p99 <= 50 ms and 0 errors; "
               "mixed >= 1,000 req/s, 0 errors, no acknowledged tell missing"]
     return "\n".join(lines)
