@@ -6,11 +6,16 @@ the GIL, and each wake-up goes through the kernel), so the thread takes all the 
 while it was busy and answers them with one `KnowledgeBase.ask_each`, then settles their
 futures with one call into the loop.  Under light load a batch is a single ask.
 
-Cheaper still is no hand-off at all: when nothing is queued and no other thread's request
-holds the bridge, an ask is first answered inline, on the event loop's thread, under a short
-time limit (`inline_limit`).  One that runs longer is stopped and handed to the ask thread with
-the rest of its time, so the loop is never blocked for longer than about that limit (plus the
-10 ms the time-limit watchdog may take to notice).
+Cheaper still is no hand-off at all, when the service is not busy: an ask is first answered
+inline, on the event loop's thread, under a short time limit (`inline_limit`), when no ask is
+waiting for the ask thread, the loop has run what was ready since the last inline ask (a
+`call_soon` callback has run), and no other thread's request holds the bridge.  One that runs
+longer is stopped and handed to the ask thread with the rest of its time, so the loop is never
+blocked for longer than about that limit (plus the 10 ms the time-limit watchdog may take to
+notice).  Under concurrent requests the asks thus go to the ask thread, which batches them and
+runs Prolog on the other core while the loop serves HTTP: at 32 connections that answers
+nearly twice as many asks as answering each inline, while a single connection's asks are
+answered inline, in about half the time (bench.http).
 """
 
 from __future__ import annotations
@@ -36,20 +41,31 @@ class Asker:
         self._kb = kb
         self._max_batch = max_batch
         self._inline_limit = inline_limit
+        self._waiting = 0  # asks handed to the ask thread and not answered yet
+        self._inline_turn = True  # the loop has run what was ready since the last inline ask
         self._queue: queue.SimpleQueue[_Item | None] = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._serve, name="tracekb-ask", daemon=True)
         self._thread.start()
 
     async def ask(self, ask: Ask) -> dict[str, Any]:
         """The reply to `ask`; raises its `QueryError`."""
-        if self._inline_limit > 0 and self._queue.empty():
+        loop = asyncio.get_running_loop()
+        if self._inline_limit > 0 and self._waiting == 0 and self._inline_turn:
+            self._inline_turn = False
+            loop.call_soon(self._next_turn)
             answered, ask = self._inline(ask)
             if answered is not None:
                 return answered
-        loop = asyncio.get_running_loop()
         future: asyncio.Future[dict[str, Any]] = loop.create_future()
-        self._queue.put((ask, loop, future))
-        return await future
+        self._waiting += 1
+        try:
+            self._queue.put((ask, loop, future))
+            return await future
+        finally:
+            self._waiting -= 1
+
+    def _next_turn(self) -> None:
+        self._inline_turn = True
 
     def _inline(self, ask: Ask) -> tuple[dict[str, Any] | None, Ask]:
         """The reply to `ask` answered on this thread, or None and the ask for the ask thread:

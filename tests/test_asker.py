@@ -116,6 +116,7 @@ def run_asks(asker: Asker, asks: list[Ask]) -> list:
                 results.append(normal(await asker.ask(ask)))
             except QueryError as error:
                 results.append((error.type, error.message))
+            await asyncio.sleep(0)  # the loop's turn, as between two requests
         return results
 
     try:
@@ -179,3 +180,24 @@ def test_an_ask_waits_for_the_ask_thread_while_another_request_holds_the_bridge(
     finally:
         asker.close()
     assert [ask.query for ask in crossed] == ["triple(s2, p, X)"]
+
+
+def test_asks_that_arrive_together_go_to_the_ask_thread_after_the_first(kb: KnowledgeBase,
+                                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    asks = [Ask(f"triple(s{i}, p, X)") for i in range(5)]
+    crossed: list[Ask] = []
+    real = kb.ask_each
+    monkeypatch.setattr(kb, "ask_each", lambda batch: crossed.extend(batch) or real(batch))
+    asker = Asker(kb, inline_limit=0.2)
+
+    async def together_then_alone() -> list:
+        results = await asyncio.gather(*(asker.ask(ask) for ask in asks))
+        await asyncio.sleep(0)
+        return [*results, await asker.ask(asks[0])]  # nothing waits any more: inline again
+
+    try:
+        results = asyncio.run(together_then_alone())
+    finally:
+        asker.close()
+    assert [normal(r) for r in results] == [one_by_one(kb, ask) for ask in [*asks, asks[0]]]
+    assert [ask.query for ask in crossed] == [ask.query for ask in asks[1:]]  # the first and the last inline
