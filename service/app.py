@@ -169,9 +169,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
     # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
-    # overlap (bench.http).
-    # Short asks are answered on the event loop when the bridge is free: the hand-off to the
-    # ask thread costs more than they do (bench.http).
+    # overlap (bench.http).  When the service is not busy, a short ask is answered on the event
+    # loop instead: the hand-off to the thread costs more than the ask.
     asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit))
     metrics = Metrics()
 
@@ -305,11 +304,16 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS,
               openapi_extra=request_body(AskRequest))
     async def ask(request: Request) -> Response:
+        return await ask_reply(request, request.body)
+
+    async def ask_reply(request: Request, read: Callable[[], Awaitable[bytes]]) -> Response:
+        """The reply to an ask: 401 or 403 before the body is read with `read` (BodySizeLimit
+        refuses an oversized one: 413), then the answer."""
         try:
             await authorize(request, READERS)
         except APIError as exc:
             return await api_error(request, exc)
-        return await answer(request, await request.body())
+        return await answer(request, await read())
 
     async def answer(request: Request, raw: bytes) -> Response:
         """The reply to an authorized ask of body `raw`: 400 for a refused body, else the
@@ -329,17 +333,10 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     async def serve_ask(scope: Scope, receive: Receive, send: Send) -> None:
         scope["route"] = ask_route  # named in the metrics as FastAPI's routing names it
-        request = Request(scope, receive)
         try:
-            await authorize(request, READERS)
-        except APIError as exc:
-            response = await api_error(request, exc)
-        else:
-            try:
-                raw = await read_body(receive)  # an oversized body is BodySizeLimit's 413
-            except ClientDisconnect:
-                return
-            response = await answer(request, raw)
+            response = await ask_reply(Request(scope, receive), partial(read_body, receive))
+        except ClientDisconnect:
+            return
         await response(scope, receive, send)
 
     # Tokens (issue 18: listing, expiry, revocation, rotation).  Each change is journaled with
@@ -455,4 +452,5 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         engine.shutdown(wait=True)
 
     # Counted and size-limited as every request is, by the same middleware.
-    return FastRoute(app, "POST", "/ask", RequestLog(BodySizeLimit(serve_ask, max_bytes=max_body_bytes), metrics=metrics))
+    fast_ask = RequestLog(BodySizeLimit(serve_ask, max_bytes=max_body_bytes), metrics=metrics)
+    return FastRoute(app, "POST", "/ask", fast_ask)
