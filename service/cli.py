@@ -175,6 +175,17 @@ def main(argv: list[str] | None = None) -> int:
     ros.add_argument("--time-limit", type=float, default=5.0, help="seconds per query with --data (default 5)")
     ros.add_argument("--name", default="tracekb", help="the ROS node name (default tracekb)")
 
+    check = commands.add_parser("check", help="run feasibility scenarios (YAML) and report; exit 1 if one fails")
+    check.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="a scenario file (docs/checks.md)")
+    check_store = check.add_mutually_exclusive_group()
+    check_store.add_argument("--data", help="a data directory, which keeps what the scenarios tell "
+                                            "(default: a fresh store in memory per scenario)")
+    check_store.add_argument("--url", help="or a running service, which answers with its own ontologies and rules")
+    check.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"),
+                       help="a controller's bearer token for --url (or TRACEKB_TOKEN)")
+    check.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
+    check.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
+
     _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
     _signers_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
 
@@ -190,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
         return _report_command(args)
     if args.command == "ros":
         return _ros_command(args)
+    if args.command == "check":
+        return _check_command(args)
     if args.command == "tokens":
         from tracekb.client.token_admin import run as run_tokens
 
@@ -400,6 +413,44 @@ def _ros_command(args: argparse.Namespace) -> int:
         return node.run(backend, args.namespace, args.limit, read_only=args.read_only, name=args.name)
     finally:
         backend.close()
+
+
+def _check_command(args: argparse.Namespace) -> int:
+    """`check`: every scenario file read and validated first, then each run on its store."""
+    from . import check
+    from .ros.backends import BackendError, LocalBackend, RemoteBackend
+    from .scenario import Scenario, ScenarioError, load
+
+    if args.url and not args.token:
+        print("tracekb: check --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+        return 2
+    try:
+        scenarios = [load(path) for path in args.scenarios]
+    except ScenarioError as exc:
+        print(f"tracekb: check: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"tracekb: check: cannot read {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+
+    def open_backend(scenario: Scenario) -> tuple[LocalBackend | RemoteBackend, str | None]:
+        if args.url:
+            files = len(scenario.ontologies) + len(scenario.rules)
+            note = f"the service's own ontologies and rules answer; the scenario's {files} files are not loaded"
+            return RemoteBackend(args.url, args.token, args.time_limit), note if files else None
+        return LocalBackend(args.data, [str(f) for f in scenario.ontologies], [str(f) for f in scenario.rules],
+                            actor="tracekb check", role="controller", read_only=False,
+                            time_limit=args.time_limit), None
+
+    try:
+        results = check.run_all(scenarios, open_backend)
+    except (BackendError, OSError) as exc:
+        print(f"tracekb: check: {exc}", file=sys.stderr)
+        return 1
+    check.report(results)
+    if args.junit:
+        check.junit(results, Path(args.junit))
+    return 1 if any(result.failed for result in results) else 0
 
 
 def run() -> None:

@@ -40,6 +40,8 @@ ALLOWED: dict[str, set[str]] = {
 EXCEPTIONS = {
     # `from tracekb.kb import KnowledgeBase`, resolved on first use so that the trail loads no Prolog
     ("tracekb.kb", "tracekb.kb.engine.knowledge_base"),
+    # `tracekb check` runs on the ROS node's backends, a module that imports no ROS
+    ("tracekb.service.check", "tracekb.service.ros.backends"),
 }
 
 
