@@ -30,6 +30,11 @@ def test_soma_and_dul_load_as_facts_with_their_terminology() -> None:
         action = act["bindings"]["A"]["@id"]
         assert kb.ask("is_action(X)")["solutions"] == [{"X": {"@id": action}}]
         assert kb.ask("executes_task(X, T), has_type(T, dul:'Task')")["truth"] == "true"
+        # The individuals are the named ones (and the action told): no class, property or axiom.
+        individuals = {s["X"]["@id"] for s in kb.ask("is_individual(X)", limit=100_000)["solutions"]}
+        named = {s["X"]["@id"] for s in kb.ask("has_type(X, owl:'NamedIndividual')", limit=100_000)["solutions"]}
+        assert named and individuals - {action, act["bindings"]["T"]["@id"]} == named
+        assert kb.ask("is_individual(soma:'Grasping')")["truth"] == "false"
 
 
 def test_reloading_the_same_ontology_adds_nothing(data_dir) -> None:

@@ -75,7 +75,7 @@ terminology(is_a(X, C), V) :-
 terminology(is_class(X), V) :- is_class_in(X, V).
 terminology(is_individual(X), V) :-
     iri(rdf:type, T),
-    distinct(X, ( stored(pos, X, T, C, _, _, _, V), \+ meta_class(C) )).
+    distinct(X, ( stored(pos, X, T, C, _, _, _, V), \+ schema_type(C) )).
 terminology(is_resource(X), V) :-
     distinct(X, ( stored(pos, X, _, _, _, _, _, V) ; stored(pos, _, _, X, _, _, _, V), atom(X) )).
 terminology(is_property(X), V) :-
@@ -132,6 +132,28 @@ is_class_in(X, V) :-
 
 meta_class(owl:'Class').
 meta_class(rdfs:'Class').
+
+%  schema_type(+C): C (a full IRI) types classes, properties or other parts of an ontology, so
+%  what it types is no individual.
+schema_type(C) :- meta_class(M), iri(M, C), !.
+schema_type(C) :- property_class(K), iri(K, C), !.
+schema_type(C) :- schema_class(K), iri(K, C), !.
+
+schema_class(owl:'TransitiveProperty').
+schema_class(owl:'SymmetricProperty').
+schema_class(owl:'AsymmetricProperty').
+schema_class(owl:'FunctionalProperty').
+schema_class(owl:'InverseFunctionalProperty').
+schema_class(owl:'ReflexiveProperty').
+schema_class(owl:'IrreflexiveProperty').
+schema_class(owl:'Restriction').
+schema_class(owl:'Ontology').
+schema_class(owl:'AllDisjointClasses').
+schema_class(owl:'AllDisjointProperties').
+schema_class(owl:'AllDifferent').
+schema_class(owl:'Axiom').
+schema_class(owl:'NegativePropertyAssertion').
+schema_class(rdfs:'Datatype').
 
 property_class(rdf:'Property').
 property_class(owl:'ObjectProperty').

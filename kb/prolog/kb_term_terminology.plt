@@ -46,6 +46,10 @@ test(individuals_and_resources) :-
     ontology,
     ask("is_individual(g1)", true),
     ask("is_individual(tracebot:'Busy')", false),
+    ask("is_individual(tracebot:'Grasp')", false),     % typed owl:Class
+    ask("is_individual(tracebot:touches)", false),     % typed owl:ObjectProperty
+    values("is_individual(X)", 'X', Individuals),
+    assertion(Individuals == [g1]),
     ask("same_as(c2, c1)", true),
     ask("is_resource(c1)", true).
 test(explanation_says_entailed) :-
