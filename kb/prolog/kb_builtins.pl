@@ -102,6 +102,7 @@ boolean_not(R, A) :-
 text_of(X, T) :- string(X), !, T = X.
 text_of(X^^_, T) :- atomic(X), !, atom_string(X, T).
 text_of(X, T) :- atom(X), atom_string(X, T).
+text_of(X, T) :- number(X), number_string(X, T).
 text_concat(Parts, R) :- maplist(text_of, Parts, Ts), atomics_to_string(Ts, R).
 text_length(S, N) :- text_of(S, T), string_length(T, N).
 text_case(upper, S, R) :- text_of(S, T), string_upper(T, R).

@@ -34,6 +34,7 @@ test(comparisons_are_by_value) :-
 test(text_builtins) :-
     fresh,
     value("builtin(stringConcat, [R, \"ab\", cd])", "abcd"),
+    value("builtin(stringConcat, [R, \"lot-\", 42])", "lot-42"),
     value("builtin(stringLength, [R, \"abc\"])", 3),
     value("builtin(upperCase, [R, \"abc\"])", "ABC"),
     value("builtin(lowerCase, [R, \"ABC\"])", "abc"),
