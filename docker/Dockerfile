@@ -15,9 +15,9 @@ COPY service ./service
 COPY client ./client
 COPY ontology ./ontology
 COPY rules ./rules
-# Editable, so the service finds the bundled ontology/ and rules/ beside its code.
+# The bundled ontology/ and rules/ are package data (tracekb.ontology, tracekb.rules).
 RUN python -m venv /opt/tracekb/.venv \
- && /opt/tracekb/.venv/bin/pip install --no-cache-dir -e ./client -e .
+ && /opt/tracekb/.venv/bin/pip install --no-cache-dir ./client .
 
 USER tracekb
 VOLUME ["/data"]

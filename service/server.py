@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import importlib.util
 import logging
 import os
 import signal
@@ -21,11 +22,19 @@ from .signers import SignerStore
 if TYPE_CHECKING:
     import uvicorn
 
-# The project's own TraceBot process ontology and rule base (ontology/, rules/),
-# which --ontology and --rules add to.
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-BUNDLED_ONTOLOGIES: tuple[Path, ...] = tuple(sorted((PROJECT_ROOT / "ontology").glob("*.ttl")))
-BUNDLED_RULES: tuple[Path, ...] = tuple(sorted((PROJECT_ROOT / "rules").glob("*.swrl")))
+
+
+def bundled(package: str, pattern: str) -> tuple[Path, ...]:
+    """The files matching `pattern` of a data package installed with tracekb (`tracekb.ontology`
+    is ontology/, `tracekb.rules` is rules/), editable or from a wheel."""
+    spec = importlib.util.find_spec(package)
+    folders = [Path(p) for p in (spec.submodule_search_locations or [])] if spec else []
+    return tuple(sorted({file for folder in folders if folder.is_dir() for file in folder.glob(pattern)}))
+
+
+# The project's own TraceBot process ontology and rule base, which --ontology and --rules add to.
+BUNDLED_ONTOLOGIES = bundled("tracekb.ontology", "*.ttl")
+BUNDLED_RULES = bundled("tracekb.rules", "*.swrl")
 ADMIN_TOKEN_FILE = "admin.token"
 
 
