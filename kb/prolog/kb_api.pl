@@ -24,6 +24,7 @@
 :- use_module(kb_term_activity, []).
 :- use_module(kb_term_terminology, []).
 :- use_module(kb_term_verification, []).
+:- use_module(kb_term_plan, []).
 :- use_module(kb_builtins, []).
 
 /** <module> Requests across the Python bridge
