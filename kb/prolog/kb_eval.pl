@@ -45,6 +45,7 @@ terms and their files:
   | kb_term_activity.pl     | the DUL/SOMA activity model, new_iri/1,2       |
   | kb_term_terminology.pl  | subclass_of/2, is_class/1, disjoint_with/2, ...|
   | kb_term_verification.pl | is_feasible/1, is_successful/1, is_functional/1|
+  | kb_term_plan.pl         | plan_conforms/2, the plan deviations, ...      |
   | kb_builtins.pl          | builtin(Name, Args), the SWRL built-ins        |
 
 Only what check_goal/1 (kb_whitelist.pl) allows is evaluated; everything
