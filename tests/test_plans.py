@@ -15,6 +15,7 @@ from typing import Any
 
 import pytest
 from server import Server
+from test_process import SOMA, TRACEBOT_OWL
 
 from tracekb.client import IRI, Episode, KBClient, KBError, soma, tracebot
 
@@ -52,10 +53,17 @@ def position(n: int) -> str:
     return f"tracebot:'FIIP{n:02d}'"
 
 
-@pytest.fixture(scope="module")
-def kb(tmp_path_factory: pytest.TempPathFactory) -> Iterator[KBClient]:
+@pytest.fixture(scope="module", params=["bundled", "with-soma"])
+def kb(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> Iterator[KBClient]:
+    """A service with the bundled ontology and rules, and one with SOMA.owl (+ DUL.owl) and
+    TraceBotOntology.owl loaded too: the verdicts are the same."""
+    extra: list[str] = []
+    if request.param == "with-soma":
+        if not (SOMA.is_file() and TRACEBOT_OWL.is_file()):
+            pytest.skip("SOMA.owl / TraceBotOntology.owl not found under ../shared/ontologies/external")
+        extra = ["--ontology", str(SOMA), "--ontology", str(TRACEBOT_OWL)]
     root = tmp_path_factory.mktemp("plans")
-    with Server("--data", str(root / "data"), admin=ADMIN) as srv, \
+    with Server("--data", str(root / "data"), *extra, admin=ADMIN) as srv, \
             KBClient(srv.url, ADMIN, outbox=root / "outbox.sqlite") as client:
         yield client
 

@@ -71,59 +71,67 @@ kb_eval:term_goal(plan_step_out_of_order(_, _, _), []).
 kb_eval:term_goal(plan_parameter_not_flowed(_, _, _, _), []).
 
 kb_eval:term_eval(plan_conforms(E, P), C, R) :-
-    eval_plan(E, P, C, C1, An),
-    conforms(An, C1, R).
+    plan_term(E, P, C, conforms, R).
 kb_eval:term_eval(plan_succeeded(E, P), C, R) :-
-    eval_plan(E, P, C, C1, An),
-    succeeded(An, C1, R).
+    plan_term(E, P, C, succeeded, R).
 kb_eval:term_eval(plan_step_skipped(E, P, Pos), C, R) :-
-    eval_plan(E, P, C, _, An),
-    on_position(An, Pos, skipped(An, Pos), R).
+    plan_term(E, P, C, position_term(skipped, Pos), R).
 kb_eval:term_eval(plan_step_repeated(E, P, Pos), C, R) :-
-    eval_plan(E, P, C, _, An),
-    on_position(An, Pos, repeated(An, Pos), R).
+    plan_term(E, P, C, position_term(repeated, Pos), R).
 kb_eval:term_eval(plan_step_out_of_order(E, P, Pos), C, R) :-
-    eval_plan(E, P, C, _, An),
-    on_position(An, Pos, out_of_order(An, Pos), R).
+    plan_term(E, P, C, position_term(out_of_order, Pos), R).
 kb_eval:term_eval(plan_parameter_not_flowed(E, P, Pos, Param), C, R) :-
-    eval_plan(E, P, C, C1, An),
-    on_position(An, Pos, not_flowed(An, Pos, Param, C1), R).
+    plan_term(E, P, C, position_term(not_flowed(Param), Pos), R).
 
-%  eval_plan(+E, ?Plan, +Ctx, -Ctx1, -Analysis): the analysis of E
-%  against each plan (Plan bound, or every individual with plan
-%  positions).  The record is read in any valid-time scope (Ctx1), as
-%  event_interval/3 reads an interval.
+%  plan_term(+E, ?Plan, +Ctx, :Goal, -Result): Goal's results, called as
+%  call(Goal, Analysis, Ctx1, Result), for E against Plan; an unbound
+%  Plan is each individual with plan positions, and then one unknown
+%  result stands for the plans not known.  The record is read in any
+%  valid-time scope (Ctx1), as event_interval/3 reads an interval.
 
-eval_plan(E, _, _, _, _) :-
+:- meta_predicate plan_term(+, ?, +, 3, -).
+
+plan_term(E, _, _, _, _) :-
     var(E),
     !,
     instantiation_error(E).
-eval_plan(E, Plan, C0, C, An) :-
+plan_term(E, Plan, C0, Goal, R) :-
     with_scope(C0, any, C),
     iri(tracebot:hasPlanPosition, HasPos),
-    (   var(Plan)
-    ->  distinct(Plan, fact(triple(Plan, HasPos, _), C))
-    ;   true
-    ),
-    plan_analysis(E, Plan, C, An).
+    (   nonvar(Plan)
+    ->  plan_analysis(E, Plan, C, An),
+        call(Goal, An, C, R)
+    ;   distinct(Plan, fact(triple(Plan, HasPos, _), C)),
+        plan_analysis(E, Plan, C, An),
+        call(Goal, An, C, R)
+    ;   universal(I),
+        R = r(unknown, I, [missing(triple(_, HasPos, _))])
+    ).
 
-%  on_position(+An, ?Pos, :Goal, -Result): Goal's results for Pos, a
-%  position of the plan (each, when Pos is unbound); for a bound Pos the
-%  plan does not list, unknown.
+%  position_term(+Kind, ?Pos, +An, +Ctx, -Result): the deviation Kind's
+%  results for Pos, a position of the plan (each, when Pos is unbound);
+%  for a bound Pos the plan does not list, unknown.
 
-:- meta_predicate on_position(+, ?, 1, -).
-
-on_position(An, Pos, Goal, R) :-
+position_term(Kind, Pos, An, C, R) :-
     An = analysis(_, Plan, Positions, _, _),
     (   var(Pos)
     ->  member(pos(_, Pos, _, _, _), Positions),
-        call(Goal, R)
+        check(Kind, An, Pos, C, R)
     ;   memberchk(pos(_, Pos, _, _, _), Positions)
-    ->  call(Goal, R)
+    ->  check(Kind, An, Pos, C, R)
     ;   universal(I),
         iri(tracebot:hasPlanPosition, HasPos),
         R = r(unknown, I, [missing(triple(Plan, HasPos, Pos))])
     ).
+
+check(skipped, An, Pos, _, R) :-
+    skipped(An, Pos, R).
+check(repeated, An, Pos, _, R) :-
+    repeated(An, Pos, R).
+check(out_of_order, An, Pos, _, R) :-
+    out_of_order(An, Pos, R).
+check(not_flowed(Param), An, Pos, C, R) :-
+    not_flowed(An, Pos, Param, C, R).
 
 %! plan_analysis(+Execution, +Plan, +Ctx, -Analysis) is det.
 %
@@ -272,7 +280,8 @@ repeated(An, Pos, r(T, I, S)) :-
     ->  T = false, An = analysis(E, _, _, How, _),
         S = [plan_step(Pos, executed_by(As)), execution(E, How)]
     ;   T = unknown, An = analysis(E, _, _, _, _),
-        S = [plan_step(Pos, executed_by(As)), missing(ended(E))]
+        (   As == [] -> Step = not_executed ; Step = executed_by(As) ),
+        S = [plan_step(Pos, Step), missing(ended(E))]
     ).
 
 %  Out of order: the first step of Pos against the first step of every
@@ -448,10 +457,26 @@ conform_result(Ds, _, false, S) :-
     S \== [],
     !.
 conform_result(Ds, _, unknown, S) :-
-    findall(undecided(D, Items), member(D-unknown-Items, Ds), S),
-    S \== [],
-    !.
+    findall(D-Items, member(D-unknown-Items, Ds), Undecided),
+    Undecided \== [],
+    !,
+    findall(Pos, ( member(D-_, Undecided), arg(1, D, Pos) ), Poss0),
+    list_to_set(Poss0, Poss),
+    maplist(undecided_step(Undecided), Poss, Steps),
+    findall(M, ( member(_-Items, Undecided), member(M, Items), M = missing(_) ), Ms0),
+    list_to_set(Ms0, Ms),
+    append(Steps, Ms, S).
 conform_result(_, Plan, true, [conforms(Plan)]).
+
+%  The undecided deviations of one position, by kind: skipped,
+%  repeated, out_of_order, not_flowed(Param).
+
+undecided_step(Undecided, Pos, undecided(step(Pos), Kinds)) :-
+    findall(Kind, ( member(D-_, Undecided), arg(1, D, Pos), deviation_kind(D, Kind) ), Kinds).
+
+deviation_kind(not_flowed(_, Param), not_flowed(Param)) :- !.
+deviation_kind(D, Kind) :-
+    functor(D, Kind, _).
 
 %  plan_succeeded: the last step of every position succeeded.
 

@@ -77,6 +77,10 @@ test(an_open_execution_leaves_what_may_still_come_unknown) :-
     ask("plan_step_skipped(e, p, q3)", unknown),
     ask("plan_step_repeated(e, p, q1)", unknown),
     ask("plan_conforms(e, p)", unknown),
+    explained("plan_conforms(e, p)", unknown, Because),
+    findall(Text, ( member(Item, Because), get_dict(item, Item, Text) ), Texts),
+    assertion(memberchk("undecided(step(q3), [skipped, repeated, out_of_order, not_flowed(obj), not_flowed(pose)])", Texts)),
+    assertion(( member(M, Because), get_dict(missing, M, "ended(e)") )),
     ask("plan_succeeded(e, p)", unknown).
 test(an_ended_execution_without_a_step_skipped_it) :-
     plan,
@@ -215,6 +219,14 @@ test(every_plan_when_the_plan_is_unbound) :-
     ended(e),
     values("plan_conforms(e, P)", 'P', Plans),
     assertion(Plans == [p]).
+test(plans_not_known_leave_an_unbound_plan_unknown) :-
+    fresh,
+    ask("plan_conforms(e, _)", unknown),
+    conforming,
+    ended(e),
+    ask("plan_conforms(e, _)", true),
+    ask("plan_step_skipped(e, p, _)", false),
+    ask("plan_step_skipped(e, _, _)", unknown).
 test(the_execution_must_be_given) :-
     plan,
     refusal("plan_conforms(_, p)", Type),
