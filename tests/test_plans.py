@@ -175,6 +175,10 @@ def test_a_running_episode_is_undecided_where_steps_may_still_come(kb: KBClient)
         assert ask(kb, f"plan_step_skipped('{ep.iri}', {PLAN}, {position(4)})") == "false"
         assert ask(kb, f"plan_step_skipped('{ep.iri}', {PLAN}, {position(12)})") == "unknown"
         assert "ended(" in because(kb, f"plan_step_skipped('{ep.iri}', {PLAN}, {position(12)})")
+        assert ask(kb, f"plan_step_repeated('{ep.iri}', {PLAN}, {position(4)})") == "unknown"
+        assert ask(kb, f"plan_step_out_of_order('{ep.iri}', {PLAN}, {position(4)})") == "unknown"
+        assert ask(kb, f"plan_parameter_not_flowed('{ep.iri}', {PLAN}, {position(9)}, tracebot:'Insertable')") == "unknown"
+        assert ask(kb, f"plan_parameter_not_flowed('{ep.iri}', {PLAN}, {position(8)}, tracebot:'Insertable')") == "false"
         assert ask(kb, f"plan_conforms('{ep.iri}', {PLAN})") == "unknown"
         assert ask(kb, f"plan_succeeded('{ep.iri}', {PLAN})") == "unknown"
         for n in range(9, 20):
