@@ -194,8 +194,11 @@ def test_the_calling_action_passes_its_parameters(kb: KBClient) -> None:
         with ep.traceable(soma.PhysicalTask, name="fit",
                           parameters={"insertable": OTHER_CANISTER, "insertee": TRAY}) as fit:
             for n in range(1, 20):
-                do_step(ep, n)
+                do_step(ep, n, fail=(n == 17))    # the release fails; the skill carries on and returns
     kb.flush()
+    # the skill reported success, but a plan succeeds only when its steps did
+    assert ask(kb, f"plan_succeeded('{fit.iri}', {PLAN})") == "false"
+    assert ask(kb, f"[action_succeeded('{fit.iri}'), \\+ plan_succeeded('{fit.iri}', {PLAN})]") == "true"
     assert ask(kb, f"plan_parameter_not_flowed('{fit.iri}', {PLAN}, {position(2)}, tracebot:'Insertable')") == "true"
     assert "input_of" in because(kb, f"plan_parameter_not_flowed('{fit.iri}', {PLAN}, {position(2)}, tracebot:'Insertable')")
     assert ask(kb, f"plan_parameter_not_flowed('{fit.iri}', {PLAN}, {position(10)}, tracebot:'Insertee')") == "false"
