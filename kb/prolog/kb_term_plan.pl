@@ -46,7 +46,8 @@ three-valued with an explanation:
   - plan_step_repeated(E, P, Pos): more than one does;
   - plan_step_out_of_order(E, P, Pos): the first step of Pos began
     before the first step of an earlier position or after that of a
-    later one;
+    later one (by begin times, else by a told dul:precedes,
+    dul:follows or tracebot:follows);
   - plan_parameter_not_flowed(E, P, Pos, Param): a step of Pos took as
     Param (its input parameter of that name) something else than its
     source gave: the output Param of the latest earlier position that
@@ -128,8 +129,8 @@ check(skipped, An, Pos, _, R) :-
     skipped(An, Pos, R).
 check(repeated, An, Pos, _, R) :-
     repeated(An, Pos, R).
-check(out_of_order, An, Pos, _, R) :-
-    out_of_order(An, Pos, R).
+check(out_of_order, An, Pos, C, R) :-
+    out_of_order(An, Pos, C, R).
 check(not_flowed(Param), An, Pos, C, R) :-
     not_flowed(An, Pos, Param, C, R).
 
@@ -204,8 +205,9 @@ step(C, A, step(B, A, U)) :-
 match(Positions, Steps, C, Matches) :-
     iri(tracebot:executesPlanPosition, Executes),
     findall(Pos-S, ( member(S, Steps), S = step(_, A, _),
-                     member(pos(_, Pos, _, _, _), Positions),
-                     fact(triple(A, Executes, Pos), C) ), Told),
+                     fact(triple(A, Executes, Pos), C),
+                     memberchk(pos(_, Pos, _, _, _), Positions) ), Told0),
+    sort(Told0, Told),
     pairs_values(Told, Linked),
     subtract(Steps, Linked, Untold),
     findall(K, ( member(pos(_, _, K, _, _), Positions), K \== none ), Ks0),
@@ -287,19 +289,19 @@ repeated(An, Pos, r(T, I, S)) :-
 %  Out of order: the first step of Pos against the first step of every
 %  other executed position.
 
-out_of_order(An, Pos, R) :-
+out_of_order(An, Pos, C, R) :-
     steps_of(An, Pos, Steps),
     (   Steps = [First|_]
-    ->  order_result(An, Pos, First, R)
+    ->  order_result(An, Pos, First, C, R)
     ;   not_executed(An, Pos, false, R)
     ).
 
-order_result(An, Pos, step(B, A, _), r(T, I, S)) :-
+order_result(An, Pos, step(B, A, _), C, r(T, I, S)) :-
     An = analysis(E, _, Positions, How, Matches),
     memberchk(pos(N, Pos, _, _, _), Positions),
     findall(Item, ( member(pos(NQ, Q, _, _, _), Positions), Q \== Pos,
                     memberchk(Q-[step(BQ, AQ, _)|_], Matches),
-                    order_item(N, Pos, A, B, NQ, Q, AQ, BQ, Item) ), Items),
+                    order_item(s(N, Pos, A, B), s(NQ, Q, AQ, BQ), C, Item) ), Items),
     universal(I),
     (   include(inversion, Items, Inv), Inv \== []
     ->  T = true, S = Inv
@@ -310,14 +312,49 @@ order_result(An, Pos, step(B, A, _), r(T, I, S)) :-
     ;   T = unknown, S = [in_order(step(N, Pos, A, began(B))), missing(ended(E))]
     ).
 
-order_item(_, _, A, B, _, _, AQ, BQ, missing(event_interval(X, _, _))) :-
-    ( B == inf -> X = A ; BQ == inf -> X = AQ ),
-    !.
-order_item(N, Pos, A, B, NQ, Q, AQ, BQ, inversion(step(N1, P1, A1, began(B1)), step(N2, P2, A2, began(B2)))) :-
-    (   NQ < N, BQ > B
-    ->  [N1, P1, A1, B1, N2, P2, A2, B2] = [NQ, Q, AQ, BQ, N, Pos, A, B]
-    ;   NQ > N, BQ < B
-    ->  [N1, P1, A1, B1, N2, P2, A2, B2] = [N, Pos, A, B, NQ, Q, AQ, BQ]
+%  order_item(+Step, +Other, +Ctx, -Item): an inversion of the two first
+%  steps (the lower position's began later), or what is missing to order
+%  them; fails when they are in order.
+
+order_item(s(N, Pos, A, B), s(NQ, Q, AQ, BQ), C, Item) :-
+    began(A, B, AQ, BQ, C, Rel),
+    (   Rel == unknown
+    ->  ( B == inf -> X = A ; X = AQ ),
+        Item = missing(event_interval(X, _, _))
+    ;   NQ < N, Rel == before
+    ->  Item = inversion(step(NQ, Q, AQ, began(BQ)), step(N, Pos, A, began(B)))
+    ;   NQ > N, Rel == after
+    ->  Item = inversion(step(N, Pos, A, began(B)), step(NQ, Q, AQ, began(BQ)))
+    ).
+
+%  began(+A, +B, +AQ, +BQ, +Ctx, -Rel): A began `before`, `after` or at
+%  the `same` time as AQ, by their begin times; when one is not known, by
+%  a told order (dul:precedes, dul:follows, tracebot:follows); else
+%  `unknown`.
+
+began(_, B, _, BQ, _, Rel) :-
+    number(B),
+    number(BQ),
+    !,
+    compare(Order, B, BQ),
+    order_rel(Order, Rel).
+began(A, _, AQ, _, C, Rel) :-
+    (   told_before(A, AQ, C) -> Rel = before
+    ;   told_before(AQ, A, C) -> Rel = after
+    ;   Rel = unknown
+    ).
+
+order_rel(<, before).
+order_rel(>, after).
+order_rel(=, same).
+
+told_before(X, Y, C) :-
+    iri(dul:precedes, Precedes),
+    iri(dul:follows, Follows),
+    iri(tracebot:follows, Right),
+    (   fact(holds(X, Precedes, Y), C)
+    ;   fact(holds(Y, Follows, X), C)
+    ;   fact(holds(Y, Right, X), C)
     ),
     !.
 
@@ -448,7 +485,7 @@ deviation(An, C, D, R) :-
     member(pos(_, Pos, _, _, _), Positions),
     (   D = skipped(Pos), skipped(An, Pos, R)
     ;   D = repeated(Pos), repeated(An, Pos, R)
-    ;   D = out_of_order(Pos), out_of_order(An, Pos, R)
+    ;   D = out_of_order(Pos), out_of_order(An, Pos, C, R)
     ;   D = not_flowed(Pos, Param), not_flowed(An, Pos, Param, C, R)
     ).
 

@@ -136,6 +136,20 @@ test(a_step_without_a_time_leaves_the_order_unknown) :-
     ask("plan_step_out_of_order(e, p, q1)", unknown),
     ask("plan_step_out_of_order(e, p, q2)", unknown),
     ask("plan_conforms(e, p)", unknown).
+test(a_told_order_stands_in_for_a_missing_time) :-
+    plan,
+    step(e, a1, 'Locate', 10, 11, [obj="c1"], []),
+    tell("[has_subevent(e, a2), executes_task(a2, t_a2), has_type(t_a2, tracebot:'Plan')]"),
+    param(a2, output, pose, "p1"),
+    step(e, a3, 'Reach', 14, 15, [pose="p1", obj="c1"], []),
+    ended(e),
+    tell("[triple(a2, tracebot:follows, a1), triple(a2, dul:precedes, a3)]"),
+    ask("plan_step_out_of_order(e, p, q2)", false),
+    untell("triple(a2, dul:precedes, a3)"),
+    tell("triple(a3, dul:precedes, a2)"),
+    ask("plan_step_out_of_order(e, p, q2)", true),
+    ask("plan_step_out_of_order(e, p, q3)", true),
+    ask("plan_step_out_of_order(e, p, q1)", false).
 test(a_parameter_not_from_its_producer) :-
     plan,
     step(e, a1, 'Locate', 10, 11, [obj="c1"], []),
