@@ -21,7 +21,7 @@ goal_expansion(G0, G) :- kb_goal_expansion(G0, G).
 
 /** <module> Plans: an execution checked against the plan it follows
 
-The plan terms of QUERY_LANGUAGE.md section 6 as a term file.  A plan
+The plan terms of QUERY_LANGUAGE.md section 6.1 as a term file.  A plan
 (dul:Plan) has positions (tracebot:hasPlanPosition), each with a number
 (tracebot:hasStepPosition), the task class its step executes
 (tracebot:hasTaskType), the parameters it receives
