@@ -28,7 +28,7 @@ def test_every_module_with_behaviour_has_its_test_file():
     for module in ("kb_eval", "kb_scope", "kb_whitelist", "kb_builtins", "kb_swrl",
                    "kb_owl", "kb_class_expr", "kb_memo", "kb_ctx", "kb_term_triple",
                    "kb_term_temporal", "kb_term_activity", "kb_term_terminology",
-                   "kb_term_verification"):
+                   "kb_term_verification", "kb_focus"):
         assert module in tested, f"{module}.plt is missing"
 
 

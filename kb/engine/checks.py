@@ -1,4 +1,4 @@
-"""The checks a request's arguments pass before they reach Prolog: query text and times.
+"""The checks a request's arguments pass before they reach Prolog: query text, times, explain.
 
 They refuse with the `QueryError` the HTTP contract names (HTTP_API.md) what Prolog would
 refuse less clearly or could not survive (deep nesting, NUL bytes).
@@ -7,8 +7,12 @@ refuse less clearly or could not survive (deep nesting, NUL bytes).
 from __future__ import annotations
 
 import re
+from typing import Literal
 
 from tracekb.kb.errors import QueryError
+
+#: What an ask explains: nothing (False), the decisive atoms (True), or every missing atom ("all").
+Explain = bool | Literal["all"]
 
 MAX_NESTING = 1000
 _BRACKETS = re.compile(r"[()\[\]{}]")
@@ -63,3 +67,9 @@ def check_query(query: str, max_bytes: int) -> None:
         raise QueryError("syntax_error", "query text contains a NUL character")
     if nesting_depth(query) > MAX_NESTING:
         raise QueryError("resource_error", f"query nests deeper than {MAX_NESTING} brackets")
+
+
+def check_explain(explain: object) -> None:
+    """`explain` is False, True or "all" (QUERY_LANGUAGE.md section 5)."""
+    if not (isinstance(explain, bool) or explain == "all"):
+        raise QueryError("type_error", f'explain must be true, false or "all", not {explain!r}')

@@ -25,7 +25,7 @@ from tracekb.kb.trail.lock import WriterLock
 from . import protocol, recovery, snapshots
 from .audit_view import AuditTrail
 from .bridge import PrologBridge
-from .checks import check_query, parse_time
+from .checks import Explain, check_explain, check_query, parse_time
 from .sources import Sources
 from .writer import Write, Writer
 
@@ -42,7 +42,7 @@ class Ask:
     query: str
     limit: int = 100
     as_of: float | int | str | None = None
-    explain: bool = False
+    explain: Explain = False
 
 
 class KnowledgeBase:
@@ -154,9 +154,10 @@ class KnowledgeBase:
         query: str,
         limit: int = 100,
         as_of: float | int | str | None = None,
-        explain: bool = False,
+        explain: Explain = False,
     ) -> dict[str, Any]:
-        """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`."""
+        """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`.  `explain=True`
+        explains with the decisive atoms, `explain="all"` with every missing atom."""
         self._check_open()
         request = self._ask_request(query, limit, as_of, explain)
         return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
@@ -177,9 +178,10 @@ class KnowledgeBase:
         replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
         return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
-    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: bool) -> str:
+    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: Explain) -> str:
         """The bridge request for an ask, its arguments checked."""
         check_query(query, self.max_query_bytes)
+        check_explain(explain)
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
         moment = None if as_of is None else parse_time(as_of)

@@ -57,10 +57,12 @@ def _time(value: float | None, absent: str) -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def ask(limit: int, as_of: float | None, now: float | None, explain: bool, time_limit: float) -> str:
+def ask(limit: int, as_of: float | None, now: float | None, explain: bool | str, time_limit: float) -> str:
     """`ask/5`: kb_call of the payload, as of `as_of` (None: `none`, the current store) with
-    `now` as the current time (None: `now`, the clock when the ask starts)."""
-    return (f"ask({limit}, {_time(as_of, 'none')}, {_time(now, 'now')}, {'true' if explain else 'false'}, "
+    `now` as the current time (None: `now`, the clock when the ask starts); `explain` is False,
+    True (the decisive atoms) or `"all"` (every missing atom)."""
+    mode = {False: "false", True: "true", "all": "all"}[explain]
+    return (f"ask({limit}, {_time(as_of, 'none')}, {_time(now, 'now')}, {mode}, "
             f"{prolog_text.number(time_limit)})")
 
 

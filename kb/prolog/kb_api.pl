@@ -247,14 +247,14 @@ true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
     R = r(true, Si-Un, Support0),
     (   var(FScope) -> FScope = [Si, Un] ; true ),
     Values = Bindings,
-    (   Explain == true -> named_support(Bindings, Support0, Support) ; Support = [] ).
+    (   Explain \== false -> named_support(Bindings, Support0, Support) ; Support = [] ).
 
 note_result(r(true, _, _), Ctx, _, _, _) :-
     !,
     (   found(Ctx) -> true ; set_found(Ctx) ).
 note_result(r(Truth, _, Support), _, Explain, Bindings, State) :-
     (   Truth == unknown -> nb_setarg(1, State, true) ; true ),
-    (   Explain == true
+    (   Explain \== false
     ->  arg(2, State, Old),
         length(Old, Len),
         (   Len >= 200
@@ -287,7 +287,7 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     ),
     atom_string(Truth, TruthText),
     Reply0 = _{truth: TruthText, solutions: SolutionsJSON},
-    (   Explain == true
+    (   Explain \== false
     ->  (   Truth == true -> append(Supports, Items0) ; Items0 = OtherSup ),
         explanation(Truth, Items0, Explanation),
         Reply = Reply0.put(explanation, Explanation)

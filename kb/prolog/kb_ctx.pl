@@ -6,6 +6,7 @@
             ctx_now/2,                % +Ctx, -Now
             ctx_scope/2,              % +Ctx, -Scope
             ctx_explaining/1,         % +Ctx
+            ctx_explaining_all/1,     % +Ctx
             ctx_tolerant/1,           % +Ctx
             ctx_key/3,                % +Ctx, +Item, -Key
             with_scope/3,             % +Ctx0, +Scope, -Ctx
@@ -36,8 +37,9 @@ The context is `ctx(View, Now, Scope, Mode, Found, Explain)`:
     an error (kb_eval.pl);
   - Found is a cell set once a true solution exists, so that branches
     that could only add unknown results can be pruned;
-  - Explain is `true` when the caller reads the support of undecided
-    results, `false` to save collecting what rule bodies miss.
+  - Explain is `false` to save collecting what rule bodies miss, `true`
+    when the caller reads the support of results focused on the decisive
+    atoms (kb_focus.pl), `all` when it reads every atom the bodies miss.
 
 Results are `r(Truth, Since-Until, Support)`; universal/1 is the interval
 of a result that holds at every time.
@@ -61,7 +63,15 @@ ctx_scope(ctx(_, _, Scope, _, _, _), Scope).
 %
 %  The caller reads the support of undecided results.
 
-ctx_explaining(ctx(_, _, _, _, _, true)).
+ctx_explaining(ctx(_, _, _, _, _, Explain)) :-
+    Explain \== false.
+
+%! ctx_explaining_all(+Ctx) is semidet.
+%
+%  The caller reads every atom that undecided rule bodies miss, not only
+%  the decisive ones (`explain: "all"`).
+
+ctx_explaining_all(ctx(_, _, _, _, _, all)).
 
 %! ctx_tolerant(+Ctx) is semidet.
 %

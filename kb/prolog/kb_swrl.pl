@@ -10,7 +10,8 @@
 :- use_module(kb_store, [rule_for/5, rule_for/6, class_definition/2]).
 :- use_module(kb_model, [iri/2, subclass_of/3]).
 :- use_module(kb_expand).
-:- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, found/1, set_found/1, fresh/2]).
+:- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, ctx_explaining_all/1, found/1, set_found/1, fresh/2]).
+:- use_module(kb_focus, [decisive_gaps/3]).
 :- use_module(kb_memo, [cached/5, nested/2, deriving/0]).
 :- use_module(kb_class_expr, [definition_result/5]).
 :- use_module(kb_builtins, [computing_builtin/1]).
@@ -196,20 +197,31 @@ known(T, Bound, K) :-
 %! rule_gaps(?S, ?P, ?O, +Ctx, -Gaps) is det.
 %
 %  Gaps are `rule(Label, missing(Atom))` items, what rule bodies for
-%  triple(S, P, O) miss.  Only the outermost residual collects them, and
-%  only for an explanation: doing it inside derivations would re-derive
-%  at every level.
+%  triple(S, P, O) miss: the decisive ones (kb_focus.pl), or all of them
+%  when the caller asked for all.  Only the outermost residual collects
+%  them, and only for an explanation: doing it inside derivations would
+%  re-derive at every level.
 
 rule_gaps(S, P, O, C, Gaps) :-
     (   ctx_explaining(C),
         \+ deriving,
         derivable(P, O, C)
+    ->  findall(Label-R, limit(20, ( derived(S, P, O, C, Label, R),
+                                     R = r(unknown, _, _) )),
+                Results),
+        results_gaps(Results, S, O, C, Gaps)
+    ;   Gaps = []
+    ).
+
+results_gaps(Results, S, O, C, Gaps) :-
+    (   ctx_explaining_all(C)
     ->  findall(rule(Label, Missing),
-                limit(20, ( derived(S, P, O, C, Label, r(unknown, _, Support)),
-                            member(Missing, Support),
-                            Missing = missing(_) )),
+                ( member(Label-r(_, _, Support), Results),
+                  member(Missing, Support),
+                  Missing = missing(_) ),
                 Gaps0),
         list_to_set(Gaps0, Gaps)
-    ;   Gaps = []
+    ;   include(atom, [S, O], Individuals),
+        decisive_gaps(Individuals, Results, Gaps)
     ).
 

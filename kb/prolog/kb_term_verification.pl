@@ -11,7 +11,8 @@
 :- use_module(kb_store, [defined_head/2]).
 :- use_module(kb_model, [iri/2]).
 :- use_module(kb_expand).
-:- use_module(kb_ctx, [universal/1]).
+:- use_module(kb_ctx, [universal/1, ctx_explaining_all/1]).
+:- use_module(kb_focus, [decisive_gaps/3]).
 :- use_module(kb_facts, [triple_true/5, normalise_object/4]).
 :- use_module(kb_owl, [owl_entailed/5]).
 :- use_module(kb_refute, [triple_false/6]).
@@ -105,7 +106,7 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
         (   last(Results, Label-r(true, _, Sup))
         ->  T = true, Support = [rule(Label)|Sup]
         ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
-            completed(Results, Head, T, Support)
+            completed(Results, Head, S-O, C, T, Support)
         )
     ).
 
@@ -117,17 +118,22 @@ opposite_boolean(O, O2) :-
 
 %  When no body is true, the rule results decide a defined head: false
 %  if there are rules and every body is false, else unknown with what the
-%  bodies miss.
+%  bodies miss: the decisive atoms (kb_focus.pl), or all of them when
+%  the caller asked for all.
 
-completed(Results, P, false, [completed(P)|Support]) :-
+completed(Results, P, _, _, false, [completed(P)|Support]) :-
     Results \== [],
     forall(member(_-r(T, _, _), Results), T == false),
     !,
     findall(rule(L, S), member(L-r(_, _, S), Results), Support).
-completed(Results, P, unknown, [undecided(P)|Missing]) :-
-    findall(Item, ( member(L-r(unknown, _, S), Results),
-                    undecided_item(L, S, Item) ), Missing0),
-    list_to_set(Missing0, Missing).
+completed(Results, P, S-O, C, unknown, [undecided(P)|Missing]) :-
+    (   ctx_explaining_all(C)
+    ->  findall(Item, ( member(L-r(unknown, _, Sup), Results),
+                        undecided_item(L, Sup, Item) ), Missing0),
+        list_to_set(Missing0, Missing)
+    ;   include(atom, [S, O], Individuals),
+        decisive_gaps(Individuals, Results, Missing)
+    ).
 
 %  What an undecided body lacks: its missing atoms, or else the rule
 %  itself (its gap lies in a nested defined head).

@@ -64,6 +64,23 @@ test(explanation_of_unknown_names_the_gap) :-
     assertion(( member(Item2, Because), get_dict(rule, Item2, "Feasible:Grasp"),
                 get_dict(missing, Item2, _) )).
 
+%  explain: true keeps the decisive atoms, explain: "all" every one: a
+%  rule for pours (a class not disjoint with grasps) does not apply to a
+%  grasp, so only the full explanation names it.
+
+test(the_focused_explanation_leaves_out_a_rule_that_does_not_apply) :-
+    grasps,
+    load([ rule("Feasible:Pour",
+                triple(A, tracebot:is_feasible, true^^xsd:boolean),
+                [ has_type(A, tracebot:'Pour'),
+                  triple(A, tracebot:hasBottle, _) ]) ]),
+    explained("is_feasible(a2)", unknown, Focused),
+    findall(R, ( member(I, Focused), get_dict(rule, I, R) ), Rules),
+    assertion(Rules == ["Feasible:Grasp"]),
+    ask_reply("is_feasible(a2)", none, all, Reply),
+    findall(R, ( member(I, Reply.explanation.because), get_dict(rule, I, R) ), AllRules),
+    assertion(memberchk("Feasible:Pour", AllRules)).
+
 %  A class a rule file declares defined is completed; otherwise a false
 %  body leaves it unknown (open world).
 

@@ -1,0 +1,117 @@
+/*  TraceKB: the decisive atoms of an undecided rule-derived atom.
+*/
+:- module(kb_focus,
+          [ decisive_gaps/3,          % +Individuals, +Results, -Items
+            variant_set/2             % +List, -Set
+          ]).
+:- use_module(library(lists)).
+:- use_module(library(apply)).
+:- use_module(kb_model, [iri/2]).
+
+/** <module> Focused explanations: the decisive atoms
+
+An undecided atom derived by rules (a completed head such as
+`is_successful(A)`, or a derivable triple) is explained by what its rule
+bodies miss.  Every rule whose body is not false gives one or more
+undecided *branches* (one per binding of the body's variables), each with
+its *missing set*: the body atoms that are unknown in it.  Listing them
+all names every atom of every rule the head has; the explanation an
+auditor reads by default (`explain: true`) holds only the decisive ones
+(QUERY_LANGUAGE.md section 5), chosen from the rule structure alone:
+
+  - A *guard* of a branch is a missing class atom `triple(X, rdf:type, C)`
+    whose individual X is one the asked atom names: the rule's condition
+    on what the asked thing is.
+  - A rule *applies* when one of its branches misses no guard.
+  - When some rule applies, the others are left out (the asked thing is
+    not known to be what they are about), and each rule that applies
+    contributes the missing set of its branches without a guard that
+    miss the fewest atoms: told true together, they make the rule fire;
+    told false, any one refutes that branch.
+  - When no rule applies, each rule contributes its guards (of its
+    branches with the fewest): the one fact that, told false, refutes the
+    rule, and told true, makes it apply.
+  - A branch that misses no atom of its own is undecided through a
+    nested defined head: it contributes `rule(Label)` and the nested
+    head's decisive items.
+
+`explain: "all"` does not come here: it lists every missing atom.
+*/
+
+%! decisive_gaps(+Individuals:list(atom), +Results:list(pair), -Items:list) is det.
+%
+%  Items are the decisive `rule(Label, missing(Atom))` (and `rule(Label)`
+%  with nested items) of Results, `Label-r(Truth, Interval, Support)`
+%  pairs of the asked atom's rule bodies, one per branch; only the unknown
+%  ones count.  Individuals are the resources the asked atom names.
+
+decisive_gaps(Individuals, Results, Items) :-
+    iri(rdf:type, Type),
+    findall(L-B, ( member(L-r(unknown, _, S), Results),
+                   branch(S, Type, Individuals, B) ),
+            Branches),
+    (   member(_-b([], _, _), Branches)
+    ->  include(applying, Branches, Chosen),
+        Kind = applying
+    ;   Chosen = Branches,
+        Kind = guarded
+    ),
+    pairs_keys(Chosen, Labels0),
+    list_to_set(Labels0, Labels),
+    maplist(label_items(Kind, Chosen), Labels, Nested),
+    append(Nested, Items).
+
+applying(_-b([], _, _)).
+
+%  branch(+Support, +Type, +Individuals, -Branch): Branch is
+%  b(Guards, Others, Nested): the missing guards, the other missing atoms,
+%  and, when the branch misses no atom of its own, the nested rule items.
+
+branch(Support, Type, Individuals, b(Guards, Others, Nested)) :-
+    findall(A, member(missing(A), Support), As0),
+    variant_set(As0, As),
+    partition(guard(Type, Individuals), As, Guards, Others),
+    (   As == []
+    ->  findall(I, ( member(I, Support), I = rule(_, missing(_)) ), Nested0),
+        variant_set(Nested0, Nested)
+    ;   Nested = []
+    ).
+
+guard(Type, Individuals, triple(X, P, C)) :-
+    P == Type,
+    atom(X),
+    atom(C),
+    memberchk(X, Individuals).
+
+%  label_items(+Kind, +Branches, +Label, -Items): Label's items from its
+%  branches that miss the fewest atoms (applying) or guards (guarded).
+
+label_items(Kind, Branches, Label, Items) :-
+    findall(B, member(Label-B, Branches), Bs),
+    maplist(branch_size(Kind), Bs, Sizes),
+    min_list(Sizes, Min),
+    findall(A, ( nth1(I, Bs, B), nth1(I, Sizes, Min), branch_atom(Kind, B, A) ), As0),
+    variant_set(As0, As),
+    (   As == []
+    ->  findall(N, ( member(b(_, _, Ns), Bs), member(N, Ns) ), Nested0),
+        variant_set(Nested0, Nested),
+        Items = [rule(Label)|Nested]
+    ;   findall(rule(Label, missing(A)), member(A, As), Items)
+    ).
+
+branch_size(applying, b(_, Others, _), N) :- length(Others, N).
+branch_size(guarded, b(Guards, _, _), N) :- length(Guards, N).
+
+branch_atom(applying, b(_, Others, _), A) :- member(A, Others).
+branch_atom(guarded, b(Guards, _, _), A) :- member(A, Guards).
+
+%! variant_set(+List, -Set) is det.
+%
+%  Set is List without the elements that are variants (=@=) of an
+%  earlier one, in order: missing atoms of different branches have
+%  variables of their own.
+
+variant_set([], []).
+variant_set([X|Xs], [X|Ys]) :-
+    exclude(=@=(X), Xs, Rest),
+    variant_set(Rest, Ys).
