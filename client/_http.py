@@ -6,7 +6,7 @@ import datetime as dt
 import hashlib
 import json
 import urllib.parse
-from typing import Any
+from typing import Any, Literal
 
 import httpx
 
@@ -57,11 +57,22 @@ def as_of_value(as_of: float | str | dt.datetime | None) -> float | str | None:
     return as_of.astimezone(dt.timezone.utc).isoformat() if isinstance(as_of, dt.datetime) else as_of
 
 
-def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: bool) -> dict[str, Any]:
+#: What an ask explains: nothing (False), the decisive atoms (True), or every missing atom ("all").
+Explain = bool | Literal["all"]
+
+
+def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: Explain) -> dict[str, Any]:
+    if not (isinstance(explain, bool) or explain == "all"):
+        raise KBError(400, "type_error", f'explain must be true, false or "all", not {explain!r}')
     body: dict[str, Any] = {"query": query, "limit": limit, "explain": explain}
     if as_of is not None:
         body["as_of"] = as_of_value(as_of)
     return body
+
+
+def report_query(explain: Explain) -> str:
+    """The query string of `GET /neems/{id}/report`: `?explain=all` for the full explanations."""
+    return "?explain=all" if explain == "all" else ""
 
 
 def as_of_params(as_of: float | str | dt.datetime | None) -> dict[str, Any]:

@@ -75,7 +75,7 @@ class AsyncKBClient:
         return TellResult.from_json(body)
 
     async def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-                  explain: bool = False) -> AskResult:
+                  explain: _http.Explain = False) -> AskResult:
         """`kb_call(query)` (see `KBClient.ask`)."""
         body = await self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
         return AskResult.from_json(body)
@@ -235,9 +235,9 @@ class AsyncKBClient:
                                                        {"password": password, "new_password": new_password},
                                                        idempotent=False, retry=RetryPolicy(retries=0)))
 
-    async def report(self, id: str) -> str:
-        """`GET /neems/{id}/report`."""
-        return (await self._request_raw("GET", f"/neems/{id}/report")).text
+    async def report(self, id: str, explain: _http.Explain = True) -> str:
+        """`GET /neems/{id}/report` (see `KBClient.report`)."""
+        return (await self._request_raw("GET", f"/neems/{id}/report{_http.report_query(explain)}")).text
 
     # -- the outbox -----------------------------------------------------------------------
 

@@ -3,7 +3,8 @@
 It reads a query up to its full stop (`?- is_successful(A).`), prints each
 solution as swipl does (`A = tracebot:Grasping_x1` and `;` for the next one,
 Enter to stop, as swipl's keys), then the truth value, `unknown` included;
-`halt.` leaves, as in swipl.  Commands: `:why` explains the last query (valid
+`halt.` leaves, as in swipl.  Commands: `:why` explains the last query with
+the decisive atoms, grouped by rule, `:why all` with every missing atom (valid
 and belief times as RFC 3339 UTC dates), `:as_of TIME` asks as of a past time
 (`:as_of now` goes back), `:neems` lists the episodes with their label, begin,
 state and counts, `:signatures ID` an episode's review signatures (printed name, meaning,
@@ -33,6 +34,7 @@ from prompt_toolkit.history import FileHistory, History, InMemoryHistory
 from rich.console import Console
 
 from . import values
+from ._http import Explain
 from .values import IRI, Term, TypedLiteral, from_json
 
 HISTORY_NAME = ".tracekb_history"
@@ -48,7 +50,8 @@ PREFIXES = {
 HELP = """\
 Queries are kb_call goals ending in a full stop, e.g.  ?- is_action(A).  halt. leaves.
 After a solution: ; (or n, r, space, Tab) for the next one, Enter (or c, a, .) to stop.
-  :why            explain the last query's truth value
+  :why            explain the last query's truth value: the decisive atoms, by rule
+  :why all        the same with every atom the rule bodies miss
   :as_of TIME     ask as of a past time (Unix seconds, or RFC 3339 with its offset:
                   2026-12-13T09:00:00Z); :as_of now to go back
   :neems          list the episodes (NEEMs)
@@ -60,7 +63,8 @@ After a solution: ; (or n, r, space, Tab) for the next one, Enter (or c, a, .) t
 class Asker(Protocol):
     """What the top level needs: an ask returning `truth`, decoded `solutions`, `explanation`."""
 
-    def __call__(self, query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]: ...
+    def __call__(self, query: str, *, limit: int, as_of: float | str | None,
+                 explain: Explain) -> dict[str, Any]: ...
 
 
 #: The episodes as of a time, as `GET /neems` lists them (`iri`, `label`, `begin`, `state`, counts, ...).
@@ -250,8 +254,8 @@ class TopLevel:
             return False
         if name == ":help":
             self.console.print(HELP, markup=False)
-        elif name == ":why":
-            self.why()
+        elif name == ":why" and argument in ("", "all"):
+            self.why(explain="all" if argument else True)
         elif name == ":as_of":
             self.set_as_of(argument)
         elif name == ":neems":
@@ -349,19 +353,37 @@ class TopLevel:
         style = {"true": "green", "false": "red", "unknown": "yellow"}[truth]
         self.console.print(f"{truth}.", style=style, markup=False)
 
-    def why(self) -> None:
+    def why(self, explain: Explain = True) -> None:
         if self.last_query is None:
             self.console.print("no query yet", markup=False)
             return
         try:
-            reply = self.ask(self.last_query, limit=self.limit, as_of=self.as_of, explain=True)
+            reply = self.ask(self.last_query, limit=self.limit, as_of=self.as_of, explain=explain)
         except Exception as exc:
             self.error(exc)
             return
         explanation = reply.get("explanation", {})
         self.console.print(f"{explanation.get('truth', reply['truth'])} because:", markup=False)
-        for item in explanation.get("because", []) or [{"nothing": "no supporting or missing atoms"}]:
-            self.console.print("  " + show_item(item), markup=False, highlight=False)
+        for line in why_lines(explanation.get("because", [])):
+            self.console.print(line, markup=False, highlight=False)
+
+
+def why_lines(items: list[dict[str, Any]]) -> list[str]:
+    """The lines of `:why`: the items no rule needs, then, per rule in the order the explanation
+    names them, the rule's label and its items."""
+    if not items:
+        return ["  nothing: no supporting or missing atoms"]
+    by_rule: dict[str, list[dict[str, Any]]] = {}
+    lines = []
+    for item in items:
+        if "rule" in item and len(item) > 1:
+            by_rule.setdefault(str(item["rule"]), []).append({k: v for k, v in item.items() if k != "rule"})
+        else:
+            lines.append("  " + show_item(item))
+    for rule, rule_items in by_rule.items():
+        lines.append(f"  rule {rule}:")
+        lines += ["    " + show_item(item) for item in rule_items]
+    return lines
 
 
 def read_key() -> str:
@@ -397,7 +419,7 @@ def http_backend(url: str, token: str) -> Backend:
 
     kb = KBClient(url, token)
 
-    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]:
+    def ask(query: str, *, limit: int, as_of: float | str | None, explain: Explain) -> dict[str, Any]:
         result = kb.ask(query, limit=limit, as_of=as_of, explain=explain)
         reply: dict[str, Any] = {"truth": result.truth, "solutions": result.solutions}
         if result.explanation is not None:

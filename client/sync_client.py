@@ -98,9 +98,10 @@ class KBClient:
         return TellResult.from_json(body)
 
     def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-            explain: bool = False) -> AskResult:
+            explain: _http.Explain = False) -> AskResult:
         """`kb_call(query)`: at most `limit` solutions, as the KB knew it at `as_of`: Unix seconds, an RFC 3339
-        time with its UTC offset or a `datetime` with a time zone (else `KBError` 400, nothing sent)."""
+        time with its UTC offset or a `datetime` with a time zone (else `KBError` 400, nothing sent).  `explain=True`
+        adds the facts and the decisive missing atoms behind the truth value, `explain="all"` every missing atom."""
         body = self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
         return AskResult.from_json(body)
 
@@ -261,9 +262,10 @@ class KBClient:
                                                        {"password": password, "new_password": new_password},
                                                        idempotent=False, retry=RetryPolicy(retries=0)))
 
-    def report(self, id: str) -> str:
-        """`GET /neems/{id}/report`: the audit report, one HTML page."""
-        return self._request_raw("GET", f"/neems/{id}/report").text
+    def report(self, id: str, explain: _http.Explain = True) -> str:
+        """`GET /neems/{id}/report`: the audit report, one HTML page; `explain="all"` shows every atom
+        the feasibility rules miss, not only the decisive ones."""
+        return self._request_raw("GET", f"/neems/{id}/report{_http.report_query(explain)}").text
 
     # -- the outbox -----------------------------------------------------------------------
 

@@ -101,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     ask.add_argument("query")
     ask.add_argument("--limit", type=int, default=100)
     ask.add_argument("--as-of", dest="as_of", help="Unix seconds or an RFC 3339 time with its offset (...Z, ...+01:00)")
-    ask.add_argument("--explain", action="store_true")
+    ask.add_argument("--explain", nargs="?", const=True, default=False, choices=["all"],
+                     help="add why: the decisive atoms; --explain all: every missing atom")
     _store_options(ask)
 
     for name, help_text in (("tell", "run kb_project(QUERY) durably"), ("untell", "run kb_unproject(QUERY) durably")):
@@ -154,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     report_source.add_argument("--data", default="data", help="data directory, opened read-only (default ./data)")
     report_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
     report.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
+    report.add_argument("--explain", default=True, choices=["all"],
+                        help="all: every atom the feasibility rules miss, not only the decisive ones")
 
     repl = commands.add_parser("repl", help="the auditor's Prolog top level (read-only)")
     source = repl.add_mutually_exclusive_group()
@@ -329,7 +332,7 @@ def _report_command(args: argparse.Namespace) -> int:
                 return 2
             try:
                 with KBClient(args.url, args.token) as client:
-                    page = client.report(args.neem)
+                    page = client.report(args.neem, explain=args.explain)
             except KBError as exc:
                 print(f"tracekb: report: {exc}", file=sys.stderr)
                 return 1
@@ -339,7 +342,7 @@ def _report_command(args: argparse.Namespace) -> int:
 
             kb = KnowledgeBase(data_dir=args.data, read_only=True)
             try:
-                page = render(kb, args.neem)
+                page = render(kb, args.neem, explain=args.explain)
             finally:
                 kb.close()
         Path(args.html).write_text(page, encoding="utf-8")
@@ -431,7 +434,7 @@ def _local_repl_backend(data: str | None) -> Backend:
 
     kb = KnowledgeBase(data_dir=data or "data", read_only=True)
 
-    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]:
+    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool | str) -> dict[str, Any]:
         reply = kb.ask(query, limit=limit, as_of=as_of, explain=explain)
         reply["solutions"] = [{k: from_json(v) for k, v in s.items()} for s in reply["solutions"]]
         return reply

@@ -25,7 +25,10 @@ class AskRequest(_Body):
         default=None, description="Answer as the knowledge base knew it then: Unix seconds or an RFC 3339 time "
                                   "with its UTC offset (one without is refused: 400 domain_error)."
     )
-    explain: bool = Field(default=False, description="Add the facts and missing atoms behind the truth value.")
+    explain: bool | Literal["all"] = Field(
+        default=False, description='Add why: true, the facts and the decisive missing atoms behind the truth value '
+                                   '(QUERY_LANGUAGE.md section 5); "all", every missing atom of every rule body.'
+    )
 
 
 MAX_EXPIRES_IN = 10 * 366 * 86400  # ten years; "never" is leaving expires_in out

@@ -11,7 +11,7 @@
 | `GET /neems/{id}/export`      | controller, auditor, admin | `?format=turtle|jsonld|owl|prov-json|knowrob` |
 | `POST /neems/import`          | controller, admin          | tells a KnowRob export (raw tar body) |
 | `POST /neems/{id}/sign`       | auditor, admin             | a review signature (`service.signing`) |
-| `GET /neems/{id}/report`      | controller, auditor, admin | the audit report (HTML)               |
+| `GET /neems/{id}/report`      | controller, auditor, admin | the audit report (HTML); `?explain=all` |
 
 `{id}` is the local name of the episode's IRI (`Episode_3f2a…`). Reads take `as_of` (Unix
 seconds or RFC 3339 with the offset) to answer as the knowledge base knew it then. Every engine call runs on
@@ -23,7 +23,7 @@ from __future__ import annotations
 import tempfile
 from collections.abc import Awaitable, Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 from fastapi import APIRouter, Depends, HTTPException, Query, Request
 from fastapi.responses import HTMLResponse, JSONResponse, Response
@@ -143,7 +143,10 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check) -> A
 
     @api.get("/neems/{id}/report", response_class=Response,
              responses={200: {"content": {"text/html": {}}, "description": "The audit report, one self-contained page."}})
-    async def report_page(id: str, who: Principal = Depends(reader)) -> HTMLResponse:
-        return HTMLResponse(await engine(report.render, kb, id, store))
+    async def report_page(id: str, explain: Literal["true", "all"] = Query(
+                              default="true", description='"all": every atom the feasibility rules miss, '
+                                                          'not only the decisive ones.'),
+                          who: Principal = Depends(reader)) -> HTMLResponse:
+        return HTMLResponse(await engine(report.render, kb, id, store, "all" if explain == "all" else True))
 
     return api

@@ -5,8 +5,8 @@ state, a marker per verification coloured by its verdict, both in the words of `
 on a time axis with ticks), its action tree, each verification with its evidence digests and
 verdict, what the knowledge base knew when each action was decided (`is_feasible` asked *as
 of* the action's begin, or of the moment the knowledge base learned of it if later, for the
-actions a feasibility rule applies to, with the lines of the
-explanation that concern those rules; the others are named as having none), the review
+actions a feasibility rule applies to, with the explanation's decisive atoms, or on request
+(`explain="all"`) every atom the rule bodies miss; the others are named as having none), the review
 signatures and the integrity status (the journal's offline verification and the inclusion
 proofs of the episode's own entries; a verification whose entries fail either is marked NOT
 VERIFIED on its own row). No script, no external resource: the page is the same file
@@ -33,6 +33,7 @@ from . import episodes, outcomes
 from .blobs import BlobStore
 
 if TYPE_CHECKING:
+    from tracekb.kb.engine.checks import Explain
     from tracekb.kb.engine.knowledge_base import KnowledgeBase
 
 #: Feasibility is asked as of the begin of at most this many actions (the earliest ones).
@@ -145,12 +146,14 @@ def _show(value: Any) -> str:
     return str(value)
 
 
-def _because(explanation: dict[str, Any] | None, rules: set[str]) -> list[str]:
-    """The lines of an explanation (`explain: true`) that concern `rules`: facts, and what the
-    bodies of those rules miss; not the other rules' gaps, which do not apply."""
+def _because(explanation: dict[str, Any] | None, rules: set[str] | None, limit: int | None) -> list[str]:
+    """The lines of an explanation, at most `limit`: facts, and what the rule bodies miss, each
+    with its rule; only those of `rules` (None: of every rule).  The engine has focused it
+    already (`explain=True`: the decisive atoms, QUERY_LANGUAGE.md section 5); the report keeps
+    the lines of the rules its Rules column names."""
     lines = []
     for item in (explanation or {}).get("because", []):
-        if "rule" in item and item["rule"] not in rules or "undecided" in item:
+        if "undecided" in item or rules is not None and "rule" in item and item["rule"] not in rules:
             continue
         rule = f" (rule {item['rule']})" if "rule" in item else ""
         if "fact" in item:
@@ -162,11 +165,13 @@ def _because(explanation: dict[str, Any] | None, rules: set[str]) -> list[str]:
         else:
             kind = next(iter(k for k in item if k != "rule"), "item")
             lines.append(f"{kind.replace('_', ' ')} {_show(item[kind])}{rule}")
-        if len(lines) == MAX_BECAUSE:
+        if len(lines) == limit:
             break
     return lines
 
 
+#: At most this many lines of a focused explanation per action; a full one (`explain="all"`) has every
+#: line, of every rule.
 MAX_BECAUSE = 6
 
 
@@ -208,10 +213,10 @@ def decided_at(kb: KnowledgeBase, action: dict[str, Any]) -> float:
     return max(begin, float(kb.entry(seqs[0])["time"])) if seqs else begin
 
 
-def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]]) -> dict[str, Any]:
+def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]], explain: Explain) -> dict[str, Any]:
     """`is_feasible(A)` as of when each action was decided (`decided_at`), for the earliest
     `MAX_AS_OF` actions that a feasibility rule applies to, each with the lines of its
-    explanation that concern those rules.
+    explanation (`explain`: True, the decisive atoms; "all", every missing atom).
 
     `rows`, `skipped` (later actions not asked), `without` (actions no rule applies to) and
     `rules` (label, class) of the knowledge base."""
@@ -231,8 +236,10 @@ def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]]) -> dict[str, 
             continue
         try:
             as_of = decided_at(kb, action)
-            answer = kb.ask(f"is_feasible({prolog_text.atom(action['iri'])})", limit=1, as_of=as_of, explain=True)
-            truth, because = answer["truth"], _because(answer.get("explanation"), set(applicable))
+            answer = kb.ask(f"is_feasible({prolog_text.atom(action['iri'])})", limit=1, as_of=as_of, explain=explain)
+            truth = answer["truth"]
+            full = explain == "all"
+            because = _because(answer.get("explanation"), None if full else set(applicable), None if full else MAX_BECAUSE)
         except QueryError as exc:
             as_of, truth, because = action["begin"], "error", [f"{exc.type}: {exc.message}"]
         rows.append({"node": action, "as_of": as_of, "truth": truth, "rules": applicable, "because": because})
@@ -299,9 +306,10 @@ def _row_problems(node: dict[str, Any], integrity: dict[str, Any]) -> list[str]:
             if seq in integrity["failed"] and audit.mentions(texts, [node["iri"]])]
 
 
-def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
+def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None, explain: Explain = True) -> str:
     """The report of episode `id` as one HTML page; `blobs` is where evidence is checked
-    (default `<data>/blobs`)."""
+    (default `<data>/blobs`); `explain="all"` shows every atom the feasibility rules miss, not
+    only the decisive ones."""
     iri = episodes.resolve(kb, id)
     data = episodes.facts(kb, iri)
     root = episodes.tree(data)
@@ -313,7 +321,7 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
     verifications = [{"node": n, "verdict": verdict(n), "evidence": _evidence(n, blobs),
                       "problems": _row_problems(n, integrity)}
                      for n in actions if n["verification"] is not None]
-    feasibility = _feasibility(kb, actions)
+    feasibility = _feasibility(kb, actions, explain)
     try:
         signatures = kb.signatures(iri)
     except QueryError as exc:
