@@ -25,12 +25,16 @@ auditor reads by default (`explain: true`) holds only the decisive ones
   - A rule *applies* when one of its branches misses no guard.
   - When some rule applies, the others are left out (the asked thing is
     not known to be what they are about), and each rule that applies
-    contributes the missing set of its branches without a guard that
-    miss the fewest atoms: told true together, they make the rule fire;
-    told false, any one refutes that branch.
-  - When no rule applies, each rule contributes its guards (of its
-    branches with the fewest): the one fact that, told false, refutes the
-    rule, and told true, makes it apply.
+    contributes the minimal missing sets of its branches without a guard:
+    told true together, such a set makes the rule fire; told false, any
+    one of its atoms refutes that branch.
+  - When no rule applies, each rule contributes the minimal guard sets of
+    its branches: the fact that, told false, refutes the rule, and told
+    true, makes it apply.
+  - A set is minimal when no other branch's set is *covered* by it: a set
+    A is covered by B when each atom of A is an instance of an atom of B
+    (B asks for the same facts, or more general ones, and maybe more).
+    Equal sets count once.
   - A branch that misses no atom of its own is undecided through a
     nested defined head: it contributes `rule(Label)` and the nested
     head's decisive items.
@@ -84,14 +88,21 @@ guard(Type, Individuals, triple(X, P, C)) :-
     memberchk(X, Individuals).
 
 %  label_items(+Kind, +Branches, +Label, -Items): Label's items from its
-%  branches that miss the fewest atoms (applying) or guards (guarded).
+%  branches whose missing atoms (applying) or guards (guarded) form a
+%  minimal set.
 
 label_items(Kind, Branches, Label, Items) :-
-    findall(B, member(Label-B, Branches), Bs),
-    maplist(branch_size(Kind), Bs, Sizes),
-    min_list(Sizes, Min),
-    findall(A, ( nth1(I, Bs, B), nth1(I, Sizes, Min), branch_atom(Kind, B, A) ), As0),
+    findall(N-Set, ( member(Label-B, Branches),
+                     findall(A, branch_atom(Kind, B, A), Set),
+                     length(Set, N) ),
+            Sized),
+    keysort(Sized, Ascending),
+    pairs_values(Ascending, Sets),
+    foldl(keep_minimal, Sets, [], Minimal),
+    reverse(Minimal, InOrder),
+    append(InOrder, As0),
     variant_set(As0, As),
+    findall(B, member(Label-B, Branches), Bs),
     (   As == []
     ->  findall(N, ( member(b(_, _, Ns), Bs), member(N, Ns) ), Nested0),
         variant_set(Nested0, Nested),
@@ -99,8 +110,17 @@ label_items(Kind, Branches, Label, Items) :-
     ;   findall(rule(Label, missing(A)), member(A, As), Items)
     ).
 
-branch_size(applying, b(_, Others, _), N) :- length(Others, N).
-branch_size(guarded, b(Guards, _, _), N) :- length(Guards, N).
+%  keep_minimal(+Set, +Kept0, -Kept): Set is kept unless a kept set (no
+%  larger, as the sets come smallest first) is covered by it.
+
+keep_minimal(Set, Kept0, Kept) :-
+    (   member(K, Kept0), covered(K, Set)
+    ->  Kept = Kept0
+    ;   Kept = [Set|Kept0]
+    ).
+
+covered(A, B) :-
+    forall(member(X, A), ( member(Y, B), subsumes_term(Y, X) )).
 
 branch_atom(applying, b(_, Others, _), A) :- member(A, Others).
 branch_atom(guarded, b(Guards, _, _), A) :- member(A, Guards).

@@ -21,6 +21,15 @@ test(a_rule_that_applies_gives_its_smallest_branch) :-
     decisive_gaps([a1], ["Pre"-R1, "Pre"-R2], Items),
     assertion(Items == [rule("Pre", missing(triple(s, about, a))),
                         rule("Pre", missing(triple(s, kind, k)))]).
+test(branches_that_ask_for_other_facts_are_both_minimal) :-
+    % The told parameter's fluent is missing; or another parameter, whose fluent is known.
+    unknown([triple(st, has_fluent, _), triple(_, about, can1)], R1),
+    unknown([triple(g1, has_parameter, _)], R2),
+    unknown([triple(g1, has_parameter, _), triple(st, has_fluent, _), triple(_, about, _)], R3),
+    decisive_gaps([g1], ["Pre"-R1, "Pre"-R2, "Pre"-R3], Items),
+    assertion(Items = [rule("Pre", missing(triple(g1, has_parameter, _))),
+                       rule("Pre", missing(triple(st, has_fluent, _))),
+                       rule("Pre", missing(triple(_, about, can1)))]).
 test(rules_whose_guard_is_missing_are_left_out_when_another_applies) :-
     type(a1, 'OpenPack', G),
     unknown([G, triple(a1, verifiedBy, _)], R1),
