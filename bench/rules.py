@@ -14,6 +14,11 @@ ontology and rule base (ontology/, rules/, as `tracekb serve` loads them):
   fluent is missing (unknown), and `is_successful/1` of a clamp-closing step whose
   verification was told true, told false, or not told (unknown), with 10,000 other
   facts told: p50/p99 through the Python API;
+- explanations of two undecided atoms, without one, focused (`explain: true`, the decisive
+  atoms) and full (`explain: "all"`), p50/p99 and the number of entries, side by side: the
+  report's section 6.4 dialogue (`is_successful` of an action nothing has typed, with a canister
+  as its parameter) and the process rules' grasp (`is_feasible` of a plan step executing a
+  `soma:Grasping`, a canister as its parameter, no fluent told);
 - composed OWL property entailment (holds/3) over DUL + SOMA with two told links `a P b`,
   `b P c` per named object property and one path per property chain (the data of
   tests/test_owl_property_closure.py): p50/p99 of three ground asks that need the rules
@@ -56,6 +61,16 @@ SCENARIO = [
     "[has_type(tracebot:lonely_Grab, tracebot:'Grab'),"
     " triple(tracebot:lonely_Grab, tracebot:has_parameter, tracebot:lonely_Canister)]",
 ]
+# The report's section 6.4 dialogue (its second tell names the action the first one printed), and
+# the process rules' grasp: a plan step executing a Grasping with a canister, no fluent told.
+EXPLAINED_SCENARIO = [
+    "[new_iri(Object, tracebot:'Canister'), is_object(Object), has_parameter(tracebot:'GraspingX1GH07', Object)]",
+    "[has_type(tracebot:plan_canister, tracebot:'Canister'), has_type(tracebot:plan_grasp, tracebot:'PlanStep'),"
+    " has_type(tracebot:plan_task, soma:'Grasping'), triple(tracebot:plan_grasp, dul:executesTask, tracebot:plan_task),"
+    " triple(tracebot:plan_grasp, tracebot:has_parameter, tracebot:plan_canister)]",
+]
+EXPLAINED = {"dialogue": "is_successful(tracebot:'GraspingX1GH07')", "plan_grasp": "is_feasible(tracebot:plan_grasp)"}
+EXPLAIN_MODES = {"none": False, "focused": True, "all": "all"}
 # A clamp-closing step per outcome, each with its (closed) verification link; `None` = not reported.
 CLAMPS = {"true": "true", "false": "false", "unknown": None}
 CLAMP_SCENARIO = [
@@ -156,17 +171,28 @@ def composed_entailment(kb: Any, n: int) -> dict[str, Any]:
     return result
 
 
-def latency(kb: Any, query: str, truth: str | None, n: int) -> dict[str, float]:
+def latency(kb: Any, query: str, truth: str | None, n: int, explain: bool | str = False) -> dict[str, float]:
     assert truth is None or kb.ask(query)["truth"] == truth, (query, kb.ask(query))
     for _ in range(20):
-        kb.ask(query)
+        kb.ask(query, explain=explain)
     times = []
     for _ in range(n):
         t = time.perf_counter_ns()
-        kb.ask(query)
+        kb.ask(query, explain=explain)
         times.append((time.perf_counter_ns() - t) / 1000)
     times.sort()
     return {"p50_us": round(statistics.median(times), 1), "p99_us": round(times[int(n * 0.99) - 1], 1)}
+
+
+def explanations(kb: Any, n: int) -> dict[str, Any]:
+    """The explanation figures (see the module's docstring), the modes timed in turns per atom."""
+    result: dict[str, Any] = {}
+    for name, query in EXPLAINED.items():
+        result[name] = {}
+        for mode, explain in EXPLAIN_MODES.items():
+            entries = len(kb.ask(query, explain=explain).get("explanation", {}).get("because", []))
+            result[name][mode] = {**latency(kb, query, "unknown", n, explain), "entries": entries}
+    return result
 
 
 def run(n: int) -> dict[str, Any]:
@@ -180,7 +206,7 @@ def run(n: int) -> dict[str, Any]:
         with KnowledgeBase(data_dir=data, ontologies=ONTOLOGIES, rules=RULES) as kb:
             for start in range(0, 10_000, 1000):
                 kb.tell("[" + ",".join(f"triple(other{i}, p, o{i})" for i in range(start, start + 1000)) + "]")
-            for told in SCENARIO + CLAMP_SCENARIO:
+            for told in SCENARIO + CLAMP_SCENARIO + EXPLAINED_SCENARIO:
                 kb.tell(told)
             result = {
                 "cold_start_s": cold,
@@ -190,6 +216,7 @@ def run(n: int) -> dict[str, Any]:
                 "feasible_unknown": latency(kb, "is_feasible(tracebot:lonely_Grab)", "unknown", max(20, n // 20)),
                 **{f"successful_{name}": latency(kb, f"is_successful(tracebot:clamp_{name})", name, max(20, n // 5))
                    for name in CLAMPS},
+                "explain": explanations(kb, max(20, n // 5)),
                 "composed": composed_entailment(kb, max(20, n // 5)),
             }
     return result
@@ -208,6 +235,11 @@ def report(r: dict[str, Any]) -> str:
         "   target p50 <= 1 ms",
         *(f"is_successful, {name:<8}p50 {r['successful_' + name]['p50_us']:9.1f} µs"
           f"  p99 {r['successful_' + name]['p99_us']:9.1f} µs   target p50 <= 1 ms" for name in CLAMPS),
+        "explanations of an unknown atom, without / focused (explain: true) / full (explain: \"all\"):",
+        *(f"  {name:<11}" + "  ".join(f"{mode} p50 {r['explain'][name][mode]['p50_us']:8.1f} µs"
+                                      f" ({r['explain'][name][mode]['entries']} entries)" for mode in EXPLAIN_MODES)
+          + f"   focused/full p50 {r['explain'][name]['focused']['p50_us'] / r['explain'][name]['all']['p50_us']:.2f}"
+          for name in EXPLAINED),
         f"composed OWL property entailment, DUL + SOMA, {r['composed']['links']} links over"
         f" {r['composed']['properties']} object properties:",
         *(f"  holds/3 {name:<16}p50 {r['composed'][name]['p50_us']:9.1f} µs"
