@@ -74,6 +74,11 @@ def test_the_report_dialogue_explains_with_the_actions_class_only(kb: KBClient) 
     assert len(everything) > 4 * len(decisive)
     assert any("VerifyFoilRemoved" in atom for _, atom in everything)
     assert set(decisive) <= set(everything)
+    # Asked open, as the issue wrote it: some action's class decides, one atom per rule again.
+    open_question = kb.ask("kb_call([is_successful(A)])", explain=True)
+    assert open_question.truth == "unknown"
+    assert sorted(missing(open_question.explanation)) == sorted(
+        (rule, atom.replace(action, "_")) for rule, atom in decisive)
 
 
 def test_the_grasp_example_names_the_missing_fluent_in_a_handful_of_atoms(kb: KBClient) -> None:

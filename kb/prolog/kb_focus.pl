@@ -1,7 +1,7 @@
 /*  TraceKB: the decisive atoms of an undecided rule-derived atom.
 */
 :- module(kb_focus,
-          [ decisive_gaps/3,          % +Individuals, +Results, -Items
+          [ decisive_gaps/2,          % +Results, -Items
             variant_set/2             % +List, -Set
           ]).
 :- use_module(library(lists)).
@@ -20,8 +20,9 @@ auditor reads by default (`explain: true`) holds only the decisive ones
 (QUERY_LANGUAGE.md section 5), chosen from the rule structure alone:
 
   - A *guard* of a branch is a missing class atom `triple(X, rdf:type, C)`
-    whose individual X is one the asked atom names: the rule's condition
-    on what the asked thing is.
+    whose X is an argument of the asked atom (an individual, or the
+    variable of an open question, `is_successful(A)`): the rule's
+    condition on what the asked thing is.
   - A rule *applies* when one of its branches misses no guard.
   - When some rule applies, the others are left out (the asked thing is
     not known to be what they are about), and each rule that applies
@@ -42,17 +43,18 @@ auditor reads by default (`explain: true`) holds only the decisive ones
 `explain: "all"` does not come here: it lists every missing atom.
 */
 
-%! decisive_gaps(+Individuals:list(atom), +Results:list(pair), -Items:list) is det.
+%! decisive_gaps(+Results:list, -Items:list) is det.
 %
 %  Items are the decisive `rule(Label, missing(Atom))` (and `rule(Label)`
-%  with nested items) of Results, `Label-r(Truth, Interval, Support)`
-%  pairs of the asked atom's rule bodies, one per branch; only the unknown
-%  ones count.  Individuals are the resources the asked atom names.
+%  with nested items) of Results, `Label-r(Truth, Interval, Support)-Asked`
+%  terms of the asked atom's rule bodies, one per branch, Asked the asked
+%  atom's subject and object as the branch bound them; only the unknown
+%  ones count.
 
-decisive_gaps(Individuals, Results, Items) :-
+decisive_gaps(Results, Items) :-
     iri(rdf:type, Type),
-    findall(L-B, ( member(L-r(unknown, _, S), Results),
-                   branch(S, Type, Individuals, B) ),
+    findall(L-B, ( member(L-r(unknown, _, S)-Asked, Results),
+                   branch(S, Type, Asked, B) ),
             Branches),
     (   member(_-b([], _, _), Branches)
     ->  include(applying, Branches, Chosen),
@@ -67,25 +69,35 @@ decisive_gaps(Individuals, Results, Items) :-
 
 applying(_-b([], _, _)).
 
-%  branch(+Support, +Type, +Individuals, -Branch): Branch is
+%  branch(+Support, +Type, +Asked, -Branch): Branch is
 %  b(Guards, Others, Nested): the missing guards, the other missing atoms,
 %  and, when the branch misses no atom of its own, the nested rule items.
 
-branch(Support, Type, Individuals, b(Guards, Others, Nested)) :-
-    findall(A, member(missing(A), Support), As0),
+branch(Support, Type, Asked, b(Guards, Others, Nested)) :-
+    missing_atoms(Support, As0),            % not findall/3: a guard shares Asked's variables
     variant_set(As0, As),
-    partition(guard(Type, Individuals), As, Guards, Others),
+    partition(guard(Type, Asked), As, Guards, Others),
     (   As == []
     ->  findall(I, ( member(I, Support), I = rule(_, missing(_)) ), Nested0),
         variant_set(Nested0, Nested)
     ;   Nested = []
     ).
 
-guard(Type, Individuals, triple(X, P, C)) :-
+missing_atoms([], []).
+missing_atoms([I|Is], As) :-
+    (   I = missing(A)
+    ->  As = [A|As1]
+    ;   As = As1
+    ),
+    missing_atoms(Is, As1).
+
+guard(Type, Asked, triple(X, P, C)) :-
     P == Type,
-    atom(X),
     atom(C),
-    memberchk(X, Individuals).
+    (   atom(X) ; var(X) ),
+    member(Y, Asked),
+    Y == X,
+    !.
 
 %  label_items(+Kind, +Branches, +Label, -Items): Label's items from its
 %  branches whose missing atoms (applying) or guards (guarded) form a

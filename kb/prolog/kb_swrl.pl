@@ -11,7 +11,7 @@
 :- use_module(kb_model, [iri/2, subclass_of/3]).
 :- use_module(kb_expand).
 :- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, ctx_explaining_all/1, found/1, set_found/1, fresh/2]).
-:- use_module(kb_focus, [decisive_gaps/3]).
+:- use_module(kb_focus, [decisive_gaps/2]).
 :- use_module(kb_memo, [cached/5, nested/2, deriving/0]).
 :- use_module(kb_class_expr, [definition_result/5]).
 :- use_module(kb_builtins, [computing_builtin/1]).
@@ -206,22 +206,21 @@ rule_gaps(S, P, O, C, Gaps) :-
     (   ctx_explaining(C),
         \+ deriving,
         derivable(P, O, C)
-    ->  findall(Label-R, limit(20, ( derived(S, P, O, C, Label, R),
-                                     R = r(unknown, _, _) )),
+    ->  findall(Label-R-[S, O], limit(20, ( derived(S, P, O, C, Label, R),
+                                            R = r(unknown, _, _) )),
                 Results),
-        results_gaps(Results, S, O, C, Gaps)
+        results_gaps(Results, C, Gaps)
     ;   Gaps = []
     ).
 
-results_gaps(Results, S, O, C, Gaps) :-
+results_gaps(Results, C, Gaps) :-
     (   ctx_explaining_all(C)
     ->  findall(rule(Label, Missing),
-                ( member(Label-r(_, _, Support), Results),
+                ( member(Label-r(_, _, Support)-_, Results),
                   member(Missing, Support),
                   Missing = missing(_) ),
                 Gaps0),
         list_to_set(Gaps0, Gaps)
-    ;   include(atom, [S, O], Individuals),
-        decisive_gaps(Individuals, Results, Gaps)
+    ;   decisive_gaps(Results, Gaps)
     ).
 

@@ -12,7 +12,7 @@
 :- use_module(kb_model, [iri/2]).
 :- use_module(kb_expand).
 :- use_module(kb_ctx, [universal/1, ctx_explaining_all/1]).
-:- use_module(kb_focus, [decisive_gaps/3]).
+:- use_module(kb_focus, [decisive_gaps/2]).
 :- use_module(kb_facts, [triple_true/5, normalise_object/4]).
 :- use_module(kb_owl, [owl_entailed/5]).
 :- use_module(kb_refute, [triple_false/6]).
@@ -100,13 +100,14 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
     ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
     ->  T = false, Support = Sup
     ;   % Each rule is evaluated once: up to the first true body, else all of them.
-        findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
-                           ( R = r(true, _, _) -> ! ; true ) ),
+        % Each result keeps its own copy of the asked arguments, for kb_focus.
+        findall(Label-R-[S, O], ( limit(50, derived(S, P, O, C, Label, R)),
+                                  ( R = r(true, _, _) -> ! ; true ) ),
                 Results),
-        (   last(Results, Label-r(true, _, Sup))
+        (   last(Results, Label-r(true, _, Sup)-_)
         ->  T = true, Support = [rule(Label)|Sup]
         ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
-            completed(Results, Head, S-O, C, T, Support)
+            completed(Results, Head, C, T, Support)
         )
     ).
 
@@ -121,18 +122,17 @@ opposite_boolean(O, O2) :-
 %  bodies miss: the decisive atoms (kb_focus.pl), or all of them when
 %  the caller asked for all.
 
-completed(Results, P, _, _, false, [completed(P)|Support]) :-
+completed(Results, P, _, false, [completed(P)|Support]) :-
     Results \== [],
-    forall(member(_-r(T, _, _), Results), T == false),
+    forall(member(_-r(T, _, _)-_, Results), T == false),
     !,
-    findall(rule(L, S), member(L-r(_, _, S), Results), Support).
-completed(Results, P, S-O, C, unknown, [undecided(P)|Missing]) :-
+    findall(rule(L, S), member(L-r(_, _, S)-_, Results), Support).
+completed(Results, P, C, unknown, [undecided(P)|Missing]) :-
     (   ctx_explaining_all(C)
-    ->  findall(Item, ( member(L-r(unknown, _, Sup), Results),
+    ->  findall(Item, ( member(L-r(unknown, _, Sup)-_, Results),
                         undecided_item(L, Sup, Item) ), Missing0),
         list_to_set(Missing0, Missing)
-    ;   include(atom, [S, O], Individuals),
-        decisive_gaps(Individuals, Results, Missing)
+    ;   decisive_gaps(Results, Missing)
     ).
 
 %  What an undecided body lacks: its missing atoms, or else the rule
