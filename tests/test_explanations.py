@@ -9,14 +9,16 @@ report's section 6.4 dialogue run as written, the seed's grasp example, the REPL
 from __future__ import annotations
 
 import html
+import json
 import re
+import subprocess
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import neem_data
 import pytest
-from server import Server
+from server import TRACEKB, Server
 from test_repl import finish, spawn
 from test_report_dialogue import REPORT, dialogue
 
@@ -145,6 +147,21 @@ def test_why_groups_by_rule_and_why_all_shows_every_atom(tmp_path: Path) -> None
     child.sendline(":why everything")
     child.expect("unknown command :why")
     finish(child)
+
+
+def test_the_command_line_explains_focused_or_all(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    with KnowledgeBase(data_dir=data, ontologies=[ONTOLOGY], rules=[RULES]) as base:
+        base.tell(GRASP)
+    replies = {}
+    for flags in (["--explain"], ["--explain", "all"], ["--explain", "most"]):
+        run = subprocess.run([str(TRACEKB), "ask", "is_feasible(tracebot:grasp1)", "--data", str(data), *flags],
+                             capture_output=True, text=True, timeout=120)
+        replies[" ".join(flags)] = run
+    focused, full = (json.loads(replies[k].stdout)["explanation"] for k in ("--explain", "--explain all"))
+    assert len(missing(focused)) == 4 and len(missing(full)) > 4
+    refused = replies["--explain most"]
+    assert refused.returncode == 2 and "invalid choice: 'most'" in refused.stderr
 
 
 def feasibility_lines(page: str) -> list[str]:
