@@ -110,6 +110,22 @@ def test_a_false_answer_keeps_one_refutation_per_rule(kb: KBClient) -> None:
     assert rules and len(rules) == len(set(rules))  # the plan step is none of the steps' classes
 
 
+def test_a_composite_step_names_the_missing_verdict_of_its_sub_step() -> None:
+    # Unpacking is the pack opened (verified) and the kit removed (its verification not reported).
+    with KnowledgeBase(ontologies=[ONTOLOGY], rules=[RULES]) as base:
+        base.tell("[has_type(tracebot:u1, tracebot:'UnpackKit'), has_type(tracebot:o1, tracebot:'OpenPack'),"
+                  " has_type(tracebot:r1, tracebot:'RemoveKit'), triple(tracebot:u1, tracebot:hasOpenPackStep, tracebot:o1),"
+                  " triple(tracebot:u1, tracebot:hasRemoveKitStep, tracebot:r1),"
+                  " has_type(tracebot:v1, tracebot:'VerifyFoilRemoved'), triple(tracebot:o1, tracebot:isVerifiedBy, tracebot:v1),"
+                  " triple(tracebot:v1, tracebot:hasVerificationResult, true),"
+                  " has_type(tracebot:v2, tracebot:'VerifyAllPartsPresent'), triple(tracebot:r1, tracebot:isVerifiedBy, tracebot:v2)]")
+        reply = base.ask("is_successful(tracebot:u1)", explain=True)
+    assert reply["truth"] == "unknown"
+    assert {"rule": "Success:UnpackKit"} in reply["explanation"]["because"]
+    assert missing(reply["explanation"]) == [
+        ("Success:RemoveKit", "triple(tracebot:v2, tracebot:hasVerificationResult, true^^xsd:boolean)")]
+
+
 def test_explain_takes_true_false_or_all_and_refuses_anything_else(server: Server, kb: KBClient) -> None:
     headers = {"Authorization": f"Bearer {ADMIN}"}
     for explain in ("some", 2, None):
