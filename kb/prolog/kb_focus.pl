@@ -1,8 +1,7 @@
 /*  TraceKB: the decisive atoms of an undecided rule-derived atom.
 */
 :- module(kb_focus,
-          [ decisive_gaps/2,          % +Results, -Items
-            variant_set/2             % +List, -Set
+          [ decisive_gaps/2           % +Results, -Items
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -137,11 +136,9 @@ covered(A, B) :-
 branch_atom(applying, b(_, Others, _), A) :- member(A, Others).
 branch_atom(guarded, b(Guards, _, _), A) :- member(A, Guards).
 
-%! variant_set(+List, -Set) is det.
-%
-%  Set is List without the elements that are variants (=@=) of an
-%  earlier one, in order: missing atoms of different branches have
-%  variables of their own.
+%  variant_set(+List, -Set): Set is List without the elements that are
+%  variants (=@=) of an earlier one, in order: missing atoms of different
+%  branches have variables of their own.
 
 variant_set([], []).
 variant_set([X|Xs], [X|Ys]) :-
