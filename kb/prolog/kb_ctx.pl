@@ -6,7 +6,7 @@
             ctx_now/2,                % +Ctx, -Now
             ctx_scope/2,              % +Ctx, -Scope
             ctx_explaining/1,         % +Ctx
-            ctx_explaining_all/1,     % +Ctx
+            ctx_explaining_decisive/1, % +Ctx
             ctx_tolerant/1,           % +Ctx
             ctx_key/3,                % +Ctx, +Item, -Key
             with_scope/3,             % +Ctx0, +Scope, -Ctx
@@ -66,12 +66,12 @@ ctx_scope(ctx(_, _, Scope, _, _, _), Scope).
 ctx_explaining(ctx(_, _, _, _, _, Explain)) :-
     Explain \== false.
 
-%! ctx_explaining_all(+Ctx) is semidet.
+%! ctx_explaining_decisive(+Ctx) is semidet.
 %
-%  The caller reads every atom that undecided rule bodies miss, not only
-%  the decisive ones (`explain: "all"`).
+%  The caller reads only the decisive atoms that undecided rule bodies
+%  miss (`explain: true`), not every one (`explain: "all"`).
 
-ctx_explaining_all(ctx(_, _, _, _, _, all)).
+ctx_explaining_decisive(ctx(_, _, _, _, _, true)).
 
 %! ctx_tolerant(+Ctx) is semidet.
 %

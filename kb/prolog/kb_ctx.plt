@@ -23,6 +23,13 @@ test(found_is_shared_by_derived_contexts_but_not_by_fresh_ones) :-
     assertion(\+ found(F)),
     assertion(ctx_tolerant(C2)),
     assertion(ctx_explaining(C)).
+test(explain_true_reads_the_decisive_atoms_and_all_every_one) :-
+    new_ctx(now, 5.0, any, true, T),
+    new_ctx(now, 5.0, any, all, A),
+    new_ctx(now, 5.0, any, false, F),
+    assertion(( ctx_explaining(T), ctx_explaining_decisive(T) )),
+    assertion(( ctx_explaining(A), \+ ctx_explaining_decisive(A) )),
+    assertion(( \+ ctx_explaining(F), \+ ctx_explaining_decisive(F) )).
 test(set_found_survives_backtracking) :-
     new_ctx(now, 5.0, any, false, C),
     (   set_found(C), fail ; true ),

@@ -10,7 +10,7 @@
 :- use_module(kb_store, [rule_for/5, rule_for/6, class_definition/2]).
 :- use_module(kb_model, [iri/2, subclass_of/3]).
 :- use_module(kb_expand).
-:- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, ctx_explaining_all/1, found/1, set_found/1, fresh/2]).
+:- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, ctx_explaining_decisive/1, found/1, set_found/1, fresh/2]).
 :- use_module(kb_focus, [decisive_gaps/2]).
 :- use_module(kb_memo, [cached/5, nested/2, deriving/0]).
 :- use_module(kb_class_expr, [definition_result/5]).
@@ -214,13 +214,13 @@ rule_gaps(S, P, O, C, Gaps) :-
     ).
 
 results_gaps(Results, C, Gaps) :-
-    (   ctx_explaining_all(C)
-    ->  findall(rule(Label, Missing),
+    (   ctx_explaining_decisive(C)
+    ->  decisive_gaps(Results, Gaps)
+    ;   findall(rule(Label, Missing),
                 ( member(Label-r(_, _, Support)-_, Results),
                   member(Missing, Support),
                   Missing = missing(_) ),
                 Gaps0),
         list_to_set(Gaps0, Gaps)
-    ;   decisive_gaps(Results, Gaps)
     ).
 

@@ -11,7 +11,7 @@
 :- use_module(kb_store, [defined_head/2]).
 :- use_module(kb_model, [iri/2]).
 :- use_module(kb_expand).
-:- use_module(kb_ctx, [universal/1, ctx_explaining_all/1]).
+:- use_module(kb_ctx, [universal/1, ctx_explaining_decisive/1]).
 :- use_module(kb_focus, [decisive_gaps/2]).
 :- use_module(kb_facts, [triple_true/5, normalise_object/4]).
 :- use_module(kb_owl, [owl_entailed/5]).
@@ -119,8 +119,8 @@ opposite_boolean(O, O2) :-
 
 %  When no body is true, the rule results decide a defined head: false
 %  if there are rules and every body is false, else unknown with what the
-%  bodies miss: the decisive atoms (kb_focus.pl), or all of them when
-%  the caller asked for all.
+%  bodies miss: the decisive atoms (kb_focus.pl) when the caller reads
+%  them, else all of them (which costs less when nobody reads them).
 
 completed(Results, P, _, false, [completed(P)|Support]) :-
     Results \== [],
@@ -128,11 +128,11 @@ completed(Results, P, _, false, [completed(P)|Support]) :-
     !,
     findall(rule(L, S), member(L-r(_, _, S)-_, Results), Support).
 completed(Results, P, C, unknown, [undecided(P)|Missing]) :-
-    (   ctx_explaining_all(C)
-    ->  findall(Item, ( member(L-r(unknown, _, Sup)-_, Results),
+    (   ctx_explaining_decisive(C)
+    ->  decisive_gaps(Results, Missing)
+    ;   findall(Item, ( member(L-r(unknown, _, Sup)-_, Results),
                         undecided_item(L, Sup, Item) ), Missing0),
         list_to_set(Missing0, Missing)
-    ;   decisive_gaps(Results, Missing)
     ).
 
 %  What an undecided body lacks: its missing atoms, or else the rule
