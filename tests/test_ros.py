@@ -1,23 +1,19 @@
 """`tracekb ros` against a real rosmaster, with rospy clients making rosprolog round trips.
 
-Every process runs on 127.0.0.1: the master on a free port, the nodes with ROS_IP and
-ROS_HOSTNAME set to it.  Readiness is polled with generous timeouts, never slept for.
+Every process runs on 127.0.0.1: the master on a free port (one per test process, see
+ros_support), the nodes with ROS_IP and ROS_HOSTNAME set to it.  Readiness is polled with
+generous timeouts, never slept for.
 """
 
 from __future__ import annotations
 
 import json
-import os
 import secrets
 import shutil
-import signal
 import subprocess
-import sys
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
-from pathlib import Path
 
 import pytest
 from server import Server, free_port
@@ -30,119 +26,40 @@ actionlib = pytest.importorskip("actionlib", reason="actionlib is not installed 
 if shutil.which("rosmaster") is None:
     pytest.skip("rosmaster is not installed (make installs Debian's python3-rosmaster)", allow_module_level=True)
 
-import rosgraph  # noqa: E402  (after the skips: only there when ROS is)
-from actionlib_msgs.msg import GoalStatus  # noqa: E402
+from actionlib_msgs.msg import GoalStatus  # noqa: E402  (after the skips: only there when ROS is)
+from ros_support import (  # noqa: E402
+    NO_SOLUTION,
+    OK,
+    PROCESS,
+    QUERY_FAILED,
+    READY_WITHIN,
+    TRACEKB,
+    WRONG_ID,
+    Node,
+    join,
+    master,
+    wait as _wait,  # noqa: E402
+)
 
-TRACEKB = Path(sys.executable).with_name("tracekb")
-ROOT = Path(__file__).resolve().parents[1]
-PROCESS = ("--ontology", str(ROOT / "ontology" / "tracebot-process.ttl"),
-           "--rules", str(ROOT / "rules" / "tracebot-process.swrl"))
 TRUE, FALSE = "'true'^^xsd:boolean", "'false'^^xsd:boolean"
-READY_WITHIN = 120.0  # seconds; a loaded machine is slow, and nothing here depends on speed
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
-NO_SOLUTION, WRONG_ID, QUERY_FAILED, OK = 0, 1, 2, 3
-
-
-def _wait(predicate, what: str, process: subprocess.Popen | None = None, log: Path | None = None) -> None:
-    deadline = time.monotonic() + READY_WITHIN
-    while time.monotonic() < deadline:
-        if process is not None and process.poll() is not None:
-            raise RuntimeError(f"{what} exited {process.returncode}: {log.read_text() if log else ''}")
-        if predicate():
-            return
-        time.sleep(0.1)
-    raise RuntimeError(f"{what} was not ready within {READY_WITHIN:.0f} s")
-
-
-def _stop(process: subprocess.Popen) -> None:
-    if process.poll() is None:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(READY_WITHIN)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
 
 
 @pytest.fixture(scope="module")
-def ros_env() -> Iterator[dict[str, str]]:
-    """A rosmaster on a free loopback port; os.environ points this process's rospy at it."""
-    home = Path(tempfile.mkdtemp(prefix="tracekb-ros-"))
-    port = free_port()
-    env = {**os.environ, "ROS_MASTER_URI": f"http://127.0.0.1:{port}", "ROS_IP": "127.0.0.1",
-           "ROS_HOSTNAME": "127.0.0.1", "ROS_HOME": str(home), "ROS_LOG_DIR": str(home / "log")}
-    env.pop("TRACEKB_TOKEN", None)
-    saved = {k: os.environ.get(k) for k in env}
-    os.environ.update(env)
-    log = home / "master.log"
-    with log.open("w") as out:
-        master = subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=out, stderr=out)
-    try:
-        _wait(lambda: rosgraph.is_master_online(env["ROS_MASTER_URI"]), "rosmaster", master, log)
-        yield env
-    finally:
-        _stop(master)
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-        shutil.rmtree(home, ignore_errors=True)
-
-
-class Node:
-    """`tracekb ros ARGS` as a process, ready once its services are registered."""
-
-    def __init__(self, env: dict[str, str], *args: str, name: str = "tracekb", namespace: str = "/rosprolog") -> None:
-        self.name, self.namespace = name, namespace
-        self.log = Path(env["ROS_HOME"]) / f"{name}.log"
-        with self.log.open("w") as out:
-            self.process = subprocess.Popen([str(TRACEKB), "ros", "--name", name, "--namespace", namespace, *args],
-                                            env=env, stdout=out, stderr=out)
-        try:
-            for service in (f"{namespace}/finish", f"/{name}/untell"):
-                _wait(lambda: _registered(service), f"tracekb ros ({service})", self.process, self.log)
-        except BaseException:
-            _stop(self.process)
-            raise
-        self.query = rospy.ServiceProxy(f"{namespace}/query", prolog_srv.PrologQuery)
-        self.next_solution = rospy.ServiceProxy(f"{namespace}/next_solution", prolog_srv.PrologNextSolution)
-        self.finish = rospy.ServiceProxy(f"{namespace}/finish", prolog_srv.PrologFinish)
-        self.ask = rospy.ServiceProxy(f"/{name}/ask", tracekb_srv.Ask)
-        self.tell = rospy.ServiceProxy(f"/{name}/tell", tracekb_srv.Tell)
-        self.untell = rospy.ServiceProxy(f"/{name}/untell", tracekb_srv.Tell)
-
-    def solutions(self, id: str) -> list[dict]:
-        """Every solution of an open query, as a rosprolog client reads them, then finish."""
-        found = []
-        try:
-            while (reply := self.next_solution(id=id)).status == OK:
-                found.append(json.loads(reply.solution))
-            assert reply.status == NO_SOLUTION, reply
-        finally:
-            self.finish(id=id)
-        return found
-
-    def stop(self) -> str:
-        _stop(self.process)
-        return self.log.read_text()
-
-
-def _registered(service: str) -> bool:
-    try:
-        rospy.wait_for_service(service, timeout=0.5)
-        return True
-    except rospy.ROSException:
-        return False
+def ros_env() -> dict[str, str]:
+    """The test process's rosmaster (ros_support), on a free loopback port."""
+    return master()
 
 
 @pytest.fixture(scope="module")
-def node(ros_env: dict[str, str]) -> Iterator[Node]:
-    """`tracekb ros --memory` over the process rules, with two facts told through its own tell service."""
-    started = Node(ros_env, "--memory", *PROCESS)
+def node(ros_env: dict[str, str], tmp_path_factory: pytest.TempPathFactory) -> Iterator[Node]:
+    """`tracekb ros --data DIR` over the process rules (a journal, so that an as_of answer's
+    transaction is known), with two facts told through its own tell service."""
+    data = tmp_path_factory.mktemp("ros-data") / "data"
+    started = Node(ros_env, "--data", str(data), *PROCESS)
     try:
-        told = started.tell(query=f"kb_project([triple(tracebot:a, tracebot:p, tracebot:b), "
-                                  f"triple(tracebot:a, tracebot:p, tracebot:c)])", reason="test facts")
+        told = started.tell(query="kb_project([triple(tracebot:a, tracebot:p, tracebot:b), "
+                                  "triple(tracebot:a, tracebot:p, tracebot:c)])", reason="test facts")
         assert told.ok and told.tx > 0, told
         yield started
     finally:
@@ -300,8 +217,7 @@ def test_over_url_and_read_only(ros_env: dict[str, str], ros_client: None) -> No
 @pytest.fixture(scope="module")
 def ros_client(ros_env: dict[str, str]) -> None:
     """This process as a ROS node, which an action client needs (services do not)."""
-    if not rospy.core.is_initialized():
-        rospy.init_node("tracekb_test", anonymous=True, disable_signals=True, disable_rosout=True)
+    join()
 
 
 class Verifier:
@@ -434,7 +350,47 @@ def test_verify_as_of_before_the_report(node: Node, verifier: Verifier) -> None:
     _, now, _ = verifier(check="successful", action=act)
     _, then, _ = verifier(check="successful", action=act, as_of=repr(moment))
     assert (now.truth, then.truth) == ("true", "unknown")
-    assert then.tx == now.tx > before  # both read at the newest position; as_of chose the moment
+    # now: the newest position, the report's; then: the last transaction at or before the moment
+    assert (then.tx, now.tx) == (before, before + 1)
+
+
+def test_verify_as_of_over_memory_has_no_position(ros_env: dict[str, str], ros_client: None) -> None:
+    """An in-memory store keeps no journal: an as_of answer's transaction is not known, -1."""
+    memory = Node(ros_env, "--memory", name="tracekb_memory", namespace="/memory")
+    try:
+        tx = memory.tell(query="triple(tracebot:mm, tracebot:p, tracebot:o)", reason="m").tx
+        remote = Verifier(memory.name)
+        _, now, _ = remote(query="triple(tracebot:mm, tracebot:p, tracebot:o)")
+        _, then, _ = remote(query="triple(tracebot:mm, tracebot:p, tracebot:o)", as_of=repr(time.time()))
+        remote.close()
+        assert (now.truth, now.tx, then.truth, then.tx) == ("true", tx, "true", -1)
+    finally:
+        memory.stop()
+
+
+def test_a_query_past_its_time_limit_fails_and_others_carry_on(ros_env: dict[str, str]) -> None:
+    """A query that runs into the time limit fails with its error type, in either mode; the
+    ids open beside it still give their solutions, and the node goes on serving."""
+    slow = "between(1, inf, X), X < 0"
+    limited = Node(ros_env, "--memory", "--time-limit", "1", name="tracekb_limited", namespace="/limited")
+    try:
+        assert limited.tell(query="triple(tracebot:t, tracebot:p, tracebot:u)", reason="t").ok
+        for id in ("before", "slow", "after"):
+            assert limited.query(mode=1, id=id, query=slow if id == "slow" else "triple(tracebot:t, tracebot:p, X)").ok
+        assert limited.next_solution(id="before").status == OK
+        failed = limited.next_solution(id="slow")
+        assert failed.status == QUERY_FAILED and failed.solution.startswith("time_limit_exceeded:"), failed
+        assert limited.next_solution(id="slow").status == QUERY_FAILED  # the id stays failed until finished
+        assert limited.next_solution(id="before").status == NO_SOLUTION
+        assert limited.solutions("after") == [{"X": TB + "u"}]
+        limited.finish(id="slow")
+        all_at_once = limited.query(mode=0, id="slow0", query=slow)
+        assert not all_at_once.ok and all_at_once.message.startswith("time_limit_exceeded:"), all_at_once
+        assert limited.next_solution(id="slow0").status == WRONG_ID
+        assert limited.query(mode=0, id="again", query="triple(tracebot:t, tracebot:p, X)").ok
+        assert limited.solutions("again") == [{"X": TB + "u"}]
+    finally:
+        assert "Traceback" not in limited.stop()
 
 
 def test_command_line_errors(ros_env: dict[str, str]) -> None:

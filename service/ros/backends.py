@@ -26,6 +26,8 @@ class BackendError(Exception):
 class Backend(Protocol):
     def ask(self, query: str, limit: int, explain: bool, as_of: str | None = None) -> dict[str, Any]: ...
     def tx(self) -> int: ...
+    def tx_at(self, as_of: str) -> int | None: ...
+    def record(self, query: str) -> None: ...
     def tell(self, query: str, reason: str | None) -> dict[str, Any]: ...
     def untell(self, query: str, reason: str | None) -> dict[str, Any]: ...
     def close(self) -> None: ...
@@ -56,6 +58,30 @@ class LocalBackend:
     def tx(self) -> int:
         """The store's position: its newest transaction."""
         return self.kb.tx
+
+    def tx_at(self, as_of: str) -> int | None:
+        """The last transaction at or before `as_of` (0 before the first), from the journal's
+        times; None for an in-memory store, which keeps no journal."""
+        from tracekb.kb.engine.checks import parse_time
+
+        if self.kb.data_dir is None:
+            return None
+        try:
+            moment = parse_time(as_of)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
+        low, high = 0, self.kb.tx  # transaction times only grow: the journal's clock is monotonic
+        while low < high:
+            middle = (low + high + 1) // 2
+            if self.kb.entry(middle)["time"] <= moment:
+                low = middle
+            else:
+                high = middle - 1
+        return low
+
+    def record(self, query: str) -> None:
+        """A traced tell (`kb_project`), durable before it returns, as the node's actor."""
+        self.tell(query, "traced by tracekb ros")
 
     def tell(self, query: str, reason: str | None) -> dict[str, Any]:
         return self._change(self.kb.tell, query, reason)
@@ -105,6 +131,18 @@ class RemoteBackend:
         if match is None:
             raise BackendError("system_error", "the service's /metrics has no tracekb_journal_entries")
         return int(float(match.group(1)))
+
+    def tx_at(self, as_of: str) -> int | None:
+        """None: the HTTP API gives a reader no transaction times."""
+        return None
+
+    def record(self, query: str) -> None:
+        """A traced tell through the client's durable outbox, as `ep.traceable` records: queued
+        and delivered in order, never lost while the service is away."""
+        try:
+            self.client.record(query)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
 
     def tell(self, query: str, reason: str | None) -> dict[str, Any]:
         return self._change(self.client.tell, query, reason)

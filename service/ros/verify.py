@@ -5,7 +5,9 @@ transaction: the store's position is read before and after the ask, and the answ
 to that position when both agree (a change is applied and its position advanced under the
 bridge's lock, which every ask takes too).  When changes keep landing during the ask, it is
 asked again, up to `ATTEMPTS` times.  With `as_of` the answer is the store as it was at that
-moment, which every later position gives alike; `tx` is still the position it was read at.
+moment, which every later position gives alike; `tx` is then the last transaction at or
+before that moment (-1 when the backend cannot say: an in-memory store keeps no journal, and
+the HTTP API gives a reader no transaction times).
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import json
 import re
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from .backends import Backend, BackendError
 
@@ -60,14 +63,23 @@ def verify(backend: Backend, action: str, check: str, query: str, explain: bool,
     ask and "answered" after it.  Raises `BackendError` for a bad goal or a refused ask."""
     text = goal_query(action, check, query)
     feedback("asking", text, "")
+    if as_of:
+        answer = backend.ask(text, limit, explain, as_of)
+        position = backend.tx_at(as_of)
+        feedback("answered", text, answer["truth"])
+        return _verdict(answer, -1 if position is None else position, text)
     for _ in range(ATTEMPTS):
         before = backend.tx()
-        answer = backend.ask(text, limit, explain, as_of or None)
+        answer = backend.ask(text, limit, explain)
         if backend.tx() == before:
             break
     else:
         raise BackendError("resource_error", f"the store changed during each of {ATTEMPTS} reads; ask again")
     feedback("answered", text, answer["truth"])
+    return _verdict(answer, before, text)
+
+
+def _verdict(answer: dict[str, Any], tx: int, query: str) -> Verdict:
     explanation = answer.get("explanation")
     return Verdict(answer["truth"], "" if explanation is None else json.dumps(explanation, ensure_ascii=False),
-                   before, text)
+                   tx, query)
