@@ -174,6 +174,10 @@ def main(argv: list[str] | None = None) -> int:
     ros.add_argument("--limit", type=int, default=1000, help="solutions per query at most (default 1000)")
     ros.add_argument("--time-limit", type=float, default=5.0, help="seconds per query with --data (default 5)")
     ros.add_argument("--name", default="tracekb", help="the ROS node name (default tracekb)")
+    ros.add_argument("--skills", metavar="FILE", help="trace (and gate) the robot's actions of this YAML file (docs/ros.md)")
+    ros.add_argument("--tactile", choices=("clamp", "needle"), help="bridge tactile segments over topics to this detector (needs --url)")
+    ros.add_argument("--sensor", action="append", default=[], metavar="ID", help="a tactile patch id, in PiezoBlock row order (default tactipatch-0)")
+    ros.add_argument("--piezo-rate", type=float, default=10_000.0, metavar="HZ", help="the piezo samples' rate (default 10000)")
 
     _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
     _signers_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
@@ -364,6 +368,15 @@ def _ros_command(args: argparse.Namespace) -> int:
     if args.limit < 0:
         print("tracekb: ros: --limit must be a non-negative integer", file=sys.stderr)
         return 2
+    if args.read_only and (args.skills or args.tactile):
+        print("tracekb: ros: --skills and --tactile tell the KB; a --read-only node cannot", file=sys.stderr)
+        return 2
+    if args.tactile and not args.url:
+        print("tracekb: ros: --tactile needs --url: a verdict's evidence is uploaded to the service", file=sys.stderr)
+        return 2
+    if not args.piezo_rate > 0:
+        print("tracekb: ros: --piezo-rate must be positive", file=sys.stderr)
+        return 2
     master = os.environ.get("ROS_MASTER_URI")
     if not master:
         print("tracekb: ros: ROS_MASTER_URI is not set (e.g. http://127.0.0.1:11311)", file=sys.stderr)
@@ -384,7 +397,16 @@ def _ros_command(args: argparse.Namespace) -> int:
         print(f"tracekb: ros: no ROS master answers at {master}", file=sys.stderr)
         return 1
     from .ros.backends import BackendError, LocalBackend, RemoteBackend
+    from .ros.skills import ConfigError, load_config
 
+    try:
+        skills = load_config(args.skills) if args.skills else None
+    except ConfigError as exc:
+        print(f"tracekb: ros: {exc}", file=sys.stderr)
+        return 1
+    tactile = None
+    if args.tactile:
+        tactile = node.TactileOptions(args.tactile, tuple(args.sensor or ["tactipatch-0"]), args.piezo_rate)
     role = "auditor" if args.read_only else "controller"
     try:
         if args.url:
@@ -397,7 +419,11 @@ def _ros_command(args: argparse.Namespace) -> int:
         print(f"tracekb: ros: {exc}", file=sys.stderr)
         return 1
     try:
-        return node.run(backend, args.namespace, args.limit, read_only=args.read_only, name=args.name)
+        return node.run(backend, args.namespace, args.limit, read_only=args.read_only, name=args.name,
+                        skills=skills, tactile=tactile)
+    except ConfigError as exc:
+        print(f"tracekb: ros: {exc}", file=sys.stderr)
+        return 1
     finally:
         backend.close()
 

@@ -7,7 +7,7 @@ all of /usr/lib/python3/dist-packages to the venv, which would let Debian's copi
 other packages leak in, the ROS modules alone are linked into `<venv>/ros`, and one
 `.pth` file puts that directory on `sys.path`.  `.pth` entries come after site-packages,
 so a package the venv has itself (PyYAML, say) is always the venv's own.  The message
-classes are generated there by genpy from the `.srv` and `.action` files in `interfaces/`,
+classes are generated there by genpy from the `.msg`, `.srv` and `.action` files in `interfaces/`,
 never written by hand.  An `.action` is first expanded into its seven `.msg` files as
 actionlib_msgs' genaction does (Debian ships no genaction script, so `expand_action` is that
 logic); the `.msg` sources of the dependencies they name (std_msgs/Header, actionlib_msgs'
@@ -20,6 +20,7 @@ from __future__ import annotations
 import shutil
 import sys
 import sysconfig
+from collections.abc import Sequence
 from pathlib import Path
 
 DIST = Path("/usr/lib/python3/dist-packages")
@@ -111,34 +112,40 @@ def dependency_sources(build: Path) -> dict[str, list[str]]:
     return search
 
 
-def generate(site: Path) -> None:
-    """genpy's classes for every package under interfaces/: `<site>/<package>/srv`, and
-    `<site>/<package>/msg` for its actions."""
-    sys.path.append(str(site))
+def generate(site: Path, interfaces: Path = INTERFACES, packages: Sequence[str] = PACKAGES) -> None:
+    """genpy's classes for each of `packages` under `interfaces`: `<site>/<package>/msg` for its
+    `.msg` files and actions, `<site>/<package>/srv` for its services.  A test's own
+    interfaces (tests/ros_interfaces) are generated the same way into a directory of its own."""
+    if str(site) not in sys.path:
+        sys.path.append(str(site))
     from genpy.generate_initpy import write_modules
     from genpy.generator import MsgGenerator, SrvGenerator
 
     build = site / "build"
     if build.exists():
         shutil.rmtree(build)
-    for package in PACKAGES:
+    for package in packages:
         out = site / package
         if out.exists():
             shutil.rmtree(out)
-        out.mkdir()
+        out.mkdir(parents=True)
         (out / "__init__.py").write_text("", encoding="utf-8")
-        actions = sorted((INTERFACES / package / "action").glob("*.action"))
-        search: dict[str, list[str]] = {}  # services use built-in field types only
+        actions = sorted((interfaces / package / "action").glob("*.action"))
+        msgs = sorted(str(m) for m in (interfaces / package / "msg").glob("*.msg"))
+        search: dict[str, list[str]] = {}  # services and plain messages use built-in field types only
+        if msgs:
+            search[package] = [str(interfaces / package / "msg")]
         if actions:
-            search = dependency_sources(build)
+            search.update(dependency_sources(build))
             msg_dir = build / package / "msg"
-            msgs = [str(m) for action in actions for m in expand_action(action, msg_dir)]
-            search[package] = [str(msg_dir)]
+            msgs += [str(m) for action in actions for m in expand_action(action, msg_dir)]
+            search[package] = [*search.get(package, []), str(msg_dir)]
+        if msgs:
             (out / "msg").mkdir()
             if MsgGenerator().generate_messages(package, sorted(msgs), str(out / "msg"), search):
-                raise SystemExit(f"tracekb ros install: genpy could not generate {package}'s actions")
+                raise SystemExit(f"tracekb ros install: genpy could not generate {package}'s messages")
             write_modules(str(out / "msg"))
-        files = sorted(str(f) for f in (INTERFACES / package / "srv").glob("*.srv"))
+        files = sorted(str(f) for f in (interfaces / package / "srv").glob("*.srv"))
         if files:
             (out / "srv").mkdir()
             if SrvGenerator().generate_messages(package, files, str(out / "srv"), search):

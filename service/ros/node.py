@@ -1,6 +1,6 @@
 """The ROS 1 node: rosprolog's services, and TraceKB's ask/tell/untell, over a backend.
 
-The only module here that imports rospy.  `<namespace>/query`, `/next_solution` and
+With `skill_node` and `tactile_node`, the only modules here that import rospy.  `<namespace>/query`, `/next_solution` and
 `/finish` have KnowRob's json_prolog_msgs types, so an unchanged rosprolog client works;
 `~ask` adds the truth value, `~tell` and `~untell` change the store with a reason, and the
 `~verify` action (actionlib) answers a check with the transaction it was read at: private
@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
 from typing import Any
 
 import actionlib
@@ -21,6 +22,8 @@ from tracekb_msgs import msg as tracekb_msg, srv as tracekb_srv
 
 from .backends import Backend, BackendError
 from .queries import Queries, answer_json
+from .skill_node import SkillTracer, action_classes
+from .skills import SkillConfig
 from .verify import verify
 
 VERIFY_THREADS = 4
@@ -110,15 +113,42 @@ class Node:
         self.verifier.stop()
 
 
-def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, name: str = "tracekb") -> int:
-    """Registers with the ROS master of ROS_MASTER_URI and serves until shut down (SIGINT, SIGTERM)."""
+@dataclass(frozen=True)
+class TactileOptions:
+    """`--tactile DETECTOR --sensor ID... [--piezo-rate HZ]`: the bridge of `tactile_node`."""
+
+    detector: str
+    sensors: tuple[str, ...]
+    piezo_rate_hz: float
+    episode: str = "ros tactile"
+
+
+def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, name: str = "tracekb",
+        skills: SkillConfig | None = None, tactile: TactileOptions | None = None) -> int:
+    """Registers with the ROS master of ROS_MASTER_URI and serves until shut down (SIGINT, SIGTERM).
+
+    With `skills`, also traces (and gates) the configured actions; with `tactile`, bridges the
+    sensor's topics (over a `RemoteBackend`'s client).  Raises `ConfigError` for a skill whose
+    type or fields are not there, before registering."""
+    if skills is not None:
+        action_classes(skills)
     # disable_signals=False: rospy's own handlers end rospy.spin() on SIGINT and SIGTERM.
     rospy.init_node(name, anonymous=False, disable_rosout=True)
     node = Node(backend, namespace, limit, read_only)
+    parts: list[Any] = [node]
+    if skills is not None:
+        parts.append(SkillTracer(backend, skills))
+    if tactile is not None:
+        from .tactile_node import TactileBridge
+
+        parts.append(TactileBridge(backend.client, tactile.detector, list(tactile.sensors),  # type: ignore[attr-defined]
+                                   tactile.episode, tactile.piezo_rate_hz))
     # A client shutdown hook runs before rospy closes its topics: the action server's status
     # timer must stop first, or it publishes to a closed topic (a traceback in the log).
-    rospy.on_shutdown(node.shutdown)
+    rospy.on_shutdown(lambda: [part.shutdown() for part in reversed(parts)])
+    extra = (" and traces " + ", ".join(s.namespace for s in skills.skills) if skills is not None else "") + (
+        f" and bridges {rospy.resolve_name('~tactile')}" if tactile is not None else "")
     print(f"tracekb ros: serving {namespace.rstrip('/')}/query, /next_solution, /finish and "
-          f"{rospy.resolve_name('~ask')}, ~tell, ~untell and the ~verify action", flush=True)
+          f"{rospy.resolve_name('~ask')}, ~tell, ~untell and the ~verify action{extra}", flush=True)
     rospy.spin()
     return 0
