@@ -408,3 +408,13 @@ def test_command_line_errors(ros_env: dict[str, str]) -> None:
     tokenless = subprocess.run([str(TRACEKB), "ros", "--url", "http://127.0.0.1:1"], env=ros_env,
                                capture_output=True, text=True, timeout=READY_WITHIN)
     assert tokenless.returncode == 2 and "--token" in tokenless.stderr
+    for args, words in ((["--memory", "--tactile", "clamp"], "--tactile needs --url"),
+                        (["--memory", "--read-only", "--skills", "x.yaml"], "--read-only"),
+                        (["--url", "http://127.0.0.1:1", "--token=t", "--tactile", "clamp", "--piezo-rate", "0"],
+                         "--piezo-rate")):
+        refused = subprocess.run([str(TRACEKB), "ros", *args], env=ros_env, capture_output=True, text=True,
+                                 timeout=READY_WITHIN)
+        assert refused.returncode == 2 and refused.stderr.count("\n") == 1 and words in refused.stderr, refused
+    missing = subprocess.run([str(TRACEKB), "ros", "--memory", "--skills", "/nonexistent/skills.yaml"], env=ros_env,
+                             capture_output=True, text=True, timeout=READY_WITHIN)
+    assert missing.returncode == 1 and missing.stderr.count("\n") == 1 and "cannot read it" in missing.stderr

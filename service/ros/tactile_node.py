@@ -29,7 +29,7 @@ from tracekb.client import neem
 from tracekb.client.errors import KBError
 from tracekb.client.tactile import ClampDetector, NeedleDetector, RecordingError, SegmentRecorder, tell_verdict
 from tracekb.client.tactile.recording import OUTCOMES, PIEZO_RATE_HZ
-from tracekb.client.values import IRI, resource
+from tracekb.client.values import IRI
 
 DETECTORS = {"clamp": ClampDetector, "needle": NeedleDetector}
 END_WAIT = 1.0  # seconds a segment's end waits for its last samples
@@ -130,7 +130,7 @@ class TactileBridge:
         try:
             verdict = self.detector.detect(recording)
             verification = tell_verdict(self.episode, verdict, recording=recording,
-                                        verifies=resource(segment.action) if segment.action else None,
+                                        verifies=segment.action or None,
                                         participants=list(segment.participants), begin=recording.start_time,
                                         end=recording.start_time + recording.duration)
         except RecordingError as exc:
