@@ -131,6 +131,8 @@ def world(pick: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[
         subscriber = rospy.Subscriber("/tracekb_skills/refused", tracekb_msg.Refusal, refusals.append)
         try:
             wait(lambda: subscriber.get_num_connections() > 0, "the ~refused topic")
+            for server in servers:  # the tracer hears the results (only the node listens yet)
+                wait(lambda: server.server.result_pub.get_num_connections() > 0, "the tracer's subscriptions")
             yield {"http": http, "node": node, "refusals": refusals, "servers": servers}
         finally:
             subscriber.unregister()
@@ -148,6 +150,8 @@ class Client:
         self.pick = pick
         self.client = actionlib.ActionClient(namespace, pick.PickAction)
         assert self.client.wait_for_server(rospy.Duration(READY_WITHIN)), namespace
+        if not namespace.endswith("_gated"):  # the tracer hears this client's goals too (not a gate's)
+            wait(lambda: self.client.pub_goal.get_num_connections() >= 2, f"the tracer on {namespace}/goal")
 
     def send(self, object: str, force: float) -> Any:
         return self.client.send_goal(self.pick.PickGoal(object=object, force=force))
@@ -303,3 +307,31 @@ def test_a_bad_skill_file_exits_with_its_line(pick: Any, tmp_path: Path) -> None
                               env=env, capture_output=True, text=True, timeout=READY_WITHIN)
         assert done.returncode == 1 and done.stderr.count("\n") == 1, done
         assert done.stderr.startswith(f"tracekb: ros: {path}:{line}: ") and words in done.stderr, done.stderr
+
+
+def test_traced_into_an_embedded_store(pick: Any, tmp_path: Path) -> None:
+    """Over --data the tracer tells the store it holds; its ~ask reads the actions back."""
+    env = master()
+    env["PYTHONPATH"] = os.pathsep.join([str(pick.site), env.get("PYTHONPATH", "")])
+    config = tmp_path / "skills.yaml"
+    config.write_text("actions:\n  /pick_local:\n    type: tracekb_test_msgs/Pick\n    task: soma:Grasping\n"
+                      "    participants: [object]\n    parameters: [force]\n", encoding="utf-8")
+    server = SkillServer(pick, "/pick_local")
+    node = Node(env, "--data", str(tmp_path / "data"), "--skills", str(config), name="tracekb_local_skills",
+                namespace="/local_skills")
+    try:
+        wait(lambda: server.server.result_pub.get_num_connections() > 0, "the tracer's subscriptions")
+        client = Client(pick, "/pick_local")
+        assert client.run("jar_1", 1.5)[0] == GoalStatus.SUCCEEDED
+        assert client.run("jar_2", -1.0)[0] == GoalStatus.ABORTED
+        client.client.stop()
+        done = ("has_participant(A, tracebot:jar_1), action_succeeded(A), triple(A, rdfs:label, \"/pick_local\"), "
+                "triple(A, tracebot:hasInputParameter, P), triple(P, tracebot:has_param_id, \"force\"), "
+                "triple(P, dul:hasDataValue, 1.5)")
+        wait(lambda: node.answer(done)[0] == "true", "the succeeded goal in the store")
+        failed = "has_participant(A, tracebot:jar_2), action_failed(A), triple(A, tracebot:hasException, E)"
+        wait(lambda: node.answer(failed)[0] == "true", "the aborted goal in the store")
+        assert [s["E"] for s in node.answer(failed)[1]] == ["aborted: force must be positive"]
+    finally:
+        server.server.stop()
+        assert "Traceback" not in node.stop()

@@ -34,6 +34,7 @@ from tracekb.client import neem
 
 from .backends import Backend, BackendError
 from .skills import (
+    ABORTED,
     RECALLED,
     TERMINAL,
     GoalRecord,
@@ -48,6 +49,7 @@ from .skills import (
 )
 
 GATE_THREADS = 4
+SERVER_WAIT = 5.0  # seconds a gate waits for the robot's server before it rejects a goal
 #: Results heard before their goal (ROS orders no messages across topics), kept this many at most.
 EARLY_RESULTS = 1000
 
@@ -225,6 +227,11 @@ class Gate:
         if decision == "warned":
             rospy.logwarn("tracekb gate %s: %s is unknown; the goal runs (policy warn)", skill.namespace,
                           feasibility_query(record.action))
+        if not self.client.wait_for_server(rospy.Duration(SERVER_WAIT)):
+            text = f"the robot's action server {skill.namespace} is not up; the goal was not forwarded"
+            tracer.record(record.end_query(ABORTED, text, now()))
+            handle.set_rejected(None, text)
+            return
         handle.set_accepted(f"{feasibility_query(record.action)}: {truth} ({decision})")
         with tracer._lock:  # the goal topic's callback finds the record claimed, not a new goal
             forwarded = self.client.send_goal(goal, transition_cb=lambda h: self._transition(handle, h),

@@ -139,6 +139,10 @@ class TactileBridge:
         except KBError as exc:
             self.verdicts.publish(TactileVerdict(message=f"{exc.type}: {exc.message}", **base))
             return
+        except Exception as exc:  # never a segment without an answer; the node's log has the rest
+            rospy.logerr("tracekb tactile: %r", exc)
+            self.verdicts.publish(TactileVerdict(message=f"system_error: {exc}", **base))
+            return
         self._last = str(verification)
         self.verdicts.publish(TactileVerdict(result=verdict.result, score=verdict.score, label=verdict.label,
                                              model_version=verdict.model_version, verification=str(verification),
