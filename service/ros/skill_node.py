@@ -50,7 +50,8 @@ from .skills import (
 
 GATE_THREADS = 4
 SERVER_WAIT = 5.0  # seconds a gate waits for the robot's server before it rejects a goal
-#: Results heard before their goal (ROS orders no messages across topics), kept this many at most.
+#: Results heard before their goal (ROS orders no messages across topics), and the ids of goals
+#: ended (whose goal message may come after the result), kept this many at most.
 EARLY_RESULTS = 1000
 
 
@@ -83,9 +84,12 @@ class SkillTracer:
         self.config = config
         self.classes = action_classes(config)
         self.episode = neem.mint("Episode")
-        self._lock = threading.Lock()  # the records; a gate's forward holds it against the goal topic
+        # The records and their tells (a goal's start before its end); a gate's forward holds it
+        # against the goal topic's callback.
+        self._lock = threading.Lock()
         self._open: dict[str, GoalRecord] = {}  # goal id: record, until its end is told
         self._early: OrderedDict[str, Any] = OrderedDict()  # goal id: result heard before the goal
+        self._ended: OrderedDict[str, None] = OrderedDict()  # goal ids ended lately: a late goal message
         self.record(neem.episode_start(self.episode, config.episode, now()))
         self.refused = rospy.Publisher("~refused", Refusal, queue_size=100)
         self._subscribers = []
@@ -116,7 +120,7 @@ class SkillTracer:
     def _goal(self, message: Any, skill: Skill) -> None:
         goal_id = message.goal_id.id
         with self._lock:
-            if goal_id in self._open:  # forwarded by a gate, which told its start
+            if goal_id in self._open or goal_id in self._ended:  # a gate's, told there; or one ended already
                 return
             try:
                 record = GoalRecord.of_goal(skill, goal_id, message.goal, self.episode,
@@ -126,7 +130,7 @@ class SkillTracer:
                 return
             self._open[goal_id] = record
             early = self._early.pop(goal_id, None)
-        self.record(record.start_query())
+            self.record(record.start_query())  # under the lock: a goal's start is told before its end
         if early is not None:
             self._result(early, skill)
 
@@ -141,14 +145,20 @@ class SkillTracer:
                 while len(self._early) > EARLY_RESULTS:
                     self._early.popitem(last=False)
                 return
+            self._end(goal_id)
             for path in skill.results:
                 record.output(path, field_value(message.result, path))
-        self.record(record.end_query(status, message.status.text, message.header.stamp.to_sec() or now()))
+            self.record(record.end_query(status, message.status.text, message.header.stamp.to_sec() or now()))
+
+    def _end(self, goal_id: str) -> None:
+        """Remember an ended goal's id, the last `EARLY_RESULTS` of them (call with `_lock` held)."""
+        self._ended[goal_id] = None
+        while len(self._ended) > EARLY_RESULTS:
+            self._ended.popitem(last=False)
 
     def _status(self, message: Any, skill: Skill) -> None:
         """A goal that was listed and is no longer, with no result heard, is lost."""
         listed = {s.goal_id.id for s in message.status_list}
-        lost = []
         with self._lock:
             for goal_id, record in list(self._open.items()):
                 if record.skill is not skill:
@@ -157,9 +167,8 @@ class SkillTracer:
                     record.listed = True
                 elif record.listed:
                     del self._open[goal_id]
-                    lost.append(record)
-        for record in lost:
-            self.record(record.end_query(-1, "the goal left the status list without a result", now()))
+                    self._end(goal_id)
+                    self.record(record.end_query(-1, "the goal left the status list without a result", now()))
 
     def shutdown(self) -> None:
         for gate in self._gates:
