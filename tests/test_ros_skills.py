@@ -290,6 +290,20 @@ def test_goals_at_once_are_each_traced_once(pick: Any, world: dict[str, Any]) ->
     gated.client.stop()
 
 
+def test_a_goal_its_server_forgot_is_lost(pick: Any, world: dict[str, Any]) -> None:
+    """The robot's server restarts while a goal runs: the new one lists no such goal, no result
+    ever comes, and the tracer ends the action as failed, lost."""
+    http, client = world["http"], Client(pick, "/pick")
+    handle = client.send("cup_lost", 100.0)
+    wait(lambda: handle.get_comm_state() == actionlib.CommState.ACTIVE, "the long goal's start")
+    old = world["servers"][0]
+    old.server.stop()
+    world["servers"][0] = SkillServer(pick, "/pick")  # a fresh server: its status list is empty
+    [lost] = traced(http, "cup_lost")
+    assert (lost["state"], lost["exception"]) == ("failed", "lost: the goal left the status list without a result")
+    client.client.stop()
+
+
 def test_a_bad_skill_file_exits_with_its_line(pick: Any, tmp_path: Path) -> None:
     env = master()
     env["PYTHONPATH"] = os.pathsep.join([str(pick.site), env.get("PYTHONPATH", "")])
