@@ -182,6 +182,10 @@ def _trace_rate(name: str, goals: int, ask: Callable[[str, int], list[object]]) 
     from tracekb_test_msgs.msg import PickAction, PickGoal, PickResult
 
     namespace = f"/{name}_pick"
+    # actionlib's publishers keep 10 (client) and 50 (server) messages by default and drop the
+    # rest: room for the whole burst, so that no goal or result is lost on the way.
+    rospy.set_param("actionlib_client_pub_queue_size", 2 * goals)
+    rospy.set_param("actionlib_server_pub_queue_size", 2 * goals)
 
     def accept(handle: actionlib.ServerGoalHandle) -> None:
         handle.set_accepted()

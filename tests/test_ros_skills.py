@@ -56,6 +56,10 @@ actions:
     types: [tracebot:PlanStep]
     step_parameters: [object]
     gate: warn
+  /pick_raw:                          # driven by hand below: a result that never comes
+    type: tracekb_test_msgs/Pick
+    task: soma:Grasping
+    participants: [object]
 """
 
 
@@ -302,6 +306,32 @@ def test_a_goal_its_server_forgot_is_lost(pick: Any, world: dict[str, Any]) -> N
     [lost] = traced(http, "cup_lost")
     assert (lost["state"], lost["exception"]) == ("failed", "lost: the goal left the status list without a result")
     client.client.stop()
+
+
+def test_a_result_that_never_comes_ends_with_the_listed_status(pick: Any, world: dict[str, Any]) -> None:
+    """A server's result message can be dropped (a full publisher queue): the goal still ends,
+    with the terminal status and text the status list showed.  The peer here is this test on
+    the action's real topics: a goal, then status lists, and no result."""
+    from actionlib_msgs.msg import GoalID, GoalStatus as Status, GoalStatusArray
+
+    http = world["http"]
+    goal_topic = rospy.Publisher("/pick_raw/goal", pick.PickActionGoal, queue_size=10)
+    status_topic = rospy.Publisher("/pick_raw/status", GoalStatusArray, queue_size=10)
+    try:
+        wait(lambda: goal_topic.get_num_connections() > 0 and status_topic.get_num_connections() > 0,
+             "the tracer on /pick_raw")
+        goal_id = GoalID(stamp=rospy.Time.now(), id="raw-goal-1")
+        goal_topic.publish(pick.PickActionGoal(goal_id=goal_id, goal=pick.PickGoal(object="cup_raw", force=1.0)))
+        traced(http, "cup_raw", ended=False)
+        done = Status(goal_id=goal_id, status=Status.SUCCEEDED, text="grasped, result lost")
+        status_topic.publish(GoalStatusArray(status_list=[done]))
+        status_topic.publish(GoalStatusArray(status_list=[]))  # one topic keeps its order
+        [ended] = traced(http, "cup_raw")
+        assert (ended["state"], ended["exception"]) == ("succeeded", None)
+        assert ended["outputs"] == {"status_text": "grasped, result lost"}
+    finally:
+        goal_topic.unregister()
+        status_topic.unregister()
 
 
 def test_a_bad_skill_file_exits_with_its_line(pick: Any, tmp_path: Path) -> None:

@@ -3,7 +3,9 @@
 **Tracing.** For each configured action namespace the tracer subscribes to actionlib's
 `<ns>/goal`, `<ns>/status` and `<ns>/result` topics: a goal is told as the start of a NEEM
 action, its result as the end (the status text with it).  A goal that leaves the status list
-without a result (its server died or dropped it) is ended as failed, `"lost"`.  The robot's
+without a result heard ends with the last status listed for it (the result message may have
+been dropped from a full queue), or as failed, `"lost"`, when that was not terminal (its
+server restarted under it).  The robot's
 action server and clients do not change, and nothing waits on the tracer.
 
 **Gating.** A topic can only be observed: by the time the tracer hears a goal, the robot's
@@ -21,6 +23,7 @@ from __future__ import annotations
 import importlib
 import json
 import threading
+import time
 from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
@@ -44,7 +47,6 @@ from .skills import (
     feasibility_query,
     field_value,
     has_field,
-    now,
     refusal_text,
 )
 
@@ -90,7 +92,7 @@ class SkillTracer:
         self._open: dict[str, GoalRecord] = {}  # goal id: record, until its end is told
         self._early: OrderedDict[str, Any] = OrderedDict()  # goal id: result heard before the goal
         self._ended: OrderedDict[str, None] = OrderedDict()  # goal ids ended lately: a late goal message
-        self.record(neem.episode_start(self.episode, config.episode, now()))
+        self.record(neem.episode_start(self.episode, config.episode, time.time()))
         self.refused = rospy.Publisher("~refused", Refusal, queue_size=100)
         self._subscribers = []
         self._gates: list[Gate] = []
@@ -124,7 +126,7 @@ class SkillTracer:
                 return
             try:
                 record = GoalRecord.of_goal(skill, goal_id, message.goal, self.episode,
-                                            message.goal_id.stamp.to_sec() or now())
+                                            message.goal_id.stamp.to_sec() or time.time())
             except AttributeError as exc:
                 rospy.logerr("tracekb skills: %s: %s", skill.namespace, exc)
                 return
@@ -148,7 +150,7 @@ class SkillTracer:
             self._end(goal_id)
             for path in skill.results:
                 record.output(path, field_value(message.result, path))
-            self.record(record.end_query(status, message.status.text, message.header.stamp.to_sec() or now()))
+            self.record(record.end_query(status, message.status.text, message.header.stamp.to_sec() or time.time()))
 
     def _end(self, goal_id: str) -> None:
         """Remember an ended goal's id, the last `EARLY_RESULTS` of them (call with `_lock` held)."""
@@ -157,25 +159,31 @@ class SkillTracer:
             self._ended.popitem(last=False)
 
     def _status(self, message: Any, skill: Skill) -> None:
-        """A goal that was listed and is no longer, with no result heard, is lost."""
-        listed = {s.goal_id.id for s in message.status_list}
+        """A goal that leaves the status list with no result heard (a publisher's queue dropped
+        it, or the server restarted) ends with the last status listed: a terminal one, without
+        the result's fields, or else lost."""
+        listed = {s.goal_id.id: s for s in message.status_list}
         with self._lock:
             for goal_id, record in list(self._open.items()):
                 if record.skill is not skill:
                     continue
-                if goal_id in listed:
-                    record.listed = True
-                elif record.listed:
+                status = listed.get(goal_id)
+                if status is not None:
+                    record.last_status = (status.status, status.text)
+                elif record.last_status is not None:
                     del self._open[goal_id]
                     self._end(goal_id)
-                    self.record(record.end_query(-1, "the goal left the status list without a result", now()))
+                    code, text = record.last_status
+                    if code not in TERMINAL:
+                        code, text = -1, "the goal left the status list without a result"
+                    self.record(record.end_query(code, text, time.time()))
 
     def shutdown(self) -> None:
         for gate in self._gates:
             gate.shutdown()
         for subscriber in self._subscribers:
             subscriber.unregister()
-        self.record(neem.episode_end(self.episode, now()))
+        self.record(neem.episode_end(self.episode, time.time()))
 
 
 class Gate:
@@ -209,7 +217,7 @@ class Gate:
         tracer, skill = self.tracer, self.skill
         gated_id = handle.get_goal_id().id
         goal = handle.get_goal()
-        record = GoalRecord.of_goal(skill, gated_id, goal, tracer.episode, handle.get_goal_id().stamp.to_sec() or now())
+        record = GoalRecord.of_goal(skill, gated_id, goal, tracer.episode, handle.get_goal_id().stamp.to_sec() or time.time())
         tracer.record(record.start_query())
         try:
             answer = tracer.backend.ask(feasibility_query(record.action), 1, True)
@@ -220,7 +228,7 @@ class Gate:
         with self._lock:
             cancelled = gated_id in self._cancelled
         if decision == "refused":
-            tracer.record(record.refused_query(truth, self.policy, explanation, now()))
+            tracer.record(record.refused_query(truth, self.policy, explanation, time.time()))
             reason = refusal_text(record.action, truth, self.policy)
             tracer.refused.publish(Refusal(action_ns=skill.namespace, goal_id=gated_id, action=str(record.action),
                                            truth=truth, policy=self.policy, reason=reason,
@@ -230,7 +238,7 @@ class Gate:
         record.gate_outputs(truth, decision, explanation)
         if cancelled:
             text = "cancelled at the gate before it was forwarded"
-            tracer.record(record.end_query(RECALLED, text, now()))
+            tracer.record(record.end_query(RECALLED, text, time.time()))
             handle.set_canceled(None, text)
             return
         if decision == "warned":
@@ -238,7 +246,7 @@ class Gate:
                           feasibility_query(record.action))
         if not self.client.wait_for_server(rospy.Duration(SERVER_WAIT)):
             text = f"the robot's action server {skill.namespace} is not up; the goal was not forwarded"
-            tracer.record(record.end_query(ABORTED, text, now()))
+            tracer.record(record.end_query(ABORTED, text, time.time()))
             handle.set_rejected(None, text)
             return
         handle.set_accepted(f"{feasibility_query(record.action)}: {truth} ({decision})")

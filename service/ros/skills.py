@@ -29,13 +29,12 @@ A field is a name or a dotted path (`target.pose.position.x`).  A bad file is re
 from __future__ import annotations
 
 import json
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tracekb.client import neem
-from tracekb.client.values import IRI, atom, resource, string
+from tracekb.client.values import IRI, atom, resource, string, to_text
 
 DEFAULT_EPISODE = "ros skills"
 #: The policies for a goal whose `is_feasible` is unknown: the words of `ep.traceable(check_feasible=True)`.
@@ -189,6 +188,11 @@ def has_field(cls: type, path: str) -> bool:
     return True
 
 
+def _cut(text: str) -> str:
+    """A status text as long as the client lets an exception's text be (`neem.MAX_TEXT`)."""
+    return text if len(text) <= neem.MAX_TEXT else text[: neem.MAX_TEXT - 1] + "…"
+
+
 def _names(value: Any) -> list[str]:
     items = value if isinstance(value, list) else [value]
     return [str(v) for v in items if str(v).strip()]
@@ -207,7 +211,7 @@ class GoalRecord:
     step_parameters: list[str]
     action: IRI = field(default_factory=lambda: neem.mint("Action"))
     outputs: list[tuple[IRI, str, Any]] = field(default_factory=list)
-    listed: bool = False  # seen in the status list
+    last_status: tuple[int, str] | None = None  # (status, text) last seen in the status list
 
     @classmethod
     def of_goal(cls, skill: Skill, goal_id: str, goal: Any, episode: IRI, begin: float) -> GoalRecord:
@@ -231,7 +235,7 @@ class GoalRecord:
         if self.skill.gate is not None or self.step_parameters:
             # What the precondition rules read is all there is: one task, these parameters.
             facts += [f"closed(triple({a}, dul:executesTask, _))", f"closed(triple({a}, tracebot:has_parameter, _))"]
-        facts.append(f"event_interval({a}, {self.begin!r}, _)")
+        facts.append(f"event_interval({a}, {to_text(self.begin)}, _)")
         return neem.project(facts)
 
     def end_query(self, status: int, text: str, end: float) -> str:
@@ -241,13 +245,13 @@ class GoalRecord:
             if text:
                 self.output("status_text", text)
             return neem.action_end(self.action, self.outputs, end)
-        failure = f"{outcome}: {text}" if text else outcome
+        failure = _cut(f"{outcome}: {text}" if text else outcome)
         if outcome != "preempted":
             return neem.action_end(self.action, self.outputs, end, failure)
         a = atom(self.action)
         # action_end's output facts (the client's own vocabulary), with SOMA's cancelled state.
         facts = neem._parameters(self.action, "tracebot:hasOutputParameter", self.outputs)
-        facts += [f"event_interval({a}, _, {end!r})", f"triple({a}, soma:hasExecutionState, {CANCELLED})",
+        facts += [f"event_interval({a}, _, {to_text(end)})", f"triple({a}, soma:hasExecutionState, {CANCELLED})",
                   f"triple({a}, tracebot:hasException, {string(failure)})"]
         return neem.project(facts)
 
@@ -282,7 +286,3 @@ def refusal_text(action: IRI, truth: str, policy: str) -> str:
     if truth == "false":
         return f"refused: {feasibility_query(action)} is false"
     return f"refused: {feasibility_query(action)} is {truth} and the gate's policy for unknown is {policy}"
-
-
-def now() -> float:
-    return time.time()
