@@ -410,7 +410,7 @@ def _ros_command(args: argparse.Namespace) -> int:
     role = "auditor" if args.read_only else "controller"
     try:
         if args.url:
-            backend = RemoteBackend(args.url, args.token, args.time_limit)
+            backend = RemoteBackend(args.url, args.token, args.time_limit, node=args.name)
         else:
             backend = LocalBackend(None if args.memory else (args.data or "data"), args.ontology, args.rules,
                                    actor=f"ros:{args.name}", role=role, read_only=args.read_only,

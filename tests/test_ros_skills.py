@@ -137,7 +137,7 @@ def world(pick: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[
             wait(lambda: subscriber.get_num_connections() > 0, "the ~refused topic")
             for server in servers:  # the tracer hears the results (only the node listens yet)
                 wait(lambda: server.server.result_pub.get_num_connections() > 0, "the tracer's subscriptions")
-            yield {"http": http, "node": node, "refusals": refusals, "servers": servers}
+            yield {"http": http, "node": node, "refusals": refusals, "servers": servers, "env": env}
         finally:
             subscriber.unregister()
             for server in servers:
@@ -199,6 +199,8 @@ def test_goals_are_traced_with_their_outcome(pick: Any, world: dict[str, Any]) -
     assert ok["outputs"] == {"grasped": True, "note": "holding cup_1", "status_text": "grasped"}
     assert [t["types"] for t in ok["tasks"]] and any("Grasping" in c for t in ok["tasks"] for c in t["types"]), ok
     assert ok["begin"] is not None and ok["end"] is not None and ok["begin"] <= ok["end"]
+    # recorded through the node's own durable outbox, not one shared with the robot's programs
+    assert len(list((Path(world["env"]["XDG_DATA_HOME"]) / "tracekb").glob("outbox-ros-tracekb_skills-*.sqlite"))) == 1
 
     assert client.run("cup_2", -1.0)[0] == GoalStatus.ABORTED
     [aborted] = traced(http, "cup_2")

@@ -100,14 +100,20 @@ class LocalBackend:
 
 
 class RemoteBackend:
-    """A running `tracekb serve`, through `KBClient` under one token (whose role decides)."""
+    """A running `tracekb serve`, through `KBClient` under one token (whose role decides);
+    `node` names the node's own outbox."""
 
-    def __init__(self, url: str, token: str, time_limit: float) -> None:
+    def __init__(self, url: str, token: str, time_limit: float, node: str = "tracekb") -> None:
         from tracekb.client import KBClient, KBError
+        from tracekb.client.outbox import default_path
 
         self._error = KBError
+        # One outbox per process (outbox.py: processes sharing one would each deliver an entry
+        # once): the node's own, beside the robot's `<user data dir>/tracekb/outbox-<url hash>`.
+        shared = default_path(url)
+        outbox = shared.with_name(shared.name.replace("outbox-", f"outbox-ros-{node}-", 1))
         # The service enforces its own time limit; the client waits a little longer for it.
-        self.client = KBClient(url, token, timeout=time_limit + 10.0)
+        self.client = KBClient(url, token, timeout=time_limit + 10.0, outbox=outbox)
 
     def ask(self, query: str, limit: int, explain: bool, as_of: str | None = None) -> dict[str, Any]:
         try:

@@ -143,9 +143,13 @@ def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, n
 
         parts.append(TactileBridge(backend.client, tactile.detector, list(tactile.sensors),  # type: ignore[attr-defined]
                                    tactile.episode, tactile.piezo_rate_hz))
+    def shutdown() -> None:
+        for part in reversed(parts):
+            part.shutdown()
+
     # A client shutdown hook runs before rospy closes its topics: the action server's status
     # timer must stop first, or it publishes to a closed topic (a traceback in the log).
-    rospy.on_shutdown(lambda: [part.shutdown() for part in reversed(parts)])
+    rospy.on_shutdown(shutdown)
     extra = (" and traces " + ", ".join(s.namespace for s in skills.skills) if skills is not None else "") + (
         f" and bridges {rospy.resolve_name('~tactile')}" if tactile is not None else "")
     print(f"tracekb ros: serving {namespace.rstrip('/')}/query, /next_solution, /finish and "
