@@ -116,7 +116,7 @@ def world(pick: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[
         # Free_graspable fluent in the current state is true; false and unknown otherwise.
         # Each fluent is about one canister (closed), so the others' fluents do not decide it.
         facts = []
-        for canister in ("canister_ok", "canister_held", "canister_unknown", "canister_slow"):
+        for canister in ("canister_ok", "canister_held", "canister_unknown", "canister_slow", "canister_many"):
             fluent = f"tracebot:fluent_{canister}"
             facts += [f"has_type(tracebot:{canister}, tracebot:'Canister')", f"has_type({fluent}, tracebot:'StateFluent')",
                       f"triple({fluent}, tracebot:about, tracebot:{canister})",
@@ -126,6 +126,7 @@ def world(pick: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[
         facts += ["closed(triple(tracebot:'CurrentState', tracebot:has_fluent, _))",
                   f"triple(tracebot:fluent_canister_ok, tracebot:has_truth_value, {TRUE})",
                   f"triple(tracebot:fluent_canister_slow, tracebot:has_truth_value, {TRUE})",
+                  f"triple(tracebot:fluent_canister_many, tracebot:has_truth_value, {TRUE})",
                   f"triple(tracebot:fluent_canister_held, tracebot:has_truth_value, {FALSE})"]
         assert http.tell("[" + ", ".join(facts) + "]").ok
         servers = [SkillServer(pick, "/pick"), SkillServer(pick, "/pick_lenient")]
@@ -281,17 +282,22 @@ def test_a_cancel_passes_through_the_gate(pick: Any, world: dict[str, Any]) -> N
 def test_goals_at_once_are_each_traced_once(pick: Any, world: dict[str, Any]) -> None:
     """Goals sent together, straight and through the gate, each become exactly one action."""
     http, straight, gated = world["http"], Client(pick, "/pick"), Client(pick, "/pick_gated")
-    handles = [straight.send(f"many_{i}", 1.0) for i in range(6)] + [gated.send("canister_ok", 1.0) for _ in range(3)]
+    handles = [straight.send(f"many_{i}", 1.0) for i in range(6)] + [gated.send("canister_many", 1.0) for _ in range(3)]
     for handle in handles:
         assert Client.end(handle)[0] == GoalStatus.SUCCEEDED
-    wait(lambda: sum(a["state"] == "succeeded" and a["label"] == "/pick" for a in actions(http)) >= 6 + 1 + 3 + 1,
-         "every goal traced")
-    by_object: dict[str, int] = {}
-    for action in actions(http):
-        for participant in action["participants"]:
-            by_object[participant["iri"]] = by_object.get(participant["iri"], 0) + 1
-    assert [by_object.get(TB + f"many_{i}") for i in range(6)] == [1] * 6
-    assert by_object[TB + "canister_ok"] == 1 + 3  # the feasible test's goal and these three
+
+    def counts() -> dict[str, int]:
+        found: dict[str, int] = {}
+        for action in actions(http):
+            for participant in action["participants"]:
+                if action["state"] == "succeeded":
+                    found[participant["iri"]] = found.get(participant["iri"], 0) + 1
+        return found
+
+    wanted = {**{TB + f"many_{i}": 1 for i in range(6)}, TB + "canister_many": 3}
+    wait(lambda: all(counts().get(k, 0) >= n for k, n in wanted.items()), "every goal traced")
+    assert {k: v for k, v in counts().items() if k in wanted} == wanted
+    assert sum(a["state"] == "running" for a in actions(http)) == 0  # no second, never-ended record
     straight.client.stop()
     gated.client.stop()
 
