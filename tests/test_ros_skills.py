@@ -200,6 +200,17 @@ def test_goals_are_traced_with_their_outcome(pick: Any, world: dict[str, Any]) -
     assert ok["outputs"] == {"grasped": True, "note": "holding cup_1", "status_text": "grasped"}
     assert [t["types"] for t in ok["tasks"]] and any("Grasping" in c for t in ok["tasks"] for c in t["types"]), ok
     assert ok["begin"] is not None and ok["end"] is not None and ok["begin"] <= ok["end"]
+    # the same record as ep.traceable's of the same call, but for the result's outputs and the
+    # configured extra type
+    with http.episode("the same by ep.traceable") as ep:
+        ep.traceable(task="soma:Grasping", participants=["cup_1"], name="/pick")(lambda force: None)(2.5)
+    [episode] = [e for e in http.neems() if e.get("label") == "the same by ep.traceable"]
+    [theirs] = http.neem(episode["id"])["children"]
+    same = ("label", "state", "exception", "inputs", "performed_by")
+    assert {k: ok[k] for k in same} == {k: theirs[k] for k in same}
+    assert [p["iri"] for p in ok["participants"]] == [p["iri"] for p in theirs["participants"]]
+    assert [t["types"] for t in ok["tasks"]] == [t["types"] for t in theirs["tasks"]]
+    assert set(ok["types"]) == set(theirs["types"]) | {TB + "PlanStep"}
     # recorded through the node's own durable outbox, not one shared with the robot's programs
     assert len(list((Path(world["env"]["XDG_DATA_HOME"]) / "tracekb").glob("outbox-ros-tracekb_skills-*.sqlite"))) == 1
 
