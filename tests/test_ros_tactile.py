@@ -127,3 +127,22 @@ def test_a_segment_without_samples_is_not_judged(bridge: dict[str, Any]) -> None
     verdict = segment(bridge, np.zeros(0, np.float32), start=rospy.get_time())
     assert verdict.message.startswith("domain_error: ") and "no piezoelectric samples" in verdict.message, verdict
     assert (verdict.verification, verdict.samples) == ("", 0)
+
+
+def test_malformed_blocks_are_left_out(bridge: dict[str, Any]) -> None:
+    """A block of the wrong shape (not whole rows, or another patch count) is logged and left
+    out; the segment is judged on the rest."""
+    signal = clamp_trial(5, True)
+    start = rospy.get_time()
+    heard = len(bridge["verdicts"])
+    bridge["segment"].publish(tracekb_msg.SegmentAnnotation(stamp=start, label="operating"))
+    wait(lambda: bridge["states"][-1:] == ["operating"], "the bridge's operating state")
+    bridge["piezo"].publish(tracekb_msg.PiezoBlock(stamp=start, patches=3, samples=[1.0] * 7))
+    bridge["piezo"].publish(tracekb_msg.PiezoBlock(stamp=start, patches=2, samples=[1.0] * 8))
+    for at in range(0, signal.shape[0], BLOCK):
+        bridge["piezo"].publish(tracekb_msg.PiezoBlock(stamp=start + at / RATE, patches=1,
+                                                       samples=signal[at:at + BLOCK].tolist()))
+    bridge["segment"].publish(tracekb_msg.SegmentAnnotation(stamp=start + signal.shape[0] / RATE, label="free"))
+    wait(lambda: len(bridge["verdicts"]) > heard, "the segment's verdict")
+    verdict = bridge["verdicts"][heard]
+    assert (verdict.message, verdict.samples, verdict.result) == ("", signal.shape[0], True), verdict
