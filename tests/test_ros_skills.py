@@ -316,9 +316,18 @@ def test_goals_at_once_are_each_traced_once(pick: Any, world: dict[str, Any]) ->
 def test_a_goal_its_server_forgot_is_lost(pick: Any, world: dict[str, Any]) -> None:
     """The robot's server restarts while a goal runs: the new one lists no such goal, no result
     ever comes, and the tracer ends the action as failed, lost."""
+    from actionlib_msgs.msg import GoalStatusArray
+
     http, client = world["http"], Client(pick, "/pick")
+    listings: list[int] = []
+    listed = rospy.Subscriber("/pick/status", GoalStatusArray,
+                              lambda m: listings.append(sum(s.goal_id.id == goal_id for s in m.status_list)))
     handle = client.send("cup_lost", 100.0)
+    goal_id = handle.comm_state_machine.action_goal.goal_id.id
     wait(lambda: handle.get_comm_state() == actionlib.CommState.ACTIVE, "the long goal's start")
+    # The tracer, subscribed long before, has heard the server list the goal (5 lists a second)
+    wait(lambda: sum(listings) >= 3, "the goal in three status lists")
+    listed.unregister()
     old = world["servers"][0]
     old.server.stop()
     world["servers"][0] = SkillServer(pick, "/pick")  # a fresh server: its status list is empty
@@ -353,6 +362,40 @@ def test_a_result_that_never_comes_ends_with_the_listed_status(pick: Any, world:
         status_topic.unregister()
 
 
+def test_the_gate_while_the_service_is_away(pick: Any, tmp_path: Path) -> None:
+    """The KB cannot answer: is_feasible is unknown and the policy (here run) decides, with the
+    error as the explanation; the records wait in the node's outbox and reach the service once
+    it is back (a data directory, so the restarted service has the rest too)."""
+    env = master()
+    join()
+    env["PYTHONPATH"] = os.pathsep.join([str(pick.site), env.get("PYTHONPATH", "")])
+    config = tmp_path / "skills.yaml"
+    config.write_text("episode: offline\nactions:\n  /pick_offline:\n    type: tracekb_test_msgs/Pick\n"
+                      "    task: soma:Grasping\n    participants: [object]\n    gate: run\n", encoding="utf-8")
+    skill = SkillServer(pick, "/pick_offline")
+    service = Server("--data", str(tmp_path / "data"), *PROCESS, admin=secrets.token_urlsafe(24)).start()
+    node = Node(env, "--url", service.url, f"--token={service.token}", "--skills", str(config),
+                name="tracekb_offline", namespace="/offline")
+    try:
+        wait(lambda: skill.server.result_pub.get_num_connections() > 0, "the tracer's subscriptions")
+        gated = Client(pick, "/pick_offline_gated")
+        service.stop()
+        state, result, _, _ = gated.run("cup_offline", 1.0)
+        assert (state, result.grasped) == (GoalStatus.SUCCEEDED, True)
+        gated.client.stop()
+        service.start()
+        node.stop()  # the episode's end is one more record: the outbox delivers everything before it
+        with KBClient(service.url, service.token, outbox=tmp_path / "test-outbox.sqlite") as http:
+            [episode] = [e for e in http.neems() if e.get("label") == "offline"]
+            [ran] = http.neem(episode["id"])["children"]
+        assert (ran["state"], ran["outputs"]["is_feasible"], ran["outputs"]["gate"]) == ("succeeded", "unknown", "ran")
+        assert "error" in json.loads(ran["outputs"]["feasibility_explanation"])
+    finally:
+        skill.server.stop()
+        node.stop()
+        service.stop()
+
+
 def test_a_bad_skill_file_exits_with_its_line(pick: Any, tmp_path: Path) -> None:
     env = master()
     env["PYTHONPATH"] = os.pathsep.join([str(pick.site), env.get("PYTHONPATH", "")])
@@ -375,6 +418,7 @@ def test_a_bad_skill_file_exits_with_its_line(pick: Any, tmp_path: Path) -> None
 def test_traced_into_an_embedded_store(pick: Any, tmp_path: Path) -> None:
     """Over --data the tracer tells the store it holds; its ~ask reads the actions back."""
     env = master()
+    join()
     env["PYTHONPATH"] = os.pathsep.join([str(pick.site), env.get("PYTHONPATH", "")])
     config = tmp_path / "skills.yaml"
     config.write_text("actions:\n  /pick_local:\n    type: tracekb_test_msgs/Pick\n    task: soma:Grasping\n"
