@@ -33,6 +33,7 @@ from ros_support import (  # noqa: E402
     PROCESS,
     QUERY_FAILED,
     READY_WITHIN,
+    ROOT,
     TRACEKB,
     WRONG_ID,
     Node,
@@ -418,3 +419,18 @@ def test_command_line_errors(ros_env: dict[str, str]) -> None:
     missing = subprocess.run([str(TRACEKB), "ros", "--memory", "--skills", "/nonexistent/skills.yaml"], env=ros_env,
                              capture_output=True, text=True, timeout=READY_WITHIN)
     assert missing.returncode == 1 and missing.stderr.count("\n") == 1 and "cannot read it" in missing.stderr
+
+
+def test_message_classes_come_from_the_sources() -> None:
+    """Every .msg in interfaces/ has its genpy class, whose definition text is the file's, and
+    no generated module is kept in the repository (definitions are sources)."""
+    import importlib
+
+    interfaces = ROOT / "service" / "ros" / "interfaces"
+    sources = sorted(interfaces.glob("*/msg/*.msg"))
+    assert len(sources) >= 5
+    for source in sources:
+        cls = getattr(importlib.import_module(f"{source.parts[-3]}.msg"), source.stem)
+        assert cls._full_text.strip() == source.read_text(encoding="utf-8").strip(), source
+        assert cls._type == f"{source.parts[-3]}/{source.stem}"
+    assert not list(interfaces.rglob("*.py"))
