@@ -98,7 +98,8 @@ def main() -> None:
                                           env=env, stdout=log, stderr=log))
         url = f"http://127.0.0.1:{http_port}"
         wait_ready(url, processes[-1])
-        for name, source in (("bench_local", ["--memory", *PROCESS]), ("bench_url", ["--url", url, f"--token={token}"])):
+        sources = {"bench_local": ["--memory", *PROCESS], "bench_url": ["--url", url, f"--token={token}"]}
+        for name, source in sources.items():
             skills.with_name(f"{name}.yaml").write_text(
                 f"episode: {name}\nactions:\n  /{name}_pick:\n    type: tracekb_test_msgs/Pick\n"
                 "    task: soma:Grasping\n    participants: [object]\n    parameters: [force]\n", encoding="utf-8")

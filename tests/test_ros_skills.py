@@ -118,7 +118,8 @@ def world(pick: Any, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[
         facts = []
         for canister in ("canister_ok", "canister_held", "canister_unknown", "canister_slow", "canister_many"):
             fluent = f"tracebot:fluent_{canister}"
-            facts += [f"has_type(tracebot:{canister}, tracebot:'Canister')", f"has_type({fluent}, tracebot:'StateFluent')",
+            facts += [f"has_type(tracebot:{canister}, tracebot:'Canister')",
+                      f"has_type({fluent}, tracebot:'StateFluent')",
                       f"triple({fluent}, tracebot:about, tracebot:{canister})",
                       f"closed(triple({fluent}, tracebot:about, _))",
                       f"triple({fluent}, tracebot:has_fluent_type, \"Free_graspable\")",

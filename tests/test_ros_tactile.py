@@ -109,7 +109,8 @@ def test_an_annotated_outcome_is_told_with_the_verification(bridge: dict[str, An
     """success/failure after free is the operator's annotation of the segment just judged."""
     http = bridge["http"]
     verdict = segment(bridge, clamp_trial(3, True), start=rospy.get_time())
-    bridge["segment"].publish(tracekb_msg.SegmentAnnotation(stamp=rospy.get_time(), label="failure", note="no click heard"))
+    bridge["segment"].publish(tracekb_msg.SegmentAnnotation(stamp=rospy.get_time(), label="failure",
+                                                            note="no click heard"))
     query = (f"triple('{verdict.verification}', tracebot:hasInputParameter, P), "
              f"triple(P, tracebot:has_param_id, \"annotated_outcome\"), triple(P, dul:hasDataValue, V)")
     wait(lambda: http.ask(query).is_true, "the annotated outcome")

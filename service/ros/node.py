@@ -1,7 +1,8 @@
 """The ROS 1 node: rosprolog's services, and TraceKB's ask/tell/untell, over a backend.
 
-With `skill_node` and `tactile_node`, the only modules here that import rospy.  `<namespace>/query`, `/next_solution` and
-`/finish` have KnowRob's json_prolog_msgs types, so an unchanged rosprolog client works;
+With `skill_node` and `tactile_node`, the only modules here that import rospy.
+`<namespace>/query`, `/next_solution` and `/finish` have KnowRob's json_prolog_msgs types,
+so an unchanged rosprolog client works;
 `~ask` adds the truth value, `~tell` and `~untell` change the store with a reason, and the
 `~verify` action (actionlib) answers a check with the transaction it was read at: private
 names, `/tracekb/ask` etc. for the default node name, so that several nodes can share a master.
@@ -141,8 +142,9 @@ def run(backend: Backend, namespace: str, limit: int, read_only: bool = False, n
     if tactile is not None:
         from .tactile_node import TactileBridge
 
-        parts.append(TactileBridge(backend.client, tactile.detector, list(tactile.sensors),  # type: ignore[attr-defined]
-                                   tactile.episode, tactile.piezo_rate_hz))
+        client = backend.client  # type: ignore[attr-defined]  # a RemoteBackend's (the command line checks)
+        parts.append(TactileBridge(client, tactile.detector, list(tactile.sensors), tactile.episode,
+                                   tactile.piezo_rate_hz))
     def shutdown() -> None:
         for part in reversed(parts):
             part.shutdown()

@@ -5,8 +5,8 @@
 action, its result as the end (the status text with it).  A goal that leaves the status list
 without a result heard ends with the last status listed for it (the result message may have
 been dropped from a full queue), or as failed, `"lost"`, when that was not terminal (its
-server restarted under it).  The robot's
-action server and clients do not change, and nothing waits on the tracer.
+server restarted under it).  The robot's action server and clients do not change, and
+nothing waits on the tracer.
 
 **Gating.** A topic can only be observed: by the time the tracer hears a goal, the robot's
 server has it too, and a cancel sent after it could come after the arm has moved.  So a gated
@@ -217,7 +217,8 @@ class Gate:
         tracer, skill = self.tracer, self.skill
         gated_id = handle.get_goal_id().id
         goal = handle.get_goal()
-        record = GoalRecord.of_goal(skill, gated_id, goal, tracer.episode, handle.get_goal_id().stamp.to_sec() or time.time())
+        begin = handle.get_goal_id().stamp.to_sec() or time.time()
+        record = GoalRecord.of_goal(skill, gated_id, goal, tracer.episode, begin)
         tracer.record(record.start_query())
         try:
             answer = tracer.backend.ask(feasibility_query(record.action), 1, True)
@@ -225,20 +226,22 @@ class Gate:
         except BackendError as exc:  # the KB cannot say: unknown, with the error as the explanation
             truth, explanation = "unknown", {"error": f"{exc.type}: {exc.message}"}
         decision = decide(truth, self.policy)
-        with self._lock:
-            cancelled = gated_id in self._cancelled
         if decision == "refused":
             tracer.record(record.refused_query(truth, self.policy, explanation, time.time()))
             reason = refusal_text(record.action, truth, self.policy)
             tracer.refused.publish(Refusal(action_ns=skill.namespace, goal_id=gated_id, action=str(record.action),
                                            truth=truth, policy=self.policy, reason=reason,
                                            explanation="" if explanation is None else json.dumps(explanation)))
+            self._settled(gated_id)
             handle.set_rejected(None, reason)
             return
         record.gate_outputs(truth, decision, explanation)
+        with self._lock:
+            cancelled = gated_id in self._cancelled
         if cancelled:
             text = "cancelled at the gate before it was forwarded"
             tracer.record(record.end_query(RECALLED, text, time.time()))
+            self._settled(gated_id)
             handle.set_canceled(None, text)
             return
         if decision == "warned":
@@ -247,6 +250,7 @@ class Gate:
         if not self.client.wait_for_server(rospy.Duration(SERVER_WAIT)):
             text = f"the robot's action server {skill.namespace} is not up; the goal was not forwarded"
             tracer.record(record.end_query(ABORTED, text, time.time()))
+            self._settled(gated_id)
             handle.set_rejected(None, text)
             return
         handle.set_accepted(f"{feasibility_query(record.action)}: {truth} ({decision})")
@@ -256,7 +260,8 @@ class Gate:
             record.goal_id = forwarded.comm_state_machine.action_goal.goal_id.id
             tracer.claim(record)
         with self._lock:
-            self._forwarded[gated_id] = forwarded
+            if forwarded.get_comm_state() != actionlib.CommState.DONE:  # else _transition has settled it
+                self._forwarded[gated_id] = forwarded
             cancelled = gated_id in self._cancelled
         if cancelled:  # a cancel that came while forwarding
             forwarded.cancel()
@@ -266,14 +271,19 @@ class Gate:
         if forwarded.get_comm_state() != actionlib.CommState.DONE:
             return
         status, result, text = forwarded.get_goal_status(), forwarded.get_result(), forwarded.get_goal_status_text()
-        with self._lock:
-            self._forwarded.pop(handle.get_goal_id().id, None)
+        self._settled(handle.get_goal_id().id)
         if status == GoalStatus.SUCCEEDED:
             handle.set_succeeded(result, text)
         elif status in (GoalStatus.PREEMPTED, GoalStatus.RECALLED):
             handle.set_canceled(result, text)
         else:
             handle.set_aborted(result, text or TERMINAL.get(status, "lost"))
+
+    def _settled(self, gated_id: str) -> None:
+        """Forget a gated goal that has its end."""
+        with self._lock:
+            self._forwarded.pop(gated_id, None)
+            self._cancelled.discard(gated_id)
 
     def _cancel(self, handle: actionlib.ServerGoalHandle) -> None:
         gated_id = handle.get_goal_id().id
