@@ -52,6 +52,9 @@ BUILTINS = frozenset({
     "stringConcat", "stringLength", "upperCase", "lowerCase", "contains", "startsWith",
     "endsWith", "makeOWLIndividual",
 })
+#: TraceKB's own built-ins, written bare: `worldState(?s, ?a)`, the world state of ?a's run
+#: (QUERY_LANGUAGE.md section 6).
+EXTENSIONS = frozenset({"worldState"})
 BUILTIN_PREFIX = "swrlb:"
 
 
@@ -557,7 +560,7 @@ class _Compiler:
 def _builtin_name(name: _Name) -> str | None:
     """The built-in's local name if the atom names one; `_Skip` for an unknown `swrlb:` one."""
     if name.bare:
-        return name.text if name.text in BUILTINS else None
+        return name.text if name.text in BUILTINS or name.text in EXTENSIONS else None
     if name.text.startswith(BUILTIN_PREFIX):
         local = name.text[len(BUILTIN_PREFIX):]
         if local not in BUILTINS:

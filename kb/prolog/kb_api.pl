@@ -24,6 +24,7 @@
 :- use_module(kb_term_activity, []).
 :- use_module(kb_term_terminology, []).
 :- use_module(kb_term_verification, []).
+:- use_module(kb_term_world, []).
 :- use_module(kb_builtins, []).
 
 /** <module> Requests across the Python bridge
@@ -342,6 +343,8 @@ item_json(rule(Label, Inner), J) :- !,
 item_json(undecided(P), _{undecided: J}) :- !,
     value_json(P, J).
 item_json(completed(P), _{completed: J}) :- !,
+    value_json(P, J).
+item_json(conflict(P, For, Against), _{conflict: J, for: For, against: Against}) :- !,
     value_json(P, J).
 item_json(Item, _{item: Text}) :-
     term_text(Item, Text).

@@ -8,7 +8,7 @@
 :- use_module(library(error)).
 :- use_module(kb_syntax).
 :- use_module(kb_terms, [literal_value/2, same_value/2, xsd/2]).
-:- use_module(kb_eval, [builtin_result/3]).
+:- use_module(kb_eval, [builtin_result/3, eval/3]).
 
 /** <module> SWRL built-ins
 
@@ -24,6 +24,10 @@ A term file of its own because the built-in library is the part of the
 rule language that grows: adding one is a clause of swrl_builtin/3 and,
 when its first argument is its result, of computing_builtin/1, which the
 rule planner (kb_swrl.pl) reads to order a body.
+
+One built-in is TraceKB's own, not swrlb's: `worldState(?s, ?a)`, the
+world state of the run action ?a belongs to (kb_term_world.pl), which
+reads the store and so is evaluated as a query term, not a Prolog goal.
 */
 
 :- multifile
@@ -35,6 +39,12 @@ kb_eval:term_goal(builtin(_, _), []).
 kb_eval:term_eval(builtin(Name, Args), C, R) :-
     eval_builtin(Name, Args, C, R).
 
+eval_builtin(worldState, [S, A], C, R) :-
+    !,
+    (   var(A)
+    ->  builtin_result(bound_inputs([A], true), C, R)
+    ;   eval(world_state(A, S), C, R)
+    ).
 eval_builtin(Name, Args, C, R) :-
     (   swrl_builtin(Name, Args, Goal)
     ->  (   computing_builtin(Name), Args = [_|Inputs] -> true ; Inputs = Args ),
@@ -53,6 +63,7 @@ computing_builtin(mod).        computing_builtin(pow).
 computing_builtin(abs).        computing_builtin(booleanNot).
 computing_builtin(stringConcat). computing_builtin(stringLength).
 computing_builtin(upperCase).  computing_builtin(lowerCase).
+computing_builtin(worldState).
 
 %  SWRL built-ins (swrlb:) as closed-world Prolog goals.
 

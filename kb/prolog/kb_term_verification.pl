@@ -2,7 +2,8 @@
 */
 :- module(kb_term_verification,
           [ completed_atom/4,         % +P, +O0, +Ctx, -O
-            eval_completed/5          % +S, +P, +O, +Ctx, -Result
+            eval_completed/5,         % +S, +P, +O, +Ctx, -Result
+            conflicting_rules/6       % ?S, +P, +Ctx, -For, -Against, -Support
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -98,16 +99,68 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
     ->  T = true, Support = Sup
     ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
     ->  T = false, Support = Sup
-    ;   % Each rule is evaluated once: up to the first true body, else all of them.
-        findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
-                           ( R = r(true, _, _) -> ! ; true ) ),
-                Results),
+    ;   rule_results(S, P, O, C, Results),
+        (   iri(rdf:type, P) -> Head = O ; Head = P ),
+        (   opposite_boolean(O, O2),
+            rule_results(S, P, O2, C, Against),
+            last(Against, Label2-r(true, _, Sup2))
+        ->  true
+        ;   Label2 = none
+        ),
         (   last(Results, Label-r(true, _, Sup))
-        ->  T = true, Support = [rule(Label)|Sup]
-        ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
-            completed(Results, Head, T, Support)
+        ->  (   Label2 == none
+            ->  T = true, Support = [rule(Label)|Sup]
+            ;   T = unknown,
+                conflict_support(O, Head, Label-Sup, Label2-Sup2, Support)
+            )
+        ;   Label2 \== none
+        ->  T = false, Support = [rule(Label2)|Sup2]
+        ;   completed(Results, Head, T, Support)
         )
     ).
+
+%  rule_results(?S, +P, +O, +Ctx, -Results): each rule for triple(S, P, O)
+%  evaluated once, up to the first true body, else all of them.
+
+rule_results(S, P, O, C, Results) :-
+    findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
+                       ( R = r(true, _, _) -> ! ; true ) ),
+            Results).
+
+%  A rule concluding `true` and one concluding `false` for the same
+%  boolean head (a verifier and a postcondition, say) is a conflict:
+%  unknown, not silently resolved, with both sides in the explanation,
+%  the `true` side named first.
+
+conflict_support(O, Head, For, Against, Support) :-
+    xsd(boolean, Bool),
+    (   O == true^^Bool
+    ->  Yes = For, No = Against
+    ;   Yes = Against, No = For
+    ),
+    Yes = LY-SY, No = LN-SN,
+    append([[conflict(Head, LY, LN), rule(LY)|SY], [rule(LN)|SN]], Support).
+
+%! conflicting_rules(?S, +P, +Ctx, -For, -Against, -Support) is nondet.
+%
+%  A rule concludes triple(S, P, true) (label For) and another
+%  triple(S, P, false) (label Against), both with a true body: a
+%  conflict eval_completed/5 reports as unknown.  Support has both
+%  sides.  With S unbound, each subject a `false` rule concludes.
+
+conflicting_rules(S, P, C, For, Against, Support) :-
+    xsd(boolean, Bool),
+    (   var(S)
+    ->  findall(S0, derived(S0, P, false^^Bool, C, _, r(true, _, _)), Ss0),
+        sort(Ss0, Ss),
+        member(S, Ss)
+    ;   true
+    ),
+    rule_results(S, P, false^^Bool, C, No),
+    last(No, Against-r(true, _, SN)),
+    rule_results(S, P, true^^Bool, C, Yes),
+    last(Yes, For-r(true, _, SY)),
+    conflict_support(true^^Bool, P, For-SY, Against-SN, Support).
 
 opposite_boolean(O, O2) :-
     xsd(boolean, Bool),
