@@ -21,7 +21,7 @@ Modules: `values` (Python values to query text and back), `namespaces`, `errors`
 
 from .async_client import AsyncKBClient
 from .blobs import Blob
-from .errors import KBError, UnknownClassError, UnknownClassWarning
+from .errors import ActionNotFeasible, FeasibilityWarning, KBError, UnknownClassError, UnknownClassWarning
 from .namespaces import Namespace, dul, owl, rdf, rdfs, soma, tracebot, xsd
 from .outbox import Outbox
 from .results import AskResult, SignerInfo, TellResult, TokenInfo, TokenResult
@@ -30,7 +30,8 @@ from .tracing import Action, AsyncEpisode, Episode, Traceable, current_action, c
 from .values import IRI, Term, TypedLiteral, Var, from_json, resource, to_text
 
 __all__ = [
-    "Action", "AskResult", "AsyncEpisode", "Blob", "AsyncKBClient", "Episode", "IRI", "KBClient", "KBError",
+    "Action", "ActionNotFeasible", "AskResult", "AsyncEpisode", "Blob", "AsyncKBClient", "Episode",
+    "FeasibilityWarning", "IRI", "KBClient", "KBError",
     "Namespace", "Outbox", "SignerInfo", "TellResult", "Term", "TokenInfo", "TokenResult", "Traceable", "TypedLiteral", "Var",
     "current_action", "current_episode", "dul", "from_json", "owl", "rdf", "rdfs", "resource", "soma",
     "to_text", "tracebot", "traceable", "xsd", "UnknownClassError", "UnknownClassWarning",

@@ -304,9 +304,11 @@ class AsyncKBClient:
 
     # -- tracing and lifetime -------------------------------------------------------------
 
-    def episode(self, name: str) -> AsyncEpisode:
-        """A traced episode; use as `async with client.episode("sterility-test-42") as ep:`."""
-        return AsyncEpisode(self, name)
+    def episode(self, name: str, *, batch: str | None = None, lot: str | None = None, sample: str | None = None,
+                operator: str | None = None) -> AsyncEpisode:
+        """A traced episode; use as `async with client.episode("sterility-test-42") as ep:`. The context
+        given is recorded with the run's own world state (`ep.state`)."""
+        return AsyncEpisode(self, name, dict(batch=batch, lot=lot, sample=sample, operator=operator))
 
     async def aclose(self) -> None:
         """Close the HTTP connections and the outbox file (queued tells stay in it)."""

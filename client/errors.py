@@ -1,6 +1,8 @@
-"""The one exception type of the client."""
+"""The exception and warning types of the client."""
 
 from __future__ import annotations
+
+from typing import Any
 
 #: `KBError.type` when no HTTP reply arrived (refused, reset, DNS, ...).
 CONNECTION_ERROR = "connection_error"
@@ -57,3 +59,33 @@ class UnknownClassError(ValueError):
         super().__init__(message)
         self.cls = cls
         self.suggestion = suggestion
+
+
+class ActionNotFeasible(Exception):
+    """`ep.traceable(..., check_feasible=True)` refused to run an action: `is_feasible` was
+    false, or unknown under `on_unknown="refuse"`. Raised before the robot's function runs, after
+    the refusal is recorded in the episode's NEEM.
+
+    - `action`: the refused action's IRI (a `values.IRI`); `label`: its label.
+    - `truth`: `"false"` or `"unknown"`; `explanation`: the KB's explanation (`{"truth",
+      "because": [...]}`), which names the rules and facts, e.g. the verdict that set a fluent.
+    - `policy`: the `on_unknown` policy in force.
+    """
+
+    def __init__(self, action: str, label: str, truth: str, explanation: dict[str, Any], policy: str) -> None:
+        rules = sorted({str(item["rule"]) for item in explanation.get("because", []) if "rule" in item})
+        why = f" (rules: {', '.join(rules)})" if rules else ""
+        super().__init__(f"{label}: is_feasible({action}) is {truth}{why}; not run"
+                         + (f" (on_unknown={policy!r})" if truth == "unknown" else ""))
+        self.action = action
+        self.label = label
+        self.truth = truth
+        self.explanation = explanation
+        self.policy = policy
+
+    def __reduce__(self) -> tuple[type[ActionNotFeasible], tuple[str, str, str, dict[str, Any], str]]:
+        return (type(self), (self.action, self.label, self.truth, self.explanation, self.policy))
+
+
+class FeasibilityWarning(UserWarning):
+    """`check_feasible=True, on_unknown="warn"`: `is_feasible` was unknown and the action ran anyway."""

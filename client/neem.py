@@ -27,6 +27,10 @@ Vocabulary (DUL/SOMA through the query language's activity predicates, plus Trac
 | input / output                           | `triple(A, tracebot:hasInputParameter, P)` / `tracebot:hasOutputParameter`, with `has_type(P, tracebot:'Parameter')`, `triple(P, tracebot:has_param_id, "name")`, `triple(P, dul:hasDataValue, Value)` |
 | outcome                                  | `action_succeeded(A)`, or `action_failed(A)` and `triple(A, tracebot:hasException, "ValueError: ...")` |
 | verification                             | an action also typed `tracebot:'Verify'`, with `tracebot:hasVerificationResult` (boolean), `tracebot:hasVerificationScore`, `tracebot:hasEvidence`; with `verifies=`, `isVerifiedBy(Step, V)` (closed) and `verifies(V, Step)` |
+| the run's world state                    | `triple(E, tracebot:hasWorldState, S)`, `has_type(S, tracebot:'WorldState')`, `tracebot:hasBatch`/`hasLot`/`hasSample`/`hasOperator` strings |
+| a fluent of it                           | `has_fluent(S, F)`, `about(F, X)` (closed), `has_fluent_type(F, "Free_graspable")`, `has_truth_value(F, Bool) since T` (the old value `until T`), `triple(F, tracebot:isObservedBy, V) since T` |
+| objects the process rules read           | `triple(A, tracebot:has_parameter, X)`, closed, and `closed(triple(A, dul:executesTask, _))` |
+| the feasibility asked before running     | `tracebot:feasibilityAnswer`, `feasibilityExplanation` (JSON), `feasibilityPolicy`, `feasibilityDecision` strings |
 
 Parameter values: `str`, `int`, `float`, `bool` and `IRI` are stored as the literal (or resource)
 itself; anything else as a string, its JSON text when it has one, else its `repr()`. Strings
@@ -36,9 +40,10 @@ cannot make the whole action exceed the server's body limit.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import uuid
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from .values import IRI, TRACEBOT, TypedLiteral, atom, resource, string, to_text
@@ -96,11 +101,62 @@ def _parameters(action: IRI, prop: str, params: Sequence[tuple[IRI, str, Any]]) 
     return facts
 
 
-def episode_start(episode: IRI, name: str, begin: float) -> str:
-    """The episode, its name and its begin."""
+#: The context a lab records with a run, and the properties of its world state that hold it.
+CONTEXT = {"batch": "tracebot:hasBatch", "lot": "tracebot:hasLot", "sample": "tracebot:hasSample",
+           "operator": "tracebot:hasOperator"}
+
+
+def episode_start(episode: IRI, name: str, begin: float, state: IRI | None = None,
+                  context: Mapping[str, str] | None = None) -> str:
+    """The episode, its name and its begin; with `state`, its own world state and context
+    (`CONTEXT` keys). Its fluents are not closed: an object no fluent speaks of is unknown."""
     e = atom(episode)
-    return project([f"is_episode({e})", f"triple({e}, rdfs:label, {string(name)})",
-                    f"event_interval({e}, {to_text(begin)}, _)"])
+    facts = [f"is_episode({e})", f"triple({e}, rdfs:label, {string(name)})",
+             f"event_interval({e}, {to_text(begin)}, _)"]
+    if state is not None:
+        s = atom(state)
+        facts += [f"has_type({s}, tracebot:'WorldState')", f"triple({e}, tracebot:hasWorldState, {s})"]
+        facts += [f"triple({s}, {CONTEXT[key]}, {string(str(value))})" for key, value in (context or {}).items()]
+    return project(facts)
+
+
+def fluent(state: IRI, fluent_type: str, about: str) -> IRI:
+    """The one fluent of `state` of this type about this object (the same IRI every time, so a
+    change needs no lookup): `...TraceBot#Fluent_<digest>`."""
+    digest = hashlib.sha256(f"{state}\n{fluent_type}\n{resource(about)}".encode()).hexdigest()[:32]
+    return IRI(f"{TRACEBOT}Fluent_{digest}")
+
+
+def fluent_change(state: IRI, fluent_type: str, about: str, value: bool | None, at: float, *,
+                  previous: bool | None = None, observed_by: IRI | None = None,
+                  previous_observer: IRI | None = None, new: bool = True) -> str:
+    """A fluent of `state` takes `value` at `at` (None: unknown from then on): the previous
+    value and observer end at `at`, the new ones begin there. `new` tells the fluent itself too."""
+    f, t = atom(fluent(state, fluent_type, about)), to_text(at)
+    facts = []
+    if new:
+        facts += [f"has_type({f}, tracebot:'StateFluent')", f"triple({atom(state)}, tracebot:has_fluent, {f})",
+                  f"triple({f}, tracebot:about, {resource(about)})", f"closed(triple({f}, tracebot:about, _))",
+                  f"triple({f}, tracebot:has_fluent_type, {string(fluent_type)})"]
+    if previous is not None:
+        facts.append(f"triple({f}, tracebot:has_truth_value, {to_text(previous)}) until {t}")
+    if previous_observer is not None:
+        facts.append(f"triple({f}, tracebot:isObservedBy, {atom(previous_observer)}) until {t}")
+    if value is not None:
+        facts.append(f"triple({f}, tracebot:has_truth_value, {to_text(value)}) since {t}")
+    if observed_by is not None:
+        facts.append(f"triple({f}, tracebot:isObservedBy, {atom(observed_by)}) since {t}")
+    return project(facts)
+
+
+def feasibility(action: IRI, truth: str, explanation: Mapping[str, Any], policy: str, decision: str) -> str:
+    """What `check_feasible` asked before the action ran (`truth`, its explanation), the policy
+    for unknown, and what it did: `"ran"`, `"warned"` or `"refused"`."""
+    a = atom(action)
+    return project([f"triple({a}, tracebot:feasibilityAnswer, {string(truth)})",
+                    f"triple({a}, tracebot:feasibilityExplanation, {literal(dict(explanation))})",
+                    f"triple({a}, tracebot:feasibilityPolicy, {string(policy)})",
+                    f"triple({a}, tracebot:feasibilityDecision, {string(decision)})"])
 
 
 def episode_end(episode: IRI, end: float, failure: str | None = None) -> str:
@@ -114,8 +170,11 @@ def episode_end(episode: IRI, end: float, failure: str | None = None) -> str:
 
 def action_facts(action: IRI, task: IRI, task_class: str, parent: IRI, label: str,
                  participants: Sequence[str], inputs: Sequence[tuple[IRI, str, Any]],
-                 extra_types: Sequence[str] = ()) -> list[str]:
-    """The facts that exist as soon as the action begins (everything but times and outcome)."""
+                 extra_types: Sequence[str] = (), objects: Sequence[str] = ()) -> list[str]:
+    """The facts that exist as soon as the action begins (everything but times and outcome).
+
+    `objects` are what the process rules read as its parameters (`tracebot:has_parameter`);
+    with them, its parameters and its task are closed, so that a rule body can be refuted."""
     a, t = atom(action), atom(task)
     facts = [f"has_type({a}, dul:'Action')"]
     facts += [f"has_type({a}, {resource(c)})" for c in extra_types]
@@ -124,13 +183,18 @@ def action_facts(action: IRI, task: IRI, task_class: str, parent: IRI, label: st
               f"executes_task({a}, {t})", f"has_subevent({atom(parent)}, {a})"]
     facts += [f"has_participant({a}, {resource(p)})" for p in participants]
     facts += _parameters(action, "tracebot:hasInputParameter", inputs)
+    if objects:
+        facts += [f"triple({a}, tracebot:has_parameter, {resource(o)})" for o in objects]
+        facts += [f"closed(triple({a}, tracebot:has_parameter, _))", f"closed(triple({a}, dul:executesTask, _))"]
     return facts
 
 
 def action_start(action: IRI, task: IRI, task_class: str, parent: IRI, label: str,
-                 participants: Sequence[str], inputs: Sequence[tuple[IRI, str, Any]], begin: float) -> str:
-    """The action, its task, participants, inputs, place in the hierarchy and begin."""
-    facts = action_facts(action, task, task_class, parent, label, participants, inputs)
+                 participants: Sequence[str], inputs: Sequence[tuple[IRI, str, Any]], begin: float,
+                 types: Sequence[str] = (), objects: Sequence[str] = ()) -> str:
+    """The action, its task, participants, inputs, place in the hierarchy and begin; `types` are
+    more classes of it (e.g. `tracebot:PlanStep`), `objects` its parameters (see `action_facts`)."""
+    facts = action_facts(action, task, task_class, parent, label, participants, inputs, types, objects)
     facts.append(f"event_interval({atom(action)}, {to_text(begin)}, _)")
     return project(facts)
 

@@ -341,9 +341,11 @@ class KBClient:
 
     # -- tracing and lifetime -------------------------------------------------------------
 
-    def episode(self, name: str) -> Episode:
-        """A traced episode; use as `with client.episode("sterility-test-42") as ep:`."""
-        return Episode(self, name)
+    def episode(self, name: str, *, batch: str | None = None, lot: str | None = None, sample: str | None = None,
+                operator: str | None = None) -> Episode:
+        """A traced episode; use as `with client.episode("sterility-test-42") as ep:`. The context
+        given is recorded with the run's own world state (`ep.state`)."""
+        return Episode(self, name, dict(batch=batch, lot=lot, sample=sample, operator=operator))
 
     def close(self) -> None:
         """Close the HTTP connections and the outbox file (queued tells stay in it)."""

@@ -35,6 +35,21 @@ namespace (`"canister_1"` is `tracebot:canister_1`); see `values.resource`.
 Nothing here waits for the network longer than the client's `record` does: every tell goes
 through the client's durable outbox, in order, and is delivered when the KB answers.
 
+World state: each episode has its own `tracebot:WorldState` (`ep.state`), with the run's
+context (`client.episode(name, batch=..., lot=..., sample=..., operator=...)`); the process
+rules read the fluents of the state of the run an action belongs to. `ep.tell_fluent` sets a
+fluent; `ep.verify(..., kind="grasp")` (and the tactile and vision `tell_verdict`) sets the
+fluents its verdict speaks about (`VERDICT_FLUENTS`), each naming the verification
+(`tracebot:isObservedBy`), so the next grasp's `is_feasible` follows from the sensors.
+
+Ask before acting: `ep.traceable(..., check_feasible=True, on_unknown="refuse")` tells the
+action's start, asks `is_feasible` (with its explanation) before the function runs, records the
+answer, the policy and the decision in the NEEM, and then runs it (true), refuses it (false:
+the action ends failed and `ActionNotFeasible` is raised), or, when unknown, follows the
+policy: `"refuse"` as false, `"warn"` runs it after a `FeasibilityWarning`, `"run"` runs it. A
+KB that cannot be asked answers unknown. `objects=` and `types=` make the action one the process
+rules judge (a `tracebot:PlanStep` with `tracebot:has_parameter` objects).
+
 Sync or async: `KBClient.episode` gives an `Episode` (`with`), `AsyncKBClient.episode` an
 `AsyncEpisode` (`async with`). Both trace sync and async functions. In an `Episode`, an async
 traced function hands each tell to a worker thread, so the event loop keeps running. In an
@@ -58,9 +73,9 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 from . import _http, neem
 from .blobs import Blob
-from .errors import KBError, UnknownClassError, UnknownClassWarning
+from .errors import ActionNotFeasible, FeasibilityWarning, KBError, UnknownClassError, UnknownClassWarning
 from .namespaces import dul, owl, rdf, rdfs, soma, tracebot, xsd
-from .values import IRI, resource
+from .values import IRI, atom, resource
 
 if TYPE_CHECKING:
     from .async_client import AsyncKBClient
@@ -76,6 +91,21 @@ VERIFICATION_TASK = "tracebot:VerificationTask"
 MAX_CLASSES = 10_000
 _PACKAGE = os.path.dirname(os.path.abspath(__file__))
 _PREFIXES = {"tracebot": tracebot, "soma": soma, "dul": dul, "rdf": rdf, "rdfs": rdfs, "owl": owl, "xsd": xsd}
+
+#: What `check_feasible` does when `is_feasible` is unknown.
+POLICIES = ("refuse", "warn", "run")
+
+#: What a verdict of each kind says about the world state: per result, the fluents it sets about
+#: each participant (None: unknown from then on). A held grasp means the object is grasped, so
+#: not free to grasp; a failed grasp leaves unknown where the object is (it may have moved); a
+#: slip leaves both unknown. The rules then read them: the next grasp is infeasible, or unknown.
+VERDICT_FLUENTS: dict[str, dict[bool, dict[str, bool | None]]] = {
+    "grasp": {True: {"Free_graspable": False, "Grasped": True},
+              False: {"Free_graspable": None, "Grasped": False}},
+    "slip": {True: {},
+             False: {"Free_graspable": None, "Grasped": None}},
+    "graspable": {True: {"Free_graspable": True}, False: {"Free_graspable": False}},
+}
 
 
 def _user_level() -> int:
@@ -150,10 +180,12 @@ class Action:
     """A traced action while it runs: `iri`, `task` (its task individual), `parent`, `episode`."""
 
     def __init__(self, episode: _EpisodeBase, task_class: str, participants: Sequence[str], label: str,
-                 inputs: Iterable[tuple[str, Any]]) -> None:
+                 inputs: Iterable[tuple[str, Any]], types: Sequence[str] = (), objects: Sequence[str] = ()) -> None:
         self.episode = episode
         self.task_class = task_class
         self.participants = list(participants)
+        self.types = list(types)
+        self.objects = list(objects)
         self.label = label
         self.iri = neem.mint("Action")
         self.task = neem.mint(task_class)
@@ -169,7 +201,7 @@ class Action:
 
     def start_query(self) -> str:
         return neem.action_start(self.iri, self.task, self.task_class, self.parent, self.label,
-                                 self.participants, self.inputs, self.begin)
+                                 self.participants, self.inputs, self.begin, self.types, self.objects)
 
     def end_query(self, exc: BaseException | None) -> str:
         self.end = time.time()
@@ -189,12 +221,20 @@ class Traceable:
     """
 
     def __init__(self, episode: _EpisodeBase | None, task: str, participants: Sequence[str] = (),
-                 name: str | None = None, parameters: Mapping[str, Any] | None = None) -> None:
+                 name: str | None = None, parameters: Mapping[str, Any] | None = None, *,
+                 types: Sequence[str] = (), objects: Sequence[str] = (), check_feasible: bool = False,
+                 on_unknown: str = "refuse") -> None:
+        if on_unknown not in POLICIES:
+            raise ValueError(f"on_unknown must be one of {', '.join(map(repr, POLICIES))}, not {on_unknown!r}")
         self._episode = episode
         self.task = task
         self.participants = list(participants)
         self.name = name
         self.parameters = dict(parameters or {})
+        self.types = list(types)
+        self.objects = list(objects)
+        self.check_feasible = check_feasible
+        self.on_unknown = on_unknown
         self._entered: list[tuple[Action, contextvars.Token[Action | None]]] = []
 
     def _episode_of(self, label: str) -> _EpisodeBase:
@@ -205,13 +245,50 @@ class Traceable:
 
     def _start(self, label: str, inputs: Iterable[tuple[str, Any]]) -> Action:
         episode = self._episode_of(label)
-        episode._check_sync([self.task])  # before any tell of the action
+        episode._check_sync([self.task, *self.types])  # before any tell of the action
         episode._start_sync()
-        return Action(episode, self.task, self.participants, label, inputs)
+        return Action(episode, self.task, self.participants, label, inputs, self.types, self.objects)
 
     async def _acheck(self, label: str) -> None:
         """The class check of an async path, awaited (then `_start` finds it cached)."""
-        await self._episode_of(label)._acheck([self.task])
+        await self._episode_of(label)._acheck([self.task, *self.types])
+
+    def _decide(self, action: Action, truth: str, explanation: dict[str, Any]) -> tuple[str, ActionNotFeasible | None]:
+        """The decision on an answer of `is_feasible`, its record, and the refusal to raise (if any)."""
+        if truth == "true":
+            decision = "ran"
+        elif truth == "false" or self.on_unknown == "refuse":
+            decision = "refused"
+        else:
+            decision = "warned" if self.on_unknown == "warn" else "ran"
+        refusal = None
+        if decision == "refused":
+            refusal = ActionNotFeasible(action.iri, action.label, truth, explanation, self.on_unknown)
+        elif decision == "warned":
+            warnings.warn(f"{action.label}: is_feasible({action.iri}) is unknown; run anyway (on_unknown='warn')",
+                          FeasibilityWarning, stacklevel=_user_level())
+        return neem.feasibility(action.iri, truth, explanation, self.on_unknown, decision), refusal
+
+    def _gate(self, action: Action) -> None:
+        """Ask before acting (sync): record the answer; raise `ActionNotFeasible` after recording
+        the refused action's end."""
+        if not self.check_feasible:
+            return
+        record, refusal = self._decide(action, *action.episode._ask_feasible(action))
+        action.episode._emit(record)
+        if refusal is not None:
+            action.episode._emit(action.end_query(refusal))
+            raise refusal
+
+    async def _agate(self, action: Action) -> None:
+        """`_gate`, awaited."""
+        if not self.check_feasible:
+            return
+        record, refusal = self._decide(action, *await action.episode._aask_feasible(action))
+        await action.episode._aemit(record)
+        if refusal is not None:
+            await action.episode._aemit(action.end_query(refusal))
+            raise refusal
 
     def _label(self, fn: Callable[..., Any] | None = None) -> str:
         if self.name is not None:
@@ -230,6 +307,7 @@ class Traceable:
                 token = _action.set(action)
                 try:
                     await action.episode._aemit(action.start_query())
+                    await self._agate(action)
                     try:
                         result = await fn(*args, **kwargs)
                     except BaseException as exc:
@@ -250,6 +328,7 @@ class Traceable:
             token = _action.set(action)
             try:
                 action.episode._emit(action.start_query())
+                self._gate(action)
                 try:
                     result = fn(*args, **kwargs)
                 except BaseException as exc:
@@ -266,8 +345,14 @@ class Traceable:
 
     def __enter__(self) -> Action:
         action = self._start(self._label(), self.parameters.items())
-        self._entered.append((action, _action.set(action)))
+        token = _action.set(action)
         action.episode._emit(action.start_query())
+        try:
+            self._gate(action)
+        except ActionNotFeasible:
+            _action.reset(token)
+            raise
+        self._entered.append((action, token))
         return action
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
@@ -278,8 +363,14 @@ class Traceable:
     async def __aenter__(self) -> Action:
         await self._acheck(self._label())
         action = self._start(self._label(), self.parameters.items())
-        self._entered.append((action, _action.set(action)))
+        token = _action.set(action)
         await action.episode._aemit(action.start_query())
+        try:
+            await self._agate(action)
+        except ActionNotFeasible:
+            _action.reset(token)
+            raise
+        self._entered.append((action, token))
         return action
 
     async def __aexit__(self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: object) -> None:
@@ -289,9 +380,11 @@ class Traceable:
 
 
 def traceable(task: str, participants: Sequence[str] = (), name: str | None = None,
-              parameters: Mapping[str, Any] | None = None) -> Traceable:
+              parameters: Mapping[str, Any] | None = None, *, types: Sequence[str] = (),
+              objects: Sequence[str] = (), check_feasible: bool = False, on_unknown: str = "refuse") -> Traceable:
     """Like `ep.traceable`, for the episode current when the function is called."""
-    return Traceable(None, task, participants, name, parameters)
+    return Traceable(None, task, participants, name, parameters, types=types, objects=objects,
+                     check_feasible=check_feasible, on_unknown=on_unknown)
 
 
 def _evidence_items(evidence: Any) -> list[Any]:
@@ -308,10 +401,19 @@ class _EpisodeBase:
 
     client: Any
 
-    def __init__(self, client: Any, name: str) -> None:
+    def __init__(self, client: Any, name: str, context: Mapping[str, str | None] | None = None) -> None:
+        unknown = sorted(set(context or {}) - set(neem.CONTEXT))
+        if unknown:
+            raise ValueError(f"unknown context {', '.join(unknown)}: an episode records {', '.join(neem.CONTEXT)}")
         self.client = client
         self.name = name
         self.iri = neem.mint("Episode")
+        #: The run's own world state, and the context it carries (batch, lot, sample, operator).
+        self.state = neem.mint("WorldState")
+        self.context = {k: str(v) for k, v in (context or {}).items() if v is not None}
+        # The fluents this episode set: (type, object) -> (value, observer), so a change can
+        # end the previous value without asking.
+        self._fluents: dict[tuple[str, str], tuple[bool | None, IRI | None]] = {}
         self.begin: float | None = None
         self._token: contextvars.Token[_EpisodeBase | None] | None = None
         # The class check (see `check_classes`): per class (its query text) whether the
@@ -323,13 +425,55 @@ class _EpisodeBase:
         self._skipped = False
 
     def traceable(self, task: str, participants: Sequence[str] = (), name: str | None = None,
-                  parameters: Mapping[str, Any] | None = None) -> Traceable:
+                  parameters: Mapping[str, Any] | None = None, *, types: Sequence[str] = (),
+                  objects: Sequence[str] = (), check_feasible: bool = False, on_unknown: str = "refuse") -> Traceable:
         """Trace calls of the decorated function, or the body of a `with` block, as actions of this episode.
 
-        `task` is checked at once (see `check_classes`): an unknown class warns, or raises
-        `UnknownClassError` when the service runs with `--gmp`."""
-        self._check_sync([task])
-        return Traceable(self, task, participants, name, parameters)
+        `task` (and `types`) are checked at once (see `check_classes`): an unknown class warns, or
+        raises `UnknownClassError` when the service runs with `--gmp`. `types` are more classes of
+        the action (e.g. `tracebot:PlanStep`), `objects` its `tracebot:has_parameter` objects (what
+        the process rules read, closed). With `check_feasible`, `is_feasible` is asked before each
+        run (see the module docstring); `on_unknown` is `"refuse"`, `"warn"` or `"run"`."""
+        self._check_sync([task, *types])
+        return Traceable(self, task, participants, name, parameters, types=types, objects=objects,
+                         check_feasible=check_feasible, on_unknown=on_unknown)
+
+    # -- the world state -------------------------------------------------------------------
+
+    def _fluent_queries(self, changes: Mapping[str, bool | None], about: Sequence[str],
+                        observed_by: IRI | None, at: float) -> list[str]:
+        """The tells of fluent changes about each object, remembered as the current values."""
+        queries = []
+        for obj in about:
+            for fluent_type, value in changes.items():
+                key = (fluent_type, resource(obj))
+                previous = self._fluents.get(key)
+                queries.append(neem.fluent_change(
+                    self.state, fluent_type, obj, value, at, new=previous is None,
+                    previous=None if previous is None else previous[0],
+                    previous_observer=None if previous is None else previous[1], observed_by=observed_by))
+                self._fluents[key] = (value, observed_by)
+        return queries
+
+    def fluent(self, fluent_type: str, about: str) -> IRI:
+        """The IRI of this run's fluent of `fluent_type` about `about` (told or not)."""
+        return neem.fluent(self.state, fluent_type, about)
+
+    @staticmethod
+    def _verdict_changes(kind: str | None, result: bool) -> Mapping[str, bool | None]:
+        if kind is None:
+            return {}
+        if kind not in VERDICT_FLUENTS:
+            raise ValueError(f"unknown verdict kind {kind!r}: one of {', '.join(map(repr, VERDICT_FLUENTS))}")
+        return VERDICT_FLUENTS[kind][bool(result)]
+
+    @staticmethod
+    def _feasibility_question(action: Action) -> str:
+        return f"is_feasible({atom(action.iri)})"
+
+    @staticmethod
+    def _unreachable(error: Exception | str) -> tuple[str, dict[str, Any]]:
+        return "unknown", {"truth": "unknown", "because": [{"unreachable": str(error)}]}
 
     # -- checking classes ------------------------------------------------------------------
 
@@ -441,12 +585,19 @@ class _EpisodeBase:
         if self.begin is not None:
             return None
         self.begin = time.time()
-        return neem.episode_start(self.iri, self.name, self.begin)
+        return neem.episode_start(self.iri, self.name, self.begin, self.state, self.context)
 
     def _start_sync(self) -> None:
         query = self._start_query()
         if query is not None:
             self._emit(query)
+
+    def _fluent_changes(self, kind: str | None, result: bool, participants: Sequence[str]) -> Mapping[str, bool | None]:
+        """What a verdict of `kind` sets (checked before anything is told)."""
+        changes = self._verdict_changes(kind, result)
+        if kind is not None and not participants:
+            raise ValueError(f"a verdict of kind {kind!r} sets fluents about its participants; give participants=")
+        return changes
 
     def _verification(self, name: str, result: bool, score: float | None, evidence: list[Any], task: str,
                       participants: Sequence[str], parameters: Mapping[str, Any] | None,
@@ -465,6 +616,12 @@ class _EpisodeBase:
         raise NotImplementedError
 
     async def _aemit(self, query: str) -> None:
+        raise NotImplementedError
+
+    def _ask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
+        raise NotImplementedError
+
+    async def _aask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
         raise NotImplementedError
 
     def __repr__(self) -> str:
@@ -490,7 +647,7 @@ class Episode(_EpisodeBase):
                task: str = VERIFICATION_TASK, participants: Sequence[str] = (),
                parameters: Mapping[str, Any] | None = None, begin: float | None = None,
                end: float | None = None, verifies: Action | IRI | str | None = None,
-               types: Sequence[str] = ()) -> IRI:
+               types: Sequence[str] = (), kind: str | None = None) -> IRI:
         """Record a verification action (a sub-event of the current action) and its result.
 
         `result` is whether the verified condition holds (`tracebot:hasVerificationResult`);
@@ -501,15 +658,44 @@ class Episode(_EpisodeBase):
         (an `Action` or its IRI) this is *the* verification of, so that the process rules decide
         its success; `types` more classes of the verification (e.g. `tracebot:VerifyCanisterPose`).
         The verification action itself succeeded: it ran and found `result`. Returns its IRI.
-        `task` and `types` are checked first (see `check_classes`).
+        `task` and `types` are checked first (see `check_classes`). `kind` (`"grasp"`, `"slip"`,
+        `"graspable"`) makes the verdict set the run's fluents about each participant, as
+        `VERDICT_FLUENTS` says, from `end` on, observed by this verification.
         """
+        changes = self._fluent_changes(kind, result, participants)
         self._check_sync([task, *types])
         self._start_sync()
         evidence = [self.client.record_blob(e) if isinstance(e, Blob) else e for e in _evidence_items(evidence)]
         action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end,
                                            verifies, types)
         self._emit(query)
+        for change in self._fluent_queries(changes, participants, action, time.time() if end is None else end):
+            self._emit(change)
         return action
+
+    def tell_fluent(self, fluent_type: str, about: str, value: bool | None, *, observed_by: IRI | str | None = None,
+                    at: float | None = None) -> IRI:
+        """Set the run's fluent `fluent_type` (e.g. `"Free_graspable"`) about `about` to `value`
+        (None: unknown) from `at` (default now) on, as observed by a verification (its IRI).
+        Returns the fluent's IRI."""
+        self._start_sync()
+        observer = None if observed_by is None else IRI(resource(observed_by))
+        for query in self._fluent_queries({fluent_type: value}, [about], observer, time.time() if at is None else at):
+            self._emit(query)
+        return self.fluent(fluent_type, about)
+
+    def _ask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
+        """`is_feasible` of the action, explained, once its start is delivered; unknown (with the
+        reason) when the KB cannot be asked."""
+        try:
+            self.client.flush()
+            reply = self.client.ask(self._feasibility_question(action), limit=1, explain=True)
+        except KBError as error:
+            return self._unreachable(error)
+        return reply.truth, reply.explanation or {"truth": reply.truth, "because": []}
+
+    async def _aask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
+        return await asyncio.to_thread(self._ask_feasible, action)
 
     def check_classes(self, *classes: str) -> None:
         """Check classes against the service's loaded ontology, as traced actions do with theirs.
@@ -552,15 +738,40 @@ class AsyncEpisode(_EpisodeBase):
                      task: str = VERIFICATION_TASK, participants: Sequence[str] = (),
                      parameters: Mapping[str, Any] | None = None, begin: float | None = None,
                      end: float | None = None, verifies: Action | IRI | str | None = None,
-                     types: Sequence[str] = ()) -> IRI:
+                     types: Sequence[str] = (), kind: str | None = None) -> IRI:
         """Record a verification action and its result (see `Episode.verify`)."""
+        changes = self._fluent_changes(kind, result, participants)
         await self._acheck([task, *types])
         await self._start()
         evidence = [await self.client.record_blob(e) if isinstance(e, Blob) else e for e in _evidence_items(evidence)]
         action, query = self._verification(name, result, score, evidence, task, participants, parameters, begin, end,
                                            verifies, types)
         await self._aemit(query)
+        for change in self._fluent_queries(changes, participants, action, time.time() if end is None else end):
+            await self._aemit(change)
         return action
+
+    async def tell_fluent(self, fluent_type: str, about: str, value: bool | None, *,
+                          observed_by: IRI | str | None = None, at: float | None = None) -> IRI:
+        """`Episode.tell_fluent`, awaited."""
+        await self._start()
+        observer = None if observed_by is None else IRI(resource(observed_by))
+        for query in self._fluent_queries({fluent_type: value}, [about], observer, time.time() if at is None else at):
+            await self._aemit(query)
+        return self.fluent(fluent_type, about)
+
+    def _ask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
+        raise RuntimeError(f"{action.label}: check_feasible in an AsyncEpisode needs an awaited path "
+                           "(an async traced function or `async with`)")
+
+    async def _aask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
+        """`Episode._ask_feasible`, awaited."""
+        try:
+            await self.client.flush()
+            reply = await self.client.ask(self._feasibility_question(action), limit=1, explain=True)
+        except KBError as error:
+            return self._unreachable(error)
+        return reply.truth, reply.explanation or {"truth": reply.truth, "because": []}
 
     async def check_classes(self, *classes: str) -> None:
         """`Episode.check_classes`, awaited."""
@@ -592,5 +803,5 @@ class AsyncEpisode(_EpisodeBase):
         await self._aemit(neem.episode_end(self.iri, time.time(), None if exc is None else neem.failure_text(exc)))
 
 
-__all__ = ["Action", "AsyncEpisode", "Episode", "Traceable", "call_inputs", "current_action",
-           "current_episode", "traceable"]
+__all__ = ["POLICIES", "VERDICT_FLUENTS", "Action", "AsyncEpisode", "Episode", "Traceable", "call_inputs",
+           "current_action", "current_episode", "traceable"]

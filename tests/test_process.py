@@ -262,7 +262,7 @@ def test_grasp_feasible_then_unknown_then_false(kb) -> None:
     kb.tell(f"triple({fluent}, tracebot:has_truth_value, {FALSE})")   # the gripper holds something
     reply = explained(kb, f"is_feasible({grasp})")
     assert reply["truth"] == "false", reply
-    assert "Precondition:Grasping" in rules_in(reply)
+    assert "Precondition:Grasping:NotFree" in rules_in(reply)  # the rule that concludes it false
     kb.untell(f"[triple({fluent}, _, _), triple(tracebot:'CurrentState', tracebot:has_fluent, _)]")
 
 

@@ -103,7 +103,8 @@ def test_the_report_shows_timeline_verdicts_feasibility_signatures_and_integrity
         assert grasp.locator("td").nth(1).inner_text() == datetime.fromtimestamp(learned, timezone.utc).strftime(
             "%Y-%m-%dT%H:%M:%S.%f")[:-3] + "Z"  # when the knowledge base learned of the grasp, not its begin
         assert grasp.locator("td").nth(2).inner_text() == feasible_then  # the as-of answer, as the KB gives it
-        assert grasp.locator("td").nth(3).inner_text() == "Precondition:Grasping"
+        assert grasp.locator("td").nth(3).inner_text() == ("Precondition:Grasping, Precondition:Grasping:Observed, "
+                                                          "Precondition:Grasping:NotFree")
         because = grasp.locator("td").nth(4).inner_text()
         assert because != "–" and "RemoveKit" not in because  # only what the rule that applies found or missed
         no_rule = page.locator("#no-feasibility-rule").inner_text()

@@ -52,6 +52,11 @@ STEP_CLASSES = {
     "needle_insertion": "tracebot:InsertNeedleIntoBottle",
 }
 TACTILE_VERIFICATION = "tracebot:TactileVerification"
+# The world-state kind of each detector's verdict (tracing.VERDICT_FLUENTS): the fluents it sets.
+FLUENT_KINDS = {
+    "grasp_presence": "grasp",
+    "slip": "slip",
+}
 
 
 class Detector(Protocol):
@@ -95,16 +100,25 @@ def _step(verdict: Verdict, verifies: Action | IRI | str | None, step_class: str
     return f"kb_project([has_type({target}, {resource(step)})])"
 
 
+def _kind(verdict: Verdict, kind: str | None) -> str | None:
+    """The verdict's world-state kind: the detector's unless given (`""`: none)."""
+    return FLUENT_KINDS.get(verdict.detector) if kind is None else (kind or None)
+
+
 def tell_verdict(episode: Episode, verdict: Verdict, *, recording: Recording | None = None,
                  verifies: Action | IRI | str | None = None, step_class: str | None = None,
                  verification_class: str | None = None, participants: Sequence[str] = (),
-                 name: str | None = None, begin: float | None = None, end: float | None = None) -> IRI:
+                 name: str | None = None, begin: float | None = None, end: float | None = None,
+                 kind: str | None = None) -> IRI:
     """Record `verdict` as a verification action of `episode` (see the module docstring); returns its IRI.
 
     `verifies` is the verified action (the `Action` of `ep.traceable`, or its IRI);
     `step_class` types it with its process step (default: the detector's, e.g.
     `tracebot:CloseClamp`, when `verifies` is given; pass `""` for none). `verification_class`
     defaults to the detector's class in the process ontology, else `tracebot:TactileVerification`.
+    `kind` is what the verdict says about the run's world state (`tracing.VERDICT_FLUENTS`):
+    by default the detector's (`"grasp"` for the grasp check, `"slip"` for the slip model, none
+    for the others; pass `""` for none), setting fluents about each of `participants`.
     Both tells go through the client's durable outbox, like every traced tell.
     """
     if inspect.iscoroutinefunction(episode.verify):
@@ -115,13 +129,15 @@ def tell_verdict(episode: Episode, verdict: Verdict, *, recording: Recording | N
         episode.client.record(step)
     return episode.verify(name or verdict.detector, verdict.result, verdict.score, _evidence(verdict, recording),
                           participants=participants, parameters=_parameters(verdict), begin=begin, end=end,
-                          verifies=verifies, types=[_verification_class(verdict, verification_class)])
+                          verifies=verifies, types=[_verification_class(verdict, verification_class)],
+                          kind=_kind(verdict, kind))
 
 
 async def atell_verdict(episode: AsyncEpisode, verdict: Verdict, *, recording: Recording | None = None,
                         verifies: Action | IRI | str | None = None, step_class: str | None = None,
                         verification_class: str | None = None, participants: Sequence[str] = (),
-                        name: str | None = None, begin: float | None = None, end: float | None = None) -> IRI:
+                        name: str | None = None, begin: float | None = None, end: float | None = None,
+                        kind: str | None = None) -> IRI:
     """`tell_verdict` for an `AsyncKBClient` episode."""
     await episode.check_classes(*_classes(verdict, verifies, step_class, verification_class))
     step = _step(verdict, verifies, step_class)
@@ -130,7 +146,8 @@ async def atell_verdict(episode: AsyncEpisode, verdict: Verdict, *, recording: R
     return await episode.verify(name or verdict.detector, verdict.result, verdict.score,
                                 _evidence(verdict, recording), participants=participants,
                                 parameters=_parameters(verdict), begin=begin, end=end,
-                                verifies=verifies, types=[_verification_class(verdict, verification_class)])
+                                verifies=verifies, types=[_verification_class(verdict, verification_class)],
+                                kind=_kind(verdict, kind))
 
 
 @dataclass

@@ -28,22 +28,24 @@ def _evidence(verdict: Verdict) -> list[Blob]:
 
 
 def tell_verdict(episode: Episode, verdict: Verdict, *, name: str | None = None, participants: Sequence[str] = (),
-                 verifies: str | None = None, verification_class: str | None = None) -> IRI:
+                 verifies: str | None = None, verification_class: str | None = None, kind: str | None = None) -> IRI:
     """Record `verdict` in `episode` (see the module docstring); returns the verification action.
 
     `name` labels the action (default: the check's name); `participants` are what was verified
-    (IRIs or names); `verifies` the process step it verifies; `verification_class` types it.
+    (IRIs or names); `verifies` the process step it verifies; `verification_class` types it;
+    `kind` (e.g. `"grasp"`, `"graspable"`) makes it set the run's fluents about the participants
+    (`tracing.VERDICT_FLUENTS`).
     Durable like every traced tell: one tell, queued in the client's outbox (and its evidence
     in the blob spool) while the KB is unreachable."""
     return episode.verify(name or verdict.check, verdict.result, verdict.score, _evidence(verdict),
                           participants=participants, parameters=verdict.parameters(),
-                          verifies=verifies, types=_types(verification_class))
+                          verifies=verifies, types=_types(verification_class), kind=kind)
 
 
 async def atell_verdict(episode: AsyncEpisode, verdict: Verdict, *, name: str | None = None,
                         participants: Sequence[str] = (), verifies: str | None = None,
-                        verification_class: str | None = None) -> IRI:
+                        verification_class: str | None = None, kind: str | None = None) -> IRI:
     """`tell_verdict` for an `AsyncEpisode`."""
     return await episode.verify(name or verdict.check, verdict.result, verdict.score, _evidence(verdict),
                                 participants=participants, parameters=verdict.parameters(),
-                                verifies=verifies, types=_types(verification_class))
+                                verifies=verifies, types=_types(verification_class), kind=kind)

@@ -53,6 +53,7 @@ VERIFY = TRACEBOT + "Verify"
 HAS_RESULT = TRACEBOT + "hasVerificationResult"
 HAS_SCORE = TRACEBOT + "hasVerificationScore"
 HAS_EVIDENCE = TRACEBOT + "hasEvidence"
+FEASIBILITY = {key: TRACEBOT + "feasibility" + key.capitalize() for key in ("answer", "policy", "decision", "explanation")}
 STATES = outcomes.SOMA_STATES  # the words of execution states are defined in outcomes
 
 _ID = re.compile(r"[A-Za-z0-9_.\-]{1,200}\Z")
@@ -222,12 +223,14 @@ def _node(index: _Index, iri: str, parents: dict[str, list[str]]) -> dict[str, A
         "begin": begin, "end": end, "state": _state(index, iri, end),
         "exception": index.one(iri, HAS_EXCEPTION),
         "inputs": _parameters(index, iri, HAS_INPUT), "outputs": _parameters(index, iri, HAS_OUTPUT),
-        "verification": None,
+        "verification": None, "feasibility": None,
     }
     if VERIFY in types or index.values(iri, HAS_RESULT):
         result = index.one(iri, HAS_RESULT)
         node["verification"] = {"result": result, "verdict": outcomes.verdict(result),
                                 "score": index.one(iri, HAS_SCORE), "evidence": index.values(iri, HAS_EVIDENCE)}
+    if index.values(iri, FEASIBILITY["answer"]):  # asked before it ran (check_feasible)
+        node["feasibility"] = {key: index.one(iri, p) for key, p in FEASIBILITY.items()}
     children = [_node(index, c, parents) for c in parents.get(iri, [])]
     node["children"] = sorted(children, key=lambda n: (n["begin"] is None, n["begin"] or 0.0, n["id"]))
     return node
@@ -240,7 +243,9 @@ def tree(data: EpisodeFacts) -> dict[str, Any]:
     `dul:hasRole`, among those the action's task defines, `dul:isTaskOf`), performed_by,
     begin, end, state (an execution state of `outcomes`), exception, inputs, outputs (by
     parameter name), verification (`{"result", "verdict", "score", "evidence"}` for a
-    verification action, `verdict` one of `outcomes.VERDICTS`, else None) and children
+    verification action, `verdict` one of `outcomes.VERDICTS`, else None), feasibility
+    (`{"answer", "policy", "decision", "explanation"}` when `check_feasible` asked before the
+    action ran, the explanation as JSON text; else None) and children
     ordered by begin. The episode node's `state` is the episode's (`outcomes.episode_state`;
     `status` is the same word) and it carries the counts of `outcomes.tally` (without
     `states` and `verdicts`, which `tally(walk(root))` gives).
