@@ -111,14 +111,14 @@ def test_two_concurrent_runs_read_their_own_world_state(server: Server, tmp_path
                     reply = client.ask(f"is_feasible({to_text(grasp.iri)})", explain=True)
                     state = client.ask(f"world_state({to_text(grasp.iri)}, S)").values("S")
                     barrier.wait()  # both asked while both runs are open
-                found[name] = (reply, state, ep.state)
+                found[name] = (reply, state, ep.state, ep.iri.local_name)
 
     threads = [threading.Thread(target=run, args=("run-a", True)), threading.Thread(target=run, args=("run-b", False))]
     for t in threads:
         t.start()
     for t in threads:
         t.join()
-    (reply_a, state_a, own_a), (reply_b, state_b, own_b) = found["run-a"], found["run-b"]
+    (reply_a, state_a, own_a, _), (reply_b, state_b, own_b, _) = found["run-a"], found["run-b"]
     assert reply_a.truth == "true" and reply_b.truth == "false", (reply_a, reply_b)
     assert state_a == [own_a] and state_b == [own_b] and own_a != own_b
     assert mentions(because(reply_a), str(own_a)) and not mentions(because(reply_a), str(own_b))
@@ -129,6 +129,12 @@ def test_two_concurrent_runs_read_their_own_world_state(server: Server, tmp_path
             assert texts(client, f"triple({s}, tracebot:hasSample, V)", "V") == [f"S-{name}"]
             assert texts(client, f"triple({s}, tracebot:hasOperator, V)", "V") == ["anna"]
             assert client.ask(f"has_type({s}, tracebot:'WorldState')").is_true
+            # the NEEM carries the run's state, its context and its fluents
+            neem = client.neem(found[name][3])
+            assert neem["world_state"] == {"iri": own, "batch": f"B-{name}", "lot": "L-7", "sample": f"S-{name}",
+                                           "operator": "anna"}
+            exported = client.export(found[name][3], "turtle").decode()
+            assert own.local_name in exported and "Free_graspable" in exported
 
 
 def test_an_action_of_no_run_reads_the_current_state(kb: KBClient) -> None:

@@ -53,6 +53,8 @@ VERIFY = TRACEBOT + "Verify"
 HAS_RESULT = TRACEBOT + "hasVerificationResult"
 HAS_SCORE = TRACEBOT + "hasVerificationScore"
 HAS_EVIDENCE = TRACEBOT + "hasEvidence"
+HAS_WORLD_STATE = TRACEBOT + "hasWorldState"
+CONTEXT = {key: TRACEBOT + "has" + key.capitalize() for key in ("batch", "lot", "sample", "operator")}
 FEASIBILITY = {key: TRACEBOT + "feasibility" + key.capitalize() for key in ("answer", "policy", "decision", "explanation")}
 STATES = outcomes.SOMA_STATES  # the words of execution states are defined in outcomes
 
@@ -246,7 +248,8 @@ def tree(data: EpisodeFacts) -> dict[str, Any]:
     verification action, `verdict` one of `outcomes.VERDICTS`, else None), feasibility
     (`{"answer", "policy", "decision", "explanation"}` when `check_feasible` asked before the
     action ran, the explanation as JSON text; else None) and children
-    ordered by begin. The episode node's `state` is the episode's (`outcomes.episode_state`;
+    ordered by begin. The episode node has `world_state` (`{"iri", "batch", "lot", "sample",
+    "operator"}`, the run's own state and context, or None). Its `state` is the episode's (`outcomes.episode_state`;
     `status` is the same word) and it carries the counts of `outcomes.tally` (without
     `states` and `verdicts`, which `tally(walk(root))` gives).
     """
@@ -263,6 +266,9 @@ def tree(data: EpisodeFacts) -> dict[str, Any]:
                 parents.setdefault(parent, []).append(child)
                 queue.append(child)
     root = _node(index, data.iri, parents)
+    states = index.iris(data.iri, HAS_WORLD_STATE)
+    root["world_state"] = {"iri": states[0], **{key: index.one(states[0], p) for key, p in CONTEXT.items()}} \
+        if states else None
     counts = outcomes.tally(walk(root))
     root["state"] = root["status"] = status(root["end"], root["exception"], counts["failed"])
     root.update((k, v) for k, v in counts.items() if k not in ("states", "verdicts"))

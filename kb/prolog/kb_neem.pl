@@ -19,9 +19,11 @@ An episode (a NEEM) is an individual of soma:Episode (or a sub-class)
 with its actions below it through dul:hasConstituent.  Its *owned* nodes
 are the episode, every event reachable from it through dul:hasConstituent,
 and what those events own one step further: their tasks
-(dul:executesTask), time intervals (dul:hasTimeInterval) and parameters
+(dul:executesTask), time intervals (dul:hasTimeInterval), parameters
 (tracebot:hasInputParameter, tracebot:hasOutputParameter,
-dul:hasParameter), and the roles the tasks define (dul:isTaskOf).  The
+dul:hasParameter) and the run's world state (tracebot:hasWorldState,
+with its context), the roles the tasks define (dul:isTaskOf), and the
+fluents of that world state (tracebot:has_fluent).  The
 episode's facts are every fact about an owned node, plus the type, label
 and roles (rdf:type, rdfs:label, dul:hasRole) of each participant
 (dul:hasParticipant) and of each object an action takes as its parameter
@@ -101,6 +103,7 @@ owned_property(dul:hasTimeInterval).
 owned_property(tracebot:hasInputParameter).
 owned_property(tracebot:hasOutputParameter).
 owned_property(dul:hasParameter).
+owned_property(tracebot:hasWorldState).
 
 owned_nodes(E, View, Nodes) :-
     events(E, View, Events),
@@ -111,7 +114,11 @@ owned_nodes(E, View, Nodes) :-
     iri(dul:executesTask, Executes),
     findall(R, ( member(X, Events), stored(pos, X, Executes, T, _, _, _, View),
                  stored(pos, T, TaskOf, R, _, _, _, View), atom(R) ), Roles),
-    append([Events, Owned, Roles], Nodes0),
+    iri(tracebot:hasWorldState, HasState),
+    iri(tracebot:has_fluent, HasFluent),
+    findall(F, ( member(X, Events), stored(pos, X, HasState, S, _, _, _, View),
+                 stored(pos, S, HasFluent, F, _, _, _, View), atom(F) ), Fluents),
+    append([Events, Owned, Roles, Fluents], Nodes0),
     sort(Nodes0, Nodes).
 
 participant_link(dul:hasParticipant).
