@@ -149,12 +149,24 @@ def fluent_change(state: IRI, fluent_type: str, about: str, value: bool | None, 
     return project(facts)
 
 
+def explanation_text(explanation: Mapping[str, Any]) -> str:
+    """An explanation as JSON text of at most `MAX_TEXT` characters: whole when it fits, else
+    without its `fact` items (the rules, gaps, refutations and conflicts stay), marked `"cut"`."""
+    text = json.dumps(dict(explanation), ensure_ascii=False, separators=(",", ":"))
+    if len(text) <= MAX_TEXT:
+        return text
+    kept = [item for item in explanation.get("because", []) if "fact" not in item]
+    text = json.dumps({"truth": explanation.get("truth"), "because": kept, "cut": True}, ensure_ascii=False,
+                      separators=(",", ":"))
+    return text if len(text) <= MAX_TEXT else json.dumps({"truth": explanation.get("truth"), "cut": True})
+
+
 def feasibility(action: IRI, truth: str, explanation: Mapping[str, Any], policy: str, decision: str) -> str:
     """What `check_feasible` asked before the action ran (`truth`, its explanation), the policy
     for unknown, and what it did: `"ran"`, `"warned"` or `"refused"`."""
     a = atom(action)
     return project([f"triple({a}, tracebot:feasibilityAnswer, {string(truth)})",
-                    f"triple({a}, tracebot:feasibilityExplanation, {literal(dict(explanation))})",
+                    f"triple({a}, tracebot:feasibilityExplanation, {string(explanation_text(explanation))})",
                     f"triple({a}, tracebot:feasibilityPolicy, {string(policy)})",
                     f"triple({a}, tracebot:feasibilityDecision, {string(decision)})"])
 

@@ -269,6 +269,12 @@ class Traceable:
                           FeasibilityWarning, stacklevel=_user_level())
         return neem.feasibility(action.iri, truth, explanation, self.on_unknown, decision), refusal
 
+    def _check_gate(self, label: str) -> None:
+        """A sync path can ask before acting only in an `Episode` (refused before anything is told)."""
+        if self.check_feasible and isinstance(self._episode_of(label), AsyncEpisode):
+            raise RuntimeError(f"{label}: check_feasible in an AsyncEpisode needs an awaited path "
+                               "(an async traced function or `async with`)")
+
     def _gate(self, action: Action) -> None:
         """Ask before acting (sync): record the answer; raise `ActionNotFeasible` after recording
         the refused action's end."""
@@ -324,6 +330,7 @@ class Traceable:
 
         @functools.wraps(fn)
         def traced(*args: Any, **kwargs: Any) -> Any:
+            self._check_gate(label)
             action = self._start(label, [*call_inputs(fn, args, kwargs), *self.parameters.items()])
             token = _action.set(action)
             try:
@@ -344,6 +351,7 @@ class Traceable:
         return traced  # type: ignore[return-value]
 
     def __enter__(self) -> Action:
+        self._check_gate(self._label())
         action = self._start(self._label(), self.parameters.items())
         token = _action.set(action)
         action.episode._emit(action.start_query())
@@ -759,10 +767,6 @@ class AsyncEpisode(_EpisodeBase):
         for query in self._fluent_queries({fluent_type: value}, [about], observer, time.time() if at is None else at):
             await self._aemit(query)
         return self.fluent(fluent_type, about)
-
-    def _ask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
-        raise RuntimeError(f"{action.label}: check_feasible in an AsyncEpisode needs an awaited path "
-                           "(an async traced function or `async with`)")
 
     async def _aask_feasible(self, action: Action) -> tuple[str, dict[str, Any]]:
         """`Episode._ask_feasible`, awaited."""

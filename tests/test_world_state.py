@@ -297,6 +297,33 @@ def test_an_unreachable_kb_answers_unknown(tmp_path: Path) -> None:
         assert client.pending() > 0  # the refusal is queued for the NEEM
 
 
+def test_a_sync_path_of_an_async_episode_cannot_ask_first(server: Server, tmp_path: Path) -> None:
+    async def main() -> int:
+        async with AsyncKBClient(server.url, server.token, outbox=tmp_path / "outbox.sqlite") as client:
+            async with client.episode("async-sync") as ep:
+                @ep.traceable(task=soma.Grasping, check_feasible=True)
+                def grasp() -> None:
+                    pytest.fail("must not run")
+
+                with pytest.raises(RuntimeError, match="needs an awaited path"):
+                    grasp()
+                with pytest.raises(RuntimeError, match="needs an awaited path"):
+                    with ep.traceable(task=soma.Grasping, check_feasible=True):
+                        pytest.fail("must not run")
+            await client.flush()
+            return len((await client.neem(ep.iri.local_name))["children"])
+
+    assert asyncio.run(main()) == 0  # refused before anything of the action was told
+
+
+def test_a_long_explanation_is_recorded_without_its_facts() -> None:
+    from tracekb.client import neem
+    long = {"truth": "false", "because": [{"rule": "R"}, *({"fact": {"s": "x" * 500}} for _ in range(40))]}
+    assert json.loads(neem.explanation_text(long)) == {"truth": "false", "because": [{"rule": "R"}], "cut": True}
+    short = {"truth": "true", "because": [{"rule": "R"}]}
+    assert json.loads(neem.explanation_text(short)) == short
+
+
 def test_a_bad_policy_is_refused_at_once(kb: KBClient) -> None:
     with kb.episode("bad-policy") as ep:
         with pytest.raises(ValueError, match="on_unknown must be one of"):
