@@ -205,6 +205,24 @@ def test_a_failed_grasp_or_a_slip_leaves_the_next_grasp_unknown(kb: KBClient, ve
     assert mentions(refused.value.explanation["because"], ep.fluent("Free_graspable", "canister_2").local_name)
 
 
+def test_a_vision_verdict_that_the_object_lies_free_makes_the_grasp_feasible(kb: KBClient) -> None:
+    from tracekb.client.vision.verdict import Verdict, json_evidence
+    from tracekb.client.vision.verify import tell_verdict as tell_vision
+
+    seen = Verdict("vision.free_space", "1", True, 0.8, {"clearance_m": 0.04},
+                   (json_evidence("clearance", {"clearance_m": 0.04}),))
+    with kb.episode("vision-free") as ep:
+        with ep.traceable(task=soma.Grasping, types=PLAN_STEP, objects=["canister_8"]) as before:
+            ep.flush()
+            assert kb.ask(f"is_feasible({to_text(before.iri)})").is_unknown  # nothing says where it is
+        observer = tell_vision(ep, seen, participants=["canister_8"], kind="graspable")
+        with ep.traceable(task=soma.Grasping, types=PLAN_STEP, objects=["canister_8"], check_feasible=True) as grasp:
+            pass
+    assert feasibility_record(kb, grasp.iri)["answer"] == "true"
+    fluent = to_text(ep.fluent("Free_graspable", "canister_8"))
+    assert kb.ask(f"triple({fluent}, tracebot:isObservedBy, {to_text(observer)})").is_true
+
+
 def _start_fluent(truth: str) -> bool | None:
     return {"true": True, "false": False, "unknown": None}[truth]
 

@@ -32,6 +32,21 @@ test(the_state_is_explained_by_the_links) :-
     explained("world_state(a1, _)", true, Because),
     length(Because, 3).
 
+%  A rule that reads the fluents of the action's run through worldState.
+
+test(a_rule_reads_the_fluents_of_the_actions_run) :-
+    runs,
+    tell("[triple(s1, tracebot:has_fluent, f1), triple(f1, tracebot:ok, 'true'^^xsd:boolean), triple(s2, tracebot:has_fluent, f2), triple(f2, tracebot:ok, 'false'^^xsd:boolean), closed(triple(s2, tracebot:has_fluent, _)), triple(tracebot:'CurrentState', tracebot:has_fluent, f3), triple(f3, tracebot:ok, 'true'^^xsd:boolean)]"),
+    load([ rule("Feasible:Ok",
+                triple(A, tracebot:is_feasible, true^^xsd:boolean),
+                [ builtin(worldState, [S, A]),
+                  triple(S, tracebot:has_fluent, F),
+                  triple(F, tracebot:ok, true^^xsd:boolean) ]) ]),
+    tell("[has_type(tracebot:ok, owl:'DatatypeProperty'), has_type(tracebot:ok, owl:'FunctionalProperty')]"),
+    ask("is_feasible(a1)", true),
+    ask("is_feasible(a2)", false),
+    ask("is_feasible(loose)", true).
+
 %  A grasp whose verifier says it succeeded while a postcondition rule
 %  says it failed.
 
