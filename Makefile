@@ -77,6 +77,7 @@ poppler:
 bench: install wrk
 	$(PY) -m bench.core
 	$(PY) -m bench.rules
+	$(PY) -m bench.world_state
 	$(PY) -m bench.http
 	$(PY) -m bench.audit
 	$(PY) -m bench.export

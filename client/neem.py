@@ -27,7 +27,7 @@ Vocabulary (DUL/SOMA through the query language's activity predicates, plus Trac
 | input / output                           | `triple(A, tracebot:hasInputParameter, P)` / `tracebot:hasOutputParameter`, with `has_type(P, tracebot:'Parameter')`, `triple(P, tracebot:has_param_id, "name")`, `triple(P, dul:hasDataValue, Value)` |
 | outcome                                  | `action_succeeded(A)`, or `action_failed(A)` and `triple(A, tracebot:hasException, "ValueError: ...")` |
 | verification                             | an action also typed `tracebot:'Verify'`, with `tracebot:hasVerificationResult` (boolean), `tracebot:hasVerificationScore`, `tracebot:hasEvidence`; with `verifies=`, `isVerifiedBy(Step, V)` (closed) and `verifies(V, Step)` |
-| the run's world state                    | `triple(E, tracebot:hasWorldState, S)`, `has_type(S, tracebot:'WorldState')`, `tracebot:hasBatch`/`hasLot`/`hasSample`/`hasOperator` strings |
+| the run's world state                    | `triple(E, tracebot:hasWorldState, S)`, `has_type(S, tracebot:'WorldState')`, `tracebot:hasBatch`/`hasLot`/`hasSample`/`hasOperator` strings, `closed(triple(S, tracebot:has_fluent, _))` |
 | a fluent of it                           | `has_fluent(S, F)`, `about(F, X)` (closed), `has_fluent_type(F, "Free_graspable")`, `has_truth_value(F, Bool) since T` (the old value `until T`), `triple(F, tracebot:isObservedBy, V) since T` |
 | objects the process rules read           | `triple(A, tracebot:has_parameter, X)`, closed, and `closed(triple(A, dul:executesTask, _))` |
 | the feasibility asked before running     | `tracebot:feasibilityAnswer`, `feasibilityExplanation` (JSON), `feasibilityPolicy`, `feasibilityDecision` strings |
@@ -109,13 +109,15 @@ CONTEXT = {"batch": "tracebot:hasBatch", "lot": "tracebot:hasLot", "sample": "tr
 def episode_start(episode: IRI, name: str, begin: float, state: IRI | None = None,
                   context: Mapping[str, str] | None = None) -> str:
     """The episode, its name and its begin; with `state`, its own world state and context
-    (`CONTEXT` keys). Its fluents are not closed: an object no fluent speaks of is unknown."""
+    (`CONTEXT` keys). Its fluents are closed: those the episode tells are all it has (a fluent
+    whose value is not known is told with none, see `fluent_change`)."""
     e = atom(episode)
     facts = [f"is_episode({e})", f"triple({e}, rdfs:label, {string(name)})",
              f"event_interval({e}, {to_text(begin)}, _)"]
     if state is not None:
         s = atom(state)
-        facts += [f"has_type({s}, tracebot:'WorldState')", f"triple({e}, tracebot:hasWorldState, {s})"]
+        facts += [f"has_type({s}, tracebot:'WorldState')", f"triple({e}, tracebot:hasWorldState, {s})",
+                  f"closed(triple({s}, tracebot:has_fluent, _))"]
         facts += [f"triple({s}, {CONTEXT[key]}, {string(str(value))})" for key, value in (context or {}).items()]
     return project(facts)
 

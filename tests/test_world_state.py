@@ -214,7 +214,12 @@ def test_a_vision_verdict_that_the_object_lies_free_makes_the_grasp_feasible(kb:
     with kb.episode("vision-free") as ep:
         with ep.traceable(task=soma.Grasping, types=PLAN_STEP, objects=["canister_8"]) as before:
             ep.flush()
-            assert kb.ask(f"is_feasible({to_text(before.iri)})").is_unknown  # nothing says where it is
+            # the run's state is closed: no fluent says the canister is free, so it is not
+            assert kb.ask(f"is_feasible({to_text(before.iri)})").is_false
+        ep.tell_fluent("Free_graspable", "canister_8", None)  # "not known yet", said explicitly
+        with ep.traceable(task=soma.Grasping, types=PLAN_STEP, objects=["canister_8"]) as pending:
+            ep.flush()
+            assert kb.ask(f"is_feasible({to_text(pending.iri)})").is_unknown
         observer = tell_vision(ep, seen, participants=["canister_8"], kind="graspable")
         with ep.traceable(task=soma.Grasping, types=PLAN_STEP, objects=["canister_8"], check_feasible=True) as grasp:
             pass

@@ -119,13 +119,33 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
         )
     ).
 
-%  rule_results(?S, +P, +O, +Ctx, -Results): each rule for triple(S, P, O)
-%  evaluated once, up to the first true body, else all of them.
+%  rule_results(?S, +P, +O, +Ctx, -Results): the results of the rule
+%  bodies for triple(S, P, O), up to the first true one, else all of
+%  them, at most max_results/1 (what an explanation lists).  Beyond that
+%  the search goes on for a true body, then an undecided one, so that a
+%  head with many bodies (a state with many fluents) is never completed
+%  false because the one true body came late.
+
+max_results(50).
 
 rule_results(S, P, O, C, Results) :-
-    findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
+    max_results(Max),
+    Max1 is Max + 1,
+    findall(Label-R, ( limit(Max1, derived(S, P, O, C, Label, R)),
                        ( R = r(true, _, _) -> ! ; true ) ),
-            Results).
+            Results0),
+    (   length(Results0, Max1),
+        \+ last(Results0, _-r(true, _, _))
+    ->  length(Listed, Max),
+        append(Listed, _, Results0),
+        (   derived(S, P, O, C, Label, R), R = r(true, _, _)
+        ->  Results = [Label-R]
+        ;   derived(S, P, O, C, Label, R), R = r(unknown, _, _)
+        ->  Results = [Label-R|Listed]
+        ;   Results = Listed
+        )
+    ;   Results = Results0
+    ).
 
 %  A rule concluding `true` and one concluding `false` for the same
 %  boolean head (a verifier and a postcondition, say) is a conflict:

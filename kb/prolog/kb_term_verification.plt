@@ -91,4 +91,25 @@ test(open_class_is_not_completed) :-
     ask("has_type(p1, tracebot:'Adult')", true),
     ask("has_type(p2, tracebot:'Adult')", unknown).
 
+%  A head with more rule bodies than an explanation lists: the one true
+%  body after them still makes it true (it was completed false).
+
+many_fluents :-
+    fresh,
+    tell("[has_type(tracebot:works, owl:'DatatypeProperty'), has_type(tracebot:works, owl:'FunctionalProperty'), has_type(tracebot:is_feasible, owl:'DatatypeProperty')]"),
+    load([ rule("Feasible:AnyWorking",
+                triple(A, tracebot:is_feasible, true^^xsd:boolean),
+                [ triple(A, tracebot:hasGripper, G),
+                  triple(G, tracebot:works, true^^xsd:boolean) ]) ]),
+    forall(between(1, 60, I),
+           ( format(string(T), "[triple(many, tracebot:hasGripper, g~w), triple(g~w, tracebot:works, 'false'^^xsd:boolean)]", [I, I]),
+             tell(T) )),
+    tell("closed(triple(many, tracebot:hasGripper, _))").
+
+test(a_late_true_body_still_decides) :-
+    many_fluents,
+    ask("is_feasible(many)", false),
+    tell("[triple(many, tracebot:hasGripper, g61), triple(g61, tracebot:works, 'true'^^xsd:boolean)]"),
+    ask("is_feasible(many)", true).
+
 :- end_tests(kb_term_verification).
