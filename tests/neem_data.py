@@ -55,6 +55,9 @@ def record(url: str, token: str, outbox: Path, name: str = "sterility-test-7") -
     with KBClient(url, token, outbox=outbox) as kb:
         with kb.episode(name) as ep:
             out = Recorded(ep.iri, ep.iri.local_name)
+            # The run's world state has a Free_graspable fluent about the canister, its value
+            # not known yet: the grasp's precondition is undecided, not refuted for want of it.
+            ep.tell_fluent("Free_graspable", "canister_1", None)
             with ep.traceable(task="soma:Grasping", participants=["canister_1"],
                               parameters={"force": 3.0}) as grasp:
                 out.grasp = grasp.iri
