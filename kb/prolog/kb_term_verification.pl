@@ -32,7 +32,11 @@ head a rule file declares with `defined(Name/Arity)`: a class (arity 1)
 or a property (arity 2).  `is_feasible(A)` is the completed atom
 `triple(A, tracebot:is_feasible, true)`; triple/3 and holds/3 of a
 defined head (kb_term_triple.pl) are completed the same way, through
-completed_atom/4 and eval_completed/5.
+completed_atom/4 and eval_completed/5.  A rule may conclude a boolean
+head's opposite value (`is_feasible(?a, false)`): with a true body, and
+none true for the value asked, the atom is false; with true bodies on
+both sides it is a conflict, unknown, both rules named
+(conflicting_rules/6, which postcondition_conflict/3 asks).
 */
 
 :- multifile
