@@ -2,7 +2,8 @@
 */
 :- module(kb_term_verification,
           [ completed_atom/4,         % +P, +O0, +Ctx, -O
-            eval_completed/5          % +S, +P, +O, +Ctx, -Result
+            eval_completed/5,         % +S, +P, +O, +Ctx, -Result
+            conflicting_rules/6       % ?S, +P, +Ctx, -For, -Against, -Support
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -32,7 +33,11 @@ head a rule file declares with `defined(Name/Arity)`: a class (arity 1)
 or a property (arity 2).  `is_feasible(A)` is the completed atom
 `triple(A, tracebot:is_feasible, true)`; triple/3 and holds/3 of a
 defined head (kb_term_triple.pl) are completed the same way, through
-completed_atom/4 and eval_completed/5.
+completed_atom/4 and eval_completed/5.  A rule may conclude a boolean
+head's opposite value (`is_feasible(?a, false)`): with a true body, and
+none true for the value asked, the atom is false; with true bodies on
+both sides it is a conflict, unknown, both rules named
+(conflicting_rules/6, which postcondition_conflict/3 asks).
 */
 
 :- multifile
@@ -99,17 +104,89 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
     ->  T = true, Support = Sup
     ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
     ->  T = false, Support = Sup
-    ;   % Each rule is evaluated once: up to the first true body, else all of them.
-        % Each result keeps its own copy of the asked arguments, for kb_focus.
-        findall(Label-R-[S, O], ( limit(50, derived(S, P, O, C, Label, R)),
-                                  ( R = r(true, _, _) -> ! ; true ) ),
-                Results),
+    ;   rule_results(S, P, O, C, Results),
+        (   iri(rdf:type, P) -> Head = O ; Head = P ),
+        (   opposite_boolean(O, O2),
+            rule_results(S, P, O2, C, Against),
+            last(Against, Label2-r(true, _, Sup2)-_)
+        ->  true
+        ;   Label2 = none
+        ),
         (   last(Results, Label-r(true, _, Sup)-_)
-        ->  T = true, Support = [rule(Label)|Sup]
-        ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
-            completed(Results, Head, C, T, Support)
+        ->  (   Label2 == none
+            ->  T = true, Support = [rule(Label)|Sup]
+            ;   T = unknown,
+                conflict_support(O, Head, Label-Sup, Label2-Sup2, Support)
+            )
+        ;   Label2 \== none
+        ->  T = false, Support = [rule(Label2)|Sup2]
+        ;   completed(Results, Head, C, T, Support)
         )
     ).
+
+%  rule_results(?S, +P, +O, +Ctx, -Results): the results Label-R-[S, O]
+%  of the rule bodies for triple(S, P, O) (each with its own copy of the
+%  asked arguments, for kb_focus), up to the first true one, else all of
+%  them, at most max_results/1 (what an explanation lists).  Beyond that
+%  the search goes on for a true body, then an undecided one, so that a
+%  head with many bodies (a state with many fluents) is never completed
+%  false because the one true body came late.
+
+max_results(50).
+
+rule_results(S, P, O, C, Results) :-
+    max_results(Max),
+    Max1 is Max + 1,
+    findall(Label-R-[S, O], ( limit(Max1, derived(S, P, O, C, Label, R)),
+                              ( R = r(true, _, _) -> ! ; true ) ),
+            Results0),
+    (   length(Results0, Max1),
+        \+ last(Results0, _-r(true, _, _)-_)
+    ->  length(Listed, Max),
+        append(Listed, _, Results0),
+        (   derived(S, P, O, C, Label, R), R = r(true, _, _)
+        ->  Results = [Label-R-[S, O]]
+        ;   derived(S, P, O, C, Label, R), R = r(unknown, _, _)
+        ->  Results = [Label-R-[S, O]|Listed]
+        ;   Results = Listed
+        )
+    ;   Results = Results0
+    ).
+
+%  A rule concluding `true` and one concluding `false` for the same
+%  boolean head (a verifier and a postcondition, say) is a conflict:
+%  unknown, not silently resolved, with both sides in the explanation,
+%  the `true` side named first.
+
+conflict_support(O, Head, For, Against, Support) :-
+    xsd(boolean, Bool),
+    (   O == true^^Bool
+    ->  Yes = For, No = Against
+    ;   Yes = Against, No = For
+    ),
+    Yes = LY-SY, No = LN-SN,
+    append([[conflict(Head, LY, LN), rule(LY)|SY], [rule(LN)|SN]], Support).
+
+%! conflicting_rules(?S, +P, +Ctx, -For, -Against, -Support) is nondet.
+%
+%  A rule concludes triple(S, P, true) (label For) and another
+%  triple(S, P, false) (label Against), both with a true body: a
+%  conflict eval_completed/5 reports as unknown.  Support has both
+%  sides.  With S unbound, each subject a `false` rule concludes.
+
+conflicting_rules(S, P, C, For, Against, Support) :-
+    xsd(boolean, Bool),
+    (   var(S)
+    ->  findall(S0, derived(S0, P, false^^Bool, C, _, r(true, _, _)), Ss0),
+        sort(Ss0, Ss),
+        member(S, Ss)
+    ;   true
+    ),
+    rule_results(S, P, false^^Bool, C, No),
+    last(No, Against-r(true, _, SN)-_),
+    rule_results(S, P, true^^Bool, C, Yes),
+    last(Yes, For-r(true, _, SY)-_),
+    conflict_support(true^^Bool, P, For-SY, Against-SN, Support).
 
 opposite_boolean(O, O2) :-
     xsd(boolean, Bool),
