@@ -102,12 +102,18 @@ def test_the_grasp_example_names_the_missing_fluent_in_a_handful_of_atoms(kb: KB
     assert len(everything) > len(atoms)
 
 
-def test_a_false_answer_keeps_one_refutation_per_rule(kb: KBClient) -> None:
+def test_a_false_answer_keeps_one_refutation_per_branch(kb: KBClient) -> None:
+    # No verification and, in the state it reads, no fluent: the grasp's own success rules
+    # (verifier, postcondition) are refuted as well as those of the other classes.
     kb.tell(GRASP)
+    kb.tell("[closed(triple(tracebot:grasp1, tracebot:isVerifiedBy, _)),"
+            " closed(triple(tracebot:'CurrentState', tracebot:has_fluent, _))]")
     reply = kb.ask("is_successful(tracebot:grasp1)", explain=True)
     assert reply.truth == "false"
-    rules = [item["rule"] for item in reply.explanation["because"] if "rule" in item]
-    assert rules and len(rules) == len(set(rules))  # the plan step is none of the steps' classes
+    refutations = [item for item in reply.explanation["because"] if "rule" in item]
+    rules = {item["rule"] for item in refutations}
+    assert {"Success:OpenPack", "Success:Grasping", "Postcondition:Grasping"} <= rules, rules
+    assert len(refutations) == len({json.dumps(item, sort_keys=True) for item in refutations})
 
 
 def test_a_composite_step_names_the_missing_verdict_of_its_sub_step() -> None:
@@ -196,7 +202,8 @@ def test_the_report_shows_the_decisive_atoms_and_all_of_them_on_request(server: 
     assert focused == [f"missing triple(tracebot:'{grasp}', rdf:type, tracebot:'PlanStep')"
                        " (rule Precondition:Grasping)"], focused
     assert set(focused) < set(full), full
-    assert any("Free_graspable" in line for line in full) and any("RemoveKit" in line for line in full), full
+    # (The run's state is closed, so its missing Free_graspable fluent refutes rather than misses.)
+    assert any("Precondition:Grasping" in line for line in full) and any("RemoveKit" in line for line in full), full
     r = httpx.get(f"{server.url}/neems/{rec.id}/report", params={"explain": "most"},
                   headers={"Authorization": f"Bearer {ADMIN}"})
     assert r.status_code == 400 and r.json()["error"]["type"] == "type_error"
