@@ -34,11 +34,10 @@ from pathlib import Path
 from typing import Any
 
 from tracekb.client import neem
+from tracekb.client.tracing import POLICIES
 from tracekb.client.values import IRI, atom, resource, string, to_text
 
 DEFAULT_EPISODE = "ros skills"
-#: The policies for a goal whose `is_feasible` is unknown: the words of `ep.traceable(check_feasible=True)`.
-POLICIES = ("refuse", "warn", "run")
 _KEYS = {"type", "task", "participants", "parameters", "results", "types", "step_parameters", "gate"}
 _LISTS = ("participants", "parameters", "results", "types", "step_parameters")
 # actionlib_msgs/GoalStatus
