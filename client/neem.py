@@ -27,6 +27,7 @@ Vocabulary (DUL/SOMA through the query language's activity predicates, plus Trac
 | input / output                           | `triple(A, tracebot:hasInputParameter, P)` / `tracebot:hasOutputParameter`, with `has_type(P, tracebot:'Parameter')`, `triple(P, tracebot:has_param_id, "name")`, `triple(P, dul:hasDataValue, Value)` |
 | outcome                                  | `action_succeeded(A)`, or `action_failed(A)` and `triple(A, tracebot:hasException, "ValueError: ...")` |
 | verification                             | an action also typed `tracebot:'Verify'`, with `tracebot:hasVerificationResult` (boolean), `tracebot:hasVerificationScore`, `tracebot:hasEvidence`; with `verifies=`, `isVerifiedBy(Step, V)` (closed) and `verifies(V, Step)` |
+| a learned model's verdict                | `triple(V, tracebot:modelDigest, "hex")`, `tracebot:trainedOn "simulated"`, `tracebot:trainingDataDigest "hex"` (`provenance_facts`) |
 
 Parameter values: `str`, `int`, `float`, `bool` and `IRI` are stored as the literal (or resource)
 itself; anything else as a string, its JSON text when it has one, else its `repr()`. Strings
@@ -165,8 +166,25 @@ def verification(action: IRI, task: IRI, task_class: str, parent: IRI, name: str
     facts += [f"triple({a}, tracebot:hasEvidence, {literal(item)})" for item in evidence]
     facts += [f"event_interval({a}, {to_text(begin)}, {to_text(end)})", f"action_succeeded({a})"]
     if verifies is not None:
-        v = resource(verifies)
-        facts += [f"triple({v}, tracebot:isVerifiedBy, {a})", f"triple({a}, tracebot:verifies, {v})",
-                  f"closed(triple({v}, tracebot:isVerifiedBy, _))"]
+        facts += verification_link(verifies, action)
     return project(facts)
+
+
+def verification_link(verifies: str, verification: IRI) -> list[str]:
+    """The facts making `verification` *the* verification of `verifies` (closed)."""
+    v, a = resource(verifies), atom(verification)
+    return [f"triple({v}, tracebot:isVerifiedBy, {a})", f"triple({a}, tracebot:verifies, {v})",
+            f"closed(triple({v}, tracebot:isVerifiedBy, _))"]
+
+
+PROVENANCE_PROPERTIES = {"model_digest": "tracebot:modelDigest", "trained_on": "tracebot:trainedOn",
+                         "dataset_digest": "tracebot:trainingDataDigest"}
+
+
+def provenance_facts(verification: IRI, provenance: dict[str, str]) -> list[str]:
+    """A learned model's provenance on its verdict: `tracebot:modelDigest`, `tracebot:trainedOn`
+    ("simulated", "recorded", "mixed", "unknown") and `tracebot:trainingDataDigest`."""
+    a = atom(verification)
+    return [f"triple({a}, {PROVENANCE_PROPERTIES[k]}, {string(str(v))})"
+            for k, v in provenance.items() if k in PROVENANCE_PROPERTIES]
 

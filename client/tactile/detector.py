@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .model import EventModel
+from .model import EventModel, SlipModel
 from .recording import Recording, RecordingError
 
 
@@ -33,11 +33,18 @@ class Verdict:
     model: str                 # the model's name
     model_version: str         # `name@digest`
     details: Mapping[str, Any] = field(default_factory=dict)
+    provenance: Mapping[str, str] = field(default_factory=dict)  # the model's: `model_digest`, `trained_on`, ...
 
     def evidence(self) -> dict[str, Any]:
         """The verdict as plain JSON-able values (stored as evidence beside the raw recording)."""
         return {"detector": self.detector, "result": self.result, "score": self.score, "label": self.label,
-                "model": self.model, "model_version": self.model_version, **dict(self.details)}
+                "model": self.model, "model_version": self.model_version, **dict(self.details),
+                **({"provenance": dict(self.provenance)} if self.provenance else {})}
+
+
+def model_provenance(model: EventModel | SlipModel) -> dict[str, str]:
+    """What a verdict records of its model: the whole digest and the training data's provenance."""
+    return {"model_digest": model.model_digest, **model.provenance.record()}
 
 
 RATE_TOLERANCE = 1e-3
@@ -125,7 +132,8 @@ class EventDetector:
         return Verdict(self.detector, result, p_success if result else 1.0 - p_success, label, self.model.name,
                        self.model_version,
                        {"probabilities": {c: round(float(p), 6) for c, p in zip(self.model.classes, probabilities)},
-                        "samples": int(np.asarray(signal).shape[-1]), "inference_ms": round(elapsed * 1e3, 4)})
+                        "samples": int(np.asarray(signal).shape[-1]), "inference_ms": round(elapsed * 1e3, 4)},
+                       model_provenance(self.model))
 
     def detect(self, recording: Recording, patch: int | str = 0) -> Verdict:
         """The verdict on a recording's one operating segment (all of it if it has none).
@@ -154,4 +162,5 @@ class EventDetector:
         verdict = self.detect_signal(stretch.signal)
         sensor = recording.sensor_ids[_patch_index(recording, patch)]
         return Verdict(verdict.detector, verdict.result, verdict.score, verdict.label, verdict.model,
-                       verdict.model_version, {**verdict.details, **stretch.details, "sensor_id": sensor})
+                       verdict.model_version, {**verdict.details, **stretch.details, "sensor_id": sensor},
+                       verdict.provenance)

@@ -21,7 +21,13 @@ File format: a NumPy `.npz` (no pickles) holding the weights by name plus `meta`
 `format`, `version` (of the format), `name`, `kind` (`event` or `slip`), `arch`, `classes`,
 `preprocessing`, `hyper` (layer sizes), `info` (how it was trained). `model_version` is
 `name@<first 12 hex of SHA-256 over meta and weights>`: it changes with every retraining and
-is what a verdict records.
+is what a verdict records; `model_digest` is the whole hex SHA-256.
+
+Provenance (issue 19): `info["training_data"]` = `{"kind": "simulated" | "recorded" | "mixed", "digest":
+"<hex SHA-256 of the training recordings>"}`, written by `tracekb tactile train`. Older files
+(the shipped ones) have only the text `info["trained_on_data"]`; `provenance` reads both, so a
+model trained on the simulator says `simulated` either way, and `unknown` when nothing says.
+Every verdict carries it, and `client.tactile.verify` tells it with the verdict.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ import hashlib
 import io
 import json
 from collections.abc import Mapping
+import warnings
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -85,6 +92,36 @@ def _digest(meta: Mapping[str, Any], weights: Mapping[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+TRAINING_KINDS = ("simulated", "recorded", "mixed", "unknown")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """A model's training data: `trained_on` one of `TRAINING_KINDS`, the training recordings'
+    `dataset_digest` (hex SHA-256) when known."""
+
+    trained_on: str
+    dataset_digest: str | None = None
+
+    @classmethod
+    def of(cls, info: Mapping[str, Any]) -> Provenance:
+        data = info.get("training_data")
+        if isinstance(data, Mapping) and data.get("kind") in TRAINING_KINDS:
+            digest = data.get("digest")
+            return cls(str(data["kind"]), str(digest) if digest else None)
+        legacy = str(info.get("trained_on_data", "")).lower()
+        return cls("simulated" if "simulat" in legacy else "unknown")
+
+    def record(self) -> dict[str, str]:
+        """The provenance as a verdict carries it (`dataset_digest` only when known)."""
+        return {"trained_on": self.trained_on, **({"dataset_digest": self.dataset_digest} if self.dataset_digest else {})}
+
+
+class SimulatedModelWarning(UserWarning):
+    """A shipped model trained on simulated data only was loaded: its verdicts say so, and
+    a service in GMP mode lets them decide nothing until a lab validates the model."""
+
+
 @dataclass
 class _Model:
     name: str
@@ -107,7 +144,17 @@ class _Model:
     @property
     def model_version(self) -> str:
         """`name@<12 hex>`: identifies these exact parameters."""
-        return f"{self.name}@{_digest(self._meta(), self.weights)[:12]}"
+        return f"{self.name}@{self.model_digest[:12]}"
+
+    @property
+    def model_digest(self) -> str:
+        """The hex SHA-256 over meta and weights; `model_version` is its first 12 digits."""
+        return _digest(self._meta(), self.weights)
+
+    @property
+    def provenance(self) -> Provenance:
+        """What the model was trained on (module docstring)."""
+        return Provenance.of(self.info)
 
     def parameter_count(self) -> int:
         return int(sum(w.size for name, w in self.weights.items() if not name.startswith("feature_")))
@@ -331,8 +378,20 @@ def load(path: str | Path) -> EventModel | SlipModel:
 DEFAULTS = ("clamp", "needle", "slip")
 
 
+_warned: set[str] = set()
+
+
 def load_default(name: str) -> EventModel | SlipModel:
-    """A model shipped with the package (`clamp`, `needle`, `slip`), trained on the simulator only."""
+    """A model shipped with the package (`clamp`, `needle`, `slip`), trained on the simulator only.
+
+    Warns `SimulatedModelWarning` once per model and process: the default detectors load these
+    silently otherwise, and an auditor must be able to tell (the verdicts record it too)."""
     if name not in DEFAULTS:
         raise ModelError(f"no shipped model {name!r}; shipped: {', '.join(DEFAULTS)}")
-    return from_bytes(resources.files("tracekb.client.tactile").joinpath(f"models/{name}-sim.npz").read_bytes())
+    model = from_bytes(resources.files("tracekb.client.tactile").joinpath(f"models/{name}-sim.npz").read_bytes())
+    if model.provenance.trained_on == "simulated" and name not in _warned:
+        _warned.add(name)
+        warnings.warn(f"the shipped {name} model {model.model_version} was trained on simulated data only; "
+                      "its verdicts record trained_on 'simulated'. Validate it on your own recordings "
+                      "(tracekb tactile validate) before relying on it", SimulatedModelWarning, stacklevel=3)
+    return model

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .detector import Stretch, Verdict, check_rate, operating_signal, operating_stretches
+from .detector import Stretch, Verdict, check_rate, model_provenance, operating_signal, operating_stretches
 from .model import SlipModel, load_default
 from .preprocessing import SPECTRUM_HOP, SPECTRUM_WINDOW, spectra
 from .recording import PIEZO_RATE_HZ, Recording, RecordingError
@@ -90,7 +90,8 @@ class SlipMonitor:
         return Verdict("slip", onset is None, 1.0 - peak if onset is None else peak,
                        "no_slip" if onset is None else "slip", self.model.name, self.model.model_version,
                        {"onset_s": onset, "decisions": len(self.decisions),
-                        "slip_decisions": sum(d.slip for d in self.decisions), "threshold": self.threshold})
+                        "slip_decisions": sum(d.slip for d in self.decisions), "threshold": self.threshold},
+                       model_provenance(self.model))
 
 
 def tests_from(recordings: Sequence[Recording], patch: int = 0) -> tuple[list[np.ndarray], list[float | None]]:
@@ -119,7 +120,7 @@ def _replay(stretch: Stretch, model: SlipModel | None) -> Verdict:
         monitor.push(signal[start:start + SPECTRUM_HOP])
     verdict = monitor.verdict()
     return Verdict(verdict.detector, verdict.result, verdict.score, verdict.label, verdict.model,
-                   verdict.model_version, {**verdict.details, **stretch.details})
+                   verdict.model_version, {**verdict.details, **stretch.details}, verdict.provenance)
 
 
 def detect(recording: Recording, model: SlipModel | None = None, patch: int | str = 0) -> Verdict:

@@ -6,9 +6,13 @@ runs, typed `tracebot:Verify` and the verification class of its task (e.g.
 `tracebot:hasVerificationScore`, the modality `"tactile"`, the model and its version as
 parameters, and as evidence, stored by digest, the verdict's JSON and the raw recording it was
 computed from (`tracebot:hasEvidence "sha256:<hex>"`). When the verified action is given, the
-same tell links it (`isVerifiedBy`, closed: this is its verification), and a second one may type
-it with its process step (e.g. `tracebot:CloseClamp`), so the rules of
-`rules/tracebot-process.swrl` decide `is_successful` from it.
+verified action's link (`isVerifiedBy`, closed: this is its verification) comes in a second tell
+together with the model's provenance (`tracebot:modelDigest`, `tracebot:trainedOn`,
+`tracebot:trainingDataDigest`, `client.neem.provenance_facts`), so no reader ever sees the link
+without the provenance (a service in GMP mode lets a verdict of an unvalidated model decide
+nothing, and must never see one undecorated); a tell before them may type the action with its
+process step (e.g. `tracebot:CloseClamp`), so the rules of `rules/tracebot-process.swrl` decide
+`is_successful` from it.
 
 ```python
 recorder = SegmentRecorder(["finger_r_distal"])          # the sensor driver pushes into it
@@ -30,6 +34,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
+from .. import neem
 from ..blobs import Blob
 from ..tracing import VERIFICATION_TASK
 from ..values import IRI, resource
@@ -95,6 +100,14 @@ def _step(verdict: Verdict, verifies: Action | IRI | str | None, step_class: str
     return f"kb_project([has_type({target}, {resource(step)})])"
 
 
+def _decoration(verdict: Verdict, action: IRI, verifies: Action | IRI | str | None) -> str | None:
+    """The tell after the verification: the model's provenance and the link to the verified action."""
+    facts = neem.provenance_facts(action, dict(verdict.provenance))
+    if verifies is not None:
+        facts += neem.verification_link(getattr(verifies, "iri", verifies), action)
+    return neem.project(facts) if facts else None
+
+
 def tell_verdict(episode: Episode, verdict: Verdict, *, recording: Recording | None = None,
                  verifies: Action | IRI | str | None = None, step_class: str | None = None,
                  verification_class: str | None = None, participants: Sequence[str] = (),
@@ -113,9 +126,13 @@ def tell_verdict(episode: Episode, verdict: Verdict, *, recording: Recording | N
     step = _step(verdict, verifies, step_class)
     if step is not None:
         episode.client.record(step)
-    return episode.verify(name or verdict.detector, verdict.result, verdict.score, _evidence(verdict, recording),
-                          participants=participants, parameters=_parameters(verdict), begin=begin, end=end,
-                          verifies=verifies, types=[_verification_class(verdict, verification_class)])
+    action = episode.verify(name or verdict.detector, verdict.result, verdict.score, _evidence(verdict, recording),
+                            participants=participants, parameters=_parameters(verdict), begin=begin, end=end,
+                            types=[_verification_class(verdict, verification_class)])
+    decoration = _decoration(verdict, action, verifies)
+    if decoration is not None:
+        episode.client.record(decoration)
+    return action
 
 
 async def atell_verdict(episode: AsyncEpisode, verdict: Verdict, *, recording: Recording | None = None,
@@ -127,10 +144,14 @@ async def atell_verdict(episode: AsyncEpisode, verdict: Verdict, *, recording: R
     step = _step(verdict, verifies, step_class)
     if step is not None:
         await episode.client.record(step)
-    return await episode.verify(name or verdict.detector, verdict.result, verdict.score,
-                                _evidence(verdict, recording), participants=participants,
-                                parameters=_parameters(verdict), begin=begin, end=end,
-                                verifies=verifies, types=[_verification_class(verdict, verification_class)])
+    action = await episode.verify(name or verdict.detector, verdict.result, verdict.score,
+                                  _evidence(verdict, recording), participants=participants,
+                                  parameters=_parameters(verdict), begin=begin, end=end,
+                                  types=[_verification_class(verdict, verification_class)])
+    decoration = _decoration(verdict, action, verifies)
+    if decoration is not None:
+        await episode.client.record(decoration)
+    return action
 
 
 @dataclass

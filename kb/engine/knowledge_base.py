@@ -62,7 +62,8 @@ class KnowledgeBase:
     `checkpoint_every` entries or `checkpoint_interval` seconds, on
     `checkpoint()` and on `close()`, also into `witness_dir` when given.
     `gmp=True` refuses, with `domain_error`, a change that ends a belief
-    (any untell, or a tell whose changes end one) without a reason.
+    (any untell, or a tell whose changes end one) without a reason, and lets the verdict of a
+    learned model that is not validated decide nothing in a rule body (`kb_validation.pl`).
 
     An ask runs for at most `time_limit` seconds, and its answer may be at most
     `max_answer_bytes` large (8 bytes a value plus the UTF-8 bytes of its texts,
@@ -106,6 +107,7 @@ class KnowledgeBase:
         self._commit_lock = threading.Lock()
         self._closed = False
         self._bridge.request(protocol.clear())
+        self._bridge.request(protocol.gmp(gmp))
         self.data_dir = Path(data_dir) if data_dir is not None else None
         self._journal: Journal | None = None
         self._lock: WriterLock | None = None

@@ -37,6 +37,7 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
     neem(Request)                               episodes and their facts (`kb_neem:neem_reply/2`):
         episodes(AsOf), exists(Episode, AsOf), facts(Episode, AsOf)
     configure(StackLimit)                       a thread's engine flags, set once per thread
+    gmp(Flag)                                   GMP mode on or off for the process (kb_validation)
 
 Requests that carry no time (most asks) have the same text every time, and Prolog keeps
 the last one it read per engine, so `ask` is cached: the same arguments give the same
@@ -148,6 +149,11 @@ def neem_exists(episode: str, as_of: float | None) -> str:
 def neem_facts(episode: str, as_of: float | None) -> str:
     """`neem(facts(Episode, AsOf))`: the facts of the episode `episode` and of its nodes."""
     return f"neem(facts({prolog_text.atom(episode)}, {_time(as_of, 'none')}))"
+
+
+def gmp(on: bool) -> str:
+    """`gmp/1`: GMP mode (an unvalidated learned model's verdict decides nothing; kb_validation.pl)."""
+    return "gmp(true)" if on else "gmp(false)"
 
 
 def configure(stack_limit: int) -> str:

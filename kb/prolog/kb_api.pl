@@ -24,6 +24,7 @@
 :- use_module(kb_term_activity, []).
 :- use_module(kb_term_terminology, []).
 :- use_module(kb_term_verification, []).
+:- use_module(kb_validation, []).
 :- use_module(kb_builtins, []).
 
 /** <module> Requests across the Python bridge
@@ -135,6 +136,8 @@ handle(statistics, _, Stats) :-
     store_statistics(Stats).
 handle(neem(Request), _, Reply) :-
     neem_reply(Request, Reply).
+handle(gmp(Flag), _, _{gmp: Flag}) :-
+    kb_validation:set_gmp(Flag).
 handle(configure(StackLimit), _, _{configured: true}) :-
     set_prolog_flag(stack_limit, StackLimit),
     set_prolog_flag(float_overflow, infinity),
@@ -339,6 +342,9 @@ item_json(rule(definition(Class), Inner), J) :- !,
 item_json(rule(Label, Inner), J) :- !,
     item_json(Inner, J0),
     J = J0.put(rule, Label).
+item_json(unvalidated(V, Digest), _{unvalidated_model: JD, verification: JV, reason: Reason}) :- !,
+    value_json(Digest, JD), value_json(V, JV),
+    Reason = "GMP mode: the verdict's learned model is not validated, so its result decides nothing".
 item_json(undecided(P), _{undecided: J}) :- !,
     value_json(P, J).
 item_json(completed(P), _{completed: J}) :- !,

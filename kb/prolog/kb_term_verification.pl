@@ -134,6 +134,13 @@ completed(Results, P, unknown, [undecided(P)|Missing]) :-
 
 undecided_item(Label, Support, rule(Label, M)) :-
     member(M, Support),
-    M = missing(_).
+    gap(M).
 undecided_item(Label, Support, rule(Label)) :-
-    \+ memberchk(missing(_), Support).
+    \+ ( member(M, Support), gap(M) ).
+
+%  What a body lacks: an atom, or a verdict it may not take (GMP mode,
+%  an unvalidated model: kb_validation.pl).
+
+gap(missing(_)).
+gap(unvalidated(_, _)).
+
