@@ -236,6 +236,26 @@ class SignRequest(_Body):
                                            "when given and the record changed since, 409 conflict_error.")
 
 
+class ModelValidationRequest(_Body):
+    signer: str = Field(min_length=1, max_length=100, description="The signer's id (POST /signers).")
+    password: SecretStr = Field(description="The signer's password, checked at each act; never stored or logged.")
+    report: dict[str, Any] = Field(description="The validation report `tracekb tactile validate` wrote (its JSON); "
+                                               "its `model_digest` must be the path's.")
+    reason: str | None = Field(default=None, max_length=2000, description="Journaled with the act.")
+
+
+class ModelValidation(BaseModel):
+    """A model marked validated (issue 19): the validation record and its journal entries."""
+
+    validation: str = Field(description="The validation record's IRI.")
+    model_digest: str
+    report_digest: str = Field(description="Hex SHA-256 of the report's canonical JSON.")
+    signer: str
+    printed_name: str
+    tx: int = Field(description="The journal entry of the record's facts.")
+    record_tx: int = Field(description="The `model_validated` journal entry holding the whole report.")
+
+
 class Manifestation(BaseModel):
     """A review signature as every view of the signed record shows it (Part 11 §11.50)."""
 

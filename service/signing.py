@@ -9,6 +9,7 @@
 | `POST /signers/{id}/password`    | auditor, admin | the signer changes their password (current, new)  |
 | `POST /neems/{id}/sign`          | auditor, admin | a review signature, the signer re-authenticating  |
 | `GET /neems/{id}/signatures`     | every role     | the signatures' manifestations and the record now |
+| `POST /models/{digest}/validation` | auditor, admin | marks a learned model validated, the signer re-authenticating (`kb.neem.validations`) |
 
 The API token names the program (journaled as actor); the signer id and password in the
 body name the person, checked at every signature (`service.signers`).  A signing request
@@ -42,11 +43,13 @@ from fastapi.responses import JSONResponse
 
 from tracekb.kb import KnowledgeBase
 from tracekb.kb.errors import NotFound
-from tracekb.kb.neem import episodes, signatures
+from tracekb.kb.neem import episodes, signatures, validations
 
 from .auth import Principal
 from .auth_failures import AuthFailures
 from .models import (
+    ModelValidation,
+    ModelValidationRequest,
     PasswordChange,
     Signature,
     SignatureList,
@@ -71,6 +74,9 @@ SIGN_ERRORS = error_responses({400: "Bad body, or the body names another episode
                                     "(signature_authentication_error), or the signer is disabled.",
                                404: "No such episode.", 409: "The record changed since the digest given.",
                                423: "The signer is locked after repeated failures; an admin unlocks it."})
+VALIDATION_ERRORS = error_responses({400: "Bad body, or the report is not one of this model on recorded data.",
+                                     403: "Role not allowed, or the signer id or password is wrong.",
+                                     423: "The signer is locked after repeated failures."})
 SIGNER_ERRORS = error_responses({400: "Bad body (id, printed name, password or reason).", 404: "No such signer.", 409: "The id is taken, or the signer is not in a "
                                                               "state this change applies to."})
 
@@ -254,6 +260,22 @@ def router(kb: KnowledgeBase, signing: Signing, *, admin: Check, signer_role: Ch
                 return await run(sign_it)
             except NotFound as exc:
                 return refused(404, "existence_error", exc.message)
+
+    @api.post("/models/{digest}/validation", response_model=ModelValidation, responses=VALIDATION_ERRORS,
+              openapi_extra=request_body(ModelValidationRequest))
+    async def validate_model(digest: str, request: Request, who: Principal = Depends(signer_role)) -> Any:
+        body: ModelValidationRequest = await body_of(request, ModelValidationRequest)
+        wrong = validations.problem(digest, body.report)
+        if wrong is not None:  # before any password is checked, as a signature bound to another record
+            return refused(400, "domain_error", wrong)
+        async with signing.lock:
+            checked = await signing.authenticate(who, f"{request.method} {request.url.path}", body.signer,
+                                                 body.password.get_secret_value())
+            if isinstance(checked, JSONResponse):
+                return checked
+            signer, printed_name = checked
+            return await run(validations.validate, kb, digest, body.report, signer, printed_name, who.name,
+                             who.role, body.reason)
 
     return api
 

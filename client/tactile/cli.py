@@ -7,7 +7,12 @@ tracekb tactile detect clamp segment.tactile.npz      # the verdict as JSON (shi
 tracekb tactile detect clamp session.tactile.npz      # several trials: a JSON list, a verdict per trial
 tracekb tactile simulate clamp out.tactile.npz --trials 10 --seed 1
 tracekb tactile train clamp model.npz a.tactile.npz b.tactile.npz   # needs the `train` extra (torch)
+tracekb tactile validate model.npz lab-1.tactile.npz lab-2.tactile.npz --out report   # report.json, report.txt
 ```
+
+`validate` writes the validation report (`client.tactile.validation`): the confusion matrix, the
+accuracy with its 95 % Wilson interval, the recordings' and the model's digests. A signer marks
+the model validated with it: `POST /models/{model_digest}/validation`.
 
 Errors are one line on stderr and exit code 1 (2 for usage errors, from argparse).
 """
@@ -15,9 +20,11 @@ Errors are one line on stderr and exit code 1 (2 for usage errors, from argparse
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import sys
 from collections import Counter
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -85,11 +92,42 @@ def _detect(kind: str, path: str, model_path: str | None) -> dict[str, Any] | li
     return detector.detect(recording).evidence()
 
 
+def _training_data(paths: list[str], recordings: list[Recording]) -> dict[str, str]:
+    """The provenance a trained model records (`model.Provenance`): simulated, recorded or mixed,
+    and the digest of the training recordings."""
+    from .validation import dataset_digest
+
+    simulated = [bool(r.info.get("simulated", False)) for r in recordings]
+    kind = "simulated" if all(simulated) else "recorded" if not any(simulated) else "mixed"
+    digests = []
+    for path in paths:
+        with open(path, "rb") as f:
+            digests.append(hashlib.sha256(f.read()).hexdigest())
+    return {"kind": kind, "digest": dataset_digest(digests)}
+
+
+def _validate(args: argparse.Namespace) -> str:
+    from . import validation
+    from .model import load as load_model
+
+    report = validation.validate(load_model(args.model), args.files)
+    text = validation.text(report)
+    if args.out:
+        out = Path(args.out)
+        out.with_suffix(".json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+        out.with_suffix(".txt").write_text(text + "\n")
+        return (f"wrote {out.with_suffix('.json')} and {out.with_suffix('.txt')}: accuracy {report['accuracy']:.3f} "
+                f"on {report['trials']} trials, 95 % CI [{report['accuracy_ci95'][0]:.3f}, "
+                f"{report['accuracy_ci95'][1]:.3f}]")
+    return json.dumps(report, indent=2, sort_keys=True) if args.json else text
+
+
 def _train(args: argparse.Namespace) -> EventModel | SlipModel:
     from . import clamp, needle, slip, train as training
 
     recordings = [load(path) for path in args.files]
-    fit: dict[str, Any] = {"seed": args.seed, "info": {"recordings": [str(p) for p in args.files]}}
+    fit: dict[str, Any] = {"seed": args.seed, "info": {"recordings": [str(p) for p in args.files],
+                                                       "training_data": _training_data(args.files, recordings)}}
     if args.epochs is not None:
         if args.epochs < 1:
             raise ModelError("--epochs must be at least 1")
@@ -126,6 +164,11 @@ def main(argv: list[str] | None = None) -> int:
     learn.add_argument("--epochs", type=int, help="training epochs (default: the detector's)")
     learn.add_argument("--copies", type=int, default=216, help="augmented copies per trial (clamp/needle; default 216)")
     learn.add_argument("--seed", type=int, default=0)
+    check = commands.add_parser("validate", help="validate a model on annotated recordings: the validation report")
+    check.add_argument("model", help="the model file")
+    check.add_argument("files", nargs="+", help="annotated recordings (the lab's own)")
+    check.add_argument("--out", help="write OUT.json and OUT.txt instead of printing the text")
+    check.add_argument("--json", action="store_true", help="print the report's JSON")
     simulate = commands.add_parser("simulate", help="write a simulated, annotated session")
     simulate.add_argument("task", choices=("clamp", "needle", "slip"))
     simulate.add_argument("file")
@@ -138,6 +181,8 @@ def main(argv: list[str] | None = None) -> int:
             print(json.dumps(info, indent=2) if args.json else _text(info))
         elif args.command == "detect":
             print(json.dumps(_detect(args.detector, args.file, args.model), indent=2))
+        elif args.command == "validate":
+            print(_validate(args))
         elif args.command == "train":
             model = _train(args)
             model.save(args.out)

@@ -35,8 +35,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-from collections.abc import Mapping
 import warnings
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from pathlib import Path

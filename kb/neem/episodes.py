@@ -53,6 +53,9 @@ VERIFY = TRACEBOT + "Verify"
 HAS_RESULT = TRACEBOT + "hasVerificationResult"
 HAS_SCORE = TRACEBOT + "hasVerificationScore"
 HAS_EVIDENCE = TRACEBOT + "hasEvidence"
+#: A learned model's provenance on its verdict (issue 19; `client.neem.provenance_facts`).
+PROVENANCE = {"model_digest": TRACEBOT + "modelDigest", "trained_on": TRACEBOT + "trainedOn",
+              "dataset_digest": TRACEBOT + "trainingDataDigest"}
 STATES = outcomes.SOMA_STATES  # the words of execution states are defined in outcomes
 
 _ID = re.compile(r"[A-Za-z0-9_.\-]{1,200}\Z")
@@ -226,8 +229,10 @@ def _node(index: _Index, iri: str, parents: dict[str, list[str]]) -> dict[str, A
     }
     if VERIFY in types or index.values(iri, HAS_RESULT):
         result = index.one(iri, HAS_RESULT)
+        provenance = {k: index.one(iri, p) for k, p in PROVENANCE.items() if index.one(iri, p) is not None}
         node["verification"] = {"result": result, "verdict": outcomes.verdict(result),
-                                "score": index.one(iri, HAS_SCORE), "evidence": index.values(iri, HAS_EVIDENCE)}
+                                "score": index.one(iri, HAS_SCORE), "evidence": index.values(iri, HAS_EVIDENCE),
+                                "provenance": provenance or None}
     children = [_node(index, c, parents) for c in parents.get(iri, [])]
     node["children"] = sorted(children, key=lambda n: (n["begin"] is None, n["begin"] or 0.0, n["id"]))
     return node

@@ -3,7 +3,8 @@
 `render(kb, id)` shows the episode's timeline (a bar per action coloured by its execution
 state, a marker per verification coloured by its verdict, both in the words of `outcomes`,
 on a time axis with ticks), its action tree, each verification with its evidence digests and
-verdict, what the knowledge base knew when each action was decided (`is_feasible` asked *as
+verdict, and for a learned model's verdict the model, what it was trained on (simulated or
+recorded data, the dataset's digest) and its validation status now (`validations`), what the knowledge base knew when each action was decided (`is_feasible` asked *as
 of* the action's begin, or of the moment the knowledge base learned of it if later, for the
 actions a feasibility rule applies to, with the lines of the
 explanation that concern those rules; the others are named as having none), the review
@@ -29,7 +30,7 @@ from tracekb.kb import prolog_text
 from tracekb.kb.errors import QueryError
 from tracekb.kb.trail import audit
 
-from . import episodes, outcomes
+from . import episodes, outcomes, validations
 from .blobs import BlobStore
 
 if TYPE_CHECKING:
@@ -313,6 +314,8 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
     verifications = [{"node": n, "verdict": verdict(n), "evidence": _evidence(n, blobs),
                       "problems": _row_problems(n, integrity)}
                      for n in actions if n["verification"] is not None]
+    models = validations.status(kb, [v["node"]["verification"]["provenance"]["model_digest"] for v in verifications
+                                     if (v["node"]["verification"]["provenance"] or {}).get("model_digest")])
     feasibility = _feasibility(kb, actions)
     try:
         signatures = kb.signatures(iri)
@@ -323,7 +326,7 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
     counts = outcomes.tally(actions)
     return _env.get_template("report.html.j2").render(
         root=root, timeline=_timeline(root, depths), actions=actions, verifications=verifications,
-        feasibility=feasibility, max_as_of=MAX_AS_OF,
+        models=models, feasibility=feasibility, max_as_of=MAX_AS_OF,
         signatures=signatures, signature_problem=signature_problem, integrity=integrity,
         state_colours=STATE_COLOURS, verdict_colours=VERDICT_COLOURS, utc=utc, local=episodes.local_name,
         generated=utc(time.time()), tx=kb.tx, counts=counts, described=outcomes.describe(counts))
