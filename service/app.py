@@ -25,6 +25,7 @@ from starlette.convertors import Convertor, register_url_convertor
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from tracekb.kb import Ask, KnowledgeBase, QueryError
+from tracekb.kb.neem import validations
 from tracekb.kb.trail.journal import rfc3339
 
 from . import neems, signing
@@ -232,16 +233,23 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     # (bench.http, py-spy).  The other endpoints use `allowed` dependencies, which FastAPI also
     # runs first.
 
+    def refuse_reserved(query: str) -> None:
+        why = validations.reserved(query)
+        if why is not None:
+            raise APIError(403, "permission_error", why)
+
     @app.post("/tell", response_model=TellReply, responses=ERRORS, openapi_extra=request_body(TellRequest))
     async def tell(request: Request) -> JSONResponse:
         who = await authorize(request, WRITERS)
         body = await body_of(request, TellRequest)
+        refuse_reserved(body.query)
         return JSONResponse(await run(kb.tell, body.query, reason=body.reason, actor=who.name, role=who.role))
 
     @app.post("/untell", response_model=TellReply, responses=ERRORS, openapi_extra=request_body(TellRequest))
     async def untell(request: Request) -> JSONResponse:
         who = await authorize(request, WRITERS)
         body = await body_of(request, TellRequest)
+        refuse_reserved(body.query)
         return JSONResponse(await run(kb.untell, body.query, reason=body.reason, actor=who.name, role=who.role))
 
     @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS,

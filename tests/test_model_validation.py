@@ -122,6 +122,11 @@ def test_an_unvalidated_model_decides_nothing_in_gmp_mode_until_a_signer_validat
             return httpx.post(f"{srv.url}/models/{model}/validation", json=body,
                               headers={"Authorization": f"Bearer {token}"}, timeout=60)
 
+        # a writer token cannot mark it validated with a plain tell
+        forged = httpx.post(f"{srv.url}/tell", headers={"Authorization": f"Bearer {admin}"}, timeout=60,
+                            json={"query": f'kb_project([triple(tracebot:m1, tracebot:modelDigest, "{digest}"), '
+                                           'triple(tracebot:m1, tracebot:validationStatus, "validated")])'})
+        assert forged.status_code == 403 and forged.json()["error"]["type"] == "permission_error"
         signed = {"signer": "ada", "password": PASSWORD, "report": report, "reason": "IQ/OQ run 7"}
         # refused: a wrong password, another model's path, a report on simulated recordings
         assert mark({**signed, "password": "not it"}).status_code == 403

@@ -19,7 +19,9 @@ the signer's manifestation), a validation record:
 
 and a `model_validated` journal entry whose detail is the JSON of the signer, the meaning and
 the whole report, so the report itself is in the audit trail. A report whose recordings are
-all simulated is refused: validation is on the lab's own recordings.
+all simulated is refused: validation is on the lab's own recordings. `POST /tell` and
+`POST /untell` refuse any query naming `validationStatus` (403 `permission_error`), so the
+status changes only through the signed act.
 """
 
 from __future__ import annotations
@@ -48,6 +50,15 @@ def canonical(report: dict[str, Any]) -> bytes:
 
 def report_digest(report: dict[str, Any]) -> str:
     return hashlib.sha256(canonical(report)).hexdigest()
+
+
+def reserved(query: str) -> str | None:
+    """Why an ordinary tell or untell of `query` is refused: it names `tracebot:validationStatus`,
+    which only the signed act writes (else a writer token could mark a model validated)."""
+    if "validationStatus" in query:
+        return ("a model's validation status is written only by the signed act POST /models/{digest}/validation "
+                "(a signer re-authenticating), not by a tell")
+    return None
 
 
 def problem(digest: str, report: Any) -> str | None:
