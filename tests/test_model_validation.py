@@ -12,6 +12,7 @@ import secrets
 import sqlite3
 import subprocess
 import sys
+import time
 import warnings
 from collections.abc import Iterator
 from pathlib import Path
@@ -137,10 +138,12 @@ def test_an_unvalidated_model_decides_nothing_in_gmp_mode_until_a_signer_validat
         assert refused.status_code == 400 and "simulated" in refused.json()["error"]["message"]
         assert kb.ask(f"is_successful({step})").truth == "unknown"
         # signed: now the verdict decides, and the report names the signer
+        before = time.time()
         done = mark(signed)
         assert done.status_code == 200, done.text
         assert done.json()["printed_name"] == "Dr. Ada Auditor"
         assert kb.ask(f"is_successful({step})").is_true
+        assert kb.ask(f"is_successful({step})", as_of=before).truth == "unknown"  # what was known then
         page = kb.report(episode)
         assert "validated</span> by Dr. Ada Auditor (ada)" in page
     # journaled: the facts with the signer's manifestation, and the whole report
