@@ -202,6 +202,15 @@ class AsyncKBClient:
             body["digest"] = digest
         return await self._request("POST", f"/neems/{id}/sign", body, idempotent=False, retry=RetryPolicy(retries=0))
 
+    async def validate_model(self, digest: str, report: dict[str, Any], *, signer: str, password: str,
+                             reason: str | None = None) -> dict[str, Any]:
+        """`POST /models/{digest}/validation` (auditor or admin token): marks the learned model
+        `digest` validated by `report` (what `tracekb tactile validate` writes), signed by the person
+        `signer`, who re-authenticates with `password` (never logged, never retried)."""
+        body = {"signer": signer, "password": password, "report": report, "reason": reason}
+        return await self._request("POST", f"/models/{digest}/validation", body, idempotent=False,
+                                   retry=RetryPolicy(retries=0))
+
     async def signatures(self, id: str) -> dict[str, Any]:
         """`GET /neems/{id}/signatures`: `{"episode", "record": {"entries", "digest"}, "signatures": [...]}`,
         each signature's manifestation (printed name, signer, meaning, `signed` time, `text`, ...)."""

@@ -6,6 +6,7 @@ decides nothing in GMP mode until a signer validates the model with a report tha
 
 from __future__ import annotations
 
+import asyncio
 import dataclasses
 import json
 import secrets
@@ -22,7 +23,7 @@ import numpy as np
 import pytest
 from server import Server
 
-from tracekb.client import KBClient, to_text
+from tracekb.client import AsyncKBClient, KBClient, KBError, to_text
 from tracekb.client.tactile import ClampDetector, SegmentRecorder, TactileVerifier, model as tactile_model, simulator
 from tracekb.client.tactile.model import SimulatedModelWarning
 from tracekb.client.tactile.validation import validate, wilson
@@ -123,6 +124,13 @@ def test_an_unvalidated_model_decides_nothing_in_gmp_mode_until_a_signer_validat
             return httpx.post(f"{srv.url}/models/{model}/validation", json=body,
                               headers={"Authorization": f"Bearer {token}"}, timeout=60)
 
+        async def wrong_password() -> None:
+            async with AsyncKBClient(srv.url, auditor) as qa:
+                await qa.validate_model(digest, report, signer="ada", password="a guess")
+
+        with pytest.raises(KBError) as refused_async:
+            asyncio.run(wrong_password())
+        assert refused_async.value.status == 403
         # a writer token cannot mark it validated with a plain tell
         forged = httpx.post(f"{srv.url}/tell", headers={"Authorization": f"Bearer {admin}"}, timeout=60,
                             json={"query": f'kb_project([triple(tracebot:m1, tracebot:modelDigest, "{digest}"), '
@@ -139,9 +147,9 @@ def test_an_unvalidated_model_decides_nothing_in_gmp_mode_until_a_signer_validat
         assert kb.ask(f"is_successful({step})").truth == "unknown"
         # signed: now the verdict decides, and the report names the signer
         before = time.time()
-        done = mark(signed)
-        assert done.status_code == 200, done.text
-        assert done.json()["printed_name"] == "Dr. Ada Auditor"
+        with KBClient(srv.url, auditor) as qa:
+            done = qa.validate_model(digest, report, signer="ada", password=PASSWORD, reason="IQ/OQ run 7")
+        assert done["printed_name"] == "Dr. Ada Auditor" and done["model_digest"] == digest
         assert kb.ask(f"is_successful({step})").is_true
         assert kb.ask(f"is_successful({step})", as_of=before).truth == "unknown"  # what was known then
         page = kb.report(episode)
