@@ -8,19 +8,20 @@ Modules, one job each:
 - `model`: the versioned detector models with pure-NumPy inference;
 - `train`: PyTorch training (imported only when training: `pip install 'tracekb[train]'`);
 - `clamp`, `needle`, `grasp`, `slip`: the four verifications;
-- `verify`: telling a verdict to TraceKB as a traceable verification action;
-- `cli`: `tracekb tactile inspect|detect|simulate`.
+- `verify`: telling a verdict to TraceKB as a traceable verification action, with its model's provenance;
+- `validation`: the validation report of a model on a lab's recordings;
+- `cli`: `tracekb tactile inspect|detect|simulate|train|validate`.
 """
 
 from .clamp import ClampDetector
 from .detector import Verdict
 from .grasp import GraspChecker
-from .model import EventModel, SlipModel, load_default
+from .model import EventModel, SimulatedModelWarning, SlipModel, load_default
 from .needle import NeedleDetector
 from .recording import Recording, RecordingError, Segment, SegmentRecorder, load
 from .slip import SlipMonitor
 from .verify import TactileVerifier, atell_verdict, tell_verdict
 
 __all__ = ["ClampDetector", "EventModel", "GraspChecker", "NeedleDetector", "Recording", "RecordingError",
-           "Segment", "SegmentRecorder", "SlipModel", "SlipMonitor", "TactileVerifier", "Verdict", "atell_verdict",
-           "load", "load_default", "tell_verdict"]
+           "Segment", "SegmentRecorder", "SimulatedModelWarning", "SlipModel", "SlipMonitor", "TactileVerifier",
+           "Verdict", "atell_verdict", "load", "load_default", "tell_verdict"]

@@ -231,8 +231,9 @@ def _node(index: _Index, iri: str, parents: dict[str, list[str]]) -> dict[str, A
         result = index.one(iri, HAS_RESULT)
         provenance = {k: index.one(iri, p) for k, p in PROVENANCE.items() if index.one(iri, p) is not None}
         node["verification"] = {"result": result, "verdict": outcomes.verdict(result),
-                                "score": index.one(iri, HAS_SCORE), "evidence": index.values(iri, HAS_EVIDENCE),
-                                "provenance": provenance or None}
+                                "score": index.one(iri, HAS_SCORE), "evidence": index.values(iri, HAS_EVIDENCE)}
+        if provenance:  # a learned model's verdict (issue 19): its model and training data
+            node["verification"]["provenance"] = provenance
     children = [_node(index, c, parents) for c in parents.get(iri, [])]
     node["children"] = sorted(children, key=lambda n: (n["begin"] is None, n["begin"] or 0.0, n["id"]))
     return node

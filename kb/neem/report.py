@@ -314,8 +314,8 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None) -> str:
     verifications = [{"node": n, "verdict": verdict(n), "evidence": _evidence(n, blobs),
                       "problems": _row_problems(n, integrity)}
                      for n in actions if n["verification"] is not None]
-    models = validations.status(kb, [v["node"]["verification"]["provenance"]["model_digest"] for v in verifications
-                                     if (v["node"]["verification"]["provenance"] or {}).get("model_digest")])
+    models = validations.status(kb, [p["model_digest"] for v in verifications
+                                     if "model_digest" in (p := v["node"]["verification"].get("provenance", {}))])
     feasibility = _feasibility(kb, actions)
     try:
         signatures = kb.signatures(iri)
