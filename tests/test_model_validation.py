@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import dataclasses
+import hashlib
 import json
 import secrets
 import sqlite3
@@ -185,3 +186,23 @@ def test_validate_errors_are_one_line_and_exit_1(tmp_path: Path) -> None:
                              capture_output=True, text=True, timeout=120)
     assert printed.returncode == 0
     assert json.loads(printed.stdout)["recordings"][0]["simulated"] is True
+
+
+def test_a_trained_model_records_its_training_data(tmp_path: Path) -> None:
+    pytest.importorskip("torch")
+    from tracekb.client.tactile.cli import main as tactile_cli
+    from tracekb.client.tactile.validation import dataset_digest
+
+    simulated = _simulated(tmp_path)
+    lab = _lab_recordings(tmp_path)
+    cases = [("simulated", [simulated]), ("recorded", lab), ("mixed", [simulated, lab[0]])]
+    for kind, files in cases:
+        out = tmp_path / f"{kind}.npz"
+        assert tactile_cli(["train", "clamp", str(out), *map(str, files), "--copies", "2", "--epochs", "1"]) == 0
+        trained = tactile_model.load(out)
+        digests = [hashlib.sha256(f.read_bytes()).hexdigest() for f in files]
+        assert trained.provenance == tactile_model.Provenance(kind, dataset_digest(digests))
+        verdict = ClampDetector(trained).detect_signal(simulator.clamp_trial(3, True))
+        assert verdict.provenance["trained_on"] == kind and verdict.provenance["dataset_digest"] == dataset_digest(digests)
+    # the order and names of the files do not change the data set's digest
+    assert dataset_digest(["b", "a"]) == dataset_digest(["a", "b"]) != dataset_digest(["a"])
