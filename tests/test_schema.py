@@ -32,5 +32,6 @@ def test_the_running_service_follows_its_openapi_schema(tmp_path: Path) -> None:
         srv.stop()
     assert run.returncode == 0, run.stdout[-4000:]
     # issue 18 added GET /tokens, DELETE /tokens/{name}, rotate; then GET and POST /signers,
-    # DELETE /signers/{signer}, unlock, password and GET /neems/{id}/signatures
-    assert "Tested: 25" in run.stdout
+    # DELETE /signers/{signer}, unlock, password and GET /neems/{id}/signatures; issue 19
+    # POST /models/{digest}/validation
+    assert "Tested: 26" in run.stdout
