@@ -21,22 +21,22 @@ from .errors import KBError
 from .sync_client import KBClient
 
 
-class _NoPassword(Exception):
+class NoPassword(Exception):
     pass
 
 
-def _passwords(count: int, prompts: list[str]) -> list[str]:
+def read_passwords(count: int, prompts: list[str]) -> list[str]:
     """`count` passwords from the terminal (each new one asked twice) or stdin's lines."""
     if not sys.stdin.isatty():
         lines = [sys.stdin.readline().rstrip("\r\n") for _ in range(count)]
         if not all(lines):
-            raise _NoPassword(f"expected {count} password line(s) on stdin")
+            raise NoPassword(f"expected {count} password line(s) on stdin")
         return lines
     out = []
     for prompt in prompts:
         first = getpass.getpass(prompt)
         if prompt.startswith("new") and getpass.getpass("again: ") != first:
-            raise _NoPassword("the two passwords differ")
+            raise NoPassword("the two passwords differ")
         out.append(first)
     return out
 
@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
                 print(json.dumps([dataclasses.asdict(s) for s in kb.list_signers()], indent=2))
                 return 0
             if args.action == "create":
-                (password,) = _passwords(1, [f"new signing password for {args.signer}: "])
+                (password,) = read_passwords(1, [f"new signing password for {args.signer}: "])
                 made = kb.create_signer(args.signer, args.name, password, reason=args.reason)
                 done = f"created signer {made.signer!r} ({made.printed_name})"
             elif args.action == "disable":
@@ -62,10 +62,10 @@ def run(args: argparse.Namespace) -> int:
                 kb.unlock_signer(args.signer, args.reason)
                 done = f"unlocked signer {args.signer!r}"
             else:
-                current, new = _passwords(2, [f"current signing password of {args.signer}: ", "new password: "])
+                current, new = read_passwords(2, [f"current signing password of {args.signer}: ", "new password: "])
                 kb.change_signer_password(args.signer, current, new)
                 done = f"changed the password of signer {args.signer!r}"
-    except _NoPassword as exc:
+    except NoPassword as exc:
         print(f"tracekb: signers {args.action}: {exc}", file=sys.stderr)
         return 2
     except KBError as exc:

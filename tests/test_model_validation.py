@@ -147,10 +147,23 @@ def test_an_unvalidated_model_decides_nothing_in_gmp_mode_until_a_signer_validat
         assert refused.status_code == 400 and "simulated" in refused.json()["error"]["message"]
         assert kb.ask(f"is_successful({step})").truth == "unknown"
         # signed: now the verdict decides, and the report names the signer
+        with KBClient(srv.url, auditor) as qa, pytest.raises(KBError) as wrong_model:
+            qa.validate_model("f" * 64, report, signer="ada", password=PASSWORD)
+        assert wrong_model.value.status == 400 and wrong_model.value.type == "domain_error"
+
+        def mark_validated(password: str, *extra: str) -> subprocess.CompletedProcess[str]:
+            return subprocess.run([str(TRACEKB), "tactile", "mark-validated", str(tmp_path / "report.json"),
+                                   "--signer", "ada", "--url", srv.url, *extra], input=password + "\n",
+                                  capture_output=True, text=True, timeout=120)
+
+        untokened = mark_validated(PASSWORD)
+        assert untokened.returncode == 2 and "needs --token" in untokened.stderr
+        wrong = mark_validated("not the password", "--token", auditor)
+        assert wrong.returncode == 1 and len(wrong.stderr.strip().splitlines()) == 1 and "403" in wrong.stderr
         before = time.time()
-        with KBClient(srv.url, auditor) as qa:
-            done = qa.validate_model(digest, report, signer="ada", password=PASSWORD, reason="IQ/OQ run 7")
-        assert done["printed_name"] == "Dr. Ada Auditor" and done["model_digest"] == digest
+        done = mark_validated(PASSWORD, "--token", auditor, "--reason", "IQ/OQ run 7")
+        assert done.returncode == 0, done.stderr
+        assert done.stdout.startswith(f"model {digest[:12]} validated, signed by Dr. Ada Auditor (ada)")
         assert kb.ask(f"is_successful({step})").is_true
         assert kb.ask(f"is_successful({step})", as_of=before).truth == "unknown"  # what was known then
         page = kb.report(episode)

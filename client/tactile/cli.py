@@ -8,13 +8,16 @@ tracekb tactile detect clamp session.tactile.npz      # several trials: a JSON l
 tracekb tactile simulate clamp out.tactile.npz --trials 10 --seed 1
 tracekb tactile train clamp model.npz a.tactile.npz b.tactile.npz   # needs the `train` extra (torch)
 tracekb tactile validate model.npz lab-1.tactile.npz lab-2.tactile.npz --out report   # report.json, report.txt
+tracekb tactile mark-validated report.json --signer ada --url URL --token T   # the signed act; asks the password
 ```
 
 `validate` writes the validation report (`client.tactile.validation`): the confusion matrix, the
 accuracy with its 95 % Wilson interval, the recordings' and the model's digests. A signer marks
-the model validated with it: `POST /models/{model_digest}/validation`.
+the model validated with it (`mark-validated`, or `POST /models/{model_digest}/validation`); the
+password is asked for on the terminal, or read from stdin's first line, never an argument.
 
-Errors are one line on stderr and exit code 1 (2 for usage errors, from argparse).
+Errors are one line on stderr and exit code 1 (2 for usage errors, from argparse, and for a
+missing token or password).
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import sys
 from collections import Counter
 from pathlib import Path
@@ -122,6 +126,38 @@ def _validate(args: argparse.Namespace) -> str:
     return json.dumps(report, indent=2, sort_keys=True) if args.json else text
 
 
+def _mark_validated(args: argparse.Namespace) -> int:
+    from ..errors import KBError
+    from ..signer_admin import NoPassword, read_passwords
+    from ..sync_client import KBClient
+
+    if not args.token:
+        print("tracekb tactile: mark-validated needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+        return 2
+    try:
+        report = json.loads(Path(args.report).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        print(f"tracekb tactile: cannot read the report {args.report}: {exc}".replace("\n", " "), file=sys.stderr)
+        return 1
+    digest = report.get("model_digest") if isinstance(report, dict) else None
+    if not isinstance(digest, str):
+        print(f"tracekb tactile: {args.report} is not a validation report (no model_digest)", file=sys.stderr)
+        return 1
+    try:
+        (password,) = read_passwords(1, [f"signing password of {args.signer}: "])
+        with KBClient(args.url, args.token, retries=0) as kb:
+            done = kb.validate_model(digest, report, signer=args.signer, password=password, reason=args.reason)
+    except NoPassword as exc:
+        print(f"tracekb tactile: mark-validated: {exc}", file=sys.stderr)
+        return 2
+    except KBError as exc:
+        print(f"tracekb tactile: mark-validated: {exc}".replace("\n", " "), file=sys.stderr)
+        return 1
+    print(f"model {digest[:12]} validated, signed by {done['printed_name']} ({done['signer']}); "
+          f"journal entries {done['tx']} and {done['record_tx']}")
+    return 0
+
+
 def _train(args: argparse.Namespace) -> EventModel | SlipModel:
     from . import clamp, needle, slip, train as training
 
@@ -169,12 +205,21 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("files", nargs="+", help="annotated recordings (the lab's own)")
     check.add_argument("--out", help="write OUT.json and OUT.txt instead of printing the text")
     check.add_argument("--json", action="store_true", help="print the report's JSON")
+    mark = commands.add_parser("mark-validated", help="mark a model validated with a validation report: a "
+                                                      "signed act on a running service")
+    mark.add_argument("report", help="the report's JSON (validate --out)")
+    mark.add_argument("--signer", required=True, help="the signer's id; the password is asked for")
+    mark.add_argument("--reason", help="journaled with the act")
+    mark.add_argument("--url", default="http://127.0.0.1:8000")
+    mark.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="an auditor's or admin's token")
     simulate = commands.add_parser("simulate", help="write a simulated, annotated session")
     simulate.add_argument("task", choices=("clamp", "needle", "slip"))
     simulate.add_argument("file")
     simulate.add_argument("--trials", type=int, default=10)
     simulate.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    if args.command == "mark-validated":
+        return _mark_validated(args)
     try:
         if args.command == "inspect":
             info = summary(load(args.file))
