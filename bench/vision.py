@@ -261,7 +261,7 @@ def curve_svg(rows: list[dict[str, Any]], axis: str, unit: str) -> str:
     """The accuracy-against-error-size curve of one axis as a small self-contained SVG."""
     checks = [c for c in ("relative_pose", "refinement", "placement", "silhouette", "plausibility") if c in rows[0]]
     colours = dict(zip(checks, ("#1565c0", "#2e7d32", "#6a1b9a", "#ef6c00", "#757575")))
-    w, h, left, bottom, top, right = 560, 300, 50, 40, 20, 150
+    w, h, left, bottom, top, right = 560, 310, 50, 40, 32, 150
     x = lambda r: left + (w - left - right) * (r - 0.0) / 3.0  # noqa: E731
     y = lambda a: top + (h - top - bottom) * (1.0 - a)  # noqa: E731
     parts = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" font-family="sans-serif" '
@@ -278,6 +278,9 @@ def curve_svg(rows: list[dict[str, Any]], axis: str, unit: str) -> str:
     for k, c in enumerate(checks):
         points = " ".join(f"{x(row['ratio']):.1f},{y(row[c]):.1f}" for row in rows)
         parts.append(f'<polyline fill="none" stroke="{colours[c]}" stroke-width="2" points="{points}"/>')
+        # rings of decreasing size, so that checks with the same accuracy stay visible together
+        parts += [f'<circle cx="{x(row["ratio"]):.1f}" cy="{y(row[c]):.1f}" r="{6 - k}" fill="none" '
+                  f'stroke="{colours[c]}"/>' for row in rows]
         parts.append(f'<text x="{w - right + 10}" y="{top + 15 * k + 10}" fill="{colours[c]}">{c}</text>')
     parts.append("</svg>")
     return "\n".join(parts) + "\n"
