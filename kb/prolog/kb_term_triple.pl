@@ -10,7 +10,7 @@
 :- use_module(kb_expand).
 :- use_module(kb_ctx, [ctx_view/2, found/1, wanting_true/2, universal/1]).
 :- use_module(kb_memo, [remembered/5, deriving/0]).
-:- use_module(kb_validation, [unvalidated_verdict/3]).
+:- use_module(kb_validation, [gmp/0, unvalidated_verdict/3]).
 :- use_module(kb_facts, [triple_true/5, closed_in_scope/6, check_resource/1,
                          normalise_object/4, rdf_list_items/3]).
 :- use_module(kb_owl, [owl_entailed/5]).
@@ -106,14 +106,32 @@ eval_property(_, S, P, O0, C, R) :-
     ->  remembered(completed-S-P-O, C, R1, eval_completed(S, P, O, C, R1), R)
     ;   eval_completed(S, P, O, C, R)
     ).
-eval_property(owl, S, P, _, C, r(unknown, I, [unvalidated(S, Digest)])) :-
-    atom(P), atom(S),
+%  In GMP mode a rule body does not take the result of a verification
+%  whose learned model is not validated (kb_validation.pl): unknown, and
+%  why, also for a verification an open body atom finds.  triple/3 and
+%  holds/3 asked directly still read it as told.
+
+eval_property(owl, S, P, O0, C, R) :-
+    atom(P),
     iri(tracebot:hasVerificationResult, P),
     deriving,
-    unvalidated_verdict(S, C, Digest),
+    gmp,
     !,
-    universal(I).
+    (   atom(S)
+    ->  (   unvalidated_verdict(S, C, Digest)
+        ->  universal(I), R = r(unknown, I, [unvalidated(S, Digest)])
+        ;   eval_stored(owl, S, P, O0, C, R)
+        )
+    ;   eval_stored(owl, S, P, O0, C, R0),
+        (   atom(S), unvalidated_verdict(S, C, Digest)
+        ->  universal(I), R = r(unknown, I, [unvalidated(S, Digest)])
+        ;   R = R0
+        )
+    ).
 eval_property(L, S, P, O0, C, R) :-
+    eval_stored(L, S, P, O0, C, R).
+
+eval_stored(L, S, P, O0, C, R) :-
     check_resource(S),
     check_resource(P),
     normalise_object(P, O0, C, O),
@@ -133,10 +151,6 @@ eval_property(L, S, P, O0, C, R) :-
             )
         )
     ).
-
-%  In GMP mode a rule body does not take the result of a verification
-%  whose learned model is not validated (kb_validation.pl): unknown, and
-%  why.  triple/3 and holds/3 asked directly still read it as told.
 
 ground_property(L, S, P, O, O0, C, R) :-
     (   triple_true(S, P, O, C, R)

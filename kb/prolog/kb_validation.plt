@@ -33,6 +33,13 @@ test(in_gmp_an_unvalidated_model_decides_nothing, [setup(set_gmp(true)), cleanup
     ask("is_successful(s1)", unknown),
     ask("is_successful(s2)", true),
     ask("triple(v1, tracebot:hasVerificationResult, true)", true).
+test(an_open_question_finds_only_the_decided_step, [setup(set_gmp(true)), cleanup(set_gmp(false))]) :-
+    steps,
+    values("triple(X, tracebot:is_successful, true)", 'X', Xs),
+    assertion(Xs == [s2]),
+    set_gmp(false),
+    values("triple(X, tracebot:is_successful, true)", 'X', All),
+    assertion(All == [s1, s2]).
 test(the_explanation_names_the_model, [setup(set_gmp(true)), cleanup(set_gmp(false))]) :-
     steps,
     explained("is_successful(s1)", unknown, Because),
