@@ -101,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
     ask.add_argument("query")
     ask.add_argument("--limit", type=int, default=100)
     ask.add_argument("--as-of", dest="as_of", help="Unix seconds or an RFC 3339 time with its offset (...Z, ...+01:00)")
-    ask.add_argument("--explain", action="store_true")
+    ask.add_argument("--explain", nargs="?", const=True, default=False, choices=["all"],
+                     help="add why: the decisive atoms; --explain all: every missing atom")
     _store_options(ask)
 
     for name, help_text in (("tell", "run kb_project(QUERY) durably"), ("untell", "run kb_unproject(QUERY) durably")):
@@ -154,6 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     report_source.add_argument("--data", default="data", help="data directory, opened read-only (default ./data)")
     report_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
     report.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
+    report.add_argument("--explain", default=True, choices=["all"],
+                        help="all: every atom the feasibility rules miss, not only the decisive ones")
 
     repl = commands.add_parser("repl", help="the auditor's Prolog top level (read-only)")
     source = repl.add_mutually_exclusive_group()
@@ -175,6 +178,17 @@ def main(argv: list[str] | None = None) -> int:
     ros.add_argument("--time-limit", type=float, default=5.0, help="seconds per query with --data (default 5)")
     ros.add_argument("--name", default="tracekb", help="the ROS node name (default tracekb)")
 
+    check = commands.add_parser("check", help="run feasibility scenarios (YAML) and report; exit 1 if one fails")
+    check.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="a scenario file (docs/checks.md)")
+    check_store = check.add_mutually_exclusive_group()
+    check_store.add_argument("--data", help="a data directory, which keeps what the scenarios tell "
+                                            "(default: a fresh store in memory per scenario)")
+    check_store.add_argument("--url", help="or a running service, which answers with its own ontologies and rules")
+    check.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"),
+                       help="a controller's bearer token for --url (or TRACEKB_TOKEN)")
+    check.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
+    check.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
+
     _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
     _signers_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
 
@@ -190,6 +204,8 @@ def main(argv: list[str] | None = None) -> int:
         return _report_command(args)
     if args.command == "ros":
         return _ros_command(args)
+    if args.command == "check":
+        return _check_command(args)
     if args.command == "tokens":
         from tracekb.client.token_admin import run as run_tokens
 
@@ -329,7 +345,7 @@ def _report_command(args: argparse.Namespace) -> int:
                 return 2
             try:
                 with KBClient(args.url, args.token) as client:
-                    page = client.report(args.neem)
+                    page = client.report(args.neem, explain=args.explain)
             except KBError as exc:
                 print(f"tracekb: report: {exc}", file=sys.stderr)
                 return 1
@@ -339,7 +355,7 @@ def _report_command(args: argparse.Namespace) -> int:
 
             kb = KnowledgeBase(data_dir=args.data, read_only=True)
             try:
-                page = render(kb, args.neem)
+                page = render(kb, args.neem, explain=args.explain)
             finally:
                 kb.close()
         Path(args.html).write_text(page, encoding="utf-8")
@@ -402,6 +418,44 @@ def _ros_command(args: argparse.Namespace) -> int:
         backend.close()
 
 
+def _check_command(args: argparse.Namespace) -> int:
+    """`check`: every scenario file read and validated first, then each run on its store."""
+    from . import check
+    from .ros.backends import BackendError, LocalBackend, RemoteBackend
+    from .scenario import Scenario, ScenarioError, load
+
+    if args.url and not args.token:
+        print("tracekb: check --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+        return 2
+    try:
+        scenarios = [load(path) for path in args.scenarios]
+    except ScenarioError as exc:
+        print(f"tracekb: check: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"tracekb: check: cannot read {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+
+    def open_backend(scenario: Scenario) -> tuple[LocalBackend | RemoteBackend, str | None]:
+        if args.url:
+            files = len(scenario.ontologies) + len(scenario.rules)
+            note = f"the service's own ontologies and rules answer; the scenario's {files} files are not loaded"
+            return RemoteBackend(args.url, args.token, args.time_limit), note if files else None
+        return LocalBackend(args.data, [str(f) for f in scenario.ontologies], [str(f) for f in scenario.rules],
+                            actor="tracekb check", role="controller", read_only=False,
+                            time_limit=args.time_limit), None
+
+    try:
+        results = check.run_all(scenarios, open_backend)
+    except (BackendError, OSError) as exc:
+        print(f"tracekb: check: {exc}", file=sys.stderr)
+        return 1
+    check.report(results)
+    if args.junit:
+        check.junit(results, Path(args.junit))
+    return 1 if any(result.failed for result in results) else 0
+
+
 def run() -> None:
     """Console entry point.
 
@@ -431,7 +485,7 @@ def _local_repl_backend(data: str | None) -> Backend:
 
     kb = KnowledgeBase(data_dir=data or "data", read_only=True)
 
-    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]:
+    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool | str) -> dict[str, Any]:
         reply = kb.ask(query, limit=limit, as_of=as_of, explain=explain)
         reply["solutions"] = [{k: from_json(v) for k, v in s.items()} for s in reply["solutions"]]
         return reply

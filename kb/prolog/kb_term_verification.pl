@@ -11,7 +11,8 @@
 :- use_module(kb_store, [defined_head/2]).
 :- use_module(kb_model, [iri/2]).
 :- use_module(kb_expand).
-:- use_module(kb_ctx, [universal/1]).
+:- use_module(kb_ctx, [universal/1, ctx_explaining_decisive/1]).
+:- use_module(kb_focus, [decisive_gaps/2]).
 :- use_module(kb_facts, [triple_true/5, normalise_object/4]).
 :- use_module(kb_owl, [owl_entailed/5]).
 :- use_module(kb_refute, [triple_false/6]).
@@ -99,13 +100,14 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
     ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
     ->  T = false, Support = Sup
     ;   % Each rule is evaluated once: up to the first true body, else all of them.
-        findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
-                           ( R = r(true, _, _) -> ! ; true ) ),
+        % Each result keeps its own copy of the asked arguments, for kb_focus.
+        findall(Label-R-[S, O], ( limit(50, derived(S, P, O, C, Label, R)),
+                                  ( R = r(true, _, _) -> ! ; true ) ),
                 Results),
-        (   last(Results, Label-r(true, _, Sup))
+        (   last(Results, Label-r(true, _, Sup)-_)
         ->  T = true, Support = [rule(Label)|Sup]
         ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
-            completed(Results, Head, T, Support)
+            completed(Results, Head, C, T, Support)
         )
     ).
 
@@ -117,17 +119,21 @@ opposite_boolean(O, O2) :-
 
 %  When no body is true, the rule results decide a defined head: false
 %  if there are rules and every body is false, else unknown with what the
-%  bodies miss.
+%  bodies miss: the decisive atoms (kb_focus.pl) when the caller reads
+%  them, else all of them (which costs less when nobody reads them).
 
-completed(Results, P, false, [completed(P)|Support]) :-
+completed(Results, P, _, false, [completed(P)|Support]) :-
     Results \== [],
-    forall(member(_-r(T, _, _), Results), T == false),
+    forall(member(_-r(T, _, _)-_, Results), T == false),
     !,
-    findall(rule(L, S), member(L-r(_, _, S), Results), Support).
-completed(Results, P, unknown, [undecided(P)|Missing]) :-
-    findall(Item, ( member(L-r(unknown, _, S), Results),
-                    undecided_item(L, S, Item) ), Missing0),
-    list_to_set(Missing0, Missing).
+    findall(rule(L, S), member(L-r(_, _, S)-_, Results), Support).
+completed(Results, P, C, unknown, [undecided(P)|Missing]) :-
+    (   ctx_explaining_decisive(C)
+    ->  decisive_gaps(Results, Missing)
+    ;   findall(Item, ( member(L-r(unknown, _, Sup)-_, Results),
+                        undecided_item(L, Sup, Item) ), Missing0),
+        list_to_set(Missing0, Missing)
+    ).
 
 %  What an undecided body lacks: its missing atoms, or else the rule
 %  itself (its gap lies in a nested defined head).
