@@ -88,6 +88,7 @@ branch(Support, Type, Asked, b(Guards, Others, Nested)) :-
 %  unvalidated learned model: kb_validation.pl).
 
 nested_item(rule(_, missing(_))).
+nested_item(rule(_, unvalidated(_, _))).
 nested_item(unvalidated(_, _)).
 
 missing_atoms([], []).

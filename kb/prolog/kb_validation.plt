@@ -45,6 +45,18 @@ test(the_explanation_names_the_model, [setup(set_gmp(true)), cleanup(set_gmp(fal
     explained("is_successful(s1)", unknown, Because),
     assertion(( member(Item, Because), get_dict(unvalidated_model, Item, "abc"),
                 get_dict(reason, Item, _) )).
+test(a_composite_step_names_the_model_too, [setup(set_gmp(true)), cleanup(set_gmp(false))]) :-
+    steps,
+    load([ rule("Success:Pair",
+                triple(A, tracebot:is_successful, true^^xsd:boolean),
+                [ has_type(A, tracebot:'Pair'),
+                  triple(A, tracebot:hasStep, S),
+                  triple(S, tracebot:is_successful, true^^xsd:boolean) ]) ]),
+    tell("[has_type(p1, tracebot:'Pair'), triple(p1, tracebot:hasStep, s1), closed(triple(p1, tracebot:hasStep, _))]"),
+    explained("is_successful(p1)", unknown, Because),
+    assertion(( member(Item, Because), get_dict(unvalidated_model, Item, "abc") )),
+    ask_reply("is_successful(p1)", none, all, Reply),     % explain: "all"
+    assertion(( member(All, Reply.explanation.because), get_dict(unvalidated_model, All, "abc") )).
 test(a_validation_record_lets_it_decide, [setup(set_gmp(true)), cleanup(set_gmp(false))]) :-
     steps,
     tell("[triple(m1, tracebot:modelDigest, \"abc\"), triple(m1, tracebot:validationStatus, \"validated\")]"),
