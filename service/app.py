@@ -42,7 +42,6 @@ from .auth import (
     TokenStore,
 )
 from .auth_failures import AuthFailures
-from .signers import SignerStore
 from .limits import BodySizeLimit
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import (
@@ -61,6 +60,7 @@ from .models import (
     error_responses,
     request_body,
 )
+from .signers import SignerStore
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")
