@@ -56,6 +56,9 @@ HAS_EVIDENCE = TRACEBOT + "hasEvidence"
 HAS_WORLD_STATE = TRACEBOT + "hasWorldState"
 CONTEXT = {key: TRACEBOT + "has" + key.capitalize() for key in ("batch", "lot", "sample", "operator")}
 FEASIBILITY = {key: TRACEBOT + "feasibility" + key.capitalize() for key in ("answer", "policy", "decision", "explanation")}
+#: A learned model's provenance on its verdict (issue 19; `client.neem.provenance_facts`).
+PROVENANCE = {"model_digest": TRACEBOT + "modelDigest", "trained_on": TRACEBOT + "trainedOn",
+              "dataset_digest": TRACEBOT + "trainingDataDigest"}
 STATES = outcomes.SOMA_STATES  # the words of execution states are defined in outcomes
 
 _ID = re.compile(r"[A-Za-z0-9_.\-]{1,200}\Z")
@@ -229,8 +232,11 @@ def _node(index: _Index, iri: str, parents: dict[str, list[str]]) -> dict[str, A
     }
     if VERIFY in types or index.values(iri, HAS_RESULT):
         result = index.one(iri, HAS_RESULT)
+        provenance = {k: index.one(iri, p) for k, p in PROVENANCE.items() if index.one(iri, p) is not None}
         node["verification"] = {"result": result, "verdict": outcomes.verdict(result),
                                 "score": index.one(iri, HAS_SCORE), "evidence": index.values(iri, HAS_EVIDENCE)}
+        if provenance:  # a learned model's verdict (issue 19): its model and training data
+            node["verification"]["provenance"] = provenance
     if index.values(iri, FEASIBILITY["answer"]):  # asked before it ran (check_feasible)
         node["feasibility"] = {key: index.one(iri, p) for key, p in FEASIBILITY.items()}
     children = [_node(index, c, parents) for c in parents.get(iri, [])]

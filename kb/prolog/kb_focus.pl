@@ -37,7 +37,8 @@ auditor reads by default (`explain: true`) holds only the decisive ones
     Equal sets count once.
   - A branch that misses no atom of its own is undecided through a
     nested defined head: it contributes `rule(Label)` and the nested
-    head's decisive items.
+    head's decisive items; or through a verdict GMP mode does not take
+    (kb_validation.pl): `rule(Label, unvalidated(V, Digest))`.
 
 `explain: "all"` does not come here: it lists every missing atom.
 */
@@ -77,10 +78,18 @@ branch(Support, Type, Asked, b(Guards, Others, Nested)) :-
     variant_set(As0, As),
     partition(guard(Type, Asked), As, Guards, Others),
     (   As == []
-    ->  findall(I, ( member(I, Support), I = rule(_, missing(_)) ), Nested0),
+    ->  findall(I, ( member(I, Support), nested_item(I) ), Nested0),
         variant_set(Nested0, Nested)
     ;   Nested = []
     ).
+
+%  What a branch without missing atoms of its own passes on: the nested
+%  head's decisive atoms, or a verdict it may not take (GMP mode, an
+%  unvalidated learned model: kb_validation.pl).
+
+nested_item(rule(_, missing(_))).
+nested_item(rule(_, unvalidated(_, _))).
+nested_item(unvalidated(_, _)).
 
 missing_atoms([], []).
 missing_atoms([I|Is], As) :-
@@ -116,10 +125,14 @@ label_items(Kind, Branches, Label, Items) :-
     findall(B, member(Label-B, Branches), Bs),
     (   As == []
     ->  findall(N, ( member(b(_, _, Ns), Bs), member(N, Ns) ), Nested0),
-        variant_set(Nested0, Nested),
+        variant_set(Nested0, Nested1),
+        maplist(labelled(Label), Nested1, Nested),
         Items = [rule(Label)|Nested]
     ;   findall(rule(Label, missing(A)), member(A, As), Items)
     ).
+
+labelled(Label, unvalidated(V, D), rule(Label, unvalidated(V, D))) :- !.
+labelled(_, Item, Item).
 
 %  keep_minimal(+Set, +Kept0, -Kept): Set is kept unless a kept set (no
 %  larger, as the sets come smallest first) is covered by it.
