@@ -13,7 +13,7 @@ DATA   ?= data
 
 ROS_STAMP := $(VENV)/.ros-installed
 
-.PHONY: run test bench install swipl cc ros-debs wrk chromium poppler clean
+.PHONY: run test bench install swipl cc ros-debs wrk chromium poppler postgresql clean
 
 # $(call apt-unless,TEST,PACKAGES): installs PACKAGES with apt, without questions, as root
 # or through sudo, unless the shell command TEST succeeds.
@@ -60,7 +60,7 @@ $(ROS_STAMP): $(STAMP) service/ros/install.py $(wildcard service/ros/interfaces/
 run: install
 	$(VENV)/bin/tracekb serve --data $(DATA) --host $(HOST) --port $(PORT)
 
-test: install chromium poppler
+test: install chromium poppler postgresql
 	$(PY) -m pytest -q
 
 wrk:
@@ -73,6 +73,10 @@ chromium:
 # ... and prints it to PDF, which the test rasterises and reads with poppler's tools.
 poppler:
 	@$(call apt-install,pdftoppm,poppler-utils)
+
+# The PostgreSQL journal's tests (tests/postgres.py) start a real server: Debian's binaries.
+postgresql:
+	@$(call apt-unless,ls /usr/lib/postgresql/*/bin/initdb,postgresql)
 
 bench: install wrk
 	$(PY) -m bench.core

@@ -28,7 +28,17 @@ def _open(args: argparse.Namespace):
 
     if args.memory:
         return KnowledgeBase(ontologies=args.ontology)
-    return KnowledgeBase(data_dir=args.data, ontologies=args.ontology, read_only=args.command == "ask")
+    return KnowledgeBase(data_dir=args.data, ontologies=args.ontology, read_only=args.command == "ask",
+                         store=args.store)
+
+
+STORE_HELP = ("keep the journal and its checkpoints in this PostgreSQL database, postgresql://USER@HOST/DB "
+              "(default: TRACEKB_STORE, else journal.sqlite in --data); a password is better in "
+              "PGPASSWORD or ~/.pgpass than in the URL")
+
+
+def _journal_store(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--store", metavar="URL", default=os.environ.get("TRACEKB_STORE") or None, help=STORE_HELP)
 
 
 def _store_options(parser: argparse.ArgumentParser) -> None:
@@ -36,6 +46,7 @@ def _store_options(parser: argparse.ArgumentParser) -> None:
     where.add_argument("--data", default="data", help="data directory (default: ./data)")
     where.add_argument("--memory", action="store_true", help="keep everything in memory")
     parser.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
+    _journal_store(parser)
 
 
 def _admin_actions(parser: argparse.ArgumentParser, url: str, token: str | None
@@ -136,14 +147,25 @@ def main(argv: list[str] | None = None) -> int:
                              "proofs (exit 3 when no trusted key is given: internally consistent only)")
     verify.add_argument("--key", metavar="FILE",
                         help="the trusted verifier key (a copy of data/audit.pub); the default is --data's audit.pub")
+    _journal_store(verify)
 
     backup = commands.add_parser("backup", help="copy a data directory consistently (also while it is served)")
-    backup.add_argument("target", metavar="DIR", help="a new or empty directory")
+    backup.add_argument("target", metavar="DIR", help="a new or empty directory (with --store it gets the journal "
+                                                      "as journal.sqlite: a backup verifies without the server)")
     backup.add_argument("--data", default="data", help="data directory (default ./data)")
+    _journal_store(backup)
 
     restore = commands.add_parser("restore", help="restore a backup into a new or empty data directory")
     restore.add_argument("backup", metavar="BACKUP", help="a directory written by tracekb backup")
     restore.add_argument("--data", required=True, help="the data directory to create")
+    _journal_store(restore)
+
+    migrate = commands.add_parser("migrate", help="move a data directory's journal into PostgreSQL, one way "
+                                                  "(the root is verified before and after)")
+    migrate.add_argument("--from", dest="source", required=True, metavar="DIR",
+                         help="the data directory (stopped); it keeps its other files")
+    migrate.add_argument("--to", dest="target", required=True, metavar="URL",
+                         help="an empty PostgreSQL database, postgresql://USER@HOST/DB")
 
     commands.add_parser("tactile", help="tactile recordings and detectors (tracekb tactile -h)")  # see below
 
@@ -184,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
 
         return run_tactile(raw[1:])
     args = parser.parse_args(argv)
-    if args.command in ("verify", "backup", "restore"):
+    if args.command in ("verify", "backup", "restore", "migrate"):
         return _audit_command(args)
     if args.command == "report":
         return _report_command(args)
@@ -213,12 +235,15 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "serve":
         from .server import serve as run_service
 
+        if args.store and args.memory:
+            print("tracekb: --store keeps a journal, --memory keeps none: give --data with --store", file=sys.stderr)
+            return 2
         try:
             return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
                                args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
                                witness=args.witness, checkpoint_every=args.checkpoint_every,
                                checkpoint_interval=args.checkpoint_interval,
-                               max_answer_bytes=args.max_answer_bytes)
+                               max_answer_bytes=args.max_answer_bytes, store=args.store)
         except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1
@@ -245,18 +270,24 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _audit_command(args: argparse.Namespace) -> int:
-    """`verify`, `backup`, `restore`: one line on stdout when fine, one on stderr (exit 1) when not."""
+    """`verify`, `backup`, `restore`, `migrate`: one line on stdout when fine, one on stderr (exit 1) when not."""
     from tracekb.kb.trail import audit
+    from tracekb.kb.trail.store import redact
 
     try:
         if args.command == "verify":
             return _verify(args)
         elif args.command == "backup":
-            report = audit.backup(args.data, args.target)
+            report = audit.backup(args.data, args.target, args.store)
             print(f"backed up {args.data} to {args.target}: {report.size} entries, root {report.root.hex()}")
-        else:
-            report = audit.restore(args.backup, args.data)
+        elif args.command == "restore":
+            report = audit.restore(args.backup, args.data, args.store)
             print(f"restored {args.backup} into {args.data}: {report.size} entries, root {report.root.hex()}")
+        else:
+            report = audit.migrate(args.source, args.target)
+            print(f"migrated the journal of {args.source} to {redact(args.target)}: {report.size} entries, "
+                  f"root {report.root.hex()} before and after; serve it with --data {args.source} "
+                  f"--store {redact(args.target)}")
     except (TraceKBError, OSError, ValueError) as exc:
         message = f"{exc.type}: {exc.message}" if isinstance(exc, QueryError) else str(exc)
         print(f"tracekb: {args.command}: {message}".replace("\n", " "), file=sys.stderr)
@@ -309,7 +340,7 @@ def _verify(args: argparse.Namespace) -> int:
                 note = Path(tmp) / f"{Path(args.export).name}.checkpoint"
                 note.write_text(found.bundle["checkpoint"], encoding="utf-8")
                 given.append(str(note))
-            report = audit.verify_store(data, given)
+            report = audit.verify_store(data, given, store=args.store)
         if not report.ok:
             print(f"tracekb: {report.summary()}", file=sys.stderr)
             return 1

@@ -13,6 +13,7 @@ from types import FrameType
 from typing import TYPE_CHECKING
 
 from tracekb.kb import KnowledgeBase
+from tracekb.kb.trail.store import redact
 
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
@@ -68,6 +69,7 @@ def serve(
     checkpoint_every: int = 1000,
     checkpoint_interval: float = 60.0,
     max_answer_bytes: int = 64 << 20,
+    store: str | None = None,
 ) -> int:
     """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
 
@@ -88,13 +90,15 @@ def serve(
         kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
                            rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
                            checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
-                           max_answer_bytes=max_answer_bytes)
+                           max_answer_bytes=max_answer_bytes, store=store)
         try:
             tokens, where, created = admin_tokens(data_dir)
             if created is not None:
                 kb.record("token_created", "tracekb serve", f"token for {created!r} with role admin", role="local")
-            print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
-                  file=sys.stderr, flush=True)
+            held = f"data in {data_dir}" if data_dir else "in memory"
+            if store is not None:
+                held += f", journal in {redact(store)}"
+            print(f"tracekb: serving on http://{host}:{port} ({held}); {where}", file=sys.stderr, flush=True)
             # What start-up built (parsed ontologies, the app) lives as long as the process: frozen,
             # the collector stops re-scanning it, which took tens of ms off the p99 (bench.http).
             gc.collect()

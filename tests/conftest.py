@@ -22,3 +22,21 @@ def kb() -> Iterator[KnowledgeBase]:
 @pytest.fixture
 def data_dir(tmp_path: Path) -> Path:
     return tmp_path / "data"
+
+
+@pytest.fixture(scope="session")
+def postgres_server():
+    """One real PostgreSQL server for the session (tests/postgres.py), started on first use."""
+    from postgres import PostgresServer
+
+    server = PostgresServer().start()
+    try:
+        yield server
+    finally:
+        server.remove()
+
+
+@pytest.fixture
+def pg_url(postgres_server) -> str:
+    """The URL (with its password) of a new, empty database on the session's server."""
+    return postgres_server.new_database()

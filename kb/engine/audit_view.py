@@ -134,7 +134,7 @@ class AuditTrail:
         if self._kb.read_only or data_dir is None:
             if data_dir is None:
                 raise QueryError("existence_error", "an in-memory store keeps no audit trail")
-            return audit.bundle(data_dir, seqs)
+            return audit.bundle(data_dir, seqs, self._journal())
         wanted = audit.entry_numbers(seqs)
         checkpoint = self.checkpoint()
         return audit.bundle_of(self._journal(), checkpoint["note"], checkpoint["size"],
@@ -155,7 +155,7 @@ class AuditTrail:
         if self._kb.data_dir is None:
             return {"ok": False, "size": self._kb.tx, "root": None, "checkpoints": 0, "signatures": 0,
                     "problems": ["in memory: there is no journal to verify"], "failed": []}
-        return audit.verify_store(self._kb.data_dir).as_dict()
+        return audit.verify_store(self._kb.data_dir, store=self._kb.store).as_dict()
 
     # -- review signatures ----------------------------------------------------
 

@@ -61,6 +61,9 @@ class KnowledgeBase:
     `tracekb.kb.trail.checkpoints`, `tracekb.kb.trail.audit`): a signed checkpoint is written every
     `checkpoint_every` entries or `checkpoint_interval` seconds, on
     `checkpoint()` and on `close()`, also into `witness_dir` when given.
+    `store`, a `postgresql://` URL, keeps the journal and its checkpoints in that database
+    (`tracekb.kb.trail.postgres`) instead of `journal.sqlite` and `checkpoints/`; the data
+    directory, which it needs, keeps the rest (key, tokens, snapshot, blobs).
     `gmp=True` refuses, with `domain_error`, a change that ends a belief
     (any untell, or a tell whose changes end one) without a reason.
 
@@ -86,6 +89,7 @@ class KnowledgeBase:
         checkpoint_every: int = 1000,
         checkpoint_interval: float = 60.0,
         witness_dir: str | os.PathLike[str] | None = None,
+        store: str | None = None,
     ) -> None:
         global _open_instance
         with _open_lock:
@@ -107,19 +111,25 @@ class KnowledgeBase:
         self._closed = False
         self._bridge.request(protocol.clear())
         self.data_dir = Path(data_dir) if data_dir is not None else None
+        self.store = store
         self._journal: Journal | None = None
         self._lock: WriterLock | None = None
         self._writer = Writer(self)
         self._audit = AuditTrail(self)
         self._sources = Sources(self)
         try:
+            if store is not None and self.data_dir is None:
+                raise QueryError("domain_error", "a journal store needs a data directory beside it (its key, "
+                                                 "tokens and snapshot)")
             if self.data_dir is not None:
                 if not read_only:
                     self.data_dir.mkdir(parents=True, exist_ok=True)
                     self._lock = WriterLock(self.data_dir)
+                self._journal = recovery.open_journal(self.data_dir, read_only, store)
+                if not read_only:
                     self._checkpoints = Checkpoints(self.data_dir, checkpoint_every, checkpoint_interval,
-                                                    Path(witness_dir) if witness_dir is not None else None)
-                self._journal = recovery.open_journal(self.data_dir, read_only)
+                                                    Path(witness_dir) if witness_dir is not None else None,
+                                                    self._journal.store.notes)
                 self._recover()
                 if self._checkpoints is not None:
                     self._audit.check_final_checkpoint()

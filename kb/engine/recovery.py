@@ -8,12 +8,10 @@ from pathlib import Path
 
 from tracekb.kb.errors import QueryError
 from tracekb.kb.trail.checkpoints import load_frontier
-from tracekb.kb.trail.journal import Journal
+from tracekb.kb.trail.journal import Journal, open_store
 
 from . import protocol, snapshots
 from .bridge import PrologBridge
-
-JOURNAL_NAME = "journal.sqlite"
 
 
 @dataclass(frozen=True)
@@ -26,12 +24,17 @@ class Recovered:
     replayed: int
 
 
-def open_journal(data_dir: Path, read_only: bool) -> Journal:
-    """The data directory's journal, checked against its saved frontier; `existence_error`
-    when it cannot be opened."""
+def open_journal(data_dir: Path, read_only: bool, store: str | None = None) -> Journal:
+    """The journal of a data directory, in `store` (a PostgreSQL URL) or the embedded SQLite
+    journal, checked against its saved frontier; `existence_error` when it cannot be opened."""
     try:
-        return Journal(data_dir / JOURNAL_NAME, read_only=read_only, frontier=load_frontier(data_dir))
-    except (FileNotFoundError, sqlite3.Error) as exc:
+        opened = open_store(data_dir, store, read_only)
+    except (OSError, sqlite3.Error, ValueError) as exc:
+        raise QueryError("existence_error", f"cannot open the journal in {data_dir}: {exc}") from None
+    try:
+        return Journal(opened, read_only=read_only, frontier=None if read_only else load_frontier(opened.notes))
+    except (OSError, sqlite3.Error) as exc:
+        opened.close()
         raise QueryError("existence_error", f"cannot open the journal in {data_dir}: {exc}") from None
 
 

@@ -6,7 +6,8 @@ Concurrent writers are combined: whichever writer holds the commit lock applies 
 pending TELL and commits them with one fsync (group commit), while the others wait for
 their result.  Queries never see a change whose journal commit is still in flight,
 because the engine stays locked until the commit is done; a commit that fails reverts
-the batch in Prolog.
+the batch in Prolog.  A commit whose outcome is unknown (the connection to PostgreSQL broke
+during it) is settled before the next one: what the store holds is applied again.
 """
 
 from __future__ import annotations
@@ -84,6 +85,13 @@ class Writer:
         entries: list[Entry] = []
         changes = 0
         with bridge.exclusive():
+            try:
+                self._settle()
+            except Exception as exc:
+                for job in batch:
+                    job.error = QueryError("system_error", f"journal commit failed: {exc}")
+                    job.done = True
+                return
             for job in batch:
                 tx_time = self.clock.next_time()
                 reply = bridge.request(protocol.tell(job.op, tx_time, kb.time_limit), job.query)
@@ -117,6 +125,7 @@ class Writer:
         and change count."""
         bridge = self._kb._bridge
         with self._kb._commit_lock, bridge.exclusive():
+            self._settle_or_fail()
             tx_time = self.clock.next_time()
             reply = bridge.request(protocol.load(tx_time, digest), terms)
             if "error" in reply:
@@ -130,6 +139,7 @@ class Writer:
     def record(self, op: str, actor: str, role: str, detail: str, reason: str | None) -> dict[str, Any]:
         """Journals a fact-less event; `{"tx", "utc", "detail"}`."""
         with self._kb._commit_lock, self._kb._bridge.exclusive():
+            self._settle_or_fail()
             tx_time = self.clock.next_time()
             entries = self.clock.clock_entries(tx_time, self.seq)
             entry = Entry(self.seq + len(entries) + 1, tx_time, actor, op, reason, detail, "[]", role)
@@ -138,6 +148,30 @@ class Writer:
             except (sqlite3.Error, OSError) as exc:
                 raise QueryError("system_error", f"journal commit failed: {exc}") from None
             return {"tx": entry.seq, "utc": rfc3339(tx_time), "detail": entry.query}
+
+    def _settle(self) -> None:
+        """Applies again the entries of a failed commit that the store committed all the same
+        (`Journal.settle`), so memory, `seq` and the tree match the journal before the next
+        commit.  Their callers were told the commit failed; the journal is what counts."""
+        journal = self._kb._journal
+        late = journal.settle() if journal is not None else []
+        if not late:
+            return
+        reply = self._kb._bridge.request(protocol.replay(), protocol.replay_payload((t, c) for _, t, c in late))
+        if "error" in reply:
+            raise QueryError(reply["error"]["type"], reply["error"]["message"])
+        self.seq = late[-1][0]
+        self.clock.resume(max(self.clock.last_time, late[-1][1]))
+        self.changes_since_snapshot += reply["replayed"]
+        log.warning("journal: %d entries of a commit reported failed were committed after all; applied again",
+                    len(late))
+
+    def _settle_or_fail(self) -> None:
+        """`_settle`, its failure a `system_error`."""
+        try:
+            self._settle()
+        except (sqlite3.Error, OSError) as exc:
+            raise QueryError("system_error", f"journal commit failed: {exc}") from None
 
     def _commit_or_revert(self, entries: list[Entry], changes: int) -> None:
         """Commits entries (holding `changes` changes), or reverts them in Prolog and re-raises."""

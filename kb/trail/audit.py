@@ -78,10 +78,11 @@ from .checkpoints import (
     public_key_of,
     verify_bytes,
 )
-from .journal import FIELDS, Journal, canonical, connect_read_only
-from .lock import LOCK_NAME
+from .journal import FIELDS, Journal, canonical, connect_read_only, open_store
+from .lock import LOCK_NAME, WriterLock
+from .sqlite_store import JOURNAL_NAME, SqliteStore
+from .store import MIGRATED_NAME, Notes, Store, is_url, redact
 
-JOURNAL_NAME = "journal.sqlite"
 MANIFEST_NAME = "backup.json"
 MAX_PROBLEMS = 20
 
@@ -156,48 +157,73 @@ class _Leaves(Sequence[bytes]):
         return bytes(self.data[32 * index:32 * index + 32])
 
 
-def _read_checkpoints(files: Iterable[Path], public_key: bytes | None, report: Report,
+def _read_checkpoints(notes: Iterable[tuple[str, Callable[[], str]]], public_key: bytes | None, report: Report,
                       what: str) -> list[tuple[str, Checkpoint]]:
+    """The checkpoints whose signature verifies among `notes`, (name, reader of the note text)."""
     found = []
-    for path in files:
+    for name, read in notes:
         try:
-            note = path.read_text(encoding="utf-8")
+            note = read()
         except (OSError, UnicodeDecodeError) as exc:
-            report.problem(f"cannot read {what} checkpoint {path}: {exc}")
+            report.problem(f"cannot read {what} checkpoint {name}: {exc}")
             continue
         if public_key is None:
-            report.problem(f"{what} checkpoint {path.name} cannot be checked: no public key (audit.pub)")
+            report.problem(f"{what} checkpoint {name} cannot be checked: no public key (audit.pub)")
             continue
         try:
-            found.append((f"{what} checkpoint {path.name}", open_note(note, public_key)))
+            found.append((f"{what} checkpoint {name}", open_note(note, public_key)))
         except CheckpointError as exc:
-            report.problem(f"{what} checkpoint {path.name}: {exc}")
+            report.problem(f"{what} checkpoint {name}: {exc}")
     return found
+
+
+def _files(paths: Iterable[Path]) -> list[tuple[str, Callable[[], str]]]:
+    return [(p.name, lambda p=p: p.read_text(encoding="utf-8")) for p in paths]
+
+
+def _records(notes: Notes) -> list[tuple[str, Callable[[], str]]]:
+    return [(notes.name(size), lambda size=size: notes.read(size)) for size in notes.sizes()]
 
 
 def _note_paths(path: Path) -> list[Path]:
     return note_files(path) if path.is_dir() else [path]
 
 
-def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[str | os.PathLike[str]] = ()
-                 ) -> Report:
-    """Verifies a data directory offline (see the module docstring)."""
+def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[str | os.PathLike[str]] = (),
+                 store: str | None = None) -> Report:
+    """Verifies a data directory offline (see the module docstring); its journal is in `store`
+    (a PostgreSQL URL) when given, else `journal.sqlite`."""
     data = Path(data_dir)
     report = Report()
-    journal_path = data / JOURNAL_NAME
-    if not journal_path.is_file():
-        report.problem(f"no journal at {journal_path}")
+    try:
+        opened = open_store(data, store, read_only=True)
+    except FileNotFoundError as exc:
+        report.problem(str(exc))
         return report
+    except (OSError, sqlite3.Error, ValueError, QueryError) as exc:
+        report.problem(f"the journal cannot be opened: {exc.message if isinstance(exc, QueryError) else exc}")
+        return report
+    try:
+        return _verify(data, opened, extra_checkpoints, report)
+    except (OSError, sqlite3.DatabaseError) as exc:
+        report.problem(f"the journal cannot be read: {exc}")
+        return report
+    finally:
+        opened.close()
+
+
+def _verify(data: Path, store: Store, extra_checkpoints: Iterable[str | os.PathLike[str]], report: Report) -> Report:
     try:
         public_key: bytes | None = public_key_of(data)
     except CheckpointError as exc:
         public_key = None
-        if note_files(data / DIRECTORY):
+        if store.notes.sizes():
             report.problem(str(exc))
     # Checkpoints first: a running writer only adds entries after them.
-    writer_open = (data / DIRECTORY / OPEN_MARKER).exists()
-    saved = _read_checkpoints(note_files(data / DIRECTORY), public_key, report, "saved")
-    extra = _read_checkpoints([p for e in extra_checkpoints for p in _note_paths(Path(e))], public_key, report, "given")
+    writer_open = store.notes.left_open()
+    saved = _read_checkpoints(_records(store.notes), public_key, report, "saved")
+    extra = _read_checkpoints(_files(p for e in extra_checkpoints for p in _note_paths(Path(e))), public_key,
+                              report, "given")
     for name, cp in saved + extra:
         if public_key is not None and cp.origin != origin_of(public_key):
             report.problem(f"{name} is for log {cp.origin}, not this one")
@@ -210,8 +236,8 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
     leaves = _Leaves()
     signatures: list[tuple[int, str]] = []
     try:
-        _scan(journal_path, report, leaves, by_size, signatures)
-    except sqlite3.DatabaseError as exc:
+        _scan(store, report, leaves, by_size, signatures)
+    except (sqlite3.DatabaseError, OSError) as exc:
         report.problem(f"the journal cannot be read: {exc}")
         return report
     report.size = len(leaves)
@@ -250,78 +276,73 @@ def verify_store(data_dir: str | os.PathLike[str], extra_checkpoints: Iterable[s
         else:
             report.problem(f"{tail} entries after the final checkpoint at {report.newest}: "
                            f"appended outside TraceKB")
-    conn = connect_read_only(journal_path)
-    try:
-        for seq, detail in signatures:
-            report.signatures += 1
-            problem = check_signature(seq, detail, lambda s: leaves[s - 1] if 0 < s <= len(leaves) else None,
-                                      lambda s: _texts(conn, s))
-            if problem:
-                report.problem(f"signature entry {seq}: {problem}")
-    finally:
-        conn.close()
+    for seq, detail in signatures:
+        report.signatures += 1
+        problem = check_signature(seq, detail, lambda s: leaves[s - 1] if 0 < s <= len(leaves) else None,
+                                  lambda s: _texts(store, s))
+        if problem:
+            report.problem(f"signature entry {seq}: {problem}")
     return report
 
 
-def _texts(conn: sqlite3.Connection, seq: int) -> tuple[str, str] | None:
-    row = conn.execute("SELECT query, changes FROM tx WHERE seq = ?", (seq,)).fetchone()
+def _texts(store: Store, seq: int) -> tuple[str, str] | None:
+    row = store.one("SELECT query, changes FROM tx WHERE seq = ?", (seq,))
     return (row[0], row[1]) if row and isinstance(row[0], str) and isinstance(row[1], str) else None
 
 
-def _scan(path: Path, report: Report, leaves: _Leaves, by_size: dict[int, list[tuple[str, Checkpoint]]],
+def _columns(store: Store) -> str:
+    """The select list of a whole row with its leaf, NULL for the columns an older journal lacks."""
+    columns = store.columns()
+    role = "role" if "role" in columns else "NULL"
+    leaf = "leaf" if "leaf" in columns else "NULL"
+    return f"seq, time, utc, actor, {role}, op, reason, query, changes, {leaf}"
+
+
+def _scan(store: Store, report: Report, leaves: _Leaves, by_size: dict[int, list[tuple[str, Checkpoint]]],
           signatures: list[tuple[int, str]]) -> None:
     """Recomputes every leaf and the root at every checkpoint's size."""
-    conn = connect_read_only(path)
-    try:
-        columns = {row[1] for row in conn.execute("PRAGMA table_info(tx)")}
-        role = "role" if "role" in columns else "NULL"
-        leaf = "leaf" if "leaf" in columns else "NULL"
-        cursor = conn.execute(f"SELECT seq, time, utc, actor, {role}, op, reason, query, changes, {leaf} "
-                              "FROM tx ORDER BY seq")
-        frontier = merkle.Frontier()
-        previous = float("-inf")
-        leaf_hash, append, frontier_append = merkle.leaf_hash, leaves.append, frontier.append
-        expected = 1
-        while rows := cursor.fetchmany(5000):
-            for row in rows:
-                seq, time = row[0], row[1]
-                if seq != expected:
-                    report.problem(f"entry {expected} is missing (the next one is {seq})" if seq > expected
-                                   else f"entry {seq} is out of place")
-                    report.fail(seq)
-                    expected = seq
-                if not isinstance(time, float) or not time > previous:
-                    report.problem(f"entry {seq}: its time is not after the entry before it (reordered or edited)")
-                    report.fail(seq)
-                else:
-                    previous = time
-                content = leaf_hash(canonical(row[:9]))
-                stored = row[9]
-                if stored is None:
-                    report.problem(f"entry {seq} has no leaf hash: written outside TraceKB")
-                    report.fail(seq)
-                elif stored != content:
-                    report.problem(f"entry {seq} was changed: its content does not match its leaf hash")
-                    report.fail(seq)
-                append(content)
-                frontier_append(content)
-                expected += 1
-                if row[5] == "clock_step":
-                    report.warnings.append(f"entry {seq}: the wall clock stepped back ({row[7]})")
-                elif row[5] == "integrity_alert":
-                    report.warnings.append(f"entry {seq}: integrity alert: {row[7]}")
-                elif row[5] == "signature":
-                    signatures.append((seq, row[7]))
-                if frontier.size in by_size:
-                    root = frontier.root()
-                    for name, cp in by_size[frontier.size]:
-                        if cp.root != root:
-                            report.problem(f"the journal does not match {name}: an entry at or below "
-                                           f"{cp.size} was changed, removed or reordered")
-                            report.unexplained(cp.size)
-        report.root = frontier.root()
-    finally:
-        conn.close()
+    frontier = merkle.Frontier()
+    previous = float("-inf")
+    leaf_hash, append, frontier_append = merkle.leaf_hash, leaves.append, frontier.append
+    expected = 1
+    for rows in store.query(f"SELECT {_columns(store)} FROM tx ORDER BY seq", (), 5000):
+        for row in rows:
+            seq, time = row[0], row[1]
+            if seq != expected:
+                report.problem(f"entry {expected} is missing (the next one is {seq})" if seq > expected
+                               else f"entry {seq} is out of place")
+                report.fail(seq)
+                expected = seq
+            if not isinstance(time, float) or not time > previous:
+                report.problem(f"entry {seq}: its time is not after the entry before it (reordered or edited)")
+                report.fail(seq)
+            else:
+                previous = time
+            content = leaf_hash(canonical(row[:9]))
+            stored = bytes(row[9]) if isinstance(row[9], memoryview) else row[9]
+            if stored is None:
+                report.problem(f"entry {seq} has no leaf hash: written outside TraceKB")
+                report.fail(seq)
+            elif stored != content:
+                report.problem(f"entry {seq} was changed: its content does not match its leaf hash")
+                report.fail(seq)
+            append(content)
+            frontier_append(content)
+            expected += 1
+            if row[5] == "clock_step":
+                report.warnings.append(f"entry {seq}: the wall clock stepped back ({row[7]})")
+            elif row[5] == "integrity_alert":
+                report.warnings.append(f"entry {seq}: integrity alert: {row[7]}")
+            elif row[5] == "signature":
+                signatures.append((seq, row[7]))
+            if frontier.size in by_size:
+                root = frontier.root()
+                for name, cp in by_size[frontier.size]:
+                    if cp.root != root:
+                        report.problem(f"the journal does not match {name}: an entry at or below "
+                                       f"{cp.size} was changed, removed or reordered")
+                        report.unexplained(cp.size)
+    report.root = frontier.root()
 
 
 def mentions(texts: tuple[str, str], atoms: Iterable[str]) -> set[str]:
@@ -394,22 +415,25 @@ def signatures(journal: Journal) -> list[dict[str, Any]]:
 # -- audit bundles ---------------------------------------------------------------
 
 
-def bundle(data: str | os.PathLike[str], seqs: Iterable[int]) -> dict[str, Any]:
+def bundle(data: str | os.PathLike[str], seqs: Iterable[int], journal: Journal | None = None) -> dict[str, Any]:
     """An audit bundle for entries `seqs` of data directory `data` (format in the module
-    docstring), against the newest saved checkpoint, which must cover the entries.  An open
-    store signs a fresh checkpoint first: `KnowledgeBase.audit_bundle`."""
+    docstring), against the newest saved checkpoint, which must cover the entries.  `journal`
+    is the directory's journal opened read-only (by default its SQLite journal is opened).
+    An open store signs a fresh checkpoint first: `KnowledgeBase.audit_bundle`."""
     wanted = entry_numbers(seqs)
     data = Path(data)
-    newest = note_files(data / DIRECTORY)
-    if not newest:
-        raise QueryError("existence_error", f"no checkpoint in {data}")
-    public_key = public_key_of(data)
-    cp = open_note(newest[-1].read_text(), public_key)
-    journal = Journal(data / JOURNAL_NAME, read_only=True)
+    own = journal is None
+    journal = Journal(data / JOURNAL_NAME, read_only=True) if journal is None else journal
     try:
+        sizes = journal.store.notes.sizes()
+        if not sizes:
+            raise QueryError("existence_error", f"no checkpoint in {data}")
+        public_key = public_key_of(data)
+        cp = open_note(journal.store.notes.read(sizes[-1]), public_key)
         return bundle_of(journal, cp.note, cp.size, public_key, wanted)
     finally:
-        journal.close()
+        if own:
+            journal.close()
 
 
 def entry_numbers(seqs: Iterable[int]) -> list[int]:
@@ -536,22 +560,29 @@ def _is_empty_dir(path: Path) -> bool:
     return not path.exists() or (path.is_dir() and not any(path.iterdir()))
 
 
-def _copy_store(source: Path, target: Path) -> None:
-    """Copies a data directory: every file but the journal (and its WAL) and the writer lock by file,
-    then the journal through SQLite's online backup API, so the copy is
-    consistent while a writer keeps committing.  Checkpoints are copied before
-    the journal, so none covers more than the copied journal holds."""
+def _copy_files(source: Path, target: Path, journal_too: bool) -> None:
+    """Copies a data directory's files but the writer lock, the open mark, temporary files, the
+    manifest and the SQLite journal (with its WAL); its checkpoint files only when `journal_too`
+    (else the journal and its checkpoints come through their store)."""
     target.mkdir(parents=True, exist_ok=True)
-    skip = {JOURNAL_NAME, JOURNAL_NAME + "-wal", JOURNAL_NAME + "-shm", MANIFEST_NAME, LOCK_NAME}
+    skip = {JOURNAL_NAME, JOURNAL_NAME + "-wal", JOURNAL_NAME + "-shm", MANIFEST_NAME, LOCK_NAME, MIGRATED_NAME}
     for path in sorted(source.rglob("*")):
         relative = path.relative_to(source)
         if relative.name in skip and relative.parent == Path(".") or relative.name == OPEN_MARKER \
-                or relative.name.endswith(".tmp"):
+                or relative.name.endswith(".tmp") or not journal_too and relative.parts[0] == DIRECTORY:
             continue
         if path.is_dir():
             (target / relative).mkdir(exist_ok=True)
         elif path.is_file():
             shutil.copy2(path, target / relative)
+
+
+def _copy_store(source: Path, target: Path) -> None:
+    """Copies a data directory with its SQLite journal: every file but the journal by file,
+    then the journal through SQLite's online backup API, so the copy is
+    consistent while a writer keeps committing.  Checkpoints are copied before
+    the journal, so none covers more than the copied journal holds."""
+    _copy_files(source, target, journal_too=True)
     src = connect_read_only(source / JOURNAL_NAME)
     dst = sqlite3.connect(target / JOURNAL_NAME)
     try:
@@ -563,19 +594,61 @@ def _copy_store(source: Path, target: Path) -> None:
     fsync_path(target)
 
 
-def backup(data_dir: str | os.PathLike[str], target: str | os.PathLike[str]) -> Report:
+def _copy_journal(source: Store, target: Store) -> None:
+    """Copies a journal into an empty store, row by row with the stored leaf hashes (so a
+    changed row stays detectable), in one transaction of the target.  The checkpoint records
+    are read first, so none covers more than the copied rows hold."""
+    sizes = source.notes.sizes()
+    saved = source.notes.frontier()
+    notes = [(size, source.notes.read(size), saved[1] if saved and saved[0] == size else None) for size in sizes]
+    rows = source.query(f"SELECT {_columns(source)} FROM tx ORDER BY seq", (), 5000)
+    target.load(([(*r[:9], bytes(r[9]) if isinstance(r[9], memoryview) else r[9]) for r in batch] for batch in rows),
+                notes)
+
+
+def _checkpoint_tail(data_dir: Path, store: Store, report: Report) -> None:
+    """Signs a checkpoint of a copied journal whose last entries no saved checkpoint covers
+    (the copy of a running, or crashed, writer's journal)."""
+    if report.size == report.newest:
+        return
+    journal = Journal(store, frontier=None)
+    size, root, subtrees = journal.tree_head()
+    Checkpoints(data_dir, notes=store.notes).write(size, root, subtrees)
+
+
+def _is_empty_store(store: Store) -> bool:
+    row = store.one("SELECT count(*) FROM tx")
+    return not (row and row[0]) and not store.notes.sizes()
+
+
+def backup(data_dir: str | os.PathLike[str], target: str | os.PathLike[str], store: str | None = None) -> Report:
     """Copies a data directory (also while the service runs) into an empty `target`.
 
+    With `store`, a PostgreSQL URL, the journal comes from that database: the copy is a
+    self-contained data directory with a SQLite journal, verifiable without the server.
     The copy is verified; entries after the source's newest checkpoint get a
     checkpoint of their own in the copy, and `backup.json` records its size
     and root.  Raises AuditError when the source does not verify."""
     source, dest = Path(data_dir), Path(target)
-    if not (source / JOURNAL_NAME).is_file():
+    if store is None and not (source / JOURNAL_NAME).is_file():
         raise AuditError(f"no journal in {source}")
     if not _is_empty_dir(dest):
         raise AuditError(f"{dest} is not empty; a backup goes into a new directory")
-    running = (source / DIRECTORY / OPEN_MARKER).exists()
-    _copy_store(source, dest)
+    if store is None:
+        running = (source / DIRECTORY / OPEN_MARKER).exists()
+        _copy_store(source, dest)
+    else:
+        journal = _open(source, store, read_only=True)
+        try:
+            running = journal.notes.left_open()
+            _copy_files(source, dest, journal_too=False)
+            copy = SqliteStore(dest / JOURNAL_NAME)
+            try:
+                _copy_journal(journal, copy)
+            finally:
+                copy.close()
+        finally:
+            journal.close()
     marker = dest / DIRECTORY / OPEN_MARKER
     if running:  # the copy's tail is the running writer's, until it is checkpointed below
         marker.parent.mkdir(exist_ok=True)
@@ -583,24 +656,51 @@ def backup(data_dir: str | os.PathLike[str], target: str | os.PathLike[str]) -> 
     report = verify_store(dest)
     if not report.ok:
         raise AuditError(f"the data directory does not verify, no backup made: {report.problems[0]}")
-    if report.size != report.newest:
-        journal = Journal(dest / JOURNAL_NAME, frontier=None)
-        try:
-            size, root, subtrees = journal.tree_head()
-        finally:
-            journal.close()
-        Checkpoints(dest).write(size, root, subtrees)
+    copy = SqliteStore(dest / JOURNAL_NAME)
+    try:
+        _checkpoint_tail(dest, copy, report)
+    finally:
+        copy.close()
     marker.unlink(missing_ok=True)
     report = verify_store(dest)
     if not report.ok:
         raise AuditError(f"the backup does not verify: {report.problems[0]}")
-    manifest = {"size": report.size, "root": report.root.hex(), "source": str(source.resolve())}
+    manifest = {"size": report.size, "root": report.root.hex(),
+                "source": redact(store) if store is not None else str(source.resolve())}
     (dest / MANIFEST_NAME).write_text(json.dumps(manifest, indent=2) + "\n")
     return report
 
 
-def restore(backup_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str]) -> Report:
-    """Restores a backup into an empty (or new) data directory; checks the same size and root."""
+def _open(data_dir: Path, store: str, read_only: bool) -> Store:
+    """The PostgreSQL store `store` of a data directory, its failures as AuditError."""
+    if not is_url(store):
+        raise AuditError(f"--store must be a postgresql:// URL, not {redact(store)!r}")
+    try:
+        return open_store(data_dir, store, read_only)
+    except (OSError, QueryError) as exc:
+        raise AuditError(exc.message if isinstance(exc, QueryError) else str(exc)) from None
+
+
+def _fill(source: Store, data_dir: Path, store: str) -> Report:
+    """Copies a verified journal into the empty PostgreSQL database `store`, signs a checkpoint
+    of an uncovered tail there, and verifies it; the report of the filled store."""
+    target = _open(data_dir, store, read_only=False)
+    try:
+        if not _is_empty_store(target):
+            raise AuditError(f"{target.name} already holds a journal; the target must be an empty database")
+        _copy_journal(source, target)
+        report = verify_store(data_dir, store=store)
+        if report.ok:
+            _checkpoint_tail(data_dir, target, report)
+    finally:
+        target.close()
+    return verify_store(data_dir, store=store)
+
+
+def restore(backup_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str], store: str | None = None) -> Report:
+    """Restores a backup into an empty (or new) data directory; checks the same size and root.
+
+    With `store`, a PostgreSQL URL, the journal goes into that database, which must hold none."""
     source, dest = Path(backup_dir), Path(data_dir)
     try:
         manifest = json.loads((source / MANIFEST_NAME).read_text())
@@ -615,9 +715,49 @@ def restore(backup_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str]
     if (report.size, report.root.hex()) != (size, root):
         raise AuditError(f"the backup holds {report.size} entries with root {report.root.hex()}, "
                          f"its manifest says {size} with root {root}")
-    _copy_store(source, dest)
-    restored = verify_store(dest)
+    if store is None:
+        _copy_store(source, dest)
+        restored = verify_store(dest)
+    else:
+        _copy_files(source, dest, journal_too=False)
+        journal = SqliteStore(source / JOURNAL_NAME, read_only=True)
+        try:
+            restored = _fill(journal, dest, store)
+        finally:
+            journal.close()
     if not restored.ok or (restored.size, restored.root.hex()) != (size, root):
         raise AuditError(f"the restored store does not match the backup: "
                          f"{restored.problems[0] if restored.problems else 'different tree'}")
     return restored
+
+
+def migrate(data_dir: str | os.PathLike[str], store: str) -> Report:
+    """Moves a data directory's SQLite journal and checkpoints into the empty PostgreSQL database
+    `store`, one way: the journal is verified before, the database after, and both must give
+    the same size and root.  The directory then keeps `journal.migrated` (naming the database,
+    without its password), so it no longer opens without `--store`; its other files stay
+    where they are.  Takes the directory's writer lock, so no service runs meanwhile."""
+    data = Path(data_dir)
+    if not (data / JOURNAL_NAME).is_file():
+        raise AuditError(f"no journal in {data}")
+    try:
+        lock = WriterLock(data)
+    except QueryError as exc:
+        raise AuditError(exc.message) from None
+    try:
+        before = verify_store(data)
+        if not before.ok:
+            raise AuditError(f"{data} does not verify, nothing migrated: {before.problems[0]}")
+        journal = SqliteStore(data / JOURNAL_NAME, read_only=True)
+        try:
+            after = _fill(journal, data, store)
+        finally:
+            journal.close()
+        if not after.ok or (after.size, after.root) != (before.size, before.root):
+            raise AuditError(f"the migrated journal does not match {data}: "
+                             f"{after.problems[0] if after.problems else 'different tree'}; {data} is unchanged")
+        (data / MIGRATED_NAME).write_text(redact(store) + "\n")
+        fsync_path(data)
+    finally:
+        lock.release()
+    return after

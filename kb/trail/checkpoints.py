@@ -9,10 +9,11 @@ newlines); the key hash is the first 4 bytes of SHA-256(name || 0x0A || 0x01 ||
 public key).  The key name is the origin, `tracekb/<16 hex digits of the
 public key's SHA-256>`.  The key lives in the data directory: `audit.key`
 (PKCS#8 PEM, mode 0600) and `audit.pub` (the note verifier key
-`<name>+<key hash hex>+<base64(0x01 || public key)>`).  Checkpoints are files
-`checkpoints/<size, 12 digits>.note`; `checkpoints/frontier.json` keeps the
-tree's right edge at the newest one so a restart reads only the entries after
-it; `checkpoints/writer.open` exists while a writer has the journal open.
+`<name>+<key hash hex>+<base64(0x01 || public key)>`).  The checkpoints are kept by the
+journal's store (`tracekb.kb.trail.store.Notes`): with the embedded journal as files
+`checkpoints/<size, 12 digits>.note`, in PostgreSQL in the table `checkpoint`.  With each
+the store keeps the tree's right edge at it, so a restart reads only the entries after the
+newest, and it marks the journal open while a writer has it open.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ import base64
 import binascii
 import hashlib
 import json
-import os
 import re
 import time
 from dataclasses import dataclass
@@ -35,13 +35,11 @@ from tracekb.kb.errors import CheckpointError
 from tracekb.kb.files import write_durably
 
 from .merkle import Frontier
+from .sqlite_store import DIRECTORY, OPEN_MARKER, FileNotes, note_files  # noqa: F401 -- re-exported
+from .store import Notes
 
 KEY_NAME = "audit.key"
 PUBLIC_KEY_NAME = "audit.pub"
-DIRECTORY = "checkpoints"
-FRONTIER_NAME = "frontier.json"
-OPEN_MARKER = "writer.open"
-_NOTE_FILE = re.compile(r"^(\d{12})\.note$")
 _DASH = "\u2014"
 
 
@@ -189,7 +187,8 @@ def open_note(note: str, public_key: bytes) -> Checkpoint:
 
 
 class Checkpoints:
-    """The checkpoint files of a data directory, and the policy for writing them.
+    """The checkpoints of a journal, kept by its store's `notes` (by default the files of
+    `<data_dir>/checkpoints/`), and the policy for writing them.
 
     A new checkpoint is due every `every` entries, or once `interval` seconds
     have passed with entries not yet covered.  Each checkpoint is also written
@@ -197,24 +196,23 @@ class Checkpoints:
     """
 
     def __init__(self, data_dir: Path, every: int = 1000, interval: float = 60.0,
-                 witness: Path | None = None) -> None:
-        self.directory = data_dir / DIRECTORY
+                 witness: Path | None = None, notes: Notes | None = None) -> None:
+        self.notes = notes if notes is not None else FileNotes(data_dir / DIRECTORY)
         self.every = every
         self.interval = interval
         self.witness = witness
-        self.directory.mkdir(exist_ok=True)
         self.signer = Signer.load_or_create(data_dir)
         if witness is not None:
             witness.mkdir(parents=True, exist_ok=True)
             pub = witness / PUBLIC_KEY_NAME
             if not pub.exists():
                 write_durably(pub, (verifier_key(self.signer.public_key) + "\n").encode(), exclusive=True)
-        newest = newest_file(self.directory)
-        self.size = 0 if newest is None else int(newest.name[:12])
+        sizes = self.notes.sizes()
+        self.size = sizes[-1] if sizes else 0
         self.newest: Checkpoint | None = None
-        if newest is not None:
+        if sizes:
             try:
-                self.newest = open_note(newest.read_text(), self.signer.public_key)
+                self.newest = open_note(self.notes.read(self.size), self.signer.public_key)
             except (OSError, UnicodeDecodeError, CheckpointError):
                 pass  # verify reports it; the next write replaces it as the newest
         self._written_at = time.monotonic()
@@ -224,10 +222,8 @@ class Checkpoints:
 
     def write(self, size: int, root: bytes, subtrees: list[bytes]) -> Checkpoint:
         checkpoint = self.signer.sign(size, root)
-        name = f"{size:012d}.note"
-        write_durably(self.directory / name, checkpoint.note.encode())
-        write_durably(self.directory / FRONTIER_NAME,
-                    json.dumps({"size": size, "subtrees": [h.hex() for h in subtrees]}).encode())
+        self.notes.write(size, checkpoint.note, json.dumps({"size": size, "subtrees": [h.hex() for h in subtrees]}))
+        name = self.notes.name(size)
         if self.witness is not None and not (self.witness / name).exists():
             write_durably(self.witness / name, checkpoint.note.encode(), exclusive=True)
         if size >= self.size:
@@ -237,21 +233,24 @@ class Checkpoints:
 
     def left_open(self) -> bool:
         """Whether the last writer did not close the journal (crashed, or is still running)."""
-        return (self.directory / OPEN_MARKER).exists()
+        return self.notes.left_open()
 
     def mark_open(self) -> None:
-        write_durably(self.directory / OPEN_MARKER, f"{os.getpid()}\n".encode())
+        self.notes.mark_open()
 
     def mark_closed(self) -> None:
-        (self.directory / OPEN_MARKER).unlink(missing_ok=True)
+        self.notes.mark_closed()
 
 
-def load_frontier(data_dir: Path) -> Frontier | None:
+def load_frontier(notes: Notes) -> Frontier | None:
     """The tree's right edge saved with the newest checkpoint, if it is readable."""
     try:
-        saved = json.loads((data_dir / DIRECTORY / FRONTIER_NAME).read_text())
-        frontier = Frontier(saved["size"], [bytes.fromhex(h) for h in saved["subtrees"]])
-        note = (data_dir / DIRECTORY / f"{frontier.size:012d}.note").read_text()
+        saved = notes.frontier()
+        if saved is None:
+            return None
+        data = json.loads(saved[1])
+        frontier = Frontier(data["size"], [bytes.fromhex(h) for h in data["subtrees"]])
+        note = notes.read(frontier.size)
         if base64.b64decode(note.split("\n")[2]) != frontier.root():
             return None
         return frontier
@@ -259,27 +258,26 @@ def load_frontier(data_dir: Path) -> Frontier | None:
         return None
 
 
-def note_files(directory: Path) -> list[Path]:
-    """Checkpoint files in a directory, oldest (smallest tree) first."""
-    if not directory.is_dir():
-        return []
-    return sorted(p for p in directory.iterdir() if _NOTE_FILE.match(p.name))
-
-
 def newest_file(directory: Path) -> Path | None:
     files = note_files(directory)
     return files[-1] if files else None
 
 
-def export_witness(data_dir: Path, target: Path) -> int:
+def export_witness(data_dir: Path, target: Path, notes: Notes | None = None) -> int:
     """Copies the public key and every checkpoint not yet there into `target`; the count copied.
 
-    Files already in `target` are never rewritten, so a witness directory
-    the service may only add to keeps every checkpoint it was given."""
+    The checkpoints are `notes` (by default the files of `<data_dir>/checkpoints/`).  Files
+    already in `target` are never rewritten, so a witness directory the service may only
+    add to keeps every checkpoint it was given."""
     target.mkdir(parents=True, exist_ok=True)
+    notes = notes if notes is not None else FileNotes(data_dir / DIRECTORY, read_only=True)
     copied = 0
-    for source in [data_dir / PUBLIC_KEY_NAME, *note_files(data_dir / DIRECTORY)]:
-        if source.is_file() and not (target / source.name).exists():
-            write_durably(target / source.name, source.read_bytes(), exclusive=True)
+    public = data_dir / PUBLIC_KEY_NAME
+    if public.is_file() and not (target / public.name).exists():
+        write_durably(target / public.name, public.read_bytes(), exclusive=True)
+        copied += 1
+    for size in notes.sizes():
+        if not (target / notes.name(size)).exists():
+            write_durably(target / notes.name(size), notes.read(size).encode(), exclusive=True)
             copied += 1
     return copied

@@ -1,4 +1,4 @@
-"""The durable record: an append-only SQLite journal of transactions.
+"""The durable record: an append-only journal of transactions, in a `Store`.
 
 One row per entry: sequence number, server UTC time, actor, role, operation,
 reason, the query text (or the event's detail) and the concrete changes it
@@ -6,8 +6,8 @@ made (Prolog term text, see `kb_store:apply_changes/2`): `add(Polarity, S, P,
 O, Since, Until)` for a fact added, `end(Polarity, S, P, O, Since, Until,
 BelievedSince)` for a belief ended, which is its whole old value.  Replaying
 the changes reproduces the store exactly; nothing re-runs `new_iri` or reads
-the clock.  The database runs in WAL mode with `synchronous=FULL`, so a
-committed row survives a crash; it and its `-wal` and `-shm` files have mode 0600.
+the clock.  The rows live in the embedded SQLite journal (`tracekb.kb.trail.sqlite_store`,
+the default) or in PostgreSQL (`tracekb.kb.trail.postgres`); this module is the same for both.
 
 The entries are the leaves of a Merkle tree (`tracekb.kb.trail.merkle`), in `seq` order.
 An entry's canonical bytes are the UTF-8 JSON object of the nine fields
@@ -22,7 +22,6 @@ hash (`leaf`), which the writer uses for proofs and the verifier recomputes.
 from __future__ import annotations
 
 import json
-import sqlite3
 import threading
 from array import array
 from collections.abc import Iterable, Iterator, Sequence
@@ -31,26 +30,11 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from tracekb.kb.files import make_private
-
 from .merkle import Frontier, Tree, leaf_hash
+from .sqlite_store import JOURNAL_NAME, SCHEMA, SqliteStore, connect_read_only  # noqa: F401 -- re-exported
+from .store import Store, is_url, redact
 
 FIELDS = ("seq", "time", "utc", "actor", "role", "op", "reason", "query", "changes")
-
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS tx (
-    seq     INTEGER PRIMARY KEY,
-    time    REAL    NOT NULL,
-    utc     TEXT    NOT NULL,
-    actor   TEXT    NOT NULL,
-    op      TEXT    NOT NULL,
-    reason  TEXT,
-    query   TEXT    NOT NULL,
-    changes TEXT    NOT NULL,
-    role    TEXT,
-    leaf    BLOB
-);
-"""
 
 _SELECT = "SELECT seq, time, utc, actor, {role}, op, reason, query, changes FROM tx"
 _string = json.encoder.encode_basestring  # the C encoder json.dumps uses with ensure_ascii=False
@@ -79,28 +63,6 @@ def canonical(row: Sequence[Any]) -> bytes:
                       ensure_ascii=False, default=repr).encode("utf-8", "backslashreplace")
 
 
-def connect_read_only(path: Path, check_same_thread: bool = True) -> sqlite3.Connection:
-    """A read-only connection to a journal that creates and changes no file, SQLite's
-    `-wal` and `-shm` included, so it works on read-only media too.
-
-    While a writer has the journal open, or after one died, its `-wal` and `-shm`
-    exist: they are read with `readonly_shm`, which never writes the shared index,
-    so every committed entry is seen.  Without them the database file is the whole
-    journal and is opened `immutable`, since a plain `mode=ro` open of a WAL
-    database creates both files.  A writer that starts after that open is not seen.
-    """
-    wal, shm = Path(f"{path}-wal"), Path(f"{path}-shm")
-    if wal.exists() and shm.exists():
-        parameters = "mode=ro&readonly_shm=1"
-    elif wal.exists() and wal.stat().st_size > 0:
-        raise sqlite3.OperationalError(f"{wal} has entries but {shm.name} is missing; a writer "
-                                       f"(tracekb serve) recovers them when it opens the journal")
-    else:
-        parameters = "immutable=1"
-    return sqlite3.connect(f"{path.resolve().as_uri()}?{parameters}", uri=True, isolation_level=None,
-                           check_same_thread=check_same_thread)
-
-
 @dataclass(frozen=True)
 class Entry:
     """One journal entry."""
@@ -120,37 +82,40 @@ class Entry:
                 self.reason, self.query, self.changes)
 
 
+def open_store(data_dir: Path, store: str | None = None, read_only: bool = False) -> Store:
+    """The journal store of a data directory: the PostgreSQL database `store` names, or the
+    embedded SQLite journal in `data_dir`.  FileNotFoundError when a read-only open finds no
+    journal; `QueryError` (`existence_error`) when the data directory's journal was migrated."""
+    if is_url(store):
+        from .postgres import PostgresStore
+
+        assert store is not None
+        return PostgresStore(store, read_only=read_only)
+    if store is not None:
+        raise ValueError(f"--store must be a postgresql:// URL, not {redact(store)!r}")
+    return SqliteStore(data_dir / JOURNAL_NAME, read_only=read_only)
+
+
 class Journal:
-    """Append-only transaction log in `<data_dir>/journal.sqlite`.
+    """Append-only transaction log in a `Store` (a path is the SQLite journal at that path).
 
     A writable journal keeps the Merkle tree's right edge (`frontier`): pass
     the frontier saved with the newest checkpoint and only the entries after
     it are read at open.
     """
 
-    def __init__(self, path: Path, read_only: bool = False, frontier: Frontier | None = None) -> None:
-        self.path = path
+    def __init__(self, store: Store | Path, read_only: bool = False, frontier: Frontier | None = None) -> None:
+        self.store: Store = SqliteStore(store, read_only) if isinstance(store, Path) else store
         self.read_only = read_only
-        if read_only:
-            if not path.is_file():
-                raise FileNotFoundError(f"no journal at {path}")
-            self._db = connect_read_only(path, check_same_thread=False)
-        else:
-            # The trail is as private as the key and the tokens.  SQLite creates the -wal and -shm
-            # files with the database file's mode; older ones are tightened here too.
-            make_private(path)
-            for side in (path.with_name(path.name + "-wal"), path.with_name(path.name + "-shm")):
-                if side.exists():
-                    make_private(side)
-            self._db = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
-            self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=FULL")
-            self._db.executescript(SCHEMA)
-            self._migrate()
-        columns = {row[1] for row in self._db.execute("PRAGMA table_info(tx)")}
+        if not read_only and isinstance(self.store, SqliteStore):
+            self.store.add_columns(lambda rows: [leaf_hash(canonical(r)) for r in rows])
+        columns = self.store.columns()
         self._select = _SELECT.format(role="role" if "role" in columns else "NULL")
         self._has_leaf = "leaf" in columns
         self._lock = threading.Lock()
+        # The leaf hashes of a commit that failed: it may have committed all the same (the
+        # connection to PostgreSQL broke after the server's commit), which `settle` finds out.
+        self._in_doubt: list[bytes] | None = None
         self.frontier = None if read_only else self._frontier(frontier)
         # The whole tree, for proofs: built on the first one, then extended with the entries
         # committed since, so a proof costs O(new entries + log n) instead of a rebuild.
@@ -160,25 +125,6 @@ class Journal:
         self._mentions: dict[str, array[int]] = {}
         self._mentions_upto = 0
         self._mentions_lock = threading.Lock()
-
-    def _migrate(self) -> None:
-        """Adds the columns of older journals; their rows get their leaf hashes once."""
-        columns = {row[1] for row in self._db.execute("PRAGMA table_info(tx)")}
-        if "role" in columns and "leaf" in columns:
-            return
-        self._db.execute("BEGIN IMMEDIATE")
-        try:
-            if "role" not in columns:
-                self._db.execute("ALTER TABLE tx ADD COLUMN role TEXT")
-            if "leaf" not in columns:
-                self._db.execute("ALTER TABLE tx ADD COLUMN leaf BLOB")
-                rows = self._db.execute(_SELECT.format(role="role")).fetchall()
-                self._db.executemany("UPDATE tx SET leaf = ? WHERE seq = ?",
-                                     [(leaf_hash(canonical(r)), r[0]) for r in rows])
-        except BaseException:
-            self._db.execute("ROLLBACK")
-            raise
-        self._db.execute("COMMIT")
 
     def _frontier(self, saved: Frontier | None) -> Frontier:
         """The tree's right edge: `saved` when it fits, extended by the later entries."""
@@ -191,11 +137,12 @@ class Journal:
 
     def last(self) -> tuple[int, float]:
         """The newest sequence number and transaction time (0, 0.0 when empty)."""
-        row = self._db.execute("SELECT seq, time FROM tx ORDER BY seq DESC LIMIT 1").fetchone()
+        row = self.store.one("SELECT seq, time FROM tx ORDER BY seq DESC LIMIT 1")
         return (row[0], row[1]) if row else (0, 0.0)
 
     def count(self) -> int:
-        return self._db.execute("SELECT count(*) FROM tx").fetchone()[0]
+        row = self.store.one("SELECT count(*) FROM tx")
+        return row[0] if row else 0
 
     def append(self, entries: Sequence[Entry]) -> None:
         """Commits entries in one transaction; returns only once they are durable."""
@@ -209,19 +156,34 @@ class Journal:
             rows.append((*row, leaf))
             leaves.append(leaf)
         with self._lock:
-            self._db.execute("BEGIN IMMEDIATE")
             try:
-                self._db.executemany(
-                    "INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes, leaf) "
-                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
-                self._db.execute("COMMIT")
+                self.store.insert(rows)
             except BaseException:
-                if self._db.in_transaction:
-                    self._db.execute("ROLLBACK")
+                self._in_doubt = leaves
                 raise
             assert self.frontier is not None
             for leaf in leaves:
                 self.frontier.append(leaf)
+
+    def settle(self) -> list[tuple[int, float, str]]:
+        """After a failed commit: the (seq, time, changes) of its entries when the store holds
+        them all the same, now added to the tree; [] when it does not (or no commit failed).
+
+        Only exactly the failed commit's entries are taken (by their leaf hashes): rows
+        someone else wrote there are left for the next commit to fail on and `verify` to
+        report.  The caller (the writer) reverted the entries in memory and applies them
+        again.  Raises the store's error while it cannot be read."""
+        if self._in_doubt is None:
+            return []
+        assert self.frontier is not None
+        with self._lock:
+            rows = [row for batch in self.rows(after=self.frontier.size) for row in batch]
+            doubted, self._in_doubt = self._in_doubt, None
+            if not rows or [leaf_hash(canonical(r)) for r in rows] != doubted:
+                return []
+            for leaf in doubted:
+                self.frontier.append(leaf)
+            return [(r[0], r[1], r[8]) for r in rows]
 
     def tree_head(self) -> tuple[int, bytes, list[bytes]]:
         """(size, root, frontier subtrees) of the committed entries, taken atomically."""
@@ -232,9 +194,7 @@ class Journal:
 
     def entries(self, after: int = 0, batch: int = 2000) -> Iterator[list[tuple[int, float, str]]]:
         """Yields (seq, time, changes) rows after `after`, in order, in batches."""
-        cursor = self._db.execute("SELECT seq, time, changes FROM tx WHERE seq > ? ORDER BY seq", (after,))
-        while rows := cursor.fetchmany(batch):
-            yield rows
+        yield from self.store.query("SELECT seq, time, changes FROM tx WHERE seq > ? ORDER BY seq", (after,), batch)
 
     def rows(self, after: int = 0, upto: int | None = None, where: str = "", batch: int = 2000
              ) -> Iterator[list[tuple[Any, ...]]]:
@@ -242,12 +202,10 @@ class Journal:
 
         `where` is an extra SQL condition written by this package, never by a caller."""
         sql = self._select + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?") + (f" AND {where}" if where else "")
-        cursor = self._db.execute(sql + " ORDER BY seq", (after,) if upto is None else (after, upto))
-        while rows := cursor.fetchmany(batch):
-            yield rows
+        yield from self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch)
 
     def row(self, seq: int) -> tuple[Any, ...] | None:
-        return self._db.execute(self._select + " WHERE seq = ?", (seq,)).fetchone()
+        return self.store.one(self._select + " WHERE seq = ?", (seq,))
 
     def leaves(self, after: int = 0, upto: int | None = None, batch: int = 10_000) -> Iterator[list[bytes]]:
         """Yields the leaf hashes of the entries in (after, upto], in order.
@@ -259,9 +217,8 @@ class Journal:
                 yield [leaf_hash(canonical(r)) for r in rows]
             return
         sql = self._select.replace(" FROM tx", ", leaf FROM tx") + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
-        cursor = self._db.execute(sql + " ORDER BY seq", (after,) if upto is None else (after, upto))
-        while rows := cursor.fetchmany(batch):
-            yield [r[9] if isinstance(r[9], bytes) and len(r[9]) == 32 else leaf_hash(canonical(r[:9])) for r in rows]
+        for rows in self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch):
+            yield [_stored_leaf(r[9]) or leaf_hash(canonical(r[:9])) for r in rows]
 
     def inclusion_proofs(self, seqs: Iterable[int], size: int) -> list[list[bytes]]:
         """The audit path of each entry `seqs` (1-based) in the tree of the first `size` entries."""
@@ -307,11 +264,17 @@ class Journal:
     def _pieces(self, after: int, upto: int | None) -> Iterator[tuple[int, set[str]]]:
         """(seq, the pieces of its query and changes between quotes) of the entries in (after, upto]."""
         sql = "SELECT seq, query, changes FROM tx WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
-        cursor = self._db.execute(sql + " ORDER BY seq", (after,) if upto is None else (after, upto))
-        while rows := cursor.fetchmany(5000):
+        for rows in self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), 5000):
             for seq, query, changes in rows:
                 yield seq, set(changes.split("'")).union(query.split("'"))
 
     def close(self) -> None:
         with self._lock:
-            self._db.close()
+            self.store.close()
+
+
+def _stored_leaf(value: Any) -> bytes | None:
+    """A stored leaf hash as bytes (PostgreSQL may hand a memoryview), None when it is not one."""
+    if isinstance(value, memoryview):
+        value = value.tobytes()
+    return value if isinstance(value, bytes) and len(value) == 32 else None
