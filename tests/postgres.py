@@ -21,7 +21,6 @@ import time
 from pathlib import Path
 
 import psycopg
-
 from server import free_port
 
 READY_WITHIN = 60.0

@@ -189,6 +189,7 @@ class Writer:
         if not entries:
             return
         journal, checkpoints = self._kb._journal, self._kb._checkpoints
+        failure = self.commit_failure
         if journal is not None:
             try:
                 journal.append(entries)
@@ -199,6 +200,15 @@ class Writer:
             self.commit_failure = None
         self.seq = entries[-1].seq
         self.changes_since_snapshot += changes
+        if failure is not None and entries[-1].op != "journal_recovered":
+            # The first commit after an outage (a full disk, a database restart): the trail shows it.
+            since, reason = failure
+            entry = Entry(self.seq + 1, self.clock.next_time(), "tracekb", "journal_recovered", None,
+                          f"journal commits failed from {rfc3339(since)}: {reason}", "[]", "system")
+            try:
+                self._commit([entry], 0)
+            except Exception as exc:  # the entries before are durable: they stay
+                log.error("cannot journal the end of a journal outage: %s", exc)
         if checkpoints is not None and checkpoints.due(self.seq):
             try:
                 self._kb._audit.write_checkpoint()
