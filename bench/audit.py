@@ -44,10 +44,10 @@ def plain_append(journal: Any) -> Any:
     def append(entries: Any) -> None:
         rows = [(e.seq, e.time, e.row()[2], e.actor, e.role, e.op, e.reason, e.query, e.changes) for e in entries]
         with journal._lock:
-            journal._db.execute("BEGIN IMMEDIATE")
-            journal._db.executemany("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes) "
-                                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
-            journal._db.execute("COMMIT")
+            journal.store._db.execute("BEGIN IMMEDIATE")
+            journal.store._db.executemany("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes) "
+                                          "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)", rows)
+            journal.store._db.execute("COMMIT")
 
     return append
 

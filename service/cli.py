@@ -176,12 +176,14 @@ def main(argv: list[str] | None = None) -> int:
     report_source.add_argument("--data", default="data", help="data directory, opened read-only (default ./data)")
     report_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
     report.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
+    _journal_store(report)
 
     repl = commands.add_parser("repl", help="the auditor's Prolog top level (read-only)")
     source = repl.add_mutually_exclusive_group()
     source.add_argument("--url", help="a running service, e.g. http://127.0.0.1:8000")
     source.add_argument("--data", help="a data directory, opened read-only")
     repl.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token (or TRACEKB_TOKEN)")
+    _journal_store(repl)
 
     ros = commands.add_parser("ros", help="serve KnowRob's rosprolog services and tracekb/ask, tell, untell (ROS 1)")
     ros_source = ros.add_mutually_exclusive_group()
@@ -206,6 +208,10 @@ def main(argv: list[str] | None = None) -> int:
 
         return run_tactile(raw[1:])
     args = parser.parse_args(argv)
+    if getattr(args, "memory", False) and getattr(args, "store", None):
+        print("tracekb: --store (or TRACEKB_STORE) keeps a journal, --memory keeps none: give --data with --store",
+              file=sys.stderr)
+        return 2
     if args.command in ("verify", "backup", "restore", "migrate"):
         return _audit_command(args)
     if args.command == "report":
@@ -227,7 +233,7 @@ def main(argv: list[str] | None = None) -> int:
             print("tracekb: repl --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
             return 2
         try:
-            backend = http_backend(args.url, args.token) if args.url else _local_repl_backend(args.data)
+            backend = http_backend(args.url, args.token) if args.url else _local_repl_backend(args.data, args.store)
             return run_repl(backend, args.url)
         except QueryError as exc:
             print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
@@ -235,9 +241,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "serve":
         from .server import serve as run_service
 
-        if args.store and args.memory:
-            print("tracekb: --store keeps a journal, --memory keeps none: give --data with --store", file=sys.stderr)
-            return 2
         try:
             return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
                                args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
@@ -368,7 +371,7 @@ def _report_command(args: argparse.Namespace) -> int:
             from tracekb.kb.engine.knowledge_base import KnowledgeBase
             from tracekb.kb.neem.report import render
 
-            kb = KnowledgeBase(data_dir=args.data, read_only=True)
+            kb = KnowledgeBase(data_dir=args.data, read_only=True, store=args.store)
             try:
                 page = render(kb, args.neem)
             finally:
@@ -453,14 +456,14 @@ if __name__ == "__main__":
     run()
 
 
-def _local_repl_backend(data: str | None) -> Backend:
+def _local_repl_backend(data: str | None, store: str | None = None) -> Backend:
     """The REPL's backend on a data directory, opened read-only (`tracekb repl --data`)."""
     from tracekb.client.repl import Backend
     from tracekb.client.values import from_json
     from tracekb.kb import KnowledgeBase
     from tracekb.kb.neem import episodes
 
-    kb = KnowledgeBase(data_dir=data or "data", read_only=True)
+    kb = KnowledgeBase(data_dir=data or "data", read_only=True, store=store)
 
     def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]:
         reply = kb.ask(query, limit=limit, as_of=as_of, explain=explain)

@@ -114,6 +114,18 @@ def test_a_knowledge_base_on_postgresql_recovers_and_verifies(tmp_path: Path, pg
         reader.close()
 
 
+def test_a_reason_no_journal_can_keep_is_refused_as_bad_input(tmp_path: Path, pg_url: str) -> None:
+    kb = KnowledgeBase(data_dir=tmp_path / "data", store=pg_url)
+    try:
+        for reason, problem in (("a\x00b", "NUL character"), ("\ud800", "not Unicode")):
+            with pytest.raises(QueryError) as refused:
+                kb.tell("triple(a, p, o)", reason=reason)
+            assert refused.value.type == "syntax_error" and problem in refused.value.message
+        assert kb.tell("triple(a, p, o)", reason="fine")["tx"] == 1, "nothing was journaled before"
+    finally:
+        kb.close()
+
+
 def test_one_writer_per_database(tmp_path: Path, pg_url: str) -> None:
     first = PostgresStore(pg_url)
     try:
@@ -142,6 +154,22 @@ def test_unreachable_or_refusing_servers_get_one_line_without_the_password(tmp_p
     assert "password authentication failed" in refused.value.message
     done = tracekb("verify", "--data", str(tmp_path), "--store", "mysql://x")
     assert done.returncode == 1 and "postgresql://" in done.stderr
+
+
+def test_the_command_line_takes_the_store_from_tracekb_store(tmp_path: Path, pg_url: str, postgres_server) -> None:
+    import os
+
+    env = {**os.environ, "TRACEKB_STORE": pg_url}
+    data = str(tmp_path / "data")
+    told = tracekb("tell", "triple(cli, p, o)", "--data", data, env=env)
+    assert told.returncode == 0, told.stderr
+    assert sql(pg_url, "SELECT query FROM tx ORDER BY seq DESC LIMIT 1")[0][0] == "triple(cli, p, o)"
+    asked = tracekb("ask", "triple(cli, p, o)", "--data", data, env=env)
+    assert asked.returncode == 0 and '"truth": "true"' in asked.stdout, asked.stderr
+    mixed = tracekb("ask", "true", "--memory", env=env)
+    assert mixed.returncode == 2 and "--memory keeps none" in mixed.stderr
+    with pytest.raises(QueryError, match="needs a data directory"):
+        KnowledgeBase(store=pg_url)
 
 
 def test_redact() -> None:

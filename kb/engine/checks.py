@@ -46,6 +46,18 @@ def nesting_depth(text: str) -> int:
     return deepest
 
 
+def check_reason(reason: str) -> None:
+    """Refuses a reason that a journal cannot keep as text: one with a NUL character (PostgreSQL's
+    text has none) or one that is not Unicode (a lone surrogate)."""
+    try:
+        reason.encode("utf-8")
+    except UnicodeEncodeError as error:
+        raise QueryError("syntax_error", f"reason is not Unicode text: {error.reason} at character {error.start}") \
+            from None
+    if "\x00" in reason:
+        raise QueryError("syntax_error", "reason contains a NUL character")
+
+
 def check_query(query: str, max_bytes: int) -> None:
     """Refuses query text that is not a string, over `max_bytes` UTF-8 bytes, with a NUL
     character or nested deeper than `MAX_NESTING` brackets."""

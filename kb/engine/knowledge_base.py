@@ -25,7 +25,7 @@ from tracekb.kb.trail.lock import WriterLock
 from . import protocol, recovery, snapshots
 from .audit_view import AuditTrail
 from .bridge import PrologBridge
-from .checks import check_query, parse_time
+from .checks import check_query, check_reason, parse_time
 from .sources import Sources
 from .writer import Write, Writer
 
@@ -350,6 +350,8 @@ class KnowledgeBase:
         check_query(query, self.max_query_bytes)
         if reason is not None and not isinstance(reason, str):
             raise QueryError("type_error", "reason must be a string")
+        if reason is not None:
+            check_reason(reason)
         if self.gmp and op == "unproject" and not (reason and reason.strip()):
             raise QueryError("domain_error", "an untell needs a reason (the service runs with --gmp)")
         job = self._writer.write(Write(op, query, reason, actor, role))
