@@ -2,7 +2,8 @@
 
 Run as ``python -m bench.store [--store URL] [--before REV] [--json]``.
 
-What is measured, in one run, the stores taking turns for ``--rounds`` rounds (medians):
+What is measured, in one run, the stores taking turns for ``--rounds`` rounds, in the opposite
+order every other round (medians):
 
 - **single tells/s**: sequential ``kb.tell`` of one fact each, each acknowledged only once
   its journal commit is durable (SQLite: WAL, ``synchronous=FULL``; PostgreSQL:
@@ -119,18 +120,18 @@ def measure(store: str, url: str | None, before: type | None, tmp: Path, single:
 def run(args: argparse.Namespace) -> dict[str, Any]:
     server = None
     fresh: Callable[[], str] | None = None
-    if args.store is None:
+    if args.store is None and not args.sqlite_only:
         sys.path.insert(0, str(ROOT / "tests"))
         from postgres import PostgresServer  # the tests' throw-away cluster
 
         server = PostgresServer().start()
         fresh = server.new_database
     before = journal_of(args.before) if args.before else None
-    stores = ["sqlite", "postgresql"] + ([f"sqlite@{args.before}"] if args.before else [])
+    stores = ["sqlite"] + ([] if args.sqlite_only else ["postgresql"]) + ([f"sqlite@{args.before}"] if args.before else [])
     samples: dict[str, list[dict[str, float]]] = {s: [] for s in stores}
     try:
         for r in range(args.rounds):
-            for store in stores:
+            for store in stores if r % 2 == 0 else stores[::-1]:  # no store always goes first
                 log(f"round {r + 1}: {store}")
                 samples[store].append(measure(store, args.store, before, args.tmpdir, args.single, args.batched,
                                               args.concurrent, fresh))
@@ -152,6 +153,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--single", type=int, default=1000, help="single-fact tells a round (default 1000)")
     parser.add_argument("--batched", type=int, default=100, help="100-fact tells a round (default 100)")
     parser.add_argument("--concurrent", type=int, default=1600, help="tells by 8 threads a round (default 1600)")
+    parser.add_argument("--sqlite-only", action="store_true", help="leave PostgreSQL out (an A/B of the SQLite journal)")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--tmpdir", type=Path, default=Path(tempfile.gettempdir()))
     parser.add_argument("--json", action="store_true", help="print one JSON object")
