@@ -81,6 +81,22 @@ def test_the_same_entries_give_the_same_bytes_leaves_and_root(tmp_path: Path, pg
         pg.close()
 
 
+def test_reads_in_progress_never_hold_up_a_commit(tmp_path: Path, pg_url: str) -> None:
+    journal = Journal(open_store(tmp_path, pg_url))
+    try:
+        journal.append(ENTRIES[:1])
+        readers = [journal.rows(batch=1) for _ in range(8)]  # the whole read pool, each mid-scan
+        for reader in readers:
+            assert next(reader)[0][0] == 1
+        journal.append(ENTRIES[1:])  # a commit has a connection of its own
+        assert journal.tree_head()[0] == 3
+        for reader in readers:
+            reader.close()
+        assert journal.count() == 3
+    finally:
+        journal.close()
+
+
 def test_a_knowledge_base_on_postgresql_recovers_and_verifies(tmp_path: Path, pg_url: str) -> None:
     data = tmp_path / "data"
     kb = filled(data, pg_url)

@@ -4,7 +4,8 @@ Three tables in the database (in its current schema): `tx`, the journal's rows w
 columns as the SQLite journal (`seq BIGINT`, `time DOUBLE PRECISION`, the texts, `leaf BYTEA`);
 `checkpoint (size, note, frontier)`, each signed checkpoint with the tree's right edge at
 its size; `writer (id, opened)`, one row while a writer has the journal open.  A commit returns
-once PostgreSQL reports it committed, with `synchronous_commit=on` for TraceKB's sessions
+once PostgreSQL reports it committed (on a connection kept for commits, so reads never hold
+one up), with `synchronous_commit=on` for TraceKB's sessions
 whatever the server's default, so it is on the server's disk (and on a synchronous standby's,
 where the server has one) before a tell is acknowledged.
 
@@ -84,8 +85,13 @@ class PostgresStore:
                         conn.execute(statement)
             if not read_only:
                 self._take_lock()
-            self._pool = ConnectionPool(url, min_size=1, max_size=4, timeout=TIMEOUT, kwargs=self._kwargs,
-                                        check=ConnectionPool.check_connection, name="tracekb-journal", open=True)
+            # Reads (proofs, bundles, a scan for mentions) never hold up a commit: commits have a
+            # connection of their own.
+            self._pool = ConnectionPool(url, min_size=1, max_size=8, timeout=TIMEOUT, kwargs=self._kwargs,
+                                        check=ConnectionPool.check_connection, name="tracekb-reads", open=True)
+            self._commits = None if read_only else ConnectionPool(
+                url, min_size=1, max_size=1, timeout=TIMEOUT, kwargs=self._kwargs,
+                check=ConnectionPool.check_connection, name="tracekb-commits", open=True)
         self.notes = TableNotes(self)
 
     @contextmanager
@@ -141,7 +147,8 @@ class PostgresStore:
                 if self._relock:
                     self._take_lock()
                     self._relock = False
-                with self._pool.connection() as conn, conn.transaction(), conn.cursor() as cursor:
+                assert self._commits is not None, "a read-only store commits nothing"
+                with self._commits.connection() as conn, conn.transaction(), conn.cursor() as cursor:
                     cursor.executemany(INSERT, rows)
         except StoreError:
             self._relock = True  # the server may have restarted, and dropped the lock with the session
@@ -155,6 +162,8 @@ class PostgresStore:
 
     def close(self) -> None:
         self._pool.close()
+        if self._commits is not None:
+            self._commits.close()
         if self._lock_conn is not None:
             self._lock_conn.close()  # ends the session, which drops the advisory lock
             self._lock_conn = None
