@@ -142,6 +142,43 @@ def test_a_reason_no_journal_can_keep_is_refused_as_bad_input(tmp_path: Path, pg
         kb.close()
 
 
+def test_a_commit_reported_failed_that_did_commit_is_applied_again(tmp_path: Path, pg_url: str) -> None:
+    """The connection breaks after the server committed: the tell was refused, but the journal
+    has it, so the next commit first applies it in memory too (memory never forks from the
+    journal).  The break is injected after a real commit; it cannot be timed on a real socket."""
+    from tracekb.kb.trail.postgres import StoreError
+
+    data = tmp_path / "data"
+    kb = KnowledgeBase(data_dir=data, store=pg_url)
+    try:
+        assert kb.tell("triple(a, p, o)")["tx"] == 1
+        store = kb._journal.store
+        commit = store.insert
+
+        def reply_lost(rows: list) -> None:
+            commit(rows)
+            store.insert = commit
+            raise StoreError("cannot commit to the journal: server closed the connection unexpectedly")
+
+        store.insert = reply_lost
+        with pytest.raises(QueryError) as failed:
+            kb.tell("triple(b, p, o)")
+        assert failed.value.type == "system_error"
+        assert kb.ask("triple(b, p, o)")["truth"] != "true", "refused, so reverted in memory"
+        assert sql(pg_url, "SELECT query FROM tx WHERE seq = 2")[0][0] == "triple(b, p, o)", "yet committed"
+        assert kb.tell("triple(c, p, o)")["tx"] == 3, "entry 2 is b's: c follows it"
+        assert kb.ask("triple(b, p, o)")["truth"] == "true", "the journal's entry 2 is applied again"
+        assert kb.entry(4)["op"] == "journal_recovered"
+    finally:
+        kb.close()
+    assert audit.verify_store(data, store=pg_url).ok
+    again = KnowledgeBase(data_dir=data, store=pg_url)
+    try:
+        assert again.ask("triple(a, p, o), triple(b, p, o), triple(c, p, o)")["truth"] == "true"
+    finally:
+        again.close()
+
+
 def test_one_writer_per_database(tmp_path: Path, pg_url: str) -> None:
     first = PostgresStore(pg_url)
     try:
