@@ -248,6 +248,7 @@ def test_tampering_with_the_tables_fails_verification(tmp_path: Path, pg_url: st
     data = tmp_path / "data"
     filled(data, pg_url, tells=6).close()
     assert audit.verify_store(data, store=pg_url).ok
+    sql(pg_url, "ALTER TABLE tx DISABLE TRIGGER USER")  # what the owner can do first
     sql(pg_url, tamper)
     report = audit.verify_store(data, store=pg_url)
     assert not report.ok and problem in " ".join(report.problems), report.problems
@@ -263,6 +264,7 @@ def test_an_edited_row_with_a_recomputed_leaf_breaks_the_signed_root(tmp_path: P
     filled(data, pg_url, tells=6).close()
     row = sql(pg_url, "SELECT seq, time, utc, actor, role, op, reason, query, changes FROM tx WHERE seq = 2")[0]
     forged = (*row[:8], "[]")
+    sql(pg_url, "ALTER TABLE tx DISABLE TRIGGER USER")
     sql(pg_url, "UPDATE tx SET changes = %s, leaf = %s WHERE seq = 2", ("[]", leaf_hash(canonical(forged))))
     report = audit.verify_store(data, store=pg_url)
     assert not report.ok and "does not match saved checkpoint" in " ".join(report.problems)
@@ -284,6 +286,15 @@ def test_a_row_appended_with_its_own_leaf_is_found(tmp_path: Path, pg_url: str) 
         assert kb.entry(8)["op"] == "integrity_alert"
     finally:
         kb.close()
+
+
+def test_the_database_refuses_edits_of_the_journal(tmp_path: Path, pg_url: str) -> None:
+    filled(tmp_path / "data", pg_url, tells=2).close()
+    for edit in ("UPDATE tx SET changes = '[]' WHERE seq = 1", "DELETE FROM tx WHERE seq = 2", "TRUNCATE tx"):
+        with pytest.raises(psycopg.errors.InsufficientPrivilege, match="append-only"):
+            sql(pg_url, edit)
+    assert sql(pg_url, "SELECT count(*) FROM tx")[0][0] == 2
+    assert audit.verify_store(tmp_path / "data", store=pg_url).ok
 
 
 # -- migrate, backup, restore --------------------------------------------------------------

@@ -10,7 +10,8 @@ whatever the server's default, so it is on the server's disk (and on a synchrono
 where the server has one) before a tell is acknowledged.
 
 One writer per database: a writable store holds a session-level advisory lock on a
-connection of its own; a second writer is refused.  After a failed commit (the server
+connection of its own; a second writer is refused.  Triggers refuse UPDATE, DELETE and
+TRUNCATE on `tx` (defence in depth: `verify` finds an edit whether or not they were bypassed).  After a failed commit (the server
 restarted) the lock is taken again before the next one.  Errors of the driver reach callers
 as `StoreError` (an OSError) with a message that never holds the URL's password.
 """
@@ -44,6 +45,22 @@ SCHEMA = (
         leaf    BYTEA)""",
     "CREATE TABLE IF NOT EXISTS checkpoint (size BIGINT PRIMARY KEY, note TEXT NOT NULL, frontier TEXT)",
     "CREATE TABLE IF NOT EXISTS writer (id INTEGER PRIMARY KEY CHECK (id = 1), opened TEXT NOT NULL)",
+    # The journal is append-only in the database too: an UPDATE, DELETE or TRUNCATE of `tx` is
+    # refused unless its triggers are disabled first (which takes the table's owner, and which
+    # `verify` does not need: it detects the edit either way).
+    """CREATE OR REPLACE FUNCTION tracekb_append_only() RETURNS trigger LANGUAGE plpgsql AS $$
+    BEGIN
+        RAISE EXCEPTION 'the TraceKB journal is append-only: % on tx refused', TG_OP
+            USING ERRCODE = 'insufficient_privilege';
+    END $$""",
+    """DO $$ BEGIN
+        IF NOT EXISTS (SELECT 1 FROM pg_trigger WHERE tgrelid = 'tx'::regclass AND tgname = 'tx_append_only') THEN
+            CREATE TRIGGER tx_append_only BEFORE UPDATE OR DELETE ON tx
+                FOR EACH ROW EXECUTE FUNCTION tracekb_append_only();
+            CREATE TRIGGER tx_no_truncate BEFORE TRUNCATE ON tx
+                FOR EACH STATEMENT EXECUTE FUNCTION tracekb_append_only();
+        END IF;
+    END $$""",
 )
 INSERT = ("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes, leaf) "
           "VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)")
@@ -75,16 +92,17 @@ class PostgresStore:
         self._lock_conn: psycopg.Connection[Any] | None = None
         self._relock = False
         with self._errors("cannot open the journal"):
-            with psycopg.connect(url, **self._kwargs) as conn:  # fails fast, with the server's reason
-                if read_only:
+            if read_only:
+                with psycopg.connect(url, **self._kwargs) as conn:  # fails fast, with the server's reason
                     if not conn.execute("SELECT to_regclass('tx') IS NOT NULL AND to_regclass('checkpoint') "
                                         "IS NOT NULL").fetchone()[0]:
                         raise FileNotFoundError(f"no journal in {self.name}")
-                else:
+            else:
+                self._take_lock()  # first: only the one writer creates the tables
+                assert self._lock_conn is not None
+                with self._lock_conn.transaction():
                     for statement in SCHEMA:
-                        conn.execute(statement)
-            if not read_only:
-                self._take_lock()
+                        self._lock_conn.execute(statement)
             # Reads (proofs, bundles, a scan for mentions) never hold up a commit: commits have a
             # connection of their own.
             self._pool = ConnectionPool(url, min_size=1, max_size=8, timeout=TIMEOUT, kwargs=self._kwargs,
