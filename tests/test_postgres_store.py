@@ -297,6 +297,27 @@ def test_the_database_refuses_edits_of_the_journal(tmp_path: Path, pg_url: str) 
     assert audit.verify_store(tmp_path / "data", store=pg_url).ok
 
 
+def test_a_role_that_may_only_insert_into_the_journal_serves(tmp_path: Path, pg_url: str, postgres_server) -> None:
+    data = tmp_path / "data"
+    filled(data, pg_url, tells=1).close()  # the owner's first start creates the tables
+    database = pg_url.rsplit("/", 1)[1]
+    role = f"robot_{database}"
+    for statement in (f"CREATE ROLE {role} LOGIN PASSWORD 'robot-pw'", f"GRANT USAGE ON SCHEMA public TO {role}",
+                      f"GRANT SELECT, INSERT ON tx TO {role}",
+                      f"GRANT SELECT, INSERT, UPDATE, DELETE ON checkpoint, writer TO {role}"):
+        sql(pg_url, statement)
+    robot = f"postgresql://{role}:robot-pw@127.0.0.1:{postgres_server.port}/{database}"
+    kb = KnowledgeBase(data_dir=data, store=robot)
+    try:
+        assert kb.tell("triple(r, p, o)")["tx"] == 2
+    finally:
+        kb.close()
+    assert audit.verify_store(data, store=robot).ok
+    for statement in ("ALTER TABLE tx DISABLE TRIGGER USER", "DELETE FROM tx"):
+        with pytest.raises(psycopg.errors.InsufficientPrivilege):
+            sql(robot, statement)
+
+
 # -- migrate, backup, restore --------------------------------------------------------------
 
 

@@ -53,15 +53,15 @@ SCHEMA = (
         RAISE EXCEPTION 'the TraceKB journal is append-only: % on tx refused', TG_OP
             USING ERRCODE = 'insufficient_privilege';
     END $$""",
-    """DO $$ BEGIN
-        IF NOT EXISTS (SELECT 1 FROM pg_trigger WHERE tgrelid = 'tx'::regclass AND tgname = 'tx_append_only') THEN
-            CREATE TRIGGER tx_append_only BEFORE UPDATE OR DELETE ON tx
-                FOR EACH ROW EXECUTE FUNCTION tracekb_append_only();
-            CREATE TRIGGER tx_no_truncate BEFORE TRUNCATE ON tx
-                FOR EACH STATEMENT EXECUTE FUNCTION tracekb_append_only();
-        END IF;
-    END $$""",
+    "DROP TRIGGER IF EXISTS tx_append_only ON tx",
+    "DROP TRIGGER IF EXISTS tx_no_truncate ON tx",
+    "CREATE TRIGGER tx_append_only BEFORE UPDATE OR DELETE ON tx FOR EACH ROW EXECUTE FUNCTION tracekb_append_only()",
+    "CREATE TRIGGER tx_no_truncate BEFORE TRUNCATE ON tx FOR EACH STATEMENT EXECUTE FUNCTION tracekb_append_only()",
 )
+#: Whether SCHEMA is still to be run: a role that may only use the tables (not create them)
+#: finds them all there and runs none of it.
+INCOMPLETE = ("SELECT to_regclass('tx') IS NULL OR to_regclass('checkpoint') IS NULL OR to_regclass('writer') IS NULL "
+              "OR NOT EXISTS (SELECT 1 FROM pg_trigger WHERE tgrelid = to_regclass('tx') AND tgname = 'tx_append_only')")
 INSERT = ("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes, leaf) "
           "VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)")
 #: The advisory lock key of the one writer ("tracekb" in ASCII).
@@ -100,9 +100,10 @@ class PostgresStore:
             else:
                 self._take_lock()  # first: only the one writer creates the tables
                 assert self._lock_conn is not None
-                with self._lock_conn.transaction():
-                    for statement in SCHEMA:
-                        self._lock_conn.execute(statement)
+                if self._lock_conn.execute(INCOMPLETE).fetchone()[0]:
+                    with self._lock_conn.transaction():
+                        for statement in SCHEMA:
+                            self._lock_conn.execute(statement)
             # Reads (proofs, bundles, a scan for mentions) never hold up a commit: commits have a
             # connection of their own.
             self._pool = ConnectionPool(url, min_size=1, max_size=8, timeout=TIMEOUT, kwargs=self._kwargs,
