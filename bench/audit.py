@@ -64,14 +64,15 @@ def durable_tells(tmp: Path, audited: bool, single: int, batched: int, batch_siz
     return bench_durable_tells(tmp, single, batched, batch_size, prepare=None if audited else plain)
 
 
-def build_journal(data: Path, n: int, every: int = 1000) -> None:
-    """n single-fact tell entries written straight through tracekb.kb.trail.journal, checkpointed every `every`."""
+def build_journal(data: Path, n: int, every: int = 1000, store: str | None = None) -> None:
+    """n single-fact tell entries written straight through tracekb.kb.trail.journal, checkpointed every
+    `every`; into the PostgreSQL database `store` when given (bench.store)."""
     from tracekb.kb.trail.checkpoints import Checkpoints
-    from tracekb.kb.trail.journal import Entry, Journal
+    from tracekb.kb.trail.journal import Entry, Journal, open_store
 
     data.mkdir(parents=True)
-    checkpoints = Checkpoints(data, every=every)
-    journal = Journal(data / "journal.sqlite")
+    journal = Journal(open_store(data, store))
+    checkpoints = Checkpoints(data, every=every, notes=journal.store.notes)
     try:
         t0 = 1_797_000_000.0
         for start in range(0, n, every):

@@ -10,7 +10,10 @@ order every other round (medians):
   ``synchronous_commit=on``);
 - **100-fact tells, facts/s**: the same with 100 facts a tell;
 - **concurrent tells/s**: 8 threads telling single facts at once, which group commit
-  combines into fewer commits.
+  combines into fewer commits;
+- with ``--verify N``, **verify of N entries**: a journal of N single-fact tell entries written
+  straight through the journal (``bench.audit.build_journal``, a checkpoint every 1000) into each
+  store, then ``verify_store`` timed on it.
 
 Stores: ``sqlite`` (this checkout), ``postgresql`` (the database ``--store`` names, or a
 throw-away cluster started like the tests' one, tests/postgres.py, on loopback, on the same
@@ -117,6 +120,24 @@ def measure(store: str, url: str | None, before: type | None, tmp: Path, single:
             "concurrent_tells_per_s": rate(per_thread * THREADS, concurrent_s)}
 
 
+def verify_seconds(tmp: Path, n: int, url: str | None) -> float:
+    """Seconds `verify_store` takes over a journal of `n` entries built in the store `url` (None: SQLite)."""
+    from bench.audit import build_journal
+    from tracekb.kb.trail import audit
+
+    data = Path(tempfile.mkdtemp(prefix="tracekb-verify-", dir=tmp)) / "data"
+    try:
+        build_journal(data, n, store=url)
+        start = time.perf_counter()
+        report = audit.verify_store(data, store=url)
+        seconds = time.perf_counter() - start
+        if not report.ok or report.size != n:
+            raise SystemExit(f"bench.store: verify of the generated journal failed: {report.summary()}")
+    finally:
+        shutil.rmtree(data.parent, ignore_errors=True)
+    return round(seconds, 2)
+
+
 def run(args: argparse.Namespace) -> dict[str, Any]:
     server = None
     fresh: Callable[[], str] | None = None
@@ -129,19 +150,27 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     before = journal_of(args.before) if args.before else None
     stores = ["sqlite"] + ([] if args.sqlite_only else ["postgresql"]) + ([f"sqlite@{args.before}"] if args.before else [])
     samples: dict[str, list[dict[str, float]]] = {s: [] for s in stores}
+    verify: dict[str, float] = {}
     try:
         for r in range(args.rounds):
             for store in stores if r % 2 == 0 else stores[::-1]:  # no store always goes first
                 log(f"round {r + 1}: {store}")
                 samples[store].append(measure(store, args.store, before, args.tmpdir, args.single, args.batched,
                                               args.concurrent, fresh))
+        if args.verify:
+            for store in ("sqlite", "postgresql"):
+                if store == "postgresql" and args.sqlite_only:
+                    continue
+                log(f"verify: building a journal of {args.verify:,} entries in {store}")
+                url = (fresh() if fresh else args.store) if store == "postgresql" else None
+                verify[store] = verify_seconds(args.tmpdir, args.verify, url)
     finally:
         if server is not None:
             server.remove()
     keys = ["single_tells_per_s", "batch_facts_per_s", "concurrent_tells_per_s"]
     medians = {s: {k: round(statistics.median(x[k] for x in samples[s]), 1) for k in keys} for s in stores}
     return {"rounds": args.rounds, "single": args.single, "batched": args.batched, "concurrent": args.concurrent,
-            "threads": THREADS, "medians": medians,
+            "threads": THREADS, "medians": medians, "verify_s": verify,
             "ratios_to_sqlite": {s: {k: round(medians[s][k] / medians["sqlite"][k], 2) for k in keys}
                                  for s in stores if s != "sqlite"}}
 
@@ -154,6 +183,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--batched", type=int, default=100, help="100-fact tells a round (default 100)")
     parser.add_argument("--concurrent", type=int, default=1600, help="tells by 8 threads a round (default 1600)")
     parser.add_argument("--sqlite-only", action="store_true", help="leave PostgreSQL out (an A/B of the SQLite journal)")
+    parser.add_argument("--verify", type=int, default=0, metavar="N", help="also time verify of N entries in each store")
     parser.add_argument("--rounds", type=int, default=3)
     parser.add_argument("--tmpdir", type=Path, default=Path(tempfile.gettempdir()))
     parser.add_argument("--json", action="store_true", help="print one JSON object")
@@ -170,6 +200,8 @@ def main(argv: list[str] | None = None) -> None:
         note = "" if ratio is None else "  (x " + " / ".join(f"{v:.2f}" for v in ratio.values()) + " of sqlite)"
         print(f"{store:<22}{m['single_tells_per_s']:>16,.0f}{m['batch_facts_per_s']:>18,.0f}"
               f"{m['concurrent_tells_per_s']:>20,.0f}{note}")
+    for store, seconds in result["verify_s"].items():
+        print(f"verify of {args.verify:,} entries in {store}: {seconds:.2f} s")
 
 
 if __name__ == "__main__":
