@@ -4,16 +4,17 @@ Three tables in the database (in its current schema): `tx`, the journal's rows w
 columns as the SQLite journal (`seq BIGINT`, `time DOUBLE PRECISION`, the texts, `leaf BYTEA`);
 `checkpoint (size, note, frontier)`, each signed checkpoint with the tree's right edge at
 its size; `writer (id, opened)`, one row while a writer has the journal open.  A commit returns
-once PostgreSQL reports it committed (on a connection kept for commits, so reads never hold
-one up), with `synchronous_commit=on` for TraceKB's sessions
-whatever the server's default, so it is on the server's disk (and on a synchronous standby's,
-where the server has one) before a tell is acknowledged.
+once PostgreSQL reports it committed, on a connection kept for commits (so reads never hold
+one up), with `synchronous_commit=on` for TraceKB's sessions whatever the server's default:
+it is on the server's disk (and on a synchronous standby's, where the server has one) before
+a tell is acknowledged.
 
 One writer per database: a writable store holds a session-level advisory lock on a
-connection of its own; a second writer is refused.  Triggers refuse UPDATE, DELETE and
-TRUNCATE on `tx` (defence in depth: `verify` finds an edit whether or not they were bypassed).  After a failed commit (the server
-restarted) the lock is taken again before the next one.  Errors of the driver reach callers
-as `StoreError` (an OSError) with a message that never holds the URL's password.
+connection of its own; a second writer is refused.  After a failed commit the lock's session
+is checked, and the lock taken again when a restarted server ended it.  Triggers refuse
+UPDATE, DELETE and TRUNCATE on `tx` (defence in depth: `verify` finds an edit whether or not
+they were bypassed).  Errors of the driver reach callers as `StoreError` (an OSError) with a
+message that never holds the URL's password.
 """
 
 from __future__ import annotations
@@ -97,24 +98,29 @@ class PostgresStore:
                     if not conn.execute("SELECT to_regclass('tx') IS NOT NULL AND to_regclass('checkpoint') "
                                         "IS NOT NULL").fetchone()[0]:
                         raise FileNotFoundError(f"no journal in {self.name}")
-            else:
-                self._take_lock()  # first: only the one writer creates the tables
-                assert self._lock_conn is not None
-                if self._lock_conn.execute(INCOMPLETE).fetchone()[0]:
-                    with self._lock_conn.transaction():
-                        for statement in SCHEMA:
-                            self._lock_conn.execute(statement)
-            # Reads (proofs, bundles, a scan for mentions) never hold up a commit: commits have a
-            # connection of their own.
-            self._pool = ConnectionPool(url, min_size=1, max_size=8, timeout=TIMEOUT, kwargs=self._kwargs,
-                                        check=ConnectionPool.check_connection, name="tracekb-reads", open=True)
-            self._commits = None if read_only else ConnectionPool(
-                url, min_size=1, max_size=1, timeout=TIMEOUT, kwargs=self._kwargs,
-                check=ConnectionPool.check_connection, name="tracekb-commits", open=True)
+            try:
+                if not read_only:
+                    self._take_lock()  # first: only the one writer creates the tables
+                    assert self._lock_conn is not None
+                    if self._lock_conn.execute(INCOMPLETE).fetchone()[0]:
+                        with self._lock_conn.transaction():
+                            for statement in SCHEMA:
+                                self._lock_conn.execute(statement)
+                # Reads (proofs, bundles, a scan for mentions) never hold up a commit: commits have
+                # a connection of their own.
+                self._pool = ConnectionPool(url, min_size=1, max_size=8, timeout=TIMEOUT, kwargs=self._kwargs,
+                                            check=ConnectionPool.check_connection, name="tracekb-reads", open=True)
+                self._commits = None if read_only else ConnectionPool(
+                    url, min_size=1, max_size=1, timeout=TIMEOUT, kwargs=self._kwargs,
+                    check=ConnectionPool.check_connection, name="tracekb-commits", open=True)
+            except BaseException:
+                if self._lock_conn is not None:  # a writer that did not open holds nothing
+                    self._lock_conn.close()
+                raise
         self.notes = TableNotes(self)
 
     @contextmanager
-    def _errors(self, doing: str = "journal") -> Iterator[None]:
+    def _errors(self, doing: str = "cannot read the journal in") -> Iterator[None]:
         """Driver errors as `StoreError`, worded without the URL's password."""
         try:
             yield
@@ -124,6 +130,21 @@ class PostgresStore:
             if password:
                 text = text.replace(str(password), "***")
             raise StoreError(f"{doing} {self.name}: {text or type(exc).__name__}") from None
+
+    def _ensure_lock(self) -> None:
+        """After a failed commit: the lock is still held when its session still answers; else it is
+        taken again (a restarted server ended the session), and a writer that took it meanwhile
+        makes this a `StoreError`."""
+        try:
+            assert self._lock_conn is not None
+            self._lock_conn.execute("SELECT 1")
+            return
+        except psycopg.Error:
+            pass
+        try:
+            self._take_lock()
+        except QueryError as exc:
+            raise StoreError(f"cannot commit to {self.name}: {exc.message}") from None
 
     def _take_lock(self) -> None:
         """Holds the advisory lock of the one writer on a session of its own."""
@@ -164,7 +185,7 @@ class PostgresStore:
         try:
             with self._errors("cannot commit to"):
                 if self._relock:
-                    self._take_lock()
+                    self._ensure_lock()
                     self._relock = False
                 assert self._commits is not None, "a read-only store commits nothing"
                 with self._commits.connection() as conn, conn.transaction(), conn.cursor() as cursor:
