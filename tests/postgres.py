@@ -58,7 +58,7 @@ class PostgresServer:
             os.chown(pwfile, account.pw_uid, account.pw_gid)
         subprocess.run([*self._as, str(self.bin / "initdb"), "-D", str(self.data), "-U", USER,
                         "--auth=scram-sha-256", f"--pwfile={pwfile}", "--no-sync", "-E", "UTF8"],
-                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=self.root)
         pwfile.unlink()
         self._databases = 0
 
@@ -71,7 +71,7 @@ class PostgresServer:
                 [*self._as, str(self.bin / "postgres"), "-D", str(self.data), "-p", str(self.port),
                  "-c", "listen_addresses=127.0.0.1", "-c", f"unix_socket_directories={self.root}",
                  "-c", "fsync=on", "-c", "synchronous_commit=on"],
-                stdout=log, stderr=log)
+                stdout=log, stderr=log, cwd=self.root)  # the postgres user may not read the checkout
         deadline = time.monotonic() + READY_WITHIN
         while time.monotonic() < deadline:
             if self.process.poll() is not None:

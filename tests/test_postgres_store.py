@@ -456,6 +456,8 @@ def test_a_postgresql_restart_while_serving(tmp_path: Path, pg_url: str, postgre
                 health = client.get("/health")
                 assert health.status_code == 503 and health.json()["error"]["message"].startswith(
                     "the journal cannot commit")
+                assert postgres_server.password not in refused.text + health.text
+                assert postgres_server.password not in client.get("/metrics").text
                 assert client.post("/ask", json={"query": "triple(before, p, o)"}).json()["truth"] == "true", \
                     "asks go on from memory"
             finally:
