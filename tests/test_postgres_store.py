@@ -81,6 +81,26 @@ def test_the_same_entries_give_the_same_bytes_leaves_and_root(tmp_path: Path, pg
         pg.close()
 
 
+@pytest.mark.parametrize("size", [1, 1000, 1001])
+def test_a_commit_of_any_size_is_whole(tmp_path: Path, pg_url: str, size: int) -> None:
+    """One INSERT statement up to ROWS_PER_STATEMENT rows, a transaction of several beyond."""
+    entries = [Entry(seq, 1_700_000_000 + seq / 1000, "robot", "project", None, f"triple(s{seq}, p, o)", "[]")
+               for seq in range(1, size + 1)]
+    sqlite, pg = Journal(tmp_path / "journal.sqlite"), Journal(open_store(tmp_path, pg_url))
+    try:
+        sqlite.append(entries)
+        pg.append(entries)
+        assert pg.tree_head() == sqlite.tree_head() and pg.count() == size
+        fresh = [Entry(size + seq, 1_800_000_000 + seq / 1000, "robot", "project", None, "x", "[]")
+                 for seq in range(1, size + 1)]
+        with pytest.raises(OSError, match="duplicate key"):
+            pg.append([*fresh, entries[0]])  # the last row is refused: none of the others may stay
+        assert pg.count() == size, "a refused commit adds nothing"
+    finally:
+        sqlite.close()
+        pg.close()
+
+
 def test_reads_in_progress_never_hold_up_a_commit(tmp_path: Path, pg_url: str) -> None:
     journal = Journal(open_store(tmp_path, pg_url))
     try:

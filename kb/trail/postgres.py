@@ -65,6 +65,10 @@ INCOMPLETE = ("SELECT to_regclass('tx') IS NULL OR to_regclass('checkpoint') IS 
               "OR NOT EXISTS (SELECT 1 FROM pg_trigger WHERE tgrelid = to_regclass('tx') AND tgname = 'tx_append_only')")
 INSERT = ("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes, leaf) "
           "VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)")
+_ROW = ", (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)"
+#: Rows a commit sends as one INSERT statement (a statement is its own transaction: one round
+#: trip); a larger group (a migration's batches) goes in a transaction of several.
+ROWS_PER_STATEMENT = 1000
 #: The advisory lock key of the one writer ("tracekb" in ASCII).
 LOCK_KEY = 0x747261636B6562
 #: Seconds a commit waits for a connection before it fails (then a tell gets 503).
@@ -188,8 +192,12 @@ class PostgresStore:
                     self._ensure_lock()
                     self._relock = False
                 assert self._commits is not None, "a read-only store commits nothing"
-                with self._commits.connection() as conn, conn.transaction(), conn.cursor() as cursor:
-                    cursor.executemany(INSERT, rows)
+                with self._commits.connection() as conn:
+                    if len(rows) <= ROWS_PER_STATEMENT:
+                        conn.execute(INSERT + _ROW * (len(rows) - 1), [value for row in rows for value in row])
+                    else:
+                        with conn.transaction(), conn.cursor() as cursor:
+                            cursor.executemany(INSERT, rows)
         except StoreError:
             self._relock = True  # the server may have restarted, and dropped the lock with the session
             raise
