@@ -370,6 +370,42 @@ def test_migrate_moves_the_journal_with_the_same_root(tmp_path: Path, pg_url: st
     assert KnowledgeBase(data_dir=other).close() is None, "a refused migration leaves the directory as it was"
 
 
+def test_migrate_a_crashed_writers_journal_signs_its_tail(tmp_path: Path, pg_url: str) -> None:
+    data = tmp_path / "data"
+    crash = ("import os, sys\nfrom tracekb.kb import KnowledgeBase\nkb = KnowledgeBase(data_dir=sys.argv[1])\n"
+             "for i in range(4):\n    kb.tell(f'triple(c{i}, p, o)')\nos._exit(0)\n")
+    subprocess.run([sys.executable, "-c", crash, str(data)], check=True, timeout=300)
+    before = audit.verify_store(data)
+    assert before.ok and before.newest < before.size, "the tail is not checkpointed"
+    done = tracekb("migrate", "--from", str(data), "--to", pg_url)
+    assert done.returncode == 0, done.stderr
+    after = audit.verify_store(data, store=pg_url)
+    assert after.ok and (after.size, after.root) == (before.size, before.root) and after.newest == after.size
+    kb = KnowledgeBase(data_dir=data, store=pg_url)
+    try:
+        assert kb.ask("triple(c3, p, o)")["truth"] == "true"
+    finally:
+        kb.close()
+
+
+def test_a_migration_that_fails_midway_leaves_the_database_empty(tmp_path: Path, pg_url: str) -> None:
+    from tracekb.kb.trail.checkpoints import Checkpoints
+
+    data = tmp_path / "data"
+    data.mkdir()
+    journal = Journal(data / "journal.sqlite")  # an older journal that took a NUL, which PostgreSQL's text cannot
+    try:
+        journal.append([ENTRIES[0], Entry(2, 1_700_000_002.0, "robot", "project", "a\x00b", "q", "[]")])
+        Checkpoints(data).write(*journal.tree_head())
+    finally:
+        journal.close()
+    assert audit.verify_store(data).ok
+    done = tracekb("migrate", "--from", str(data), "--to", pg_url)
+    assert done.returncode == 1 and "cannot fill" in done.stderr, done.stderr
+    assert sql(pg_url, "SELECT to_regclass('tx'), to_regclass('checkpoint')")[0] == (None, None)
+    assert not (data / "journal.migrated").exists()
+
+
 def test_migrate_refuses_a_journal_that_does_not_verify(tmp_path: Path, pg_url: str) -> None:
     import sqlite3
 

@@ -681,20 +681,28 @@ def _open(data_dir: Path, store: str, read_only: bool) -> Store:
         raise AuditError(exc.message if isinstance(exc, QueryError) else str(exc)) from None
 
 
-def _fill(source: Store, data_dir: Path, store: str) -> Report:
-    """Copies a verified journal into the empty PostgreSQL database `store`, signs a checkpoint
-    of an uncovered tail there, and verifies it; the report of the filled store."""
+def _fill(source: Store, data_dir: Path, store: str, expected: Report) -> Report:
+    """Copies a verified journal (`expected` its report) into the empty PostgreSQL database
+    `store`, signs a checkpoint of a tail no checkpoint covers (a crashed writer's), and
+    verifies the database: the report, with the same size and root as `expected`.  On any
+    failure the tables it filled are dropped again, so the database is as empty as it was."""
     target = _open(data_dir, store, read_only=False)
     try:
         if not _is_empty_store(target):
             raise AuditError(f"{target.name} already holds a journal; the target must be an empty database")
-        _copy_journal(source, target)
-        report = verify_store(data_dir, store=store)
-        if report.ok:
-            _checkpoint_tail(data_dir, target, report)
+        try:
+            _copy_journal(source, target)
+            _checkpoint_tail(data_dir, target, expected)
+            report = verify_store(data_dir, store=store)
+            if not report.ok or (report.size, report.root) != (expected.size, expected.root):
+                raise AuditError(f"the copy in {target.name} does not match: "
+                                 f"{report.problems[0] if report.problems else 'a different tree'}")
+        except BaseException:
+            target.discard()
+            raise
     finally:
         target.close()
-    return verify_store(data_dir, store=store)
+    return report
 
 
 def restore(backup_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str], store: str | None = None) -> Report:
@@ -722,7 +730,11 @@ def restore(backup_dir: str | os.PathLike[str], data_dir: str | os.PathLike[str]
         _copy_files(source, dest, journal_too=False)
         journal = SqliteStore(source / JOURNAL_NAME, read_only=True)
         try:
-            restored = _fill(journal, dest, store)
+            restored = _fill(journal, dest, store, report)
+        except BaseException:
+            for path in list(dest.iterdir()):  # it was empty: no half-restored directory stays
+                shutil.rmtree(path) if path.is_dir() else path.unlink()
+            raise
         finally:
             journal.close()
     if not restored.ok or (restored.size, restored.root.hex()) != (size, root):
@@ -750,12 +762,9 @@ def migrate(data_dir: str | os.PathLike[str], store: str) -> Report:
             raise AuditError(f"{data} does not verify, nothing migrated: {before.problems[0]}")
         journal = SqliteStore(data / JOURNAL_NAME, read_only=True)
         try:
-            after = _fill(journal, data, store)
+            after = _fill(journal, data, store, before)
         finally:
             journal.close()
-        if not after.ok or (after.size, after.root) != (before.size, before.root):
-            raise AuditError(f"the migrated journal does not match {data}: "
-                             f"{after.problems[0] if after.problems else 'different tree'}; {data} is unchanged")
         (data / MIGRATED_NAME).write_text(redact(store) + "\n")
         fsync_path(data)
     finally:

@@ -19,6 +19,7 @@ message that never holds the URL's password.
 
 from __future__ import annotations
 
+import logging
 import os
 import socket
 from collections.abc import Iterable, Iterator
@@ -31,6 +32,8 @@ from psycopg_pool import ConnectionPool, PoolTimeout
 from tracekb.kb.errors import QueryError
 
 from .store import redact
+
+log = logging.getLogger("tracekb.kb")
 
 SCHEMA = (
     """CREATE TABLE IF NOT EXISTS tx (
@@ -207,6 +210,18 @@ class PostgresStore:
             for rows in batches:
                 cursor.executemany(INSERT, rows)
             cursor.executemany("INSERT INTO checkpoint (size, note, frontier) VALUES (%s, %s, %s)", notes)
+
+    def discard(self) -> None:
+        """Drops the tables (and the trigger function) of the journal a migration or restore just
+        copied into an empty database and could not verify.  Only those call it; a failure to
+        drop them (a role that may not) is logged, the copy then stays for the DBA."""
+        assert self._lock_conn is not None, "a read-only store discards nothing"
+        try:
+            with self._errors("cannot drop the copy in"), self._lock_conn.transaction():
+                self._lock_conn.execute("DROP TABLE IF EXISTS tx, checkpoint, writer")
+                self._lock_conn.execute("DROP FUNCTION IF EXISTS tracekb_append_only()")
+        except StoreError as exc:
+            log.error("%s", exc)
 
     def close(self) -> None:
         self._pool.close()
