@@ -28,7 +28,17 @@ def _open(args: argparse.Namespace):
 
     if args.memory:
         return KnowledgeBase(ontologies=args.ontology)
-    return KnowledgeBase(data_dir=args.data, ontologies=args.ontology, read_only=args.command == "ask")
+    return KnowledgeBase(data_dir=args.data, ontologies=args.ontology, read_only=args.command == "ask",
+                         store=args.store)
+
+
+STORE_HELP = ("keep the journal and its checkpoints in this PostgreSQL database, postgresql://USER@HOST/DB "
+              "(default: TRACEKB_STORE, else journal.sqlite in --data); a password is better in "
+              "PGPASSWORD or ~/.pgpass than in the URL")
+
+
+def _journal_store(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--store", metavar="URL", default=os.environ.get("TRACEKB_STORE") or None, help=STORE_HELP)
 
 
 def _store_options(parser: argparse.ArgumentParser) -> None:
@@ -36,6 +46,7 @@ def _store_options(parser: argparse.ArgumentParser) -> None:
     where.add_argument("--data", default="data", help="data directory (default: ./data)")
     where.add_argument("--memory", action="store_true", help="keep everything in memory")
     parser.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
+    _journal_store(parser)
 
 
 def _admin_actions(parser: argparse.ArgumentParser, url: str, token: str | None
@@ -137,14 +148,25 @@ def main(argv: list[str] | None = None) -> int:
                              "proofs (exit 3 when no trusted key is given: internally consistent only)")
     verify.add_argument("--key", metavar="FILE",
                         help="the trusted verifier key (a copy of data/audit.pub); the default is --data's audit.pub")
+    _journal_store(verify)
 
     backup = commands.add_parser("backup", help="copy a data directory consistently (also while it is served)")
-    backup.add_argument("target", metavar="DIR", help="a new or empty directory")
+    backup.add_argument("target", metavar="DIR", help="a new or empty directory (with --store it gets the journal "
+                                                      "as journal.sqlite: a backup verifies without the server)")
     backup.add_argument("--data", default="data", help="data directory (default ./data)")
+    _journal_store(backup)
 
     restore = commands.add_parser("restore", help="restore a backup into a new or empty data directory")
     restore.add_argument("backup", metavar="BACKUP", help="a directory written by tracekb backup")
     restore.add_argument("--data", required=True, help="the data directory to create")
+    _journal_store(restore)
+
+    migrate = commands.add_parser("migrate", help="move a data directory's journal into PostgreSQL, one way "
+                                                  "(the root is verified before and after)")
+    migrate.add_argument("--from", dest="source", required=True, metavar="DIR",
+                         help="the data directory (stopped); it keeps its other files")
+    migrate.add_argument("--to", dest="target", required=True, metavar="URL",
+                         help="an empty PostgreSQL database, postgresql://USER@HOST/DB")
 
     commands.add_parser("tactile", help="tactile recordings and detectors (tracekb tactile -h)")  # see below
 
@@ -157,12 +179,14 @@ def main(argv: list[str] | None = None) -> int:
     report.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
     report.add_argument("--explain", default=True, choices=["all"],
                         help="all: every atom the feasibility rules miss, not only the decisive ones")
+    _journal_store(report)
 
     repl = commands.add_parser("repl", help="the auditor's Prolog top level (read-only)")
     source = repl.add_mutually_exclusive_group()
     source.add_argument("--url", help="a running service, e.g. http://127.0.0.1:8000")
     source.add_argument("--data", help="a data directory, opened read-only")
     repl.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token (or TRACEKB_TOKEN)")
+    _journal_store(repl)
 
     ros = commands.add_parser("ros", help="serve KnowRob's rosprolog services and tracekb/ask, tell, untell (ROS 1)")
     ros_source = ros.add_mutually_exclusive_group()
@@ -202,7 +226,11 @@ def main(argv: list[str] | None = None) -> int:
 
         return run_tactile(raw[1:])
     args = parser.parse_args(argv)
-    if args.command in ("verify", "backup", "restore"):
+    if getattr(args, "memory", False) and getattr(args, "store", None):
+        print("tracekb: --store (or TRACEKB_STORE) keeps a journal, --memory keeps none: give --data with --store",
+              file=sys.stderr)
+        return 2
+    if args.command in ("verify", "backup", "restore", "migrate"):
         return _audit_command(args)
     if args.command == "report":
         return _report_command(args)
@@ -225,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
             print("tracekb: repl --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
             return 2
         try:
-            backend = http_backend(args.url, args.token) if args.url else _local_repl_backend(args.data)
+            backend = http_backend(args.url, args.token) if args.url else _local_repl_backend(args.data, args.store)
             return run_repl(backend, args.url)
         except QueryError as exc:
             print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
@@ -238,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
                                args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
                                witness=args.witness, checkpoint_every=args.checkpoint_every,
                                checkpoint_interval=args.checkpoint_interval,
-                               max_answer_bytes=args.max_answer_bytes)
+                               max_answer_bytes=args.max_answer_bytes, store=args.store)
         except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1
@@ -265,18 +293,24 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _audit_command(args: argparse.Namespace) -> int:
-    """`verify`, `backup`, `restore`: one line on stdout when fine, one on stderr (exit 1) when not."""
+    """`verify`, `backup`, `restore`, `migrate`: one line on stdout when fine, one on stderr (exit 1) when not."""
     from tracekb.kb.trail import audit
+    from tracekb.kb.trail.store import redact
 
     try:
         if args.command == "verify":
             return _verify(args)
         elif args.command == "backup":
-            report = audit.backup(args.data, args.target)
+            report = audit.backup(args.data, args.target, args.store)
             print(f"backed up {args.data} to {args.target}: {report.size} entries, root {report.root.hex()}")
-        else:
-            report = audit.restore(args.backup, args.data)
+        elif args.command == "restore":
+            report = audit.restore(args.backup, args.data, args.store)
             print(f"restored {args.backup} into {args.data}: {report.size} entries, root {report.root.hex()}")
+        else:
+            report = audit.migrate(args.source, args.target)
+            print(f"migrated the journal of {args.source} to {redact(args.target)}: {report.size} entries, "
+                  f"root {report.root.hex()} before and after; serve it with --data {args.source} "
+                  f"--store {redact(args.target)}")
     except (TraceKBError, OSError, ValueError) as exc:
         message = f"{exc.type}: {exc.message}" if isinstance(exc, QueryError) else str(exc)
         print(f"tracekb: {args.command}: {message}".replace("\n", " "), file=sys.stderr)
@@ -329,7 +363,7 @@ def _verify(args: argparse.Namespace) -> int:
                 note = Path(tmp) / f"{Path(args.export).name}.checkpoint"
                 note.write_text(found.bundle["checkpoint"], encoding="utf-8")
                 given.append(str(note))
-            report = audit.verify_store(data, given)
+            report = audit.verify_store(data, given, store=args.store)
         if not report.ok:
             print(f"tracekb: {report.summary()}", file=sys.stderr)
             return 1
@@ -357,7 +391,7 @@ def _report_command(args: argparse.Namespace) -> int:
             from tracekb.kb.engine.knowledge_base import KnowledgeBase
             from tracekb.kb.neem.report import render
 
-            kb = KnowledgeBase(data_dir=args.data, read_only=True)
+            kb = KnowledgeBase(data_dir=args.data, read_only=True, store=args.store)
             try:
                 page = render(kb, args.neem, explain=args.explain)
             finally:
@@ -502,14 +536,14 @@ if __name__ == "__main__":
     run()
 
 
-def _local_repl_backend(data: str | None) -> Backend:
+def _local_repl_backend(data: str | None, store: str | None = None) -> Backend:
     """The REPL's backend on a data directory, opened read-only (`tracekb repl --data`)."""
     from tracekb.client.repl import Backend
     from tracekb.client.values import from_json
     from tracekb.kb import KnowledgeBase
     from tracekb.kb.neem import episodes
 
-    kb = KnowledgeBase(data_dir=data or "data", read_only=True)
+    kb = KnowledgeBase(data_dir=data or "data", read_only=True, store=store)
 
     def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool | str) -> dict[str, Any]:
         reply = kb.ask(query, limit=limit, as_of=as_of, explain=explain)
