@@ -350,6 +350,19 @@ def test_local_closure(kb: KnowledgeBase) -> None:
     assert truth(kb, "triple(other, part, c)") == "unknown"
 
 
+def test_a_comparison_after_an_open_pattern_is_unknown(kb: KnowledgeBase) -> None:
+    """kit's parts are not closed, so an unknown other part could be c: not false."""
+    kb.tell("[triple(kit, part, a), triple(kit, part, b)]")
+    assert kb.ask("triple(kit, part, X)")["solutions"] == [{"X": {"@id": "a"}}, {"X": {"@id": "b"}}]
+    assert truth(kb, "triple(kit, part, X), X == c") == "unknown"
+    assert truth(kb, "triple(kit, part, X), X = c") == "unknown"
+    assert truth(kb, "triple(kit, part, X), X @> c") == "unknown"
+    assert kb.ask("triple(kit, part, X), X == b") == {"truth": "true", "solutions": [{"X": {"@id": "b"}}]}
+    kb.tell("closed(triple(kit, part, _))")
+    assert truth(kb, "triple(kit, part, X), X == c") == "false"
+    assert truth(kb, "triple(kit, part, X), X @> c") == "false"
+
+
 def test_functional_property_refutes_other_values(kb: KnowledgeBase) -> None:
     kb.tell("[triple(hasColor, rdf:type, owl:'FunctionalProperty'), triple(c1, hasColor, white)]")
     assert truth(kb, "triple(c1, hasColor, red)") == "false"

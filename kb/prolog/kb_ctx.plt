@@ -15,7 +15,7 @@ test(a_new_context_is_strict_and_knows_no_solution) :-
 test(found_is_shared_by_derived_contexts_but_not_by_fresh_ones) :-
     new_ctx(now, 5.0, any, true, C),
     with_scope(C, cover(1.0, 2.0), C1),
-    tolerant(C1, C2),
+    tolerant(C1, [], C2),
     fresh(C, F),
     set_found(C2),
     assertion(found(C)),
@@ -48,6 +48,19 @@ test(the_key_leaves_out_now_and_explain) :-
     with_scope(C1, cover(0.0, 1.0), C3),
     ctx_key(C3, item, K3),
     assertion(K1 \== K3).
+test(tolerant_contexts_collect_the_unbound_variables_as_open) :-
+    new_ctx(now, 5.0, any, false, C),
+    ctx_open(C, O0),
+    assertion(O0 == []),
+    tolerant(C, f(X, a, Y), C1),
+    ctx_open(C1, O1),
+    assertion(O1 == [X, Y]),
+    tolerant(C1, g(Z, X), C2),
+    ctx_open(C2, O2),
+    assertion(O2 == [Z, X, Y]),
+    ctx_key(C1, item, K1),
+    ctx_key(C2, item, K2),
+    assertion(K1 == K2).
 test(universal_interval) :-
     universal(S-U),
     assertion(S =:= 0), assertion(U =:= inf).

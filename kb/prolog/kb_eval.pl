@@ -8,7 +8,7 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(error)).
-:- use_module(kb_ctx, [fresh/2, found/1, tolerant/2, ctx_tolerant/1, universal/1]).
+:- use_module(kb_ctx, [fresh/2, found/1, tolerant/3, ctx_tolerant/1, ctx_open/2, universal/1]).
 :- use_module(kb_whitelist).
 
 /** <module> Three-valued evaluation of kb_call queries: the core
@@ -80,7 +80,7 @@ eval(G, _, _) :-
 eval((A, B), C, R) :-
     !,
     eval(A, C, RA),
-    eval_and(RA, B, C, R).
+    eval_and(RA, A, B, C, R).
 eval([], _, r(true, I, [])) :-
     !,
     universal(I).
@@ -175,16 +175,19 @@ eval(G, _, _) :-
 
 %  Kleene conjunction.  A false first part decides; after an unknown one
 %  the rest only matters if it is false, so it is asked once, as a closed
-%  formula, and only while no true solution is known.
+%  formula, and only while no true solution is known.  The variables the
+%  unknown part A left unbound are open there: each stands for the values
+%  A's result is about, which are not known, so the rest is false only if
+%  it is false whatever they are (see open_goal/2).
 
-eval_and(r(false, I, S), _, _, r(false, I, S)) :- !.
-eval_and(r(true, IA, SA), B, C, R) :-
+eval_and(r(false, I, S), _, _, _, r(false, I, S)) :- !.
+eval_and(r(true, IA, SA), _, B, C, R) :-
     !,
     eval(B, C, RB),
     and_true(RB, IA, SA, R).
-eval_and(r(unknown, _, SA), B, C, r(T, I, S)) :-
+eval_and(r(unknown, _, SA), A, B, C, r(T, I, S)) :-
     \+ found(C),
-    tolerant(C, C1),
+    tolerant(C, A, C1),
     bounded_truth(B, C1, TB, SB),
     universal(I),
     (   TB == false
@@ -316,12 +319,25 @@ eval_if(Cond, Then, Else, C0, R) :-
 prepend_support(S0, r(T, I, S), r(T, I, S1)) :-
     append(S0, S, S1).
 
+%  open_goal(+Goal, +Ctx): Goal contains an open variable of Ctx, one
+%  that stands for values not known (kb_ctx:ctx_open/2).
+
+open_goal(G, C) :-
+    ctx_open(C, Open),
+    Open \== [],
+    term_variables(G, Vs),
+    member(V, Vs),
+    member(O, Open),
+    O == V,
+    !.
+
 %! builtin_result(:Goal, +Ctx, -Result) is nondet.
 %
 %  Goal, a closed-world Prolog goal, as a result: true (binding Goal's
 %  variables, on backtracking once per solution) or false, supported by
 %  `builtin(Goal)`.  In a tolerant context an instantiation error is an
-%  unknown result, `missing(Goal)`; other errors propagate.  The goals of
+%  unknown result, `missing(Goal)`, and so is a failure with an open
+%  variable; other errors propagate.  The goals of
 %  a query run in this module, which imports the libraries the
 %  whitelist's built-ins come from.
 
@@ -331,10 +347,24 @@ builtin_result(M:G, C, R) :-
     universal(I),
     catch(( call_builtin(G, M)
           *-> R = r(true, I, [builtin(G)])
-          ;   R = r(false, I, [builtin(G)])
+          ;   builtin_failed(G, C, I, R)
           ),
           error(E, Ctx),
           builtin_error(E, Ctx, G, C, I, R)).
+
+%  A built-in that fails with an open variable (one standing for values
+%  not known, kb_ctx:ctx_open/2) is not refuted: a value could make it
+%  true (`X == v`, `X @> a`, `atom(X)`), as an instantiation error says.
+%  Only a unification that fails fails for every value.
+
+builtin_failed(G, C, I, r(unknown, I, [missing(G)])) :-
+    \+ unification(G),
+    open_goal(G, C),
+    !.
+builtin_failed(G, _, I, r(false, I, [builtin(G)])).
+
+unification(_ = _).
+unification(unify_with_occurs_check(_, _)).
 
 builtin_error(instantiation_error, _, G, C, I, r(unknown, I, [missing(G)])) :-
     ctx_tolerant(C),

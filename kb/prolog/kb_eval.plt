@@ -54,6 +54,23 @@ test(once_ignore_limit_findall_forall) :-
     assertion(L == [Red]),
     ask("forall(triple(c3, tracebot:hasColor, C), C == blue)", false),
     ask("forall(triple(c3, tracebot:hasColor, C), atom(C))", true).
+%  After an open pattern (c1's colours are not closed) the unbound variable
+%  stands for the colours not known, any of which could be blue: a
+%  built-in over it is unknown, not false.  After a closed one (c3) it is
+%  refuted.  The known values stay true solutions.
+
+test(a_builtin_after_an_open_pattern_is_not_refuted) :-
+    colours,
+    ask("triple(c1, tracebot:hasColor, X), X == blue", unknown),
+    ask("triple(c1, tracebot:hasColor, X), X = blue", unknown),
+    ask("triple(c1, tracebot:hasColor, X), X @> zzz", unknown),
+    ask("triple(c1, tracebot:hasColor, X), \\+ atom(X)", unknown),
+    ask("triple(c1, tracebot:hasColor, X), f(X) = g(blue)", false),
+    ask("triple(c3, tracebot:hasColor, X), X == blue", false),
+    ask("triple(c3, tracebot:hasColor, X), X = blue", false),
+    iri(white, W),
+    ask("triple(c1, tracebot:hasColor, X), X \\== blue", true, [['X'=W]]),
+    ask("triple(c1, tracebot:hasColor, X), X == white", true, [['X'=W]]).
 test(call_n_is_checked_and_evaluated) :-
     colours,
     ask("call(triple(c1), tracebot:hasColor, white)", true),
@@ -87,7 +104,7 @@ test(builtin_result_keeps_the_goal_of_the_support) :-
     assertion(R2 = r(false, _, [builtin(atom_length(abc, 4))])).
 test(tolerant_context_makes_instantiation_errors_unknown) :-
     kb_ctx:new_ctx(now, 0.0, any, false, Ctx0),
-    kb_ctx:tolerant(Ctx0, Ctx),
+    kb_ctx:tolerant(Ctx0, [], Ctx),
     kb_eval:builtin_result(_ > 1, Ctx, R),
     assertion(R = r(unknown, _, [missing(_ > 1)])),
     catch(kb_eval:builtin_result(_ > 1, Ctx0, _), error(E, _), true),
