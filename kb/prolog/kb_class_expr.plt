@@ -29,6 +29,14 @@ test(only_is_refuted_by_a_value_outside) :-
     ask("has_type(k1, only(tracebot:contains, tracebot:'Needle'))", unknown),
     tell("\\+ has_type(c1, tracebot:'Needle')"),
     ask("has_type(k1, only(tracebot:contains, tracebot:'Needle'))", false).
+test(only_is_true_only_when_the_values_are_closed) :-
+    kits,
+    ask("has_type(k2, only(tracebot:contains, tracebot:'Needle'))", unknown),
+    ask("has_type(k3, only(tracebot:contains, tracebot:'Needle'))", unknown),
+    tell("closed(triple(k2, tracebot:contains, _))"),
+    ask("has_type(k2, only(tracebot:contains, tracebot:'Needle'))", true),
+    tell("closed(triple(k3, tracebot:contains, _))"),
+    ask("has_type(k3, only(tracebot:contains, tracebot:'Needle'))", true).
 test(cardinalities) :-
     kits,
     ask("has_type(k1, exactly(1, tracebot:contains, tracebot:'Needle'))", true),

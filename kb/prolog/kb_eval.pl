@@ -107,6 +107,10 @@ eval(\+ G, C, R) :-
 eval(not(G), C, R) :-
     !,
     eval_not(G, C, R).
+eval(naf(G), C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, true, R).
 eval(naf(G), C, r(T, I, [naf(G, T0)|S])) :-
     !,
     exists_truth(G, C, T0, S),
@@ -118,6 +122,10 @@ eval(naf(G), C, r(T, I, [naf(G, T0)|S])) :-
 eval(once(G), C, R) :-
     !,
     eval_once(G, C, R).
+eval(ignore(G), C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, true, R).
 eval(ignore(G), C, R) :-
     !,
     (   eval_once(G, C, R0),
@@ -131,6 +139,10 @@ eval(limit(N, G), C, R) :-
     must_be(nonneg, N),
     fresh(C, C1),
     limit(N, (eval(G, C1, R), R = r(true, _, _))).
+eval(findall(_, G, L), C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, L = [], R).
 eval(findall(T, G, L), C, R) :-
     !,
     fresh(C, C1),
@@ -279,6 +291,10 @@ note_result(r(false, _, S), State) :-
     ;   true
     ).
 
+eval_not(G, C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, true, R).
 eval_not(G, C, r(T, I, S)) :-
     exists_truth(G, C, T0, S),
     negate(T0, T),
@@ -288,6 +304,10 @@ negate(true, false).
 negate(false, true).
 negate(unknown, unknown).
 
+eval_once(G, C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, fail, R).
 eval_once(G, C0, R) :-
     fresh(C0, C),
     State = state(false, []),
@@ -301,6 +321,10 @@ eval_once(G, C0, R) :-
         R = r(T, I, S)
     ).
 
+eval_if(Cond, _, Else, C, R) :-
+    open_goal(Cond, C),
+    !,
+    closing_open(Cond, C, Else, R).
 eval_if(Cond, Then, Else, C0, R) :-
     fresh(C0, C),
     State = state(false, []),
@@ -330,6 +354,22 @@ open_goal(G, C) :-
     member(O, Open),
     O == V,
     !.
+
+%  closing_open(+Goal, +Ctx, +IfFalse, -Result): a construct that closes
+%  Goal (a negation, once/1, ignore/1, findall/3, the condition of an
+%  if-then-else) when Goal has open variables.  Only Goal being false
+%  for every value of them decides it, as IfFalse; a true instance is
+%  about known values, not the unknown ones the open variables stand for,
+%  so otherwise the construct is unknown, and binds nothing.
+
+closing_open(G, C, IfFalse, R) :-
+    refuted_truth(G, C, T, S),
+    (   T == false
+    ->  eval(IfFalse, C, R0),
+        prepend_support(S, R0, R)
+    ;   universal(I),
+        (   T == unknown -> R = r(unknown, I, S) ; R = r(unknown, I, []) )
+    ).
 
 %! builtin_result(:Goal, +Ctx, -Result) is nondet.
 %

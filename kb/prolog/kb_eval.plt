@@ -71,6 +71,24 @@ test(a_builtin_after_an_open_pattern_is_not_refuted) :-
     iri(white, W),
     ask("triple(c1, tracebot:hasColor, X), X \\== blue", true, [['X'=W]]),
     ask("triple(c1, tracebot:hasColor, X), X == white", true, [['X'=W]]).
+%  A construct that closes a goal over an open variable cannot take a
+%  true instance (about a known value) for the unknown ones: c1 has
+%  colours not known, which need not be white or atoms.
+
+test(closing_a_goal_over_an_open_variable_decides_only_its_refutation) :-
+    colours,
+    tell("triple(white, rdf:type, tracebot:'Colour')"),
+    ask("forall(triple(c1, tracebot:hasColor, C), triple(C, rdf:type, tracebot:'Colour'))", unknown),
+    ask("forall(triple(c3, tracebot:hasColor, C), triple(C, rdf:type, tracebot:'Colour'))", unknown),
+    tell("triple(red, rdf:type, tracebot:'Colour')"),
+    ask("forall(triple(c3, tracebot:hasColor, C), triple(C, rdf:type, tracebot:'Colour'))", true),
+    ask("triple(c1, tracebot:hasColor, C), \\+ triple(C, rdf:type, tracebot:'Colour')", unknown),
+    ask("triple(c1, tracebot:hasColor, C), naf(triple(C, rdf:type, tracebot:'Colour'))", unknown),
+    ask("triple(c1, tracebot:hasColor, C), \\+ C = white", unknown),
+    ask("triple(c1, tracebot:hasColor, C), (C = white -> fail ; true)", unknown),
+    ask("triple(c1, tracebot:hasColor, C), once(triple(C, rdf:type, tracebot:'Colour')), C == red", unknown),
+    ask("triple(c1, tracebot:hasColor, C), findall(T, triple(C, rdf:type, T), L), L == []", unknown),
+    ask("triple(c1, tracebot:hasColor, C), ignore(C = red), C == blue", unknown).
 test(call_n_is_checked_and_evaluated) :-
     colours,
     ask("call(triple(c1), tracebot:hasColor, white)", true),
