@@ -31,6 +31,8 @@ ex:Nut a owl:Class .
 ex:Loaded a owl:Class .
 ex:Hand a owl:Class ; rdfs:subClassOf [ a owl:Restriction ; owl:onProperty ex:holdsItem ;
     owl:maxCardinality "1"^^<http://www.w3.org/2001/XMLSchema#nonNegativeInteger> ] .
+ex:OneHanded a owl:Class ; owl:equivalentClass [ a owl:Restriction ; owl:onProperty ex:holdsItem ;
+    owl:maxCardinality "1"^^<http://www.w3.org/2001/XMLSchema#nonNegativeInteger> ] .
 ex:SteelScrew a owl:Class ; rdfs:subClassOf ex:Screw ,
     [ a owl:Restriction ; owl:onProperty ex:material ; owl:hasValue ex:steel ] .
 ex:Box a owl:Class ; rdfs:subClassOf [ a owl:Restriction ; owl:onProperty ex:contains ;
@@ -135,6 +137,17 @@ def test_a_max_cardinality_restriction_refutes_other_values(kb) -> None:
     assert reply["truth"] == "false", reply
     assert "max_cardinality" in str(reply["explanation"])
     assert kb.ask(f"triple({x('hand2')}, {x('holdsItem')}, {x('plate')})")["truth"] == "unknown"  # not a Hand
+
+
+def test_an_unqualified_max_cardinality_counts_untyped_values(kb) -> None:
+    """owl:maxCardinality without owl:onClass counts every value: an untyped one is a Thing."""
+    kb.tell(f"[triple({x('hand3')}, {x('holdsItem')}, {x('fork')}),"
+            f" triple({x('hand3')}, {x('holdsItem')}, {x('knife')}),"
+            f" triple({x('hand4')}, {x('holdsItem')}, {x('spoon')})]")
+    assert kb.ask(f"has_type({x('hand3')}, {x('OneHanded')})")["truth"] == "false"
+    assert kb.ask(f"has_type({x('hand4')}, {x('OneHanded')})")["truth"] == "unknown"
+    kb.tell(f"closed(triple({x('hand4')}, {x('holdsItem')}, _))")
+    assert kb.ask(f"has_type({x('hand4')}, {x('OneHanded')})")["truth"] == "true"
 
 
 def test_a_qualified_cardinality_counts_only_values_of_its_class(kb) -> None:

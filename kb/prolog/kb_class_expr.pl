@@ -11,6 +11,7 @@
 :- use_module(kb_memo, [memo/5]).
 :- use_module(kb_facts, [closed_in_scope/6]).
 :- use_module(kb_eval, [eval/3]).
+:- use_module(kb_model, [iri/2]).
 
 /** <module> Class expressions
 
@@ -60,18 +61,21 @@ eval_class(X, not(Class), C, R) :-
     eval(\+ has_type(X, Class), C, R).
 eval_class(X, some(P, Class), C, R) :-
     !,
-    eval((holds(X, P, Y), has_type(Y, Class)), C, R).
+    member_goal(Y, Class, InClass),
+    eval((holds(X, P, Y), InClass), C, R).
 eval_class(X, value(P, V), C, R) :-
     !,
     eval(holds(X, P, V), C, R).
 eval_class(X, only(P, Class), C, R) :-
     !,
-    eval(forall(holds(X, P, Y), has_type(Y, Class)), C, R).
+    member_goal(Y, Class, InClass),
+    eval(forall(holds(X, P, Y), InClass), C, R).
 eval_class(X, Cardinality, C, r(T, I, Support)) :-
     cardinality(Cardinality, Min, Max, P, Class),
     !,
     universal(I),
-    findall(Y, eval((holds(X, P, Y), has_type(Y, Class)), C, r(true, _, _)), Ys0),
+    member_goal(Y, Class, InClass),
+    findall(Y, eval((holds(X, P, Y), InClass), C, r(true, _, _)), Ys0),
     sort(Ys0, Ys),
     length(Ys, N),
     (   nonvar(X), closed_in_scope(X, P, C, _, _, _) -> Closed = true ; Closed = false ),
@@ -81,6 +85,17 @@ eval_class(_, Expression, _, _) :-
     domain_error(class_expression, Expression).
 
 type_goal(X, Class, has_type(X, Class)).
+
+%  member_goal(?Y, +Class, -Goal): Goal asks whether the value Y is in
+%  the filler Class of a restriction.  owl:Thing, the filler the ontology
+%  loaders give a restriction without owl:onClass (an unqualified
+%  cardinality), qualifies every value, typed or not, literals included:
+%  an unqualified restriction counts them all.
+
+member_goal(_, Class, true) :-
+    iri(owl:'Thing', Class),
+    !.
+member_goal(Y, Class, has_type(Y, Class)).
 
 cardinality(min(N, P, C), N, inf, P, C).
 cardinality(max(N, P, C), 0, N, P, C).

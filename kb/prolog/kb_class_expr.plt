@@ -45,6 +45,27 @@ test(cardinalities) :-
     ask("has_type(k2, min(1, tracebot:contains, tracebot:'Needle'))", true),
     ask("has_type(k2, max(1, tracebot:contains, tracebot:'Needle'))", unknown),
     ask("has_type(k2, min(2, tracebot:contains, tracebot:'Needle'))", unknown).
+%  k4 holds u1 and u2, neither typed: an unqualified cardinality (filler
+%  owl:Thing, as the loaders write owl:maxCardinality without onClass)
+%  counts them all.
+
+test(unqualified_cardinalities_count_every_value) :-
+    kits,
+    tell("[triple(k4, tracebot:contains, u1), triple(k4, tracebot:contains, u2)]"),
+    ask("has_type(k4, max(1, tracebot:contains, owl:'Thing'))", false),
+    ask("has_type(k4, min(2, tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, exactly(1, tracebot:contains, owl:'Thing'))", false),
+    ask("has_type(k4, exactly(2, tracebot:contains, owl:'Thing'))", unknown),
+    ask("has_type(k4, some(tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, max(2, tracebot:contains, owl:'Thing'))", unknown),
+    tell("closed(triple(k4, tracebot:contains, _))"),
+    ask("has_type(k4, exactly(2, tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, max(2, tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, only(tracebot:contains, owl:'Thing'))", true),
+    load([ definition(tracebot:'SingleKit', max(1, tracebot:contains, owl:'Thing')) ]),
+    ask("has_type(k4, tracebot:'SingleKit')", false),
+    tell("[triple(k5, tracebot:contains, \"a label\"), triple(k5, tracebot:contains, 3)]"),
+    ask("has_type(k5, max(1, tracebot:contains, owl:'Thing'))", false).
 test(boolean_combinations_are_kleene) :-
     kits,
     ask("has_type(k1, and([tracebot:'Kit', some(tracebot:contains, tracebot:'Needle')]))", true),
