@@ -106,3 +106,27 @@ def test_a_rule_file_reports_its_rules_not_its_declarations(tmp_path: Path) -> N
     with KnowledgeBase(ontologies=[tmp_path / "def.ttl"]) as kb:
         loaded = kb.load_rules(tmp_path / "def.swrl")
         assert loaded["rules"] == 4 and loaded["warnings"] == []
+
+
+REACH_RULES = """:- namespace('http://example.org/reach#').
+:- { label: 'Reach:base' }, linked(?x, ?y) -> reaches(?x, ?y).
+:- { label: 'Reach:step' }, linked(?x, ?y), reaches(?y, ?z) -> reaches(?x, ?z).
+"""
+
+
+def test_a_recursive_rule_on_a_cycle_finds_every_solution(tmp_path: Path) -> None:
+    """a -> b -> c -> a: every node reaches every node, whichever argument is unbound."""
+    rules = tmp_path / "reach.swrl"
+    rules.write_text(REACH_RULES)
+    ex = "http://example.org/reach#"
+    with KnowledgeBase(rules=[rules]) as base:
+        base.tell(f"[triple('{ex}a', '{ex}linked', '{ex}b'), triple('{ex}b', '{ex}linked', '{ex}c'),"
+                  f" triple('{ex}c', '{ex}linked', '{ex}a')]")
+        nodes = {f"{ex}{n}" for n in "abc"}
+        for query, var in ((f"holds(X, '{ex}reaches', '{ex}a')", "X"), (f"holds('{ex}a', '{ex}reaches', Y)", "Y"),
+                           (f"triple(X, '{ex}reaches', '{ex}b')", "X")):
+            reply = base.ask(query)
+            assert reply["truth"] == "true"
+            assert {s[var]["@id"] for s in reply["solutions"]} == nodes, query
+        pairs = {(s["X"]["@id"], s["Y"]["@id"]) for s in base.ask(f"holds(X, '{ex}reaches', Y)")["solutions"]}
+        assert pairs == {(s, o) for s in nodes for o in nodes}

@@ -5,10 +5,11 @@
             memo/5,                   % +Item, +Ctx, ?Template, :Goal, -Result
             remembered/5,             % +Atom, +Ctx, ?Template, :Goal, -Result
             nested/2,                 % +Atom, :Goal
+            tabled/3,                 % +Atom, ?Template, :Goal
             deriving/0,
             cached/5                  % +Key, +Kind, +View, -Value, :Goal
           ]).
-:- use_module(library(lists), [member/2]).
+:- use_module(library(lists), [member/2, append/3]).
 :- use_module(kb_ctx, [ctx_key/3]).
 :- use_module(kb_store, [terminology_generation/1]).
 
@@ -24,7 +25,10 @@ module so their invalidation is in one place:
     and class definitions evaluate, for the length of one ask
     (memoised/1);
   - nested/2: the derivations open on the current branch, so recursive
-    rules and cyclic definitions terminate.
+    rules and cyclic definitions terminate;
+  - tabled/3: the true results found so far of the derivations of atoms
+    with an unbound argument open on the current branch, so that a
+    recursive rule re-entering one finds all its results (a fixpoint).
 
 A memo is kept only if no derivation was cut short while it was computed
 (a cut-short result depends on the derivations open at the time), which
@@ -36,6 +40,7 @@ is why the three share a module.
     memo(+, +, ?, 0, -),
     remembered(+, +, ?, 0, -),
     nested(+, 0),
+    tabled(+, ?, 0),
     cached(+, +, +, -, 0).
 
 %! cached(+Key, +Kind, +View, -Value, :Goal) is det.
@@ -76,6 +81,79 @@ nested(Atom, Goal) :-
         call(Goal)
     ;   flag(kb_cut_derivations, N, N + 1),
         fail
+    ).
+
+%! tabled(+Atom, ?Template, :Goal) is nondet.
+%
+%  The results of Goal, as Template, deriving the atom Atom, which is not
+%  ground.  Inside the derivation a variant of Atom re-entered (a
+%  recursive rule: `reaches(X, a)` needs `reaches(Y, a)`) yields the true
+%  results found so far instead of nothing.  Goal's results come as it
+%  finds them; once it has none left, if it was re-entered, it is run
+%  again with the results found so far until it finds no new true one,
+%  and only the new ones come.  That is the least fixpoint, which stopping
+%  at the cycle (nested/2) misses when Atom has an unbound argument.  The
+%  answers are finite on finite facts; the passes are bounded all the
+%  same (a rule that makes new individuals), and a cut-short table is
+%  counted like a cut-short derivation.
+
+tabled(Atom, Template, Goal) :-
+    (   nb_current(kb_tables, Tables0), is_list(Tables0) -> true ; Tables0 = [] ),
+    (   member(Table, Tables0),
+        arg(1, Table, Active),
+        Active =@= Atom
+    ->  flag(kb_cut_derivations, N, N + 1),
+        nb_setarg(3, Table, true),
+        arg(2, Table, Answers),
+        member(Atom-Template, Answers)
+    ;   copy_term(Atom, Key),
+        Table = table(Key, [], false),
+        b_setval(kb_tables, [Table|Tables0]),
+        (   call(Goal),
+            note_answer(Table, Atom, Template)
+        ;   completion(Table, Atom, Template, Goal, 1)
+        ),
+        b_setval(kb_tables, Tables0)
+    ).
+
+note_answer(Table, Atom, Template) :-
+    (   true_result(Template),
+        arg(2, Table, Answers),
+        \+ ( member(A-_, Answers), A =@= Atom )
+    ->  nb_setarg(2, Table, [Atom-Template|Answers])
+    ;   true
+    ).
+
+true_result(_-r(true, _, _)).
+
+%  completion(+Table, ?Atom, ?Template, :Goal, +Pass): after Goal's
+%  results, while a pass re-entered the table and found true results it
+%  did not have, yield those and run another.
+
+completion(Table, Atom, Template, Goal, Pass) :-
+    arg(3, Table, true),
+    (   Pass =< 16
+    ->  nb_setarg(3, Table, false),
+        arg(2, Table, Known),
+        findall(Atom-Template, ( call(Goal), true_result(Template) ), Results),
+        new_answers(Results, Known, New),
+        New \== [],
+        append(New, Known, Answers),
+        nb_setarg(2, Table, Answers),
+        (   member(Atom-Template, New)
+        ;   Pass1 is Pass + 1,
+            completion(Table, Atom, Template, Goal, Pass1)
+        )
+    ;   flag(kb_cut_derivations, N, N + 1),
+        fail
+    ).
+
+new_answers([], _, []).
+new_answers([A-T|Rs], Known, New) :-
+    (   member(K-_, Known), K =@= A
+    ->  new_answers(Rs, Known, New)
+    ;   New = [A-T|New1],
+        new_answers(Rs, [A-T|Known], New1)
     ).
 
 %! deriving is semidet.

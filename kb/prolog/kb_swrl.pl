@@ -12,7 +12,7 @@
 :- use_module(kb_expand).
 :- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, ctx_explaining_decisive/1, found/1, set_found/1, fresh/2]).
 :- use_module(kb_focus, [decisive_gaps/2]).
-:- use_module(kb_memo, [cached/5, nested/2, deriving/0]).
+:- use_module(kb_memo, [cached/5, nested/2, tabled/3, deriving/0]).
 :- use_module(kb_class_expr, [definition_result/5]).
 :- use_module(kb_builtins, [computing_builtin/1]).
 :- use_module(kb_eval, [eval/3]).
@@ -35,7 +35,10 @@ make each type question walk the ontology.  A derived fact is true when
 a rule body is; a body that is not decided explains an unknown head.  A
 derivation never re-enters an atom it is deriving and nests at most
 eight deep (kb_memo:nested/2), so recursive rules and cyclic definitions
-terminate.  A body is evaluated in an order planned once per rule and
+terminate; an atom with an unbound argument re-entered yields the
+results found so far, and its derivation is repeated until it finds no
+new one (kb_memo:tabled/3), so a recursive rule over a cycle finds them
+all.  A body is evaluated in an order planned once per rule and
 binding pattern, from what the head binds.
 
 What a head's rules decide when none is true, for the heads that are
@@ -47,8 +50,13 @@ completed, is kb_term_verification.pl's.
 %  A result of a rule (labelled Label) or of a class definition (Label
 %  `definition(Class)`) for triple(S, P, O), one per body result.
 
-
 derived(S, P, O, C, Label, R) :-
+    (   ground(S-O)
+    ->  derivation(S, P, O, C, Label, R)
+    ;   tabled(S-P-O, Label-R, derivation(S, P, O, C, Label, R))
+    ).
+
+derivation(S, P, O, C, Label, R) :-
     atom(P),
     iri(rdf:type, P),
     atom(O),
@@ -63,7 +71,7 @@ derived(S, P, O, C, Label, R) :-
         Label = definition(O),
         nested(S-P-O, definition_result(S, O, Expression, C, R))
     ).
-derived(S, P, O, C, Label, R) :-
+derivation(S, P, O, C, Label, R) :-
     atom(P),
     rule_for(P, Label, S, O, Body0, Rule),
     rule_result(Rule, Body0, S, P, O, C, R).

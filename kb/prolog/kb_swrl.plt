@@ -28,6 +28,20 @@ test(recursive_rules_terminate_on_cycles) :-
     sort(Xs0, Xs),
     maplist(iri, [a, b, c], Expected),
     assertion(Xs == Expected).
+test(recursive_rules_enumerate_the_closure_of_a_cycle) :-
+    reach,
+    values("triple(a, tracebot:reaches, X)", 'X', Xs),
+    maplist(iri, [a, b, c], ABC),
+    assertion(Xs == ABC),
+    values("triple(X, tracebot:reaches, a)", 'X', Ys),
+    assertion(Ys == ABC),
+    ask("triple(X, tracebot:reaches, Y)", true, Solutions),
+    findall(S-O, ( member(Sol, Solutions), memberchk('X'=S, Sol), memberchk('Y'=O, Sol) ), Pairs0),
+    sort(Pairs0, Pairs),
+    findall(S-O, ( member(S, ABC), member(O, ABC) ), All),
+    assertion(Pairs == All),
+    values("holds(X, tracebot:reaches, c)", 'X', Zs),
+    assertion(Zs == ABC).
 test(a_retraction_changes_what_rules_derive) :-
     reach,
     untell("triple(b, tracebot:next, c)"),
