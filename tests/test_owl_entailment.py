@@ -150,6 +150,15 @@ def test_an_unqualified_max_cardinality_counts_untyped_values(kb) -> None:
     assert kb.ask(f"has_type({x('hand4')}, {x('OneHanded')})")["truth"] == "true"
 
 
+def test_values_a_max_cardinality_fills_are_all_there_are(kb) -> None:
+    """hand5 is a Hand (holdsItem max 1) holding a cup: no other value, so `only` is decided."""
+    kb.tell(f"[has_type({x('hand5')}, {x('Hand')}), triple({x('hand5')}, {x('holdsItem')}, {x('cup5')}),"
+            f" has_type({x('cup5')}, {x('Nut')})]")
+    assert kb.ask(f"has_type({x('hand5')}, only({x('holdsItem')}, {x('Nut')}))")["truth"] == "true"
+    assert kb.ask(f"holds({x('hand5')}, {x('holdsItem')}, X), X == {x('plate')}")["truth"] == "false"
+    assert kb.ask(f"has_type({x('hand6')}, only({x('holdsItem')}, {x('Nut')}))")["truth"] == "unknown"
+
+
 def test_a_qualified_cardinality_counts_only_values_of_its_class(kb) -> None:
     kb.tell(f"[has_type({x('box1')}, {x('Box')}), triple({x('box1')}, {x('contains')}, {x('screw_a')}),"
             f" has_type({x('screw_a')}, {x('Screw')}), has_type({x('screw_b')}, {x('Screw')}),"

@@ -9,7 +9,6 @@
 :- use_module(library(error)).
 :- use_module(kb_ctx, [fresh/2, universal/1]).
 :- use_module(kb_memo, [memo/5]).
-:- use_module(kb_facts, [closed_in_scope/6]).
 :- use_module(kb_eval, [eval/3]).
 :- use_module(kb_model, [iri/2]).
 
@@ -75,16 +74,28 @@ eval_class(X, Cardinality, C, r(T, I, Support)) :-
     !,
     universal(I),
     member_goal(Y, Class, InClass),
-    findall(Y, eval((holds(X, P, Y), InClass), C, r(true, _, _)), Ys0),
+    fresh(C, C1),
+    findall(Y-TY, eval((holds(X, P, Y), InClass), C1, r(TY, _, _)), Results),
+    findall(Y, member(Y-true, Results), Ys0),
     sort(Ys0, Ys),
     length(Ys, N),
-    (   nonvar(X), closed_in_scope(X, P, C, _, _, _) -> Closed = true ; Closed = false ),
+    (   complete(Results) -> Closed = true ; Closed = false ),
     cardinality_truth(N, Min, Max, Closed, T),
     Support = [cardinality(X, P, N)].
 eval_class(_, Expression, _, _) :-
     domain_error(class_expression, Expression).
 
 type_goal(X, Class, has_type(X, Class)).
+
+%  complete(+Results): the known values are all there are, because the
+%  residual result, the one for every value not known (its Y unbound), is
+%  false: a closure, a functional property with a value, a max
+%  cardinality its values fill (kb_term_triple.pl).
+
+complete(Results) :-
+    member(Y-false, Results),
+    var(Y),
+    !.
 
 %  member_goal(?Y, +Class, -Goal): Goal asks whether the value Y is in
 %  the filler Class of a restriction.  owl:Thing, the filler the ontology

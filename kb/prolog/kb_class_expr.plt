@@ -37,6 +37,14 @@ test(only_is_true_only_when_the_values_are_closed) :-
     ask("has_type(k2, only(tracebot:contains, tracebot:'Needle'))", true),
     tell("closed(triple(k3, tracebot:contains, _))"),
     ask("has_type(k3, only(tracebot:contains, tracebot:'Needle'))", true).
+test(only_is_true_when_a_functional_value_is_known) :-
+    kits,
+    tell("[triple(tracebot:holdsOne, rdf:type, owl:'FunctionalProperty'), triple(k2, tracebot:holdsOne, n1), triple(k3, tracebot:holdsOne, c1)]"),
+    ask("has_type(k2, only(tracebot:holdsOne, tracebot:'Needle'))", true),
+    ask("has_type(k3, only(tracebot:holdsOne, tracebot:'Needle'))", unknown),
+    ask("has_type(k1, only(tracebot:holdsOne, tracebot:'Needle'))", unknown),
+    ask("triple(k2, tracebot:holdsOne, X), X == c1", false),
+    ask("has_type(k2, max(1, tracebot:holdsOne, owl:'Thing'))", true).
 test(cardinalities) :-
     kits,
     ask("has_type(k1, exactly(1, tracebot:contains, tracebot:'Needle'))", true),

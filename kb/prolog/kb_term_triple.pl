@@ -206,7 +206,10 @@ chain(W, S, O, C, Seen, Support) :-
     ).
 
 %  A closure makes the other candidates false, unless triple/3 leaves out
-%  an entailed one.
+%  an entailed one.  So does what refutes any other value, one not known
+%  (kb_refute.pl, asked for a value no fact names): a functional property
+%  with a known value, a max cardinality its known values fill.  Then
+%  the known values are all there are (`only(P, C)` can be true).
 
 triple_residual(L, S, P, O, C, R) :-
     universal(I),
@@ -214,6 +217,9 @@ triple_residual(L, S, P, O, C, R) :-
         closed_in_scope(S, P, C, Si, Un, TF),
         \+ ( L == rdfs, owl_entailed(S, P, O, C, _) )
     ->  R = r(false, I, [closure(S, P, Si, Un, TF)])
+    ;   var(O), atom(S), atom(P),
+        once(triple_false(L, S, P, '$kb_other_value', C, r(false, _, Support)))
+    ->  R = r(false, I, Support)
     ;   rule_gaps(S, P, O, C, Gaps),
         R = r(unknown, I, [missing(triple(S, P, O))|Gaps])
     ).
