@@ -29,6 +29,22 @@ test(only_is_refuted_by_a_value_outside) :-
     ask("has_type(k1, only(tracebot:contains, tracebot:'Needle'))", unknown),
     tell("\\+ has_type(c1, tracebot:'Needle')"),
     ask("has_type(k1, only(tracebot:contains, tracebot:'Needle'))", false).
+test(only_is_true_only_when_the_values_are_closed) :-
+    kits,
+    ask("has_type(k2, only(tracebot:contains, tracebot:'Needle'))", unknown),
+    ask("has_type(k3, only(tracebot:contains, tracebot:'Needle'))", unknown),
+    tell("closed(triple(k2, tracebot:contains, _))"),
+    ask("has_type(k2, only(tracebot:contains, tracebot:'Needle'))", true),
+    tell("closed(triple(k3, tracebot:contains, _))"),
+    ask("has_type(k3, only(tracebot:contains, tracebot:'Needle'))", true).
+test(only_is_true_when_a_functional_value_is_known) :-
+    kits,
+    tell("[triple(tracebot:holdsOne, rdf:type, owl:'FunctionalProperty'), triple(k2, tracebot:holdsOne, n1), triple(k3, tracebot:holdsOne, c1)]"),
+    ask("has_type(k2, only(tracebot:holdsOne, tracebot:'Needle'))", true),
+    ask("has_type(k3, only(tracebot:holdsOne, tracebot:'Needle'))", unknown),
+    ask("has_type(k1, only(tracebot:holdsOne, tracebot:'Needle'))", unknown),
+    ask("triple(k2, tracebot:holdsOne, X), X == c1", false),
+    ask("has_type(k2, max(1, tracebot:holdsOne, owl:'Thing'))", true).
 test(cardinalities) :-
     kits,
     ask("has_type(k1, exactly(1, tracebot:contains, tracebot:'Needle'))", true),
@@ -37,6 +53,27 @@ test(cardinalities) :-
     ask("has_type(k2, min(1, tracebot:contains, tracebot:'Needle'))", true),
     ask("has_type(k2, max(1, tracebot:contains, tracebot:'Needle'))", unknown),
     ask("has_type(k2, min(2, tracebot:contains, tracebot:'Needle'))", unknown).
+%  k4 holds u1 and u2, neither typed: an unqualified cardinality (filler
+%  owl:Thing, as the loaders write owl:maxCardinality without onClass)
+%  counts them all.
+
+test(unqualified_cardinalities_count_every_value) :-
+    kits,
+    tell("[triple(k4, tracebot:contains, u1), triple(k4, tracebot:contains, u2)]"),
+    ask("has_type(k4, max(1, tracebot:contains, owl:'Thing'))", false),
+    ask("has_type(k4, min(2, tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, exactly(1, tracebot:contains, owl:'Thing'))", false),
+    ask("has_type(k4, exactly(2, tracebot:contains, owl:'Thing'))", unknown),
+    ask("has_type(k4, some(tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, max(2, tracebot:contains, owl:'Thing'))", unknown),
+    tell("closed(triple(k4, tracebot:contains, _))"),
+    ask("has_type(k4, exactly(2, tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, max(2, tracebot:contains, owl:'Thing'))", true),
+    ask("has_type(k4, only(tracebot:contains, owl:'Thing'))", true),
+    load([ definition(tracebot:'SingleKit', max(1, tracebot:contains, owl:'Thing')) ]),
+    ask("has_type(k4, tracebot:'SingleKit')", false),
+    tell("[triple(k5, tracebot:contains, \"a label\"), triple(k5, tracebot:contains, 3)]"),
+    ask("has_type(k5, max(1, tracebot:contains, owl:'Thing'))", false).
 test(boolean_combinations_are_kleene) :-
     kits,
     ask("has_type(k1, and([tracebot:'Kit', some(tracebot:contains, tracebot:'Needle')]))", true),

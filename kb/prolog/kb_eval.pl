@@ -8,7 +8,7 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(error)).
-:- use_module(kb_ctx, [fresh/2, found/1, tolerant/2, ctx_tolerant/1, universal/1]).
+:- use_module(kb_ctx, [fresh/2, found/1, tolerant/3, ctx_tolerant/1, ctx_open/2, universal/1]).
 :- use_module(kb_whitelist).
 
 /** <module> Three-valued evaluation of kb_call queries: the core
@@ -80,7 +80,7 @@ eval(G, _, _) :-
 eval((A, B), C, R) :-
     !,
     eval(A, C, RA),
-    eval_and(RA, B, C, R).
+    eval_and(RA, A, B, C, R).
 eval([], _, r(true, I, [])) :-
     !,
     universal(I).
@@ -107,6 +107,10 @@ eval(\+ G, C, R) :-
 eval(not(G), C, R) :-
     !,
     eval_not(G, C, R).
+eval(naf(G), C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, true, R).
 eval(naf(G), C, r(T, I, [naf(G, T0)|S])) :-
     !,
     exists_truth(G, C, T0, S),
@@ -118,6 +122,10 @@ eval(naf(G), C, r(T, I, [naf(G, T0)|S])) :-
 eval(once(G), C, R) :-
     !,
     eval_once(G, C, R).
+eval(ignore(G), C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, true, R).
 eval(ignore(G), C, R) :-
     !,
     (   eval_once(G, C, R0),
@@ -131,6 +139,10 @@ eval(limit(N, G), C, R) :-
     must_be(nonneg, N),
     fresh(C, C1),
     limit(N, (eval(G, C1, R), R = r(true, _, _))).
+eval(findall(_, G, L), C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, L = [], R).
 eval(findall(T, G, L), C, R) :-
     !,
     fresh(C, C1),
@@ -175,16 +187,19 @@ eval(G, _, _) :-
 
 %  Kleene conjunction.  A false first part decides; after an unknown one
 %  the rest only matters if it is false, so it is asked once, as a closed
-%  formula, and only while no true solution is known.
+%  formula, and only while no true solution is known.  The variables the
+%  unknown part A left unbound are open there: each stands for the values
+%  A's result is about, which are not known, so the rest is false only if
+%  it is false whatever they are (see open_goal/2).
 
-eval_and(r(false, I, S), _, _, r(false, I, S)) :- !.
-eval_and(r(true, IA, SA), B, C, R) :-
+eval_and(r(false, I, S), _, _, _, r(false, I, S)) :- !.
+eval_and(r(true, IA, SA), _, B, C, R) :-
     !,
     eval(B, C, RB),
     and_true(RB, IA, SA, R).
-eval_and(r(unknown, _, SA), B, C, r(T, I, S)) :-
+eval_and(r(unknown, _, SA), A, B, C, r(T, I, S)) :-
     \+ found(C),
-    tolerant(C, C1),
+    tolerant(C, A, C1),
     bounded_truth(B, C1, TB, SB),
     universal(I),
     (   TB == false
@@ -276,6 +291,10 @@ note_result(r(false, _, S), State) :-
     ;   true
     ).
 
+eval_not(G, C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, true, R).
 eval_not(G, C, r(T, I, S)) :-
     exists_truth(G, C, T0, S),
     negate(T0, T),
@@ -285,6 +304,10 @@ negate(true, false).
 negate(false, true).
 negate(unknown, unknown).
 
+eval_once(G, C, R) :-
+    open_goal(G, C),
+    !,
+    closing_open(G, C, fail, R).
 eval_once(G, C0, R) :-
     fresh(C0, C),
     State = state(false, []),
@@ -298,6 +321,10 @@ eval_once(G, C0, R) :-
         R = r(T, I, S)
     ).
 
+eval_if(Cond, _, Else, C, R) :-
+    open_goal(Cond, C),
+    !,
+    closing_open(Cond, C, Else, R).
 eval_if(Cond, Then, Else, C0, R) :-
     fresh(C0, C),
     State = state(false, []),
@@ -316,12 +343,41 @@ eval_if(Cond, Then, Else, C0, R) :-
 prepend_support(S0, r(T, I, S), r(T, I, S1)) :-
     append(S0, S, S1).
 
+%  open_goal(+Goal, +Ctx): Goal contains an open variable of Ctx, one
+%  that stands for values not known (kb_ctx:ctx_open/2).
+
+open_goal(G, C) :-
+    ctx_open(C, Open),
+    Open \== [],
+    term_variables(G, Vs),
+    member(V, Vs),
+    member(O, Open),
+    O == V,
+    !.
+
+%  closing_open(+Goal, +Ctx, +IfFalse, -Result): a construct that closes
+%  Goal (a negation, once/1, ignore/1, findall/3, the condition of an
+%  if-then-else) when Goal has open variables.  Only Goal being false
+%  for every value of them decides it, as IfFalse; a true instance is
+%  about known values, not the unknown ones the open variables stand for,
+%  so otherwise the construct is unknown, and binds nothing.
+
+closing_open(G, C, IfFalse, R) :-
+    refuted_truth(G, C, T, S),
+    (   T == false
+    ->  eval(IfFalse, C, R0),
+        prepend_support(S, R0, R)
+    ;   universal(I),
+        (   T == unknown -> R = r(unknown, I, S) ; R = r(unknown, I, []) )
+    ).
+
 %! builtin_result(:Goal, +Ctx, -Result) is nondet.
 %
 %  Goal, a closed-world Prolog goal, as a result: true (binding Goal's
 %  variables, on backtracking once per solution) or false, supported by
 %  `builtin(Goal)`.  In a tolerant context an instantiation error is an
-%  unknown result, `missing(Goal)`; other errors propagate.  The goals of
+%  unknown result, `missing(Goal)`, and so is a failure with an open
+%  variable; other errors propagate.  The goals of
 %  a query run in this module, which imports the libraries the
 %  whitelist's built-ins come from.
 
@@ -331,10 +387,24 @@ builtin_result(M:G, C, R) :-
     universal(I),
     catch(( call_builtin(G, M)
           *-> R = r(true, I, [builtin(G)])
-          ;   R = r(false, I, [builtin(G)])
+          ;   builtin_failed(G, C, I, R)
           ),
           error(E, Ctx),
           builtin_error(E, Ctx, G, C, I, R)).
+
+%  A built-in that fails with an open variable (one standing for values
+%  not known, kb_ctx:ctx_open/2) is not refuted: a value could make it
+%  true (`X == v`, `X @> a`, `atom(X)`), as an instantiation error says.
+%  Only a unification that fails fails for every value.
+
+builtin_failed(G, C, I, r(unknown, I, [missing(G)])) :-
+    \+ unification(G),
+    open_goal(G, C),
+    !.
+builtin_failed(G, _, I, r(false, I, [builtin(G)])).
+
+unification(_ = _).
+unification(unify_with_occurs_check(_, _)).
 
 builtin_error(instantiation_error, _, G, C, I, r(unknown, I, [missing(G)])) :-
     ctx_tolerant(C),

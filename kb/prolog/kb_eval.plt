@@ -54,6 +54,41 @@ test(once_ignore_limit_findall_forall) :-
     assertion(L == [Red]),
     ask("forall(triple(c3, tracebot:hasColor, C), C == blue)", false),
     ask("forall(triple(c3, tracebot:hasColor, C), atom(C))", true).
+%  After an open pattern (c1's colours are not closed) the unbound variable
+%  stands for the colours not known, any of which could be blue: a
+%  built-in over it is unknown, not false.  After a closed one (c3) it is
+%  refuted.  The known values stay true solutions.
+
+test(a_builtin_after_an_open_pattern_is_not_refuted) :-
+    colours,
+    ask("triple(c1, tracebot:hasColor, X), X == blue", unknown),
+    ask("triple(c1, tracebot:hasColor, X), X = blue", unknown),
+    ask("triple(c1, tracebot:hasColor, X), X @> zzz", unknown),
+    ask("triple(c1, tracebot:hasColor, X), \\+ atom(X)", unknown),
+    ask("triple(c1, tracebot:hasColor, X), f(X) = g(blue)", false),
+    ask("triple(c3, tracebot:hasColor, X), X == blue", false),
+    ask("triple(c3, tracebot:hasColor, X), X = blue", false),
+    iri(white, W),
+    ask("triple(c1, tracebot:hasColor, X), X \\== blue", true, [['X'=W]]),
+    ask("triple(c1, tracebot:hasColor, X), X == white", true, [['X'=W]]).
+%  A construct that closes a goal over an open variable cannot take a
+%  true instance (about a known value) for the unknown ones: c1 has
+%  colours not known, which need not be white or atoms.
+
+test(closing_a_goal_over_an_open_variable_decides_only_its_refutation) :-
+    colours,
+    tell("triple(white, rdf:type, tracebot:'Colour')"),
+    ask("forall(triple(c1, tracebot:hasColor, C), triple(C, rdf:type, tracebot:'Colour'))", unknown),
+    ask("forall(triple(c3, tracebot:hasColor, C), triple(C, rdf:type, tracebot:'Colour'))", unknown),
+    tell("triple(red, rdf:type, tracebot:'Colour')"),
+    ask("forall(triple(c3, tracebot:hasColor, C), triple(C, rdf:type, tracebot:'Colour'))", true),
+    ask("triple(c1, tracebot:hasColor, C), \\+ triple(C, rdf:type, tracebot:'Colour')", unknown),
+    ask("triple(c1, tracebot:hasColor, C), naf(triple(C, rdf:type, tracebot:'Colour'))", unknown),
+    ask("triple(c1, tracebot:hasColor, C), \\+ C = white", unknown),
+    ask("triple(c1, tracebot:hasColor, C), (C = white -> fail ; true)", unknown),
+    ask("triple(c1, tracebot:hasColor, C), once(triple(C, rdf:type, tracebot:'Colour')), C == red", unknown),
+    ask("triple(c1, tracebot:hasColor, C), findall(T, triple(C, rdf:type, T), L), L == []", unknown),
+    ask("triple(c1, tracebot:hasColor, C), ignore(C = red), C == blue", unknown).
 test(call_n_is_checked_and_evaluated) :-
     colours,
     ask("call(triple(c1), tracebot:hasColor, white)", true),
@@ -87,7 +122,7 @@ test(builtin_result_keeps_the_goal_of_the_support) :-
     assertion(R2 = r(false, _, [builtin(atom_length(abc, 4))])).
 test(tolerant_context_makes_instantiation_errors_unknown) :-
     kb_ctx:new_ctx(now, 0.0, any, false, Ctx0),
-    kb_ctx:tolerant(Ctx0, Ctx),
+    kb_ctx:tolerant(Ctx0, [], Ctx),
     kb_eval:builtin_result(_ > 1, Ctx, R),
     assertion(R = r(unknown, _, [missing(_ > 1)])),
     catch(kb_eval:builtin_result(_ > 1, Ctx0, _), error(E, _), true),
