@@ -41,6 +41,7 @@ other, or nothing touched.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -68,14 +69,29 @@ class Setup:
     click_hz: float = 2800.0
     click_spread: float = 0.10
     click_decay_ms: float = 1.2
+    click_ratio: tuple[float, float] = (1.5, 1.7)      # the second mode's frequency over the first's
+    impact_hz: tuple[float, float] = (400.0, 900.0)    # the structure's ringing after a knock
+    coating_hz: float = 0.0        # the coating's mechanical low-pass on every event (0: none)
+    saturation_lsb: float = 0.0    # the amplifier's clipping level (0: none)
 
 
 PANDA = Setup()
 """The report's training setup: one sensor on the Panda's gripper."""
 
 FINGER = Setup(name="finger", gain=0.5, noise_lsb=3.0, motor_hz=90.0, motor_lsb=4.0, tube_lsb=10.0,
-               impact_rate_hz=1.5, click_hz=2100.0, click_spread=0.15, click_decay_ms=2.0)
-"""A different system: another coating (lower, slower-decaying click) and arm (section 4.6)."""
+               impact_rate_hz=1.5, click_hz=2100.0, click_spread=0.15, click_decay_ms=2.0,
+               click_ratio=(1.3, 1.45), impact_hz=(600.0, 1400.0), coating_hz=3000.0, saturation_lsb=160.0)
+"""A different system (section 4.6): another coating, softer, that low-passes every event at
+3 kHz and halves the coupling; a lower, slower-decaying click with its second mode closer to
+the first; a stiffer arm ringing higher after a knock; slower motors; an amplifier clipping at
+160 LSB."""
+
+LINE = Setup(name="panda-line", gain=0.9, noise_lsb=2.8, motor_hz=150.0, motor_lsb=4.0, tube_lsb=20.0,
+             impact_rate_hz=2.0, click_hz=2650.0, click_spread=0.12, click_decay_ms=1.4, click_ratio=(1.45, 1.65),
+             impact_hz=(500.0, 1100.0), saturation_lsb=220.0)
+"""The held-out family's system: a Panda re-mounted on the line (another batch of clamps, a
+slightly lower click, faster motors, more tubing, amplifier clipping at 220 LSB). No training
+or model selection ever sees it."""
 
 
 def _rng(seed: int | np.random.Generator) -> np.random.Generator:
@@ -122,8 +138,27 @@ def impact(rng: np.random.Generator, setup: Setup, amplitude: float) -> np.ndarr
     n = 80
     t = np.arange(n) / FS
     pulse = np.where(t < 5e-4, np.sin(np.pi * t / 5e-4), 0.0)
-    ring = _ringing(n, rng.uniform(400.0, 900.0), rng.uniform(4e-4, 9e-4))
-    return rng.choice([-1.0, 1.0]) * amplitude * setup.gain * (0.6 * pulse + ring)
+    ring = _ringing(n, rng.uniform(*setup.impact_hz), rng.uniform(4e-4, 9e-4))
+    return _coated(setup, rng.choice([-1.0, 1.0]) * amplitude * setup.gain * (0.6 * pulse + ring))
+
+
+def metallic_impact(rng: np.random.Generator, setup: Setup, amplitude: float) -> np.ndarray:
+    """A knock of metal on metal (the gripper on the clamp's frame, a tool on the rack): a short
+    pulse and a ringing at 1.8-4.2 kHz, inside the click's band, decaying in 0.2-0.6 ms."""
+    n = 80
+    t = np.arange(n) / FS
+    pulse = np.where(t < 2e-4, np.sin(np.pi * t / 2e-4), 0.0)
+    ring = _ringing(n, rng.uniform(1800.0, 4200.0), rng.uniform(2e-4, 6e-4))
+    return _coated(setup, rng.choice([-1.0, 1.0]) * amplitude * setup.gain * (0.5 * pulse + ring))
+
+
+def _coated(setup: Setup, event: np.ndarray) -> np.ndarray:
+    """The event as the sensor sees it through the coating (a one-pole low-pass at `coating_hz`)."""
+    if not setup.coating_hz:
+        return event
+    a = 1.0 - np.exp(-2 * np.pi * setup.coating_hz / FS)
+    kernel = a * (1 - a) ** np.arange(int(5 / a) + 1)
+    return np.convolve(event, kernel)[: event.shape[0]]
 
 
 def click(rng: np.random.Generator, setup: Setup, amplitude: float) -> np.ndarray:
@@ -131,15 +166,228 @@ def click(rng: np.random.Generator, setup: Setup, amplitude: float) -> np.ndarra
     n = 200
     f = setup.click_hz * (1 + setup.click_spread * float(np.clip(rng.normal(), -2.5, 2.5)))
     decay = setup.click_decay_ms * 1e-3 * rng.uniform(0.8, 1.25)
-    sig = _ringing(n, f, decay) + 0.35 * _ringing(n, f * rng.uniform(1.5, 1.7), decay * 0.6, phase=rng.uniform(0, 6.3))
-    return rng.choice([-1.0, 1.0]) * amplitude * setup.gain * sig / np.abs(sig).max()
+    sig = _ringing(n, f, decay) + 0.35 * _ringing(n, f * rng.uniform(*setup.click_ratio), decay * 0.6,
+                                                  phase=rng.uniform(0, 6.3))
+    return _coated(setup, rng.choice([-1.0, 1.0]) * amplitude * setup.gain * sig / np.abs(sig).max())
+
+
+# ---- conditions: every difficulty the report names, by family ---------------------------------
+
+@dataclass(frozen=True)
+class Condition:
+    """The circumstances of a batch of trials: the system (`setup`) and what disturbs it.
+
+    The defaults are the isolated set-up of the first simulator (`ISOLATED`); the harder
+    conditions of `FAMILIES` add what the report (4.4-4.7) and real piezo channels have:
+
+    - `knocks_min`: accidental impacts in *every* trial ("in all of our experiments"), at least
+      this many, at `knock_rel` times the trial's event level (a click, a puncture), in
+      successes and failures alike, so a knock may be louder than the click;
+    - `metallic`: the share of knocks ringing inside the click's band (`metallic_impact`);
+    - `chatter_lsb`: a continuous band-limited noise at 1.5-4.5 kHz (a pump, gear chatter),
+      the click's and the slips' band, amplitude-modulated;
+    - `event_lsb`: the range of the event's level (clicks as weak as a few times the noise);
+    - `lookalike`: the share of failures that almost sound like success (a latch tick at the
+      click's frequency; a needle pressing on the rim before it crushes; a cap that tears
+      slowly; a vibration burst in the slips' band);
+    - `jitter_s`: the annotation's timing error (the Carousel syncs within 10 ms; a person
+      presses "free" late or early): events may sit near a segment's edge, slip onsets are
+      annotated off by this s.d.;
+    - `drift_lsb`: the slow baseline drift of a piezo channel (temperature, charge leakage), a
+      0.05-0.5 Hz wave, slower than any event;
+    - `tips`: the slip database's contact tips (`TIPS`: shape, softness, size, material);
+    - `systems`: how far each trial's system strays from `setup` (`varied_setup`): the report
+      trained on a glove and on the robot so as not to fit one machine; a training condition
+      with `systems` = 1 stands for many arms, motors and clamps.
+
+    `family` says where a condition may be used: `train` for training and model selection,
+    `heldout` only for the final figures, `transfer` for another system, `legacy` the first
+    simulator's.
+    """
+
+    name: str = "isolated"
+    family: str = "legacy"
+    setup: Setup = PANDA
+    knocks_min: int = 0
+    knock_rel: tuple[float, float] = (0.2, 1.5)
+    metallic: float = 0.0
+    chatter_lsb: float = 0.0
+    event_lsb: tuple[float, float] = (50.0, 200.0)
+    lookalike: float = 0.0
+    jitter_s: float = 0.0
+    drift_lsb: float = 0.0
+    tips: tuple[str, ...] = ("steel-sphere",)
+    systems: float = 0.0
+
+    @property
+    def legacy(self) -> bool:
+        """Whether this is the first simulator's isolated set-up (whose draws stay as they were)."""
+        return self.family == "legacy"
+
+
+@dataclass(frozen=True)
+class Tip:
+    """A Carousel contact tip: where its micro-slips ring, how fast they die, how strong and dense."""
+
+    name: str
+    ring_hz: tuple[float, float]
+    decay_s: float
+    height: float        # relative micro-impulse height
+    rate: float          # relative micro-slip rate
+    release: float       # relative stick-slip release amplitude
+
+
+TIPS = {t.name: t for t in (
+    Tip("steel-sphere", (1000.0, 4000.0), 5e-4, 1.0, 1.0, 1.0),       # the first simulator's tip
+    Tip("abs-flat", (900.0, 3200.0), 6e-4, 0.8, 0.8, 0.9),
+    Tip("silicone-soft", (300.0, 1400.0), 1.2e-3, 0.45, 0.5, 0.5),     # soft: low, damped, sparse
+    Tip("foam-large", (250.0, 1100.0), 1.5e-3, 0.35, 0.4, 0.4),
+    Tip("rubber-dome", (400.0, 2000.0), 9e-4, 0.55, 0.6, 0.6),        # the held-out family's tips
+    Tip("glass-vial", (1200.0, 4500.0), 4e-4, 0.7, 0.9, 0.8),
+)}
+
+ISOLATED = Condition()
+"""The first simulator: knocks kept below the click, needle knocks capped at 20 LSB, a steel tip."""
+
+FAMILIES: dict[str, tuple[Condition, ...]] = {
+    "legacy": (ISOLATED,),
+    "train": (
+        Condition("lab", "train", PANDA, knocks_min=1, knock_rel=(0.2, 1.8), metallic=0.35, chatter_lsb=1.5,
+                  event_lsb=(15.0, 200.0), lookalike=0.35, jitter_s=0.02, drift_lsb=20.0,
+                  tips=("steel-sphere", "abs-flat", "silicone-soft"), systems=1.0),
+        Condition("glove", "train", replace(PANDA, name="glove", gain=0.8, motor_lsb=0.5, tube_lsb=5.0),
+                  knocks_min=1, knock_rel=(0.3, 2.0), metallic=0.4, chatter_lsb=0.5, event_lsb=(12.0, 150.0),
+                  lookalike=0.4, jitter_s=0.05, drift_lsb=40.0, tips=("abs-flat", "foam-large", "steel-sphere"),
+                  systems=1.0),
+        Condition("pump", "train", replace(PANDA, name="panda-pump", saturation_lsb=200.0), knocks_min=2,
+                  knock_rel=(0.2, 1.5), metallic=0.5, chatter_lsb=4.0, event_lsb=(20.0, 250.0), lookalike=0.3,
+                  jitter_s=0.02, drift_lsb=30.0, tips=("silicone-soft", "steel-sphere", "foam-large"), systems=1.0),
+    ),
+    "heldout": (
+        Condition("line", "heldout", LINE, knocks_min=2, knock_rel=(0.2, 2.0), metallic=0.45, chatter_lsb=2.5,
+                  event_lsb=(15.0, 200.0), lookalike=0.4, jitter_s=0.03, drift_lsb=50.0,
+                  tips=("rubber-dome", "glass-vial")),
+        Condition("line-busy", "heldout", replace(LINE, name="panda-line-busy", impact_rate_hz=4.0), knocks_min=3,
+                  knock_rel=(0.3, 2.0), metallic=0.55, chatter_lsb=3.5, event_lsb=(12.0, 180.0), lookalike=0.4,
+                  jitter_s=0.04, drift_lsb=35.0, tips=("rubber-dome", "glass-vial", "abs-flat")),
+    ),
+    "transfer": (
+        Condition("finger", "transfer", FINGER, knocks_min=1, knock_rel=(0.2, 1.8), metallic=0.35,
+                  chatter_lsb=1.5, event_lsb=(30.0, 300.0), lookalike=0.35, jitter_s=0.02, drift_lsb=20.0,
+                  tips=("rubber-dome", "abs-flat")),
+    ),
+}
+HELD_OUT = "heldout"
+"""The family no training and no model selection may see: the bench's final figures are on it."""
+
+
+def family(name: str) -> tuple[Condition, ...]:
+    """The conditions of a family (`legacy`, `train`, `heldout`, `transfer`)."""
+    if name not in FAMILIES:
+        raise ValueError(f"condition family {name!r} is not one of {', '.join(FAMILIES)}")
+    return FAMILIES[name]
+
+
+def _log_uniform(rng: np.random.Generator, low: float, high: float) -> float:
+    return float(np.exp(rng.uniform(np.log(low), np.log(high))))
+
+
+def _band_noise(rng: np.random.Generator, n: int, low_hz: float, high_hz: float) -> np.ndarray:
+    """Unit-s.d. Gaussian noise limited to [low_hz, high_hz]."""
+    spectrum = np.fft.rfft(rng.normal(0.0, 1.0, n))
+    f = np.fft.rfftfreq(n, 1 / FS)
+    spectrum[(f < low_hz) | (f > high_hz)] = 0.0
+    x = np.fft.irfft(spectrum, n)
+    return x / (x.std() + 1e-12)
+
+
+def disturbances(rng: np.random.Generator, n: int, condition: Condition, level: float,
+                 keep_clear: tuple[int, int] | None = None) -> np.ndarray:
+    """What a hard condition adds to a trial: drift, in-band chatter, and knocks in every trial at
+    `knock_rel` x `level` (the trial's event level), none inside `keep_clear` (samples)."""
+    t = np.arange(n) / FS
+    setup = condition.setup
+    x = np.zeros(n)
+    if condition.drift_lsb:
+        x += condition.drift_lsb * rng.uniform(0.3, 1.0) * np.sin(
+            2 * np.pi * rng.uniform(0.05, 0.5) * t + rng.uniform(0, 2 * np.pi))
+    if condition.chatter_lsb:
+        envelope = 0.5 + 0.5 * np.sin(2 * np.pi * rng.uniform(1.0, 8.0) * t + rng.uniform(0, 2 * np.pi))
+        x += condition.chatter_lsb * rng.uniform(0.3, 1.0) * envelope * _band_noise(rng, n, 1500.0, 4500.0)
+    count = max(condition.knocks_min, int(rng.poisson(setup.impact_rate_hz * n / FS)))
+    last = max(n - 80, 1)
+    lo, hi = (0, 0) if keep_clear is None else (max(keep_clear[0] - 80, 0), min(keep_clear[1], last))
+    gap = max(hi - lo, 0)
+    for _ in range(count):
+        at = int(rng.integers(0, max(last - gap, 1)))
+        at += gap if at >= lo else 0
+        amplitude = level * rng.uniform(*condition.knock_rel)
+        knock = metallic_impact if rng.random() < condition.metallic else impact
+        _add(x, at, knock(rng, setup, amplitude))
+    return x
+
+
+def varied_setup(rng: np.random.Generator, setup: Setup, amount: float) -> Setup:
+    """`setup` with its mechanical and electrical properties each scaled by a random factor (up
+    to e^(+-r * amount), r per property: the click's frequency +-10 %, its decay +-25 %, the
+    motors' frequency +-50 % and level +-70 %, ...)."""
+    def scaled(value: float, spread: float) -> float:
+        return value * float(np.exp(rng.uniform(-spread, spread) * amount))
+
+    ratio, impact = scaled(1.0, 0.05), scaled(1.0, 0.3)
+    return replace(setup, gain=scaled(setup.gain, 0.3), noise_lsb=scaled(setup.noise_lsb, 0.2),
+                   motor_hz=scaled(setup.motor_hz, 0.5), motor_lsb=scaled(setup.motor_lsb, 0.7),
+                   tube_lsb=scaled(setup.tube_lsb, 0.5), impact_rate_hz=scaled(setup.impact_rate_hz, 0.7),
+                   click_hz=scaled(setup.click_hz, 0.1), click_decay_ms=scaled(setup.click_decay_ms, 0.25),
+                   click_ratio=(setup.click_ratio[0] * ratio, setup.click_ratio[1] * ratio),
+                   impact_hz=(setup.impact_hz[0] * impact, setup.impact_hz[1] * impact))
+
+
+def _system(rng: np.random.Generator, c: Condition) -> Condition:
+    """The condition with this trial's system (drawn only when the condition varies it)."""
+    return replace(c, setup=varied_setup(rng, c.setup, c.systems)) if c.systems else c
+
+
+def _saturate(x: np.ndarray, setup: Setup) -> np.ndarray:
+    return np.clip(x, -setup.saturation_lsb, setup.saturation_lsb) if setup.saturation_lsb else x
+
+
+def latch_tick(rng: np.random.Generator, setup: Setup, amplitude: float) -> np.ndarray:
+    """A failed closure that almost sounds like success: the latch ticks at the click's frequency
+    but does not lock; one mode, dying 2-4x faster than a click, no second mode."""
+    f = setup.click_hz * (1 + setup.click_spread * float(np.clip(rng.normal(), -2.5, 2.5)))
+    sig = _ringing(120, f, setup.click_decay_ms * 1e-3 * rng.uniform(0.2, 0.4))
+    return _coated(setup, rng.choice([-1.0, 1.0]) * amplitude * setup.gain * sig / np.abs(sig).max())
+
+
+def _clamp_hard(rng: np.random.Generator, success: bool, c: Condition, n: int) -> np.ndarray:
+    c = _system(rng, c)
+    setup = c.setup
+    edge = 0.25 - min(c.jitter_s * 4, 0.2)              # a late or early annotation: near the edges
+    at = int(rng.uniform(edge, 1 - edge) * n)
+    amplitude = _log_uniform(rng, *c.event_lsb)
+    x = background(rng, n, setup, impacts=False) + disturbances(rng, n, c, amplitude, (at, at + 60))
+    squeeze = np.exp(-0.5 * ((np.arange(n) - at) / (0.03 * FS)) ** 2)
+    x += rng.uniform(5.0, 25.0) * setup.gain * np.gradient(squeeze) * 0.03 * FS
+    if success:
+        _add(x, at, click(rng, setup, amplitude))
+    elif rng.random() < c.lookalike:
+        _add(x, at, latch_tick(rng, setup, amplitude * rng.uniform(0.5, 1.2)))
+    elif rng.random() < 0.5:
+        f = rng.uniform(1000.0, 1600.0)
+        burst = _ringing(120, f, rng.uniform(2e-4, 4e-4)) * rng.choice([-1.0, 1.0])
+        _add(x, at, amplitude * rng.uniform(0.2, 0.6) * setup.gain * burst / np.abs(burst).max())
+    return _saturate(x, setup).astype(np.float32)
 
 
 def clamp_trial(seed: int | np.random.Generator, success: bool, setup: Setup = PANDA,
-                duration_s: float = 0.5) -> np.ndarray:
-    """One clamp closure's piezoelectric signal (LSB), with or without the click."""
+                duration_s: float = 0.5, condition: Condition = ISOLATED) -> np.ndarray:
+    """One clamp closure's piezoelectric signal (LSB), with or without the click; a `condition`
+    other than `ISOLATED` brings its own setup (`setup` is then ignored) and difficulties."""
     rng = _rng(seed)
     n = int(duration_s * FS)
+    if not condition.legacy:
+        return _clamp_hard(rng, success, condition, n)
     at = int(rng.uniform(0.25, 0.75) * n)
     amplitude = rng.uniform(50.0, 200.0)
     # Knocks stay below the click when there is one: the verification period is short and the
@@ -183,13 +431,60 @@ def quiet_click(seed: int | np.random.Generator, amplitude: float, setup: Setup 
     return x.astype(np.float32)
 
 
+def _needle_hard(rng: np.random.Generator, outcome: str, c: Condition, n: int) -> np.ndarray:
+    c = _system(rng, c)
+    setup = c.setup
+    t = np.arange(n) / FS
+    g = setup.gain * rng.uniform(0.75, 1.3)
+    level = g * _log_uniform(rng, 60.0, 300.0)       # the puncture's force drop, drawn for every outcome
+    t0 = rng.uniform(max(0.6 - 4 * c.jitter_s, 0.25), min(1.2 + 4 * c.jitter_s, 1.45))
+    start = int(t0 * FS)
+    x = background(rng, n, setup, impacts=False) + disturbances(rng, n, c, level, (start, start + int(0.6 * FS)))
+    if outcome == "border":
+        if rng.random() < c.lookalike:                   # pressing on the rim before slipping off it
+            press = rng.uniform(0.05, 0.15)
+            rising = (t >= t0 - press) & (t < t0)
+            x += np.where(rising, g * rng.uniform(20.0, 50.0) * np.sin(np.pi * np.clip((t - t0 + press) / press, 0, 1)
+                                                                         ) ** 0.5, 0.0)
+        _add(x, start, level * rng.uniform(1.0, 4.0) * rng.choice([-1.0, 1.0]) * (
+            _ringing(300, rng.uniform(1500.0, 3000.0), rng.uniform(3e-4, 8e-4)) + 0.5 * np.exp(-np.arange(300) / 40.0)))
+        _add(x, start + 300, g * rng.uniform(5.0, 15.0) * rng.normal(0, 1, int(0.05 * FS)))
+    elif outcome != "miss":
+        ramp = rng.uniform(0.12, 0.3)
+        rise = g * rng.uniform(30.0, 60.0)
+        pressing = (t >= t0) & (t < t0 + ramp)
+        x += np.where(pressing, rise * np.sin(np.pi * np.clip((t - t0) / ramp, 0, 1)) ** 0.5, 0.0)
+        at = int((t0 + ramp) * FS)
+        if outcome == "success":
+            _add(x, at, -level * np.exp(-np.arange(400) / 30.0) * (1 - np.exp(-np.arange(400) / 4.0)))
+            _add(x, at, g * 30.0 * _ringing(300, rng.uniform(900.0, 1800.0), 8e-4))
+            slide = int(rng.uniform(0.1, 0.25) * FS)
+            _add(x, at + 400, g * rng.uniform(2.0, 6.0) * (1 + rng.normal(0, 1, slide)))
+        else:
+            hold = rng.uniform(0.05, 0.2)
+            t1 = t0 + ramp + hold
+            if rng.random() < c.lookalike:               # the cap tears slowly, without letting the needle in
+                tear = int(rng.uniform(0.015, 0.04) * FS)
+                depth = level * rng.uniform(0.3, 0.6)
+                _add(x, int(t1 * FS), -depth * np.sin(np.pi * np.arange(2 * tear) / (2 * tear)))
+            back = rng.uniform(0.12, 0.3)
+            releasing = (t >= t1) & (t < t1 + back)
+            x -= np.where(releasing, rise * rng.uniform(0.7, 1.1) * np.sin(np.pi * np.clip((t - t1) / back, 0, 1)
+                                                                          ) ** 0.5, 0.0)
+    return _saturate(x, setup).astype(np.float32)
+
+
 def needle_trial(seed: int | np.random.Generator, outcome: str, setup: Setup = PANDA,
-                 duration_s: float = 2.0) -> np.ndarray:
-    """One needle insertion's piezoelectric signal (LSB); `outcome` in `NEEDLE_OUTCOMES`."""
+                 duration_s: float = 2.0, condition: Condition = ISOLATED) -> np.ndarray:
+    """One needle insertion's piezoelectric signal (LSB); `outcome` in `NEEDLE_OUTCOMES`; a
+    `condition` other than `ISOLATED` brings its setup and difficulties (amplitudes of all modes
+    overlapping, knocks in every trial, drift, lookalike failures)."""
     if outcome not in NEEDLE_OUTCOMES:
         raise ValueError(f"needle outcome {outcome!r} is not one of {', '.join(NEEDLE_OUTCOMES)}")
     rng = _rng(seed)
     n = int(duration_s * FS)
+    if not condition.legacy:
+        return _needle_hard(rng, outcome, condition, n)
     t = np.arange(n) / FS
     x = background(rng, n, setup, impact_max_lsb=20.0)
     g = setup.gain * rng.uniform(0.75, 1.3)
@@ -224,11 +519,14 @@ def needle_trial(seed: int | np.random.Generator, outcome: str, setup: Setup = P
 
 @dataclass(frozen=True)
 class SlipTrial:
-    """A slip-database test: the signal, its onset (s) or None, and what was done."""
+    """A slip-database test: the signal, its annotated onset (s) or None, what was done, the
+    contact tip, and the true onset (the annotated one is off by the condition's `jitter_s`)."""
 
     piezo: np.ndarray
     onset: float | None
     kind: str
+    tip: str = "steel-sphere"
+    true_onset: float | None = None
 
 
 SLIP_KINDS = ("still", "vibration", "motion", "slip")
@@ -236,12 +534,15 @@ _SLIP_ORDER = ("slip", "still", "slip", "vibration", "slip", "motion")
 
 
 def slip_trial(seed: int | np.random.Generator, kind: str, setup: Setup = PANDA,
-               duration_s: float = 1.2) -> SlipTrial:
-    """One Carousel-like test (4.7): `still`, `vibration`, `motion` (no slip) or `slip`."""
+               duration_s: float = 1.2, condition: Condition = ISOLATED) -> SlipTrial:
+    """One Carousel-like test (4.7): `still`, `vibration`, `motion` (no slip) or `slip`; a
+    `condition` other than `ISOLATED` brings its setup, tips and difficulties."""
     if kind not in SLIP_KINDS:
         raise ValueError(f"slip trial kind {kind!r} is not one of {', '.join(SLIP_KINDS)}")
     rng = _rng(seed)
     n = int(duration_s * FS)
+    if not condition.legacy:
+        return _slip_hard(rng, kind, condition, n)
     t = np.arange(n) / FS
     if kind == "still":
         x = background(rng, n, replace(setup, motor_lsb=0.3), impacts=False, tube=False)
@@ -269,7 +570,46 @@ def slip_trial(seed: int | np.random.Generator, kind: str, setup: Setup = PANDA,
         train = np.zeros(n)
         np.add.at(train, where[bank == k], heights[bank == k])
         x += np.convolve(train, _ringing(60, hz, 5e-4))[:n]
-    return SlipTrial(x.astype(np.float32), float(onset), kind)
+    return SlipTrial(x.astype(np.float32), float(onset), kind, true_onset=float(onset))
+
+
+def _slip_hard(rng: np.random.Generator, kind: str, c: Condition, n: int) -> SlipTrial:
+    c = _system(rng, c)
+    setup = c.setup
+    t = np.arange(n) / FS
+    tip = TIPS[str(rng.choice(c.tips))]
+    level = _log_uniform(rng, 4.0, 12.0) * tip.height * setup.gain     # a micro-slip's height
+    x = background(rng, n, replace(setup, motor_lsb=0.3) if kind == "still" else setup, impacts=False,
+                   tube=kind == "motion") + disturbances(rng, n, c, 10.0 * level)
+    if kind == "vibration":            # a shaker anywhere from 50 Hz to 3 kHz, the slips' band included
+        f = _log_uniform(rng, 50.0, 3000.0)
+        wobble = 0.6 + 0.4 * np.sin(2 * np.pi * rng.uniform(0.5, 3) * t)
+        x += rng.uniform(5.0, 30.0) * wobble * (np.sin(2 * np.pi * f * t) + 0.3 * np.sin(4 * np.pi * f * t))
+        if rng.random() < c.lookalike:  # a burst of band noise: a pump starting, a fan's bearing
+            start = int(rng.uniform(0.2, 0.7) * n)
+            burst = np.zeros(n)
+            burst[start:] = 1.0
+            x += level * rng.uniform(1.0, 2.5) * burst * _band_noise(rng, n, *tip.ring_hz)
+    elif kind == "motion":
+        f = setup.motor_hz * rng.uniform(3.0, 12.0)                   # the gearbox whine, up to ~1.5 kHz
+        x += rng.uniform(2.0, 10.0) * np.sin(2 * np.pi * f * t)
+    if kind != "slip":
+        return SlipTrial(_saturate(x, setup).astype(np.float32), None, kind, tip.name)
+    onset = rng.uniform(0.3, 0.8) * n / FS
+    at = int(onset * FS)
+    speed = rng.uniform(0.1, 1.0)
+    _add(x, at, setup.gain * tip.release * rng.uniform(10.0, 50.0) * rng.choice([-1.0, 1.0])
+         * _ringing(100, rng.uniform(*tip.ring_hz), tip.decay_s))
+    count = rng.poisson(tip.rate * (800.0 + 2500.0 * speed) * (n - at) / FS)
+    where = rng.integers(at, n, count)
+    heights = level * rng.uniform(0.4, 1.0, count) * (0.5 + speed) * rng.choice([-1.0, 1.0], count)
+    bank = rng.integers(0, 8, count)
+    for k, hz in enumerate(np.geomspace(*tip.ring_hz, 8) * rng.uniform(0.95, 1.05)):
+        train = np.zeros(n)
+        np.add.at(train, where[bank == k], heights[bank == k])
+        x += np.convolve(train, _ringing(int(5 * tip.decay_s * FS), hz, tip.decay_s))[:n]
+    annotated = float(np.clip(onset + rng.normal(0.0, c.jitter_s) if c.jitter_s else onset, 0.05, n / FS - 0.05))
+    return SlipTrial(_saturate(x, setup).astype(np.float32), annotated, kind, tip.name, float(onset))
 
 
 # ---- grasp presence (4.3): piezoresistive frames and finger kinematics ---------------------
@@ -338,17 +678,19 @@ SESSION_TASKS = ("clamp", "needle", "slip")
 
 
 def session(seed: int, task: str, trials: int, setup: Setup = PANDA, sensor_id: str = "tactipatch-sim-0",
-            gap_s: float = 0.3) -> Recording:
+            gap_s: float = 0.3, condition: Condition = ISOLATED) -> Recording:
     """An annotated recording of `trials` clamp closures, needle insertions or slip tests.
 
     Each trial is `free` (gap) then `operating` (the trial's signal); clamp and needle trials
     are followed by `success` or `failure` (for needles, `note` is the failure mode), as the
     Tactipatch UI annotates them, with outcomes in turn; slip tests (`slip_dataset`'s kinds in
-    turn) carry a `slip` segment from the onset to the end of the test when they slip.
+    turn) carry a `slip` segment from the onset to the end of the test when they slip. A
+    `condition` other than `ISOLATED` brings its setup and difficulties to every trial.
     """
     if task not in SESSION_TASKS:
         raise ValueError(f"session task {task!r} is not one of {', '.join(SESSION_TASKS)}")
     rng = _rng(seed)
+    setup = setup if condition.legacy else condition.setup
     parts: list[np.ndarray] = []
     segments: list[Segment] = []
     clock = 0.0
@@ -360,12 +702,12 @@ def session(seed: int, task: str, trials: int, setup: Setup = PANDA, sensor_id: 
         outcome: Segment | None = None
         if task == "clamp":
             ok = i % 2 == 0
-            signal = clamp_trial(rng, ok, setup)
+            signal = clamp_trial(rng, ok, setup, condition=condition)
         elif task == "needle":
             mode = NEEDLE_OUTCOMES[i % len(NEEDLE_OUTCOMES)]
-            signal = needle_trial(rng, mode, setup)
+            signal = needle_trial(rng, mode, setup, condition=condition)
         else:
-            test = slip_trial(rng, _SLIP_ORDER[i % len(_SLIP_ORDER)], setup)
+            test = slip_trial(rng, _SLIP_ORDER[i % len(_SLIP_ORDER)], setup, condition=condition)
             signal = test.piezo
         length = signal.shape[0] / FS
         if task == "clamp":
@@ -384,26 +726,42 @@ def session(seed: int, task: str, trials: int, setup: Setup = PANDA, sensor_id: 
     m = int(piezo.shape[0] / FS * FRAMES_RATE_HZ)
     frames = np.abs(rng.normal(0.0, 2.0, (1, m, 8, 8))).astype(np.float32)
     return Recording(piezo[None], frames, [sensor_id], segments=segments,
-                     info={"simulated": True, "setup": setup.name, "seed": seed, "task": task})
+                     info={"simulated": True, "setup": setup.name, "seed": seed, "task": task,
+                           **({} if condition.legacy else {"condition": condition.name})})
 
 
 # ---- datasets for training and benchmarks -----------------------------------------------------
 
-def clamp_dataset(seed: int, count: int, setup: Setup = PANDA) -> tuple[list[np.ndarray], np.ndarray]:
-    """`count` clamp closures, half successes (label 0 = success, 1 = failure), from `seed`."""
+def _conditions(setup: Setup, conditions: Sequence[Condition]) -> tuple[Condition, ...]:
+    return tuple(conditions) if conditions else (ISOLATED if setup == PANDA else replace(ISOLATED, setup=setup),)
+
+
+def clamp_dataset(seed: int, count: int, setup: Setup = PANDA,
+                  conditions: Sequence[Condition] = ()) -> tuple[list[np.ndarray], np.ndarray]:
+    """`count` clamp closures, half successes (label 0 = success, 1 = failure), from `seed`;
+    with `conditions`, each success/failure pair in the next condition in turn."""
     rng = np.random.default_rng(seed)
     labels = np.arange(count) % 2
-    return [clamp_trial(rng, label == 0, setup) for label in labels], labels
+    chosen = _conditions(setup, conditions)
+    return [clamp_trial(rng, label == 0, setup, condition=chosen[(i // 2) % len(chosen)])
+            for i, label in enumerate(labels)], labels
 
 
-def needle_dataset(seed: int, count: int, setup: Setup = PANDA) -> tuple[list[np.ndarray], np.ndarray]:
-    """`count` needle insertions cycling through `NEEDLE_OUTCOMES` (labels index it), from `seed`."""
+def needle_dataset(seed: int, count: int, setup: Setup = PANDA,
+                   conditions: Sequence[Condition] = ()) -> tuple[list[np.ndarray], np.ndarray]:
+    """`count` needle insertions cycling through `NEEDLE_OUTCOMES` (labels index it), from `seed`;
+    with `conditions`, each cycle of the four outcomes in the next condition in turn."""
     rng = np.random.default_rng(seed)
     labels = np.arange(count) % len(NEEDLE_OUTCOMES)
-    return [needle_trial(rng, NEEDLE_OUTCOMES[label], setup) for label in labels], labels
+    chosen = _conditions(setup, conditions)
+    return [needle_trial(rng, NEEDLE_OUTCOMES[label], setup, condition=chosen[(i // 4) % len(chosen)])
+            for i, label in enumerate(labels)], labels
 
 
-def slip_dataset(seed: int, count: int, setup: Setup = PANDA) -> list[SlipTrial]:
-    """`count` slip tests: half `slip`, the rest still, vibration and motion in turn, from `seed`."""
+def slip_dataset(seed: int, count: int, setup: Setup = PANDA, conditions: Sequence[Condition] = ()) -> list[SlipTrial]:
+    """`count` slip tests: half `slip`, the rest still, vibration and motion in turn, from `seed`;
+    with `conditions`, each cycle of six tests in the next condition in turn."""
     rng = np.random.default_rng(seed)
-    return [slip_trial(rng, _SLIP_ORDER[i % len(_SLIP_ORDER)], setup) for i in range(count)]
+    chosen = _conditions(setup, conditions)
+    return [slip_trial(rng, _SLIP_ORDER[i % len(_SLIP_ORDER)], setup, condition=chosen[(i // 6) % len(chosen)])
+            for i in range(count)]
