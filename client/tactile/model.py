@@ -143,6 +143,8 @@ class EventModel(_Model):
             raise ModelError(f"{self.arch} model lacks weights {', '.join(missing)}")
         if self.weights["out.weight"].shape[0] != len(self.classes):
             raise ModelError("the output layer does not match the classes")
+        if self.preprocessing.candidates > 1 and len(self.classes) != 2:
+            raise ModelError("a model reading several candidate windows decides between two classes only")
         try:   # weights whose shapes do not fit together fail here, not at the first decision
             self.logits(np.zeros((1, self.preprocessing.length)))
         except ValueError as exc:
@@ -150,9 +152,13 @@ class EventModel(_Model):
 
     def _preprocessing_meta(self) -> dict[str, Any]:
         meta = asdict(self.preprocessing)
+        # models without a peak band, candidates or normalisation keep the metadata, and so the
+        # version, they had before these existed
         if not self.preprocessing.peak_high_hz:
-            # models without a peak band keep the metadata, and so the version, they had before it
             for key in ("peak_low_hz", "peak_high_hz", "peak_taps"):
+                del meta[key]
+        for key, default in (("candidates", 1), ("normalise_lsb", 0.0), ("detrend", 0)):
+            if meta[key] == default:
                 del meta[key]
         return meta
 
@@ -171,8 +177,18 @@ class EventModel(_Model):
         return h @ w["out.weight"].T + w["out.bias"]
 
     def probabilities(self, signals: np.ndarray) -> np.ndarray:
-        """Raw signals (n,) or (B, n), LSB, to class probabilities (B, classes)."""
-        return softmax(self.logits(self.preprocessing(signals)))
+        """Raw signals (n,) or (B, n), LSB, to class probabilities (B, classes).
+
+        With several candidate windows, the event (class 0) is there when any window holds it:
+        P(class 0) = sigmoid of the largest margin logit0 - logit1 over the windows.
+        """
+        inputs = self.preprocessing(signals)
+        if inputs.ndim == 2:
+            return softmax(self.logits(inputs))
+        b, k, length = inputs.shape
+        z = self.logits(inputs.reshape(b * k, length)).reshape(b, k, -1)
+        p = sigmoid((z[..., 0] - z[..., 1]).max(axis=1))
+        return np.stack([p, 1.0 - p], axis=1)
 
 
 def _gru_layer_step(x: np.ndarray, h: np.ndarray, w: Mapping[str, np.ndarray], layer: int) -> np.ndarray:

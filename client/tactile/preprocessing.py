@@ -34,7 +34,15 @@ class Preprocessing:
     the band (a knock) does not take the window, which still cuts the unfiltered signal; when
     `lowpass_hz` > 0, a linear-phase FIR low-pass (`taps` coefficients, Hamming-windowed sinc)
     evaluated only at every `decimation`-th sample; then the window's mean is removed and the
-    result divided by `scale` (LSB).
+    result divided by `scale` (LSB), or, when `normalise_lsb` > 0, by its own largest absolute
+    value but at least `normalise_lsb` (the network then sees the event's shape, not its
+    loudness, and noise below that floor stays small).
+
+    With `candidates` K > 1 the K highest peaks at least `window` samples apart are each
+    windowed: the input is (B, K, length), a bag of which one window holding the event is
+    enough (a click beside a louder knock in the same band). The model scores each window and
+    keeps the best (`model.EventModel.probabilities`). `detrend` > 0 removes from each window its
+    least-squares polynomial of that degree (a baseline drift slower than the window).
     """
 
     window: int = 40
@@ -46,6 +54,9 @@ class Preprocessing:
     peak_low_hz: float = 0.0
     peak_high_hz: float = 0.0
     peak_taps: int = 63
+    candidates: int = 1
+    normalise_lsb: float = 0.0
+    detrend: int = 0
 
     def __post_init__(self) -> None:
         if self.window < 2 or self.decimation < 1 or self.window % self.decimation:
@@ -55,6 +66,8 @@ class Preprocessing:
         if self.peak_high_hz and not (0 <= self.peak_low_hz < self.peak_high_hz < self.rate_hz / 2
                                       and self.peak_taps % 2):
             raise ModelError("the peak band must satisfy 0 <= peak_low_hz < peak_high_hz < rate/2, with peak_taps odd")
+        if self.candidates < 1 or self.normalise_lsb < 0 or not 0 <= self.detrend <= 3:
+            raise ModelError("candidates must be >= 1, normalise_lsb >= 0 and detrend in 0..3")
 
     @property
     def length(self) -> int:
@@ -75,7 +88,8 @@ class Preprocessing:
         return high - low
 
     def peaks(self, x: np.ndarray) -> np.ndarray:
-        """The sample each centred signal of (B, n) is windowed around."""
+        """The samples each centred signal of (B, n) is windowed around: (B,), or (B, K) with
+        `candidates` K > 1 (the K highest at least `window` apart, highest first)."""
         if self.peak_high_hz:
             # the full linear convolution by FFT (cheaper than direct here); the filter's linear
             # phase delays it by taps // 2 samples, cut off to align it with the input
@@ -83,31 +97,49 @@ class Preprocessing:
             size = _fast_length(n + taps - 1)
             full = np.fft.irfft(np.fft.rfft(x, size, axis=1) * _peak_spectrum(self, size), size, axis=1)
             x = full[:, taps // 2: taps // 2 + n]
-        return np.abs(x).argmax(axis=1)
+        level = np.abs(x)
+        if self.candidates == 1:
+            return level.argmax(axis=1)
+        found = np.empty((len(x), self.candidates), np.int64)
+        samples = np.arange(x.shape[1])[None, :]
+        for k in range(self.candidates):
+            found[:, k] = level.argmax(axis=1)
+            level = np.where(np.abs(samples - found[:, k:k + 1]) < self.window, -1.0, level)
+        return found
 
     def __call__(self, signal: np.ndarray) -> np.ndarray:
-        """One signal (n,) or a batch (B, n) to network input (B, length), float32."""
+        """One signal (n,) or a batch (B, n) to network input (B, length), or (B, K, length)
+        with K `candidates`; float32."""
         x = np.atleast_2d(np.asarray(signal, dtype=np.float64))
         if x.shape[1] == 0:
             raise ModelError("cannot detect on an empty signal")
         x = x - x.mean(axis=1, keepdims=True)
-        peak = self.peaks(x)
+        peak = self.peaks(x).reshape(len(x), -1)
         half = self.window // 2
         reach = self.taps // 2 if self.lowpass_hz > 0 else 0
         span = self.window + 2 * reach
         # only the stretch around each peak is cut out (zero-padded where it leaves the signal)
         starts = peak - half - reach
-        region = np.zeros((len(x), span))
-        for i, start in enumerate(starts):
+        region = np.zeros((len(x) * peak.shape[1], span))
+        for row, (i, start) in enumerate((i, int(s)) for i in range(len(x)) for s in starts[i]):
             a, b = max(start, 0), min(start + span, x.shape[1])
-            region[i, a - start:b - start] = x[i, a:b]
+            region[row, a - start:b - start] = x[i, a:b]
         if self.lowpass_hz > 0:
             windows = sliding_window_view(region, self.taps, axis=1)[:, : self.window : self.decimation]
             out = windows @ self.fir[::-1]
         else:
             out = region[:, :: self.decimation]
         out = out - out.mean(axis=1, keepdims=True)
-        return (out / self.scale).astype(np.float32)
+        if self.detrend:
+            # a slow baseline drift over the window goes with its least-squares polynomial
+            basis = np.vander(np.linspace(-1.0, 1.0, out.shape[1]), self.detrend + 1)
+            out = out - (basis @ np.linalg.lstsq(basis, out.T, rcond=None)[0]).T
+        if self.normalise_lsb:
+            out = out / np.maximum(np.abs(out).max(axis=1, keepdims=True), self.normalise_lsb)
+        else:
+            out = out / self.scale
+        out = out.astype(np.float32)
+        return out.reshape(len(x), self.candidates, -1) if self.candidates > 1 else out
 
 
 @lru_cache(maxsize=64)

@@ -22,12 +22,13 @@ its window: the newest sample it saw).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .detector import Stretch, Verdict, check_rate, operating_signal, operating_stretches
+from .detector import RATE_TOLERANCE, Stretch, Verdict, check_rate, operating_signal, operating_stretches
 from .model import SlipModel, load_default
 from .preprocessing import SPECTRUM_HOP, SPECTRUM_WINDOW, spectra
 from .recording import PIEZO_RATE_HZ, Recording, RecordingError
@@ -51,7 +52,12 @@ def _default() -> SlipModel:
 class SlipMonitor:
     """Per-step slip decisions from a stream of piezoelectric samples (see the module docstring)."""
 
-    def __init__(self, model: SlipModel | None = None, threshold: float = 0.5, rate_hz: float = 10_000.0) -> None:
+    def __init__(self, model: SlipModel | None = None, threshold: float = 0.5, rate_hz: float = PIEZO_RATE_HZ) -> None:
+        """`rate_hz` is the stream's sample rate: the model's spectra count 10 kHz samples, so any
+        other rate is refused with `RecordingError` (as `detect` refuses such a recording)."""
+        if not math.isclose(rate_hz, PIEZO_RATE_HZ, rel_tol=RATE_TOLERANCE):
+            raise RecordingError(f"the stream is sampled at {rate_hz:g} Hz, but the slip model reads "
+                                 f"{PIEZO_RATE_HZ:g} Hz; resample it to {PIEZO_RATE_HZ:g} Hz")
         self.model = model if model is not None else _default()
         self.threshold = threshold
         self.rate_hz = rate_hz

@@ -99,6 +99,17 @@ def event_inputs(signals: Sequence[np.ndarray], labels: np.ndarray, preprocessin
 
 # ---- networks ----------------------------------------------------------------------------------
 
+def _bag(window: Any, x: Any) -> Any:
+    """Logits of windows (B, L), or of bags of candidate windows (B, K, L): the bag's class-0
+    margin is its best window's, so that softmax gives `EventModel.probabilities`' answer."""
+    if x.dim() == 2:
+        return window(x)
+    b, k, length = x.shape
+    z = window(x.reshape(b * k, length)).reshape(b, k, -1)
+    margin = (z[..., 0] - z[..., 1]).max(dim=1).values
+    return _torch().stack([margin, _torch().zeros_like(margin)], dim=1)
+
+
 def _event_network(arch: str, length: int, classes: int, kernels: int, kernel_size: int, hidden: int) -> Any:
     torch = _torch()
     nn = torch.nn
@@ -110,9 +121,12 @@ def _event_network(arch: str, length: int, classes: int, kernels: int, kernel_si
             self.dense = nn.Linear(kernels, hidden)
             self.out = nn.Linear(hidden, classes)
 
-        def forward(self, x: torch.Tensor) -> torch.Tensor:
+        def window(self, x: torch.Tensor) -> torch.Tensor:
             h = torch.relu(self.conv(x[:, None, :])).mean(dim=2)
             return self.out(torch.relu(self.dense(h)))
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return _bag(self.window, x)
 
     class Residual(nn.Module):
         def __init__(self) -> None:
@@ -122,10 +136,13 @@ def _event_network(arch: str, length: int, classes: int, kernels: int, kernel_si
             self.dense = nn.Linear(kernels * length, hidden)
             self.out = nn.Linear(hidden, classes)
 
-        def forward(self, x: torch.Tensor) -> torch.Tensor:
+        def window(self, x: torch.Tensor) -> torch.Tensor:
             h1 = torch.relu(self.conv1(x[:, None, :]))
             h = torch.relu(h1 + self.conv2(h1)).flatten(1)
             return self.out(torch.relu(self.dense(h)))
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return _bag(self.window, x)
 
     if arch == "shallow":
         return Shallow()
