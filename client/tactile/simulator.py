@@ -189,10 +189,10 @@ class Condition:
     - `event_lsb`: the range of the event's level (clicks as weak as a few times the noise);
     - `lookalike`: the share of failures that almost sound like success (a latch tick at the
       click's frequency; a needle pressing on the rim before it crushes; a cap that tears
-      slowly; a vibration burst in the slips' band);
-    - `jitter_s`: the annotation's timing error (the Carousel syncs within 10 ms; a person
-      presses "free" late or early): events may sit near a segment's edge, slip onsets are
-      annotated off by this s.d.;
+      slowly; a 50-200 ms burst of noise in the slips' band);
+    - `jitter_s`: the annotation's timing error (a person presses "free" late or early): events
+      may sit near a segment's edge; `sync_s`: the slip onsets' (the Carousel syncs within
+      10 ms): they are annotated off by this s.d.;
     - `drift_lsb`: the slow baseline drift of a piezo channel (temperature, charge leakage), a
       0.05-0.5 Hz wave, slower than any event;
     - `tips`: the slip database's contact tips (`TIPS`: shape, softness, size, material);
@@ -218,6 +218,7 @@ class Condition:
     drift_lsb: float = 0.0
     tips: tuple[str, ...] = ("steel-sphere",)
     systems: float = 0.0
+    sync_s: float = 0.01
 
     @property
     def legacy(self) -> bool:
@@ -585,10 +586,10 @@ def _slip_hard(rng: np.random.Generator, kind: str, c: Condition, n: int) -> Sli
         f = _log_uniform(rng, 50.0, 3000.0)
         wobble = 0.6 + 0.4 * np.sin(2 * np.pi * rng.uniform(0.5, 3) * t)
         x += rng.uniform(5.0, 30.0) * wobble * (np.sin(2 * np.pi * f * t) + 0.3 * np.sin(4 * np.pi * f * t))
-        if rng.random() < c.lookalike:  # a burst of band noise: a pump starting, a fan's bearing
+        if rng.random() < c.lookalike:  # a burst of band noise: a valve's rattle, a fan's bearing
             start = int(rng.uniform(0.2, 0.7) * n)
             burst = np.zeros(n)
-            burst[start:] = 1.0
+            burst[start:start + int(rng.uniform(0.05, 0.2) * FS)] = 1.0
             x += level * rng.uniform(1.0, 2.5) * burst * _band_noise(rng, n, *tip.ring_hz)
     elif kind == "motion":
         f = setup.motor_hz * rng.uniform(3.0, 12.0)                   # the gearbox whine, up to ~1.5 kHz
@@ -608,7 +609,8 @@ def _slip_hard(rng: np.random.Generator, kind: str, c: Condition, n: int) -> Sli
         train = np.zeros(n)
         np.add.at(train, where[bank == k], heights[bank == k])
         x += np.convolve(train, _ringing(int(5 * tip.decay_s * FS), hz, tip.decay_s))[:n]
-    annotated = float(np.clip(onset + rng.normal(0.0, c.jitter_s) if c.jitter_s else onset, 0.05, n / FS - 0.05))
+    # the Carousel's synchronisation (4.7: within 10 ms) sets the onset, not a person's button
+    annotated = float(np.clip(onset + rng.normal(0.0, c.sync_s) if c.sync_s else onset, 0.05, n / FS - 0.05))
     return SlipTrial(_saturate(x, setup).astype(np.float32), annotated, kind, tip.name, float(onset))
 
 
