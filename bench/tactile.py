@@ -38,9 +38,9 @@ from typing import Any  # noqa: E402
 
 import numpy as np  # noqa: E402
 
-from tracekb.client.tactile import clamp, needle, simulator as sim, slip, train  # noqa: E402
+from tracekb.client.tactile import baselines, clamp, needle, simulator as sim, slip, train  # noqa: E402
 from tracekb.client.tactile.grasp import GraspChecker  # noqa: E402
-from tracekb.client.tactile.model import EventModel, SlipModel  # noqa: E402
+from tracekb.client.tactile.model import EventModel, SlipModel, load_default  # noqa: E402
 from tracekb.client.tactile.preprocessing import spectra  # noqa: E402
 
 # Seeds: training and validation use x01 and x02; every evaluation uses other seeds.
@@ -49,6 +49,11 @@ NEEDLE_TRAIN, NEEDLE_VAL, NEEDLE_TESTS, NEEDLE_FINGER = 201, 202, (203, 205, 206
 SLIP_TRAIN, SLIP_TEST = 301, 303
 GRASP_TEST = 403
 SIMULATED = {"trained_on_data": "simulator (client.tactile.simulator), not real sensors"}
+# Conditions: training and model selection see the `train` family only; the final figures are
+# on the held-out family, which nothing before them has seen, and on another system (`transfer`).
+TRAIN, HELD, TRANSFER = sim.family("train"), sim.family(sim.HELD_OUT), sim.family("transfer")
+CLAMP_BAND, NEEDLE_BAND, SLIP_BAND = (1800.0, 4500.0), (0.0, 100.0), (1000.0, 4000.0)
+GOAL_CLAMP = 0.95
 
 
 def _latency(fn: Any, items: list[Any], repeat: int = 3) -> dict[str, float]:
@@ -72,17 +77,6 @@ def _latency_text(lat: dict[str, float], target_ms: float) -> str:
             f" wall p50 {lat['p50_ms']:.3f} / p99 {lat['p99_ms']:.3f} ms")
 
 
-def _threshold_accuracy(train_x: list[np.ndarray], train_y: np.ndarray, x: list[np.ndarray], y: np.ndarray) -> float:
-    """The simplest alternative: success when the centred signal's peak exceeds a learned threshold."""
-    def peaks(signals: list[np.ndarray]) -> np.ndarray:
-        return np.array([np.abs(s - s.mean()).max() for s in signals])
-
-    p = peaks(train_x)
-    candidates = np.unique(p)
-    best = max(candidates, key=lambda t: ((p >= t) == (train_y == 0)).mean())
-    return float(((peaks(x) >= best) == (y == 0)).mean())
-
-
 def _torch_gap(model: EventModel | SlipModel, inputs: np.ndarray) -> float:
     if isinstance(model, EventModel):
         ours = model.logits(inputs)
@@ -91,117 +85,174 @@ def _torch_gap(model: EventModel | SlipModel, inputs: np.ndarray) -> float:
     return float(np.abs(ours - train.torch_logits(model, inputs)).max())
 
 
-def _tests(dataset: Any, seeds: tuple[int, ...], count: int) -> tuple[list[np.ndarray], np.ndarray]:
+def _tests(dataset: Any, seeds: tuple[int, ...], count: int, conditions: tuple[sim.Condition, ...]
+           ) -> tuple[list[np.ndarray], np.ndarray]:
     signals: list[np.ndarray] = []
     labels = []
     for seed in seeds:
-        x, y = dataset(seed, count)
+        x, y = dataset(seed, count, conditions=conditions)
         signals += x
         labels.append(y)
     return signals, np.concatenate(labels)
 
 
+def _score(correct: int, total: int) -> dict[str, Any]:
+    """An accuracy with its 95 % Wilson interval."""
+    low, high = baselines.wilson(int(correct), int(total))
+    return {"accuracy": correct / max(total, 1), "ci95": [low, high], "n": int(total)}
+
+
+def _scored(predicted: np.ndarray, truth: np.ndarray) -> dict[str, Any]:
+    return _score(int((np.asarray(predicted) == np.asarray(truth)).sum()), len(truth))
+
+
+def _versus(model: dict[str, Any], base: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The model's margin over the best baseline on the same data, and whether it is clear: the
+    model's interval lies wholly above the best baseline's."""
+    best = max(base, key=lambda name: base[name]["accuracy"])
+    return {"best_baseline": best, "margin": model["accuracy"] - base[best]["accuracy"],
+            "clear": model["ci95"][0] > base[best]["ci95"][1]}
+
+
+def _evaluate_event(model: EventModel, fitted: dict[str, baselines.Baseline], x: list[np.ndarray], y: np.ndarray,
+                    binary: bool = False) -> dict[str, Any]:
+    """The model and every baseline on (x, y); `binary` scores success against any failure."""
+    def as_task(labels: np.ndarray) -> np.ndarray:
+        return (np.asarray(labels) != 0).astype(int) if binary else np.asarray(labels)
+
+    model_score = _scored(as_task(_predictions(model, x)), as_task(y))
+    base = {name: _scored(as_task(b.predict(x)), as_task(y)) for name, b in fitted.items()}
+    return {"model": model_score, "baselines": base, **_versus(model_score, base)}
+
+
+def _predictions(m: EventModel, signals: list[np.ndarray]) -> np.ndarray:
+    return np.concatenate([m.probabilities(np.asarray(signals[i:i + 32])).argmax(axis=1)
+                           for i in range(0, len(signals), 32)])
+
+
+def _names(conditions: tuple[sim.Condition, ...]) -> list[str]:
+    return [c.name for c in conditions]
+
+
 def bench_clamp() -> tuple[dict[str, Any], EventModel]:
-    xs, ys = sim.clamp_dataset(CLAMP_TRAIN, 120)
-    vx, vy = sim.clamp_dataset(CLAMP_VAL, 100)
-    tx, ty = _tests(sim.clamp_dataset, CLAMP_TESTS, 400)
-    fx, fy = sim.clamp_dataset(CLAMP_FINGER, 400, sim.FINGER)
+    xs, ys = sim.clamp_dataset(CLAMP_TRAIN, 1440, conditions=TRAIN)
+    vx, vy = sim.clamp_dataset(CLAMP_VAL, 400, conditions=TRAIN)
+    seen_x, seen_y = _tests(sim.clamp_dataset, CLAMP_TESTS, 400, TRAIN)
+    held_x, held_y = _tests(sim.clamp_dataset, CLAMP_TESTS, 400, HELD)
+    fx, fy = sim.clamp_dataset(CLAMP_FINGER, 600, conditions=TRANSFER)
     started = time.perf_counter()
-    model, table = clamp.search(xs, ys, vx, vy, counts=(2, 4, 8), sizes=(5, 9, 15), epochs=4, copies=216, info=SIMULATED)
+    model, table = clamp.search(xs, ys, vx, vy, counts=(8, 16), sizes=(15,), epochs=16, copies=48,
+                                info={**SIMULATED, "conditions": _names(TRAIN), "family": "train"})
     search_s = time.perf_counter() - started
-    generic = train.train_event_model("clamp-generic", xs, ys, clamp.CLASSES, clamp.PREPROCESSING, arch="residual",
-                                      kernels=4, kernel_size=7, hidden=8, l2=1e-4, epochs=4, lr=0.003, copies=216)
-    inputs = clamp.PREPROCESSING(np.asarray(tx[:64]))
+    fitted = baselines.fit_all(xs, ys, CLAMP_BAND)          # the training split only
+    one_window = train.train_event_model(
+        "clamp-one-window", xs, ys, clamp.CLASSES, replace(clamp.PREPROCESSING, candidates=1), arch="shallow",
+        kernels=model.hyper["kernels"], kernel_size=model.hyper["kernel_size"], hidden=model.hyper["hidden"],
+        epochs=16, copies=48)
+    previous = load_default("clamp")        # the shipped model before this run (--save-models writes after)
     # stress cases outside the simulated trials: a knock louder than the click, quiet clicks
     rng = np.random.default_rng(CLAMP_STRESS)
     knocked = [sim.knocked_click(rng) for _ in range(400)]
     quiet = {amp: [sim.quiet_click(rng, amp) for _ in range(200)] for amp in (10, 15, 20, 30, 40)}
     noise = [sim.quiet_click(rng, 0.0) for _ in range(200)]
-    raw_peak = EventModel(model.name, model.arch, model.classes, model.weights, model.hyper, model.info,
-                          replace(model.preprocessing, peak_low_hz=0.0, peak_high_hz=0.0))
-    no_gain = clamp.train(xs, ys, kernels=model.hyper["kernels"], kernel_size=model.hyper["kernel_size"], epochs=4,
-                          copies=216, gain=(1.0, 1.0))
 
     def accepted(m: EventModel, signals: list[np.ndarray]) -> float:
         return train.accuracy(m, signals, np.zeros(len(signals), int))
 
+    held = _evaluate_event(model, fitted, held_x, held_y)
     result = {
-        "test_trials": len(tx), "search": table, "search_s": search_s,
+        "training": {"trials": len(xs), "conditions": _names(TRAIN), "validation_trials": len(vx)},
+        "search": table, "search_s": search_s,
         "chosen": {"kernels": model.hyper["kernels"], "kernel_size": model.hyper["kernel_size"],
-                   "parameters": model.parameter_count()},
+                   "hidden": model.hyper["hidden"], "parameters": model.parameter_count()},
         "augmented_training_samples": model.info["augmented"],
-        "test_accuracy": train.accuracy(model, tx, ty),
-        "test_accuracy_threshold": _threshold_accuracy(xs, ys, tx, ty),
-        "test_accuracy_generic_residual": train.accuracy(generic, tx, ty),
-        "transfer_accuracy_finger": train.accuracy(model, fx, fy),
+        "baseline_thresholds": {name: b.thresholds for name, b in fitted.items()},
+        "held_out": {"conditions": _names(HELD), **held},
+        "held_out_one_window": _scored(_predictions(one_window, held_x), held_y),
+        "held_out_previous_model": _scored(_predictions(previous, held_x), held_y),
+        "seen_conditions_unseen_seeds": _evaluate_event(model, fitted, seen_x, seen_y),
+        "transfer_finger": {"conditions": _names(TRANSFER), **_evaluate_event(model, fitted, fx, fy)},
         "knock_louder_than_click_accepted": accepted(model, knocked),
-        "knock_louder_than_click_accepted_raw_peak_window": accepted(raw_peak, knocked),
         "quiet_click_accepted": {amp: accepted(model, s) for amp, s in quiet.items()},
-        "quiet_click_accepted_without_gain_augmentation": {amp: accepted(no_gain, s) for amp, s in quiet.items()},
         "noise_only_rejected": 1.0 - accepted(model, noise),
-        "latency": _latency(lambda s: model.probabilities(s), tx[:200]),
-        "numpy_vs_torch_max_abs": _torch_gap(model, inputs),
+        "latency": _latency(lambda s: model.probabilities(s), held_x[:200]),
+        "numpy_vs_torch_max_abs": _torch_gap(model, clamp.PREPROCESSING(np.asarray(held_x[:16])).reshape(
+            -1, clamp.PREPROCESSING.length)),
         "model_version": model.model_version,
     }
     return result, model
 
 
 def bench_needle() -> tuple[dict[str, Any], EventModel]:
-    xs, ys = sim.needle_dataset(NEEDLE_TRAIN, 240)
-    vx, vy = sim.needle_dataset(NEEDLE_VAL, 100)
-    tx, ty = _tests(sim.needle_dataset, NEEDLE_TESTS, 400)
-    fx, fy = sim.needle_dataset(NEEDLE_FINGER, 200, sim.FINGER)
+    xs, ys = sim.needle_dataset(NEEDLE_TRAIN, 480, conditions=TRAIN)
+    vx, vy = sim.needle_dataset(NEEDLE_VAL, 200, conditions=TRAIN)
+    held_x, held_y = _tests(sim.needle_dataset, NEEDLE_TESTS, 400, HELD)
+    fx, fy = sim.needle_dataset(NEEDLE_FINGER, 200, conditions=TRANSFER)
     inputs = train.event_inputs(xs, ys, needle.PREPROCESSING, copies=36, seed=0)
-    model = needle.train(xs, ys, inputs=inputs, copies=36, info=SIMULATED)
-    shallow = train.train_event_model("needle-shallow", xs, ys, needle.CLASSES, needle.PREPROCESSING,
-                                      arch="shallow", kernels=8, kernel_size=9, hidden=8, epochs=15, lr=0.01,
-                                      inputs=inputs, copies=36)
-
-    def predictions(m: EventModel, signals: list[np.ndarray]) -> np.ndarray:
-        return np.concatenate([m.probabilities(np.asarray(signals[i:i + 32])).argmax(axis=1)
-                               for i in range(0, len(signals), 32)])
-
-    p, ps, pf = predictions(model, tx), predictions(shallow, tx), predictions(model, fx)
+    model = needle.train(xs, ys, inputs=inputs, copies=36,
+                         info={**SIMULATED, "conditions": _names(TRAIN), "family": "train"})
+    fitted = baselines.fit_all(xs, ys, NEEDLE_BAND)
+    p = _predictions(model, held_x)
     confusion = np.zeros((4, 4), int)
-    np.add.at(confusion, (ty, p), 1)
+    np.add.at(confusion, (held_y, p), 1)
     result = {
-        "test_trials": len(tx), "augmented_training_samples": int(len(inputs[0])),
-        "parameters": model.parameter_count(),
-        "validation_accuracy": float((predictions(model, vx) == vy).mean()),
-        "test_accuracy_4class": float((p == ty).mean()),
-        "test_accuracy_success_vs_failure": float(((p == 0) == (ty == 0)).mean()),
-        "test_confusion": {"rows_true_cols_predicted": list(needle.CLASSES), "counts": confusion.tolist()},
-        "test_accuracy_4class_shallow": float((ps == ty).mean()),
-        "transfer_accuracy_4class_finger": float((pf == fy).mean()),
-        "transfer_accuracy_success_vs_failure_finger": float(((pf == 0) == (fy == 0)).mean()),
-        "latency": _latency(lambda s: model.probabilities(s), tx[:200]),
-        "numpy_vs_torch_max_abs": _torch_gap(model, needle.PREPROCESSING(np.asarray(tx[:32]))),
+        "training": {"trials": len(xs), "conditions": _names(TRAIN)},
+        "augmented_training_samples": int(len(inputs[0])), "parameters": model.parameter_count(),
+        "validation": _scored(_predictions(model, vx), vy),
+        "held_out": {"conditions": _names(HELD), **_evaluate_event(model, fitted, held_x, held_y)},
+        "held_out_success_vs_failure": _evaluate_event(model, fitted, held_x, held_y, binary=True),
+        "held_out_previous_model": _scored(_predictions(load_default("needle"), held_x), held_y),
+        "held_out_confusion": {"rows_true_cols_predicted": list(needle.CLASSES), "counts": confusion.tolist()},
+        "transfer_finger": {"conditions": _names(TRANSFER), **_evaluate_event(model, fitted, fx, fy)},
+        "latency": _latency(lambda s: model.probabilities(s), held_x[:100]),
+        "numpy_vs_torch_max_abs": _torch_gap(model, needle.PREPROCESSING(np.asarray(held_x[:16]))),
         "model_version": model.model_version,
     }
     return result, model
 
 
+def _slip_windows(tests: list[sim.SlipTrial]) -> tuple[list[np.ndarray], np.ndarray]:
+    """Every decision's 200-sample window and its label (slip once past the annotated onset)."""
+    windows, labels = [], []
+    for t in tests:
+        steps = len(spectra(t.piezo))
+        windows += [t.piezo[k * 100:k * 100 + 200] for k in range(steps)]
+        labels.append(train.slip_labels(steps, t.onset))
+    return windows, np.concatenate(labels)
+
+
 def bench_slip() -> tuple[dict[str, Any], SlipModel]:
-    tests_train = sim.slip_dataset(SLIP_TRAIN, 240)
-    tests = sim.slip_dataset(SLIP_TEST, 240)
+    tests_train = sim.slip_dataset(SLIP_TRAIN, 480, conditions=TRAIN)
+    held = sim.slip_dataset(SLIP_TEST, 240, conditions=HELD)
     signals, onsets = [t.piezo for t in tests_train], [t.onset for t in tests_train]
-    result: dict[str, Any] = {"training_tests": len(tests_train), "test_tests": len(tests)}
+    train_w, train_y = _slip_windows(tests_train)
+    held_w, held_y = _slip_windows(held)
+    fitted = baselines.fit_all(train_w, train_y, SLIP_BAND)
+    base = {name: _scored(b.predict(held_w), held_y) for name, b in fitted.items()}
+    result: dict[str, Any] = {"training": {"tests": len(tests_train), "conditions": _names(TRAIN),
+                                           "tips": sorted({t.tip for t in tests_train})},
+                              "held_out": {"conditions": _names(HELD), "tests": len(held),
+                                           "tips": sorted({t.tip for t in held}), "baselines": base}}
     models: dict[str, SlipModel] = {}
     for arch, layers, epochs in (("gru", 4, 25), ("mlp", 2, 30), ("tcn", 3, 25)):
         started = time.perf_counter()
         model = train.train_slip_model(f"slip-{arch}" if arch != "gru" else "slip", signals, onsets, arch=arch,
-                                       hidden=32, layers=layers, epochs=epochs, info=SIMULATED)
+                                       hidden=32, layers=layers, epochs=epochs,
+                                       info={**SIMULATED, "conditions": _names(TRAIN), "family": "train"})
         seconds = time.perf_counter() - started
-        scores = slip.evaluate(model, [t.piezo for t in tests], [t.onset for t in tests])
-        features = spectra(tests[0].piezo)
+        scores = slip.evaluate(model, [t.piezo for t in held], [t.onset for t in held])
+        features = spectra(held[0].piezo)
         state = model.stream()
-        result[arch] = {"accuracy": scores.accuracy, "mean_delay_ms": scores.mean_delay_ms,
-                        "detected": scores.detected, "missed_within_80ms": scores.missed,
-                        "false_alarm_tests": scores.false_alarm_tests, "decisions": scores.decisions,
+        decisions = _score(round(scores.accuracy * scores.decisions), scores.decisions)
+        result[arch] = {"decisions": decisions, **_versus(decisions, base),
+                        "mean_delay_ms": scores.mean_delay_ms, "detected": scores.detected,
+                        "missed_within_80ms": scores.missed, "false_alarm_tests": scores.false_alarm_tests,
                         "parameters": model.parameter_count(), "train_s": seconds,
                         "step_latency": _latency(state.step, list(features)),
-                        "numpy_vs_torch_max_abs": _torch_gap(model, np.stack([spectra(t.piezo) for t in tests[:8]]))}
+                        "numpy_vs_torch_max_abs": _torch_gap(model, np.stack([spectra(t.piezo) for t in held[:8]]))}
         models[arch] = model
+    previous = slip.evaluate(load_default("slip"), [t.piezo for t in held], [t.onset for t in held])
+    result["previous_model"] = _score(round(previous.accuracy * previous.decisions), previous.decisions)
     return result, models["gru"]
 
 
@@ -229,55 +280,89 @@ def _ok(good: bool) -> str:
     return "met" if good else "NOT met"
 
 
+def _acc(score: dict[str, Any]) -> str:
+    low, high = score["ci95"]
+    return f"{score['accuracy']:.4f} [{low:.3f}, {high:.3f}]"
+
+
+def _against(e: dict[str, Any], what: str = "model") -> list[str]:
+    """The model's line, every baseline's, and the margin over the best one."""
+    return [f"    {what:<22} {_acc(e['model'] if 'model' in e else e['decisions'])}",
+            "    baselines (fitted on the training split): " + ", ".join(
+                f"{name} {_acc(score)}" for name, score in e["baselines"].items()),
+            f"    margin over the best baseline ({e['best_baseline']}): {e['margin']:+.4f}"
+            f" ({'clear: the intervals do not overlap' if e['clear'] else 'NOT clear: the intervals overlap'})"]
+
+
 def _clamp_lines(c: dict[str, Any]) -> list[str]:
-    return ["clamp click (4.4)",
+    held = c["held_out"]
+    goal = held["model"]["accuracy"] >= GOAL_CLAMP
+    return ["clamp click (4.4); accuracy [95 % Wilson interval]",
+            f"  trained on {c['training']['trials']} trials of the train family ({', '.join(c['training']['conditions'])}),"
+            f" selected on {c['training']['validation_trials']} more of it",
             "  kernel search (count x size -> val accuracy/log-loss, params): " + "; ".join(
                 f"{t['kernels']}x{t['kernel_size']} {t['val_accuracy']:.3f}/{t['val_log_loss']:.4f} {t['parameters']}p"
                 for t in c["search"]),
-            f"  chosen {c['chosen']['kernels']} kernels of {c['chosen']['kernel_size']}, {c['chosen']['parameters']} parameters,"
-            f" {c['augmented_training_samples']} augmented training windows, search {c['search_s']:.0f} s",
-            f"  test accuracy on {c['test_trials']} trials {c['test_accuracy']:.4f} (target >= {TARGETS['clamp']}: {_ok(c['test_accuracy'] >= TARGETS['clamp'])})"
-            f" | amplitude threshold {c['test_accuracy_threshold']:.4f} | generic residual model {c['test_accuracy_generic_residual']:.4f}",
-            f"  transfer panda -> finger {c['transfer_accuracy_finger']:.4f} (the report: 90 % on the real finger)",
-            f"  click with a knock 1.5-3x louder, accepted {c['knock_louder_than_click_accepted']:.4f}"
-            f" | same weights, window on the raw peak {c['knock_louder_than_click_accepted_raw_peak_window']:.4f}",
-            "  quiet clicks on noise (2.5 LSB) accepted: " + ", ".join(
+            f"  chosen {c['chosen']['kernels']} kernels of {c['chosen']['kernel_size']}, {c['chosen']['hidden']} hidden,"
+            f" {c['chosen']['parameters']} parameters, {c['augmented_training_samples']} augmented training bags,"
+            f" search {c['search_s']:.0f} s",
+            f"  HELD-OUT family ({', '.join(held['conditions'])}; never in training or selection),"
+            f" {held['model']['n']} trials:",
+            *_against(held),
+            f"    goal >= {GOAL_CLAMP} on the held-out family: {_ok(goal)}; the report's target {TARGETS['clamp']}:"
+            f" {_ok(held['model']['accuracy'] >= TARGETS['clamp'])}",
+            f"    same network on one window (the report's pipeline) {_acc(c['held_out_one_window'])};"
+            f" the previously shipped model {_acc(c['held_out_previous_model'])}",
+            f"  train-family conditions, unseen seeds, {c['seen_conditions_unseen_seeds']['model']['n']} trials:",
+            *_against(c["seen_conditions_unseen_seeds"]),
+            f"  transfer panda -> finger ({', '.join(c['transfer_finger']['conditions'])}; the report: 90 % on the real finger):",
+            *_against(c["transfer_finger"]),
+            f"  stress: click with a knock 1.5-3x louder accepted {c['knock_louder_than_click_accepted']:.4f};"
+            " quiet clicks on noise accepted: " + ", ".join(
                 f"{amp} LSB {share:.3f}" for amp, share in c["quiet_click_accepted"].items())
-            + " | trained without the gain augmentation: " + ", ".join(
-                f"{amp} LSB {share:.3f}" for amp, share in c["quiet_click_accepted_without_gain_augmentation"].items())
             + f"; noise alone rejected {c['noise_only_rejected']:.3f}",
             f"  per decision {_latency_text(c['latency'], TARGETS['event_ms'])}; NumPy vs torch {c['numpy_vs_torch_max_abs']:.1e}"]
 
 
 def _needle_lines(n: dict[str, Any]) -> list[str]:
-    return ["needle insertion (4.5)",
-            f"  residual, {n['parameters']} parameters, {n['augmented_training_samples']} augmented windows;"
-            f" validation {n['validation_accuracy']:.4f}",
-            f"  test accuracy on {n['test_trials']} trials, 4-class {n['test_accuracy_4class']:.4f} (target >= {TARGETS['needle']}:"
-            f" {_ok(n['test_accuracy_4class'] >= TARGETS['needle'])}), success/failure {n['test_accuracy_success_vs_failure']:.4f}"
-            f" | shallow network 4-class {n['test_accuracy_4class_shallow']:.4f}",
-            f"  confusion (rows true, cols predicted: {', '.join(n['test_confusion']['rows_true_cols_predicted'])}):"
-            f" {n['test_confusion']['counts']}",
-            f"  transfer panda -> finger 4-class {n['transfer_accuracy_4class_finger']:.4f},"
-            f" success/failure {n['transfer_accuracy_success_vs_failure_finger']:.4f}",
+    held = n["held_out"]
+    return ["needle insertion (4.5); accuracy [95 % Wilson interval]",
+            f"  residual, {n['parameters']} parameters, {n['augmented_training_samples']} augmented windows from"
+            f" {n['training']['trials']} train-family trials; validation {_acc(n['validation'])}",
+            f"  HELD-OUT family ({', '.join(held['conditions'])}), {held['model']['n']} trials, 4 classes"
+            f" (target >= {TARGETS['needle']}: {_ok(held['model']['accuracy'] >= TARGETS['needle'])}):",
+            *_against(held),
+            "  the same, success against any failure:",
+            *_against(n["held_out_success_vs_failure"]),
+            f"    the previously shipped model, 4 classes {_acc(n['held_out_previous_model'])}",
+            f"  held-out confusion (rows true, cols predicted: {', '.join(n['held_out_confusion']['rows_true_cols_predicted'])}):"
+            f" {n['held_out_confusion']['counts']}",
+            "  transfer panda -> finger, 4 classes:",
+            *_against(n["transfer_finger"]),
             f"  per decision {_latency_text(n['latency'], TARGETS['event_ms'])}; NumPy vs torch {n['numpy_vs_torch_max_abs']:.1e}"]
 
 
 def _slip_lines(s: dict[str, Any]) -> list[str]:
-    lines = [f"slip (4.7), {s['training_tests']} training tests, {s['test_tests']} test tests"]
+    held = s["held_out"]
+    lines = ["slip (4.7); per-10-ms-decision accuracy [95 % Wilson interval over decisions, which within a test"
+             " are correlated: too narrow]",
+             f"  trained on {s['training']['tests']} tests of the train family (tips {', '.join(s['training']['tips'])});"
+             f" HELD-OUT family: {held['tests']} tests ({', '.join(held['conditions'])}; tips {', '.join(held['tips'])})",
+             "    baselines per decision (fitted on the training decisions): " + ", ".join(
+                 f"{name} {_acc(score)}" for name, score in held["baselines"].items())]
     for arch in ("gru", "mlp", "tcn"):
         a = s[arch]
         target = ""
         if arch == "gru":
-            target = (f" (targets >= 0.986: {_ok(a['accuracy'] >= TARGETS['slip_accuracy'])},"
+            target = (f" (targets >= 0.986: {_ok(a['decisions']['accuracy'] >= TARGETS['slip_accuracy'])},"
                       f" <= 8.5 ms: {_ok(a['mean_delay_ms'] <= TARGETS['slip_delay_ms'])})")
-        lines.append(f"  {arch:<4} accuracy {a['accuracy']:.4f}, mean delay {a['mean_delay_ms']:.2f} ms{target},"
+        lines.append(f"  {arch:<4} {_acc(a['decisions'])}, mean delay {a['mean_delay_ms']:.2f} ms{target},"
+                     f" margin over {a['best_baseline']} {a['margin']:+.4f} ({'clear' if a['clear'] else 'NOT clear'}),"
                      f" missed {a['missed_within_80ms']}/{a['detected'] + a['missed_within_80ms']},"
-                     f" tests with a false alarm {a['false_alarm_tests']}/{s['test_tests']}, {a['parameters']} params,"
+                     f" tests with a false alarm {a['false_alarm_tests']}/{held['tests']}, {a['parameters']} params,"
                      f" NumPy vs torch {a['numpy_vs_torch_max_abs']:.1e}")
         lines.append(f"       per step {_latency_text(a['step_latency'], TARGETS['slip_step_ms'])}")
-    gru = s["gru"]["accuracy"]
-    lines.append(f"  GRU vs MLP accuracy ratio {gru / s['mlp']['accuracy']:.4f}, GRU vs TCN {gru / s['tcn']['accuracy']:.4f}")
+    lines.append(f"  the previously shipped GRU {_acc(s['previous_model'])}")
     return lines
 
 
@@ -291,7 +376,8 @@ SECTIONS = {"clamp": _clamp_lines, "needle": _needle_lines, "slip": _slip_lines,
 
 
 def report(r: dict[str, Any]) -> str:
-    lines = ["tactile detectors on the SIMULATOR (seeds unseen in training; not figures on real sensors)"]
+    lines = ["tactile detectors on the SIMULATOR (not figures on real sensors); final figures on the held-out"
+             f" condition family '{sim.HELD_OUT}' and on seeds that training never saw"]
     for name, section in SECTIONS.items():
         if name in r:
             lines += ["", *section(r[name])]

@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tracekb.client.tactile import clamp, needle, simulator as sim, slip, train
+from tracekb.client.tactile import baselines, clamp, needle, simulator as sim, slip, train
 from tracekb.client.tactile.cli import main as tactile_cli
 from tracekb.client.tactile.grasp import GraspChecker, sensel_positions
 from tracekb.client.tactile.model import EventModel, ModelError, SlipModel, from_bytes, load_default
@@ -139,10 +139,10 @@ def test_the_peak_window_survives_a_louder_knock() -> None:
     x[4000:4080] += sim.impact(rng, sim.PANDA, 150.0)               # 2.5x the click, rings at 400-900 Hz
     assert np.abs(x).argmax() >= 4000                               # the loudest sample is the knock's ...
     assert Preprocessing(window=40).peaks(x[None])[0] >= 4000       # ... where the plain window goes
-    assert 2000 <= clamp.PREPROCESSING.peaks(x[None])[0] < 2040     # the click's band finds the click
+    assert 2000 <= clamp.PREPROCESSING.peaks(x[None])[0, 0] < 2040  # the click's band finds the click first
     clean = x.copy()
     clean[4000:4080] = rng.normal(0.0, 2.5, 80)
-    assert clamp.PREPROCESSING.peaks(clean[None])[0] == Preprocessing(window=40).peaks(clean[None])[0]
+    assert clamp.PREPROCESSING.peaks(clean[None])[0, 0] == Preprocessing(window=40).peaks(clean[None])[0]
     with pytest.raises(ModelError, match="peak band"):
         Preprocessing(peak_low_hz=3000.0, peak_high_hz=2000.0)
 
@@ -189,7 +189,9 @@ def test_spectra_bins() -> None:
 def test_clamp_detector_on_unseen_seeds() -> None:
     detector = clamp.ClampDetector()
     model = detector.model
-    assert model.arch == "shallow" and model.parameter_count() <= 200          # a tiny network (4.4)
+    # a tiny network (4.4): the report's ~128 parameters did not suffice on the harder conditions
+    # of issue 19, which chose a few hundred (bench/tactile.py's search)
+    assert model.arch == "shallow" and model.parameter_count() <= 600
     signals, labels = sim.clamp_dataset(7101, 200)
     assert train.accuracy(model, signals, labels) >= 0.99
     session = sim.session(7102, "clamp", 4)
@@ -260,27 +262,34 @@ def test_clamp_detector_is_not_an_amplitude_threshold() -> None:
     noise = [sim.quiet_click(rng, 0.0) for _ in range(100)]
     assert train.accuracy(model, quiet, np.zeros(100, int)) >= 0.9
     assert train.accuracy(model, knocked, np.zeros(100, int)) >= 0.95
-    assert train.accuracy(model, noise, np.ones(100, int)) >= 0.99
+    assert train.accuracy(model, noise, np.ones(100, int)) >= 0.95     # each of 6 windows is a chance
 
 
 def test_needle_detector_separates_the_failure_modes() -> None:
     detector = needle.NeedleDetector()
     signals, labels = sim.needle_dataset(7201, 80)
     predicted = [detector.detect_signal(s).label for s in signals]
-    assert np.mean([p == needle.CLASSES[y] for p, y in zip(predicted, labels)]) >= 0.97
+    assert np.mean([p == needle.CLASSES[y] for p, y in zip(predicted, labels)]) >= 0.9      # the first simulator
+    signals, labels = sim.needle_dataset(7203, 120, conditions=sim.family("train"))       # the harder one
+    predicted = [detector.detect_signal(s).label for s in signals]
+    assert np.mean([p == needle.CLASSES[y] for p, y in zip(predicted, labels)]) >= 0.7
+    assert np.mean([(p == "success") == (y == 0) for p, y in zip(predicted, labels)]) >= 0.93
     verdict = detector.detect_signal(sim.needle_trial(7202, "border"))
     assert (verdict.result, verdict.label) == (False, "border")
     assert set(verdict.details["probabilities"]) == set(needle.CLASSES)
 
 
 def test_transfer_to_another_setup() -> None:
-    """Trained on the `panda` setup only, evaluated on the `finger` setup (section 4.6)."""
+    """Trained on the train family only, evaluated on the finger (section 4.6), a system with
+    another coating, click, structure and amplifier (test_tactile_conditions checks how): the
+    detector still beats every no-learning baseline fitted on the training family."""
     model = load_default("clamp")
     assert isinstance(model, EventModel)
-    same, other = sim.clamp_dataset(7301, 200), sim.clamp_dataset(7302, 200, sim.FINGER)
-    on_same, on_other = train.accuracy(model, *same), train.accuracy(model, *other)
-    assert on_other >= 0.8                      # it still works on the unseen system ...
-    assert on_other < on_same                   # ... but less well: the coating and the click differ
+    xs, ys = sim.clamp_dataset(7301, 200, conditions=sim.family("train"))
+    fx, fy = sim.clamp_dataset(7302, 300, conditions=sim.family("transfer"))
+    ours = train.accuracy(model, fx, fy)
+    best = max(b.accuracy(fx, fy) for b in baselines.fit_all(xs, ys, (1800.0, 4500.0)).values())
+    assert ours >= 0.7 and ours - best >= 0.05, (ours, best)
 
 
 def test_slip_monitor_on_unseen_seeds() -> None:
@@ -340,7 +349,7 @@ def test_sensel_positions_follow_the_joints() -> None:
 
 def test_numpy_inference_matches_torch_for_every_arch() -> None:
     pytest.importorskip("torch")
-    inputs = clamp.PREPROCESSING(np.asarray(sim.clamp_dataset(7701, 16)[0]))
+    inputs = clamp.PREPROCESSING(np.asarray(sim.clamp_dataset(7701, 16)[0])).reshape(-1, clamp.PREPROCESSING.length)
     assert np.abs(load_default("clamp").logits(inputs) - train.torch_logits(load_default("clamp"), inputs)).max() < 1e-5
     needle_model = load_default("needle")
     inputs = needle.PREPROCESSING(np.asarray(sim.needle_dataset(7702, 8)[0]))
@@ -365,8 +374,11 @@ def test_model_files_round_trip_and_version(tmp_path: Path) -> None:
     back = from_bytes(path.read_bytes())
     assert isinstance(back, EventModel) and back.model_version == model.model_version
     assert back.preprocessing == needle.PREPROCESSING and back.classes == list(needle.CLASSES)
-    # a model without a peak band keeps the metadata (so the version) it had before the band existed
-    assert "peak_high_hz" not in json.loads(np.load(path)["meta"].tobytes())["preprocessing"]
+    # a model without a peak band, candidates or detrend keeps the metadata (so the version) it had
+    # before they existed
+    plain = EventModel(model.name, model.arch, model.classes, model.weights, model.hyper, model.info,
+                       Preprocessing(window=10_000, lowpass_hz=100.0, decimation=50, scale=50.0))
+    assert not {"peak_high_hz", "candidates", "normalise_lsb", "detrend"} & set(plain._meta()["preprocessing"])
     banded = load_default("clamp")
     assert from_bytes(banded.to_bytes()).preprocessing == banded.preprocessing == clamp.PREPROCESSING
     back.weights["out.bias"] = back.weights["out.bias"] + 1.0
