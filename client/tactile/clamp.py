@@ -1,11 +1,14 @@
 """Clamp-closure verification by its click (D4.2 section 4.4).
 
 Activate a `SegmentRecorder` before closing the clamp, deactivate it after; the detector
-centres the piezoelectric signal, cuts 40 samples around its largest absolute value in the
-click's band (1.8-4.5 kHz, so that a louder knock, ringing at 400-900 Hz, does not take the
-window), removes their mean and feeds them to the tiny network (`shallow`: the report's has
-~128 parameters; the shipped one, chosen by `search`, 94). The result is "the clamp closed"
-(the click was there) with the model's probability as its score.
+centres the piezoelectric signal and finds the 6 highest peaks, at least 40 samples apart, of
+the signal band-passed to the click's band (1.8-4.5 kHz: a knock ringing at 400-900 Hz does not
+take a window, and a knock in the band takes one but leaves the click another). It cuts 40
+unfiltered samples around each, removes their mean, scales each to its own peak (at least
+10 LSB, so noise stays small) and feeds them to the tiny network (`shallow`: the report's has
+~128 parameters; the shipped one, chosen by `search` on harder simulated data, more: see
+`docs/verification-clients.md`). The clamp closed when any window holds the click; the score
+is the model's probability of its answer.
 
 ```python
 detector = ClampDetector()                  # the shipped model, trained on the simulator only
@@ -28,10 +31,12 @@ from .preprocessing import Preprocessing
 
 CLASSES = ("success", "failure")
 PREPROCESSING = Preprocessing(window=40, lowpass_hz=0.0, decimation=1, scale=50.0,
-                              peak_low_hz=1800.0, peak_high_hz=4500.0)
-GAIN = (0.2, 1.0)
-"""The augmentation's random gain: the training clicks (50-200 LSB in the simulator) are also
-shown down to a fifth, 4x the noise, or the network learns a minimum amplitude, not the click."""
+                              peak_low_hz=1800.0, peak_high_hz=4500.0, candidates=6, normalise_lsb=10.0)
+GAIN = (1.0, 1.0)
+"""The augmentation's random gain (none by default). The first simulator's clicks were all
+50-200 LSB, and a gain of 0.2-1 kept the network from learning that minimum; the harder
+conditions' clicks go down to 12 LSB and each window is scaled to its own peak, so the data
+themselves show weak clicks. Pass `gain=(0.2, 1.0)` for recordings with only loud clicks."""
 
 
 class ClampDetector(EventDetector):
@@ -47,8 +52,8 @@ def _default() -> EventModel:
     return model
 
 
-def train(signals: Sequence[np.ndarray], labels: np.ndarray, *, kernels: int = 8, kernel_size: int = 9,
-          hidden: int = 4, preprocessing: Preprocessing = PREPROCESSING, name: str = "clamp", **fit: Any) -> EventModel:
+def train(signals: Sequence[np.ndarray], labels: np.ndarray, *, kernels: int = 16, kernel_size: int = 15,
+          hidden: int = 16, preprocessing: Preprocessing = PREPROCESSING, name: str = "clamp", **fit: Any) -> EventModel:
     """A clamp model from signals and labels (0 = success, 1 = failure); see `train.train_event_model`."""
     from . import train as training
 
@@ -58,12 +63,13 @@ def train(signals: Sequence[np.ndarray], labels: np.ndarray, *, kernels: int = 8
 
 
 def search(signals: Sequence[np.ndarray], labels: np.ndarray, val_signals: Sequence[np.ndarray],
-           val_labels: np.ndarray, counts: Sequence[int] = (2, 4, 8), sizes: Sequence[int] = (5, 9, 15),
+           val_labels: np.ndarray, counts: Sequence[int] = (4, 8, 16), sizes: Sequence[int] = (9, 15),
            **fit: Any) -> tuple[EventModel, list[dict[str, Any]]]:
     """Kernel count and size by grid search on validation accuracy (4.4); returns the best model and the table."""
     from . import train as training
 
     fit.setdefault("gain", GAIN)
+    fit.setdefault("hidden", 16)
     best, table = training.search_kernels(signals, labels, val_signals, val_labels, CLASSES, PREPROCESSING,
                                           counts, sizes, arch="shallow", **fit)
     best.name = "clamp"
