@@ -4,6 +4,7 @@ Modules, one job each:
 
 - `recording`: the annotated on-disk format, its loader, the `SegmentRecorder`;
 - `simulator`: the seeded physical signal simulator (tests and benchmarks; not real data);
+- `baselines`: one-feature threshold baselines and Wilson intervals (what a detector must beat);
 - `preprocessing`: the peak window / low-pass / decimation pipeline and the slip spectra;
 - `model`: the versioned detector models with pure-NumPy inference;
 - `train`: PyTorch training (imported only when training: `pip install 'tracekb[train]'`);
