@@ -30,9 +30,12 @@ Piezoelectric signal (LSB, 10 kHz), the sum of:
     `still` (steady pressure), `vibration` (an external 50-600 Hz shaker) and `motion` (robot
     moving: motor lines, tubes, knocks), like the report's Carousel database.
 
-Modelling choices that make the tasks learnable, as the report's set-up did: in a successful
-clamp closure knocks stay below the click (the verification period is short and the robot
-isolated: "no need to include highly unlikely events"); needle trials see only small knocks.
+The trial functions' default condition, `ISOLATED` (family `legacy`), is the first simulator's
+and draws exactly what it drew: in a successful clamp closure knocks stay below the click,
+needle trials see only small knocks, slips and vibrations keep apart, one steel tip. That made
+one threshold on one number score 85-100 %. The other `Condition`s (`FAMILIES`: `train` for
+training and model selection, `heldout` for the final figures only, `transfer` for another
+system) add every difficulty of section 4 and of real piezo channels; see `Condition`.
 
 Piezoresistive frames (8x8 per phalanx, 100 Hz) and finger joint positions come from
 `grasp_scene` (section 4.3): an object held between the fingers, the fingers closed on each
