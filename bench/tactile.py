@@ -1,25 +1,27 @@
 """Tactile detectors benchmark, on the simulator (figures on simulated data, not on real sensors).
 
-`python -m bench.tactile [--json] [--save-models DIR] [--only clamp ...]` trains every detector from simulator
-seeds and evaluates it on seeds the training never saw, printing each figure beside its
-target and the named alternatives:
+`python -m bench.tactile [--json] [--save-models DIR] [--only clamp ...]` trains every detector
+on the simulator's `train` condition family (training and model selection see nothing else)
+and measures it on the held-out family (`simulator.HELD_OUT`), which nothing before the final
+figures drew from, and on another system (the `transfer` family, the finger). Every accuracy
+comes with its 95 % Wilson interval, beside the four no-learning baselines of
+`client.tactile.baselines` fitted on the training split, and with the margin over the best one:
 
-- clamp click (4.4): a kernel-count/size search for the shallow network, its test accuracy,
-  next to an amplitude threshold and the generic residual model (4.6); the transfer test
-  (trained on the `panda` setup, evaluated on the `finger` setup); two stress cases outside
-  the simulated trials: a click with a knock louder than it (next to the same weights with
-  the window on the raw peak) and quiet clicks on noise alone (next to the same network
-  trained without the gain augmentation);
-- needle insertion (4.5): the residual network's 4-class accuracy (success and the three
-  failure modes) and its success/failure accuracy, next to the shallow network; transfer;
+- clamp click (4.4): a kernel-count search for the shallow network on candidate windows, its
+  held-out accuracy, the same network on one window, the previously shipped model, the train
+  family's unseen seeds, the transfer; stress cases outside the simulated trials (a click with
+  a knock louder than it, quiet clicks, noise alone);
+- needle insertion (4.5): the residual network's 4-class and success/failure accuracy, its
+  confusion matrix, the previously shipped model, the transfer;
 - slip (4.7): per-10-ms-decision accuracy and mean detection delay of the 4-layer GRU, next
-  to the MLP and TCN baselines;
+  to the MLP and TCN, the baselines per decision and the previously shipped GRU;
 - grasp presence (4.3): the kinematic check next to counting activated sensels alone;
 - latency on one core (NumPy, one decision at a time): clamp and needle decisions, slip steps;
 - NumPy inference against PyTorch on the same weights (largest absolute difference of logits).
 
 `--save-models DIR` writes the trained clamp, needle and slip models as the shipped defaults
-(`DIR/{clamp,needle,slip}-sim.npz`; with `--only`, those trained). Runs on one thread; a few minutes on one core.
+(`DIR/{clamp,needle,slip}-sim.npz`; with `--only`, those trained). Seeded and on one thread:
+the same run writes the same files. About 5 minutes per detector on one free core.
 """
 
 from __future__ import annotations
