@@ -224,7 +224,7 @@ def _slip_windows(tests: list[sim.SlipTrial]) -> tuple[list[np.ndarray], np.ndar
 
 
 def bench_slip() -> tuple[dict[str, Any], SlipModel]:
-    tests_train = sim.slip_dataset(SLIP_TRAIN, 480, conditions=TRAIN)
+    tests_train = sim.slip_dataset(SLIP_TRAIN, 960, conditions=TRAIN)
     held = sim.slip_dataset(SLIP_TEST, 240, conditions=HELD)
     signals, onsets = [t.piezo for t in tests_train], [t.onset for t in tests_train]
     train_w, train_y = _slip_windows(tests_train)
