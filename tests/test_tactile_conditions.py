@@ -134,6 +134,10 @@ def test_families_are_disjoint_and_the_held_out_one_has_its_own_system() -> None
     assert held_tips - {t for c in sim.family("train") for t in c.tips}      # unseen materials
     with pytest.raises(ValueError, match="not one of"):
         sim.family("everything")
+    # a condition of one's own takes its fields; only the first simulator's draws as it did
+    own = sim.Condition("mine", knocks_min=3, chatter_lsb=4.0)
+    assert not own.legacy and sim.ISOLATED.legacy
+    assert not np.array_equal(sim.clamp_trial(7015, True, condition=own), sim.clamp_trial(7015, True))
 
 
 def test_the_shipped_models_were_trained_on_the_train_family_only() -> None:

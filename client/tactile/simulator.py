@@ -180,8 +180,9 @@ def click(rng: np.random.Generator, setup: Setup, amplitude: float) -> np.ndarra
 class Condition:
     """The circumstances of a batch of trials: the system (`setup`) and what disturbs it.
 
-    The defaults are the isolated set-up of the first simulator (`ISOLATED`); the harder
-    conditions of `FAMILIES` add what the report (4.4-4.7) and real piezo channels have:
+    `ISOLATED` (family `legacy`) is the first simulator's set-up, drawn as it was, whatever its
+    other fields say; any other condition, the harder ones of `FAMILIES` and your own, adds what
+    the report (4.4-4.7) and real piezo channels have, as its fields say:
 
     - `knocks_min`: accidental impacts in *every* trial ("in all of our experiments"), at least
       this many, at `knock_rel` times the trial's event level (a click, a puncture), in
@@ -205,11 +206,11 @@ class Condition:
 
     `family` says where a condition may be used: `train` for training and model selection,
     `heldout` only for the final figures, `transfer` for another system, `legacy` the first
-    simulator's.
+    simulator's, `custom` (the default) a condition of your own.
     """
 
-    name: str = "isolated"
-    family: str = "legacy"
+    name: str = "custom"
+    family: str = "custom"
     setup: Setup = PANDA
     knocks_min: int = 0
     knock_rel: tuple[float, float] = (0.2, 1.5)
@@ -250,7 +251,7 @@ TIPS = {t.name: t for t in (
     Tip("glass-vial", (1200.0, 4500.0), 4e-4, 0.7, 0.9, 0.8),
 )}
 
-ISOLATED = Condition()
+ISOLATED = Condition("isolated", "legacy")
 """The first simulator: knocks kept below the click, needle knocks capped at 20 LSB, a steel tip."""
 
 FAMILIES: dict[str, tuple[Condition, ...]] = {
