@@ -78,7 +78,7 @@ def test_a_bad_configuration_names_its_line(tmp_path: Path, text: str, line: int
 
 
 @pytest.mark.parametrize("truth, policy, decision", [
-    ("true", "refuse", "feasible"), ("false", "run", "refused"), ("unknown", "refuse", "refused"),
+    ("true", "refuse", "ran"), ("false", "run", "refused"), ("unknown", "refuse", "refused"),
     ("unknown", "warn", "warned"), ("unknown", "run", "ran"),
 ])
 def test_the_gates_decision(truth: str, policy: str, decision: str) -> None:
@@ -128,10 +128,12 @@ def test_a_refused_goal() -> None:
         kb.tell(neem.episode_start(episode, "skills", 100.0))
         record = GoalRecord.of_goal(SKILL, "g", goal("cup", 1.0), episode, 100.0)
         kb.tell(record.start_query())
-        kb.tell(record.refused_query("unknown", "refuse", {"truth": "unknown"}, 100.1))
+        kb.tell(record.feasibility_query("unknown", "refuse", "refused", {"truth": "unknown"}))
+        kb.tell(record.refused_query("unknown", "refuse", 100.1))
         [node] = episodes.tree(episodes.facts(kb, str(episode)))["children"]
     assert node["state"] == "failed"
     assert node["exception"] == (f"refused: is_feasible('{record.action}') is unknown and the gate's policy "
                                  "for unknown is refuse")
-    assert node["outputs"] == {"is_feasible": "unknown", "gate": "refused",
-                               "feasibility_explanation": '{"truth": "unknown"}'}
+    assert node["outputs"] == {}
+    assert node["feasibility"] == {"answer": "unknown", "policy": "refuse", "decision": "refused",
+                                   "explanation": '{"truth":"unknown"}'}

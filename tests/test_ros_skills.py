@@ -246,8 +246,8 @@ def test_the_gate_runs_a_feasible_goal(pick: Any, world: dict[str, Any]) -> None
     state, result, text, _ = gated.run("canister_ok", 3.0)
     assert (state, result.grasped, result.note, text) == (GoalStatus.SUCCEEDED, True, "holding canister_ok", "grasped")
     [ok] = traced(http, "canister_ok")
-    assert (ok["state"], ok["outputs"]["is_feasible"], ok["outputs"]["gate"]) == ("succeeded", "true", "feasible")
-    assert "Precondition:Grasping" in ok["outputs"]["feasibility_explanation"]
+    assert (ok["state"], ok["feasibility"]["answer"], ok["feasibility"]["decision"]) == ("succeeded", "true", "ran")
+    assert "Precondition:Grasping" in ok["feasibility"]["explanation"]
     assert TB + "PlanStep" in ok["types"]
     gated.client.stop()
 
@@ -265,7 +265,8 @@ def test_the_gate_refuses(pick: Any, world: dict[str, Any], object: str, truth: 
     assert json.loads(refusal.explanation)["truth"] == truth
     [refused] = traced(http, object)
     assert (refused["iri"], refused["state"], refused["exception"]) == (refusal.action, "failed", text)
-    assert (refused["outputs"]["is_feasible"], refused["outputs"]["gate"]) == (truth, "refused")
+    assert (refused["feasibility"]["answer"], refused["feasibility"]["decision"]) == (truth, "refused")
+    assert refused["feasibility"]["policy"] == "refuse"
     assert object not in world["servers"][0].goals  # the robot never saw it
     gated.client.stop()
 
@@ -275,7 +276,7 @@ def test_the_gate_warns_and_runs_an_unknown_goal(pick: Any, world: dict[str, Any
     state, result, _, _ = lenient.run("canister_unknown", 1.0)
     assert (state, result.grasped) == (GoalStatus.SUCCEEDED, True)
     [ran] = [a for a in traced(http, "canister_unknown") if a["label"] == "/pick_lenient"]
-    assert (ran["state"], ran["outputs"]["is_feasible"], ran["outputs"]["gate"]) == ("succeeded", "unknown", "warned")
+    assert (ran["state"], ran["feasibility"]["answer"], ran["feasibility"]["decision"]) == ("succeeded", "unknown", "warned")
     assert "canister_unknown" in world["servers"][1].goals
     lenient.client.stop()
 
@@ -389,8 +390,8 @@ def test_the_gate_while_the_service_is_away(pick: Any, tmp_path: Path) -> None:
         with KBClient(service.url, service.token, outbox=tmp_path / "test-outbox.sqlite") as http:
             [episode] = [e for e in http.neems() if e.get("label") == "offline"]
             [ran] = http.neem(episode["id"])["children"]
-        assert (ran["state"], ran["outputs"]["is_feasible"], ran["outputs"]["gate"]) == ("succeeded", "unknown", "ran")
-        assert "error" in json.loads(ran["outputs"]["feasibility_explanation"])
+        assert (ran["state"], ran["feasibility"]["answer"], ran["feasibility"]["decision"]) == ("succeeded", "unknown", "ran")
+        assert "error" in json.loads(ran["feasibility"]["explanation"])
     finally:
         skill.server.stop()
         node.stop()

@@ -226,8 +226,9 @@ class Gate:
         except BackendError as exc:  # the KB cannot say: unknown, with the error as the explanation
             truth, explanation = "unknown", {"error": f"{exc.type}: {exc.message}"}
         decision = decide(truth, self.policy)
+        tracer.record(record.feasibility_query(truth, self.policy, decision, explanation))
         if decision == "refused":
-            tracer.record(record.refused_query(truth, self.policy, explanation, time.time()))
+            tracer.record(record.refused_query(truth, self.policy, time.time()))
             reason = refusal_text(record.action, truth, self.policy)
             tracer.refused.publish(Refusal(action_ns=skill.namespace, goal_id=gated_id, action=str(record.action),
                                            truth=truth, policy=self.policy, reason=reason,
@@ -235,7 +236,6 @@ class Gate:
             self._settled(gated_id)
             handle.set_rejected(None, reason)
             return
-        record.gate_outputs(truth, decision, explanation)
         with self._lock:
             cancelled = gated_id in self._cancelled
         if cancelled:

@@ -28,7 +28,6 @@ A field is a name or a dotted path (`target.pose.position.x`).  A bad file is re
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -254,17 +253,14 @@ class GoalRecord:
                   f"triple({a}, tracebot:hasException, {string(failure)})"]
         return neem.project(facts)
 
-    def refused_query(self, truth: str, policy: str, explanation: Any, end: float) -> str:
-        """The end tell of a goal the gate refused: failed, `"refused: ..."`, with the answer."""
-        self.gate_outputs(truth, "refused", explanation)
+    def refused_query(self, truth: str, policy: str, end: float) -> str:
+        """The end tell of a goal the gate refused: failed, `"refused: ..."`."""
         return neem.action_end(self.action, self.outputs, end, refusal_text(self.action, truth, policy))
 
-    def gate_outputs(self, truth: str, decision: str, explanation: Any) -> None:
-        """What the gate found, as output parameters: is_feasible's truth, the decision, the explanation."""
-        self.output("is_feasible", truth)
-        self.output("gate", decision)
-        if explanation is not None:
-            self.output("feasibility_explanation", json.dumps(explanation, ensure_ascii=False))
+    def feasibility_query(self, truth: str, policy: str, decision: str, explanation: Any) -> str:
+        """What the gate asked and did, recorded as `ep.traceable(check_feasible=True)` records it
+        (`tracebot:feasibilityAnswer`, `…Explanation`, `…Policy`, `…Decision`)."""
+        return neem.feasibility(self.action, truth, explanation or {}, policy, decision)
 
 
 def feasibility_query(action: IRI) -> str:
@@ -272,10 +268,11 @@ def feasibility_query(action: IRI) -> str:
 
 
 def decide(truth: str, policy: str) -> str:
-    """The gate's decision: `feasible` (true), `refused` (false, or unknown under `refuse`),
-    `warned` (unknown under `warn`: runs, with a warning) or `ran` (unknown under `run`)."""
+    """The gate's decision, in `ep.traceable`'s words: `ran` (true, or unknown under `run`),
+    `refused` (false, or unknown under `refuse`) or `warned` (unknown under `warn`: runs, with a
+    warning)."""
     if truth == "true":
-        return "feasible"
+        return "ran"
     if truth == "unknown" and policy != "refuse":
         return "warned" if policy == "warn" else "ran"
     return "refused"
