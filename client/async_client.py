@@ -75,7 +75,7 @@ class AsyncKBClient:
         return TellResult.from_json(body)
 
     async def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-                  explain: bool = False) -> AskResult:
+                  explain: _http.Explain = False) -> AskResult:
         """`kb_call(query)` (see `KBClient.ask`)."""
         body = await self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
         return AskResult.from_json(body)
@@ -202,6 +202,15 @@ class AsyncKBClient:
             body["digest"] = digest
         return await self._request("POST", f"/neems/{id}/sign", body, idempotent=False, retry=RetryPolicy(retries=0))
 
+    async def validate_model(self, digest: str, report: dict[str, Any], *, signer: str, password: str,
+                             reason: str | None = None) -> dict[str, Any]:
+        """`POST /models/{digest}/validation` (auditor or admin token): marks the learned model
+        `digest` validated by `report` (what `tracekb tactile validate` writes), signed by the person
+        `signer`, who re-authenticates with `password` (never logged, never retried)."""
+        body = {"signer": signer, "password": password, "report": report, "reason": reason}
+        return await self._request("POST", f"/models/{digest}/validation", body, idempotent=False,
+                                   retry=RetryPolicy(retries=0))
+
     async def signatures(self, id: str) -> dict[str, Any]:
         """`GET /neems/{id}/signatures`: `{"episode", "record": {"entries", "digest"}, "signatures": [...]}`,
         each signature's manifestation (printed name, signer, meaning, `signed` time, `text`, ...)."""
@@ -235,9 +244,9 @@ class AsyncKBClient:
                                                        {"password": password, "new_password": new_password},
                                                        idempotent=False, retry=RetryPolicy(retries=0)))
 
-    async def report(self, id: str) -> str:
-        """`GET /neems/{id}/report`."""
-        return (await self._request_raw("GET", f"/neems/{id}/report")).text
+    async def report(self, id: str, explain: _http.Explain = True) -> str:
+        """`GET /neems/{id}/report` (see `KBClient.report`)."""
+        return (await self._request_raw("GET", f"/neems/{id}/report{_http.report_query(explain)}")).text
 
     # -- the outbox -----------------------------------------------------------------------
 
@@ -304,9 +313,11 @@ class AsyncKBClient:
 
     # -- tracing and lifetime -------------------------------------------------------------
 
-    def episode(self, name: str) -> AsyncEpisode:
-        """A traced episode; use as `async with client.episode("sterility-test-42") as ep:`."""
-        return AsyncEpisode(self, name)
+    def episode(self, name: str, *, batch: str | None = None, lot: str | None = None, sample: str | None = None,
+                operator: str | None = None) -> AsyncEpisode:
+        """A traced episode; use as `async with client.episode("sterility-test-42") as ep:`. The context
+        given is recorded with the run's own world state (`ep.state`)."""
+        return AsyncEpisode(self, name, dict(batch=batch, lot=lot, sample=sample, operator=operator))
 
     async def aclose(self) -> None:
         """Close the HTTP connections and the outbox file (queued tells stay in it)."""

@@ -98,9 +98,10 @@ class KBClient:
         return TellResult.from_json(body)
 
     def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-            explain: bool = False) -> AskResult:
+            explain: _http.Explain = False) -> AskResult:
         """`kb_call(query)`: at most `limit` solutions, as the KB knew it at `as_of`: Unix seconds, an RFC 3339
-        time with its UTC offset or a `datetime` with a time zone (else `KBError` 400, nothing sent)."""
+        time with its UTC offset or a `datetime` with a time zone (else `KBError` 400, nothing sent).  `explain=True`
+        adds the facts and the decisive missing atoms behind the truth value, `explain="all"` every missing atom."""
         body = self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
         return AskResult.from_json(body)
 
@@ -228,6 +229,15 @@ class KBClient:
             body["digest"] = digest
         return self._request("POST", f"/neems/{id}/sign", body, idempotent=False, retry=RetryPolicy(retries=0))
 
+    def validate_model(self, digest: str, report: dict[str, Any], *, signer: str, password: str,
+                       reason: str | None = None) -> dict[str, Any]:
+        """`POST /models/{digest}/validation` (auditor or admin token): marks the learned model
+        `digest` validated by `report` (what `tracekb tactile validate` writes), signed by the person
+        `signer`, who re-authenticates with `password` (never logged, never retried)."""
+        body = {"signer": signer, "password": password, "report": report, "reason": reason}
+        return self._request("POST", f"/models/{digest}/validation", body, idempotent=False,
+                                  retry=RetryPolicy(retries=0))
+
     def signatures(self, id: str) -> dict[str, Any]:
         """`GET /neems/{id}/signatures`: `{"episode", "record": {"entries", "digest"}, "signatures": [...]}`,
         each signature's manifestation (printed name, signer, meaning, `signed` time, `text`, ...)."""
@@ -261,9 +271,10 @@ class KBClient:
                                                        {"password": password, "new_password": new_password},
                                                        idempotent=False, retry=RetryPolicy(retries=0)))
 
-    def report(self, id: str) -> str:
-        """`GET /neems/{id}/report`: the audit report, one HTML page."""
-        return self._request_raw("GET", f"/neems/{id}/report").text
+    def report(self, id: str, explain: _http.Explain = True) -> str:
+        """`GET /neems/{id}/report`: the audit report, one HTML page; `explain="all"` shows every atom
+        the feasibility rules miss, not only the decisive ones."""
+        return self._request_raw("GET", f"/neems/{id}/report{_http.report_query(explain)}").text
 
     # -- the outbox -----------------------------------------------------------------------
 
@@ -341,9 +352,11 @@ class KBClient:
 
     # -- tracing and lifetime -------------------------------------------------------------
 
-    def episode(self, name: str) -> Episode:
-        """A traced episode; use as `with client.episode("sterility-test-42") as ep:`."""
-        return Episode(self, name)
+    def episode(self, name: str, *, batch: str | None = None, lot: str | None = None, sample: str | None = None,
+                operator: str | None = None) -> Episode:
+        """A traced episode; use as `with client.episode("sterility-test-42") as ep:`. The context
+        given is recorded with the run's own world state (`ep.state`)."""
+        return Episode(self, name, dict(batch=batch, lot=lot, sample=sample, operator=operator))
 
     def close(self) -> None:
         """Close the HTTP connections and the outbox file (queued tells stay in it)."""

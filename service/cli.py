@@ -28,7 +28,17 @@ def _open(args: argparse.Namespace):
 
     if args.memory:
         return KnowledgeBase(ontologies=args.ontology)
-    return KnowledgeBase(data_dir=args.data, ontologies=args.ontology, read_only=args.command == "ask")
+    return KnowledgeBase(data_dir=args.data, ontologies=args.ontology, read_only=args.command == "ask",
+                         store=args.store)
+
+
+STORE_HELP = ("keep the journal and its checkpoints in this PostgreSQL database, postgresql://USER@HOST/DB "
+              "(default: TRACEKB_STORE, else journal.sqlite in --data); a password is better in "
+              "PGPASSWORD or ~/.pgpass than in the URL")
+
+
+def _journal_store(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--store", metavar="URL", default=os.environ.get("TRACEKB_STORE") or None, help=STORE_HELP)
 
 
 def _store_options(parser: argparse.ArgumentParser) -> None:
@@ -36,6 +46,7 @@ def _store_options(parser: argparse.ArgumentParser) -> None:
     where.add_argument("--data", default="data", help="data directory (default: ./data)")
     where.add_argument("--memory", action="store_true", help="keep everything in memory")
     parser.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
+    _journal_store(parser)
 
 
 def _admin_actions(parser: argparse.ArgumentParser, url: str, token: str | None
@@ -101,7 +112,8 @@ def main(argv: list[str] | None = None) -> int:
     ask.add_argument("query")
     ask.add_argument("--limit", type=int, default=100)
     ask.add_argument("--as-of", dest="as_of", help="Unix seconds or an RFC 3339 time with its offset (...Z, ...+01:00)")
-    ask.add_argument("--explain", action="store_true")
+    ask.add_argument("--explain", nargs="?", const=True, default=False, choices=["all"],
+                     help="add why: the decisive atoms; --explain all: every missing atom")
     _store_options(ask)
 
     for name, help_text in (("tell", "run kb_project(QUERY) durably"), ("untell", "run kb_unproject(QUERY) durably")):
@@ -136,14 +148,25 @@ def main(argv: list[str] | None = None) -> int:
                              "proofs (exit 3 when no trusted key is given: internally consistent only)")
     verify.add_argument("--key", metavar="FILE",
                         help="the trusted verifier key (a copy of data/audit.pub); the default is --data's audit.pub")
+    _journal_store(verify)
 
     backup = commands.add_parser("backup", help="copy a data directory consistently (also while it is served)")
-    backup.add_argument("target", metavar="DIR", help="a new or empty directory")
+    backup.add_argument("target", metavar="DIR", help="a new or empty directory (with --store it gets the journal "
+                                                      "as journal.sqlite: a backup verifies without the server)")
     backup.add_argument("--data", default="data", help="data directory (default ./data)")
+    _journal_store(backup)
 
     restore = commands.add_parser("restore", help="restore a backup into a new or empty data directory")
     restore.add_argument("backup", metavar="BACKUP", help="a directory written by tracekb backup")
     restore.add_argument("--data", required=True, help="the data directory to create")
+    _journal_store(restore)
+
+    migrate = commands.add_parser("migrate", help="move a data directory's journal into PostgreSQL, one way "
+                                                  "(the root is verified before and after)")
+    migrate.add_argument("--from", dest="source", required=True, metavar="DIR",
+                         help="the data directory (stopped); it keeps its other files")
+    migrate.add_argument("--to", dest="target", required=True, metavar="URL",
+                         help="an empty PostgreSQL database, postgresql://USER@HOST/DB")
 
     commands.add_parser("tactile", help="tactile recordings and detectors (tracekb tactile -h)")  # see below
 
@@ -154,12 +177,16 @@ def main(argv: list[str] | None = None) -> int:
     report_source.add_argument("--data", default="data", help="data directory, opened read-only (default ./data)")
     report_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
     report.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
+    report.add_argument("--explain", default=True, choices=["all"],
+                        help="all: every atom the feasibility rules miss, not only the decisive ones")
+    _journal_store(report)
 
     repl = commands.add_parser("repl", help="the auditor's Prolog top level (read-only)")
     source = repl.add_mutually_exclusive_group()
     source.add_argument("--url", help="a running service, e.g. http://127.0.0.1:8000")
     source.add_argument("--data", help="a data directory, opened read-only")
     repl.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token (or TRACEKB_TOKEN)")
+    _journal_store(repl)
 
     ros = commands.add_parser("ros", help="serve KnowRob's rosprolog services and tracekb/ask, tell, untell (ROS 1)")
     ros_source = ros.add_mutually_exclusive_group()
@@ -174,6 +201,21 @@ def main(argv: list[str] | None = None) -> int:
     ros.add_argument("--limit", type=int, default=1000, help="solutions per query at most (default 1000)")
     ros.add_argument("--time-limit", type=float, default=5.0, help="seconds per query with --data (default 5)")
     ros.add_argument("--name", default="tracekb", help="the ROS node name (default tracekb)")
+    ros.add_argument("--skills", metavar="FILE", help="trace (and gate) the robot's actions of this YAML file (docs/ros.md)")
+    ros.add_argument("--tactile", choices=("clamp", "needle"), help="bridge tactile segments over topics to this detector (needs --url)")
+    ros.add_argument("--sensor", action="append", default=[], metavar="ID", help="a tactile patch id, in PiezoBlock row order (default tactipatch-0)")
+    ros.add_argument("--piezo-rate", type=float, default=10_000.0, metavar="HZ", help="the piezo samples' rate (default 10000)")
+
+    check = commands.add_parser("check", help="run feasibility scenarios (YAML) and report; exit 1 if one fails")
+    check.add_argument("scenarios", nargs="+", metavar="SCENARIO", help="a scenario file (docs/checks.md)")
+    check_store = check.add_mutually_exclusive_group()
+    check_store.add_argument("--data", help="a data directory, which keeps what the scenarios tell "
+                                            "(default: a fresh store in memory per scenario)")
+    check_store.add_argument("--url", help="or a running service, which answers with its own ontologies and rules")
+    check.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"),
+                       help="a controller's bearer token for --url (or TRACEKB_TOKEN)")
+    check.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
+    check.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
 
     _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
     _signers_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
@@ -184,12 +226,18 @@ def main(argv: list[str] | None = None) -> int:
 
         return run_tactile(raw[1:])
     args = parser.parse_args(argv)
-    if args.command in ("verify", "backup", "restore"):
+    if getattr(args, "memory", False) and getattr(args, "store", None):
+        print("tracekb: --store (or TRACEKB_STORE) keeps a journal, --memory keeps none: give --data with --store",
+              file=sys.stderr)
+        return 2
+    if args.command in ("verify", "backup", "restore", "migrate"):
         return _audit_command(args)
     if args.command == "report":
         return _report_command(args)
     if args.command == "ros":
         return _ros_command(args)
+    if args.command == "check":
+        return _check_command(args)
     if args.command == "tokens":
         from tracekb.client.token_admin import run as run_tokens
 
@@ -205,7 +253,7 @@ def main(argv: list[str] | None = None) -> int:
             print("tracekb: repl --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
             return 2
         try:
-            backend = http_backend(args.url, args.token) if args.url else _local_repl_backend(args.data)
+            backend = http_backend(args.url, args.token) if args.url else _local_repl_backend(args.data, args.store)
             return run_repl(backend, args.url)
         except QueryError as exc:
             print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
@@ -218,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
                                args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
                                witness=args.witness, checkpoint_every=args.checkpoint_every,
                                checkpoint_interval=args.checkpoint_interval,
-                               max_answer_bytes=args.max_answer_bytes)
+                               max_answer_bytes=args.max_answer_bytes, store=args.store)
         except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1
@@ -245,18 +293,24 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _audit_command(args: argparse.Namespace) -> int:
-    """`verify`, `backup`, `restore`: one line on stdout when fine, one on stderr (exit 1) when not."""
+    """`verify`, `backup`, `restore`, `migrate`: one line on stdout when fine, one on stderr (exit 1) when not."""
     from tracekb.kb.trail import audit
+    from tracekb.kb.trail.store import redact
 
     try:
         if args.command == "verify":
             return _verify(args)
         elif args.command == "backup":
-            report = audit.backup(args.data, args.target)
+            report = audit.backup(args.data, args.target, args.store)
             print(f"backed up {args.data} to {args.target}: {report.size} entries, root {report.root.hex()}")
-        else:
-            report = audit.restore(args.backup, args.data)
+        elif args.command == "restore":
+            report = audit.restore(args.backup, args.data, args.store)
             print(f"restored {args.backup} into {args.data}: {report.size} entries, root {report.root.hex()}")
+        else:
+            report = audit.migrate(args.source, args.target)
+            print(f"migrated the journal of {args.source} to {redact(args.target)}: {report.size} entries, "
+                  f"root {report.root.hex()} before and after; serve it with --data {args.source} "
+                  f"--store {redact(args.target)}")
     except (TraceKBError, OSError, ValueError) as exc:
         message = f"{exc.type}: {exc.message}" if isinstance(exc, QueryError) else str(exc)
         print(f"tracekb: {args.command}: {message}".replace("\n", " "), file=sys.stderr)
@@ -309,7 +363,7 @@ def _verify(args: argparse.Namespace) -> int:
                 note = Path(tmp) / f"{Path(args.export).name}.checkpoint"
                 note.write_text(found.bundle["checkpoint"], encoding="utf-8")
                 given.append(str(note))
-            report = audit.verify_store(data, given)
+            report = audit.verify_store(data, given, store=args.store)
         if not report.ok:
             print(f"tracekb: {report.summary()}", file=sys.stderr)
             return 1
@@ -329,7 +383,7 @@ def _report_command(args: argparse.Namespace) -> int:
                 return 2
             try:
                 with KBClient(args.url, args.token) as client:
-                    page = client.report(args.neem)
+                    page = client.report(args.neem, explain=args.explain)
             except KBError as exc:
                 print(f"tracekb: report: {exc}", file=sys.stderr)
                 return 1
@@ -337,9 +391,9 @@ def _report_command(args: argparse.Namespace) -> int:
             from tracekb.kb.engine.knowledge_base import KnowledgeBase
             from tracekb.kb.neem.report import render
 
-            kb = KnowledgeBase(data_dir=args.data, read_only=True)
+            kb = KnowledgeBase(data_dir=args.data, read_only=True, store=args.store)
             try:
-                page = render(kb, args.neem)
+                page = render(kb, args.neem, explain=args.explain)
             finally:
                 kb.close()
         Path(args.html).write_text(page, encoding="utf-8")
@@ -364,6 +418,15 @@ def _ros_command(args: argparse.Namespace) -> int:
     if args.limit < 0:
         print("tracekb: ros: --limit must be a non-negative integer", file=sys.stderr)
         return 2
+    if args.read_only and (args.skills or args.tactile):
+        print("tracekb: ros: --skills and --tactile tell the KB; a --read-only node cannot", file=sys.stderr)
+        return 2
+    if args.tactile and not args.url:
+        print("tracekb: ros: --tactile needs --url: a verdict's evidence is uploaded to the service", file=sys.stderr)
+        return 2
+    if not args.piezo_rate > 0:
+        print("tracekb: ros: --piezo-rate must be positive", file=sys.stderr)
+        return 2
     master = os.environ.get("ROS_MASTER_URI")
     if not master:
         print("tracekb: ros: ROS_MASTER_URI is not set (e.g. http://127.0.0.1:11311)", file=sys.stderr)
@@ -384,11 +447,20 @@ def _ros_command(args: argparse.Namespace) -> int:
         print(f"tracekb: ros: no ROS master answers at {master}", file=sys.stderr)
         return 1
     from .ros.backends import BackendError, LocalBackend, RemoteBackend
+    from .ros.skills import ConfigError, load_config
 
+    try:
+        skills = load_config(args.skills) if args.skills else None
+    except ConfigError as exc:
+        print(f"tracekb: ros: {exc}", file=sys.stderr)
+        return 1
+    tactile = None
+    if args.tactile:
+        tactile = node.TactileOptions(args.tactile, tuple(args.sensor or ["tactipatch-0"]), args.piezo_rate)
     role = "auditor" if args.read_only else "controller"
     try:
         if args.url:
-            backend = RemoteBackend(args.url, args.token, args.time_limit)
+            backend = RemoteBackend(args.url, args.token, args.time_limit, node=args.name)
         else:
             backend = LocalBackend(None if args.memory else (args.data or "data"), args.ontology, args.rules,
                                    actor=f"ros:{args.name}", role=role, read_only=args.read_only,
@@ -397,9 +469,51 @@ def _ros_command(args: argparse.Namespace) -> int:
         print(f"tracekb: ros: {exc}", file=sys.stderr)
         return 1
     try:
-        return node.run(backend, args.namespace, args.limit, read_only=args.read_only, name=args.name)
+        return node.run(backend, args.namespace, args.limit, read_only=args.read_only, name=args.name,
+                        skills=skills, tactile=tactile)
+    except ConfigError as exc:
+        print(f"tracekb: ros: {exc}", file=sys.stderr)
+        return 1
     finally:
         backend.close()
+
+
+def _check_command(args: argparse.Namespace) -> int:
+    """`check`: every scenario file read and validated first, then each run on its store."""
+    from . import check
+    from .ros.backends import BackendError, LocalBackend, RemoteBackend
+    from .scenario import Scenario, ScenarioError, load
+
+    if args.url and not args.token:
+        print("tracekb: check --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+        return 2
+    try:
+        scenarios = [load(path) for path in args.scenarios]
+    except ScenarioError as exc:
+        print(f"tracekb: check: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"tracekb: check: cannot read {exc.filename}: {exc.strerror}", file=sys.stderr)
+        return 2
+
+    def open_backend(scenario: Scenario) -> tuple[LocalBackend | RemoteBackend, str | None]:
+        if args.url:
+            files = len(scenario.ontologies) + len(scenario.rules)
+            note = f"the service's own ontologies and rules answer; the scenario's {files} files are not loaded"
+            return RemoteBackend(args.url, args.token, args.time_limit), note if files else None
+        return LocalBackend(args.data, [str(f) for f in scenario.ontologies], [str(f) for f in scenario.rules],
+                            actor="tracekb check", role="controller", read_only=False,
+                            time_limit=args.time_limit), None
+
+    try:
+        results = check.run_all(scenarios, open_backend)
+    except (BackendError, OSError) as exc:
+        print(f"tracekb: check: {exc}", file=sys.stderr)
+        return 1
+    check.report(results)
+    if args.junit:
+        check.junit(results, Path(args.junit))
+    return 1 if any(result.failed for result in results) else 0
 
 
 def run() -> None:
@@ -422,16 +536,16 @@ if __name__ == "__main__":
     run()
 
 
-def _local_repl_backend(data: str | None) -> Backend:
+def _local_repl_backend(data: str | None, store: str | None = None) -> Backend:
     """The REPL's backend on a data directory, opened read-only (`tracekb repl --data`)."""
     from tracekb.client.repl import Backend
     from tracekb.client.values import from_json
     from tracekb.kb import KnowledgeBase
     from tracekb.kb.neem import episodes
 
-    kb = KnowledgeBase(data_dir=data or "data", read_only=True)
+    kb = KnowledgeBase(data_dir=data or "data", read_only=True, store=store)
 
-    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool) -> dict[str, Any]:
+    def ask(query: str, *, limit: int, as_of: float | str | None, explain: bool | str) -> dict[str, Any]:
         reply = kb.ask(query, limit=limit, as_of=as_of, explain=explain)
         reply["solutions"] = [{k: from_json(v) for k, v in s.items()} for s in reply["solutions"]]
         return reply

@@ -25,7 +25,10 @@ class AskRequest(_Body):
         default=None, description="Answer as the knowledge base knew it then: Unix seconds or an RFC 3339 time "
                                   "with its UTC offset (one without is refused: 400 domain_error)."
     )
-    explain: bool = Field(default=False, description="Add the facts and missing atoms behind the truth value.")
+    explain: bool | Literal["all"] = Field(
+        default=False, description='Add why: true, the facts and the decisive missing atoms behind the truth value '
+                                   '(QUERY_LANGUAGE.md section 5); "all", every missing atom of every rule body.'
+    )
 
 
 MAX_EXPIRES_IN = 10 * 366 * 86400  # ten years; "never" is leaving expires_in out
@@ -234,6 +237,26 @@ class SignRequest(_Body):
     digest: str | None = Field(default=None, pattern=r"^[0-9a-f]{64}$",
                                description="The record as reviewed (GET /neems/{id}/signatures: record.digest); "
                                            "when given and the record changed since, 409 conflict_error.")
+
+
+class ModelValidationRequest(_Body):
+    signer: str = Field(min_length=1, max_length=100, description="The signer's id (POST /signers).")
+    password: SecretStr = Field(description="The signer's password, checked at each act; never stored or logged.")
+    report: dict[str, Any] = Field(description="The validation report `tracekb tactile validate` wrote (its JSON); "
+                                               "its `model_digest` must be the path's.")
+    reason: str | None = Field(default=None, max_length=2000, description="Journaled with the act.")
+
+
+class ModelValidation(BaseModel):
+    """A model marked validated (issue 19): the validation record and its journal entries."""
+
+    validation: str = Field(description="The validation record's IRI.")
+    model_digest: str
+    report_digest: str = Field(description="Hex SHA-256 of the report's canonical JSON.")
+    signer: str
+    printed_name: str
+    tx: int = Field(description="The journal entry of the record's facts.")
+    record_tx: int = Field(description="The `model_validated` journal entry holding the whole report.")
 
 
 class Manifestation(BaseModel):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import gc
+import importlib.util
 import logging
 import os
 import signal
@@ -13,6 +14,7 @@ from types import FrameType
 from typing import TYPE_CHECKING
 
 from tracekb.kb import KnowledgeBase
+from tracekb.kb.trail.store import redact
 
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
@@ -21,11 +23,19 @@ from .signers import SignerStore
 if TYPE_CHECKING:
     import uvicorn
 
-# The project's own TraceBot process ontology and rule base (ontology/, rules/),
-# which --ontology and --rules add to.
-PROJECT_ROOT = Path(__file__).resolve().parents[1]
-BUNDLED_ONTOLOGIES: tuple[Path, ...] = tuple(sorted((PROJECT_ROOT / "ontology").glob("*.ttl")))
-BUNDLED_RULES: tuple[Path, ...] = tuple(sorted((PROJECT_ROOT / "rules").glob("*.swrl")))
+
+
+def bundled(package: str, pattern: str) -> tuple[Path, ...]:
+    """The files matching `pattern` of a data package installed with tracekb (`tracekb.ontology`
+    is ontology/, `tracekb.rules` is rules/), editable or from a wheel."""
+    spec = importlib.util.find_spec(package)
+    folders = [Path(p) for p in (spec.submodule_search_locations or [])] if spec else []
+    return tuple(sorted({file for folder in folders if folder.is_dir() for file in folder.glob(pattern)}))
+
+
+# The project's own TraceBot process ontology and rule base, which --ontology and --rules add to.
+BUNDLED_ONTOLOGIES = bundled("tracekb.ontology", "*.ttl")
+BUNDLED_RULES = bundled("tracekb.rules", "*.swrl")
 ADMIN_TOKEN_FILE = "admin.token"
 
 
@@ -68,6 +78,7 @@ def serve(
     checkpoint_every: int = 1000,
     checkpoint_interval: float = 60.0,
     max_answer_bytes: int = 64 << 20,
+    store: str | None = None,
 ) -> int:
     """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
 
@@ -88,13 +99,15 @@ def serve(
         kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
                            rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
                            checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
-                           max_answer_bytes=max_answer_bytes)
+                           max_answer_bytes=max_answer_bytes, store=store)
         try:
             tokens, where, created = admin_tokens(data_dir)
             if created is not None:
                 kb.record("token_created", "tracekb serve", f"token for {created!r} with role admin", role="local")
-            print(f"tracekb: serving on http://{host}:{port} ({'data in ' + str(data_dir) if data_dir else 'in memory'}); {where}",
-                  file=sys.stderr, flush=True)
+            held = f"data in {data_dir}" if data_dir else "in memory"
+            if store is not None:
+                held += f", journal in {redact(store)}"
+            print(f"tracekb: serving on http://{host}:{port} ({held}); {where}", file=sys.stderr, flush=True)
             # What start-up built (parsed ontologies, the app) lives as long as the process: frozen,
             # the collector stops re-scanning it, which took tens of ms off the p99 (bench.http).
             gc.collect()

@@ -7,17 +7,28 @@ tracekb tactile detect clamp segment.tactile.npz      # the verdict as JSON (shi
 tracekb tactile detect clamp session.tactile.npz      # several trials: a JSON list, a verdict per trial
 tracekb tactile simulate clamp out.tactile.npz --trials 10 --seed 1
 tracekb tactile train clamp model.npz a.tactile.npz b.tactile.npz   # needs the `train` extra (torch)
+tracekb tactile validate model.npz lab-1.tactile.npz lab-2.tactile.npz --out report   # report.json, report.txt
+tracekb tactile mark-validated report.json --signer ada --url URL --token T   # the signed act; asks the password
 ```
 
-Errors are one line on stderr and exit code 1 (2 for usage errors, from argparse).
+`validate` writes the validation report (`client.tactile.validation`): the confusion matrix, the
+accuracy with its 95 % Wilson interval, the recordings' and the model's digests. A signer marks
+the model validated with it (`mark-validated`, or `POST /models/{model_digest}/validation`); the
+password is asked for on the terminal, or read from stdin's first line, never an argument.
+
+Errors are one line on stderr and exit code 1 (2 for usage errors, from argparse, and for a
+missing token or password).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
+import os
 import sys
 from collections import Counter
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -85,11 +96,74 @@ def _detect(kind: str, path: str, model_path: str | None) -> dict[str, Any] | li
     return detector.detect(recording).evidence()
 
 
+def _training_data(paths: list[str], recordings: list[Recording]) -> dict[str, str]:
+    """The provenance a trained model records (`model.Provenance`): simulated, recorded or mixed,
+    and the digest of the training recordings."""
+    from .validation import dataset_digest
+
+    simulated = [bool(r.info.get("simulated", False)) for r in recordings]
+    kind = "simulated" if all(simulated) else "recorded" if not any(simulated) else "mixed"
+    digests = []
+    for path in paths:
+        with open(path, "rb") as f:
+            digests.append(hashlib.sha256(f.read()).hexdigest())
+    return {"kind": kind, "digest": dataset_digest(digests)}
+
+
+def _validate(args: argparse.Namespace) -> str:
+    from . import validation
+    from .model import load as load_model
+
+    report = validation.validate(load_model(args.model), args.files)
+    text = validation.text(report)
+    if args.out:
+        out = Path(args.out)
+        out.with_suffix(".json").write_text(json.dumps(report, indent=2, sort_keys=True) + "\n")
+        out.with_suffix(".txt").write_text(text + "\n")
+        return (f"wrote {out.with_suffix('.json')} and {out.with_suffix('.txt')}: accuracy {report['accuracy']:.3f} "
+                f"on {report['trials']} trials, 95 % CI [{report['accuracy_ci95'][0]:.3f}, "
+                f"{report['accuracy_ci95'][1]:.3f}]")
+    return json.dumps(report, indent=2, sort_keys=True) if args.json else text
+
+
+def _mark_validated(args: argparse.Namespace) -> int:
+    from ..errors import KBError
+    from ..signer_admin import NoPassword, read_passwords
+    from ..sync_client import KBClient
+
+    if not args.token:
+        print("tracekb tactile: mark-validated needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
+        return 2
+    try:
+        report = json.loads(Path(args.report).read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        print(f"tracekb tactile: cannot read the report {args.report}: {exc}".replace("\n", " "), file=sys.stderr)
+        return 1
+    digest = report.get("model_digest") if isinstance(report, dict) else None
+    if not isinstance(digest, str):
+        print(f"tracekb tactile: {args.report} is not a validation report (no model_digest)", file=sys.stderr)
+        return 1
+    try:
+        (password,) = read_passwords(1, [f"signing password of {args.signer}: "])
+        with KBClient(args.url, args.token, retries=0) as kb:
+            done = kb.validate_model(digest, report, signer=args.signer, password=password, reason=args.reason)
+    except NoPassword as exc:
+        print(f"tracekb tactile: mark-validated: {exc}", file=sys.stderr)
+        return 2
+    except KBError as exc:
+        print(f"tracekb tactile: mark-validated: {exc}".replace("\n", " "), file=sys.stderr)
+        return 1
+    print(f"model {digest[:12]} validated, signed by {done['printed_name']} ({done['signer']}); "
+          f"journal entries {done['tx']} and {done['record_tx']}")
+    return 0
+
+
 def _train(args: argparse.Namespace) -> EventModel | SlipModel:
     from . import clamp, needle, slip, train as training
 
     recordings = [load(path) for path in args.files]
-    fit: dict[str, Any] = {"seed": args.seed, "info": {"recordings": [str(p) for p in args.files]}}
+    fit: dict[str, Any] = {"seed": args.seed, "info": {"recordings": [str(p) for p in args.files],
+                                                       "training_data": _training_data(args.files, recordings)}}
     if args.epochs is not None:
         if args.epochs < 1:
             raise ModelError("--epochs must be at least 1")
@@ -126,18 +200,34 @@ def main(argv: list[str] | None = None) -> int:
     learn.add_argument("--epochs", type=int, help="training epochs (default: the detector's)")
     learn.add_argument("--copies", type=int, default=216, help="augmented copies per trial (clamp/needle; default 216)")
     learn.add_argument("--seed", type=int, default=0)
+    check = commands.add_parser("validate", help="validate a model on annotated recordings: the validation report")
+    check.add_argument("model", help="the model file")
+    check.add_argument("files", nargs="+", help="annotated recordings (the lab's own)")
+    check.add_argument("--out", help="write OUT.json and OUT.txt instead of printing the text")
+    check.add_argument("--json", action="store_true", help="print the report's JSON")
+    mark = commands.add_parser("mark-validated", help="mark a model validated with a validation report: a "
+                                                      "signed act on a running service")
+    mark.add_argument("report", help="the report's JSON (validate --out)")
+    mark.add_argument("--signer", required=True, help="the signer's id; the password is asked for")
+    mark.add_argument("--reason", help="journaled with the act")
+    mark.add_argument("--url", default="http://127.0.0.1:8000")
+    mark.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="an auditor's or admin's token")
     simulate = commands.add_parser("simulate", help="write a simulated, annotated session")
     simulate.add_argument("task", choices=("clamp", "needle", "slip"))
     simulate.add_argument("file")
     simulate.add_argument("--trials", type=int, default=10)
     simulate.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    if args.command == "mark-validated":
+        return _mark_validated(args)
     try:
         if args.command == "inspect":
             info = summary(load(args.file))
             print(json.dumps(info, indent=2) if args.json else _text(info))
         elif args.command == "detect":
             print(json.dumps(_detect(args.detector, args.file, args.model), indent=2))
+        elif args.command == "validate":
+            print(_validate(args))
         elif args.command == "train":
             model = _train(args)
             model.save(args.out)

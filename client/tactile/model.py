@@ -21,7 +21,13 @@ File format: a NumPy `.npz` (no pickles) holding the weights by name plus `meta`
 `format`, `version` (of the format), `name`, `kind` (`event` or `slip`), `arch`, `classes`,
 `preprocessing`, `hyper` (layer sizes), `info` (how it was trained). `model_version` is
 `name@<first 12 hex of SHA-256 over meta and weights>`: it changes with every retraining and
-is what a verdict records.
+is what a verdict records; `model_digest` is the whole hex SHA-256.
+
+Provenance (issue 19): `info["training_data"]` = `{"kind": "simulated" | "recorded" | "mixed", "digest":
+"<hex SHA-256 of the training recordings>"}`, written by `tracekb tactile train`. Older files
+(the shipped ones) have only the text `info["trained_on_data"]`; `provenance` reads both, so a
+model trained on the simulator says `simulated` either way, and `unknown` when nothing says.
+Every verdict carries it, and `client.tactile.verify` tells it with the verdict.
 """
 
 from __future__ import annotations
@@ -29,6 +35,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import warnings
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from importlib import resources
@@ -85,6 +92,36 @@ def _digest(meta: Mapping[str, Any], weights: Mapping[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
+TRAINING_KINDS = ("simulated", "recorded", "mixed", "unknown")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """A model's training data: `trained_on` one of `TRAINING_KINDS`, the training recordings'
+    `dataset_digest` (hex SHA-256) when known."""
+
+    trained_on: str
+    dataset_digest: str | None = None
+
+    @classmethod
+    def of(cls, info: Mapping[str, Any]) -> Provenance:
+        data = info.get("training_data")
+        if isinstance(data, Mapping) and data.get("kind") in TRAINING_KINDS:
+            digest = data.get("digest")
+            return cls(str(data["kind"]), str(digest) if digest else None)
+        legacy = str(info.get("trained_on_data", "")).lower()
+        return cls("simulated" if "simulat" in legacy else "unknown")
+
+    def record(self) -> dict[str, str]:
+        """The provenance as a verdict carries it (`dataset_digest` only when known)."""
+        return {"trained_on": self.trained_on, **({"dataset_digest": self.dataset_digest} if self.dataset_digest else {})}
+
+
+class SimulatedModelWarning(UserWarning):
+    """A shipped model trained on simulated data only was loaded: its verdicts say so, and
+    a service in GMP mode lets them decide nothing until a lab validates the model."""
+
+
 @dataclass
 class _Model:
     name: str
@@ -107,7 +144,17 @@ class _Model:
     @property
     def model_version(self) -> str:
         """`name@<12 hex>`: identifies these exact parameters."""
-        return f"{self.name}@{_digest(self._meta(), self.weights)[:12]}"
+        return f"{self.name}@{self.model_digest[:12]}"
+
+    @property
+    def model_digest(self) -> str:
+        """The hex SHA-256 over meta and weights; `model_version` is its first 12 digits."""
+        return _digest(self._meta(), self.weights)
+
+    @property
+    def provenance(self) -> Provenance:
+        """What the model was trained on (module docstring)."""
+        return Provenance.of(self.info)
 
     def parameter_count(self) -> int:
         return int(sum(w.size for name, w in self.weights.items() if not name.startswith("feature_")))
@@ -143,6 +190,8 @@ class EventModel(_Model):
             raise ModelError(f"{self.arch} model lacks weights {', '.join(missing)}")
         if self.weights["out.weight"].shape[0] != len(self.classes):
             raise ModelError("the output layer does not match the classes")
+        if self.preprocessing.candidates > 1 and len(self.classes) != 2:
+            raise ModelError("a model reading several candidate windows decides between two classes only")
         try:   # weights whose shapes do not fit together fail here, not at the first decision
             self.logits(np.zeros((1, self.preprocessing.length)))
         except ValueError as exc:
@@ -150,9 +199,13 @@ class EventModel(_Model):
 
     def _preprocessing_meta(self) -> dict[str, Any]:
         meta = asdict(self.preprocessing)
+        # models without a peak band, candidates or normalisation keep the metadata, and so the
+        # version, they had before these existed
         if not self.preprocessing.peak_high_hz:
-            # models without a peak band keep the metadata, and so the version, they had before it
             for key in ("peak_low_hz", "peak_high_hz", "peak_taps"):
+                del meta[key]
+        for key, default in (("candidates", 1), ("normalise_lsb", 0.0), ("detrend", 0)):
+            if meta[key] == default:
                 del meta[key]
         return meta
 
@@ -171,8 +224,18 @@ class EventModel(_Model):
         return h @ w["out.weight"].T + w["out.bias"]
 
     def probabilities(self, signals: np.ndarray) -> np.ndarray:
-        """Raw signals (n,) or (B, n), LSB, to class probabilities (B, classes)."""
-        return softmax(self.logits(self.preprocessing(signals)))
+        """Raw signals (n,) or (B, n), LSB, to class probabilities (B, classes).
+
+        With several candidate windows, the event (class 0) is there when any window holds it:
+        P(class 0) = sigmoid of the largest margin logit0 - logit1 over the windows.
+        """
+        inputs = self.preprocessing(signals)
+        if inputs.ndim == 2:
+            return softmax(self.logits(inputs))
+        b, k, length = inputs.shape
+        z = self.logits(inputs.reshape(b * k, length)).reshape(b, k, -1)
+        p = sigmoid((z[..., 0] - z[..., 1]).max(axis=1))
+        return np.stack([p, 1.0 - p], axis=1)
 
 
 def _gru_layer_step(x: np.ndarray, h: np.ndarray, w: Mapping[str, np.ndarray], layer: int) -> np.ndarray:
@@ -331,8 +394,20 @@ def load(path: str | Path) -> EventModel | SlipModel:
 DEFAULTS = ("clamp", "needle", "slip")
 
 
+_warned: set[str] = set()
+
+
 def load_default(name: str) -> EventModel | SlipModel:
-    """A model shipped with the package (`clamp`, `needle`, `slip`), trained on the simulator only."""
+    """A model shipped with the package (`clamp`, `needle`, `slip`), trained on the simulator only.
+
+    Warns `SimulatedModelWarning` once per model and process: the default detectors load these
+    silently otherwise, and an auditor must be able to tell (the verdicts record it too)."""
     if name not in DEFAULTS:
         raise ModelError(f"no shipped model {name!r}; shipped: {', '.join(DEFAULTS)}")
-    return from_bytes(resources.files("tracekb.client.tactile").joinpath(f"models/{name}-sim.npz").read_bytes())
+    model = from_bytes(resources.files("tracekb.client.tactile").joinpath(f"models/{name}-sim.npz").read_bytes())
+    if model.provenance.trained_on == "simulated" and name not in _warned:
+        _warned.add(name)
+        warnings.warn(f"the shipped {name} model {model.model_version} was trained on simulated data only; "
+                      "its verdicts record trained_on 'simulated'. Validate it on your own recordings "
+                      "(tracekb tactile validate) before relying on it", SimulatedModelWarning, stacklevel=3)
+    return model

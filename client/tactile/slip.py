@@ -22,12 +22,21 @@ its window: the newest sample it saw).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from .detector import Stretch, Verdict, check_rate, operating_signal, operating_stretches
+from .detector import (
+    RATE_TOLERANCE,
+    Stretch,
+    Verdict,
+    check_rate,
+    model_provenance,
+    operating_signal,
+    operating_stretches,
+)
 from .model import SlipModel, load_default
 from .preprocessing import SPECTRUM_HOP, SPECTRUM_WINDOW, spectra
 from .recording import PIEZO_RATE_HZ, Recording, RecordingError
@@ -51,7 +60,12 @@ def _default() -> SlipModel:
 class SlipMonitor:
     """Per-step slip decisions from a stream of piezoelectric samples (see the module docstring)."""
 
-    def __init__(self, model: SlipModel | None = None, threshold: float = 0.5, rate_hz: float = 10_000.0) -> None:
+    def __init__(self, model: SlipModel | None = None, threshold: float = 0.5, rate_hz: float = PIEZO_RATE_HZ) -> None:
+        """`rate_hz` is the stream's sample rate: the model's spectra count 10 kHz samples, so any
+        other rate is refused with `RecordingError` (as `detect` refuses such a recording)."""
+        if not math.isclose(rate_hz, PIEZO_RATE_HZ, rel_tol=RATE_TOLERANCE):
+            raise RecordingError(f"the stream is sampled at {rate_hz:g} Hz, but the slip model reads "
+                                 f"{PIEZO_RATE_HZ:g} Hz; resample it to {PIEZO_RATE_HZ:g} Hz")
         self.model = model if model is not None else _default()
         self.threshold = threshold
         self.rate_hz = rate_hz
@@ -90,7 +104,8 @@ class SlipMonitor:
         return Verdict("slip", onset is None, 1.0 - peak if onset is None else peak,
                        "no_slip" if onset is None else "slip", self.model.name, self.model.model_version,
                        {"onset_s": onset, "decisions": len(self.decisions),
-                        "slip_decisions": sum(d.slip for d in self.decisions), "threshold": self.threshold})
+                        "slip_decisions": sum(d.slip for d in self.decisions), "threshold": self.threshold},
+                       model_provenance(self.model))
 
 
 def tests_from(recordings: Sequence[Recording], patch: int = 0) -> tuple[list[np.ndarray], list[float | None]]:
@@ -119,7 +134,7 @@ def _replay(stretch: Stretch, model: SlipModel | None) -> Verdict:
         monitor.push(signal[start:start + SPECTRUM_HOP])
     verdict = monitor.verdict()
     return Verdict(verdict.detector, verdict.result, verdict.score, verdict.label, verdict.model,
-                   verdict.model_version, {**verdict.details, **stretch.details})
+                   verdict.model_version, {**verdict.details, **stretch.details}, verdict.provenance)
 
 
 def detect(recording: Recording, model: SlipModel | None = None, patch: int | str = 0) -> Verdict:

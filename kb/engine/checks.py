@@ -1,4 +1,4 @@
-"""The checks a request's arguments pass before they reach Prolog: query text and times.
+"""The checks a request's arguments pass before they reach Prolog: query text, times, explain.
 
 They refuse with the `QueryError` the HTTP contract names (HTTP_API.md) what Prolog would
 refuse less clearly or could not survive (deep nesting, NUL bytes).
@@ -7,8 +7,12 @@ refuse less clearly or could not survive (deep nesting, NUL bytes).
 from __future__ import annotations
 
 import re
+from typing import Literal
 
 from tracekb.kb.errors import QueryError
+
+#: What an ask explains: nothing (False), the decisive atoms (True), or every missing atom ("all").
+Explain = bool | Literal["all"]
 
 MAX_NESTING = 1000
 _BRACKETS = re.compile(r"[()\[\]{}]")
@@ -46,6 +50,18 @@ def nesting_depth(text: str) -> int:
     return deepest
 
 
+def check_reason(reason: str) -> None:
+    """Refuses a reason that a journal cannot keep as text: one with a NUL character (PostgreSQL's
+    text has none) or one that is not Unicode (a lone surrogate)."""
+    try:
+        reason.encode("utf-8")
+    except UnicodeEncodeError as error:
+        raise QueryError("syntax_error", f"reason is not Unicode text: {error.reason} at character {error.start}") \
+            from None
+    if "\x00" in reason:
+        raise QueryError("syntax_error", "reason contains a NUL character")
+
+
 def check_query(query: str, max_bytes: int) -> None:
     """Refuses query text that is not a string, over `max_bytes` UTF-8 bytes, with a NUL
     character or nested deeper than `MAX_NESTING` brackets."""
@@ -63,3 +79,9 @@ def check_query(query: str, max_bytes: int) -> None:
         raise QueryError("syntax_error", "query text contains a NUL character")
     if nesting_depth(query) > MAX_NESTING:
         raise QueryError("resource_error", f"query nests deeper than {MAX_NESTING} brackets")
+
+
+def check_explain(explain: object) -> None:
+    """`explain` is False, True or "all" (QUERY_LANGUAGE.md section 5)."""
+    if not (isinstance(explain, bool) or explain == "all"):
+        raise QueryError("type_error", f'explain must be true, false or "all", not {explain!r}')

@@ -25,7 +25,7 @@ from tracekb.kb.trail.lock import WriterLock
 from . import protocol, recovery, snapshots
 from .audit_view import AuditTrail
 from .bridge import BUSY, PrologBridge
-from .checks import check_query, parse_time
+from .checks import Explain, check_explain, check_query, check_reason, parse_time
 from .sources import Sources
 from .writer import Write, Writer
 
@@ -42,7 +42,7 @@ class Ask:
     query: str
     limit: int = 100
     as_of: float | int | str | None = None
-    explain: bool = False
+    explain: Explain = False
     #: Seconds the ask may run; None is the knowledge base's `time_limit`.
     time_limit: float | None = None
 
@@ -63,8 +63,12 @@ class KnowledgeBase:
     `tracekb.kb.trail.checkpoints`, `tracekb.kb.trail.audit`): a signed checkpoint is written every
     `checkpoint_every` entries or `checkpoint_interval` seconds, on
     `checkpoint()` and on `close()`, also into `witness_dir` when given.
+    `store`, a `postgresql://` URL, keeps the journal and its checkpoints in that database
+    (`tracekb.kb.trail.postgres`) instead of `journal.sqlite` and `checkpoints/`; the data
+    directory, which it needs, keeps the rest (key, tokens, snapshot, blobs).
     `gmp=True` refuses, with `domain_error`, a change that ends a belief
-    (any untell, or a tell whose changes end one) without a reason.
+    (any untell, or a tell whose changes end one) without a reason, and lets the verdict of a
+    learned model that is not validated decide nothing in a rule body (`kb_validation.pl`).
 
     An ask runs for at most `time_limit` seconds, and its answer may be at most
     `max_answer_bytes` large (8 bytes a value plus the UTF-8 bytes of its texts,
@@ -88,6 +92,7 @@ class KnowledgeBase:
         checkpoint_every: int = 1000,
         checkpoint_interval: float = 60.0,
         witness_dir: str | os.PathLike[str] | None = None,
+        store: str | None = None,
     ) -> None:
         global _open_instance
         with _open_lock:
@@ -108,20 +113,27 @@ class KnowledgeBase:
         self._commit_lock = threading.Lock()
         self._closed = False
         self._bridge.request(protocol.clear())
+        self._bridge.request(protocol.gmp(gmp))
         self.data_dir = Path(data_dir) if data_dir is not None else None
+        self.store = store
         self._journal: Journal | None = None
         self._lock: WriterLock | None = None
         self._writer = Writer(self)
         self._audit = AuditTrail(self)
         self._sources = Sources(self)
         try:
+            if store is not None and self.data_dir is None:
+                raise QueryError("domain_error", "a journal store needs a data directory beside it (its key, "
+                                                 "tokens and snapshot)")
             if self.data_dir is not None:
                 if not read_only:
                     self.data_dir.mkdir(parents=True, exist_ok=True)
                     self._lock = WriterLock(self.data_dir)
+                self._journal = recovery.open_journal(self.data_dir, read_only, store)
+                if not read_only:
                     self._checkpoints = Checkpoints(self.data_dir, checkpoint_every, checkpoint_interval,
-                                                    Path(witness_dir) if witness_dir is not None else None)
-                self._journal = recovery.open_journal(self.data_dir, read_only)
+                                                    Path(witness_dir) if witness_dir is not None else None,
+                                                    self._journal.store.notes)
                 self._recover()
                 if self._checkpoints is not None:
                     self._audit.check_final_checkpoint()
@@ -156,9 +168,10 @@ class KnowledgeBase:
         query: str,
         limit: int = 100,
         as_of: float | int | str | None = None,
-        explain: bool = False,
+        explain: Explain = False,
     ) -> dict[str, Any]:
-        """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`."""
+        """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`.  `explain=True`
+        explains with the decisive atoms, `explain="all"` with every missing atom."""
         self._check_open()
         request = self._ask_request(query, limit, as_of, explain)
         return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
@@ -188,10 +201,11 @@ class KnowledgeBase:
         reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False)
         return None if reply is BUSY else self._reply(reply)
 
-    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: bool,
+    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: Explain,
                      time_limit: float | None = None) -> str:
         """The bridge request for an ask, its arguments checked."""
         check_query(query, self.max_query_bytes)
+        check_explain(explain)
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
         moment = None if as_of is None else parse_time(as_of)
@@ -352,6 +366,8 @@ class KnowledgeBase:
         check_query(query, self.max_query_bytes)
         if reason is not None and not isinstance(reason, str):
             raise QueryError("type_error", "reason must be a string")
+        if reason is not None:
+            check_reason(reason)
         if self.gmp and op == "unproject" and not (reason and reason.strip()):
             raise QueryError("domain_error", "an untell needs a reason (the service runs with --gmp)")
         job = self._writer.write(Write(op, query, reason, actor, role))

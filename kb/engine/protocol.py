@@ -37,6 +37,7 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
     neem(Request)                               episodes and their facts (`kb_neem:neem_reply/2`):
         episodes(AsOf), exists(Episode, AsOf), facts(Episode, AsOf)
     configure(StackLimit)                       a thread's engine flags, set once per thread
+    gmp(Flag)                                   GMP mode on or off for the process (kb_validation)
 
 Requests that carry no time (most asks) have the same text every time, and Prolog keeps
 the last one it read per engine, so `ask` is cached: the same arguments give the same
@@ -57,10 +58,12 @@ def _time(value: float | None, absent: str) -> str:
 
 
 @functools.lru_cache(maxsize=64)
-def ask(limit: int, as_of: float | None, now: float | None, explain: bool, time_limit: float) -> str:
+def ask(limit: int, as_of: float | None, now: float | None, explain: bool | str, time_limit: float) -> str:
     """`ask/5`: kb_call of the payload, as of `as_of` (None: `none`, the current store) with
-    `now` as the current time (None: `now`, the clock when the ask starts)."""
-    return (f"ask({limit}, {_time(as_of, 'none')}, {_time(now, 'now')}, {'true' if explain else 'false'}, "
+    `now` as the current time (None: `now`, the clock when the ask starts); `explain` is False,
+    True (the decisive atoms) or `"all"` (every missing atom)."""
+    mode = {False: "false", True: "true", "all": "all"}[explain]
+    return (f"ask({limit}, {_time(as_of, 'none')}, {_time(now, 'now')}, {mode}, "
             f"{prolog_text.number(time_limit)})")
 
 
@@ -148,6 +151,11 @@ def neem_exists(episode: str, as_of: float | None) -> str:
 def neem_facts(episode: str, as_of: float | None) -> str:
     """`neem(facts(Episode, AsOf))`: the facts of the episode `episode` and of its nodes."""
     return f"neem(facts({prolog_text.atom(episode)}, {_time(as_of, 'none')}))"
+
+
+def gmp(on: bool) -> str:
+    """`gmp/1`: GMP mode (an unvalidated learned model's verdict decides nothing; kb_validation.pl)."""
+    return "gmp(true)" if on else "gmp(false)"
 
 
 def configure(stack_limit: int) -> str:

@@ -24,6 +24,9 @@
 :- use_module(kb_term_activity, []).
 :- use_module(kb_term_terminology, []).
 :- use_module(kb_term_verification, []).
+:- use_module(kb_term_plan, []).
+:- use_module(kb_term_world, []).
+:- use_module(kb_validation, []).
 :- use_module(kb_builtins, []).
 
 /** <module> Requests across the Python bridge
@@ -135,6 +138,8 @@ handle(statistics, _, Stats) :-
     store_statistics(Stats).
 handle(neem(Request), _, Reply) :-
     neem_reply(Request, Reply).
+handle(gmp(Flag), _, _{gmp: Flag}) :-
+    kb_validation:set_gmp(Flag).
 handle(configure(StackLimit), _, _{configured: true}) :-
     set_prolog_flag(stack_limit, StackLimit),
     set_prolog_flag(float_overflow, infinity),
@@ -247,14 +252,14 @@ true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
     R = r(true, Si-Un, Support0),
     (   var(FScope) -> FScope = [Si, Un] ; true ),
     Values = Bindings,
-    (   Explain == true -> named_support(Bindings, Support0, Support) ; Support = [] ).
+    (   Explain \== false -> named_support(Bindings, Support0, Support) ; Support = [] ).
 
 note_result(r(true, _, _), Ctx, _, _, _) :-
     !,
     (   found(Ctx) -> true ; set_found(Ctx) ).
 note_result(r(Truth, _, Support), _, Explain, Bindings, State) :-
     (   Truth == unknown -> nb_setarg(1, State, true) ; true ),
-    (   Explain == true
+    (   Explain \== false
     ->  arg(2, State, Old),
         length(Old, Len),
         (   Len >= 200
@@ -287,7 +292,7 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
     ),
     atom_string(Truth, TruthText),
     Reply0 = _{truth: TruthText, solutions: SolutionsJSON},
-    (   Explain == true
+    (   Explain \== false
     ->  (   Truth == true -> append(Supports, Items0) ; Items0 = OtherSup ),
         explanation(Truth, Items0, Explanation),
         Reply = Reply0.put(explanation, Explanation)
@@ -339,9 +344,14 @@ item_json(rule(definition(Class), Inner), J) :- !,
 item_json(rule(Label, Inner), J) :- !,
     item_json(Inner, J0),
     J = J0.put(rule, Label).
+item_json(unvalidated(V, Digest), _{unvalidated_model: JD, verification: JV, reason: Reason}) :- !,
+    value_json(Digest, JD), value_json(V, JV),
+    Reason = "GMP mode: the verdict's learned model is not validated, so its result decides nothing".
 item_json(undecided(P), _{undecided: J}) :- !,
     value_json(P, J).
 item_json(completed(P), _{completed: J}) :- !,
+    value_json(P, J).
+item_json(conflict(P, For, Against), _{conflict: J, for: For, against: Against}) :- !,
     value_json(P, J).
 item_json(Item, _{item: Text}) :-
     term_text(Item, Text).

@@ -10,8 +10,9 @@
 :- use_module(kb_store, [rule_for/5, rule_for/6, class_definition/2]).
 :- use_module(kb_model, [iri/2, subclass_of/3]).
 :- use_module(kb_expand).
-:- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, found/1, set_found/1, fresh/2]).
-:- use_module(kb_memo, [cached/5, nested/2, deriving/0]).
+:- use_module(kb_ctx, [ctx_view/2, ctx_explaining/1, ctx_explaining_decisive/1, found/1, set_found/1, fresh/2]).
+:- use_module(kb_focus, [decisive_gaps/2]).
+:- use_module(kb_memo, [cached/5, nested/2, tabled/3, deriving/0]).
 :- use_module(kb_class_expr, [definition_result/5]).
 :- use_module(kb_builtins, [computing_builtin/1]).
 :- use_module(kb_eval, [eval/3]).
@@ -34,7 +35,10 @@ make each type question walk the ontology.  A derived fact is true when
 a rule body is; a body that is not decided explains an unknown head.  A
 derivation never re-enters an atom it is deriving and nests at most
 eight deep (kb_memo:nested/2), so recursive rules and cyclic definitions
-terminate.  A body is evaluated in an order planned once per rule and
+terminate; an atom with an unbound argument re-entered yields the
+results found so far, and its derivation is repeated until it finds no
+new one (kb_memo:tabled/3), so a recursive rule over a cycle finds them
+all.  A body is evaluated in an order planned once per rule and
 binding pattern, from what the head binds.
 
 What a head's rules decide when none is true, for the heads that are
@@ -46,8 +50,13 @@ completed, is kb_term_verification.pl's.
 %  A result of a rule (labelled Label) or of a class definition (Label
 %  `definition(Class)`) for triple(S, P, O), one per body result.
 
-
 derived(S, P, O, C, Label, R) :-
+    (   ground(S-O)
+    ->  derivation(S, P, O, C, Label, R)
+    ;   tabled(S-P-O, Label-R, derivation(S, P, O, C, Label, R))
+    ).
+
+derivation(S, P, O, C, Label, R) :-
     atom(P),
     iri(rdf:type, P),
     atom(O),
@@ -62,7 +71,7 @@ derived(S, P, O, C, Label, R) :-
         Label = definition(O),
         nested(S-P-O, definition_result(S, O, Expression, C, R))
     ).
-derived(S, P, O, C, Label, R) :-
+derivation(S, P, O, C, Label, R) :-
     atom(P),
     rule_for(P, Label, S, O, Body0, Rule),
     rule_result(Rule, Body0, S, P, O, C, R).
@@ -196,20 +205,30 @@ known(T, Bound, K) :-
 %! rule_gaps(?S, ?P, ?O, +Ctx, -Gaps) is det.
 %
 %  Gaps are `rule(Label, missing(Atom))` items, what rule bodies for
-%  triple(S, P, O) miss.  Only the outermost residual collects them, and
-%  only for an explanation: doing it inside derivations would re-derive
-%  at every level.
+%  triple(S, P, O) miss: the decisive ones (kb_focus.pl), or all of them
+%  when the caller asked for all.  Only the outermost residual collects
+%  them, and only for an explanation: doing it inside derivations would
+%  re-derive at every level.
 
 rule_gaps(S, P, O, C, Gaps) :-
     (   ctx_explaining(C),
         \+ deriving,
         derivable(P, O, C)
-    ->  findall(rule(Label, Missing),
-                limit(20, ( derived(S, P, O, C, Label, r(unknown, _, Support)),
-                            member(Missing, Support),
-                            Missing = missing(_) )),
+    ->  findall(Label-R-[S, O], limit(20, ( derived(S, P, O, C, Label, R),
+                                            R = r(unknown, _, _) )),
+                Results),
+        results_gaps(Results, C, Gaps)
+    ;   Gaps = []
+    ).
+
+results_gaps(Results, C, Gaps) :-
+    (   ctx_explaining_decisive(C)
+    ->  decisive_gaps(Results, Gaps)
+    ;   findall(rule(Label, Missing),
+                ( member(Label-r(_, _, Support)-_, Results),
+                  member(Missing, Support),
+                  Missing = missing(_) ),
                 Gaps0),
         list_to_set(Gaps0, Gaps)
-    ;   Gaps = []
     ).
 

@@ -9,7 +9,8 @@
 :- use_module(kb_model, [iri/2, subclass_of/3]).
 :- use_module(kb_expand).
 :- use_module(kb_ctx, [ctx_view/2, found/1, wanting_true/2, universal/1]).
-:- use_module(kb_memo, [remembered/5]).
+:- use_module(kb_memo, [remembered/5, deriving/0]).
+:- use_module(kb_validation, [gmp/0, unvalidated_verdict/3]).
 :- use_module(kb_facts, [triple_true/5, closed_in_scope/6, check_resource/1,
                          normalise_object/4, rdf_list_items/3]).
 :- use_module(kb_owl, [owl_entailed/5]).
@@ -105,7 +106,32 @@ eval_property(_, S, P, O0, C, R) :-
     ->  remembered(completed-S-P-O, C, R1, eval_completed(S, P, O, C, R1), R)
     ;   eval_completed(S, P, O, C, R)
     ).
+%  In GMP mode a rule body does not take the result of a verification
+%  whose learned model is not validated (kb_validation.pl): unknown, and
+%  why, also for a verification an open body atom finds.  triple/3 and
+%  holds/3 asked directly still read it as told.
+
+eval_property(owl, S, P, O0, C, R) :-
+    atom(P),
+    iri(tracebot:hasVerificationResult, P),
+    deriving,
+    gmp,
+    !,
+    (   atom(S)
+    ->  (   unvalidated_verdict(S, C, Digest)
+        ->  universal(I), R = r(unknown, I, [unvalidated(S, Digest)])
+        ;   eval_stored(owl, S, P, O0, C, R)
+        )
+    ;   eval_stored(owl, S, P, O0, C, R0),
+        (   atom(S), unvalidated_verdict(S, C, Digest)
+        ->  universal(I), R = r(unknown, I, [unvalidated(S, Digest)])
+        ;   R = R0
+        )
+    ).
 eval_property(L, S, P, O0, C, R) :-
+    eval_stored(L, S, P, O0, C, R).
+
+eval_stored(L, S, P, O0, C, R) :-
     check_resource(S),
     check_resource(P),
     normalise_object(P, O0, C, O),
@@ -206,7 +232,10 @@ chain(W, S, O, C, Seen, Support) :-
     ).
 
 %  A closure makes the other candidates false, unless triple/3 leaves out
-%  an entailed one.
+%  an entailed one.  So does what refutes any other value, one not known
+%  (kb_refute.pl, asked for a value no fact names): a functional property
+%  with a known value, a max cardinality its known values fill.  Then
+%  the known values are all there are (`only(P, C)` can be true).
 
 triple_residual(L, S, P, O, C, R) :-
     universal(I),
@@ -214,6 +243,9 @@ triple_residual(L, S, P, O, C, R) :-
         closed_in_scope(S, P, C, Si, Un, TF),
         \+ ( L == rdfs, owl_entailed(S, P, O, C, _) )
     ->  R = r(false, I, [closure(S, P, Si, Un, TF)])
+    ;   var(O), atom(S), atom(P),
+        once(triple_false(L, S, P, '$kb_other_value', C, r(false, _, Support)))
+    ->  R = r(false, I, Support)
     ;   rule_gaps(S, P, O, C, Gaps),
         R = r(unknown, I, [missing(triple(S, P, O))|Gaps])
     ).

@@ -2,7 +2,8 @@
 */
 :- module(kb_term_verification,
           [ completed_atom/4,         % +P, +O0, +Ctx, -O
-            eval_completed/5          % +S, +P, +O, +Ctx, -Result
+            eval_completed/5,         % +S, +P, +O, +Ctx, -Result
+            conflicting_rules/6       % ?S, +P, +Ctx, -For, -Against, -Support
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -11,7 +12,8 @@
 :- use_module(kb_store, [defined_head/2]).
 :- use_module(kb_model, [iri/2]).
 :- use_module(kb_expand).
-:- use_module(kb_ctx, [universal/1]).
+:- use_module(kb_ctx, [universal/1, ctx_explaining_decisive/1]).
+:- use_module(kb_focus, [decisive_gaps/2]).
 :- use_module(kb_facts, [triple_true/5, normalise_object/4]).
 :- use_module(kb_owl, [owl_entailed/5]).
 :- use_module(kb_refute, [triple_false/6]).
@@ -31,7 +33,11 @@ head a rule file declares with `defined(Name/Arity)`: a class (arity 1)
 or a property (arity 2).  `is_feasible(A)` is the completed atom
 `triple(A, tracebot:is_feasible, true)`; triple/3 and holds/3 of a
 defined head (kb_term_triple.pl) are completed the same way, through
-completed_atom/4 and eval_completed/5.
+completed_atom/4 and eval_completed/5.  A rule may conclude a boolean
+head's opposite value (`is_feasible(?a, false)`): with a true body, and
+none true for the value asked, the atom is false; with true bodies on
+both sides it is a conflict, unknown, both rules named
+(conflicting_rules/6, which postcondition_conflict/3 asks).
 */
 
 :- multifile
@@ -98,16 +104,89 @@ eval_completed(S, P, O, C, r(T, I, Support)) :-
     ->  T = true, Support = Sup
     ;   triple_false(owl, S, P, O, C, r(false, _, Sup))
     ->  T = false, Support = Sup
-    ;   % Each rule is evaluated once: up to the first true body, else all of them.
-        findall(Label-R, ( limit(50, derived(S, P, O, C, Label, R)),
-                           ( R = r(true, _, _) -> ! ; true ) ),
-                Results),
-        (   last(Results, Label-r(true, _, Sup))
-        ->  T = true, Support = [rule(Label)|Sup]
-        ;   (   iri(rdf:type, P) -> Head = O ; Head = P ),
-            completed(Results, Head, T, Support)
+    ;   rule_results(S, P, O, C, Results),
+        (   iri(rdf:type, P) -> Head = O ; Head = P ),
+        (   opposite_boolean(O, O2),
+            rule_results(S, P, O2, C, Against),
+            last(Against, Label2-r(true, _, Sup2)-_)
+        ->  true
+        ;   Label2 = none
+        ),
+        (   last(Results, Label-r(true, _, Sup)-_)
+        ->  (   Label2 == none
+            ->  T = true, Support = [rule(Label)|Sup]
+            ;   T = unknown,
+                conflict_support(O, Head, Label-Sup, Label2-Sup2, Support)
+            )
+        ;   Label2 \== none
+        ->  T = false, Support = [rule(Label2)|Sup2]
+        ;   completed(Results, Head, C, T, Support)
         )
     ).
+
+%  rule_results(?S, +P, +O, +Ctx, -Results): the results Label-R-[S, O]
+%  of the rule bodies for triple(S, P, O) (each with its own copy of the
+%  asked arguments, for kb_focus), up to the first true one, else all of
+%  them, at most max_results/1 (what an explanation lists).  Beyond that
+%  the search goes on for a true body, then an undecided one, so that a
+%  head with many bodies (a state with many fluents) is never completed
+%  false because the one true body came late.
+
+max_results(50).
+
+rule_results(S, P, O, C, Results) :-
+    max_results(Max),
+    Max1 is Max + 1,
+    findall(Label-R-[S, O], ( limit(Max1, derived(S, P, O, C, Label, R)),
+                              ( R = r(true, _, _) -> ! ; true ) ),
+            Results0),
+    (   length(Results0, Max1),
+        \+ last(Results0, _-r(true, _, _)-_)
+    ->  length(Listed, Max),
+        append(Listed, _, Results0),
+        (   derived(S, P, O, C, Label, R), R = r(true, _, _)
+        ->  Results = [Label-R-[S, O]]
+        ;   derived(S, P, O, C, Label, R), R = r(unknown, _, _)
+        ->  Results = [Label-R-[S, O]|Listed]
+        ;   Results = Listed
+        )
+    ;   Results = Results0
+    ).
+
+%  A rule concluding `true` and one concluding `false` for the same
+%  boolean head (a verifier and a postcondition, say) is a conflict:
+%  unknown, not silently resolved, with both sides in the explanation,
+%  the `true` side named first.
+
+conflict_support(O, Head, For, Against, Support) :-
+    xsd(boolean, Bool),
+    (   O == true^^Bool
+    ->  Yes = For, No = Against
+    ;   Yes = Against, No = For
+    ),
+    Yes = LY-SY, No = LN-SN,
+    append([[conflict(Head, LY, LN), rule(LY)|SY], [rule(LN)|SN]], Support).
+
+%! conflicting_rules(?S, +P, +Ctx, -For, -Against, -Support) is nondet.
+%
+%  A rule concludes triple(S, P, true) (label For) and another
+%  triple(S, P, false) (label Against), both with a true body: a
+%  conflict eval_completed/5 reports as unknown.  Support has both
+%  sides.  With S unbound, each subject a `false` rule concludes.
+
+conflicting_rules(S, P, C, For, Against, Support) :-
+    xsd(boolean, Bool),
+    (   var(S)
+    ->  findall(S0, derived(S0, P, false^^Bool, C, _, r(true, _, _)), Ss0),
+        sort(Ss0, Ss),
+        member(S, Ss)
+    ;   true
+    ),
+    rule_results(S, P, false^^Bool, C, No),
+    last(No, Against-r(true, _, SN)-_),
+    rule_results(S, P, true^^Bool, C, Yes),
+    last(Yes, For-r(true, _, SY)-_),
+    conflict_support(true^^Bool, P, For-SY, Against-SN, Support).
 
 opposite_boolean(O, O2) :-
     xsd(boolean, Bool),
@@ -117,23 +196,34 @@ opposite_boolean(O, O2) :-
 
 %  When no body is true, the rule results decide a defined head: false
 %  if there are rules and every body is false, else unknown with what the
-%  bodies miss.
+%  bodies miss: the decisive atoms (kb_focus.pl) when the caller reads
+%  them, else all of them (which costs less when nobody reads them).
 
-completed(Results, P, false, [completed(P)|Support]) :-
+completed(Results, P, _, false, [completed(P)|Support]) :-
     Results \== [],
-    forall(member(_-r(T, _, _), Results), T == false),
+    forall(member(_-r(T, _, _)-_, Results), T == false),
     !,
-    findall(rule(L, S), member(L-r(_, _, S), Results), Support).
-completed(Results, P, unknown, [undecided(P)|Missing]) :-
-    findall(Item, ( member(L-r(unknown, _, S), Results),
-                    undecided_item(L, S, Item) ), Missing0),
-    list_to_set(Missing0, Missing).
+    findall(rule(L, S), member(L-r(_, _, S)-_, Results), Support).
+completed(Results, P, C, unknown, [undecided(P)|Missing]) :-
+    (   ctx_explaining_decisive(C)
+    ->  decisive_gaps(Results, Missing)
+    ;   findall(Item, ( member(L-r(unknown, _, Sup)-_, Results),
+                        undecided_item(L, Sup, Item) ), Missing0),
+        list_to_set(Missing0, Missing)
+    ).
 
 %  What an undecided body lacks: its missing atoms, or else the rule
 %  itself (its gap lies in a nested defined head).
 
 undecided_item(Label, Support, rule(Label, M)) :-
     member(M, Support),
-    M = missing(_).
+    gap(M).
 undecided_item(Label, Support, rule(Label)) :-
-    \+ memberchk(missing(_), Support).
+    \+ ( member(M, Support), gap(M) ).
+
+%  What a body lacks: an atom, or a verdict it may not take (GMP mode,
+%  an unvalidated model: kb_validation.pl).
+
+gap(missing(_)).
+gap(unvalidated(_, _)).
+

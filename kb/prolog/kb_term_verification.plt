@@ -64,6 +64,23 @@ test(explanation_of_unknown_names_the_gap) :-
     assertion(( member(Item2, Because), get_dict(rule, Item2, "Feasible:Grasp"),
                 get_dict(missing, Item2, _) )).
 
+%  explain: true keeps the decisive atoms, explain: "all" every one: a
+%  rule for pours (a class not disjoint with grasps) does not apply to a
+%  grasp, so only the full explanation names it.
+
+test(the_focused_explanation_leaves_out_a_rule_that_does_not_apply) :-
+    grasps,
+    load([ rule("Feasible:Pour",
+                triple(A, tracebot:is_feasible, true^^xsd:boolean),
+                [ has_type(A, tracebot:'Pour'),
+                  triple(A, tracebot:hasBottle, _) ]) ]),
+    explained("is_feasible(a2)", unknown, Focused),
+    findall(R, ( member(I, Focused), get_dict(rule, I, R) ), Rules),
+    assertion(Rules == ["Feasible:Grasp"]),
+    ask_reply("is_feasible(a2)", none, all, Reply),
+    findall(R, ( member(I, Reply.explanation.because), get_dict(rule, I, R) ), AllRules),
+    assertion(memberchk("Feasible:Pour", AllRules)).
+
 %  A class a rule file declares defined is completed; otherwise a false
 %  body leaves it unknown (open world).
 
@@ -90,5 +107,26 @@ test(open_class_is_not_completed) :-
     adults(false),
     ask("has_type(p1, tracebot:'Adult')", true),
     ask("has_type(p2, tracebot:'Adult')", unknown).
+
+%  A head with more rule bodies than an explanation lists: the one true
+%  body after them still makes it true (it was completed false).
+
+many_fluents :-
+    fresh,
+    tell("[has_type(tracebot:works, owl:'DatatypeProperty'), has_type(tracebot:works, owl:'FunctionalProperty'), has_type(tracebot:is_feasible, owl:'DatatypeProperty')]"),
+    load([ rule("Feasible:AnyWorking",
+                triple(A, tracebot:is_feasible, true^^xsd:boolean),
+                [ triple(A, tracebot:hasGripper, G),
+                  triple(G, tracebot:works, true^^xsd:boolean) ]) ]),
+    forall(between(1, 60, I),
+           ( format(string(T), "[triple(many, tracebot:hasGripper, g~w), triple(g~w, tracebot:works, 'false'^^xsd:boolean)]", [I, I]),
+             tell(T) )),
+    tell("closed(triple(many, tracebot:hasGripper, _))").
+
+test(a_late_true_body_still_decides) :-
+    many_fluents,
+    ask("is_feasible(many)", false),
+    tell("[triple(many, tracebot:hasGripper, g61), triple(g61, tracebot:works, 'true'^^xsd:boolean)]"),
+    ask("is_feasible(many)", true).
 
 :- end_tests(kb_term_verification).

@@ -26,6 +26,8 @@ class BackendError(Exception):
 class Backend(Protocol):
     def ask(self, query: str, limit: int, explain: bool, as_of: str | None = None) -> dict[str, Any]: ...
     def tx(self) -> int: ...
+    def tx_at(self, as_of: str) -> int | None: ...
+    def record(self, query: str) -> None: ...
     def tell(self, query: str, reason: str | None) -> dict[str, Any]: ...
     def untell(self, query: str, reason: str | None) -> dict[str, Any]: ...
     def close(self) -> None: ...
@@ -57,6 +59,30 @@ class LocalBackend:
         """The store's position: its newest transaction."""
         return self.kb.tx
 
+    def tx_at(self, as_of: str) -> int | None:
+        """The last transaction at or before `as_of` (0 before the first), from the journal's
+        times; None for an in-memory store, which keeps no journal."""
+        from tracekb.kb.engine.checks import parse_time
+
+        if self.kb.data_dir is None:
+            return None
+        try:
+            moment = parse_time(as_of)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
+        low, high = 0, self.kb.tx  # transaction times only grow: the journal's clock is monotonic
+        while low < high:
+            middle = (low + high + 1) // 2
+            if self.kb.entry(middle)["time"] <= moment:
+                low = middle
+            else:
+                high = middle - 1
+        return low
+
+    def record(self, query: str) -> None:
+        """A traced tell (`kb_project`), durable before it returns, as the node's actor."""
+        self.tell(query, "traced by tracekb ros")
+
     def tell(self, query: str, reason: str | None) -> dict[str, Any]:
         return self._change(self.kb.tell, query, reason)
 
@@ -74,14 +100,20 @@ class LocalBackend:
 
 
 class RemoteBackend:
-    """A running `tracekb serve`, through `KBClient` under one token (whose role decides)."""
+    """A running `tracekb serve`, through `KBClient` under one token (whose role decides);
+    `node` names the node's own outbox."""
 
-    def __init__(self, url: str, token: str, time_limit: float) -> None:
+    def __init__(self, url: str, token: str, time_limit: float, node: str = "tracekb") -> None:
         from tracekb.client import KBClient, KBError
+        from tracekb.client.outbox import default_path
 
         self._error = KBError
+        # One outbox per process (outbox.py: processes sharing one would each deliver an entry
+        # once): the node's own, beside the robot's `<user data dir>/tracekb/outbox-<url hash>`.
+        shared = default_path(url)
+        outbox = shared.with_name(shared.name.replace("outbox-", f"outbox-ros-{node}-", 1))
         # The service enforces its own time limit; the client waits a little longer for it.
-        self.client = KBClient(url, token, timeout=time_limit + 10.0)
+        self.client = KBClient(url, token, timeout=time_limit + 10.0, outbox=outbox)
 
     def ask(self, query: str, limit: int, explain: bool, as_of: str | None = None) -> dict[str, Any]:
         try:
@@ -105,6 +137,18 @@ class RemoteBackend:
         if match is None:
             raise BackendError("system_error", "the service's /metrics has no tracekb_journal_entries")
         return int(float(match.group(1)))
+
+    def tx_at(self, as_of: str) -> int | None:
+        """None: the HTTP API gives a reader no transaction times."""
+        return None
+
+    def record(self, query: str) -> None:
+        """A traced tell through the client's durable outbox, as `ep.traceable` records: queued
+        and delivered in order, never lost while the service is away."""
+        try:
+            self.client.record(query)
+        except self._error as exc:
+            raise BackendError(exc.type, exc.message) from None
 
     def tell(self, query: str, reason: str | None) -> dict[str, Any]:
         return self._change(self.client.tell, query, reason)
