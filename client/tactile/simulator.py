@@ -34,8 +34,18 @@ The trial functions' default condition, `ISOLATED` (family `legacy`), is the fir
 and draws exactly what it drew: in a successful clamp closure knocks stay below the click,
 needle trials see only small knocks, slips and vibrations keep apart, one steel tip. That made
 one threshold on one number score 85-100 %. The other `Condition`s (`FAMILIES`: `train` for
-training and model selection, `heldout` for the final figures only, `transfer` for another
-system) add every difficulty of section 4 and of real piezo channels; see `Condition`.
+training and model selection, `heldout` for the final figures, `sealed` for one look only,
+`transfer` for another system) add every difficulty of section 4 and of real piezo channels;
+see `Condition`.
+
+The `sealed` family (`SEALED`) was fixed, and committed, before any model or baseline was ever
+run on it; the `heldout` family had been looked at four times while training changed, so it
+took part in model selection. `sealed` draws from the same difficulty ranges as the other
+families (section 4's impacts in every trial, motors, tubes, in-band noise, weak events,
+lookalike failures, annotation jitter, drift, saturation), on another system instance (`CELL`)
+than training (`PANDA` varied, glove, pump) and `heldout` (`LINE`), with another mix of knocks
+and slip tips; the bench evaluates the shipped models on it once, on seeds (5xx) no other part
+of the project uses. It must not be changed after that look.
 
 Piezoresistive frames (8x8 per phalanx, 100 Hz) and finger joint positions come from
 `grasp_scene` (section 4.3): an object held between the fingers, the fingers closed on each
@@ -95,6 +105,16 @@ LINE = Setup(name="panda-line", gain=0.9, noise_lsb=2.8, motor_hz=150.0, motor_l
 """The held-out family's system: a Panda re-mounted on the line (another batch of clamps, a
 slightly lower click, faster motors, more tubing, amplifier clipping at 220 LSB). No training
 or model selection ever sees it."""
+
+
+CELL = Setup(name="panda-cell", gain=1.1, noise_lsb=2.4, motor_hz=105.0, motor_lsb=3.5, tube_lsb=12.0,
+             impact_rate_hz=1.2, click_hz=2950.0, click_decay_ms=1.05, click_ratio=(1.55, 1.75),
+             impact_hz=(450.0, 1000.0), saturation_lsb=250.0)
+"""The sealed family's system: a third Panda, in another cell (another clamp batch: a slightly
+higher, faster-decaying click; slower motors, a stiffer coupling, amplifier clipping at 250 LSB).
+Each property `varied_setup` varies lies inside the range the training family's systems
+(`systems=1`) span around `PANDA`; the clipping level is between training's (none, 200 LSB). No
+training, model selection or earlier figure used this system."""
 
 
 def _rng(seed: int | np.random.Generator) -> np.random.Generator:
@@ -205,8 +225,9 @@ class Condition:
       with `systems` = 1 stands for many arms, motors and clamps.
 
     `family` says where a condition may be used: `train` for training and model selection,
-    `heldout` only for the final figures, `transfer` for another system, `legacy` the first
-    simulator's, `custom` (the default) a condition of your own.
+    `heldout` for the final figures (looked at while training changed), `sealed` for one look
+    at the shipped models only, `transfer` for another system, `legacy` the first simulator's,
+    `custom` (the default) a condition of your own.
     """
 
     name: str = "custom"
@@ -276,6 +297,18 @@ FAMILIES: dict[str, tuple[Condition, ...]] = {
                   knock_rel=(0.3, 2.0), metallic=0.55, chatter_lsb=3.5, event_lsb=(12.0, 180.0), lookalike=0.4,
                   jitter_s=0.04, drift_lsb=35.0, tips=("rubber-dome", "glass-vial", "abs-flat")),
     ),
+    # Fixed before any figure on it (issue 19 item 5); the ranges are the other families': knocks
+    # in every trial up to ~2x the event, metal knocks 45-55 %, chatter 2-3 LSB, events down to
+    # 12-14 LSB, lookalikes 35-40 %, jitter 25-35 ms, drift 25-45 LSB; tips in a mix no other
+    # family has (a hard sphere, a rubber dome and a large foam; glass, soft silicone and flat ABS).
+    "sealed": (
+        Condition("cell", "sealed", CELL, knocks_min=1, knock_rel=(0.25, 1.9), metallic=0.45, chatter_lsb=2.0,
+                  event_lsb=(14.0, 220.0), lookalike=0.35, jitter_s=0.035, drift_lsb=25.0,
+                  tips=("steel-sphere", "rubber-dome", "foam-large")),
+        Condition("cell-busy", "sealed", replace(CELL, name="panda-cell-busy", impact_rate_hz=3.0, saturation_lsb=200.0),
+                  knocks_min=2, knock_rel=(0.2, 2.0), metallic=0.55, chatter_lsb=3.0, event_lsb=(12.0, 200.0),
+                  lookalike=0.4, jitter_s=0.025, drift_lsb=45.0, tips=("glass-vial", "silicone-soft", "abs-flat")),
+    ),
     "transfer": (
         Condition("finger", "transfer", FINGER, knocks_min=1, knock_rel=(0.2, 1.8), metallic=0.35,
                   chatter_lsb=1.5, event_lsb=(30.0, 300.0), lookalike=0.35, jitter_s=0.02, drift_lsb=20.0,
@@ -283,11 +316,14 @@ FAMILIES: dict[str, tuple[Condition, ...]] = {
     ),
 }
 HELD_OUT = "heldout"
-"""The family no training and no model selection may see: the bench's final figures are on it."""
+"""The family no training may see: the bench's final figures are on it (it was looked at four
+times while the training changed, so it took part in model selection)."""
+SEALED = "sealed"
+"""The family looked at once, with the shipped models (`python -m bench.tactile --family sealed`)."""
 
 
 def family(name: str) -> tuple[Condition, ...]:
-    """The conditions of a family (`legacy`, `train`, `heldout`, `transfer`)."""
+    """The conditions of a family (`legacy`, `train`, `heldout`, `sealed`, `transfer`)."""
     if name not in FAMILIES:
         raise ValueError(f"condition family {name!r} is not one of {', '.join(FAMILIES)}")
     return FAMILIES[name]
