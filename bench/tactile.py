@@ -19,6 +19,11 @@ comes with its 95 % Wilson interval, beside the four no-learning baselines of
 - latency on one core (NumPy, one decision at a time): clamp and needle decisions, slip steps;
 - NumPy inference against PyTorch on the same weights (largest absolute difference of logits).
 
+`--family sealed` trains nothing: it evaluates the SHIPPED models, beside the baselines fitted on
+the same training split, on the `sealed` family (`simulator.SEALED`, fixed before any figure on
+it) from its own seeds, the whole family and each condition, with the margin over the best
+baseline (issue 19 item 5: the one look at that family).
+
 `--save-models DIR` writes the trained clamp, needle and slip models as the shipped defaults
 (`DIR/{clamp,needle,slip}-sim.npz`; with `--only`, those trained). Seeded and on one thread:
 the same run writes the same files. About 5 minutes per detector on one free core.
@@ -56,6 +61,10 @@ SIMULATED = {"trained_on_data": "simulator (client.tactile.simulator), not real 
 TRAIN, HELD, TRANSFER = sim.family("train"), sim.family(sim.HELD_OUT), sim.family("transfer")
 CLAMP_BAND, NEEDLE_BAND, SLIP_BAND = (1800.0, 4500.0), (0.0, 100.0), (1000.0, 4000.0)
 GOAL_CLAMP = 0.95
+# The sealed family's seeds (fixed with the family, before any figure on it; no other part of the
+# project uses 5xx): 5 x 400 clamp trials, 5 x 400 needle trials, 2 x 240 slip tests.
+SEALED_CLAMP, SEALED_NEEDLE, SEALED_SLIP = (511, 512, 513, 514, 515), (521, 522, 523, 524, 525), (531, 532)
+SEALED_COUNTS = {"clamp": 400, "needle": 400, "slip": 240}
 
 
 def _latency(fn: Any, items: list[Any], repeat: int = 3) -> dict[str, float]:
@@ -258,6 +267,71 @@ def bench_slip() -> tuple[dict[str, Any], SlipModel]:
     return result, models["gru"]
 
 
+def _per_condition(conditions: tuple[sim.Condition, ...], group: int, total: int) -> dict[str, np.ndarray]:
+    """Which of `total` dataset items each condition drew (the datasets cycle conditions by `group`)."""
+    index = (np.arange(total) // group) % len(conditions)
+    return {c.name: index == k for k, c in enumerate(conditions)}
+
+
+def _event_on_family(model: EventModel, fitted: dict[str, baselines.Baseline], x: list[np.ndarray], y: np.ndarray,
+                     conditions: tuple[sim.Condition, ...], group: int, binary: bool = False) -> dict[str, Any]:
+    """`_evaluate_event` on the whole family and on each of its conditions (the dataset gives each
+    group of `group` items to the next condition in turn; a seed's block keeps the cycle, as its
+    size is a multiple of `group` x the condition count)."""
+    whole = _evaluate_event(model, fitted, x, y, binary)
+    per: dict[str, Any] = {}
+    for name, mask in _per_condition(conditions, group, len(y)).items():
+        chosen = np.nonzero(mask)[0]
+        per[name] = _evaluate_event(model, fitted, [x[i] for i in chosen], y[chosen], binary)
+    return {**whole, "per_condition": per}
+
+
+def bench_family(family: str, only: tuple[str, ...]) -> dict[str, Any]:
+    """The SHIPPED models (no training) and the baselines (fitted on the bench's training split)
+    on `family`, from the sealed seeds; one look: nothing is chosen from it."""
+    conditions = sim.family(family)
+    result: dict[str, Any] = {"family": family, "conditions": _names(conditions)}
+    if "clamp" in only:
+        model = load_default("clamp")
+        fitted = baselines.fit_all(*sim.clamp_dataset(CLAMP_TRAIN, 1440, conditions=TRAIN), CLAMP_BAND)
+        x, y = _tests(sim.clamp_dataset, SEALED_CLAMP, SEALED_COUNTS["clamp"], conditions)
+        result["clamp"] = {"model_version": model.model_version,
+                           **_event_on_family(model, fitted, x, y, conditions, 2)}
+    if "needle" in only:
+        model = load_default("needle")
+        fitted = baselines.fit_all(*sim.needle_dataset(NEEDLE_TRAIN, 480, conditions=TRAIN), NEEDLE_BAND)
+        x, y = _tests(sim.needle_dataset, SEALED_NEEDLE, SEALED_COUNTS["needle"], conditions)
+        p = _predictions(model, x)
+        confusion = np.zeros((4, 4), int)
+        np.add.at(confusion, (y, p), 1)
+        result["needle"] = {"model_version": model.model_version,
+                            "four_classes": _event_on_family(model, fitted, x, y, conditions, 4),
+                            "success_vs_failure": _event_on_family(model, fitted, x, y, conditions, 4, binary=True),
+                            "confusion": {"rows_true_cols_predicted": list(needle.CLASSES),
+                                          "counts": confusion.tolist()}}
+    if "slip" in only:
+        model = load_default("slip")
+        train_w, train_y = _slip_windows(sim.slip_dataset(SLIP_TRAIN, 960, conditions=TRAIN))
+        fitted = baselines.fit_all(train_w, train_y, SLIP_BAND)
+        tests = [t for seed in SEALED_SLIP for t in sim.slip_dataset(seed, SEALED_COUNTS["slip"], conditions=conditions)]
+
+        def on(subset: list[sim.SlipTrial]) -> dict[str, Any]:
+            windows, labels = _slip_windows(subset)
+            base = {name: _scored(b.predict(windows), labels) for name, b in fitted.items()}
+            scores = slip.evaluate(model, [t.piezo for t in subset], [t.onset for t in subset])
+            decisions = _score(round(scores.accuracy * scores.decisions), scores.decisions)
+            return {"decisions": decisions, "baselines": base, **_versus(decisions, base),
+                    "tests": len(subset), "mean_delay_ms": scores.mean_delay_ms, "detected": scores.detected,
+                    "missed_within_80ms": scores.missed, "false_alarm_tests": scores.false_alarm_tests}
+
+        masks = _per_condition(conditions, 6, SEALED_COUNTS["slip"])
+        result["slip"] = {"model_version": model.model_version, **on(tests),
+                          "per_condition": {name: on([t for i, t in enumerate(tests)
+                                                      if mask[i % SEALED_COUNTS["slip"]]])
+                                            for name, mask in masks.items()}}
+    return result
+
+
 def bench_grasp() -> dict[str, Any]:
     checker = GraspChecker()
     right = counting = 0
@@ -374,6 +448,40 @@ def _grasp_lines(g: dict[str, Any]) -> list[str]:
             f" {g['ms_per_check']:.3f} ms per check"]
 
 
+def _per_condition_lines(per: dict[str, Any], key: str = "model") -> list[str]:
+    return [f"    {name}: {_acc(e[key])} ({e[key]['n']}), best baseline {e['best_baseline']}"
+            f" {_acc(e['baselines'][e['best_baseline']])}, margin {e['margin']:+.4f}"
+            f" ({'clear' if e['clear'] else 'NOT clear'})" for name, e in per.items()]
+
+
+def family_report(r: dict[str, Any]) -> str:
+    """The one look at the shipped models on a family (`bench_family`)."""
+    lines = [f"the SHIPPED tactile models on the condition family '{r['family']}' ({', '.join(r['conditions'])}),"
+             " SIMULATED data (not real sensors), no training; baselines fitted on the training split;"
+             " accuracy [95 % Wilson interval]"]
+    if "clamp" in r:
+        c = r["clamp"]
+        lines += ["", f"clamp click ({c['model_version']}), {c['model']['n']} trials:", *_against(c),
+                  f"    goal >= {GOAL_CLAMP}: point estimate {_ok(c['model']['accuracy'] >= GOAL_CLAMP)},"
+                  f" whole interval {_ok(c['model']['ci95'][0] >= GOAL_CLAMP)}", *_per_condition_lines(c["per_condition"])]
+    if "needle" in r:
+        n = r["needle"]
+        lines += ["", f"needle insertion ({n['model_version']}), {n['four_classes']['model']['n']} trials, 4 classes:",
+                  *_against(n["four_classes"]), *_per_condition_lines(n["four_classes"]["per_condition"]),
+                  "  success against any failure:", *_against(n["success_vs_failure"]),
+                  *_per_condition_lines(n["success_vs_failure"]["per_condition"]),
+                  f"  confusion (rows true, cols predicted: {', '.join(n['confusion']['rows_true_cols_predicted'])}):"
+                  f" {n['confusion']['counts']}"]
+    if "slip" in r:
+        s = r["slip"]
+        lines += ["", f"slip GRU ({s['model_version']}), {s['tests']} tests, per 10 ms decision [interval over"
+                  " decisions, which within a test are correlated: too narrow]:", *_against(s, "GRU"),
+                  f"    mean delay {s['mean_delay_ms']:.2f} ms, missed {s['missed_within_80ms']}/"
+                  f"{s['detected'] + s['missed_within_80ms']} within 80 ms, tests with a false alarm"
+                  f" {s['false_alarm_tests']}/{s['tests']}", *_per_condition_lines(s["per_condition"], "decisions")]
+    return "\n".join(lines)
+
+
 SECTIONS = {"clamp": _clamp_lines, "needle": _needle_lines, "slip": _slip_lines, "grasp": _grasp_lines}
 
 
@@ -392,8 +500,16 @@ def main() -> None:
     parser.add_argument("--save-models", metavar="DIR", help="write the trained models as the shipped defaults")
     parser.add_argument("--only", choices=tuple(SECTIONS), action="append",
                         help="run this detector's part only (repeatable; default: all)")
+    parser.add_argument("--family", choices=tuple(sim.FAMILIES),
+                        help="evaluate the SHIPPED models on this family's sealed seeds (no training)")
     args = parser.parse_args()
     only = args.only or tuple(SECTIONS)
+    if args.family:
+        if args.save_models:
+            parser.error("--family evaluates the shipped models; it trains nothing to save")
+        r = bench_family(args.family, only)
+        print(json.dumps(r, indent=2) if args.json else family_report(r))
+        return
     result: dict[str, Any] = {}
     models: dict[str, EventModel | SlipModel] = {}
     for name, run in (("clamp", bench_clamp), ("needle", bench_needle), ("slip", bench_slip)):

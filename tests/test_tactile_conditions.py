@@ -220,3 +220,33 @@ def test_slip_monitor_refuses_another_rate() -> None:
     with pytest.raises(RecordingError, match="10000 Hz"):
         slip.SlipMonitor(rate_hz=5000.0)
     assert slip.SlipMonitor(rate_hz=10_000.0).rate_hz == 10_000.0
+
+
+# ---- the sealed family: one look, with the shipped models -----------------------------------------
+
+def test_the_sealed_family_is_disjoint_from_training_and_the_held_out_family() -> None:
+    """Issue 19 item 5: the sealed family shares no condition and no system with `train` or
+    `heldout`, its seeds are used by no other part of the bench, and no shipped model names it."""
+    import bench.tactile as bench
+
+    sealed = sim.family(sim.SEALED)
+    assert sealed and {c.family for c in sealed} == {sim.SEALED}
+    others = sim.family("train") + sim.family(sim.HELD_OUT)
+    assert not {c.name for c in sealed} & {c.name for c in others}
+    assert not {c.setup for c in sealed} & {c.setup for c in others}
+    assert not {c.setup.name for c in sealed} & {c.setup.name for c in others}
+    assert {c.tips for c in sealed}.isdisjoint({c.tips for c in others})          # another mix of tips
+    seeds = set(bench.SEALED_CLAMP + bench.SEALED_NEEDLE + bench.SEALED_SLIP)
+    assert len(seeds) == len(bench.SEALED_CLAMP) + len(bench.SEALED_NEEDLE) + len(bench.SEALED_SLIP)
+    used = {bench.CLAMP_TRAIN, bench.CLAMP_VAL, *bench.CLAMP_TESTS, bench.CLAMP_FINGER, bench.CLAMP_STRESS,
+            bench.NEEDLE_TRAIN, bench.NEEDLE_VAL, *bench.NEEDLE_TESTS, bench.NEEDLE_FINGER,
+            bench.SLIP_TRAIN, bench.SLIP_TEST, bench.GRASP_TEST}
+    assert not seeds & used
+    # the trials differ from the held-out family's on the same seed: another system draws them
+    assert not np.array_equal(sim.clamp_dataset(7070, 4, conditions=sealed)[0][0],
+                              sim.clamp_dataset(7070, 4, conditions=sim.family(sim.HELD_OUT))[0][0])
+    names = {c.name for c in sealed} | {c.setup.name for c in sealed} | {sim.SEALED}
+    for task in ("clamp", "needle", "slip"):
+        info = load_default(task).info
+        assert info["family"] == "train" and set(info["conditions"]) == {c.name for c in sim.family("train")}
+        assert not names & {str(v) for v in info.values()} and not names & set(info["conditions"]), task
