@@ -47,7 +47,7 @@ import numpy as np  # noqa: E402
 
 from tracekb.client.tactile import baselines, clamp, needle, simulator as sim, slip, train  # noqa: E402
 from tracekb.client.tactile.grasp import GraspChecker  # noqa: E402
-from tracekb.client.tactile.model import EventModel, SlipModel, load_default  # noqa: E402
+from tracekb.client.tactile.model import EventModel, SlipModel, load_default, softmax  # noqa: E402
 from tracekb.client.tactile.preprocessing import spectra  # noqa: E402
 
 # Seeds: training and validation use x01 and x02; every evaluation uses other seeds.
@@ -332,6 +332,54 @@ def bench_family(family: str, only: tuple[str, ...]) -> dict[str, Any]:
     return result
 
 
+def _previous_pipeline(p: Any, signal: np.ndarray) -> np.ndarray:
+    """`Preprocessing.__call__` as it was before the polyphase low-pass and the precomputed
+    detrend solver (one window, no candidates): the alternative of `bench_needle_speed`."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    x = np.atleast_2d(np.asarray(signal, dtype=np.float64))
+    x = x - x.mean(axis=1, keepdims=True)
+    peak = p.peaks(x).reshape(len(x), -1)
+    reach = p.taps // 2 if p.lowpass_hz > 0 else 0
+    span = p.window + 2 * reach
+    starts = peak - p.window // 2 - reach
+    region = np.zeros((len(x) * peak.shape[1], span))
+    for row, (i, start) in enumerate((i, int(s)) for i in range(len(x)) for s in starts[i]):
+        a, b = max(start, 0), min(start + span, x.shape[1])
+        region[row, a - start:b - start] = x[i, a:b]
+    out = sliding_window_view(region, p.taps, axis=1)[:, : p.window : p.decimation] @ p.fir[::-1]
+    out = out - out.mean(axis=1, keepdims=True)
+    if p.detrend:
+        basis = np.vander(np.linspace(-1.0, 1.0, out.shape[1]), p.detrend + 1)
+        out = out - (basis @ np.linalg.lstsq(basis, out.T, rcond=None)[0]).T
+    return (out / p.scale).astype(np.float32)
+
+
+def bench_needle_speed() -> dict[str, Any]:
+    """The shipped needle model's CPU time per decision with the current pipeline and with the
+    previous one, interleaved item by item in the same run, on 200 held-out trials; their
+    verdicts must be the same."""
+    model = load_default("needle")
+    x, _ = sim.needle_dataset(NEEDLE_TESTS[0], 200, conditions=HELD)
+    p = model.preprocessing
+    now = np.concatenate([model.probabilities(s) for s in x])
+    before = np.concatenate([softmax(model.logits(_previous_pipeline(p, s))) for s in x])
+    if not np.array_equal(now.argmax(axis=1), before.argmax(axis=1)):
+        raise AssertionError("the two pipelines disagree on a verdict")
+    cpu: dict[str, list[float]] = {"previous": [], "current": []}
+    for _ in range(5):
+        for s in x:
+            for name, run in (("previous", lambda s: model.logits(_previous_pipeline(p, s))),
+                              ("current", model.probabilities)):
+                started = time.thread_time()
+                run(s)
+                cpu[name].append(time.thread_time() - started)
+    stats = {name: {"cpu_p50_ms": float(np.percentile(c, 50) * 1e3), "cpu_p99_ms": float(np.percentile(c, 99) * 1e3)}
+             for name, c in cpu.items()}
+    return {"trials": len(x), "same_verdicts": True, "max_abs_probability_gap": float(np.abs(now - before).max()),
+            "load_average_1min": os.getloadavg()[0], **stats}
+
+
 def bench_grasp() -> dict[str, Any]:
     checker = GraspChecker()
     right = counting = 0
@@ -502,8 +550,20 @@ def main() -> None:
                         help="run this detector's part only (repeatable; default: all)")
     parser.add_argument("--family", choices=tuple(sim.FAMILIES),
                         help="evaluate the SHIPPED models on this family's sealed seeds (no training)")
+    parser.add_argument("--needle-speed", action="store_true",
+                        help="the shipped needle model's CPU time per decision, current and previous pipeline")
     args = parser.parse_args()
     only = args.only or tuple(SECTIONS)
+    if args.needle_speed:
+        r = bench_needle_speed()
+        print(json.dumps(r, indent=2) if args.json else
+              f"needle decision, CPU per decision on one core, {r['trials']} held-out trials, interleaved"
+              f" (load {r['load_average_1min']:.1f}): previous pipeline p50 {r['previous']['cpu_p50_ms']:.3f}"
+              f" / p99 {r['previous']['cpu_p99_ms']:.3f} ms; current p50 {r['current']['cpu_p50_ms']:.3f}"
+              f" / p99 {r['current']['cpu_p99_ms']:.3f} ms (target <= {TARGETS['event_ms']:g} ms at p99:"
+              f" {_ok(r['current']['cpu_p99_ms'] <= TARGETS['event_ms'])}); same verdicts, largest probability"
+              f" gap {r['max_abs_probability_gap']:.1e}")
+        return
     if args.family:
         if args.save_models:
             parser.error("--family evaluates the shipped models; it trains nothing to save")

@@ -160,6 +160,38 @@ def test_lowpass_and_decimation() -> None:
         Preprocessing(window=10_001, decimation=50)
 
 
+@pytest.mark.parametrize(("window", "decimation", "taps"), [(10_000, 50, 401), (400, 8, 63), (300, 3, 7), (60, 20, 101)])
+def test_the_polyphase_lowpass_is_the_fir_at_every_decimated_sample(window: int, decimation: int, taps: int) -> None:
+    """The low-pass evaluated in polyphase form gives what the FIR gives sample by sample
+    (whatever taps and decimation, taps longer than a block or not), and the shipped needle
+    model's verdicts are those of the direct FIR."""
+    from numpy.lib.stride_tricks import sliding_window_view
+
+    p = Preprocessing(window=window, lowpass_hz=1000.0, decimation=decimation, taps=taps)
+    region = np.random.default_rng(7080).normal(0.0, 30.0, (3, window + taps - 1))
+    direct = sliding_window_view(region, taps, axis=1)[:, :window:decimation] @ p.fir[::-1]
+    assert np.allclose(p._lowpassed(region), direct, rtol=0, atol=1e-10)
+    if window == 10_000:
+        model = load_default("needle")
+        signals, _ = sim.needle_dataset(7081, 24, conditions=sim.family("train"))
+        q = model.preprocessing
+        x = np.asarray(signals, np.float64)
+        x = x - x.mean(axis=1, keepdims=True)
+        starts = q.peaks(x) - q.window // 2 - q.taps // 2
+        span = q.window + q.taps - 1
+        region = np.zeros((len(x), span))
+        for row, start in enumerate(int(s) for s in starts):
+            a, b = max(start, 0), min(start + span, x.shape[1])
+            region[row, a - start:b - start] = x[row, a:b]
+        out = sliding_window_view(region, q.taps, axis=1)[:, :q.window:q.decimation] @ q.fir[::-1]
+        out = out - out.mean(axis=1, keepdims=True)
+        basis = np.vander(np.linspace(-1.0, 1.0, out.shape[1]), q.detrend + 1)
+        out = (out - (basis @ np.linalg.lstsq(basis, out.T, rcond=None)[0]).T) / q.scale
+        assert np.allclose(q(np.asarray(signals)), out, rtol=0, atol=1e-6)
+        assert np.array_equal(model.probabilities(np.asarray(signals)).argmax(axis=1),
+                              model.logits(out.astype(np.float32)).argmax(axis=1))
+
+
 def test_augmentation_multiplies_by_216() -> None:
     rng = np.random.default_rng(0)
     signal = np.zeros(4000)

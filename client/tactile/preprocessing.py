@@ -87,6 +87,32 @@ class Preprocessing:
         low = _lowpass(self.peak_low_hz / self.rate_hz, self.peak_taps)
         return high - low
 
+    @cached_property
+    def _polyphase(self) -> np.ndarray:
+        """The low-pass's reversed coefficients in rows of `decimation`, zero-padded: (phases, decimation)."""
+        phases = -(-self.taps // self.decimation)
+        coefficients = np.zeros(phases * self.decimation)
+        coefficients[: self.taps] = self.fir[::-1]
+        return coefficients.reshape(phases, self.decimation)
+
+    @cached_property
+    def _trend(self) -> tuple[np.ndarray, np.ndarray]:
+        """The detrend polynomial's basis over a window (length, degree + 1) and its least-squares solver."""
+        basis = np.vander(np.linspace(-1.0, 1.0, self.length), self.detrend + 1)
+        return basis, np.linalg.pinv(basis)
+
+    def _lowpassed(self, region: np.ndarray) -> np.ndarray:
+        """The low-pass FIR evaluated at every `decimation`-th sample of each region row: output j
+        is sum_t region[j d + t] h[taps - 1 - t]. In polyphase form: the row cut in blocks of d
+        samples, one matrix product with the coefficients' rows, then a sum along the diagonals
+        (no (rows, window, taps) copy of the samples, which cost as much as the rest together)."""
+        phases, d = self._polyphase.shape
+        blocks = self.length + phases - 1
+        if region.shape[1] < blocks * d:
+            region = np.pad(region, ((0, 0), (0, blocks * d - region.shape[1])))
+        mixed = region[:, : blocks * d].reshape(len(region), blocks, d) @ self._polyphase.T
+        return sum(mixed[:, q:q + self.length, q] for q in range(phases))
+
     def peaks(self, x: np.ndarray) -> np.ndarray:
         """The samples each centred signal of (B, n) is windowed around: (B,), or (B, K) with
         `candidates` K > 1 (the K highest at least `window` apart, highest first)."""
@@ -124,16 +150,12 @@ class Preprocessing:
         for row, (i, start) in enumerate((i, int(s)) for i in range(len(x)) for s in starts[i]):
             a, b = max(start, 0), min(start + span, x.shape[1])
             region[row, a - start:b - start] = x[i, a:b]
-        if self.lowpass_hz > 0:
-            windows = sliding_window_view(region, self.taps, axis=1)[:, : self.window : self.decimation]
-            out = windows @ self.fir[::-1]
-        else:
-            out = region[:, :: self.decimation]
+        out = self._lowpassed(region) if self.lowpass_hz > 0 else region[:, :: self.decimation]
         out = out - out.mean(axis=1, keepdims=True)
         if self.detrend:
             # a slow baseline drift over the window goes with its least-squares polynomial
-            basis = np.vander(np.linspace(-1.0, 1.0, out.shape[1]), self.detrend + 1)
-            out = out - (basis @ np.linalg.lstsq(basis, out.T, rcond=None)[0]).T
+            basis, solve = self._trend
+            out = out - (out @ solve.T) @ basis.T
         if self.normalise_lsb:
             out = out / np.maximum(np.abs(out).max(axis=1, keepdims=True), self.normalise_lsb)
         else:
