@@ -22,7 +22,9 @@ comes with its 95 % Wilson interval, beside the four no-learning baselines of
 `--family sealed` trains nothing: it evaluates the SHIPPED models, beside the baselines fitted on
 the same training split, on the `sealed` family (`simulator.SEALED`, fixed before any figure on
 it) from its own seeds, the whole family and each condition, with the margin over the best
-baseline (issue 19 item 5: the one look at that family).
+baseline (issue 19 item 5: the one look at that family). `--needle-speed` times the shipped
+needle model's decision with the current preprocessing beside the previous one (`_previous_pipeline`),
+interleaved in one run, and checks their verdicts agree.
 
 `--save-models DIR` writes the trained clamp, needle and slip models as the shipped defaults
 (`DIR/{clamp,needle,slip}-sim.npz`; with `--only`, those trained). Seeded and on one thread:
