@@ -15,6 +15,7 @@ import stat
 import subprocess
 import sys
 import time
+from contextlib import closing
 from pathlib import Path
 
 import httpx
@@ -36,8 +37,15 @@ def tracekb(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run([str(TRACEKB), *args], capture_output=True, text=True, timeout=120)
 
 
+def edit(path: Path) -> closing[sqlite3.Connection]:
+    """A connection to a journal behind TraceKB's back, closed (not only committed) on leaving
+    `with`: one left to the garbage collector would delete the -wal and -shm files under a
+    reader opened meanwhile."""
+    return closing(sqlite3.connect(path, isolation_level=None))
+
+
 def rows(data: Path) -> list[dict]:
-    with sqlite3.connect(data / "journal.sqlite") as db:
+    with edit(data / "journal.sqlite") as db:
         db.row_factory = sqlite3.Row
         return [dict(r) for r in db.execute("SELECT * FROM tx ORDER BY seq")]
 
@@ -91,7 +99,7 @@ def test_canonical_entry_bytes_are_sorted_compact_json_of_the_row(data_dir):
 
 def test_an_old_journal_is_migrated_and_verifies(data_dir):
     data_dir.mkdir()
-    with sqlite3.connect(data_dir / "journal.sqlite") as db:
+    with edit(data_dir / "journal.sqlite") as db:
         db.execute("CREATE TABLE tx (seq INTEGER PRIMARY KEY, time REAL NOT NULL, utc TEXT NOT NULL, actor TEXT NOT NULL,"
                    " op TEXT NOT NULL, reason TEXT, query TEXT NOT NULL, changes TEXT NOT NULL)")
         db.execute("INSERT INTO tx VALUES (1, 1700000000.5, '2023-11-14T22:13:20.500000Z', 'local', 'project', NULL,"
@@ -438,7 +446,7 @@ def test_restore_refuses_a_backup_that_does_not_verify(data_dir, tmp_path):
         kb.tell("triple(a, p, b)")
         kb.tell("triple(c, p, d)")
     assert tracekb("backup", str(tmp_path / "backup"), "--data", str(data_dir)).returncode == 0
-    with sqlite3.connect(tmp_path / "backup" / "journal.sqlite") as db:
+    with edit(tmp_path / "backup" / "journal.sqlite") as db:
         db.execute("UPDATE tx SET query = 'triple(a, p, x)' WHERE seq = 1")
     done = tracekb("restore", str(tmp_path / "backup"), "--data", str(tmp_path / "restored"))
     assert done.returncode == 1 and "does not verify" in done.stderr and done.stderr.count("\n") == 1
@@ -481,7 +489,7 @@ def test_a_start_after_an_out_of_band_append_journals_an_integrity_alert(data_di
         kb.tell("triple(a, p, b)")
     now = round(time.time(), 6)
     row = (2, now, rfc3339(now), "intruder", None, "project", None, "triple(x, p, o)", "[add(pos,x,p,o,0.0,1.0Inf)]")
-    with sqlite3.connect(data_dir / "journal.sqlite") as db:
+    with edit(data_dir / "journal.sqlite") as db:
         db.execute("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes, leaf) "
                    "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)", (*row, merkle.leaf_hash(canonical(row))))
     assert "appended outside TraceKB" in tracekb("verify", "--data", str(data_dir)).stderr
