@@ -55,10 +55,11 @@ def module_name(path: Path) -> str:
 
 
 def modules() -> dict[str, Path]:
+    """The project's modules: its own files, not the copies a build leaves (`client/build/`)."""
     found: dict[str, Path] = {}
     for folder in FOLDERS:
         for path in sorted((ROOT / folder).rglob("*.py")):
-            if "models" not in path.parts:
+            if not {"models", "build"} & set(path.relative_to(ROOT).parts):
                 found[module_name(path)] = path
     return found
 
