@@ -164,6 +164,13 @@ class RemoteBackend:
         return {"ok": result.ok, "tx": result.tx, "bindings": {k: _to_json(v) for k, v in result.bindings.items()}}
 
     def close(self) -> None:
+        """One more delivery of what is queued, then close. A `record` made while the client
+        backs off from an outage only queues, so without this the node's last records (the
+        episode's end among them) would wait for its next start although the service is back."""
+        try:
+            self.client.flush()
+        except self._error:
+            pass  # still away: the records stay in the outbox, delivered at the next start
         self.client.close()
 
 
