@@ -6,8 +6,7 @@ a client writes into a query and what the engine writes into a request read back
 
 from __future__ import annotations
 
-from tracekb.client.values import atom, string
-from tracekb.client.values import number as _number
+from tracekb.client.values import atom, number as _number, string
 
 __all__ = ["atom", "number", "string"]
 
