@@ -7,16 +7,14 @@ must fail with its line; a broken file must be refused, with its line, before an
 from __future__ import annotations
 
 import subprocess
-import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
-from server import Server
+from server import TRACEKB, Server
 
 from tracekb.client import KBClient
 
-TRACEKB = Path(sys.executable).with_name("tracekb")
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = sorted((ROOT / "rules" / "scenarios").glob("*.yaml"))
 HEAD = f"""name: a test scenario
