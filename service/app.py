@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import time
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
@@ -49,7 +50,7 @@ from .auth import (
     TokenStore,
 )
 from .auth_failures import AuthFailures
-from .limits import BodySizeLimit
+from .limits import BodySizeLimit, too_large
 from .metrics import CONTENT_TYPE, Metrics, RequestLog
 from .models import (
     AskReply,
@@ -141,16 +142,33 @@ class FastRoute:
             await self.app(scope, receive, send)
 
 
-async def read_body(receive: Receive) -> bytes:
-    """A request's body, as `Request.body` reads it but without its async generator."""
+async def read_body(receive: Receive, max_bytes: int) -> bytes | None:
+    """A request's body, as `Request.body` reads it but without its async generator; None
+    when it grows over `max_bytes`."""
     chunks = []
+    received = 0
     while True:
         message = await receive()
         if message["type"] == "http.disconnect":
             raise ClientDisconnect
-        chunks.append(message.get("body", b""))
+        chunk = message.get("body", b"")
+        received += len(chunk)
+        if received > max_bytes:
+            return None
+        chunks.append(chunk)
         if not message.get("more_body", False):
             return b"".join(chunks)
+
+
+def source_of(scope: Scope) -> str:
+    """The client address of a request, as journaled for failed authentications."""
+    client = scope.get("client")
+    return client[0] if client else "unknown"
+
+
+def request_line(scope: Scope) -> str:
+    """`METHOD /path` of a request."""
+    return f"{scope['method']} {scope['path']}"
 
 
 def allowed_methods(app: FastAPI, path: str) -> list[str]:
@@ -197,26 +215,32 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     signatures = signing.Signing(kb, signers if signers is not None else SignerStore(), run,
                                  window=auth_failure_window)
 
-    async def principal(request: Request) -> Principal:
-        header = request.headers.get("authorization", "")
+    async def identify(header: str, scope: Scope) -> Principal:
+        """The principal of an `Authorization` header; 401 (APIError) for a missing, unknown or
+        refused token, journaled as a failure from the request's client."""
         scheme, _, token = header.partition(" ")
-        source = request.client.host if request.client else "unknown"
+        token = token.strip()
         try:
-            found = tokens.authenticate(token.strip()) if scheme.lower() == "bearer" and token.strip() else None
+            found = tokens.authenticate(token) if token and scheme.lower() == "bearer" else None
         except Refused as exc:  # the same bounded path as unknown tokens, naming the token for detection
-            await failures.failed(source, f"{request.method} {request.url.path}", f"{exc.type} {exc.name!r}")
+            await failures.failed(source_of(scope), request_line(scope), f"{exc.type} {exc.name!r}")
             raise APIError(401, exc.type, exc.message) from None
         if found is None:
-            await failures.failed(source, f"{request.method} {request.url.path}")
+            await failures.failed(source_of(scope), request_line(scope))
             raise APIError(401, "authentication_error", "missing or unknown bearer token")
         return found
 
-    async def authorize(request: Request, roles: tuple[str, ...]) -> Principal:
-        who = await principal(request)
+    async def authorize_scope(header: str, scope: Scope, roles: tuple[str, ...]) -> Principal:
+        """`identify`, then 403 (APIError) for a role not in `roles`, journaled."""
+        who = await identify(header, scope)
         if who.role not in roles:
-            await run(kb.record, "permission_denied", who.name, f"{request.method} {request.url.path}", role=who.role)
-            raise APIError(403, "permission_error", f"role {who.role!r} may not {request.method} {request.url.path}")
+            what = request_line(scope)
+            await run(kb.record, "permission_denied", who.name, what, role=who.role)
+            raise APIError(403, "permission_error", f"role {who.role!r} may not {what}")
         return who
+
+    async def authorize(request: Request, roles: tuple[str, ...]) -> Principal:
+        return await authorize_scope(request.headers.get("authorization", ""), request.scope, roles)
 
     def allowed(*roles: str) -> Callable[[Request], Awaitable[Principal]]:
         async def check(request: Request) -> Principal:
@@ -312,16 +336,11 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     @app.post("/ask", response_model=AskReply, response_model_exclude_none=True, responses=ERRORS,
               openapi_extra=request_body(AskRequest))
     async def ask(request: Request) -> Response:
-        return await ask_reply(request, request.body)
-
-    async def ask_reply(request: Request, read: Callable[[], Awaitable[bytes]]) -> Response:
-        """The reply to an ask: 401 or 403 before the body is read with `read` (BodySizeLimit
-        refuses an oversized one: 413), then the answer."""
         try:
             await authorize(request, READERS)
         except APIError as exc:
             return await api_error(request, exc)
-        return await answer(request, await read())
+        return await answer(request, await request.body())
 
     async def answer(request: Request, raw: bytes) -> Response:
         """The reply to an authorized ask of body `raw`: 400 for a refused body, else the
@@ -337,15 +356,41 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         except Exception as exc:
             return await unexpected(request, exc)
 
-    ask_route = next(r for r in app.routes if isinstance(r, APIRoute) and r.path == "/ask")
-
     async def serve_ask(scope: Scope, receive: Receive, send: Send) -> None:
-        scope["route"] = ask_route  # named in the metrics as FastAPI's routing names it
+        """`POST /ask` as the route above answers it, with what `RequestLog` and `BodySizeLimit`
+        do for every other request done here, without their wrappers: 413 for a declared
+        oversized body, 401 or 403, then the body read (413 when it grows over the limit), 400
+        for a refused one, then the answer; counted in the metrics as `/ask`."""
+        start = time.perf_counter()
+        status = 500
         try:
-            response = await ask_reply(Request(scope, receive), partial(read_body, receive))
+            authorization, declared = None, None
+            for name, value in scope["headers"]:
+                if name == b"authorization" and authorization is None:  # the first, as Request.headers has it
+                    authorization = value
+                elif name == b"content-length":  # the last, as BodySizeLimit has it
+                    declared = value
+            if declared is not None and declared.isdigit() and int(declared) > max_body_bytes:
+                status, headers, body = too_large(max_body_bytes)
+            else:
+                request = Request(scope, receive)
+                try:
+                    await authorize_scope((authorization or b"").decode("latin-1"), scope, READERS)
+                except APIError as exc:
+                    response = await api_error(request, exc)
+                else:
+                    raw = await read_body(receive, max_body_bytes)
+                    response = None if raw is None else await answer(request, raw)
+                if response is None:
+                    status, headers, body = too_large(max_body_bytes)
+                else:
+                    status, headers, body = response.status_code, response.raw_headers, response.body
+            await send({"type": "http.response.start", "status": status, "headers": headers})
+            await send({"type": "http.response.body", "body": body})
         except ClientDisconnect:
             return
-        await response(scope, receive, send)
+        finally:
+            metrics.request_done("/ask", scope, status, time.perf_counter() - start)
 
     # Tokens (issue 18: listing, expiry, revocation, rotation).  Each change is journaled with
     # who (the admin's token name) and why (the request's reason), after the token file is
@@ -459,6 +504,4 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         asker.close()
         engine.shutdown(wait=True)
 
-    # Counted and size-limited as every request is, by the same middleware.
-    fast_ask = RequestLog(BodySizeLimit(serve_ask, max_bytes=max_body_bytes), metrics=metrics)
-    return FastRoute(app, "POST", "/ask", fast_ask)
+    return FastRoute(app, "POST", "/ask", serve_ask)

@@ -76,7 +76,7 @@ class Asker:
             return self._kb.try_ask(ask), ask
         start = time.monotonic()
         try:
-            return self._kb.try_ask(dataclasses.replace(ask, time_limit=self._inline_limit)), ask
+            return self._kb.try_ask(ask, time_limit=self._inline_limit), ask
         except QueryError as error:
             left = limit - (time.monotonic() - start)
             if error.type != "time_limit_exceeded" or left <= 0:

@@ -47,11 +47,15 @@ class BodySizeLimit:
                 await self._refuse(send)
 
     async def _refuse(self, send: Send) -> None:
-        body = json.dumps({"error": {"type": "resource_error",
-                                     "message": f"request body exceeds {self.max_bytes} bytes"}}).encode()
-        await send({"type": "http.response.start", "status": 413,
-                    "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+        status, headers, body = too_large(self.max_bytes)
+        await send({"type": "http.response.start", "status": status, "headers": headers})
         await send({"type": "http.response.body", "body": body})
+
+
+def too_large(max_bytes: int) -> tuple[int, list[tuple[bytes, bytes]], bytes]:
+    """The 413 reply to a body over `max_bytes`: status, headers and body."""
+    body = json.dumps({"error": {"type": "resource_error", "message": f"request body exceeds {max_bytes} bytes"}}).encode()
+    return 413, [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())], body
 
 
 class _TooLarge(Exception):

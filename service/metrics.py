@@ -31,9 +31,24 @@ class Metrics:
         self.journal_entries = Gauge("tracekb_journal_entries", "Transactions in the journal.",
                                      registry=self.registry)
 
+        # The labelled children of each endpoint and status (a few dozen): `labels` looks them
+        # up under a lock and builds the key each time, a third of the cost of counting a request.
+        self._children: dict[tuple[str, int], tuple[Counter, Histogram]] = {}
+
     def observe(self, endpoint: str, status: int, seconds: float) -> None:
-        self.requests.labels(endpoint, str(status)).inc()
-        self.latency.labels(endpoint).observe(seconds)
+        children = self._children.get((endpoint, status))
+        if children is None:
+            children = self._children[endpoint, status] = (self.requests.labels(endpoint, str(status)),
+                                                           self.latency.labels(endpoint))
+        children[0].inc()
+        children[1].observe(seconds)
+
+    def request_done(self, endpoint: str, scope: Scope, status: int, seconds: float) -> None:
+        """Counts a request and logs it (never the query text): at INFO when it was refused or
+        failed, else at DEBUG (a log line each would cost a sixth of an ask's time, bench.http)."""
+        self.observe(endpoint, status, seconds)
+        log.log(logging.DEBUG if status < 400 else logging.INFO, "%s %s %d %.1fms",
+                scope["method"], scope["path"], status, seconds * 1000)
 
     def render(self) -> bytes:
         return generate_latest(self.registry)
@@ -63,10 +78,5 @@ class RequestLog:
         try:
             await self.app(scope, receive, tracking_send)
         finally:
-            seconds = time.perf_counter() - start
             route = scope.get("route")
-            self.metrics.observe(getattr(route, "path", "other"), status, seconds)
-            # Successful requests are counted in the metrics; a log line each would cost a
-            # sixth of an ask's time (bench.http), so they are logged at DEBUG only.
-            log.log(logging.DEBUG if status < 400 else logging.INFO, "%s %s %d %.1fms",
-                    scope["method"], scope["path"], status, seconds * 1000)
+            self.metrics.request_done(getattr(route, "path", "other"), scope, status, time.perf_counter() - start)

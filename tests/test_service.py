@@ -104,6 +104,42 @@ def test_oversized_body_is_413(server: Server) -> None:
     assert reply.json()["error"]["type"] == "resource_error"
 
 
+def test_ask_checks_size_token_and_body_in_the_order_the_other_routes_do(server: Server) -> None:
+    """POST /ask is served ahead of FastAPI's middleware (service/app.py, serve_ask); /tell goes
+    through it: the same refusals, bodies and counts.  A declared oversized body is 413 before
+    the token is looked at; a streamed one (no length, chunked) is read only once the token is
+    accepted, so a bad token is 401 first.  Each is counted under /ask (a declared oversized
+    body was counted under "other" before, its route not known yet)."""
+    big = b'{"query": "' + b"a" * 70000 + b'"}'
+
+    def streamed() -> Iterator[bytes]:
+        for at in range(0, len(big), 8192):
+            yield big[at:at + 8192]
+
+    def post(path: str, token: str, content: bytes | Iterator[bytes]) -> httpx.Response:
+        return httpx.post(server.url + path, content=content, timeout=10,
+                          headers={"Authorization": f"Bearer {token}", "content-type": "application/json"})
+
+    def count(status: int) -> float:
+        text = httpx.get(server.url + "/metrics", headers={"Authorization": f"Bearer {server.admin}"}).text
+        line = f'tracekb_requests_total{{endpoint="/ask",status="{status}"}} '
+        return next((float(l[len(line):]) for l in text.splitlines() if l.startswith(line)), 0.0)
+
+    before = {status: count(status) for status in (401, 413)}
+    for path in ("/ask", "/tell"):
+        declared = post(path, "not-a-token", big)
+        assert declared.status_code == 413
+        assert declared.json() == {"error": {"type": "resource_error", "message": "request body exceeds 65536 bytes"}}
+        unknown = post(path, "not-a-token", streamed())
+        assert unknown.status_code == 401 and unknown.headers["www-authenticate"] == "Bearer"
+        grown = post(path, server.admin, streamed())
+        assert grown.status_code == 413 and grown.content == declared.content
+    assert count(413) == before[413] + 2 and count(401) == before[401] + 1
+    ask, tell = post("/ask", "not-a-token", b"{}"), post("/tell", "not-a-token", b"{}")
+    assert (ask.status_code, ask.content, ask.headers["content-type"]) == \
+           (tell.status_code, tell.content, tell.headers["content-type"])
+
+
 def test_malformed_bodies_are_400(server: Server) -> None:
     headers = {"Authorization": f"Bearer {server.admin}", "content-type": "application/json"}
     broken = httpx.post(server.url + "/ask", content=b'{"query": 1', headers=headers)

@@ -192,12 +192,14 @@ class KnowledgeBase:
         replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
         return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
-    def try_ask(self, ask: Ask) -> dict[str, Any] | None:
+    def try_ask(self, ask: Ask, time_limit: float | None = None) -> dict[str, Any] | None:
         """`ask` answered at once on the calling thread, as `ask` answers it, or None when
         another thread's request holds the bridge (the caller then waits its turn elsewhere:
-        the service's event loop hands such an ask to its ask thread)."""
+        the service's event loop hands such an ask to its ask thread).  `time_limit`, when
+        given, replaces the ask's own."""
         self._check_open()
-        request = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit)
+        request = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain,
+                                    ask.time_limit if time_limit is None else time_limit)
         reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False)
         return None if reply is BUSY else self._reply(reply)
 
