@@ -113,11 +113,14 @@ def error_response(status: int, type: str, message: str, headers: dict[str, str]
 
 class JSONBytes(Response):
     """A JSON reply written by orjson, a tenth of `json.dumps`'s time for an answer; an integer
-    beyond 64 bits, which orjson refuses, is written by `json.dumps` as `JSONResponse` does."""
+    beyond 64 bits, which orjson refuses, is written by `json.dumps` as `JSONResponse` does.
+    `bytes` are JSON text already (an answer written by the bridge) and are sent as they are."""
 
     media_type = "application/json"
 
     def render(self, content: Any) -> bytes:
+        if isinstance(content, bytes):
+            return content
         try:
             return orjson.dumps(content)
         except TypeError:
@@ -190,7 +193,9 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
     # overlap (bench.http).  When the service is not busy, a short ask is answered on the event
     # loop instead: the hand-off to the thread costs more than the ask.
-    asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit))
+    # Answers come as JSON text made by the bridge, without building Python values or taking
+    # the GIL once an answer on the ask thread (kb/engine/_swipl.c).
+    asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit), as_json=True)
     metrics = Metrics()
 
     async def queued(call: Awaitable[T]) -> T:

@@ -29,16 +29,21 @@ from typing import Any
 
 from tracekb.kb import Ask, KnowledgeBase, QueryError
 
-Result = dict[str, Any] | BaseException
-_Item = tuple[Ask, asyncio.AbstractEventLoop, "asyncio.Future[dict[str, Any]]"]
+Answer = dict[str, Any] | bytes  # bytes: JSON text (as_json)
+Result = Answer | BaseException
+_Item = tuple[Ask, asyncio.AbstractEventLoop, "asyncio.Future[Answer]"]
 
 
 class Asker:
     """Answers asks on a thread of its own, at most `max_batch` per crossing of the bridge;
-    first inline for at most `inline_limit` seconds when the bridge is free (0: never)."""
+    first inline for at most `inline_limit` seconds when the bridge is free (0: never).
+    With `as_json`, answers are mostly their JSON text (`KnowledgeBase.ask_each`)."""
 
-    def __init__(self, kb: KnowledgeBase, max_batch: int = 64, inline_limit: float = 0.0) -> None:
+    def __init__(self, kb: KnowledgeBase, max_batch: int = 64, inline_limit: float = 0.0,
+                 as_json: bool = False) -> None:
         self._kb = kb
+        # Passed only when set, so that a stand-in ask_each of the tests' takes the asks alone.
+        self._format: dict[str, bool] = {"as_json": True} if as_json else {}
         self._max_batch = max_batch
         self._inline_limit = inline_limit
         self._waiting = 0  # asks handed to the ask thread and not answered yet
@@ -47,7 +52,7 @@ class Asker:
         self._thread = threading.Thread(target=self._serve, name="tracekb-ask", daemon=True)
         self._thread.start()
 
-    async def ask(self, ask: Ask) -> dict[str, Any]:
+    async def ask(self, ask: Ask) -> Answer:
         """The reply to `ask`; raises its `QueryError`."""
         loop = asyncio.get_running_loop()
         if self._inline_limit > 0 and self._waiting == 0 and self._inline_turn:
@@ -56,7 +61,7 @@ class Asker:
             answered, ask = self._inline(ask)
             if answered is not None:
                 return answered
-        future: asyncio.Future[dict[str, Any]] = loop.create_future()
+        future: asyncio.Future[Answer] = loop.create_future()
         self._waiting += 1
         try:
             self._queue.put((ask, loop, future))
@@ -67,16 +72,16 @@ class Asker:
     def _next_turn(self) -> None:
         self._inline_turn = True
 
-    def _inline(self, ask: Ask) -> tuple[dict[str, Any] | None, Ask]:
+    def _inline(self, ask: Ask) -> tuple[Answer | None, Ask]:
         """The reply to `ask` answered on this thread, or None and the ask for the ask thread:
         with the rest of its time when the short limit stopped it, as it was when the bridge
         was busy."""
         limit = self._kb.time_limit if ask.time_limit is None else ask.time_limit
         if limit <= self._inline_limit:
-            return self._kb.try_ask(ask), ask
+            return self._kb.try_ask(ask, **self._format), ask
         start = time.monotonic()
         try:
-            return self._kb.try_ask(ask, time_limit=self._inline_limit), ask
+            return self._kb.try_ask(ask, time_limit=self._inline_limit, **self._format), ask
         except QueryError as error:
             left = limit - (time.monotonic() - start)
             if error.type != "time_limit_exceeded" or left <= 0:
@@ -107,14 +112,14 @@ class Asker:
 
     def _answer(self, batch: list[_Item]) -> None:
         try:
-            results: list[Result] = list(self._kb.ask_each([ask for ask, _, _ in batch]))
+            results: list[Result] = list(self._kb.ask_each([ask for ask, _, _ in batch], **self._format))
         except BaseException as exc:  # the whole batch failed (e.g. the store was closed)
             results = [exc] * len(batch)
         loop = batch[0][1]
         loop.call_soon_threadsafe(_settle, [(future, result) for (_, _, future), result in zip(batch, results)])
 
 
-def _settle(outcomes: list[tuple[asyncio.Future[dict[str, Any]], Result]]) -> None:
+def _settle(outcomes: list[tuple[asyncio.Future[Answer], Result]]) -> None:
     for future, result in outcomes:
         if future.cancelled():
             continue

@@ -51,15 +51,16 @@ class _Runtime:
         # so Prolog halts with no thread of ours still running.
         atexit.register(self._shutdown)
 
-    def call(self, request: str, payload: str, max_bytes: int = 0, wait: bool = True) -> Any:
-        """Calls `kb_api:tracekb_request/3`; returns its reply as Python values.  With `wait`
-        false it returns `BUSY` at once instead of waiting for another thread's request."""
+    def call(self, request: str, payload: str, max_bytes: int = 0, wait: bool = True, as_json: bool = False) -> Any:
+        """Calls `kb_api:tracekb_request/3`; returns its reply as Python values, an ask's
+        answer as JSON bytes with `as_json`.  With `wait` false it returns `BUSY` at once
+        instead of waiting for another thread's request."""
         if not self.lock.acquire(wait):
             return BUSY
         try:
             if not getattr(self.local, "ready", False):
                 self._prepare_thread()
-            reply = _swipl.request(request, payload, max_bytes)
+            reply = _swipl.request(request, payload, max_bytes, as_json)
         finally:
             self.lock.release()
         if reply is None:
@@ -103,11 +104,17 @@ class PrologBridge:
         this thread goes on making its own (`with bridge.exclusive(): ...`)."""
         return self._rt.lock
 
-    def request(self, request: str, payload: str = "", max_bytes: int = 0, wait: bool = True) -> Any:
+    def request(self, request: str, payload: str = "", max_bytes: int = 0, wait: bool = True,
+                as_json: bool = False) -> Any:
         """Runs one request; returns its reply as JSON-able Python values.
 
         An ask's answer (each answer of an `ask_each`) over `max_bytes`, counted as
         8 bytes a value plus the UTF-8 bytes of its texts, is a `resource_error`
         reply instead; 0 is no limit.  Other replies have no size limit.  With `wait`
-        false, a request that would wait for another thread's returns `BUSY` instead."""
-        return self._rt.call(request, payload, max_bytes, wait)
+        false, a request that would wait for another thread's returns `BUSY` instead.
+
+        With `as_json`, an ask's answer is its JSON text as `bytes`, byte for byte what
+        `orjson.dumps` writes of the Python values, made in C without taking the GIL per
+        answer; an answer that text cannot be made for (kb/engine/_swipl.c says which) is
+        still Python values."""
+        return self._rt.call(request, payload, max_bytes, wait, as_json)

@@ -176,9 +176,10 @@ class KnowledgeBase:
         request = self._ask_request(query, limit, as_of, explain)
         return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
 
-    def ask_each(self, asks: Sequence[Ask]) -> list[dict[str, Any] | QueryError]:
+    def ask_each(self, asks: Sequence[Ask], as_json: bool = False) -> list[dict[str, Any] | bytes | QueryError]:
         """Each ask as `ask` answers it, in one crossing of the bridge; a refused ask has its
-        `QueryError` in its place.  Each has its own time limit."""
+        `QueryError` in its place.  Each has its own time limit.  With `as_json`, an answer
+        is mostly its JSON text, `bytes`, as `orjson.dumps` writes the dict (`PrologBridge.request`)."""
         self._check_open()
         requests: list[str | QueryError] = []
         for ask in asks:
@@ -189,18 +190,18 @@ class KnowledgeBase:
         sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
         header = protocol.ask_each([request for request, _ in sent])
         texts = protocol.ask_each_payload(query for _, query in sent)
-        replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
+        replies = iter(self._bridge.request(header, texts, self.max_answer_bytes, as_json=as_json) if sent else ())
         return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
-    def try_ask(self, ask: Ask, time_limit: float | None = None) -> dict[str, Any] | None:
+    def try_ask(self, ask: Ask, time_limit: float | None = None, as_json: bool = False) -> dict[str, Any] | bytes | None:
         """`ask` answered at once on the calling thread, as `ask` answers it, or None when
         another thread's request holds the bridge (the caller then waits its turn elsewhere:
         the service's event loop hands such an ask to its ask thread).  `time_limit`, when
-        given, replaces the ask's own."""
+        given, replaces the ask's own; `as_json` as for `ask_each`."""
         self._check_open()
         request = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain,
                                     ask.time_limit if time_limit is None else time_limit)
-        reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False)
+        reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False, as_json=as_json)
         return None if reply is BUSY else self._reply(reply)
 
     def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: Explain,
@@ -408,8 +409,8 @@ class KnowledgeBase:
             raise QueryError("permission_error", "the knowledge base is closed")
 
     @staticmethod
-    def _reply(reply: dict[str, Any]) -> dict[str, Any]:
-        if "error" in reply:
+    def _reply(reply: Any) -> Any:
+        if isinstance(reply, dict) and "error" in reply:
             raise QueryError(reply["error"]["type"], reply["error"]["message"])
         return reply
 
@@ -426,7 +427,7 @@ class KnowledgeBase:
                 _open_instance = None
 
 
-def _answer(reply: dict[str, Any]) -> dict[str, Any] | QueryError:
+def _answer(reply: dict[str, Any] | bytes) -> dict[str, Any] | bytes | QueryError:
     """A reply of `ask_each`: the answer, or its error as a `QueryError`."""
     try:
         return KnowledgeBase._reply(reply)
