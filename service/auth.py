@@ -3,9 +3,12 @@
 Tokens are random (`tkb_` and `secrets.token_urlsafe(32)`; the prefix keeps a
 token from starting with `-`, which a command line would take for an option,
 and lets secret scanners spot one).  Only their SHA-256 is kept,
-in `<data>/tokens.json` (mode 0600) or in memory.  Authentication compares the
-presented token's digest with every stored digest in constant time, so the
-time taken does not depend on which token matched.
+in `<data>/tokens.json` (mode 0600) or in memory.  Authentication looks the
+presented token's digest up in a dict of the stored digests: its time does not
+grow with the number of tokens (comparing the digest with each stored one, as
+before issue 21, took 9 µs a request with 100 tokens and 107 µs with 1000, and
+revoked and rotated tokens are never dropped), and what it may depend on is the
+digest, which says nothing about any secret.
 
 A token's name is what the journal records as the actor of everything done with
 it, so names are unique: a second token with a taken name is refused
@@ -25,7 +28,6 @@ request would cost more than the request.
 from __future__ import annotations
 
 import hashlib
-import hmac
 import json
 import logging
 import secrets
@@ -136,9 +138,11 @@ class TokenStore:
         self._clock = clock
         self._lock = threading.Lock()
         self._records: list[_TokenRecord] = []
+        self._current: dict[str, tuple[_TokenRecord, Principal]] = {}  # digest -> its token
+        self._retired: dict[str, _TokenRecord] = {}  # digest rotated away -> its token
         self._used: dict[str, float] = {}  # name -> last use not yet written
         if path is not None and path.is_file():
-            self._records = [_TokenRecord.from_json(r) for r in json.loads(path.read_text())]
+            self._set_records([_TokenRecord.from_json(r) for r in json.loads(path.read_text())])
         names = [r.name for r in self._records]
         for name in sorted({n for n in names if names.count(n) > 1}):
             # Stored before names had to be unique; what those tokens did cannot be told apart.
@@ -217,20 +221,15 @@ class TokenStore:
         """The principal of a valid token, None for an unknown one; `Refused` for a revoked,
         expired or rotated-away one.  Notes the use (see `flush_usage`)."""
         presented = digest(token)
-        found: _TokenRecord | None = None
-        retired: _TokenRecord | None = None
-        for record in self._records:  # every digest compared: the time says nothing about which matched
-            if hmac.compare_digest(presented, record.sha256):
-                found = record
-            for old in record.retired:
-                if hmac.compare_digest(presented, old):
-                    retired = record
+        current = self._current.get(presented)
         now = self._clock()
-        if found is None:
+        if current is None:
+            retired = self._retired.get(presented)
             if retired is not None:
                 raise Refused("token_rotated", retired.name,
                               f"token {retired.name!r} was rotated; this secret is no longer valid")
             return None
+        found, principal = current
         if found.revoked is not None:
             raise Refused("token_revoked", found.name,
                           f"token {found.name!r} was revoked at {rfc3339(found.revoked)}")
@@ -238,7 +237,7 @@ class TokenStore:
             raise Refused("token_expired", found.name,
                           f"token {found.name!r} expired at {rfc3339(found.expires or 0)}")
         self._used[found.name] = now
-        return Principal(found.name, found.role)
+        return principal
 
     def flush_usage(self) -> None:
         """Writes the last uses noted since the last flush (an fsync; call it off the event loop)."""
@@ -252,7 +251,7 @@ class TokenStore:
             except OSError:
                 self._used = {**used, **self._used}  # tried again at the next flush
                 raise
-            self._records = records
+            self._set_records(records)
 
     @staticmethod
     def _expired(record: _TokenRecord, now: float) -> bool:
@@ -272,7 +271,7 @@ class TokenStore:
     def _replace(self, old: _TokenRecord, new: _TokenRecord) -> None:
         records = [new if r is old else r for r in self._records]
         self._write(records)  # first: a failed write changes nothing
-        self._records = records
+        self._set_records(records)
 
     def _add(self, record: _TokenRecord, persist: bool) -> None:
         if record.name in self:
@@ -280,6 +279,13 @@ class TokenStore:
         records = [*self._records, record]
         if persist:
             self._write(records)
+        self._set_records(records)
+
+    def _set_records(self, records: list[_TokenRecord]) -> None:
+        """Makes `records` the tokens, with their digests' index (the last record of a digest
+        wins, as when every digest was compared in turn)."""
+        self._current = {r.sha256: (r, Principal(r.name, r.role)) for r in records}
+        self._retired = {old: r for r in records for old in r.retired}
         self._records = records
 
     def _write(self, records: list[_TokenRecord]) -> None:

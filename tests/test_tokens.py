@@ -334,3 +334,32 @@ def test_tokens_stored_before_issue_18_still_work(tmp_path: Path) -> None:
     store.rotate("old")
     with pytest.raises(Refused):
         TokenStore(path).authenticate("password")
+
+
+def test_each_of_many_tokens_authenticates_as_its_own_through_rotations_and_reloads(tmp_path: Path) -> None:
+    # Tokens are looked up by their digest (issue 21), not compared one by one: every state of
+    # every token still gives its own answer, after changes and after a reload from the file.
+    path = tmp_path / "tokens.json"
+    store = TokenStore(path)
+    secrets_of = {f"robot-{i}": store.create(f"robot-{i}", ("controller", "auditor")[i % 2])[0] for i in range(200)}
+    rotated = {name: secrets_of[name] for name in ("robot-3", "robot-150")}
+    for name in rotated:
+        secrets_of[name] = store.rotate(name)[0]
+    store.revoke("robot-7")
+    twice = store.rotate("robot-150")[0]  # its first and second secrets are both retired now
+    store.flush_usage()
+    for current in (store, TokenStore(path)):
+        for i, (name, secret) in enumerate(secrets_of.items()):
+            if name == "robot-7":
+                with pytest.raises(Refused) as revoked:
+                    current.authenticate(secret)
+                assert revoked.value.type == "token_revoked" and revoked.value.name == name
+            elif name != "robot-150":
+                who = current.authenticate(secret)
+                assert (who.name, who.role) == (name, ("controller", "auditor")[i % 2])
+        assert current.authenticate(twice).name == "robot-150"
+        for name, old in [*rotated.items(), ("robot-150", secrets_of["robot-150"])]:
+            with pytest.raises(Refused) as refused:
+                current.authenticate(old)
+            assert refused.value.type == "token_rotated" and refused.value.name == name
+        assert current.authenticate("tkb_" + "x" * 43) is None
