@@ -7,6 +7,7 @@
      |    +-- NotFound     a named thing (an episode, an evidence blob) that does not exist
      +-- AuditError        a backup, restore or audit bundle that cannot be made
      +-- CheckpointError   a checkpoint note that is malformed or whose signature does not verify
+     +-- IntegrityError    a journal a follower reads that does not verify (`seq` names the entry)
 
 The client distribution cannot import this module; its errors are `tracekb.client.KBError`,
 which carries the same `type` from an HTTP reply.
@@ -49,3 +50,14 @@ class AuditError(TraceKBError):
 
 class CheckpointError(TraceKBError):
     """A checkpoint note that is malformed or whose signature does not verify."""
+
+
+class IntegrityError(TraceKBError):
+    """A journal a follower reads that does not verify: an entry whose content does not match
+    its stored leaf hash, a gap, or a checkpoint whose signature or root is wrong.  `seq` is
+    the entry (or the checkpoint's size) it names."""
+
+    def __init__(self, seq: int, message: str) -> None:
+        super().__init__(message)
+        self.seq = seq
+        self.message = message

@@ -26,6 +26,7 @@ from . import protocol, recovery, snapshots
 from .audit_view import AuditTrail
 from .bridge import BUSY, PrologBridge
 from .checks import Explain, check_explain, check_query, check_reason, parse_time
+from .follower import Follower, Lag
 from .sources import Sources
 from .writer import Write, Writer
 
@@ -121,6 +122,7 @@ class KnowledgeBase:
         self._writer = Writer(self)
         self._audit = AuditTrail(self)
         self._sources = Sources(self)
+        self._follower = Follower(self) if read_only else None
         try:
             if store is not None and self.data_dir is None:
                 raise QueryError("domain_error", "a journal store needs a data directory beside it (its key, "
@@ -306,6 +308,36 @@ class KnowledgeBase:
     def tx(self) -> int:
         """The number of the newest transaction (0 before the first)."""
         return self._writer.seq
+
+    @property
+    def position(self) -> int:
+        """The journal seq the store has applied (`tx`; a follower's grows with `catch_up`)."""
+        return self._writer.seq
+
+    def catch_up(self) -> int:
+        """Applies, in order, every journal entry committed after `position` (by another process:
+        this one is read-only) and returns the new position; see `tracekb.kb.engine.follower`.
+
+        Each entry is checked against its stored leaf hash, each new checkpoint against the
+        data directory's `audit.pub`; `IntegrityError` names the first that fails, and
+        following stops there.  `system_error` when the journal cannot be read (try again)."""
+        self._check_open()
+        if self._follower is None:
+            raise QueryError("permission_error", "this knowledge base writes its journal: it has nothing to follow")
+        return self._follower.catch_up()
+
+    def lag(self) -> Lag:
+        """How far a read-only store is behind its journal (`Lag`)."""
+        self._check_open()
+        if self._follower is None:
+            return Lag(self.tx, self.tx, 0, 0.0)
+        return self._follower.lag()
+
+    @property
+    def follow_failure(self) -> str | None:
+        """Why following stopped (the entry named), or None while it goes on."""
+        failure = self._follower.failure if self._follower is not None else None
+        return failure.message if failure is not None else None
 
     def statistics(self) -> dict[str, Any]:
         """Counts of stored records and the journal position."""

@@ -47,9 +47,13 @@ def recover(bridge: PrologBridge, journal: Journal, data_dir: Path) -> Recovered
         bridge.request(protocol.clear())
         position = 0
     replayed = 0
+    # The position is the last entry replayed: a read-only open may see entries that another
+    # process's writer commits meanwhile, which its `catch_up` must not apply again.
+    seq = position
     for rows in journal.entries(after=position):
         reply = bridge.request(protocol.replay(), protocol.replay_payload((t, changes) for _, t, changes in rows))
         if "error" in reply:
             raise QueryError(reply["error"]["type"], reply["error"]["message"])
         replayed += reply["replayed"]
-    return Recovered(last_seq, last_time, replayed)
+        seq, last_time = rows[-1][0], max(last_time, rows[-1][1])
+    return Recovered(seq, last_time, replayed)

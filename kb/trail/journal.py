@@ -204,6 +204,19 @@ class Journal:
         sql = self._select + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?") + (f" AND {where}" if where else "")
         yield from self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch)
 
+    def stored(self, after: int = 0, upto: int | None = None, batch: int = 2000
+               ) -> Iterator[list[tuple[tuple[Any, ...], bytes | None]]]:
+        """Yields (whole row in `FIELDS` order, its stored leaf hash) with seq in (after, upto], in
+        order, in batches: what a follower checks before it applies them.  The leaf is None when the
+        journal has no leaf column (an older one), b"" when the row's is missing or malformed."""
+        if not self._has_leaf:
+            for rows in self.rows(after, upto, batch=batch):
+                yield [(r, None) for r in rows]
+            return
+        sql = self._select.replace(" FROM tx", ", leaf FROM tx") + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
+        for rows in self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch):
+            yield [(r[:9], _stored_leaf(r[9]) or b"") for r in rows]
+
     def row(self, seq: int) -> tuple[Any, ...] | None:
         return self.store.one(self._select + " WHERE seq = ?", (seq,))
 

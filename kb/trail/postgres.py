@@ -170,6 +170,9 @@ class PostgresStore:
                                               "WHERE table_schema = current_schema() AND table_name = 'tx'")
                 for row in rows}
 
+    def latest(self) -> None:
+        """Nothing to do: each read is a transaction of its own, which sees every commit before it."""
+
     def one(self, sql: str, params: tuple[Any, ...] = ()) -> tuple[Any, ...] | None:
         with self._errors(), self._pool.connection() as conn:
             return conn.execute(_sql(sql), params).fetchone()

@@ -137,8 +137,11 @@ class SqliteStore:
         if read_only:
             if not path.is_file():
                 raise FileNotFoundError(f"no journal at {path}")
+            # Read before the open: files that appear meanwhile only make `latest` open it again.
+            self._immutable = not (Path(f"{path}-wal").exists() and Path(f"{path}-shm").exists())
             self._db = connect_read_only(path, check_same_thread=False)
             return
+        self._immutable = False
         # The trail is as private as the key and the tokens.  SQLite creates the -wal and -shm
         # files with the database file's mode; older ones are tightened here too.
         make_private(path)
@@ -152,6 +155,17 @@ class SqliteStore:
 
     def columns(self) -> set[str]:
         return {row[1] for row in self._db.execute("PRAGMA table_info(tx)")}
+
+    def latest(self) -> None:
+        """A reader opened while no writer ran read the file as it was (`immutable`); once a
+        writer has it open (its `-wal` and `-shm` exist) the reader is opened again, and sees
+        every entry that writer commits (`tracekb.kb.engine.follower`)."""
+        if not self._immutable or not (Path(f"{self.path}-wal").exists() and Path(f"{self.path}-shm").exists()):
+            return
+        # The old connection is not closed here: a reader on another thread may still be in a
+        # query on it; it closes when the last reference to it goes.
+        self._db = connect_read_only(self.path, check_same_thread=False)
+        self._immutable = False
 
     def add_columns(self, leaves: Any) -> None:
         """Adds the columns of older journals; `leaves(rows)` gives their rows' leaf hashes, once."""

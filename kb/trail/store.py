@@ -79,6 +79,10 @@ class Store(Protocol):
     def query(self, sql: str, params: tuple[Any, ...] = (), batch: int = 2000) -> Iterator[list[tuple[Any, ...]]]:
         """The rows of a query, in batches (a large result is not held in memory at once)."""
 
+    def latest(self) -> None:
+        """Makes the next reads see every entry committed so far, also by a writer that started
+        after this store was opened (a follower calls it before each catch-up)."""
+
     def insert(self, rows: list[tuple[Any, ...]]) -> None:
         """Commits rows (`seq, time, utc, actor, role, op, reason, query, changes, leaf`) in one
         transaction; returns only once they are durable."""
