@@ -67,6 +67,7 @@ from .models import (
     error_responses,
     request_body,
 )
+from .replica import ReadOnly, Replica
 from .signers import SignerStore
 
 log = logging.getLogger("tracekb.service")
@@ -162,18 +163,23 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4,
                auth_failure_window: float = 60.0, auth_failure_sources: int = 16,
-               usage_interval: float = 60.0, signers: SignerStore | None = None) -> FastRoute:
+               usage_interval: float = 60.0, signers: SignerStore | None = None,
+               replica: Replica | None = None) -> FastRoute:
     """The service for `kb`, authenticating against `tokens`; signatures re-authenticate
     against `signers` (in memory when not given; `service.signing`).  Failed authentications are
     journaled per `auth_failure_window` seconds and source address (`service.auth_failures`);
-    when tokens were last used is written every `usage_interval` seconds and at shutdown."""
+    when tokens were last used is written every `usage_interval` seconds and at shutdown.
+
+    With `replica` (`service.replica`) the service is a read replica: it follows the journal of
+    the read-only `kb`, refuses every change naming the primary, and reports its lag; what it
+    would journal (failed authentications, refused roles) goes to the log instead."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
     # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
     # overlap (bench.http).  When the service is not busy, a short ask is answered on the event
     # loop instead: the hand-off to the thread costs more than the ask.
     asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit))
-    metrics = Metrics()
+    metrics = Metrics(replica=replica is not None)
 
     async def queued(call: Awaitable[T]) -> T:
         """Awaits an engine call, counted in the engine queue depth meanwhile."""
@@ -188,8 +194,16 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         loop = asyncio.get_running_loop()
         return await queued(loop.run_in_executor(engine, partial(fn, *args, **kwargs)))
 
+    async def journal_event(op: str, actor: str, detail: str, role: str) -> None:
+        """Journals a fact-less event; a replica's journal is its primary's, so a replica logs it."""
+        if replica is not None:
+            log.warning("%s by %s (role %s): %s; logged, not journaled (a replica writes no journal)",
+                        op, actor, role, detail)
+            return
+        await run(kb.record, op, actor, detail, role=role)
+
     async def journal_anonymous(op: str, detail: str) -> None:
-        await run(kb.record, op, "anonymous", detail, role="anonymous")
+        await journal_event(op, "anonymous", detail, "anonymous")
 
     failures = AuthFailures(journal_anonymous, window=auth_failure_window, max_sources=auth_failure_sources,
                             on_failure=metrics.auth_failures.inc)
@@ -214,7 +228,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def authorize(request: Request, roles: tuple[str, ...]) -> Principal:
         who = await principal(request)
         if who.role not in roles:
-            await run(kb.record, "permission_denied", who.name, f"{request.method} {request.url.path}", role=who.role)
+            await journal_event("permission_denied", who.name, f"{request.method} {request.url.path}", who.role)
             raise APIError(403, "permission_error", f"role {who.role!r} may not {request.method} {request.url.path}")
         return who
 
@@ -238,6 +252,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         docs_url=None,
         redoc_url=None,
     )
+    if replica is not None:  # innermost: refusals are counted and size-limited as every request is
+        app.add_middleware(ReadOnly, tokens=tokens, message=replica.refusal())
     app.add_middleware(BodySizeLimit, max_bytes=max_body_bytes)
     app.add_middleware(RequestLog, metrics=metrics)
 
@@ -273,14 +289,32 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         log.exception("unexpected error")
         return error_response(500, "system_error", "internal error; the request changed nothing")
 
-    @app.get("/health", response_model=Health,
+    @app.get("/health", response_model=Health, response_model_exclude_none=True,
              responses={503: {"model": ErrorReply, "description": "The journal cannot commit (system_error): "
-                                                                  "writes are refused until it can."}})
+                                                                  "writes are refused until it can; a replica: "
+                                                                  "its primary's journal cannot be read "
+                                                                  "(system_error) or does not verify "
+                                                                  "(integrity_error)."}})
     async def health() -> Any:
+        if replica is not None:
+            return await replica_health()
         problem = await run(kb.journal_problem)
         if problem is not None:
             return error_response(503, "system_error", problem)
         return {"status": "ok", "gmp": kb.gmp}  # traced clients refuse unknown classes under --gmp
+
+    async def replica_health() -> Any:
+        assert replica is not None
+        failure = kb.follow_failure
+        if failure is not None:
+            return error_response(503, "integrity_error", f"following stopped at entry {kb.position}: {failure}")
+        try:
+            lag = await run(kb.lag)
+        except QueryError as exc:
+            return error_response(503, "system_error", f"this replica cannot read the journal in {replica.name}: "
+                                                       f"{exc.message}")
+        return {"status": "ok", "gmp": kb.gmp, "replica_of": replica.name, "position": lag.position,
+                "lag_entries": lag.entries, "lag_seconds": round(lag.seconds, 3), "listening": replica.listening}
 
     # TELL, UNTELL and ASK authorize the caller, then read their body: resolving FastAPI
     # dependencies and body parameters took a third of the time an ask spent in the app
@@ -330,12 +364,29 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             body = AskRequest.model_validate_json(raw)
         except ValidationError as exc:
             return await invalid_body(request, RequestValidationError(exc.errors()))
+        if body.min_tx is not None and body.min_tx > kb.tx:
+            behind = await read_your_writes(body.min_tx)
+            if behind is not None:
+                return behind
         try:
             return JSONBytes(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
         except QueryError as exc:
             return await query_error(request, exc)
         except Exception as exc:
             return await unexpected(request, exc)
+
+    async def read_your_writes(min_tx: int) -> Response | None:
+        """None once transaction `min_tx` is applied; else the error reply: a replica waits for
+        it within the ask's time limit (then 503 `replica_behind`), the primary has all it has."""
+        if replica is None:
+            return error_response(400, "domain_error", f"transaction {min_tx} is not committed; the newest is {kb.tx}")
+        if await replica.wait_for(min_tx, kb.time_limit):
+            return None
+        why = f"following stopped: {kb.follow_failure}" if kb.follow_failure else \
+            f"not within the time limit of {kb.time_limit:g} s"
+        return error_response(503, "replica_behind", f"this replica has applied the journal up to transaction "
+                                                     f"{kb.tx}, not yet {min_tx} ({why}); ask again, or ask the "
+                                                     f"primary")
 
     ask_route = next(r for r in app.routes if isinstance(r, APIRoute) and r.path == "/ask")
 
@@ -408,7 +459,21 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     @app.get("/metrics", response_class=Response, responses={200: {"content": {CONTENT_TYPE: {}}}})
     async def prometheus(who: Principal = Depends(allowed(*READERS))) -> Response:
         metrics.journal_entries.set(kb.tx)
+        if replica is not None:
+            await replica_metrics()
         return Response(metrics.render(), media_type=CONTENT_TYPE)
+
+    async def replica_metrics() -> None:
+        """The lag gauges, read from the journal now (kept as they were when it cannot be read)."""
+        try:
+            lag = await run(kb.lag)
+        except QueryError:
+            metrics.replica_readable.set(0)
+            return
+        metrics.replica_readable.set(1)
+        metrics.replica_lag_entries.set(lag.entries)
+        metrics.replica_lag_seconds.set(lag.seconds)
+        metrics.replica_following.set(0 if kb.follow_failure else 1)
 
     app.include_router(neems.router(kb, run, writer=allowed(*WRITERS), reader=allowed(*READERS)))
     app.include_router(signing.router(kb, signatures, admin=allowed("admin"), signer_role=allowed("auditor", "admin"),
@@ -445,6 +510,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         flusher.append(asyncio.create_task(close_windows()))
         flusher.append(asyncio.create_task(write_usage()))
         signatures.start()
+        if replica is not None:
+            replica.start(asyncio.get_running_loop())
 
     @app.on_event("shutdown")
     async def stop_engine() -> None:
@@ -456,6 +523,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             tokens.flush_usage()
         except OSError as exc:
             log.error("cannot write when tokens were last used: %s", exc)
+        if replica is not None:
+            replica.stop()
         asker.close()
         engine.shutdown(wait=True)
 

@@ -138,6 +138,13 @@ def main(argv: list[str] | None = None) -> int:
                        help="sign a checkpoint every N journal entries (default 1000)")
     serve.add_argument("--checkpoint-interval", type=float, default=60.0, metavar="S",
                        help="or after S seconds with entries not yet covered (default 60)")
+    serve.add_argument("--replica-of", metavar="URL",
+                       help="serve a read replica of the journal in this PostgreSQL database (the primary's, or a "
+                            "hot standby of it): asks only, --data holds its tokens and the primary's audit.pub")
+    serve.add_argument("--follow-interval", type=float, default=1.0, metavar="S",
+                       help="a replica reads the journal at least every S seconds (default 1; at once when the "
+                            "primary's notifications reach it)")
+    serve.add_argument("--primary", metavar="URL", help="a replica: the primary service's URL, named in refusals")
 
     verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures)")
     verify.add_argument("--data", help="data directory (default ./data unless --export is given)")
@@ -261,13 +268,19 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "serve":
         from .server import serve as run_service
 
+        problem = _replica_problem(args)
+        if problem is not None:
+            print(f"tracekb: serve: {problem}", file=sys.stderr)
+            return 2
         try:
             return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
                                args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
                                witness=args.witness, checkpoint_every=args.checkpoint_every,
                                checkpoint_interval=args.checkpoint_interval,
-                               max_answer_bytes=args.max_answer_bytes, store=args.store)
-        except (QueryError, OSError) as exc:
+                               max_answer_bytes=args.max_answer_bytes,
+                               store=None if args.replica_of else args.store, replica_of=args.replica_of,
+                               follow_interval=args.follow_interval, primary=args.primary)
+        except (TraceKBError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1
     if args.command == "ask" and args.ontology and not args.memory:
@@ -290,6 +303,28 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(json.dumps(result, indent=2))
     return 0
+
+
+def _replica_problem(args: argparse.Namespace) -> str | None:
+    """Why `serve`'s replica options do not go together, or None."""
+    from tracekb.kb.trail.store import is_url
+
+    if args.replica_of is None:
+        return "--follow-interval and --primary belong to --replica-of" if (
+            args.follow_interval != 1.0 or args.primary) else None
+    if not is_url(args.replica_of):
+        return "--replica-of takes the primary's postgresql:// URL"
+    if args.memory:
+        return "a replica needs --data: its tokens and the primary's audit.pub"
+    if args.store and args.store != args.replica_of:
+        return "--replica-of names the journal; give no other --store (or TRACEKB_STORE)"
+    if args.ontology or args.rules:
+        return "a replica loads no --ontology or --rules: the primary's journal has what it loaded"
+    if args.witness:
+        return "a replica signs no checkpoint: --witness belongs to the primary"
+    if not args.follow_interval > 0:
+        return "--follow-interval must be positive"
+    return None
 
 
 def _audit_command(args: argparse.Namespace) -> int:

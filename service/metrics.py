@@ -16,7 +16,7 @@ CONTENT_TYPE = "text/plain; version=0.0.4; charset=utf-8"
 class Metrics:
     """One registry per app, so several apps in one process do not collide."""
 
-    def __init__(self) -> None:
+    def __init__(self, replica: bool = False) -> None:
         self.registry = CollectorRegistry()
         self.requests = Counter("tracekb_requests_total", "HTTP requests by endpoint and status.",
                                 ["endpoint", "status"], registry=self.registry)
@@ -28,8 +28,17 @@ class Metrics:
         self.auth_failures = Counter("tracekb_auth_failures_total",
                                      "Failed authentications (401), each journaled or counted in a summary.",
                                      registry=self.registry)
-        self.journal_entries = Gauge("tracekb_journal_entries", "Transactions in the journal.",
-                                     registry=self.registry)
+        self.journal_entries = Gauge("tracekb_journal_entries", "Transactions in the journal (a replica: "
+                                     "those it has applied).", registry=self.registry)
+        if replica:  # tracekb serve --replica-of: read from the journal at each scrape
+            self.replica_lag_entries = Gauge("tracekb_replica_lag_entries", "Journal entries committed on the "
+                                             "primary and not yet applied here.", registry=self.registry)
+            self.replica_lag_seconds = Gauge("tracekb_replica_lag_seconds", "Seconds since the oldest entry not "
+                                             "yet applied here was committed (0 when none).", registry=self.registry)
+            self.replica_following = Gauge("tracekb_replica_following", "1 while following, 0 once the journal "
+                                           "did not verify.", registry=self.registry)
+            self.replica_readable = Gauge("tracekb_replica_journal_readable", "1 when the primary's journal could "
+                                          "be read at this scrape.", registry=self.registry)
 
     def observe(self, endpoint: str, status: int, seconds: float) -> None:
         self.requests.labels(endpoint, str(status)).inc()

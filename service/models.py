@@ -29,6 +29,11 @@ class AskRequest(_Body):
         default=False, description='Add why: true, the facts and the decisive missing atoms behind the truth value '
                                    '(QUERY_LANGUAGE.md section 5); "all", every missing atom of every rule body.'
     )
+    min_tx: int | None = Field(
+        default=None, ge=0, strict=True,
+        description="Read your writes: answer only once transaction min_tx (a tell's `tx`) is applied.  A replica "
+                    "waits for it within the ask's time limit, else 503 replica_behind; the primary refuses one "
+                    "it has not committed (400 domain_error).")
 
 
 MAX_EXPIRES_IN = 10 * 366 * 86400  # ten years; "never" is leaving expires_in out
@@ -96,6 +101,14 @@ class Health(BaseModel):
     status: Literal["ok"]
     gmp: bool = Field(description="Whether the service runs with --gmp; the client's traced actions then refuse "
                                   "a class the loaded ontology does not define.")
+    # A replica's only (tracekb serve --replica-of):
+    replica_of: str | None = Field(default=None, description="A replica: the primary's database, password redacted.")
+    position: int | None = Field(default=None, description="A replica: the last transaction it has applied.")
+    lag_entries: int | None = Field(default=None, description="A replica: transactions committed, not yet applied.")
+    lag_seconds: float | None = Field(default=None, description="A replica: seconds since the oldest of them "
+                                                                "was committed (0 when none).")
+    listening: bool | None = Field(default=None, description="A replica: whether the primary's notifications wake "
+                                                             "it (else it polls every --follow-interval).")
 
 
 class ErrorDetail(BaseModel):

@@ -13,11 +13,12 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from tracekb.kb import KnowledgeBase
+from tracekb.kb import KnowledgeBase, QueryError
 from tracekb.kb.trail.store import redact
 
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
+from .replica import Replica
 from .signers import SignerStore
 
 if TYPE_CHECKING:
@@ -64,6 +65,20 @@ def admin_tokens(data_dir: Path | None) -> tuple[TokenStore, str, str | None]:
     return store, f"admin token {name!r}: in {token_file}", name
 
 
+def replica_tokens(data_dir: Path) -> tuple[TokenStore, str]:
+    """A replica's tokens: those of `<data>/tokens.json` (a copy of the primary's) and
+    TRACEKB_ADMIN_TOKEN.  It makes none (a token made is journaled, and a replica journals
+    nothing): without any, `QueryError`."""
+    store = TokenStore(data_dir / "tokens.json")
+    secret = os.environ.get("TRACEKB_ADMIN_TOKEN")
+    if secret:
+        store.add_secret(ENV_ADMIN_NAME, "admin", secret, persist=False)
+    if len(store) == 0:
+        raise QueryError("existence_error", f"a replica makes no token: copy the primary's tokens.json into "
+                                            f"{data_dir}, or set TRACEKB_ADMIN_TOKEN")
+    return store, f"{len(store)} tokens" + (", TRACEKB_ADMIN_TOKEN among them" if secret else "")
+
+
 def serve(
     data: str | None,
     host: str,
@@ -79,12 +94,19 @@ def serve(
     checkpoint_interval: float = 60.0,
     max_answer_bytes: int = 64 << 20,
     store: str | None = None,
+    replica_of: str | None = None,
+    follow_interval: float = 1.0,
+    primary: str | None = None,
 ) -> int:
     """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
 
     Either signal stops it the same way: uvicorn finishes the requests in flight, then
     the store closes (final checkpoint, its witness copy, snapshot) and the exit code
-    is 0.  A signal while the store opens is kept: the service stops right after."""
+    is 0.  A signal while the store opens is kept: the service stops right after.
+
+    With `replica_of`, a PostgreSQL URL, it is a read replica of that journal
+    (`service.replica`): `data` holds its tokens and the primary's `audit.pub`; it loads no
+    files of its own (the journal has the primary's), and makes no admin token."""
     import uvicorn
 
     # An engine thread comes back from Prolog needing the GIL while the event loop holds it;
@@ -96,15 +118,27 @@ def serve(
     stop = _Stop()
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
-                           rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
-                           checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
-                           max_answer_bytes=max_answer_bytes, store=store)
+        if replica_of is not None:
+            kb = KnowledgeBase(data_dir=data_dir, time_limit=time_limit, gmp=gmp, max_answer_bytes=max_answer_bytes,
+                               store=replica_of, read_only=True)
+        else:
+            kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
+                               rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
+                               checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
+                               max_answer_bytes=max_answer_bytes, store=store)
         try:
-            tokens, where, created = admin_tokens(data_dir)
-            if created is not None:
-                kb.record("token_created", "tracekb serve", f"token for {created!r} with role admin", role="local")
-            held = f"data in {data_dir}" if data_dir else "in memory"
+            replica = None
+            if replica_of is not None:
+                assert data_dir is not None
+                replica = Replica(kb, replica_of, follow_interval, primary)
+                kb.catch_up()  # checks the key and the journal before it serves
+                tokens, where = replica_tokens(data_dir)
+                held = f"a read replica of {redact(replica_of)} at entry {kb.position}, tokens in {data_dir}"
+            else:
+                tokens, where, created = admin_tokens(data_dir)
+                if created is not None:
+                    kb.record("token_created", "tracekb serve", f"token for {created!r} with role admin", role="local")
+                held = f"data in {data_dir}" if data_dir else "in memory"
             if store is not None:
                 held += f", journal in {redact(store)}"
             print(f"tracekb: serving on http://{host}:{port} ({held}); {where}", file=sys.stderr, flush=True)
@@ -113,7 +147,7 @@ def serve(
             gc.collect()
             gc.freeze()
             signers = SignerStore(data_dir / "signers.json" if data_dir is not None else None)
-            app = create_app(kb, tokens, max_body_bytes=max_body_bytes, signers=signers)
+            app = create_app(kb, tokens, max_body_bytes=max_body_bytes, signers=signers, replica=replica)
             server = stop.server = uvicorn.Server(uvicorn.Config(
                 app, host=host, port=port, loop="uvloop", http="httptools", log_level="info", access_log=False,
                 server_header=False))

@@ -37,11 +37,14 @@ def bindir() -> Path:
 
 
 class PostgresServer:
-    """One throw-away cluster; `stop` and `start` again keep its data (a server restart)."""
+    """One throw-away cluster; `stop` and `start` again keep its data (a server restart).
 
-    def __init__(self) -> None:
+    `standby_of`, a running server, makes this one its hot standby instead of a new cluster:
+    a base backup of it (`pg_basebackup`) that streams its WAL from it, read-only."""
+
+    def __init__(self, standby_of: PostgresServer | None = None) -> None:
         self.bin = bindir()
-        self.password = secrets.token_urlsafe(16)
+        self.password = standby_of.password if standby_of is not None else secrets.token_urlsafe(16)
         self.port = free_port()
         self.root = Path(tempfile.mkdtemp(prefix="tracekb-pg-"))
         self.data = self.root / "cluster"
@@ -52,6 +55,10 @@ class PostgresServer:
             account = pwd.getpwnam("postgres")
             os.chown(self.root, account.pw_uid, account.pw_gid)
             self._as = ["setpriv", f"--reuid={account.pw_uid}", f"--regid={account.pw_gid}", "--init-groups"]
+        self._databases = 0
+        if standby_of is not None:
+            self._base_backup(standby_of)
+            return
         pwfile = self.root / "pwfile"
         pwfile.write_text(self.password + "\n")
         if self._as:
@@ -60,7 +67,17 @@ class PostgresServer:
                         "--auth=scram-sha-256", f"--pwfile={pwfile}", "--no-sync", "-E", "UTF8"],
                        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=self.root)
         pwfile.unlink()
-        self._databases = 0
+
+    def _base_backup(self, primary: PostgresServer) -> None:
+        """The cluster as a base backup of `primary`, set up to stream from it (PostgreSQL's own
+        replication: initdb allows replication connections from 127.0.0.1 by password)."""
+        subprocess.run([*self._as, str(self.bin / "pg_basebackup"), "-h", "127.0.0.1", "-p", str(primary.port),
+                        "-U", USER, "-D", str(self.data), "-X", "stream", "-R", "--no-sync"],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=self.root,
+                       env={**os.environ, "PGPASSWORD": self.password})
+        with (self.data / "postgresql.auto.conf").open("a") as conf:  # the last setting of a name counts
+            conf.write(f"primary_conninfo = 'host=127.0.0.1 port={primary.port} user={USER} "
+                       f"password={self.password}'\n")
 
     def url(self, database: str = "postgres") -> str:
         return f"postgresql://{USER}:{self.password}@127.0.0.1:{self.port}/{database}"

@@ -1,5 +1,7 @@
 """The journal in PostgreSQL (`--store postgresql://...`), through psycopg 3 and its connection pool.
 
+A commit also NOTIFYs `tracekb_tx` with its last seq, for replicas (`CHANNEL`).
+
 Three tables in the database (in its current schema): `tx`, the journal's rows with the same
 columns as the SQLite journal (`seq BIGINT`, `time DOUBLE PRECISION`, the texts, `leaf BYTEA`);
 `checkpoint (size, note, frontier)`, each signed checkpoint with the tree's right edge at
@@ -69,6 +71,12 @@ INCOMPLETE = ("SELECT to_regclass('tx') IS NULL OR to_regclass('checkpoint') IS 
 INSERT = ("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes, leaf) "
           "VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)")
 _ROW = ", (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)"
+#: The channel a commit NOTIFYs with its last seq, so replicas on this server wake at once
+#: (`tracekb.service.replica`).  PostgreSQL delivers a notification only when its transaction
+#: commits, so never for a failed commit.
+CHANNEL = "tracekb_tx"
+#: A commit of a few rows: one statement, its own transaction, which also notifies.
+NOTIFYING = "WITH committed AS ({insert} RETURNING seq) SELECT pg_notify('" + CHANNEL + "', max(seq)::text) FROM committed"
 #: Rows a commit sends as one INSERT statement (a statement is its own transaction: one round
 #: trip); a larger group (a migration's batches) goes in a transaction of several.
 ROWS_PER_STATEMENT = 1000
@@ -200,10 +208,12 @@ class PostgresStore:
                 assert self._commits is not None, "a read-only store commits nothing"
                 with self._commits.connection() as conn:
                     if len(rows) <= ROWS_PER_STATEMENT:
-                        conn.execute(INSERT + _ROW * (len(rows) - 1), [value for row in rows for value in row])
+                        conn.execute(NOTIFYING.format(insert=INSERT + _ROW * (len(rows) - 1)),
+                                     [value for row in rows for value in row])
                     else:
                         with conn.transaction(), conn.cursor() as cursor:
                             cursor.executemany(INSERT, rows)
+                            cursor.execute(f"SELECT pg_notify('{CHANNEL}', %s)", (str(rows[-1][0]),))
         except StoreError:
             self._relock = True  # the server may have restarted, and dropped the lock with the session
             raise
