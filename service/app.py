@@ -15,6 +15,7 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import time
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
@@ -364,12 +365,16 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             body = AskRequest.model_validate_json(raw)
         except ValidationError as exc:
             return await invalid_body(request, RequestValidationError(exc.errors()))
+        time_limit = None
         if body.min_tx is not None and body.min_tx > kb.tx:
+            waited = time.monotonic()
             behind = await read_your_writes(body.min_tx)
             if behind is not None:
                 return behind
+            time_limit = max(kb.time_limit - (time.monotonic() - waited), 0.001)  # the wait is part of the ask's
         try:
-            return JSONBytes(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
+            ask = Ask(body.query, body.limit, body.as_of, body.explain, time_limit)
+            return JSONBytes(await queued(asker.ask(ask)))
         except QueryError as exc:
             return await query_error(request, exc)
         except Exception as exc:

@@ -92,6 +92,9 @@ class Replica:
             return False
         future: asyncio.Future[None] = asyncio.get_running_loop().create_future()
         self._waiters.append((tx, future))
+        if self.kb.position >= tx:  # applied after the check above, before the follow thread saw a waiter
+            self._waiters.remove((tx, future))
+            return True
         try:
             await asyncio.wait_for(asyncio.shield(future), timeout)
         except asyncio.TimeoutError:

@@ -200,3 +200,25 @@ def test_a_follower_needs_the_primarys_public_key(tmp_path: Path, pg_url: str) -
             follower.close()
     finally:
         writer.close()
+
+
+def test_an_entry_changed_in_a_sqlite_journal_stops_following(tmp_path: Path) -> None:
+    data = tmp_path / "data"
+    writer = Writer(data, None)
+    try:
+        writer.tell("triple(a, p, o)")
+        follower = KnowledgeBase(data_dir=data, read_only=True)
+        try:
+            told = writer.tell("triple(b, p, o)")
+            # An editor beside the writer, in a process of its own: in this one SQLite shares the
+            # follower's read-only view of the WAL index with every connection to the file.
+            edit = (f"import sqlite3; db = sqlite3.connect({str(data / 'journal.sqlite')!r}); "
+                    f"db.execute(\"UPDATE tx SET actor = 'mallory' WHERE seq = {told}\"); db.commit()")
+            subprocess.run([sys.executable, "-c", edit], check=True, timeout=WITHIN)
+            with pytest.raises(IntegrityError, match=f"entry {told} does not match its stored leaf hash"):
+                follower.catch_up()
+            assert follower.ask("triple(b, p, o)")["truth"] != "true"
+        finally:
+            follower.close()
+    finally:
+        writer.close()

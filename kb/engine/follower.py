@@ -13,9 +13,10 @@ What it applies, it checks first:
   primary's: a key read from the database would vouch for nothing), and its root against the
   tree of the entries it has followed.
 
-Its tree starts at its first catch-up: at the newest checkpoint whose signature verifies and
-whose saved right edge has that root, when that is not ahead of the store (else at the empty
-tree), extended with the entries up to the store's position, checked as above.  The entries
+Its tree starts at its first catch-up: at the newest checkpoint not ahead of the store whose
+signature verifies and whose saved right edge has that root (else at the empty tree: SQLite
+keeps the right edge of the newest checkpoint only), extended with the entries up to the
+store's position, checked as above.  The entries
 before that checkpoint are `tracekb verify`'s to check.  A writer signs a checkpoint before its
 next commit, so once a batch is read every checkpoint below its last entry exists; the one at
 exactly that entry may come later and is checked at the next catch-up against the root kept.
@@ -133,7 +134,7 @@ class Follower:
                                                 f"copied into its data directory: {exc}") from None
         notes = journal.store.notes
         frontier = Frontier()
-        saved = load_frontier(notes)  # its root is the one its note records
+        saved = load_frontier(notes, upto=kb.tx)  # its root is the one its note records
         if saved is not None and saved.size <= kb.tx:
             try:
                 open_note(notes.read(saved.size), self._public_key)

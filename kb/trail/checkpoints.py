@@ -242,10 +242,11 @@ class Checkpoints:
         self.notes.mark_closed()
 
 
-def load_frontier(notes: Notes) -> Frontier | None:
-    """The tree's right edge saved with the newest checkpoint, if it is readable."""
+def load_frontier(notes: Notes, upto: int | None = None) -> Frontier | None:
+    """The tree's right edge saved with the newest checkpoint (of at most `upto` entries), if
+    it is readable and has that checkpoint's root."""
     try:
-        saved = notes.frontier()
+        saved = notes.frontier(upto)
         if saved is None:
             return None
         data = json.loads(saved[1])

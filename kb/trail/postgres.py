@@ -267,8 +267,12 @@ class TableNotes:
         self._store.execute("INSERT INTO checkpoint (size, note, frontier) VALUES (?, ?, ?) ON CONFLICT (size) "
                             "DO UPDATE SET note = EXCLUDED.note, frontier = EXCLUDED.frontier", (size, note, frontier))
 
-    def frontier(self) -> tuple[int, str] | None:
-        row = self._store.one("SELECT size, frontier FROM checkpoint ORDER BY size DESC LIMIT 1")
+    def frontier(self, upto: int | None = None) -> tuple[int, str] | None:
+        if upto is not None:
+            row = self._store.one("SELECT size, frontier FROM checkpoint WHERE size <= ? AND frontier IS NOT NULL "
+                                  "ORDER BY size DESC LIMIT 1", (upto,))
+        else:
+            row = self._store.one("SELECT size, frontier FROM checkpoint ORDER BY size DESC LIMIT 1")
         return (row[0], row[1]) if row and row[1] is not None else None
 
     def left_open(self) -> bool:

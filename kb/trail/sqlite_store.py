@@ -100,12 +100,13 @@ class FileNotes:
         if frontier is not None:
             write_durably(self.directory / FRONTIER_NAME, frontier.encode())
 
-    def frontier(self) -> tuple[int, str] | None:
+    def frontier(self, upto: int | None = None) -> tuple[int, str] | None:
         try:
             text = (self.directory / FRONTIER_NAME).read_text()
-            return int(json.loads(text)["size"]), text
+            size = int(json.loads(text)["size"])
         except (OSError, ValueError, KeyError, TypeError):
             return None
+        return (size, text) if upto is None or size <= upto else None
 
     def left_open(self) -> bool:
         return (self.directory / OPEN_MARKER).exists()

@@ -52,8 +52,9 @@ class Notes(Protocol):
         """Saves a record durably (replacing one of the same size); `frontier` None only for
         one older than the newest (a copied journal's)."""
 
-    def frontier(self) -> tuple[int, str] | None:
-        """(size, frontier JSON) saved with the newest record, when there is one."""
+    def frontier(self, upto: int | None = None) -> tuple[int, str] | None:
+        """(size, frontier JSON) saved with the newest record (of at most `upto` entries), when
+        there is one.  Only the newest record keeps one on SQLite, every record on PostgreSQL."""
 
     def left_open(self) -> bool:
         """Whether a writer has the journal open, or stopped without closing it."""
