@@ -61,12 +61,15 @@ def as_of_value(as_of: float | str | dt.datetime | None) -> float | str | None:
 Explain = bool | Literal["all"]
 
 
-def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: Explain) -> dict[str, Any]:
+def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: Explain,
+             min_tx: int | None = None) -> dict[str, Any]:
     if not (isinstance(explain, bool) or explain == "all"):
         raise KBError(400, "type_error", f'explain must be true, false or "all", not {explain!r}')
     body: dict[str, Any] = {"query": query, "limit": limit, "explain": explain}
     if as_of is not None:
         body["as_of"] = as_of_value(as_of)
+    if min_tx is not None:
+        body["min_tx"] = min_tx
     return body
 
 

@@ -75,9 +75,10 @@ class AsyncKBClient:
         return TellResult.from_json(body)
 
     async def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-                  explain: _http.Explain = False) -> AskResult:
+                  explain: _http.Explain = False, min_tx: int | None = None) -> AskResult:
         """`kb_call(query)` (see `KBClient.ask`)."""
-        body = await self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
+        body = await self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain, min_tx),
+                                   idempotent=True)
         return AskResult.from_json(body)
 
     async def health(self) -> dict[str, Any]:

@@ -98,11 +98,12 @@ class KBClient:
         return TellResult.from_json(body)
 
     def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-            explain: _http.Explain = False) -> AskResult:
+            explain: _http.Explain = False, min_tx: int | None = None) -> AskResult:
         """`kb_call(query)`: at most `limit` solutions, as the KB knew it at `as_of`: Unix seconds, an RFC 3339
         time with its UTC offset or a `datetime` with a time zone (else `KBError` 400, nothing sent).  `explain=True`
-        adds the facts and the decisive missing atoms behind the truth value, `explain="all"` every missing atom."""
-        body = self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
+        adds the facts and the decisive missing atoms behind the truth value, `explain="all"` every missing atom.
+        `min_tx` (a tell's `tx`): read your writes on a replica, which answers once it has applied it."""
+        body = self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain, min_tx), idempotent=True)
         return AskResult.from_json(body)
 
     def health(self) -> dict[str, Any]:

@@ -19,6 +19,7 @@ import psycopg
 import pytest
 from server import Server
 
+from tracekb.client import KBClient
 from tracekb.kb.trail.journal import Entry, canonical
 from tracekb.kb.trail.merkle import leaf_hash
 from tracekb.kb.trail.store import redact
@@ -87,6 +88,9 @@ def test_a_replica_started_late_catches_up_then_follows(tmp_path: Path, pg_url: 
         # Read your writes: the ask waits until the replica has applied the tell.
         later = tell(primary, "triple(later, p, o)")
         assert truth(replica, "triple(later, p, o)", min_tx=later) == "true"
+        with KBClient(primary.url, ADMIN) as writes, KBClient(replica.url, ADMIN) as reads:
+            again = writes.tell("triple(again, p, o)").tx
+            assert reads.ask("triple(again, p, o)", min_tx=again).is_true, "the client's read-your-writes"
         assert health(replica).json()["position"] >= later
         eventually(lambda: health(replica).json()["lag_entries"] == 0, "the replica has every entry")
         metrics = httpx.get(replica.url + "/metrics", headers=AUTH, timeout=WITHIN).text
@@ -125,13 +129,18 @@ def test_a_replica_on_a_hot_standby_polls_and_reports_its_lag(tmp_path: Path, po
     """PostgreSQL's streaming replication carries the journal to a hot standby, which delivers no
     notifications: the replica there polls.  With an hour between polls its lag stays until the
     next one, so it can be read off /health and /metrics, and an ask for a later transaction
-    gets 503 replica_behind within its time limit."""
+    gets 503 replica_behind within its time limit.  The replica reads as a role that may only
+    read the journal."""
     from postgres import PostgresServer
 
     tell(primary, "triple(a, p, o)")
+    reader = f"reader_{pg_url.rsplit('_', 1)[1]}"  # a role that may only read the journal
+    with psycopg.connect(pg_url, autocommit=True) as conn:
+        conn.execute(f"CREATE ROLE {reader} LOGIN PASSWORD 'reader-secret'")
+        conn.execute(f"GRANT SELECT ON tx, checkpoint, writer TO {reader}")
     standby = PostgresServer(standby_of=postgres_server).start()
     try:
-        standby_url = standby.url(pg_url.rsplit("/", 1)[1])
+        standby_url = f"postgresql://{reader}:reader-secret@127.0.0.1:{standby.port}/{pg_url.rsplit('/', 1)[1]}"
         with Server("--data", str(replica_dir(tmp_path, tmp_path / "primary")), "--replica-of", standby_url,
                     "--follow-interval", "3600", "--time-limit", "1", admin=ADMIN) as replica:
             start = health(replica).json()
