@@ -81,7 +81,7 @@ class Replica:
     def stop(self) -> None:
         self._stopping.set()
         if self._thread is not None:
-            self._thread.join(self.interval + 10.0)
+            self._thread.join(30.0)  # a catch-up in progress finishes its batch
 
     async def wait_for(self, tx: int, timeout: float) -> bool:
         """Whether the store has applied transaction `tx` within `timeout` seconds (at once
@@ -126,8 +126,7 @@ class Replica:
                     self._stopping.wait(self.interval)
                     continue
                 try:
-                    for _ in listener.notifies(timeout=self.interval, stop_after=1):
-                        pass  # the payload (the last seq) only wakes it; catch_up reads the journal
+                    self._notified(listener)
                 except psycopg.Error as exc:
                     log.warning("replica: notifications from %s stopped (%s); polling every %g s",
                                 self.name, _one_line(exc), self.interval)
@@ -136,6 +135,17 @@ class Replica:
         finally:
             if listener is not None:
                 listener.close()
+
+    def _notified(self, listener: psycopg.Connection) -> None:
+        """Returns at the primary's next notification, after `interval` seconds, or once stopping
+        (within a second, so that a long interval does not hold up a shutdown)."""
+        deadline = time.monotonic() + self.interval
+        while not self._stopping.is_set():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return
+            for _ in listener.notifies(timeout=min(left, 1.0), stop_after=1):
+                return  # the payload (the last seq) only wakes it; catch_up reads the journal
 
     def _catch_up(self) -> bool:
         """One catch-up; False once the journal did not verify (following stops)."""
@@ -152,6 +162,9 @@ class Replica:
             if self.problem is None:
                 log.error("replica: %s; trying again every %g s", exc.message, self.interval)
             self.problem = exc.message
+        except Exception as exc:  # not expected; the thread must not end while /health says ok
+            log.exception("replica: catching up failed; trying again every %g s", self.interval)
+            self.problem = f"catching up failed: {exc}"
         self._wake()
         return True
 
