@@ -513,7 +513,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     @app.on_event("startup")
     async def start_flusher() -> None:
         flusher.append(asyncio.create_task(close_windows()))
-        flusher.append(asyncio.create_task(write_usage()))
+        if replica is None:  # a replica writes no file: its tokens.json is a copy of the primary's
+            flusher.append(asyncio.create_task(write_usage()))
         signatures.start()
         if replica is not None:
             replica.start(asyncio.get_running_loop())
@@ -525,7 +526,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         await signatures.close()  # before the engine stops: no count is lost at a clean shutdown
         await failures.close()
         try:
-            tokens.flush_usage()
+            if replica is None:
+                tokens.flush_usage()
         except OSError as exc:
             log.error("cannot write when tokens were last used: %s", exc)
         if replica is not None:

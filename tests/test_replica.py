@@ -124,6 +124,26 @@ def test_changes_sent_to_a_replica_are_refused_naming_the_primary(tmp_path: Path
     assert password not in log
 
 
+def test_a_replica_uses_the_primarys_tokens_and_writes_no_file(tmp_path: Path, pg_url: str,
+                                                               primary: Server) -> None:
+    """Its tokens.json is a copy of the primary's (or the primary's own, when the two share a
+    host): when tokens were last used is not written back, which would undo the primary's changes."""
+    made = post(primary, "/tokens", {"name": "dashboard", "role": "auditor"})
+    assert made.status_code == 200, made.text
+    folder = replica_dir(tmp_path, tmp_path / "primary")
+    shutil.copy(tmp_path / "primary" / "tokens.json", folder / "tokens.json")
+    before = sorted((p.name, p.read_bytes()) for p in folder.iterdir())
+    replica = Server("--data", str(folder), "--replica-of", pg_url).start()  # no TRACEKB_ADMIN_TOKEN
+    try:
+        dashboard = {"Authorization": f"Bearer {made.json()['token']}"}
+        assert post(replica, "/ask", {"query": "true"}, headers=dashboard).json()["truth"] == "true"
+        assert post(replica, "/ask", {"query": "true"}, headers={"Authorization": "Bearer tkb_wrong"}).status_code == 401
+    finally:
+        log = replica.stop()
+    assert sorted((p.name, p.read_bytes()) for p in folder.iterdir()) == before, "nothing written in --data"
+    assert "auth_failure" in log and "not journaled" in log, "a replica logs what a primary journals"
+
+
 def test_a_replica_on_a_hot_standby_polls_and_reports_its_lag(tmp_path: Path, postgres_server, pg_url: str,
                                                                 primary: Server) -> None:
     """PostgreSQL's streaming replication carries the journal to a hot standby, which delivers no
