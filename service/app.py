@@ -517,7 +517,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             flusher.append(asyncio.create_task(write_usage()))
         signatures.start()
         if replica is not None:
-            replica.start(asyncio.get_running_loop())
+            replica.start(asyncio.get_running_loop(), tokens)
 
     @app.on_event("shutdown")
     async def stop_engine() -> None:

@@ -128,6 +128,12 @@ def new_secret() -> str:
     return TOKEN_PREFIX + secrets.token_urlsafe(32)
 
 
+def _signature(path: Path) -> tuple[int, int, int]:
+    """What tells a replaced or rewritten file from the one read: inode, size, modification time."""
+    stat = path.stat()
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
+
+
 class TokenStore:
     """The known tokens; persistent when given a path.  `clock` (Unix seconds) decides expiry."""
 
@@ -137,7 +143,9 @@ class TokenStore:
         self._lock = threading.Lock()
         self._records: list[_TokenRecord] = []
         self._used: dict[str, float] = {}  # name -> last use not yet written
+        self._read_as: tuple[int, int, int] | None = None  # the file's (inode, size, mtime) when read
         if path is not None and path.is_file():
+            self._read_as = _signature(path)
             self._records = [_TokenRecord.from_json(r) for r in json.loads(path.read_text())]
         names = [r.name for r in self._records]
         for name in sorted({n for n in names if names.count(n) > 1}):
@@ -147,6 +155,28 @@ class TokenStore:
 
     def __len__(self) -> int:
         return len(self._records)
+
+    def reload(self) -> bool:
+        """Reads the token file again if it was replaced or changed since it was read: a read
+        replica's copy of its primary's, copied again after a token was revoked or rotated
+        there, is in effect from then on.  The TRACEKB_ADMIN_TOKEN admin stays.  Whether it
+        read it; a file that cannot be read or parsed (a copy still being written) changes
+        nothing, and is read at a later call."""
+        if self._path is None:
+            return False
+        try:
+            signature = _signature(self._path)
+            if signature == self._read_as:
+                return False
+            records = [_TokenRecord.from_json(r) for r in json.loads(self._path.read_text())]
+        except (OSError, ValueError, TypeError, KeyError) as exc:
+            log.debug("tokens: %s not read again yet: %s", self._path, exc)
+            return False
+        with self._lock:
+            self._records = [*records, *(r for r in self._records if r.name == ENV_ADMIN_NAME)]
+            self._read_as = signature
+        log.info("tokens: read %s again (%d tokens)", self._path, len(records))
+        return True
 
     def __contains__(self, name: object) -> bool:
         return any(r.name == name for r in self._records)

@@ -61,6 +61,7 @@ class Replica:
         self._thread: threading.Thread | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._waiters: list[tuple[int, asyncio.Future[None]]] = []
+        self._tokens: TokenStore | None = None
 
     # -- refusals --------------------------------------------------------------
 
@@ -72,9 +73,11 @@ class Replica:
 
     # -- following -------------------------------------------------------------
 
-    def start(self, loop: asyncio.AbstractEventLoop) -> None:
-        """Starts following; waiters of `wait_for` are woken on `loop`."""
+    def start(self, loop: asyncio.AbstractEventLoop, tokens: TokenStore | None = None) -> None:
+        """Starts following; waiters of `wait_for` are woken on `loop`.  `tokens` is read again
+        whenever its file changed, checked at each catch-up (`TokenStore.reload`)."""
         self._loop = loop
+        self._tokens = tokens
         self._thread = threading.Thread(target=self._follow, name="tracekb-replica", daemon=True)
         self._thread.start()
 
@@ -148,7 +151,10 @@ class Replica:
                 return  # the payload (the last seq) only wakes it; catch_up reads the journal
 
     def _catch_up(self) -> bool:
-        """One catch-up; False once the journal did not verify (following stops)."""
+        """One catch-up (and a look at the token file); False once the journal did not verify
+        (following stops)."""
+        if self._tokens is not None:
+            self._tokens.reload()
         try:
             self.kb.catch_up()
             if self.problem is not None:

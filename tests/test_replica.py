@@ -127,17 +127,27 @@ def test_changes_sent_to_a_replica_are_refused_naming_the_primary(tmp_path: Path
 def test_a_replica_uses_the_primarys_tokens_and_writes_no_file(tmp_path: Path, pg_url: str,
                                                                primary: Server) -> None:
     """Its tokens.json is a copy of the primary's (or the primary's own, when the two share a
-    host): when tokens were last used is not written back, which would undo the primary's changes."""
+    host): when tokens were last used is not written back, which would undo the primary's changes,
+    and a new copy is in effect within a catch-up."""
     made = post(primary, "/tokens", {"name": "dashboard", "role": "auditor"})
     assert made.status_code == 200, made.text
     folder = replica_dir(tmp_path, tmp_path / "primary")
     shutil.copy(tmp_path / "primary" / "tokens.json", folder / "tokens.json")
-    before = sorted((p.name, p.read_bytes()) for p in folder.iterdir())
     replica = Server("--data", str(folder), "--replica-of", pg_url).start()  # no TRACEKB_ADMIN_TOKEN
     try:
         dashboard = {"Authorization": f"Bearer {made.json()['token']}"}
         assert post(replica, "/ask", {"query": "true"}, headers=dashboard).json()["truth"] == "true"
         assert post(replica, "/ask", {"query": "true"}, headers={"Authorization": "Bearer tkb_wrong"}).status_code == 401
+        # Revoked on the primary, its file copied again: the replica refuses the token from then on.
+        revoked = httpx.request("DELETE", primary.url + "/tokens/dashboard", json={"reason": "retired"},
+                                headers=AUTH, timeout=WITHIN)
+        assert revoked.status_code == 200, revoked.text
+        shutil.copy(tmp_path / "primary" / "tokens.json", folder / "tokens.json.new")
+        (folder / "tokens.json.new").replace(folder / "tokens.json")
+        before = sorted((p.name, p.read_bytes()) for p in folder.iterdir())
+        refused = eventually(lambda: (lambda r: r if r.status_code == 401 else None)(
+            post(replica, "/ask", {"query": "true"}, headers=dashboard)), "the replica read the new copy")
+        assert refused.json()["error"]["type"] == "token_revoked"
     finally:
         log = replica.stop()
     assert sorted((p.name, p.read_bytes()) for p in folder.iterdir()) == before, "nothing written in --data"
