@@ -222,3 +222,32 @@ def test_an_entry_changed_in_a_sqlite_journal_stops_following(tmp_path: Path) ->
             follower.close()
     finally:
         writer.close()
+
+
+def test_a_journal_rolled_back_under_a_follower_stops_it(tmp_path: Path, pg_url: str) -> None:
+    """The entry at the follower's position is replaced, its leaf hash recomputed (as after a
+    failover to a standby that lacked it, where the new primary wrote its own entry there): the
+    next catch-up refuses to go on from a journal that is no longer the one it applied."""
+    from tracekb.kb.trail.journal import canonical
+    from tracekb.kb.trail.merkle import leaf_hash
+
+    data = tmp_path / "data"
+    writer = Writer(data, pg_url)
+    try:
+        writer.tell("triple(a, p, o)")
+        follower = KnowledgeBase(data_dir=data, store=pg_url, read_only=True)
+        try:
+            position = follower.catch_up()
+            with psycopg.connect(pg_url, autocommit=True) as conn:
+                row = conn.execute("SELECT seq, time, utc, actor, role, op, reason, query, changes FROM tx "
+                                   "WHERE seq = %s", (position,)).fetchone()
+                other = (*row[:8], "[]")
+                conn.execute("ALTER TABLE tx DISABLE TRIGGER USER")
+                conn.execute("UPDATE tx SET changes = '[]', leaf = %s WHERE seq = %s",
+                             (leaf_hash(canonical(other)), position))
+            with pytest.raises(IntegrityError, match=f"entry {position} is no longer the one this store applied"):
+                follower.catch_up()
+        finally:
+            follower.close()
+    finally:
+        writer.close()

@@ -71,6 +71,8 @@ class Follower:
         self._public_key = b""
         #: every checkpoint of this size or smaller is checked, or older than the start
         self._checked = 0
+        #: the leaf hash of the entry at the position, as applied (None at position 0)
+        self._last_leaf: bytes | None = None
         #: the first integrity failure: following stopped there
         self.failure: IntegrityError | None = None
 
@@ -90,12 +92,15 @@ class Follower:
                 journal.store.latest()
                 if self._frontier is None:
                     self._frontier = self._start(journal)
+                else:
+                    self._check_unchanged(journal)
                 read = False
                 for batch in journal.stored(after=kb.tx):
                     read = True
                     frontier = self._check(journal, self._frontier, batch)
                     self._apply(batch)
                     self._frontier = frontier
+                    self._last_leaf = leaf_hash(canonical(batch[-1][0]))
                 if not read:
                     self._check(journal, self._frontier, [])
             except IntegrityError as exc:
@@ -147,7 +152,26 @@ class Follower:
         if frontier.size != kb.tx:
             raise IntegrityError(kb.tx, f"the journal ends at {frontier.size}, below the {kb.tx} entries "
                                         f"this store holds")
+        self._last_leaf = self._leaf_at(journal, kb.tx)
         return frontier
+
+    def _leaf_at(self, journal: Journal, seq: int) -> bytes | None:
+        """The leaf hash of entry `seq`'s content now (None for 0, or when it is gone)."""
+        if seq == 0:
+            return None
+        rows = [row for batch in journal.stored(after=seq - 1, upto=seq) for row, _ in batch]
+        return leaf_hash(canonical(rows[0])) if rows else None
+
+    def _check_unchanged(self, journal: Journal) -> None:
+        """The entry at the position is still the one applied: a journal rolled back (a restore to
+        an earlier time, a failover to a standby that lacked the newest commits) and written on
+        would otherwise be followed from a seq whose predecessors differ from those applied."""
+        position = self._kb.tx
+        if position == 0 or self._leaf_at(journal, position) == self._last_leaf:
+            return
+        raise IntegrityError(position, f"entry {position} is no longer the one this store applied: the journal "
+                                       f"was rolled back or rewritten (a restore, or a failover to a standby "
+                                       f"that lacked it); start the replica afresh")
 
     def _check(self, journal: Journal, frontier: Frontier, batch: Batch) -> Frontier:
         """The tree extended by `batch`, each entry and each checkpoint in its range checked;
