@@ -9,6 +9,8 @@ involved; it only has to commit (and, on PostgreSQL, NOTIFY: `tracekb.service.re
 What it applies, it checks first:
 
 - each entry's stored leaf hash against its content (`canonical`), and that no seq is missing;
+- that the entry at its position is still the one it applied (a journal rolled back under it,
+  by a restore or a failover to a standby that lacked the newest commits, is not followed on);
 - each checkpoint signed since its start, by the data directory's `audit.pub` (a copy of the
   primary's: a key read from the database would vouch for nothing), and its root against the
   tree of the entries it has followed.
