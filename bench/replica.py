@@ -19,6 +19,11 @@ as fast as the primary acknowledges them, for ``--seconds``.  Measured:
 - **lag while loaded**: each replica's ``/health`` ``lag_entries`` and ``lag_seconds`` sampled
   every 0.2 s; the median and maximum.
 
+With ``--notify-cost N`` it measures instead what the notification costs the primary: N
+durable single-row commits of the journal's INSERT statement with and without the
+``pg_notify`` it now carries (``kb/trail/postgres.py``, ``NOTIFYING``), the two alternating for
+``--rounds`` rounds on one connection with ``synchronous_commit=on`` (medians, commits/s).
+
 The delay includes the ask's own round trip and the prober's wait for its turn, the same for
 every replica: the baseline row is the same ask, without ``min_tx``, sent to the primary in the
 same probe.
@@ -58,7 +63,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--writers", type=int, default=2, help="threads telling at once (default 2)")
     parser.add_argument("--every", type=int, default=5, help="probe among every Nth tell (default 5)")
     parser.add_argument("--json", action="store_true", help="print the figures as JSON")
+    parser.add_argument("--notify-cost", type=int, metavar="N", help="measure N commits with and without the "
+                                                                     "notification instead")
+    parser.add_argument("--rounds", type=int, default=5, help="rounds of --notify-cost (default 5)")
     args = parser.parse_args(argv)
+    if args.notify_cost:
+        return notify_cost(args.notify_cost, args.rounds, args.json)
 
     sys.path.insert(0, str(ROOT / "tests"))
     from postgres import PostgresServer  # the tests' throw-away cluster
@@ -97,6 +107,46 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(figures, indent=2))
     else:
         report(figures)
+    return 0
+
+
+def notify_cost(commits: int, rounds: int, as_json: bool) -> int:
+    """Commits/s of the journal's INSERT with and without its pg_notify, alternating (medians)."""
+    import psycopg
+
+    from tracekb.kb.trail.journal import Entry, canonical
+    from tracekb.kb.trail.merkle import leaf_hash
+    from tracekb.kb.trail.postgres import INSERT, NOTIFYING, PostgresStore
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from postgres import PostgresServer
+
+    cluster = PostgresServer().start()
+    try:
+        url = cluster.new_database()
+        PostgresStore(url).close()  # the tables
+        statements = {"INSERT": INSERT, "INSERT with pg_notify": NOTIFYING.format(insert=INSERT)}
+        rates: dict[str, list[float]] = {name: [] for name in statements}
+        seq = 0
+        with psycopg.connect(url, autocommit=True, options="-c synchronous_commit=on") as conn:
+            for turn in range(rounds):
+                order = list(statements) if turn % 2 == 0 else list(reversed(statements))
+                for name in order:
+                    start = time.perf_counter()
+                    for _ in range(commits):
+                        seq += 1
+                        row = Entry(seq, time.time(), "bench", "project", None, "triple(a, p, o)", "[]").row()
+                        conn.execute(statements[name], (*row, leaf_hash(canonical(row))))
+                    rates[name].append(commits / (time.perf_counter() - start))
+    finally:
+        cluster.remove()
+    figures = {name: round(statistics.median(r), 1) for name, r in rates.items()}
+    if as_json:
+        print(json.dumps(figures, indent=2))
+    else:
+        base = figures["INSERT"]
+        for name, rate in figures.items():
+            print(f"| {name} | {rate} commits/s ({rate / base:.2f}×) |")
     return 0
 
 
