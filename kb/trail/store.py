@@ -52,8 +52,9 @@ class Notes(Protocol):
         """Saves a record durably (replacing one of the same size); `frontier` None only for
         one older than the newest (a copied journal's)."""
 
-    def frontier(self) -> tuple[int, str] | None:
-        """(size, frontier JSON) saved with the newest record, when there is one."""
+    def frontier(self, upto: int | None = None) -> tuple[int, str] | None:
+        """(size, frontier JSON) saved with the newest record (of at most `upto` entries), when
+        there is one.  Only the newest record keeps one on SQLite, every record on PostgreSQL."""
 
     def left_open(self) -> bool:
         """Whether a writer has the journal open, or stopped without closing it."""
@@ -78,6 +79,10 @@ class Store(Protocol):
 
     def query(self, sql: str, params: tuple[Any, ...] = (), batch: int = 2000) -> Iterator[list[tuple[Any, ...]]]:
         """The rows of a query, in batches (a large result is not held in memory at once)."""
+
+    def latest(self) -> None:
+        """Makes the next reads see every entry committed so far, also by a writer that started
+        after this store was opened (a follower calls it before each catch-up)."""
 
     def insert(self, rows: list[tuple[Any, ...]]) -> None:
         """Commits rows (`seq, time, utc, actor, role, op, reason, query, changes, leaf`) in one
