@@ -18,7 +18,7 @@ import logging
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import orjson
 from fastapi import Depends, FastAPI, Request
@@ -68,6 +68,9 @@ from .models import (
     request_body,
 )
 from .signers import SignerStore
+
+if TYPE_CHECKING:
+    from .worker_roles import Reader
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")
@@ -162,11 +165,14 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4,
                auth_failure_window: float = 60.0, auth_failure_sources: int = 16,
-               usage_interval: float = 60.0, signers: SignerStore | None = None) -> FastRoute:
+               usage_interval: float = 60.0, signers: SignerStore | None = None,
+               reader: Reader | None = None) -> FastRoute:
     """The service for `kb`, authenticating against `tokens`; signatures re-authenticate
     against `signers` (in memory when not given; `service.signing`).  Failed authentications are
     journaled per `auth_failure_window` seconds and source address (`service.auth_failures`);
-    when tokens were last used is written every `usage_interval` seconds and at shutdown."""
+    when tokens were last used is written every `usage_interval` seconds and at shutdown.
+    With `reader`, `kb` is a read-only follower (a reader of `tracekb serve --workers`): it
+    catches up before each ask, and journals and writes token uses through the writer."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
     # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
@@ -188,8 +194,15 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         loop = asyncio.get_running_loop()
         return await queued(loop.run_in_executor(engine, partial(fn, *args, **kwargs)))
 
+    async def journal_event(op: str, actor: str, detail: str, role: str) -> None:
+        """Journals a fact-less event: here, or on a reader through the writer."""
+        if reader is not None:
+            await reader.record(op, actor, detail, None, role)
+        else:
+            await run(kb.record, op, actor, detail, role=role)
+
     async def journal_anonymous(op: str, detail: str) -> None:
-        await run(kb.record, op, "anonymous", detail, role="anonymous")
+        await journal_event(op, "anonymous", detail, "anonymous")
 
     failures = AuthFailures(journal_anonymous, window=auth_failure_window, max_sources=auth_failure_sources,
                             on_failure=metrics.auth_failures.inc)
@@ -214,7 +227,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def authorize(request: Request, roles: tuple[str, ...]) -> Principal:
         who = await principal(request)
         if who.role not in roles:
-            await run(kb.record, "permission_denied", who.name, f"{request.method} {request.url.path}", role=who.role)
+            await journal_event("permission_denied", who.name, f"{request.method} {request.url.path}", who.role)
             raise APIError(403, "permission_error", f"role {who.role!r} may not {request.method} {request.url.path}")
         return who
 
@@ -331,6 +344,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         except ValidationError as exc:
             return await invalid_body(request, RequestValidationError(exc.errors()))
         try:
+            if reader is not None:
+                await reader.caught_up()  # read-your-writes: what the writer acknowledged so far
             return JSONBytes(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain))))
         except QueryError as exc:
             return await query_error(request, exc)
@@ -428,14 +443,26 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             except Exception:
                 pass  # logged by AuthFailures; the next window tries again
 
+    async def flush_usage() -> None:
+        """Writes when tokens were last used (a reader hands them to the writer instead)."""
+        if reader is None:
+            await run(tokens.flush_usage)
+            return
+        used = tokens.take_usage()
+        try:
+            await reader.send_usage(used)
+        except Exception:
+            tokens.note_usage(used)  # sent again with the next flush
+            raise
+
     async def write_usage() -> None:
         """Writes when tokens were last used, every `usage_interval` seconds: not per request,
         which would be an fsync per request."""
         while True:
             await asyncio.sleep(usage_interval)
             try:
-                await run(tokens.flush_usage)
-            except OSError as exc:
+                await flush_usage()
+            except Exception as exc:
                 log.error("cannot write when tokens were last used: %s", exc)  # the next flush tries again
 
     flusher: list[asyncio.Task[None]] = []
@@ -444,6 +471,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def start_flusher() -> None:
         flusher.append(asyncio.create_task(close_windows()))
         flusher.append(asyncio.create_task(write_usage()))
+        if reader is not None:
+            flusher.append(asyncio.create_task(reader.follow()))
         signatures.start()
 
     @app.on_event("shutdown")
@@ -453,8 +482,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         await signatures.close()  # before the engine stops: no count is lost at a clean shutdown
         await failures.close()
         try:
-            tokens.flush_usage()
-        except OSError as exc:
+            await flush_usage()
+        except Exception as exc:
             log.error("cannot write when tokens were last used: %s", exc)
         asker.close()
         engine.shutdown(wait=True)

@@ -28,6 +28,7 @@ import hashlib
 import hmac
 import json
 import logging
+import os
 import secrets
 import threading
 import time
@@ -129,21 +130,44 @@ def new_secret() -> str:
 
 
 class TokenStore:
-    """The known tokens; persistent when given a path.  `clock` (Unix seconds) decides expiry."""
+    """The known tokens; persistent when given a path.  `clock` (Unix seconds) decides expiry.
 
-    def __init__(self, path: Path | None = None, clock: Callable[[], float] = time.time) -> None:
+    `follow=True` is a read replica's store (`tracekb serve --workers`): another process, the
+    writer, changes the file, and this store reads it again whenever it was replaced (each
+    write replaces it, `write_durably`), before each authentication, so that a token created,
+    revoked or rotated through any worker is in effect on all.  It never writes the file; its
+    uses go to the writer (`take_usage`, `note_usage`)."""
+
+    def __init__(self, path: Path | None = None, clock: Callable[[], float] = time.time, *,
+                 follow: bool = False) -> None:
         self._path = path
         self._clock = clock
+        self._follow = follow
         self._lock = threading.Lock()
         self._records: list[_TokenRecord] = []
         self._used: dict[str, float] = {}  # name -> last use not yet written
-        if path is not None and path.is_file():
-            self._records = [_TokenRecord.from_json(r) for r in json.loads(path.read_text())]
+        self._version: tuple[int, int, int] | None = None  # the file's (inode, mtime, size) as read
+        self._read()
         names = [r.name for r in self._records]
         for name in sorted({n for n in names if names.count(n) > 1}):
             # Stored before names had to be unique; what those tokens did cannot be told apart.
             log.warning("%d tokens share the name %r in %s; their journal entries cannot be told apart",
                         names.count(name), name, path)
+
+    def _read(self) -> None:
+        """Reads the file when it is not the one read last (the environment's admin stays)."""
+        if self._path is None:
+            return
+        try:
+            stat = os.stat(self._path)
+        except FileNotFoundError:
+            return
+        version = (stat.st_ino, stat.st_mtime_ns, stat.st_size)
+        if version == self._version:
+            return
+        records = [_TokenRecord.from_json(r) for r in json.loads(self._path.read_text())]
+        self._records = [*records, *(r for r in self._records if r.name == ENV_ADMIN_NAME)]
+        self._version = version
 
     def __len__(self) -> int:
         return len(self._records)
@@ -216,6 +240,9 @@ class TokenStore:
     def authenticate(self, token: str) -> Principal | None:
         """The principal of a valid token, None for an unknown one; `Refused` for a revoked,
         expired or rotated-away one.  Notes the use (see `flush_usage`)."""
+        if self._follow:
+            with self._lock:
+                self._read()
         presented = digest(token)
         found: _TokenRecord | None = None
         retired: _TokenRecord | None = None
@@ -239,6 +266,20 @@ class TokenStore:
                           f"token {found.name!r} expired at {rfc3339(found.expires or 0)}")
         self._used[found.name] = now
         return Principal(found.name, found.role)
+
+    def take_usage(self) -> dict[str, float]:
+        """The last uses noted since the last call, which this store forgets (a replica's, for
+        the writer's `note_usage`)."""
+        with self._lock:
+            used, self._used = self._used, {}
+        return used
+
+    def note_usage(self, used: dict[str, float]) -> None:
+        """Takes note of uses made elsewhere (on a replica), written by the next `flush_usage`."""
+        with self._lock:
+            for name, when in used.items():
+                if name in self and when > self._used.get(name, 0.0):
+                    self._used[name] = when
 
     def flush_usage(self) -> None:
         """Writes the last uses noted since the last flush (an fsync; call it off the event loop)."""
@@ -285,6 +326,8 @@ class TokenStore:
     def _write(self, records: list[_TokenRecord]) -> None:
         if self._path is None:
             return
+        if self._follow:
+            raise RuntimeError("a replica's token store does not write the writer's file")
         persistent = [{**asdict(r), "last_used": self._used.get(r.name, r.last_used)}
                       for r in records if r.name != ENV_ADMIN_NAME]
         write_private(self._path, json.dumps(persistent, indent=2))

@@ -138,6 +138,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="sign a checkpoint every N journal entries (default 1000)")
     serve.add_argument("--checkpoint-interval", type=float, default=60.0, metavar="S",
                        help="or after S seconds with entries not yet covered (default 60)")
+    serve.add_argument("--workers", type=int, default=1, metavar="N",
+                       help="N processes on the port: one writes, the others answer asks from its journal "
+                            "(default 1; needs --data)")
 
     verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures)")
     verify.add_argument("--data", help="data directory (default ./data unless --export is given)")
@@ -259,17 +262,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"tracekb: {exc.type}: {exc.message}", file=sys.stderr)
             return 1
     if args.command == "serve":
-        from .server import serve as run_service
-
-        try:
-            return run_service(None if args.memory else args.data, args.host, args.port, args.ontology,
-                               args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
-                               witness=args.witness, checkpoint_every=args.checkpoint_every,
-                               checkpoint_interval=args.checkpoint_interval,
-                               max_answer_bytes=args.max_answer_bytes, store=args.store)
-        except (QueryError, OSError) as exc:
-            print(f"tracekb: {exc}", file=sys.stderr)
-            return 1
+        return _serve_command(args)
     if args.command == "ask" and args.ontology and not args.memory:
         print("tracekb: ask only reads --data, so it cannot load --ontology; use --memory, "
               "or load the ontology with tell or serve", file=sys.stderr)
@@ -290,6 +283,33 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     print(json.dumps(result, indent=2))
     return 0
+
+
+def _serve_command(args: argparse.Namespace) -> int:
+    """`serve`: one process, or `--workers N` of them (`service.workers`)."""
+    if args.workers < 1:
+        print("tracekb: serve: --workers must be at least 1", file=sys.stderr)
+        return 2
+    if args.workers > 1 and args.memory:
+        print("tracekb: serve: --workers needs --data, not --memory: the readers follow the writer's journal",
+              file=sys.stderr)
+        return 2
+    options = dict(data=None if args.memory else args.data, host=args.host, port=args.port, ontologies=args.ontology,
+                   rules=args.rules, max_body_bytes=args.max_body_bytes, time_limit=args.time_limit, gmp=args.gmp,
+                   witness=args.witness, checkpoint_every=args.checkpoint_every,
+                   checkpoint_interval=args.checkpoint_interval, max_answer_bytes=args.max_answer_bytes,
+                   store=args.store)
+    try:
+        if args.workers > 1:
+            from .workers import serve_workers
+
+            return serve_workers(args.workers, options)
+        from .server import serve as run_service
+
+        return run_service(**options)
+    except (QueryError, OSError) as exc:
+        print(f"tracekb: {exc}", file=sys.stderr)
+        return 1
 
 
 def _audit_command(args: argparse.Namespace) -> int:

@@ -7,8 +7,10 @@ import importlib.util
 import logging
 import os
 import signal
+import socket
 import sys
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
@@ -16,13 +18,14 @@ from typing import TYPE_CHECKING
 from tracekb.kb import KnowledgeBase
 from tracekb.kb.trail.store import redact
 
+from . import worker_roles
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
 from .signers import SignerStore
 
 if TYPE_CHECKING:
     import uvicorn
-
+    from starlette.types import ASGIApp
 
 
 def bundled(package: str, pattern: str) -> tuple[Path, ...]:
@@ -64,6 +67,50 @@ def admin_tokens(data_dir: Path | None) -> tuple[TokenStore, str, str | None]:
     return store, f"admin token {name!r}: in {token_file}", name
 
 
+@dataclass(frozen=True)
+class Worker:
+    """This process's part in `tracekb serve --workers N` (`service.workers`): worker 0 is the
+    writer, the others are readers; `channel` is the parent's private directory (the
+    writer's socket, the published position)."""
+
+    index: int
+    channel: Path
+
+    @property
+    def writer(self) -> bool:
+        return self.index == 0
+
+
+#: What a reader answers itself; it hands every other request to the writer (`worker_roles.Forward`).
+READER_LOCAL = frozenset({("POST", "/ask"), ("GET", "/metrics")})
+
+
+def public_socket(host: str, port: int) -> socket.socket:
+    """A listening socket on host:port shared with the other workers (SO_REUSEPORT: the kernel
+    spreads new connections over the workers listening)."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
+    sock.bind((host, port))
+    sock.listen(2048)
+    sock.set_inheritable(False)
+    return sock
+
+
+def private_socket(path: Path) -> socket.socket:
+    """The writer's unix socket at `path`, mode 0600 from the start."""
+    path.unlink(missing_ok=True)  # the socket of a writer that died
+    sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    umask = os.umask(0o177)
+    try:
+        sock.bind(str(path))
+    finally:
+        os.umask(umask)
+    sock.listen(2048)
+    return sock
+
+
 def serve(
     data: str | None,
     host: str,
@@ -79,12 +126,15 @@ def serve(
     checkpoint_interval: float = 60.0,
     max_answer_bytes: int = 64 << 20,
     store: str | None = None,
+    worker: Worker | None = None,
 ) -> int:
     """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
 
     Either signal stops it the same way: uvicorn finishes the requests in flight, then
     the store closes (final checkpoint, its witness copy, snapshot) and the exit code
-    is 0.  A signal while the store opens is kept: the service stops right after."""
+    is 0.  A signal while the store opens is kept: the service stops right after.
+    With `worker`, this is one worker of `tracekb serve --workers` (`service.workers`),
+    which says on stdout when it listens."""
     import uvicorn
 
     # An engine thread comes back from Prolog needing the GIL while the event loop holds it;
@@ -96,35 +146,80 @@ def serve(
     stop = _Stop()
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
-                           rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
-                           checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
-                           max_answer_bytes=max_answer_bytes, store=store)
+        if worker is not None and not worker.writer:
+            # A reader: its facts, ontologies and rules all come from the writer's journal.
+            kb = KnowledgeBase(data_dir=data_dir, read_only=True, time_limit=time_limit, gmp=gmp,
+                               max_answer_bytes=max_answer_bytes, store=store)
+        else:
+            kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
+                               rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
+                               checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
+                               max_answer_bytes=max_answer_bytes, store=store)
         try:
-            tokens, where, created = admin_tokens(data_dir)
-            if created is not None:
-                kb.record("token_created", "tracekb serve", f"token for {created!r} with role admin", role="local")
-            held = f"data in {data_dir}" if data_dir else "in memory"
-            if store is not None:
-                held += f", journal in {redact(store)}"
-            print(f"tracekb: serving on http://{host}:{port} ({held}); {where}", file=sys.stderr, flush=True)
+            tokens: TokenStore | None = None
+            if worker is None or worker.writer:
+                tokens, where, created = admin_tokens(data_dir)
+                if created is not None:
+                    kb.record("token_created", "tracekb serve", f"token for {created!r} with role admin",
+                              role="local")
+                held = f"data in {data_dir}" if data_dir else "in memory"
+                if store is not None:
+                    held += f", journal in {redact(store)}"
+                print(f"tracekb: serving on http://{host}:{port} ({held}); {where}", file=sys.stderr, flush=True)
             # What start-up built (parsed ontologies, the app) lives as long as the process: frozen,
             # the collector stops re-scanning it, which took tens of ms off the p99 (bench.http).
             gc.collect()
             gc.freeze()
-            signers = SignerStore(data_dir / "signers.json" if data_dir is not None else None)
-            app = create_app(kb, tokens, max_body_bytes=max_body_bytes, signers=signers)
+            if worker is None:
+                assert tokens is not None
+                signers = SignerStore(data_dir / "signers.json" if data_dir is not None else None)
+                app: ASGIApp = create_app(kb, tokens, max_body_bytes=max_body_bytes, signers=signers)
+                sockets = None
+            else:
+                assert data_dir is not None  # service.workers refuses --memory
+                app, sockets = _worker_app(kb, worker, tokens, data_dir, max_body_bytes, host, port)
             server = stop.server = uvicorn.Server(uvicorn.Config(
                 app, host=host, port=port, loop="uvloop", http="httptools", log_level="info", access_log=False,
                 server_header=False))
             server.should_exit = stop.requested
-            server.run()
+            if worker is not None:
+                print("ready", flush=True)  # to the parent; connections wait in the backlog meanwhile
+            server.run(sockets=sockets)
         finally:
             kb.close()  # signs the final checkpoint
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+def _worker_app(kb: KnowledgeBase, worker: Worker, tokens: TokenStore | None, data_dir: Path, max_body_bytes: int,
+                host: str, port: int) -> tuple[ASGIApp, list[socket.socket]]:
+    """The app and listening sockets of one worker of `tracekb serve --workers`; `tokens` are
+    the writer's (`admin_tokens`), a reader follows the file."""
+    position = worker_roles.Position(worker.channel / worker_roles.POSITION_FILE)
+    if worker.writer:
+        assert tokens is not None
+        signers = SignerStore(data_dir / "signers.json")
+        app: ASGIApp = create_app(kb, tokens, max_body_bytes=max_body_bytes, signers=signers)
+        path = worker.channel / worker_roles.WRITER_SOCKET
+        app = worker_roles.PublishPosition(worker_roles.Private(app, path, kb.record, tokens.note_usage), kb, position)
+        position.publish(kb.tx)
+        sockets = [public_socket(host, port), private_socket(path)]
+    else:
+        tokens = TokenStore(data_dir / "tokens.json", follow=True)
+        _environment_admin(tokens)
+        client = worker_roles.writer_client(worker.channel)
+        app = create_app(kb, tokens, max_body_bytes=max_body_bytes, reader=worker_roles.Reader(kb, position, client))
+        app = worker_roles.Forward(app, client, READER_LOCAL, max_body_bytes)
+        sockets = [public_socket(host, port)]
+    return worker_roles.WorkerHeader(app, worker.index), sockets
+
+
+def _environment_admin(tokens: TokenStore) -> None:
+    secret = os.environ.get("TRACEKB_ADMIN_TOKEN")
+    if secret:
+        tokens.add_secret(ENV_ADMIN_NAME, "admin", secret, persist=False)
 
 
 class _Stop:
