@@ -145,9 +145,10 @@ class PublishPosition:
 class Private:
     """The writer's dispatcher: requests on the private socket `path` are the readers'.
 
-    There, `/_workers/record` journals a reader's fact-less event and `/_workers/usage` takes
-    its token uses; other requests go to `app` with the client address the reader named.
-    Requests on the public port go to `app` as they are (`/_workers/...` is a 404 there)."""
+    A request a reader relays names its client (`CLIENT_HEADER`, always set by `Forward`) and
+    goes to `app` with that address.  The reader's own calls name none: `/_workers/record`
+    journals its fact-less event, `/_workers/usage` takes its token uses.  Requests on the
+    public port go to `app` as they are (`/_workers/...` is a 404 there, as it is relayed)."""
 
     def __init__(self, app: ASGIApp, path: Path, record: Callable[..., Any],
                  note_usage: Callable[[dict[str, float]], None]) -> None:
@@ -162,8 +163,9 @@ class Private:
             await self.app(scope, receive, send)
             return
         named = next((v for k, v in scope.get("headers", ()) if k == CLIENT_HEADER), None)
-        if named is not None:
-            scope = {**scope, "client": (named.decode("latin-1"), 0)}
+        if named is not None:  # a request a reader relays: never one of the routes below
+            await self.app({**scope, "client": (named.decode("latin-1"), 0)}, receive, send)
+            return
         if scope["path"] == "/_workers/record" and scope["method"] == "POST":
             messages = await self._record(orjson.loads(await _body(receive)))
         elif scope["path"] == "/_workers/usage" and scope["method"] == "POST":
@@ -252,8 +254,8 @@ class Forward:
         except ClientDisconnect:
             return
         headers = [(k, v) for k, v in scope["headers"] if k not in _HOP]
-        if scope.get("client"):
-            headers.append((CLIENT_HEADER, scope["client"][0].encode("latin-1")))
+        client = scope.get("client")
+        headers.append((CLIENT_HEADER, client[0].encode("latin-1") if client else b"unknown"))
         request = self.client.build_request(scope["method"], scope["raw_path"].decode("latin-1"),
                                             params=scope["query_string"].decode("latin-1") or None,
                                             headers=headers, content=body)
