@@ -17,6 +17,13 @@ same uvicorn settings, a constant JSON reply), and drives each with wrk
   the floor's, and a single-connection p50 within the floor's plus twice the
   in-process ask.
 
+`python -m bench.http --workers 1,2 [--seconds S] [--connections C]` instead compares, in one
+run, `tracekb serve --data DIR --workers N` for each N (a fresh data directory each, the same
+10,000 facts) with the floor in one process and in as many processes as the largest N (each
+its own SO_REUSEPORT socket, as the workers have): asks/s at C connections, and a mixed
+90/10 load whose acknowledged tells must all be there afterwards; each figure also as a ratio
+to the one-process floor.
+
 wrk comes from Debian (`make bench` installs it when missing).
 """
 
@@ -29,6 +36,7 @@ import secrets
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -39,6 +47,7 @@ TRACEKB = Path(sys.executable).with_name("tracekb")
 LUA = Path(__file__).with_name("load.lua")
 FACTS = 10_000
 FLOOR_APP = """
+import socket, sys
 import uvicorn
 from starlette.applications import Starlette
 from starlette.responses import JSONResponse
@@ -50,8 +59,12 @@ async def ask(request):
 
 app = Starlette(routes=[Route("/ask", ask, methods=["POST"]), Route("/tell", ask, methods=["POST"]),
                         Route("/health", ask, methods=["GET"])])
-uvicorn.run(app, host="127.0.0.1", port=int(__import__("sys").argv[1]), loop="uvloop", http="httptools",
-            log_level="warning", access_log=False)
+sock = socket.socket()
+sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)  # a process of several on the port, as workers are
+sock.bind(("127.0.0.1", int(sys.argv[1])))
+sock.listen(2048)
+uvicorn.Server(uvicorn.Config(app, loop="uvloop", http="httptools", log_level="warning",
+                              access_log=False)).run(sockets=[sock])
 """
 
 
@@ -74,13 +87,22 @@ def wait_ready(url: str, process: subprocess.Popen) -> None:
     raise RuntimeError(f"{url} did not become ready")
 
 
-def start_tracekb(token: str) -> tuple[str, subprocess.Popen]:
+def start_tracekb(token: str, *where: str) -> tuple[str, subprocess.Popen]:
+    """`tracekb serve` with the benchmark's facts; `where` its store (default `--memory`)."""
     port = free_port()
     env = {**os.environ, "TRACEKB_ADMIN_TOKEN": token}
-    process = subprocess.Popen([str(TRACEKB), "serve", "--memory", "--port", str(port)], env=env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = tempfile.NamedTemporaryFile(prefix="bench-http-", suffix=".log", delete=False)
+    process = subprocess.Popen([str(TRACEKB), "serve", *(where or ["--memory"]), "--port", str(port)], env=env,
+                               stdout=subprocess.DEVNULL, stderr=log)
     url = f"http://127.0.0.1:{port}"
     wait_ready(url, process)
+    count = where[where.index("--workers") + 1] if "--workers" in where else "1"
+    if count != "1":  # /health answers once the writer is up; the readers start after it
+        deadline = time.monotonic() + 120
+        while f"{count} workers serving" not in Path(log.name).read_text():
+            if time.monotonic() > deadline or process.poll() is not None:
+                raise RuntimeError(f"the workers did not start: {Path(log.name).read_text()[-2000:]}")
+            time.sleep(0.1)
     headers = {"Authorization": f"Bearer {token}"}
     for start in range(0, FACTS, 1000):
         body = "[" + ",".join(f"triple(s{i}, p, o{i})" for i in range(start, start + 1000)) + "]"
@@ -88,13 +110,30 @@ def start_tracekb(token: str) -> tuple[str, subprocess.Popen]:
     return url, process
 
 
-def start_floor() -> tuple[str, subprocess.Popen]:
+def start_floor(processes: int = 1) -> tuple[str, subprocess.Popen]:
+    """The floor server in `processes` processes on one port; the first process is returned,
+    and the others stop with it (they are in its process group)."""
     port = free_port()
-    process = subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, process_group=0)
+    for _ in range(processes - 1):
+        subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, process_group=first.pid)
     url = f"http://127.0.0.1:{port}"
-    wait_ready(url, process)
-    return url, process
+    wait_ready(url, first)
+    return url, first
+
+
+def stop_group(process: subprocess.Popen) -> None:
+    """Stops a floor's processes, or a `tracekb serve` (which stops its own workers)."""
+    try:
+        if os.getpgid(process.pid) == process.pid:
+            os.killpg(process.pid, 15)
+        else:
+            process.terminate()
+    except ProcessLookupError:
+        pass
+    process.wait(timeout=120)
 
 
 def wrk(url: str, token: str, connections: int, seconds: float, tell_every: int) -> dict[str, Any]:
@@ -156,6 +195,49 @@ def run(seconds: float, connections: int) -> dict[str, Any]:
     return results
 
 
+def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str, Any]:
+    """asks/s and the mixed load for each worker count, beside the floor in 1 and in max(counts) processes."""
+    token = secrets.token_urlsafe(16)
+    results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS, "cpus": os.cpu_count(),
+                               "rows": {}}
+    floors = sorted({1, max(counts)})
+    starters = [(f"floor x{n}", lambda n=n: start_floor(n)) for n in floors]
+    for count in counts:
+        def starter(count: int = count) -> tuple[str, subprocess.Popen]:
+            data = Path(tempfile.mkdtemp(prefix="bench-http-")) / "data"
+            return start_tracekb(token, "--data", str(data), "--workers", str(count))
+
+        starters.append((f"tracekb --workers {count}", starter))
+    for name, start in starters:
+        url, process = start()
+        try:
+            row = {"concurrent_ask": wrk(url, token, connections, seconds, 0),
+                   "mixed": wrk(url, token, connections, seconds, 10)}
+            if name.startswith("tracekb"):
+                row["mixed"]["facts_present"] = facts_present(url, token)
+            results["rows"][name] = row
+        finally:
+            stop_group(process)
+    return results
+
+
+def report_workers(r: dict[str, Any]) -> str:
+    rows = r["rows"]
+    floor = rows["floor x1"]
+    lines = [f"TraceKB with workers: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load, "
+             f"{r['cpus']} CPUs (wrk runs on them too)", "",
+             f"{'':24}{'asks/s':>10}{'/ floor x1':>12}{'p99 ms':>9}{'mixed req/s':>13}{'/ floor x1':>12}  lost"]
+    for name, row in rows.items():
+        ask, mixed = row["concurrent_ask"], row["mixed"]
+        lost = "" if "facts_present" not in mixed else str(max(0, mixed["tells_acknowledged"] - mixed["facts_present"]))
+        lines.append(f"{name:24}{ask['per_second']:>10,.0f}{ask['per_second'] / floor['concurrent_ask']['per_second']:>12.3f}"
+                     f"{ask['p99_ms']:>9.2f}{mixed['per_second']:>13,.0f}"
+                     f"{mixed['per_second'] / floor['mixed']['per_second']:>12.3f}  {lost}")
+    errors = {name: row["concurrent_ask"]["errors"] + row["mixed"]["errors"] for name, row in rows.items()}
+    lines.append(f"errors: {errors}; lost = acknowledged tells of the mixed load missing afterwards")
+    return "\n".join(lines)
+
+
 def report(r: dict[str, Any]) -> str:
     kb, floor = r["tracekb"], r["floor"]
     lines = [f"TraceKB HTTP benchmark: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load",
@@ -190,8 +272,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.http", description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--connections", type=int, default=32)
+    parser.add_argument("--workers", metavar="N,M", help="compare tracekb serve --workers N, M, ... instead")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
+    if args.workers:
+        result = run_workers([int(n) for n in args.workers.split(",")], args.seconds, args.connections)
+        print(json.dumps(result) if args.json else report_workers(result))
+        return
     result = run(args.seconds, args.connections)
     print(json.dumps(result) if args.json else report(result))
 
