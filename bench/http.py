@@ -195,6 +195,30 @@ def run(seconds: float, connections: int) -> dict[str, Any]:
     return results
 
 
+def cpu_seconds(pid: int) -> float:
+    """User and system CPU seconds of process `pid` and its descendants (the workers) so far."""
+    import psutil
+
+    root = psutil.Process(pid)
+    total = 0.0
+    for process in [root, *root.children(recursive=True)]:
+        try:
+            times = process.cpu_times()
+        except psutil.NoSuchProcess:
+            continue
+        total += times.user + times.system
+    return total
+
+
+def wrk_with_cpu(url: str, token: str, pids: list[int], connections: int, seconds: float,
+                 tell_every: int) -> dict[str, Any]:
+    """`wrk`, with the CPU seconds the server's processes (`pids` and their children) spent meanwhile."""
+    before = sum(cpu_seconds(pid) for pid in pids)
+    figures = wrk(url, token, connections, seconds, tell_every)
+    figures["server_cpu_seconds"] = round(sum(cpu_seconds(pid) for pid in pids) - before, 3)
+    return figures
+
+
 def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str, Any]:
     """asks/s and the mixed load for each worker count, beside the floor in 1 and in max(counts) processes."""
     token = secrets.token_urlsafe(16)
@@ -211,8 +235,9 @@ def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str
     for name, start in starters:
         url, process = start()
         try:
-            row = {"concurrent_ask": wrk(url, token, connections, seconds, 0),
-                   "mixed": wrk(url, token, connections, seconds, 10)}
+            pids = [process.pid, *(p.pid for p in _group(process))]
+            row = {"concurrent_ask": wrk_with_cpu(url, token, pids, connections, seconds, 0),
+                   "mixed": wrk_with_cpu(url, token, pids, connections, seconds, 10)}
             if name.startswith("tracekb"):
                 row["mixed"]["facts_present"] = facts_present(url, token)
             results["rows"][name] = row
@@ -221,20 +246,39 @@ def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str
     return results
 
 
+def _group(process: subprocess.Popen) -> list[Any]:
+    """The other processes of a floor's process group (a tracekb's workers are its children)."""
+    import psutil
+
+    if os.getpgid(process.pid) != process.pid:
+        return []
+    return [p for p in psutil.process_iter() if p.pid != process.pid and _pgid(p.pid) == process.pid]
+
+
+def _pgid(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return None
+
+
 def report_workers(r: dict[str, Any]) -> str:
     rows = r["rows"]
     floor = rows["floor x1"]
     lines = [f"TraceKB with workers: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load, "
              f"{r['cpus']} CPUs (wrk runs on them too)", "",
-             f"{'':24}{'asks/s':>10}{'/ floor x1':>12}{'p99 ms':>9}{'mixed req/s':>13}{'/ floor x1':>12}  lost"]
+             f"{'':24}{'asks/s':>10}{'/ floor x1':>12}{'p99 ms':>9}{'asks/CPU-s':>12}"
+             f"{'mixed req/s':>13}{'/ floor x1':>12}  lost"]
     for name, row in rows.items():
         ask, mixed = row["concurrent_ask"], row["mixed"]
         lost = "" if "facts_present" not in mixed else str(max(0, mixed["tells_acknowledged"] - mixed["facts_present"]))
         lines.append(f"{name:24}{ask['per_second']:>10,.0f}{ask['per_second'] / floor['concurrent_ask']['per_second']:>12.3f}"
-                     f"{ask['p99_ms']:>9.2f}{mixed['per_second']:>13,.0f}"
+                     f"{ask['p99_ms']:>9.2f}{ask['requests'] / max(ask['server_cpu_seconds'], 1e-9):>12,.0f}"
+                     f"{mixed['per_second']:>13,.0f}"
                      f"{mixed['per_second'] / floor['mixed']['per_second']:>12.3f}  {lost}")
     errors = {name: row["concurrent_ask"]["errors"] + row["mixed"]["errors"] for name, row in rows.items()}
-    lines.append(f"errors: {errors}; lost = acknowledged tells of the mixed load missing afterwards")
+    lines.append(f"errors: {errors}; lost = acknowledged tells of the mixed load missing afterwards; asks/CPU-s = "
+                 f"asks answered per CPU second the server's processes spent (user + system)")
     return "\n".join(lines)
 
 

@@ -41,6 +41,7 @@ from starlette.requests import ClientDisconnect
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from tracekb.kb import KnowledgeBase, QueryError
+from tracekb.kb.errors import IntegrityError
 
 from .limits import BodySizeLimit
 
@@ -305,7 +306,10 @@ class Reader:
         for _ in range(2):  # a catch-up already running may have read the journal before `target`
             if self._kb.position >= target:
                 return
-            await asyncio.shield(self._catch_up())
+            try:
+                await asyncio.shield(self._catch_up())
+            except IntegrityError as exc:  # following stopped for good: not the asker's fault, a 503
+                raise QueryError("system_error", f"this worker stopped following the journal: {exc.message}") from None
         if self._kb.position < target:
             raise QueryError("system_error", f"this worker's engine is at journal entry {self._kb.position}, "
                                              f"behind the {target} the writer committed")
@@ -319,13 +323,16 @@ class Reader:
     async def follow(self, every: float = 0.02) -> None:
         """Catches up in the background whenever the writer publishes a newer position, so
         that an ask rarely waits for it (a task for the life of the app)."""
+        reported = None
         while True:
             await asyncio.sleep(every)
             if self._kb.position < self._position.read():
                 try:
                     await self.caught_up()
                 except Exception as exc:  # the next ask reports it; the next turn tries again
-                    log.error("cannot follow the journal: %s", exc)
+                    if str(exc) != reported:  # once, not 50 times a second
+                        log.error("cannot follow the journal: %s", exc)
+                    reported = str(exc)
 
     async def record(self, op: str, actor: str, detail: str, reason: str | None, role: str) -> int:
         """Journals a fact-less event through the writer; its transaction number."""
