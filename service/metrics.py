@@ -1,11 +1,19 @@
-"""Prometheus metrics of the service (GET /metrics)."""
+"""Prometheus metrics of the service (GET /metrics).
+
+Under `tracekb serve --workers N` the parent sets PROMETHEUS_MULTIPROC_DIR for every worker:
+prometheus_client then keeps each process's values in files there, and GET /metrics on any
+worker sums them over all the workers (the engine queue over the live ones, the journal
+entries as the highest), so a scrape sees the whole service wherever its connection lands.
+"""
 
 from __future__ import annotations
 
 import logging
+import os
 import time
 
 from prometheus_client import CollectorRegistry, Counter, Gauge, Histogram, generate_latest
+from prometheus_client.multiprocess import MultiProcessCollector
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 log = logging.getLogger("tracekb.service")
@@ -24,19 +32,25 @@ class Metrics:
                                  buckets=(0.0005, 0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1, 2.5, 5),
                                  registry=self.registry)
         self.engine_queue = Gauge("tracekb_engine_queue_depth", "Engine calls waiting or running.",
-                                  registry=self.registry)
+                                  registry=self.registry, multiprocess_mode="livesum")
         self.auth_failures = Counter("tracekb_auth_failures_total",
                                      "Failed authentications (401), each journaled or counted in a summary.",
                                      registry=self.registry)
         self.journal_entries = Gauge("tracekb_journal_entries", "Transactions in the journal.",
-                                     registry=self.registry)
+                                     registry=self.registry, multiprocess_mode="max")
 
     def observe(self, endpoint: str, status: int, seconds: float) -> None:
         self.requests.labels(endpoint, str(status)).inc()
         self.latency.labels(endpoint).observe(seconds)
 
     def render(self) -> bytes:
-        return generate_latest(self.registry)
+        """This process's metrics, or every worker's together (see the module docstring)."""
+        folder = os.environ.get("PROMETHEUS_MULTIPROC_DIR")
+        if not folder:
+            return generate_latest(self.registry)
+        registry = CollectorRegistry()
+        MultiProcessCollector(registry, path=folder)
+        return generate_latest(registry)
 
 
 class RequestLog:

@@ -33,6 +33,8 @@ from pathlib import Path
 from types import FrameType
 from typing import Any
 
+from prometheus_client import multiprocess
+
 from . import worker_roles
 
 #: Seconds a worker has to stop at shutdown before it is killed (the writer closes the store).
@@ -46,6 +48,7 @@ def serve_workers(count: int, options: dict[str, Any]) -> int:
     reserved = _reserve(host, port)
     channel = Path(tempfile.mkdtemp(prefix="tracekb-workers-"))
     worker_roles.Position.create(channel / worker_roles.POSITION_FILE)
+    (channel / "metrics").mkdir()  # every worker's metrics, summed by any (service.metrics)
     stop = threading.Event()
 
     def stopping(signum: int, frame: FrameType | None) -> None:
@@ -103,6 +106,7 @@ class _Worker:
     def __init__(self, index: int, channel: Path, options: dict[str, Any]) -> None:
         self.index = index
         self.config = json.dumps({"index": index, "channel": str(channel), "options": options})
+        self.metrics = channel / "metrics"
         self.role = "writer" if index == 0 else "reader"
         self.process: subprocess.Popen[bytes] | None = None
         self.ready = threading.Event()
@@ -121,7 +125,8 @@ class _Worker:
     def start(self) -> None:
         self.ready.clear()
         self.restart_at = None
-        self.process = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+        self.process = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        env={**os.environ, "PROMETHEUS_MULTIPROC_DIR": str(self.metrics)})
         assert self.process.stdin is not None
         self.process.stdin.write(self.config.encode())
         self.process.stdin.close()
@@ -153,6 +158,8 @@ class _Worker:
             return
         now = time.monotonic()
         if self.restart_at is None:
+            # Its counts stay in the sums; its gauges of live processes go.
+            multiprocess.mark_process_dead(self.process.pid, str(self.metrics))
             if not self.ready.is_set():
                 self.failures += 1
             delay = min(5.0, 0.5 * 2 ** max(0, self.failures - 1))

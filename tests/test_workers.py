@@ -196,6 +196,28 @@ def test_the_private_routes_are_not_on_the_public_port(service: Server) -> None:
                                           {"op": "x", "actor": "y", "detail": "z", "role": "admin"}), absent)
 
 
+def asks_counted(reply: httpx.Response) -> float:
+    assert reply.status_code == 200, reply.text
+    found = re.search(r'^tracekb_requests_total\{endpoint="/ask",status="200"\} (\S+)$', reply.text, re.M)
+    return float(found.group(1)) if found else 0.0
+
+
+def test_metrics_on_any_worker_count_the_requests_of_all(service: Server) -> None:
+    before = asks_counted(call(service, "GET", "/metrics"))
+    sent = []
+
+    def ask() -> httpx.Response:
+        sent.append(1)
+        return call(service, "POST", "/ask", {"query": "true"})
+
+    on_every_worker(service, ask, lambda reply: None)
+    # The GET /metrics before and these asks landed on both workers; every worker's sum has them all.
+    counts = []
+    on_every_worker(service, lambda: call(service, "GET", "/metrics"),
+                    lambda reply: counts.append(asks_counted(reply)))
+    assert set(counts) == {before + len(sent)}
+
+
 def test_workers_need_a_data_directory() -> None:
     for args, line in ((["--memory", "--workers", "2"], "--workers needs --data"),
                        (["--workers", "0"], "--workers must be at least 1")):
