@@ -125,8 +125,11 @@ class _Worker:
     def start(self) -> None:
         self.ready.clear()
         self.restart_at = None
+        # A process group of its own: a terminal's Ctrl-C reaches the parent alone, which stops
+        # the readers before the writer.
         self.process = subprocess.Popen([sys.executable, "-c", _CHILD], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
-                                        env={**os.environ, "PROMETHEUS_MULTIPROC_DIR": str(self.metrics)})
+                                        env={**os.environ, "PROMETHEUS_MULTIPROC_DIR": str(self.metrics)},
+                                        process_group=0)
         assert self.process.stdin is not None
         self.process.stdin.write(self.config.encode())
         self.process.stdin.close()

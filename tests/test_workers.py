@@ -35,9 +35,9 @@ ADMIN = "workers-admin-secret"
 TRIES = 200  # fresh connections at most, to see every worker
 
 
-def started(data: Path) -> Server:
+def started(data: Path, *more: str) -> Server:
     """`tracekb serve --workers 2`, returned once both workers are ready."""
-    srv = Server("--data", str(data), "--workers", "2", admin=ADMIN).start()
+    srv = Server("--data", str(data), "--workers", "2", *more, admin=ADMIN).start()
     wait_for_log(srv, lambda log: "2 workers serving" in log)
     return srv
 
@@ -134,6 +134,19 @@ class Connection:
 
 
 def test_a_tell_is_seen_by_the_next_ask_on_any_worker(service: Server) -> None:
+    tells_then_asks(service)
+
+
+def test_read_your_writes_with_the_journal_in_postgresql(tmp_path: Path, pg_url: str) -> None:
+    srv = started(tmp_path / "data", "--store", pg_url)
+    try:
+        tells_then_asks(srv)
+    finally:
+        srv.stop()
+
+
+def tells_then_asks(service: Server) -> None:
+    """Tells, each followed at once by an ask on another fresh connection, which must see it."""
     tells, asks = set(), set()
     for i in range(TRIES):
         teller, asker = Connection(service), Connection(service)
