@@ -204,7 +204,7 @@ def child_main() -> None:
     worker = Worker(config["index"], Path(config["channel"]))
     try:
         code = serve(**config["options"], worker=worker)
-    except (QueryError, OSError) as exc:
+    except (QueryError, OSError, ValueError) as exc:  # ValueError: e.g. a tokens.json that is not JSON
         print(f"tracekb: worker {worker.index}: {exc}", file=sys.stderr)
         code = 1
     sys.stdout.flush()
