@@ -138,6 +138,13 @@ def main(argv: list[str] | None = None) -> int:
                        help="sign a checkpoint every N journal entries (default 1000)")
     serve.add_argument("--checkpoint-interval", type=float, default=60.0, metavar="S",
                        help="or after S seconds with entries not yet covered (default 60)")
+    serve.add_argument("--replica-of", metavar="URL",
+                       help="serve a read replica of the journal in this PostgreSQL database (the primary's, or a "
+                            "hot standby of it): asks only, --data holds its tokens and the primary's audit.pub")
+    serve.add_argument("--follow-interval", type=float, default=1.0, metavar="S",
+                       help="a replica reads the journal at least every S seconds (default 1; at once when the "
+                            "primary's notifications reach it)")
+    serve.add_argument("--primary", metavar="URL", help="a replica: the primary service's URL, named in refusals")
     serve.add_argument("--workers", type=int, default=1, metavar="N",
                        help="N processes on the port: one writes, the others answer asks from its journal "
                             "(default 1; needs --data)")
@@ -286,7 +293,11 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _serve_command(args: argparse.Namespace) -> int:
-    """`serve`: one process, or `--workers N` of them (`service.workers`)."""
+    """`serve`: one process, a read replica (`--replica-of`), or `--workers N` processes (`service.workers`)."""
+    problem = _replica_problem(args)
+    if problem is not None:
+        print(f"tracekb: serve: {problem}", file=sys.stderr)
+        return 2
     if args.workers < 1:
         print("tracekb: serve: --workers must be at least 1", file=sys.stderr)
         return 2
@@ -294,11 +305,14 @@ def _serve_command(args: argparse.Namespace) -> int:
         print("tracekb: serve: --workers needs --data, not --memory: the readers follow the writer's journal",
               file=sys.stderr)
         return 2
+    if args.workers > 1 and args.replica_of:
+        print("tracekb: serve: --workers runs a writer: a --replica-of replica has none", file=sys.stderr)
+        return 2
     options = dict(data=None if args.memory else args.data, host=args.host, port=args.port, ontologies=args.ontology,
                    rules=args.rules, max_body_bytes=args.max_body_bytes, time_limit=args.time_limit, gmp=args.gmp,
                    witness=args.witness, checkpoint_every=args.checkpoint_every,
                    checkpoint_interval=args.checkpoint_interval, max_answer_bytes=args.max_answer_bytes,
-                   store=args.store)
+                   store=None if args.replica_of else args.store)
     try:
         if args.workers > 1:
             from .workers import serve_workers
@@ -306,10 +320,33 @@ def _serve_command(args: argparse.Namespace) -> int:
             return serve_workers(args.workers, options)
         from .server import serve as run_service
 
-        return run_service(**options)
-    except (QueryError, OSError) as exc:
+        return run_service(**options, replica_of=args.replica_of, follow_interval=args.follow_interval,
+                           primary=args.primary)
+    except (TraceKBError, OSError) as exc:
         print(f"tracekb: {exc}", file=sys.stderr)
         return 1
+
+
+def _replica_problem(args: argparse.Namespace) -> str | None:
+    """Why `serve`'s replica options do not go together, or None."""
+    from tracekb.kb.trail.store import is_url
+
+    if args.replica_of is None:
+        return "--follow-interval and --primary belong to --replica-of" if (
+            args.follow_interval != 1.0 or args.primary) else None
+    if not is_url(args.replica_of):
+        return "--replica-of takes the primary's postgresql:// URL"
+    if args.memory:
+        return "a replica needs --data: its tokens and the primary's audit.pub"
+    if args.store and args.store != args.replica_of:
+        return "--replica-of names the journal; give no other --store (or TRACEKB_STORE)"
+    if args.ontology or args.rules:
+        return "a replica loads no --ontology or --rules: the primary's journal has what it loaded"
+    if args.witness:
+        return "a replica signs no checkpoint: --witness belongs to the primary"
+    if not args.follow_interval > 0:
+        return "--follow-interval must be positive"
+    return None
 
 
 def _audit_command(args: argparse.Namespace) -> int:
