@@ -231,9 +231,11 @@ def test_metrics_on_any_worker_count_the_requests_of_all(service: Server) -> Non
     assert set(counts) == {before + len(sent)}
 
 
-def test_workers_need_a_data_directory() -> None:
+def test_workers_need_a_data_directory_and_a_writer(tmp_path: Path) -> None:
     for args, line in ((["--memory", "--workers", "2"], "--workers needs --data"),
-                       (["--workers", "0"], "--workers must be at least 1")):
+                       (["--workers", "0"], "--workers must be at least 1"),
+                       (["--data", str(tmp_path), "--workers", "2", "--replica-of", "postgresql://kb@127.0.0.1/kb"],
+                        "a --replica-of replica has none")):
         done = subprocess.run([str(TRACEKB), "serve", *args], capture_output=True, text=True, timeout=120)
         assert done.returncode == 2 and line in done.stderr, done.stderr
 
