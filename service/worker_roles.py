@@ -16,10 +16,10 @@ writer's journal (`KnowledgeBase.catch_up`).  The pieces, all plain ASGI:
   writer unchanged and its reply comes back unchanged (status, headers, body).  A writer
   that is not running is 503 `system_error` (nothing changed); one that stopped while it
   handled the request is 502 `system_error` (whether it took effect is unknown).
-- `Private`, on the writer: requests on the private socket are the readers' (the client
-  address they name is kept for the journal), and `/_workers/record` and
-  `/_workers/usage` exist there only: a reader's fact-less journal events (a failed
-  authentication) and when tokens were last used on it.
+- `Private`, on the writer: the requests readers relay on the private socket keep the client
+  address they name (for the journal); the readers' own calls there, `/_workers/record` and
+  `/_workers/usage`, journal a reader's fact-less events (a failed authentication) and hand
+  over when tokens were last used on it.  A relayed request never reaches those two.
 - `Reader`, what a reader's app (`service.app.create_app`) does differently: it catches up
   before an ask, journals through the writer, and sends token usage to it.
 """
@@ -53,10 +53,11 @@ POSITION_FILE = "position"
 WORKER_HEADER = b"tracekb-worker"
 #: The client address a reader hands the writer with a request (trusted on the private socket only).
 CLIENT_HEADER = b"tracekb-client"
-#: Headers of one hop only, which a relay does not pass on (RFC 9110 section 7.6.1), and the
-#: writer's `date` and worker header, which the reader's own server writes.
+#: Request headers a relay does not pass on: those of one hop only (RFC 9110 section 7.6.1), those
+#: httpx writes itself (`host`, `content-length`), and a client's own `tracekb-client`.
 _HOP = frozenset({b"connection", b"keep-alive", b"proxy-connection", b"transfer-encoding", b"upgrade", b"te",
                   b"trailer", b"host", b"content-length", b"expect", CLIENT_HEADER})
+#: Reply headers not passed back: one hop's, and those the reader's own server writes.
 _REPLY_HOP = frozenset({b"connection", b"keep-alive", b"transfer-encoding", b"date", b"server", WORKER_HEADER})
 
 
@@ -93,11 +94,7 @@ class Position:
 
 def error_reply(status: int, type: str, message: str, headers: list[tuple[bytes, bytes]] = ()) -> list[Message]:
     """The ASGI messages of a JSON error reply, as `service.app.error_response` writes it."""
-    body = orjson.dumps({"error": {"type": type, "message": message}})
-    return [{"type": "http.response.start", "status": status,
-             "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
-                         *headers]},
-            {"type": "http.response.body", "body": body}]
+    return _json_reply(status, {"error": {"type": type, "message": message}}, headers)
 
 
 class WorkerHeader:
@@ -187,10 +184,11 @@ class Private:
         return _json_reply(200, {"tx": tx})
 
 
-def _json_reply(status: int, value: Any) -> list[Message]:
+def _json_reply(status: int, value: Any, headers: list[tuple[bytes, bytes]] = ()) -> list[Message]:
     body = orjson.dumps(value)
     return [{"type": "http.response.start", "status": status,
-             "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]},
+             "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode()),
+                         *headers]},
             {"type": "http.response.body", "body": body}]
 
 

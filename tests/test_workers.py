@@ -169,6 +169,10 @@ def test_a_relayed_reply_is_the_writers(service: Server) -> None:
     on_every_worker(service, lambda: call(service, "POST", "/tell", {"query": "triple(a, b"}), check)
     assert replies["0"] == replies["1"]
     assert replies["0"][0] == 400 and '"syntax_error"' in replies["0"][1]
+    replies.clear()  # a query string goes along: the writer names the value it refused
+    on_every_worker(service, lambda: call(service, "GET", "/neems?as_of=not-a-time"), check)
+    assert replies["0"] == replies["1"]
+    assert replies["0"][0] == 400 and "not-a-time" in replies["0"][1]
 
 
 def test_a_token_created_works_on_every_worker_and_a_revoked_one_on_none(service: Server) -> None:
