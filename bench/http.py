@@ -22,7 +22,9 @@ run, `tracekb serve --data DIR --workers N` for each N (a fresh data directory e
 10,000 facts) with the floor in one process and in as many processes as the largest N (each
 its own SO_REUSEPORT socket, as the workers have): asks/s at C connections, and a mixed
 90/10 load whose acknowledged tells must all be there afterwards; each figure also as a ratio
-to the one-process floor.
+to the one-process floor; and, on one kept-alive connection to each worker in turns, the p50
+of a tell (relayed when it lands on a reader), of an ask right after it (a reader catches up
+first) and of an ask alone: what the relay and the catch-up cost.
 
 wrk comes from Debian (`make bench` installs it when missing).
 """
@@ -240,10 +242,44 @@ def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str
                    "mixed": wrk_with_cpu(url, token, pids, connections, seconds, 10)}
             if name.startswith("tracekb"):
                 row["mixed"]["facts_present"] = facts_present(url, token)
+            if name.startswith("tracekb") and not name.endswith(" 1"):
+                row["per_worker_p50_ms"] = per_worker_latency(url, token)
             results["rows"][name] = row
         finally:
             stop_group(process)
     return results
+
+
+def per_worker_latency(url: str, token: str, rounds: int = 200) -> dict[str, dict[str, float]]:
+    """p50 in ms, per worker, on one kept-alive connection to each: a tell (on a reader it is
+    relayed to the writer), an ask right after it (a reader catches up first), an ask alone."""
+    headers = {"Authorization": f"Bearer {token}"}
+    clients: dict[str, httpx.Client] = {}
+    for _ in range(200):  # fresh connections until one reached each worker
+        client = httpx.Client(base_url=url, headers=headers, timeout=60)
+        worker = client.get("/health").headers["tracekb-worker"]
+        if worker in clients:
+            client.close()
+        else:
+            clients[worker] = client
+    times: dict[str, dict[str, list[float]]] = {w: {"tell": [], "ask_after_tell": [], "ask": []} for w in clients}
+
+    def timed(worker: str, kind: str, path: str, query: str) -> None:
+        start = time.perf_counter()
+        reply = clients[worker].post(path, json={"query": query})
+        times[worker][kind].append(time.perf_counter() - start)
+        assert reply.status_code == 200 and reply.headers["tracekb-worker"] == worker, reply.text
+
+    try:
+        for i in range(rounds):
+            for worker in sorted(clients):  # in turns, so that both meet the same spells of load
+                timed(worker, "tell", "/tell", f"triple(lat{worker}_{i}, p, o)")
+                timed(worker, "ask_after_tell", "/ask", f"triple(lat{worker}_{i}, p, o)")
+                timed(worker, "ask", "/ask", f"triple(s{i}, p, o{i})")
+    finally:
+        for client in clients.values():
+            client.close()
+    return {w: {k: round(sorted(v)[len(v) // 2] * 1000, 3) for k, v in kinds.items()} for w, kinds in times.items()}
 
 
 def _group(process: subprocess.Popen) -> list[Any]:
@@ -279,6 +315,11 @@ def report_workers(r: dict[str, Any]) -> str:
     errors = {name: row["concurrent_ask"]["errors"] + row["mixed"]["errors"] for name, row in rows.items()}
     lines.append(f"errors: {errors}; lost = acknowledged tells of the mixed load missing afterwards; asks/CPU-s = "
                  f"asks answered per CPU second the server's processes spent (user + system)")
+    for name, row in rows.items():
+        for worker, p50 in sorted(row.get("per_worker_p50_ms", {}).items()):
+            role = "writer" if worker == "0" else "reader, tell relayed"
+            lines.append(f"{name}, one connection to worker {worker} ({role}), p50: tell {p50['tell']:.3f} ms, "
+                         f"ask right after it {p50['ask_after_tell']:.3f} ms, ask alone {p50['ask']:.3f} ms")
     return "\n".join(lines)
 
 
