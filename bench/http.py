@@ -252,7 +252,9 @@ def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str
 
 def per_worker_latency(url: str, token: str, rounds: int = 200) -> dict[str, dict[str, float]]:
     """p50 in ms, per worker, on one kept-alive connection to each: a tell (on a reader it is
-    relayed to the writer), an ask right after it (a reader catches up first), an ask alone."""
+    relayed to the writer), an ask right after it (a reader catches up first), an ask alone.
+    Each time is counted for the worker that answered (a connection the server closed while
+    idle is opened again, maybe to another worker)."""
     headers = {"Authorization": f"Bearer {token}"}
     clients: dict[str, httpx.Client] = {}
     for _ in range(200):  # fresh connections until one reached each worker
@@ -267,8 +269,9 @@ def per_worker_latency(url: str, token: str, rounds: int = 200) -> dict[str, dic
     def timed(worker: str, kind: str, path: str, query: str) -> None:
         start = time.perf_counter()
         reply = clients[worker].post(path, json={"query": query})
-        times[worker][kind].append(time.perf_counter() - start)
-        assert reply.status_code == 200 and reply.headers["tracekb-worker"] == worker, reply.text
+        seconds = time.perf_counter() - start
+        assert reply.status_code == 200, reply.text
+        times[reply.headers["tracekb-worker"]][kind].append(seconds)
 
     try:
         for i in range(rounds):
@@ -279,7 +282,8 @@ def per_worker_latency(url: str, token: str, rounds: int = 200) -> dict[str, dic
     finally:
         for client in clients.values():
             client.close()
-    return {w: {k: round(sorted(v)[len(v) // 2] * 1000, 3) for k, v in kinds.items()} for w, kinds in times.items()}
+    return {w: {k: round(sorted(v)[len(v) // 2] * 1000, 3) if v else float("nan") for k, v in kinds.items()}
+            for w, kinds in times.items()}
 
 
 def _group(process: subprocess.Popen) -> list[Any]:
