@@ -540,12 +540,13 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     @app.on_event("startup")
     async def start_flusher() -> None:
         flusher.append(asyncio.create_task(close_windows()))
-        flusher.append(asyncio.create_task(write_usage()))
+        if replica is None:  # a replica writes no file: its tokens.json is a copy of the primary's
+            flusher.append(asyncio.create_task(write_usage()))
         if reader is not None:
             flusher.append(asyncio.create_task(reader.follow()))
         signatures.start()
         if replica is not None:
-            replica.start(asyncio.get_running_loop())
+            replica.start(asyncio.get_running_loop(), tokens)
 
     @app.on_event("shutdown")
     async def stop_engine() -> None:
@@ -554,7 +555,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         await signatures.close()  # before the engine stops: no count is lost at a clean shutdown
         await failures.close()
         try:
-            await flush_usage()
+            if replica is None:
+                await flush_usage()
         except Exception as exc:
             log.error("cannot write when tokens were last used: %s", exc)
         if replica is not None:

@@ -28,7 +28,6 @@ import hashlib
 import hmac
 import json
 import logging
-import os
 import secrets
 import threading
 import time
@@ -129,13 +128,19 @@ def new_secret() -> str:
     return TOKEN_PREFIX + secrets.token_urlsafe(32)
 
 
+def _signature(path: Path) -> tuple[int, int, int]:
+    """What tells a replaced or rewritten file from the one read: inode, size, modification time."""
+    stat = path.stat()
+    return stat.st_ino, stat.st_size, stat.st_mtime_ns
+
+
 class TokenStore:
     """The known tokens; persistent when given a path.  `clock` (Unix seconds) decides expiry.
 
-    `follow=True` is a read replica's store (`tracekb serve --workers`): another process, the
-    writer, changes the file, and this store reads it again whenever it was replaced (each
-    write replaces it, `write_durably`), before each authentication, so that a token created,
-    revoked or rotated through any worker is in effect on all.  It never writes the file; its
+    `follow=True` is a reader's store (`tracekb serve --workers`): another process, the writer,
+    changes the file, and this store reads it again when it changed (`reload`) before each
+    authentication, so that a token created, revoked or rotated through any worker is in effect
+    on all.  It never writes the file; its
     uses go to the writer (`take_usage`, `note_usage`)."""
 
     def __init__(self, path: Path | None = None, clock: Callable[[], float] = time.time, *,
@@ -146,31 +151,40 @@ class TokenStore:
         self._lock = threading.Lock()
         self._records: list[_TokenRecord] = []
         self._used: dict[str, float] = {}  # name -> last use not yet written
-        self._version: tuple[int, int, int] | None = None  # the file's (inode, mtime, size) as read
-        self._read()
+        self._read_as: tuple[int, int, int] | None = None  # the file's (inode, size, mtime) when read
+        if path is not None and path.is_file():
+            self._read_as = _signature(path)
+            self._records = [_TokenRecord.from_json(r) for r in json.loads(path.read_text())]
         names = [r.name for r in self._records]
         for name in sorted({n for n in names if names.count(n) > 1}):
             # Stored before names had to be unique; what those tokens did cannot be told apart.
             log.warning("%d tokens share the name %r in %s; their journal entries cannot be told apart",
                         names.count(name), name, path)
 
-    def _read(self) -> None:
-        """Reads the file when it is not the one read last (the environment's admin stays)."""
-        if self._path is None:
-            return
-        try:
-            stat = os.stat(self._path)
-        except FileNotFoundError:
-            return
-        version = (stat.st_ino, stat.st_mtime_ns, stat.st_size)
-        if version == self._version:
-            return
-        records = [_TokenRecord.from_json(r) for r in json.loads(self._path.read_text())]
-        self._records = [*records, *(r for r in self._records if r.name == ENV_ADMIN_NAME)]
-        self._version = version
-
     def __len__(self) -> int:
         return len(self._records)
+
+    def reload(self) -> bool:
+        """Reads the token file again if it was replaced or changed since it was read: a read
+        replica's copy of its primary's, copied again after a token was revoked or rotated
+        there, is in effect from then on.  The TRACEKB_ADMIN_TOKEN admin stays.  Whether it
+        read it; a file that cannot be read or parsed (a copy still being written) changes
+        nothing, and is read at a later call."""
+        if self._path is None:
+            return False
+        try:
+            signature = _signature(self._path)
+            if signature == self._read_as:
+                return False
+            records = [_TokenRecord.from_json(r) for r in json.loads(self._path.read_text())]
+        except (OSError, ValueError, TypeError, KeyError) as exc:
+            log.debug("tokens: %s not read again yet: %s", self._path, exc)
+            return False
+        with self._lock:
+            self._records = [*records, *(r for r in self._records if r.name == ENV_ADMIN_NAME)]
+            self._read_as = signature
+        log.info("tokens: read %s again (%d tokens)", self._path, len(records))
+        return True
 
     def __contains__(self, name: object) -> bool:
         return any(r.name == name for r in self._records)
@@ -241,8 +255,7 @@ class TokenStore:
         """The principal of a valid token, None for an unknown one; `Refused` for a revoked,
         expired or rotated-away one.  Notes the use (see `flush_usage`)."""
         if self._follow:
-            with self._lock:
-                self._read()
+            self.reload()
         presented = digest(token)
         found: _TokenRecord | None = None
         retired: _TokenRecord | None = None
