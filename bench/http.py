@@ -17,6 +17,15 @@ same uvicorn settings, a constant JSON reply), and drives each with wrk
   the floor's, and a single-connection p50 within the floor's plus twice the
   in-process ask.
 
+`python -m bench.http --workers 1,2 [--seconds S] [--connections C]` instead compares, in one
+run, `tracekb serve --data DIR --workers N` for each N (a fresh data directory each, the same
+10,000 facts) with the floor in one process and in as many processes as the largest N (each
+its own SO_REUSEPORT socket, as the workers have): asks/s at C connections, and a mixed
+90/10 load whose acknowledged tells must all be there afterwards; each figure also as a ratio
+to the one-process floor; and, on one kept-alive connection to each worker in turns, the p50
+of a tell (relayed when it lands on a reader), of an ask right after it (a reader catches up
+first) and of an ask alone: what the relay and the catch-up cost.
+
 wrk comes from Debian (`make bench` installs it when missing).
 """
 
@@ -29,6 +38,7 @@ import secrets
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -39,6 +49,7 @@ TRACEKB = Path(sys.executable).with_name("tracekb")
 LUA = Path(__file__).with_name("load.lua")
 FACTS = 10_000
 FLOOR_APP = """
+import socket, sys
 import uvicorn
 from starlette.applications import Starlette
 from starlette.responses import JSONResponse
@@ -50,8 +61,12 @@ async def ask(request):
 
 app = Starlette(routes=[Route("/ask", ask, methods=["POST"]), Route("/tell", ask, methods=["POST"]),
                         Route("/health", ask, methods=["GET"])])
-uvicorn.run(app, host="127.0.0.1", port=int(__import__("sys").argv[1]), loop="uvloop", http="httptools",
-            log_level="warning", access_log=False)
+sock = socket.socket()
+sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)  # a process of several on the port, as workers are
+sock.bind(("127.0.0.1", int(sys.argv[1])))
+sock.listen(2048)
+uvicorn.Server(uvicorn.Config(app, loop="uvloop", http="httptools", log_level="warning",
+                              access_log=False)).run(sockets=[sock])
 """
 
 
@@ -74,13 +89,22 @@ def wait_ready(url: str, process: subprocess.Popen) -> None:
     raise RuntimeError(f"{url} did not become ready")
 
 
-def start_tracekb(token: str) -> tuple[str, subprocess.Popen]:
+def start_tracekb(token: str, *where: str) -> tuple[str, subprocess.Popen]:
+    """`tracekb serve` with the benchmark's facts; `where` its store (default `--memory`)."""
     port = free_port()
     env = {**os.environ, "TRACEKB_ADMIN_TOKEN": token}
-    process = subprocess.Popen([str(TRACEKB), "serve", "--memory", "--port", str(port)], env=env,
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    log = tempfile.NamedTemporaryFile(prefix="bench-http-", suffix=".log", delete=False)
+    process = subprocess.Popen([str(TRACEKB), "serve", *(where or ["--memory"]), "--port", str(port)], env=env,
+                               stdout=subprocess.DEVNULL, stderr=log)
     url = f"http://127.0.0.1:{port}"
     wait_ready(url, process)
+    count = where[where.index("--workers") + 1] if "--workers" in where else "1"
+    if count != "1":  # /health answers once the writer is up; the readers start after it
+        deadline = time.monotonic() + 120
+        while f"{count} workers serving" not in Path(log.name).read_text():
+            if time.monotonic() > deadline or process.poll() is not None:
+                raise RuntimeError(f"the workers did not start: {Path(log.name).read_text()[-2000:]}")
+            time.sleep(0.1)
     headers = {"Authorization": f"Bearer {token}"}
     for start in range(0, FACTS, 1000):
         body = "[" + ",".join(f"triple(s{i}, p, o{i})" for i in range(start, start + 1000)) + "]"
@@ -88,13 +112,30 @@ def start_tracekb(token: str) -> tuple[str, subprocess.Popen]:
     return url, process
 
 
-def start_floor() -> tuple[str, subprocess.Popen]:
+def start_floor(processes: int = 1) -> tuple[str, subprocess.Popen]:
+    """The floor server in `processes` processes on one port; the first process is returned,
+    and the others stop with it (they are in its process group)."""
     port = free_port()
-    process = subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    first = subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)], stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL, process_group=0)
+    for _ in range(processes - 1):
+        subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)], stdout=subprocess.DEVNULL,
+                         stderr=subprocess.DEVNULL, process_group=first.pid)
     url = f"http://127.0.0.1:{port}"
-    wait_ready(url, process)
-    return url, process
+    wait_ready(url, first)
+    return url, first
+
+
+def stop_group(process: subprocess.Popen) -> None:
+    """Stops a floor's processes, or a `tracekb serve` (which stops its own workers)."""
+    try:
+        if os.getpgid(process.pid) == process.pid:
+            os.killpg(process.pid, 15)
+        else:
+            process.terminate()
+    except ProcessLookupError:
+        pass
+    process.wait(timeout=120)
 
 
 def wrk(url: str, token: str, connections: int, seconds: float, tell_every: int) -> dict[str, Any]:
@@ -156,6 +197,136 @@ def run(seconds: float, connections: int) -> dict[str, Any]:
     return results
 
 
+def cpu_seconds(pid: int) -> float:
+    """User and system CPU seconds of process `pid` and its descendants (the workers) so far."""
+    import psutil
+
+    root = psutil.Process(pid)
+    total = 0.0
+    for process in [root, *root.children(recursive=True)]:
+        try:
+            times = process.cpu_times()
+        except psutil.NoSuchProcess:
+            continue
+        total += times.user + times.system
+    return total
+
+
+def wrk_with_cpu(url: str, token: str, pids: list[int], connections: int, seconds: float,
+                 tell_every: int) -> dict[str, Any]:
+    """`wrk`, with the CPU seconds the server's processes (`pids` and their children) spent meanwhile."""
+    before = sum(cpu_seconds(pid) for pid in pids)
+    figures = wrk(url, token, connections, seconds, tell_every)
+    figures["server_cpu_seconds"] = round(sum(cpu_seconds(pid) for pid in pids) - before, 3)
+    return figures
+
+
+def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str, Any]:
+    """asks/s and the mixed load for each worker count, beside the floor in 1 and in max(counts) processes."""
+    token = secrets.token_urlsafe(16)
+    results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS, "cpus": os.cpu_count(),
+                               "rows": {}}
+    floors = sorted({1, max(counts)})
+    starters = [(f"floor x{n}", lambda n=n: start_floor(n)) for n in floors]
+    for count in counts:
+        def starter(count: int = count) -> tuple[str, subprocess.Popen]:
+            data = Path(tempfile.mkdtemp(prefix="bench-http-")) / "data"
+            return start_tracekb(token, "--data", str(data), "--workers", str(count))
+
+        starters.append((f"tracekb --workers {count}", starter))
+    for name, start in starters:
+        url, process = start()
+        try:
+            pids = [process.pid, *(p.pid for p in _group(process))]
+            row = {"concurrent_ask": wrk_with_cpu(url, token, pids, connections, seconds, 0),
+                   "mixed": wrk_with_cpu(url, token, pids, connections, seconds, 10)}
+            if name.startswith("tracekb"):
+                row["mixed"]["facts_present"] = facts_present(url, token)
+            if name.startswith("tracekb") and not name.endswith(" 1"):
+                row["per_worker_p50_ms"] = per_worker_latency(url, token)
+            results["rows"][name] = row
+        finally:
+            stop_group(process)
+    return results
+
+
+def per_worker_latency(url: str, token: str, rounds: int = 200) -> dict[str, dict[str, float]]:
+    """p50 in ms, per worker, on one kept-alive connection to each: a tell (on a reader it is
+    relayed to the writer), an ask right after it (a reader catches up first), an ask alone.
+    Each time is counted for the worker that answered (a connection the server closed while
+    idle is opened again, maybe to another worker)."""
+    headers = {"Authorization": f"Bearer {token}"}
+    clients: dict[str, httpx.Client] = {}
+    for _ in range(200):  # fresh connections until one reached each worker
+        client = httpx.Client(base_url=url, headers=headers, timeout=60)
+        worker = client.get("/health").headers["tracekb-worker"]
+        if worker in clients:
+            client.close()
+        else:
+            clients[worker] = client
+    times: dict[str, dict[str, list[float]]] = {w: {"tell": [], "ask_after_tell": [], "ask": []} for w in clients}
+
+    def timed(worker: str, kind: str, path: str, query: str) -> None:
+        start = time.perf_counter()
+        reply = clients[worker].post(path, json={"query": query})
+        seconds = time.perf_counter() - start
+        assert reply.status_code == 200, reply.text
+        times[reply.headers["tracekb-worker"]][kind].append(seconds)
+
+    try:
+        for i in range(rounds):
+            for worker in sorted(clients):  # in turns, so that both meet the same spells of load
+                timed(worker, "tell", "/tell", f"triple(lat{worker}_{i}, p, o)")
+                timed(worker, "ask_after_tell", "/ask", f"triple(lat{worker}_{i}, p, o)")
+                timed(worker, "ask", "/ask", f"triple(s{i}, p, o{i})")
+    finally:
+        for client in clients.values():
+            client.close()
+    return {w: {k: round(sorted(v)[len(v) // 2] * 1000, 3) if v else float("nan") for k, v in kinds.items()}
+            for w, kinds in times.items()}
+
+
+def _group(process: subprocess.Popen) -> list[Any]:
+    """The other processes of a floor's process group (a tracekb's workers are its children)."""
+    import psutil
+
+    if os.getpgid(process.pid) != process.pid:
+        return []
+    return [p for p in psutil.process_iter() if p.pid != process.pid and _pgid(p.pid) == process.pid]
+
+
+def _pgid(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return None
+
+
+def report_workers(r: dict[str, Any]) -> str:
+    rows = r["rows"]
+    floor = rows["floor x1"]
+    lines = [f"TraceKB with workers: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load, "
+             f"{r['cpus']} CPUs (wrk runs on them too)", "",
+             f"{'':24}{'asks/s':>10}{'/ floor x1':>12}{'p99 ms':>9}{'asks/CPU-s':>12}"
+             f"{'mixed req/s':>13}{'/ floor x1':>12}  lost"]
+    for name, row in rows.items():
+        ask, mixed = row["concurrent_ask"], row["mixed"]
+        lost = "" if "facts_present" not in mixed else str(max(0, mixed["tells_acknowledged"] - mixed["facts_present"]))
+        lines.append(f"{name:24}{ask['per_second']:>10,.0f}{ask['per_second'] / floor['concurrent_ask']['per_second']:>12.3f}"
+                     f"{ask['p99_ms']:>9.2f}{ask['requests'] / max(ask['server_cpu_seconds'], 1e-9):>12,.0f}"
+                     f"{mixed['per_second']:>13,.0f}"
+                     f"{mixed['per_second'] / floor['mixed']['per_second']:>12.3f}  {lost}")
+    errors = {name: row["concurrent_ask"]["errors"] + row["mixed"]["errors"] for name, row in rows.items()}
+    lines.append(f"errors: {errors}; lost = acknowledged tells of the mixed load missing afterwards; asks/CPU-s = "
+                 f"asks answered per CPU second the server's processes spent (user + system)")
+    for name, row in rows.items():
+        for worker, p50 in sorted(row.get("per_worker_p50_ms", {}).items()):
+            role = "writer" if worker == "0" else "reader, tell relayed"
+            lines.append(f"{name}, one connection to worker {worker} ({role}), p50: tell {p50['tell']:.3f} ms, "
+                         f"ask right after it {p50['ask_after_tell']:.3f} ms, ask alone {p50['ask']:.3f} ms")
+    return "\n".join(lines)
+
+
 def report(r: dict[str, Any]) -> str:
     kb, floor = r["tracekb"], r["floor"]
     lines = [f"TraceKB HTTP benchmark: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load",
@@ -190,8 +361,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.http", description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--connections", type=int, default=32)
+    parser.add_argument("--workers", metavar="N,M", help="compare tracekb serve --workers N, M, ... instead")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
+    if args.workers:
+        result = run_workers([int(n) for n in args.workers.split(",")], args.seconds, args.connections)
+        print(json.dumps(result) if args.json else report_workers(result))
+        return
     result = run(args.seconds, args.connections)
     print(json.dumps(result) if args.json else report(result))
 

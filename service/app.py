@@ -19,7 +19,7 @@ import time
 from collections.abc import Awaitable, Callable
 from concurrent.futures import ThreadPoolExecutor
 from functools import partial
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import orjson
 from fastapi import Depends, FastAPI, Request
@@ -70,6 +70,9 @@ from .models import (
 )
 from .replica import ReadOnly, Replica
 from .signers import SignerStore
+
+if TYPE_CHECKING:
+    from .worker_roles import Reader
 
 log = logging.getLogger("tracekb.service")
 T = TypeVar("T")
@@ -185,7 +188,7 @@ def allowed_methods(app: FastAPI, path: str) -> list[str]:
 def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1 << 20, engine_threads: int = 4,
                auth_failure_window: float = 60.0, auth_failure_sources: int = 16,
                usage_interval: float = 60.0, signers: SignerStore | None = None,
-               replica: Replica | None = None) -> FastRoute:
+               replica: Replica | None = None, reader: Reader | None = None) -> FastRoute:
     """The service for `kb`, authenticating against `tokens`; signatures re-authenticate
     against `signers` (in memory when not given; `service.signing`).  Failed authentications are
     journaled per `auth_failure_window` seconds and source address (`service.auth_failures`);
@@ -193,7 +196,10 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
 
     With `replica` (`service.replica`) the service is a read replica: it follows the journal of
     the read-only `kb`, refuses every change naming the primary, and reports its lag; what it
-    would journal (failed authentications, refused roles) goes to the log instead."""
+    would journal (failed authentications, refused roles) goes to the log instead.
+    With `reader`, `kb` is a read-only follower too, a reader of `tracekb serve --workers`
+    (`service.worker_roles`): it catches up before each ask, and journals and writes token uses
+    through the writer, which every change is relayed to before it reaches this app."""
     engine = ThreadPoolExecutor(max_workers=engine_threads, thread_name_prefix="tracekb-engine")
     # Asks have one thread of their own (service/asker.py): the bridge runs one Prolog call at a
     # time anyway, and several threads taking turns at its lock and the GIL cost more than they
@@ -218,10 +224,14 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         return await queued(loop.run_in_executor(engine, partial(fn, *args, **kwargs)))
 
     async def journal_event(op: str, actor: str, detail: str, role: str) -> None:
-        """Journals a fact-less event; a replica's journal is its primary's, so a replica logs it."""
+        """Journals a fact-less event; a replica's journal is its primary's, so a replica logs it;
+        a worker's reader journals it through the writer."""
         if replica is not None:
             log.warning("%s by %s (role %s): %s; logged, not journaled (a replica writes no journal)",
                         op, actor, role, detail)
+            return
+        if reader is not None:
+            await reader.record(op, actor, detail, None, role)
             return
         await run(kb.record, op, actor, detail, role=role)
 
@@ -388,6 +398,11 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             body = AskRequest.model_validate_json(raw)
         except ValidationError as exc:
             return await invalid_body(request, RequestValidationError(exc.errors()))
+        if reader is not None:
+            try:
+                await reader.caught_up()  # read-your-writes: what the writer acknowledged so far
+            except QueryError as exc:
+                return await query_error(request, exc)
         time_limit = None
         if body.min_tx is not None and body.min_tx > kb.tx:
             waited = time.monotonic()
@@ -547,14 +562,26 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             except Exception:
                 pass  # logged by AuthFailures; the next window tries again
 
+    async def flush_usage() -> None:
+        """Writes when tokens were last used (a reader hands them to the writer instead)."""
+        if reader is None:
+            await run(tokens.flush_usage)
+            return
+        used = tokens.take_usage()
+        try:
+            await reader.send_usage(used)
+        except Exception:
+            tokens.note_usage(used)  # sent again with the next flush
+            raise
+
     async def write_usage() -> None:
         """Writes when tokens were last used, every `usage_interval` seconds: not per request,
         which would be an fsync per request."""
         while True:
             await asyncio.sleep(usage_interval)
             try:
-                await run(tokens.flush_usage)
-            except OSError as exc:
+                await flush_usage()
+            except Exception as exc:
                 log.error("cannot write when tokens were last used: %s", exc)  # the next flush tries again
 
     flusher: list[asyncio.Task[None]] = []
@@ -564,6 +591,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         flusher.append(asyncio.create_task(close_windows()))
         if replica is None:  # a replica writes no file: its tokens.json is a copy of the primary's
             flusher.append(asyncio.create_task(write_usage()))
+        if reader is not None:
+            flusher.append(asyncio.create_task(reader.follow()))
         signatures.start()
         if replica is not None:
             replica.start(asyncio.get_running_loop(), tokens)
@@ -576,8 +605,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         await failures.close()
         try:
             if replica is None:
-                tokens.flush_usage()
-        except OSError as exc:
+                await flush_usage()
+        except Exception as exc:
             log.error("cannot write when tokens were last used: %s", exc)
         if replica is not None:
             replica.stop()

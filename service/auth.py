@@ -137,11 +137,19 @@ def _signature(path: Path) -> tuple[int, int, int]:
 
 
 class TokenStore:
-    """The known tokens; persistent when given a path.  `clock` (Unix seconds) decides expiry."""
+    """The known tokens; persistent when given a path.  `clock` (Unix seconds) decides expiry.
 
-    def __init__(self, path: Path | None = None, clock: Callable[[], float] = time.time) -> None:
+    `follow=True` is a reader's store (`tracekb serve --workers`): another process, the writer,
+    changes the file, and this store reads it again when it changed (`reload`) before each
+    authentication, so that a token created, revoked or rotated through any worker is in effect
+    on all.  It never writes the file; its
+    uses go to the writer (`take_usage`, `note_usage`)."""
+
+    def __init__(self, path: Path | None = None, clock: Callable[[], float] = time.time, *,
+                 follow: bool = False) -> None:
         self._path = path
         self._clock = clock
+        self._follow = follow
         self._lock = threading.Lock()
         self._records: list[_TokenRecord] = []
         self._current: dict[str, tuple[_TokenRecord, Principal]] = {}  # digest -> its token
@@ -250,6 +258,8 @@ class TokenStore:
     def authenticate(self, token: str) -> Principal | None:
         """The principal of a valid token, None for an unknown one; `Refused` for a revoked,
         expired or rotated-away one.  Notes the use (see `flush_usage`)."""
+        if self._follow:
+            self.reload()
         presented = digest(token)
         current = self._current.get(presented)
         now = self._clock()
@@ -268,6 +278,20 @@ class TokenStore:
                           f"token {found.name!r} expired at {rfc3339(found.expires or 0)}")
         self._used[found.name] = now
         return principal
+
+    def take_usage(self) -> dict[str, float]:
+        """The last uses noted since the last call, which this store forgets (a replica's, for
+        the writer's `note_usage`)."""
+        with self._lock:
+            used, self._used = self._used, {}
+        return used
+
+    def note_usage(self, used: dict[str, float]) -> None:
+        """Takes note of uses made elsewhere (on a replica), written by the next `flush_usage`."""
+        with self._lock:
+            for name, when in used.items():
+                if name in self and when > self._used.get(name, 0.0):
+                    self._used[name] = when
 
     def flush_usage(self) -> None:
         """Writes the last uses noted since the last flush (an fsync; call it off the event loop)."""
@@ -321,6 +345,8 @@ class TokenStore:
     def _write(self, records: list[_TokenRecord]) -> None:
         if self._path is None:
             return
+        if self._follow:
+            raise RuntimeError("a replica's token store does not write the writer's file")
         persistent = [{**asdict(r), "last_used": self._used.get(r.name, r.last_used)}
                       for r in records if r.name != ENV_ADMIN_NAME]
         write_private(self._path, json.dumps(persistent, indent=2))
