@@ -44,3 +44,28 @@ def test_plunit(plt: Path):
     if run.returncode != 0:
         pytest.fail(f"{plt.name}: swipl exited with {run.returncode}\n"
                     f"{run.stdout}{run.stderr}", pytrace=False)
+
+
+# Loads the modules without autoloading, lists what they call and nothing defines, and names
+# each of those a library would have autoloaded (the rest are language terms the evaluator
+# interprets, never called).
+UNDEFINED_GOAL = """
+set_prolog_flag(autoload, false), load_files('kb_api.pl'), use_module(library(check)), use_module(library(lists)),
+assertz((user:message_hook(check(undefined_procedures, Grouped), _, _) :-
+    forall(member((M:(N/A))-_, Grouped),
+           ( '$in_library'(N, A, Library) -> format("~w:~w/~w from ~w~n", [M, N, A, Library]) ; true )))),
+list_undefined
+"""
+
+
+def test_the_modules_import_every_library_predicate_they_call():
+    # An autoload runs inside whichever ask first needs the predicate, under its time limit;
+    # a limit that fires midway leaves the library half loaded and the next ask failing with
+    # "Unknown procedure" (seen once under load for kb_api's pairs_keys_values/3).
+    swipl = shutil.which("swipl")
+    assert swipl, "swipl is not on the PATH (make install puts it there)"
+    run = subprocess.run([swipl, "-f", "none", "-q", "-g", UNDEFINED_GOAL, "-t", "halt"],
+                         cwd=PROLOG_DIR, capture_output=True, text=True, timeout=300)
+    autoloaded = [line for line in run.stdout.splitlines() if " from " in line]
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert not autoloaded, "imported by autoload only:\n" + "\n".join(autoloaded)

@@ -6,6 +6,9 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(error)).
+:- use_module(library(yall)).
+:- use_module(library(solution_sequences)).
+:- use_module(library(pairs)).
 :- use_module(kb_limits).
 :- use_module(kb_syntax).
 :- use_module(kb_terms).
@@ -309,11 +312,11 @@ answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
 
 explanation(Truth, Items0, _{truth: TruthText, because: Items}) :-
     atom_string(Truth, TruthText),
-    include([I]>>(\+ trivial_item(I, Truth)), Items0, Items1),
+    exclude(trivial_item(Truth), Items0, Items1),
     list_to_set(Items1, Items2),
     maplist(item_json, Items2, Items).
 
-trivial_item(builtin(_), true).
+trivial_item(true, builtin(_)).
 
 item_json(fact(S, P, O, Si, Un, Told), _{fact: F, valid: V, believed_since: T}) :- !,
     spo_json(S, P, O, F), interval_json(Si, Un, V), seconds(Told, T).

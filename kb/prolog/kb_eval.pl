@@ -8,6 +8,8 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(error)).
+:- use_module(library(solution_sequences)).
+:- use_module(library(pairs)).
 :- use_module(kb_ctx, [fresh/2, found/1, tolerant/3, ctx_tolerant/1, ctx_open/2, universal/1]).
 :- use_module(kb_whitelist).
 

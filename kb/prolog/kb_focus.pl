@@ -5,6 +5,7 @@
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
+:- use_module(library(pairs)).
 :- use_module(kb_model, [iri/2]).
 
 /** <module> Focused explanations: the decisive atoms

@@ -8,6 +8,7 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(ordsets)).
+:- use_module(library(solution_sequences)).
 :- use_module(kb_terms).
 :- use_module(kb_store).
 

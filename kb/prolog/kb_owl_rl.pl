@@ -9,6 +9,7 @@
 :- use_module(library(apply)).
 :- use_module(library(ordsets)).
 :- use_module(library(assoc)).
+:- use_module(library(solution_sequences)).
 :- use_module(kb_terms, [same_value/2]).
 :- use_module(kb_store, [stored/8]).
 :- use_module(kb_model, [iri/2, subproperty_of/3]).

@@ -22,6 +22,8 @@
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
+:- use_module(library(aggregate)).
+:- use_module(library(error)).
 :- use_module(kb_terms).
 
 /** <module> Bitemporal fact store

@@ -7,6 +7,7 @@
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
+:- use_module(library(solution_sequences)).
 :- use_module(kb_store, [rule_for/5, rule_for/6, class_definition/2]).
 :- use_module(kb_model, [iri/2, subclass_of/3]).
 :- use_module(kb_expand).

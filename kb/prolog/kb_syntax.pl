@@ -8,6 +8,7 @@
             op(650, xfx, ^^)
           ]).
 :- use_module(library(error)).
+:- use_module(library(apply)).
 
 /** <module> Reading query text
 

@@ -7,6 +7,7 @@
 :- use_module(library(lists)).
 :- use_module(library(apply)).
 :- use_module(library(error)).
+:- use_module(library(random)).
 :- use_module(kb_terms, [expand_term_iris/2]).
 :- use_module(kb_store, [stored/8]).
 :- use_module(kb_ctx, [universal/1]).

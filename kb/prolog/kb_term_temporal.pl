@@ -1,6 +1,7 @@
 /*  TraceKB: events in time: occurs/1, event_interval/3, Allen relations.
 */
 :- module(kb_term_temporal, []).
+:- use_module(library(solution_sequences)).
 :- use_module(kb_syntax).
 :- use_module(kb_store, [stored/8]).
 :- use_module(kb_model, [iri/2]).

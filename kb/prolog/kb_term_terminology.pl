@@ -2,6 +2,7 @@
 */
 :- module(kb_term_terminology, []).
 :- use_module(library(lists)).
+:- use_module(library(solution_sequences)).
 :- use_module(kb_store, [stored/8, swrl_rule/3, class_definition/2]).
 :- use_module(kb_model, [iri/2, subclass_of/3, subproperty_of/3]).
 :- use_module(kb_expand).

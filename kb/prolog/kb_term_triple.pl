@@ -5,6 +5,7 @@
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
+:- use_module(library(solution_sequences)).
 :- use_module(kb_terms, [literal_value/2]).
 :- use_module(kb_model, [iri/2, subclass_of/3]).
 :- use_module(kb_expand).

@@ -7,6 +7,7 @@
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
+:- use_module(library(solution_sequences)).
 :- use_module(kb_syntax).
 :- use_module(kb_terms, [xsd/2]).
 :- use_module(kb_store, [defined_head/2]).

@@ -15,6 +15,7 @@
           ]).
 :- use_module(library(apply)).
 :- use_module(library(lists)).
+:- use_module(library(error)).
 :- use_module(kb_syntax).
 
 /** <module> Terms of the query language
