@@ -38,6 +38,7 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any, Literal, get_args
 
+from tracekb.kb.errors import QueryError
 from tracekb.kb.files import write_durably
 from tracekb.kb.trail.journal import rfc3339
 
@@ -158,7 +159,11 @@ class TokenStore:
         self._read_as: tuple[int, int, int] | None = None  # the file's (inode, size, mtime) when read
         if path is not None and path.is_file():
             self._read_as = _signature(path)
-            self._set_records([_TokenRecord.from_json(r) for r in json.loads(path.read_text())])
+            try:
+                self._set_records([_TokenRecord.from_json(r) for r in json.loads(path.read_text())])
+            except (ValueError, TypeError, KeyError, AttributeError) as exc:
+                # Serving with the tokens dropped would lock every caller out; say which file.
+                raise QueryError("syntax_error", f"cannot read the tokens in {path}: {exc!r}") from None
         names = [r.name for r in self._records]
         for name in sorted({n for n in names if names.count(n) > 1}):
             # Stored before names had to be unique; what those tokens did cannot be told apart.

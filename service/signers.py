@@ -42,6 +42,7 @@ from typing import Any, Literal
 
 from cryptography.hazmat.primitives.kdf.argon2 import Argon2id
 
+from tracekb.kb.errors import QueryError
 from tracekb.kb.files import write_durably
 from tracekb.kb.trail.journal import rfc3339
 
@@ -166,8 +167,11 @@ class SignerStore:
         self._lock = threading.Lock()
         self._records: dict[str, _Record] = {}
         if path is not None and path.is_file():
-            for r in json.loads(path.read_text()):
-                self._records[r["signer"]] = _Record(**r)
+            try:
+                for r in json.loads(path.read_text()):
+                    self._records[r["signer"]] = _Record(**r)
+            except (ValueError, TypeError, KeyError) as exc:
+                raise QueryError("syntax_error", f"cannot read the signers in {path}: {exc!r}") from None
             os.chmod(path, 0o600)
 
     def __contains__(self, signer: object) -> bool:

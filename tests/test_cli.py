@@ -56,3 +56,17 @@ def test_ask_on_a_missing_directory_is_one_line_and_creates_nothing(data_dir: Pa
     [line] = result.stderr.strip().splitlines()
     assert line.startswith("tracekb: existence_error: cannot open the journal in ")
     assert not data_dir.exists()
+
+
+def test_serve_on_a_damaged_tokens_or_signers_file_is_one_line(tmp_path: Path) -> None:
+    for name, content, what in (("tokens.json", "not json", "tokens"),
+                                ("signers.json", '[{"signer": "qa", "surprise": 1}]', "signers")):
+        data_dir = tmp_path / name
+        data_dir.mkdir()
+        (data_dir / name).write_text(content)
+        result = tracekb("serve", "--data", str(data_dir), "--port", "0")
+        assert result.returncode == 1
+        errors = [line for line in result.stderr.strip().splitlines() if "error" in line]
+        assert errors == [errors[0]] and errors[0].startswith(f"tracekb: syntax_error: cannot read the {what} in "), \
+            result.stderr
+        assert "Traceback" not in result.stderr
