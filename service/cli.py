@@ -194,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
     ros_source.add_argument("--memory", action="store_true", help="keep everything in memory")
     ros_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
     ros.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
+    _journal_store(ros)
     ros.add_argument("--namespace", default="/rosprolog", help="of the rosprolog services (default /rosprolog)")
     ros.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
     ros.add_argument("--rules", action="append", default=[], metavar="FILE", help="add a SWRL rule file")
@@ -215,6 +216,7 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"),
                        help="a controller's bearer token for --url (or TRACEKB_TOKEN)")
     check.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
+    _journal_store(check)
     check.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
 
     _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
@@ -412,6 +414,9 @@ def _ros_command(args: argparse.Namespace) -> int:
     if args.url and not args.token:
         print("tracekb: ros --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
         return 2
+    if args.url and args.store:
+        print("tracekb: ros --url: --store (or TRACEKB_STORE) belongs to the service (tracekb serve)", file=sys.stderr)
+        return 2
     if args.url and (args.ontology or args.rules):
         print("tracekb: ros --url: --ontology and --rules belong to the service (tracekb serve)", file=sys.stderr)
         return 2
@@ -464,7 +469,7 @@ def _ros_command(args: argparse.Namespace) -> int:
         else:
             backend = LocalBackend(None if args.memory else (args.data or "data"), args.ontology, args.rules,
                                    actor=f"ros:{args.name}", role=role, read_only=args.read_only,
-                                   time_limit=args.time_limit)
+                                   time_limit=args.time_limit, store=args.store)
     except (BackendError, OSError) as exc:
         print(f"tracekb: ros: {exc}", file=sys.stderr)
         return 1
@@ -487,6 +492,10 @@ def _check_command(args: argparse.Namespace) -> int:
     if args.url and not args.token:
         print("tracekb: check --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
         return 2
+    if args.store and not args.data:
+        print("tracekb: check: --store (or TRACEKB_STORE) keeps a journal beside a data directory: give --data",
+              file=sys.stderr)
+        return 2
     try:
         scenarios = [load(path) for path in args.scenarios]
     except ScenarioError as exc:
@@ -503,7 +512,7 @@ def _check_command(args: argparse.Namespace) -> int:
             return RemoteBackend(args.url, args.token, args.time_limit), note if files else None
         return LocalBackend(args.data, [str(f) for f in scenario.ontologies], [str(f) for f in scenario.rules],
                             actor="tracekb check", role="controller", read_only=False,
-                            time_limit=args.time_limit), None
+                            time_limit=args.time_limit, store=args.store), None
 
     try:
         results = check.run_all(scenarios, open_backend)

@@ -163,3 +163,20 @@ def test_against_a_running_service(tmp_path: Path) -> None:
     gone = check(str(figures), "--url", srv.url, "--token", controller)  # the service has stopped
     assert gone.returncode == 1 and gone.stdout == "", gone.stdout
     assert gone.stderr.startswith("tracekb: check: connection_error: ") and gone.stderr.count("\n") == 1
+
+
+def test_a_postgresql_store_keeps_what_the_scenario_told(tmp_path: Path, pg_url: str) -> None:
+    path = scenario(tmp_path, VERIFIED_OPEN_PACK + "  - ask: \"is_successful(tracebot:p)\"\n    expect: true\n")
+    data = tmp_path / "data"
+    result = check(str(path), "--data", str(data), "--store", pg_url)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert not (data / "journal.sqlite").exists()  # the journal went to PostgreSQL
+    asked = subprocess.run([str(TRACEKB), "ask", "has_type(tracebot:p, tracebot:'OpenPack')", "--data", str(data),
+                            "--store", pg_url], capture_output=True, text=True, timeout=60)
+    assert '"truth": "true"' in asked.stdout, asked.stdout + asked.stderr
+
+
+def test_a_store_without_a_data_directory_is_refused(tmp_path: Path) -> None:
+    path = scenario(tmp_path, VERIFIED_OPEN_PACK)
+    result = check(str(path), "--store", "postgresql://nobody@127.0.0.1:1/none")
+    assert result.returncode == 2 and result.stderr.count("\n") == 1 and "give --data" in result.stderr, result.stderr

@@ -434,3 +434,26 @@ def test_message_classes_come_from_the_sources() -> None:
         assert cls._full_text.strip() == source.read_text(encoding="utf-8").strip(), source
         assert cls._type == f"{source.parts[-3]}/{source.stem}"
     assert not list(interfaces.rglob("*.py"))
+
+
+def test_a_node_on_a_postgresql_store(ros_env: dict[str, str], tmp_path, pg_url: str) -> None:
+    """`tracekb ros --data DIR --store URL`: what its tell service tells is journaled in
+    PostgreSQL, so a later `tracekb ask` on the same store sees it."""
+    data = tmp_path / "data"
+    started = Node(ros_env, "--data", str(data), "--store", pg_url, *PROCESS, name="tracekb_pg")
+    try:
+        told = started.tell(query="kb_project(triple(tracebot:pg, tracebot:p, tracebot:q))", reason="on postgresql")
+        assert told.ok and told.tx > 0, told
+    finally:
+        assert "Traceback" not in started.stop()
+    assert not (data / "journal.sqlite").exists()
+    asked = subprocess.run([str(TRACEKB), "ask", "triple(tracebot:pg, tracebot:p, tracebot:q)", "--data", str(data),
+                            "--store", pg_url], capture_output=True, text=True, timeout=120)
+    assert '"truth": "true"' in asked.stdout, asked.stdout + asked.stderr
+
+
+def test_a_node_over_url_refuses_a_store(ros_env: dict[str, str]) -> None:
+    result = subprocess.run([str(TRACEKB), "ros", "--url", "http://127.0.0.1:1", "--token", "t",
+                             "--store", "postgresql://nobody@127.0.0.1:1/none"],
+                            env=ros_env, capture_output=True, text=True, timeout=60)
+    assert result.returncode == 2 and "belongs to the service" in result.stderr, result.stderr

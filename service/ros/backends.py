@@ -34,17 +34,18 @@ class Backend(Protocol):
 
 
 class LocalBackend:
-    """An embedded `KnowledgeBase` over a data directory, acting as `actor` with `role`."""
+    """An embedded `KnowledgeBase` over a data directory (its journal in `store`, a PostgreSQL
+    URL, when given), acting as `actor` with `role`."""
 
     def __init__(self, data: str | None, ontologies: Iterable[str], rules: Iterable[str], *,
-                 actor: str, role: str, read_only: bool, time_limit: float) -> None:
+                 actor: str, role: str, read_only: bool, time_limit: float, store: str | None = None) -> None:
         from tracekb.kb.engine.knowledge_base import KnowledgeBase
         from tracekb.kb.errors import QueryError
 
         self._error = QueryError
         try:
             self.kb = KnowledgeBase(data_dir=data, ontologies=ontologies, rules=rules,
-                                    read_only=read_only, time_limit=time_limit)
+                                    read_only=read_only, time_limit=time_limit, store=store)
         except QueryError as exc:
             raise BackendError(exc.type, exc.message) from None
         self.actor, self.role = actor, role
