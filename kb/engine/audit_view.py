@@ -9,6 +9,7 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import sqlite3
 import threading
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
@@ -52,7 +53,8 @@ class AuditTrail:
         return checkpoints.write(size, root, subtrees)
 
     def checkpoint_periodically(self, stopping: threading.Event) -> None:
-        """Signs a checkpoint whenever one is due, until the event `stopping` is set (a thread's body)."""
+        """Signs a checkpoint whenever one is due, then extends the index of IRIs, until the
+        event `stopping` is set (a thread's body)."""
         checkpoints = self._kb._checkpoints
         assert checkpoints is not None
         while not stopping.wait(min(checkpoints.interval, 1.0)):
@@ -62,6 +64,18 @@ class AuditTrail:
                         self.write_checkpoint()
                     except OSError as exc:
                         log.error("cannot write a checkpoint: %s", exc)
+                self._index_mentions()
+
+    def _index_mentions(self) -> None:
+        """Extends the journal's index of IRIs, outside the commit lock, so that the first
+        export after a start reads only the entries since the last checkpoint."""
+        journal = self._kb._journal
+        if journal is None:
+            return
+        try:
+            journal.index_mentions()
+        except (OSError, sqlite3.Error) as exc:  # a cache: an export reads the entries it lacks
+            log.error("cannot extend the index of IRIs: %s", exc)
 
     def checkpoint_at_episode_end(self, intervals: list[str]) -> None:
         """Checkpoints when one of `intervals`, just given an end by a tell, is a `soma:Episode`'s."""

@@ -26,13 +26,16 @@ class Recovered:
 
 def open_journal(data_dir: Path, read_only: bool, store: str | None = None) -> Journal:
     """The journal of a data directory, in `store` (a PostgreSQL URL) or the embedded SQLite
-    journal, checked against its saved frontier; `existence_error` when it cannot be opened."""
+    journal, checked against its saved frontier, its caches (tiles, IRI index) in the data
+    directory; `existence_error` when it cannot be opened.  A writer's open reads only the
+    entries after the newest checkpoint (and the last tile's)."""
     try:
         opened = open_store(data_dir, store, read_only)
     except (OSError, sqlite3.Error, ValueError) as exc:
         raise QueryError("existence_error", f"cannot open the journal in {data_dir}: {exc}") from None
     try:
-        return Journal(opened, read_only=read_only, frontier=None if read_only else load_frontier(opened.notes))
+        return Journal(opened, read_only=read_only, frontier=None if read_only else load_frontier(opened.notes),
+                       cache_dir=data_dir)
     except (OSError, sqlite3.Error) as exc:
         opened.close()
         raise QueryError("existence_error", f"cannot open the journal in {data_dir}: {exc}") from None

@@ -23,16 +23,18 @@ from __future__ import annotations
 
 import json
 import threading
-from array import array
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from .merkle import Frontier, Tree, leaf_hash
+from .checkpoints import load_frontier
+from .mentions import MENTIONS_NAME, MentionIndex, key
+from .merkle import Frontier, leaf_hash
 from .sqlite_store import JOURNAL_NAME, SCHEMA, SqliteStore, connect_read_only  # noqa: F401 -- re-exported
 from .store import Store, is_url, redact
+from .tiles import TILES_NAME, ProofTree
 
 FIELDS = ("seq", "time", "utc", "actor", "role", "op", "reason", "query", "changes")
 
@@ -104,9 +106,15 @@ class Journal:
     it are read at open.
     """
 
-    def __init__(self, store: Store | Path, read_only: bool = False, frontier: Frontier | None = None) -> None:
+    def __init__(self, store: Store | Path, read_only: bool = False, frontier: Frontier | None = None,
+                 cache_dir: Path | None = None) -> None:
+        """`cache_dir` (the data directory) keeps what the journal derives from its entries and
+        would otherwise rebuild by reading them all: the tiles of the tree for proofs
+        (`tracekb.kb.trail.tiles`) and the index of IRIs (`tracekb.kb.trail.mentions`)."""
         self.store: Store = SqliteStore(store, read_only) if isinstance(store, Path) else store
         self.read_only = read_only
+        #: rows read from the store since the journal was opened (what a start costs)
+        self.rows_read = 0
         if not read_only and isinstance(self.store, SqliteStore):
             self.store.add_columns(lambda rows: [leaf_hash(canonical(r)) for r in rows])
         columns = self.store.columns()
@@ -116,19 +124,28 @@ class Journal:
         # The leaf hashes of a commit that failed: it may have committed all the same (the
         # connection to PostgreSQL broke after the server's commit), which `settle` finds out.
         self._in_doubt: list[bytes] | None = None
-        self.frontier = None if read_only else self._frontier(frontier)
-        # The whole tree, for proofs: built on the first one, then extended with the entries
-        # committed since, so a proof costs O(new entries + log n) instead of a rebuild.
-        self._tree = Tree()
+        self._cache_dir = cache_dir
+        # The tree for proofs: a writer's follows its commits; a reader's is opened at its first proof.
+        self._tree = ProofTree(self._packed_leaves, None if cache_dir is None else cache_dir / TILES_NAME)
+        self._tree_open = False
         self._tree_lock = threading.Lock()
-        # IRI -> the seqs of the entries that mention it (see `mentioning`)
-        self._mentions: dict[str, array[int]] = {}
-        self._mentions_upto = 0
+        self.frontier = None if read_only else self._frontier(frontier)
+        if self.frontier is not None:
+            self._tree.open(self.frontier, writer=True)
+            self._tree_open = True
+        # IRI -> the entries that mention it (see `mentioning`), opened at its first use
+        self._mentions: MentionIndex | None = None
         self._mentions_lock = threading.Lock()
+
+    def _query(self, sql: str, params: tuple[Any, ...], batch: int) -> Iterator[list[tuple[Any, ...]]]:
+        """The store's rows of a query, counted in `rows_read`."""
+        for rows in self.store.query(sql, params, batch):
+            self.rows_read += len(rows)
+            yield rows
 
     def _frontier(self, saved: Frontier | None) -> Frontier:
         """The tree's right edge: `saved` when it fits, extended by the later entries."""
-        size = self.count()
+        size = self.last()[0]  # seqs run 1..n without gaps (verification fails a journal that has one)
         frontier = saved if saved is not None and saved.size <= size else Frontier()
         for leaves in self.leaves(after=frontier.size):
             for leaf in leaves:
@@ -161,9 +178,15 @@ class Journal:
             except BaseException:
                 self._in_doubt = leaves
                 raise
-            assert self.frontier is not None
-            for leaf in leaves:
-                self.frontier.append(leaf)
+            self._grow(leaves)
+
+    def _grow(self, leaves: list[bytes]) -> None:
+        """Adds committed entries' leaves to the frontier and the tree (caller holds the commit lock)."""
+        assert self.frontier is not None
+        for leaf in leaves:
+            self.frontier.append(leaf)
+        with self._tree_lock:
+            self._tree.grow(leaves)
 
     def settle(self) -> list[tuple[int, float, str]]:
         """After a failed commit: the (seq, time, changes) of its entries when the store holds
@@ -181,8 +204,7 @@ class Journal:
             doubted, self._in_doubt = self._in_doubt, None
             if not rows or [leaf_hash(canonical(r)) for r in rows] != doubted:
                 return []
-            for leaf in doubted:
-                self.frontier.append(leaf)
+            self._grow(doubted)
             return [(r[0], r[1], r[8]) for r in rows]
 
     def tree_head(self) -> tuple[int, bytes, list[bytes]]:
@@ -194,7 +216,7 @@ class Journal:
 
     def entries(self, after: int = 0, batch: int = 2000) -> Iterator[list[tuple[int, float, str]]]:
         """Yields (seq, time, changes) rows after `after`, in order, in batches."""
-        yield from self.store.query("SELECT seq, time, changes FROM tx WHERE seq > ? ORDER BY seq", (after,), batch)
+        yield from self._query("SELECT seq, time, changes FROM tx WHERE seq > ? ORDER BY seq", (after,), batch)
 
     def rows(self, after: int = 0, upto: int | None = None, where: str = "", batch: int = 2000
              ) -> Iterator[list[tuple[Any, ...]]]:
@@ -202,7 +224,7 @@ class Journal:
 
         `where` is an extra SQL condition written by this package, never by a caller."""
         sql = self._select + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?") + (f" AND {where}" if where else "")
-        yield from self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch)
+        yield from self._query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch)
 
     def row(self, seq: int) -> tuple[Any, ...] | None:
         return self.store.one(self._select + " WHERE seq = ?", (seq,))
@@ -217,23 +239,30 @@ class Journal:
                 yield [leaf_hash(canonical(r)) for r in rows]
             return
         sql = self._select.replace(" FROM tx", ", leaf FROM tx") + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
-        for rows in self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch):
+        for rows in self._query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch):
             yield [_stored_leaf(r[9]) or leaf_hash(canonical(r[:9])) for r in rows]
 
     def inclusion_proofs(self, seqs: Iterable[int], size: int) -> list[list[bytes]]:
-        """The audit path of each entry `seqs` (1-based) in the tree of the first `size` entries."""
+        """The audit path of each entry `seqs` (1-based) in the tree of the first `size` entries.
+
+        From the kept tiles (`tracekb.kb.trail.tiles`): a proof reads at most two tiles of leaves."""
         with self._tree_lock:
-            if size > self._tree.size:
-                self._tree.extend(b"".join(b"".join(batch) for batch in self.leaves(after=self._tree.size, upto=size)))
-            return [self._tree.inclusion_proof(seq - 1, size) for seq in seqs]
+            if not self._tree_open:
+                self._tree.open(load_frontier(self.store.notes), writer=False)
+                self._tree_open = True
+            return self._tree.inclusion_proofs([seq - 1 for seq in seqs], size)
+
+    def _packed_leaves(self, after: int, upto: int) -> bytes:
+        """The leaf hashes of the entries in (after, upto], packed."""
+        return b"".join(b"".join(batch) for batch in self.leaves(after=after, upto=upto)) if upto > after else b""
 
     def mentioning(self, atoms: Iterable[str]) -> list[int]:
         """Seqs of the committed entries whose query or changes contain one of `atoms` as a quoted atom.
 
         Splitting at quotes finds every quoted atom of Prolog text among the pieces.  For
-        IRIs (atoms with a colon) an index of them answers, built on the first call and then
-        extended with the entries committed since, so an export's bundle does not read the
-        whole journal again; other atoms are looked for by reading it."""
+        IRIs (atoms with a colon) the index of them (`tracekb.kb.trail.mentions`) answers for
+        the entries it covers, after a writer has extended it with the entries committed
+        since; the others are read.  Other atoms are looked for by reading the whole journal."""
         wanted = set()
         for a in atoms:
             wanted.add(a)
@@ -244,33 +273,89 @@ class Journal:
             return [seq for seq, pieces in self._pieces(0, None) if not wanted.isdisjoint(pieces)]
         with self._mentions_lock:
             committed = self._committed()
-            for seq, pieces in self._pieces(self._mentions_upto, committed):
-                for piece in pieces:
-                    if ":" in piece:
-                        self._mentions.setdefault(piece, array("I")).append(seq)
-            self._mentions_upto = max(self._mentions_upto, committed)
-            found = set()
-            for a in wanted:
-                found.update(self._mentions.get(a, ()))
-        return sorted(found)
+            index = self._mention_index(committed)
+            covered = min(index.seq, committed)
+            candidates = sorted(seq for seq in index.seqs(key(a) for a in wanted) if seq <= covered)
+        found = [seq for seq, pieces in self._pieces_of(candidates) if not wanted.isdisjoint(pieces)]
+        found += [seq for seq, pieces in self._pieces(covered, committed) if not wanted.isdisjoint(pieces)]
+        return found
+
+    def index_mentions(self) -> int:
+        """Extends a writer's index of IRIs with the entries committed since it was last; the
+        number of entries indexed (the checkpoint thread calls it, so that a start finds the
+        index nearly whole)."""
+        with self._mentions_lock:
+            before = self._mentions.seq if self._mentions is not None else 0
+            index = self._mention_index(self._committed())
+            return index.seq - before
+
+    def _mention_index(self, committed: int) -> MentionIndex:
+        """The index of IRIs, opened and checked against the journal at first use, and extended
+        to `committed` when this journal may (caller holds the mentions lock)."""
+        index = self._mentions
+        if index is None:
+            path = None if self._cache_dir is None else self._cache_dir / MENTIONS_NAME
+            if path is not None and self.read_only and not path.exists():
+                path = None  # a reader keeps its own index in memory
+            index = self._mentions = MentionIndex(path, writable=not self.read_only)
+            index.open()
+            if index.seq and (index.seq > committed or index.leaf != self._leaf(index.seq)):
+                index.restart()  # another journal's (or a restored one's)
+        elif not index.writable:
+            index.refresh()
+        if index.writable and index.seq < committed:
+            for seq, mentions in self._mentions_after(index.seq, committed):
+                index.add(mentions, seq, self._leaf(seq))
+        return index
+
+    def _mentions_after(self, after: int, upto: int, batch: int = 5000) -> Iterator[tuple[int, list[tuple[int, int]]]]:
+        """(last seq, its (key, seq) rows) for each batch of the entries in (after, upto]."""
+        mentions: list[tuple[int, int]] = []
+        last = after
+        for seq, pieces in self._pieces(after, upto):
+            mentions.extend((key(piece), seq) for piece in pieces if ":" in piece)
+            last = seq
+            if seq % batch == 0:
+                yield last, mentions
+                mentions = []
+        if last > after and (mentions or last % batch):
+            yield last, mentions
+
+    def _leaf(self, seq: int) -> bytes | None:
+        """The leaf hash of entry `seq`, None when there is none."""
+        for leaves in self.leaves(after=seq - 1, upto=seq):
+            return leaves[0] if leaves else None
+        return None
 
     def _committed(self) -> int:
         """Entries committed so far: a writer's rows inside an open transaction are not yet."""
         if self.frontier is None:
-            return self.count()
+            return self.last()[0]
         with self._lock:
             return self.frontier.size
 
     def _pieces(self, after: int, upto: int | None) -> Iterator[tuple[int, set[str]]]:
         """(seq, the pieces of its query and changes between quotes) of the entries in (after, upto]."""
         sql = "SELECT seq, query, changes FROM tx WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
-        for rows in self.store.query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), 5000):
+        for rows in self._query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), 5000):
             for seq, query, changes in rows:
                 yield seq, set(changes.split("'")).union(query.split("'"))
+
+    def _pieces_of(self, seqs: list[int]) -> Iterator[tuple[int, set[str]]]:
+        """(seq, pieces) of the entries `seqs`, read in chunks."""
+        for start in range(0, len(seqs), 500):
+            chunk = seqs[start:start + 500]
+            sql = f"SELECT seq, query, changes FROM tx WHERE seq IN ({','.join('?' * len(chunk))}) ORDER BY seq"
+            for rows in self._query(sql, tuple(chunk), 500):
+                for seq, query, changes in rows:
+                    yield seq, set(changes.split("'")).union(query.split("'"))
 
     def close(self) -> None:
         with self._lock:
             self.store.close()
+        with self._mentions_lock:
+            if self._mentions is not None:
+                self._mentions.close()
 
 
 def _stored_leaf(value: Any) -> bytes | None:

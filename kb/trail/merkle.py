@@ -25,7 +25,7 @@ def node_hash(left: bytes, right: bytes) -> bytes:
     return sha256(b"\x01" + left + right).digest()
 
 
-def _split(n: int) -> int:
+def split(n: int) -> int:
     """The largest power of two smaller than n (n >= 2)."""
     return 1 << ((n - 1).bit_length() - 1)
 
@@ -106,19 +106,19 @@ class Tree:
             dirty = first
             height += 1
 
-    def _node(self, height: int, index: int) -> bytes:
+    def node(self, height: int, index: int) -> bytes:
         return bytes(self.levels[height][32 * index:32 * index + 32])
 
     def root(self) -> bytes:
-        return self._node(len(self.levels) - 1, 0) if self.size else EMPTY_ROOT
+        return self.node(len(self.levels) - 1, 0) if self.size else EMPTY_ROOT
 
     def subtree(self, start: int, end: int) -> bytes:
         """MTH(D[start:end]) for the ranges the RFC's recursion visits."""
         n = end - start
         height = (n - 1).bit_length()
         if start % (1 << height) == 0 and (n == 1 << height or end == self.size):
-            return self._node(height, start >> height)
-        k = _split(n)
+            return self.node(height, start >> height)
+        k = split(n)
         return node_hash(self.subtree(start, start + k), self.subtree(start + k, end))
 
     def inclusion_proof(self, index: int, size: int | None = None) -> list[bytes]:
@@ -129,7 +129,7 @@ class Tree:
         path: list[bytes] = []
         start, end = 0, size
         while end - start > 1:
-            k = _split(end - start)
+            k = split(end - start)
             if index < start + k:
                 path.append(self.subtree(start + k, end))
                 end = start + k
@@ -148,7 +148,7 @@ class Tree:
         def subproof(m: int, start: int, end: int, complete: bool) -> list[bytes]:
             if m == end - start:
                 return [] if complete else [self.subtree(start, end)]
-            k = _split(end - start)
+            k = split(end - start)
             if m <= k:
                 return subproof(m, start, start + k, complete) + [self.subtree(start + k, end)]
             return subproof(m - k, start + k, end, False) + [self.subtree(start, start + k)]
