@@ -53,8 +53,8 @@ class AuditTrail:
         return checkpoints.write(size, root, subtrees)
 
     def checkpoint_periodically(self, stopping: threading.Event) -> None:
-        """Signs a checkpoint whenever one is due, then extends the index of IRIs, until the
-        event `stopping` is set (a thread's body)."""
+        """Signs a checkpoint whenever one is due, and each second extends the index of IRIs
+        with the entries committed since, until the event `stopping` is set (a thread's body)."""
         checkpoints = self._kb._checkpoints
         assert checkpoints is not None
         while not stopping.wait(min(checkpoints.interval, 1.0)):
@@ -64,11 +64,11 @@ class AuditTrail:
                         self.write_checkpoint()
                     except OSError as exc:
                         log.error("cannot write a checkpoint: %s", exc)
-                self._index_mentions()
+            self._index_mentions()
 
     def _index_mentions(self) -> None:
         """Extends the journal's index of IRIs, outside the commit lock, so that the first
-        export after a start reads only the entries since the last checkpoint."""
+        export after a start reads only the entries of its last second or so."""
         journal = self._kb._journal
         if journal is None:
             return
