@@ -23,6 +23,7 @@ from tracekb.kb.trail.journal import Journal, rfc3339
 from tracekb.kb.trail.lock import WriterLock
 
 from . import protocol, recovery, snapshots
+from .archive import CACHE, Archive
 from .audit_view import AuditTrail
 from .bridge import BUSY, PrologBridge
 from .checks import Explain, check_explain, check_query, check_reason, parse_time
@@ -74,6 +75,12 @@ class KnowledgeBase:
     `max_answer_bytes` large (8 bytes a value plus the UTF-8 bytes of its texts,
     about its JSON size); a larger one is refused with `resource_error`.
 
+    `archive_after` (seconds, None never: the default) archives an episode that long after its
+    end: its facts leave memory for the store's facts table (`tracekb.kb.engine.archive`); a
+    timer calls `archive()`.  A question about now then sees the working set only; NEEM reads,
+    exports, the report (`read_with`, `ask_about`) and asks as of a time that name an archived
+    episode's IRIs load it back, at most `archive_cache` episodes at a time.
+
     The audit methods (`checkpoint` to `integrity`) are `AuditTrail`'s (`audit_view`).
     """
 
@@ -93,6 +100,8 @@ class KnowledgeBase:
         checkpoint_interval: float = 60.0,
         witness_dir: str | os.PathLike[str] | None = None,
         store: str | None = None,
+        archive_after: float | None = None,
+        archive_cache: int = CACHE,
     ) -> None:
         global _open_instance
         with _open_lock:
@@ -107,6 +116,7 @@ class KnowledgeBase:
         self.gmp = gmp
         self._checkpoints: Checkpoints | None = None
         self._checkpoint_timer: threading.Thread | None = None
+        self._archive_timer: threading.Thread | None = None
         self._stopping = threading.Event()
         self._bridge = PrologBridge()
         # Held for every journal commit, checkpoint and snapshot: each sees a whole transaction.
@@ -122,6 +132,10 @@ class KnowledgeBase:
         self._audit = AuditTrail(self)
         self._sources = Sources(self)
         try:
+            self._archive = Archive(self, archive_after, archive_cache)
+            if archive_after is not None and self.data_dir is None:
+                raise QueryError("domain_error", "archive_after needs a data directory (the facts table is in "
+                                                 "its journal store)")
             if store is not None and self.data_dir is None:
                 raise QueryError("domain_error", "a journal store needs a data directory beside it (its key, "
                                                  "tokens and snapshot)")
@@ -142,6 +156,10 @@ class KnowledgeBase:
                                                               args=(self._stopping,),
                                                               name="tracekb-checkpoints", daemon=True)
                     self._checkpoint_timer.start()
+                if archive_after is not None and not read_only:
+                    self._archive_timer = threading.Thread(target=self._archive.periodically, args=(self._stopping,),
+                                                           name="tracekb-archive", daemon=True)
+                    self._archive_timer.start()
             for path in ontologies:
                 self.load_ontology(path)
             for path in rules:
@@ -174,7 +192,27 @@ class KnowledgeBase:
         explains with the decisive atoms, `explain="all"` with every missing atom."""
         self._check_open()
         request = self._ask_request(query, limit, as_of, explain)
-        return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
+        if as_of is None or not self._archive.archived:
+            return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
+        return self._archive.with_loaded(self._archive.named(query), lambda: self._reply(
+            self._bridge.request(request, query, self.max_answer_bytes)))
+
+    def ask_about(self, episodes: Iterable[str], query: str, limit: int = 100,
+                  as_of: float | int | str | None = None, explain: Explain = False) -> dict[str, Any]:
+        """`ask` as the store answered it before `episodes` were archived: now (with them) or
+        as of a time, their archived facts loaded.  The report asks about an episode's actions so."""
+        self._check_open()
+        check_query(query, self.max_query_bytes)
+        check_explain(explain)
+        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
+            raise QueryError("type_error", "limit must be a non-negative integer")
+        episodes = [e for e in episodes if e in self._archive.archived]
+        if not episodes:
+            return self.ask(query, limit, as_of, explain)
+        moment = protocol.LATEST if as_of is None else parse_time(as_of)
+        request = protocol.ask(limit, moment, None if as_of is None else moment, explain, self.time_limit)
+        return self._archive.with_loaded(episodes, lambda: self._reply(
+            self._bridge.request(request, query, self.max_answer_bytes)))
 
     def ask_each(self, asks: Sequence[Ask]) -> list[dict[str, Any] | QueryError]:
         """Each ask as `ask` answers it, in one crossing of the bridge; a refused ask has its
@@ -189,7 +227,10 @@ class KnowledgeBase:
         sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
         header = protocol.ask_each([request for request, _ in sent])
         texts = protocol.ask_each_payload(query for _, query in sent)
-        replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
+        needed = [e for request, ask in zip(requests, asks) if isinstance(request, str) and ask.as_of is not None
+                  and self._archive.archived for e in self._archive.named(ask.query)]
+        replies = iter(self._archive.with_loaded(needed, lambda: self._bridge.request(
+            header, texts, self.max_answer_bytes)) if sent else ())
         return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
     def try_ask(self, ask: Ask) -> dict[str, Any] | None:
@@ -198,6 +239,8 @@ class KnowledgeBase:
         the service's event loop hands such an ask to its ask thread)."""
         self._check_open()
         request = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit)
+        if ask.as_of is not None and self._archive.archived:
+            return None  # it may load archived episodes first: the ask thread's work
         reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False)
         return None if reply is BUSY else self._reply(reply)
 
@@ -312,6 +355,7 @@ class KnowledgeBase:
         self._check_open()
         stats = self._reply(self._bridge.request(protocol.statistics()))
         stats["tx"] = self._writer.seq
+        stats.update(self._archive.statistics())
         return stats
 
     def read(self, request: str) -> dict[str, Any]:
@@ -320,6 +364,23 @@ class KnowledgeBase:
         `request` is built by `tracekb.kb.engine.protocol` (e.g. `protocol.neem_facts`)."""
         self._check_open()
         return self._reply(self._bridge.request(request))
+
+    def read_with(self, episodes: Iterable[str], request: str) -> dict[str, Any]:
+        """`read(request)` with the archived ones of `episodes` loaded (a NEEM read of them, as of a
+        time or `protocol.LATEST`)."""
+        self._check_open()
+        return self._archive.with_loaded(episodes, lambda: self._reply(self._bridge.request(request)))
+
+    def archived(self) -> dict[str, Any]:
+        """The archived episodes by IRI (`tracekb.kb.trail.archive_table.Archived`)."""
+        return dict(self._archive.archived)
+
+    def archive(self, now: float | None = None) -> int:
+        """Archives every episode whose end is `archive_after` seconds before `now` (default the
+        clock's time); how many.  None are without `archive_after`."""
+        self._check_open()
+        self._check_writable()
+        return self._archive.run(now)
 
     def snapshot(self) -> None:
         """Writes a snapshot of the store so the next start skips the journal."""
@@ -338,6 +399,8 @@ class KnowledgeBase:
             self._stopping.set()
             if self._checkpoint_timer is not None:
                 self._checkpoint_timer.join()
+            if self._archive_timer is not None:
+                self._archive_timer.join()
             if self._checkpoints is not None and self._journal is not None:
                 try:
                     with self._commit_lock:
@@ -382,7 +445,8 @@ class KnowledgeBase:
 
     def _recover(self) -> None:
         assert self._journal is not None and self.data_dir is not None
-        recovered = recovery.recover(self._bridge, self._journal, self.data_dir)
+        recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay)
+        self._archive.recovered()
         self._writer.seq = recovered.seq
         self._writer.clock.resume(recovered.last_time)
         self._writer.changes_since_snapshot = recovered.replayed

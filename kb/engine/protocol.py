@@ -35,7 +35,15 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
     clear                                       empties the store and the prefixes
     statistics                                  replies the store's counts
     neem(Request)                               episodes and their facts (`kb_neem:neem_reply/2`):
-        episodes(AsOf), exists(Episode, AsOf), facts(Episode, AsOf)
+        episodes(AsOf), exists(Episode, AsOf), facts(Episode, AsOf), summary(Episode, AsOf);
+        AsOf may be `latest`: now, with the loaded archived episodes
+    archive_due(Cutoff)                         replies `{episodes}`: those ended by Cutoff (kb_archive)
+    archive_rows(Episode)                       replies `{found, rows, summary}`: its facts-table rows
+    archived_episodes                           replies `{episodes}`: the IRIs of the archived ones
+    load_archived(Episode)                      payload: [r(S,P,O,Kind,Since,Until,Told,Ended), ...]
+        Loads an archived episode's rows for the views as of a time; replies `{loaded}`
+    unload_archived(Episode)                    replies `{unloaded}`
+    query_iris                                  payload: query text; replies `{iris}` it names
     configure(StackLimit)                       a thread's engine flags, set once per thread
     gmp(Flag)                                   GMP mode on or off for the process (kb_validation)
 
@@ -52,13 +60,22 @@ from collections.abc import Iterable, Sequence
 from tracekb.kb import prolog_text
 
 
-def _time(value: float | None, absent: str) -> str:
-    """A time argument: `absent` (an atom) for None, else the number."""
-    return absent if value is None else prolog_text.number(value)
+#: The as-of of a read that sees now and the loaded archived episodes (`kb_store:view/2`).
+LATEST = "latest"
+
+
+def _time(value: float | str | None, absent: str) -> str:
+    """A time argument: `absent` (an atom) for None, `latest` for LATEST, else the number."""
+    if value is None:
+        return absent
+    if value == LATEST:
+        return LATEST
+    assert not isinstance(value, str), value
+    return prolog_text.number(value)
 
 
 @functools.lru_cache(maxsize=64)
-def ask(limit: int, as_of: float | None, now: float | None, explain: bool | str, time_limit: float) -> str:
+def ask(limit: int, as_of: float | str | None, now: float | None, explain: bool | str, time_limit: float) -> str:
     """`ask/5`: kb_call of the payload, as of `as_of` (None: `none`, the current store) with
     `now` as the current time (None: `now`, the clock when the ask starts); `explain` is False,
     True (the decisive atoms) or `"all"` (every missing atom)."""
@@ -138,19 +155,54 @@ def statistics() -> str:
     return "statistics"
 
 
-def neem_episodes(as_of: float | None) -> str:
+def neem_episodes(as_of: float | str | None) -> str:
     """`neem(episodes(AsOf))`: every episode with its summary, now (None) or as of a time."""
     return f"neem(episodes({_time(as_of, 'none')}))"
 
 
-def neem_exists(episode: str, as_of: float | None) -> str:
+def neem_exists(episode: str, as_of: float | str | None) -> str:
     """`neem(exists(Episode, AsOf))`: whether the IRI `episode` is an episode."""
     return f"neem(exists({prolog_text.atom(episode)}, {_time(as_of, 'none')}))"
 
 
-def neem_facts(episode: str, as_of: float | None) -> str:
+def neem_facts(episode: str, as_of: float | str | None) -> str:
     """`neem(facts(Episode, AsOf))`: the facts of the episode `episode` and of its nodes."""
     return f"neem(facts({prolog_text.atom(episode)}, {_time(as_of, 'none')}))"
+
+
+def neem_summary(episode: str, as_of: float | str | None) -> str:
+    """`neem(summary(Episode, AsOf))`: the episode's entry in the list of episodes, if it is one."""
+    return f"neem(summary({prolog_text.atom(episode)}, {_time(as_of, 'none')}))"
+
+
+def archive_due(cutoff: float) -> str:
+    """`archive_due/1`: the episodes in memory that ended at or before `cutoff` (Unix seconds)."""
+    return f"archive_due({prolog_text.number(cutoff)})"
+
+
+def archive_rows(episode: str) -> str:
+    """`archive_rows/1`: the facts-table rows archiving `episode` moves out, and its summary."""
+    return f"archive_rows({prolog_text.atom(episode)})"
+
+
+def archived_episodes() -> str:
+    """`archived_episodes`: the IRIs of the archived episodes."""
+    return "archived_episodes"
+
+
+def load_archived(episode: str) -> str:
+    """`load_archived/1`: loads the payload's rows of the archived `episode` for reads."""
+    return f"load_archived({prolog_text.atom(episode)})"
+
+
+def unload_archived(episode: str) -> str:
+    """`unload_archived/1`: drops the loaded rows of `episode`."""
+    return f"unload_archived({prolog_text.atom(episode)})"
+
+
+def query_iris() -> str:
+    """`query_iris`: the IRIs the payload's query names, prefixes expanded."""
+    return "query_iris"
 
 
 def gmp(on: bool) -> str:

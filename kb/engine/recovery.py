@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -38,8 +40,14 @@ def open_journal(data_dir: Path, read_only: bool, store: str | None = None) -> J
         raise QueryError("existence_error", f"cannot open the journal in {data_dir}: {exc}") from None
 
 
-def recover(bridge: PrologBridge, journal: Journal, data_dir: Path) -> Recovered:
-    """Loads the snapshot, if intact and not ahead of the journal, then replays the entries after it."""
+def recover(bridge: PrologBridge, journal: Journal, data_dir: Path,
+            before_archive: Callable[[int, str], None] | None = None) -> Recovered:
+    """Loads the snapshot, if intact and not ahead of the journal, then replays the entries after it.
+
+    The snapshot holds the working set only (archived episodes are not in it), and the replay
+    starts after it, so a start reads what is in memory and the entries since the snapshot,
+    not the archived history.  `before_archive(seq, episode)` is called before an archive
+    entry is replayed (the facts table is derived from the journal: it may write it again)."""
     position = snapshots.load(bridge, data_dir)
     last_seq, last_time = journal.last()
     if position > last_seq:
@@ -48,8 +56,22 @@ def recover(bridge: PrologBridge, journal: Journal, data_dir: Path) -> Recovered
         position = 0
     replayed = 0
     for rows in journal.entries(after=position):
-        reply = bridge.request(protocol.replay(), protocol.replay_payload((t, changes) for _, t, changes in rows))
-        if "error" in reply:
-            raise QueryError(reply["error"]["type"], reply["error"]["message"])
-        replayed += reply["replayed"]
+        start = 0
+        for i, (seq, _, changes) in enumerate(rows):
+            if before_archive is not None and changes.startswith("[archive("):
+                replayed += _replay(bridge, rows[start:i])
+                start = i
+                entry = journal.row(seq)
+                before_archive(seq, json.loads(entry[7])["episode"] if entry else "")
+        replayed += _replay(bridge, rows[start:])
     return Recovered(last_seq, last_time, replayed)
+
+
+def _replay(bridge: PrologBridge, rows: list[tuple[int, float, str]]) -> int:
+    """Applies journal rows (seq, time, changes) in Prolog; the number of changes."""
+    if not rows:
+        return 0
+    reply = bridge.request(protocol.replay(), protocol.replay_payload((t, changes) for _, t, changes in rows))
+    if "error" in reply:
+        raise QueryError(reply["error"]["type"], reply["error"]["message"])
+    return int(reply["replayed"])

@@ -20,7 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from tracekb.kb import prolog_text
 from tracekb.kb.errors import QueryError
+from tracekb.kb.trail import archive_table
 from tracekb.kb.trail.journal import Entry, rfc3339
 
 from . import protocol
@@ -148,6 +150,37 @@ class Writer:
             except (sqlite3.Error, OSError) as exc:
                 raise QueryError("system_error", f"journal commit failed: {exc}") from None
             return {"tx": entry.seq, "utc": rfc3339(tx_time), "detail": entry.query}
+
+    def archive(self, episode: str, reason: str) -> int | None:
+        """Archives `episode` (`tracekb.kb.engine.archive`): its rows into the facts table, then
+        the journal entry `archive` naming their count and digest, then, once that is durable,
+        out of Prolog.  Its number, or None when `episode` is no episode in memory.  A failure
+        before the entry is durable changes nothing in memory (table rows without an entry are
+        never read, and the next archive of the episode replaces them)."""
+        kb, bridge = self._kb, self._kb._bridge
+        journal = kb._journal
+        assert journal is not None
+        with kb._commit_lock, bridge.exclusive():
+            self._settle_or_fail()
+            reply = kb._reply(bridge.request(protocol.archive_rows(episode)))
+            if not reply["found"]:
+                return None
+            rows = [archive_table.row(r) for r in reply["rows"]]
+            tx_time = self.clock.next_time()
+            entries = self.clock.clock_entries(tx_time, self.seq)
+            entry = Entry(self.seq + len(entries) + 1, tx_time, "tracekb", archive_table.OP, reason,
+                          archive_table.detail(episode, rows, reply["summary"]),
+                          f"[archive({prolog_text.atom(episode)})]", "system")
+            try:
+                archive_table.write(journal.store, episode, entry.seq, tx_time, rows, reply["summary"])
+                self._commit([*entries, entry], len(rows))
+            except (sqlite3.Error, OSError) as exc:
+                raise QueryError("system_error", f"archive of {episode} failed: {exc}") from None
+            kb._reply(bridge.request(protocol.replay(), protocol.replay_payload([(tx_time, entry.changes)])))
+            kb._archive.archived[episode] = archive_table.Archived(
+                episode, entry.seq, tx_time, len(rows), archive_table.digest(rows), reply["summary"])
+            kb._archive.forget(episode)
+        return entry.seq
 
     def _settle(self) -> None:
         """Applies again the entries of a failed commit that the store committed all the same

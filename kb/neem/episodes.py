@@ -6,6 +6,11 @@ name of its IRI (`Episode_3f2a…` for `tracebot:Episode_3f2a…`); `resolve` fi
 id (the TraceBot namespace first; among episodes of other namespaces with the same local
 name, the oldest). `kb/prolog/kb_neem.pl` says which facts belong to an episode.
 
+An archived episode (`tracekb.kb.engine.archive`) is read the same way: its facts are loaded
+back for the read (`KnowledgeBase.read_with`), and read in the view `latest` for now.  The list
+of episodes gives an archived one's summary as it was archived, or, as of a time before that,
+as it was then.
+
 Values in facts and trees use the HTTP contract's JSON encoding (`{"@id": iri}` for an IRI,
 strings, numbers, booleans, `{"@value", "@type"}`); node IRIs in trees are plain strings.
 """
@@ -82,9 +87,18 @@ def _view(as_of: float | str | None) -> float | None:
 def list_episodes(kb: KnowledgeBase, as_of: float | str | None = None) -> list[dict[str, Any]]:
     """Every episode: id, iri, label, begin, end, state (`outcomes.episode_state`; `status` is
     the same word), exception and counts (`outcomes.tally`'s), oldest first."""
-    reply = kb.read(protocol.neem_episodes(_view(as_of)))
+    moment = _view(as_of)
+    reply = kb.read(protocol.neem_episodes(moment))
+    found = list(reply["episodes"])
+    for iri, archived in sorted(kb.archived().items()):
+        if moment is None or moment >= archived.time:
+            found.append(dict(archived.summary))  # nothing of it changes in memory after its archive
+        else:
+            then = kb.read_with([iri], protocol.neem_summary(iri, moment))
+            if then["found"]:
+                found.append(then["summary"])
     out = []
-    for e in reply["episodes"]:
+    for e in found:
         e["id"] = episode_id(e["iri"])
         e["state"] = e["status"] = status(e["end"], e["exception"], e["failed"])
         out.append(e)
@@ -102,10 +116,27 @@ def resolve(kb: KnowledgeBase, id: str, as_of: float | str | None = None) -> str
         raise QueryError("domain_error", f"not an episode id: {id!r} (letters, digits, '_', '.', '-')")
     if kb.read(protocol.neem_exists(TRACEBOT + id, _view(as_of)))["exists"]:
         return TRACEBOT + id
+    if TRACEBOT + id in kb.archived() and _exists_archived(kb, TRACEBOT + id, _view(as_of)):
+        return TRACEBOT + id
     for e in list_episodes(kb, as_of):
         if e["id"] == id:
             return e["iri"]
     raise NotFound(f"no episode {id!r}")
+
+
+def _exists_archived(kb: KnowledgeBase, iri: str, moment: float | None) -> bool:
+    """Whether the archived episode `iri` was an episode now (None) or at `moment`."""
+    archived = kb.archived()[iri]
+    if moment is None or moment >= archived.time:
+        return True
+    return bool(kb.read_with([iri], protocol.neem_exists(iri, moment))["exists"])
+
+
+def _read(kb: KnowledgeBase, iri: str, request: Any, as_of: float | None) -> dict[str, Any]:
+    """A NEEM read about `iri`: in memory, or with its archived facts loaded (now is `latest`)."""
+    if iri not in kb.archived():
+        return kb.read(request(iri, as_of))
+    return kb.read_with([iri], request(iri, protocol.LATEST if as_of is None else as_of))
 
 
 @dataclass
@@ -126,7 +157,7 @@ class EpisodeFacts:
 
 def facts(kb: KnowledgeBase, iri: str, as_of: float | str | None = None) -> EpisodeFacts:
     """The facts of the episode `iri` (now, or as of a past time); `NotFound` if none."""
-    reply = kb.read(protocol.neem_facts(iri, _view(as_of)))
+    reply = _read(kb, iri, protocol.neem_facts, _view(as_of))
     if not reply["found"]:
         raise NotFound(f"no episode {iri}")
     names = reply["iris"]

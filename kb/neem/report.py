@@ -189,14 +189,15 @@ def feasibility_rules(kb: KnowledgeBase) -> list[tuple[str, str | None]]:
     return out
 
 
-def _applicable(kb: KnowledgeBase, action: dict[str, Any], rules: list[tuple[str, str | None]]) -> list[str]:
+def _applicable(kb: KnowledgeBase, action: dict[str, Any], rules: list[tuple[str, str | None]],
+                episode: str) -> list[str]:
     """The labels of the feasibility rules whose leading class the action is an instance of.
 
     Asked now, not as of the action's begin: an action's class is told with its start, which
     the knowledge base learns a moment after the robot's clock read the begin."""
     if not rules:
         return []
-    reply = kb.ask(f"has_type({prolog_text.atom(action['iri'])}, C)", limit=10_000)
+    reply = kb.ask_about([episode], f"has_type({prolog_text.atom(action['iri'])}, C)", limit=10_000)
     classes = {c["@id"] for c in (s.get("C") for s in reply["solutions"]) if isinstance(c, dict) and "@id" in c}
     return [label for label, cls in rules if cls is None or cls in classes]
 
@@ -214,7 +215,7 @@ def decided_at(kb: KnowledgeBase, action: dict[str, Any]) -> float:
     return max(begin, float(kb.entry(seqs[0])["time"])) if seqs else begin
 
 
-def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]], explain: Explain) -> dict[str, Any]:
+def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]], explain: Explain, episode: str) -> dict[str, Any]:
     """`is_feasible(A)` as of when each action was decided (`decided_at`), for the earliest
     `MAX_AS_OF` actions that a feasibility rule applies to, each with the lines of its
     explanation (`explain`: True, the decisive atoms; "all", every missing atom).
@@ -228,7 +229,7 @@ def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]], explain: Expl
     timed = sorted((a for a in actions if a["begin"] is not None), key=lambda a: a["begin"])
     rows, without, skipped = [], [], 0
     for action in timed:
-        applicable = _applicable(kb, action, rules)
+        applicable = _applicable(kb, action, rules, episode)
         if not applicable:
             without.append(action)
             continue
@@ -237,7 +238,8 @@ def _feasibility(kb: KnowledgeBase, actions: list[dict[str, Any]], explain: Expl
             continue
         try:
             as_of = decided_at(kb, action)
-            answer = kb.ask(f"is_feasible({prolog_text.atom(action['iri'])})", limit=1, as_of=as_of, explain=explain)
+            answer = kb.ask_about([episode], f"is_feasible({prolog_text.atom(action['iri'])})", limit=1,
+                                  as_of=as_of, explain=explain)
             truth = answer["truth"]
             full = explain == "all"
             because = _because(answer.get("explanation"), None if full else set(applicable), None if full else MAX_BECAUSE)
@@ -324,7 +326,7 @@ def render(kb: KnowledgeBase, id: str, blobs: BlobStore | None = None, explain: 
                      for n in actions if n["verification"] is not None]
     models = validations.status(kb, [p["model_digest"] for v in verifications
                                      if "model_digest" in (p := v["node"]["verification"].get("provenance", {}))])
-    feasibility = _feasibility(kb, actions, explain)
+    feasibility = _feasibility(kb, actions, explain, iri)
     try:
         signatures = kb.signatures(iri)
     except QueryError as exc:

@@ -17,6 +17,7 @@
 :- use_module(kb_memo, [memoised/1]).
 :- use_module(kb_project).
 :- use_module(kb_neem).
+:- use_module(kb_archive).
 %  The term files plug into kb_eval through its hooks: loaded, not imported.
 :- use_module(kb_scope, []).
 :- use_module(kb_term_triple, []).
@@ -138,6 +139,26 @@ handle(statistics, _, Stats) :-
     store_statistics(Stats).
 handle(neem(Request), _, Reply) :-
     neem_reply(Request, Reply).
+handle(archive_due(Cutoff), _, _{episodes: Episodes}) :-
+    archive_due(Cutoff, Episodes).
+handle(archive_rows(Episode), _, Reply) :-
+    (   archive_rows(Episode, Rows, Summary)
+    ->  Reply = _{found: true, rows: Rows, summary: Summary}
+    ;   Reply = _{found: false}
+    ).
+handle(load_archived(Episode), Text, _{loaded: N}) :-
+    term_string(Records, Text),
+    load_archived(Episode, Records),
+    length(Records, N).
+handle(archived_episodes, _, _{episodes: Episodes}) :-
+    findall(E, archived_episode(E, _), Episodes).
+handle(unload_archived(Episode), _, _{unloaded: true}) :-
+    unload_archived(Episode).
+handle(query_iris, Text, _{iris: IRIs}) :-
+    read_query(Text, Query0, _),
+    unwrap(kb_call, Query0, Query1, _, _),
+    expand_term_iris(Query1, Query),
+    query_iris(Query, IRIs).
 handle(gmp(Flag), _, _{gmp: Flag}) :-
     kb_validation:set_gmp(Flag).
 handle(configure(StackLimit), _, _{configured: true}) :-

@@ -1,7 +1,11 @@
 /*  TraceKB: reading episodes (NEEMs) out of the store.
 */
 :- module(kb_neem,
-          [ neem_reply/2              % +Request, -Reply
+          [ neem_reply/2,             % +Request, -Reply
+            episode/2,                % ?Episode, +View
+            owned_nodes/3,            % +Episode, +View, -Nodes
+            episode_summary/3,        % +View, +Episode, -Summary
+            episode_end/3             % +Episode, +View, -End
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -31,10 +35,12 @@ and roles (rdf:type, rdfs:label, dul:hasRole) of each participant
 as a canister is world knowledge shared by episodes, so the rest of what
 is known about it is not part of the NEEM.
 
-Requests (kb_api's `neem(Request)`), in a view `none` (now) or Unix
-seconds (as of then):
+Requests (kb_api's `neem(Request)`), in a view `none` (now), Unix
+seconds (as of then) or `latest` (now, with the archived episodes that are
+loaded, kb_archive.pl):
 
   - exists(Episode, AsOf): whether Episode is an episode;
+  - summary(Episode, AsOf): its entry in the list of episodes;
   - episodes(AsOf): every episode with its label, interval, exception
     and counts of actions, outcomes and verifications;
   - facts(Episode, AsOf): the episode's facts (see fact_row/3 for their
@@ -50,6 +56,13 @@ neem_reply(episodes(AsOf), _{episodes: Episodes}) :-
     findall(E, episode(E, View), Es0),
     sort(Es0, Es),
     maplist(episode_summary(View), Es, Episodes).
+neem_reply(summary(E, AsOf), Reply) :-
+    view(AsOf, View),
+    (   episode(E, View)
+    ->  episode_summary(View, E, Summary),
+        Reply = _{found: true, summary: Summary}
+    ;   Reply = _{found: false}
+    ).
 neem_reply(exists(E, AsOf), _{exists: Exists}) :-
     view(AsOf, View),
     (   episode(E, View) -> Exists = true ; Exists = false ).
@@ -68,6 +81,10 @@ neem_reply(facts(E, AsOf), Reply) :-
                   properties: Props, classes: Classes}
     ;   Reply = _{found: false}
     ).
+
+%! episode(?Episode, +View) is nondet.
+%
+%  Episode is an individual of soma:Episode (or a sub-class) in View.
 
 episode(E, View) :-
     iri(rdf:type, Type),
@@ -104,6 +121,10 @@ owned_property(tracebot:hasInputParameter).
 owned_property(tracebot:hasOutputParameter).
 owned_property(dul:hasParameter).
 owned_property(tracebot:hasWorldState).
+
+%! owned_nodes(+Episode, +View, -Nodes:list) is det.
+%
+%  The episode's owned nodes in View (the module header), sorted.
 
 owned_nodes(E, View, Nodes) :-
     events(E, View, Events),
@@ -195,7 +216,9 @@ fact_row(f(S, P, O, Si, Un), Row) :-
 time_json(T, "inf") :- number(T), T =:= inf, !.
 time_json(T, T).
 
-%  Summaries for the list of episodes.
+%! episode_summary(+View, +Episode, -Summary:dict) is det.
+%
+%  The episode's entry in the list of episodes.
 
 episode_summary(View, E, Summary) :-
     events(E, View, Events0),
@@ -248,6 +271,13 @@ optional_value(S, P, View, J) :-
     ->  value_json(O, J)
     ;   J = null
     ).
+
+%! episode_end(+Episode, +View, -End) is det.
+%
+%  The end of Episode's interval in Unix seconds, `null` while open.
+
+episode_end(E, View, End) :-
+    interval(E, View, _, End).
 
 interval(E, View, Begin, End) :-
     iri(dul:hasTimeInterval, HasI),

@@ -18,7 +18,12 @@
             rule_for/6,               % ?P, -Label, ?S, ?O, -Body, -Id
             class_definition/2,       % ?Class, ?Expression
             defined_head/2,           % ?IRI, ?Arity
-            store_statistics/1        % -Dict
+            store_statistics/1,       % -Dict
+            subject_records/2,        % +S, -Records
+            drop_subject/1,           % +S
+            archived_episode/2,       % ?Episode, ?Told
+            load_archived/2,          % +Episode, +Records
+            unload_archived/1         % ?Episode
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -47,7 +52,16 @@ When is `Told` alone for the universal scope, else `s(Since, Until,
 Told)`: one argument fewer for the common case saves 16 bytes a fact.
 
 Records are never deleted: ending a belief moves the record to ended/7.
-A view is `now` or `at(T)`, beliefs held at transaction time T (µs).
+A view is `now` or `at(T)`, beliefs held at transaction time T (µs), or
+`ever`, every record current or ended (the view an archive takes).
+
+An archived episode (kb_archive.pl) has left these predicates: its
+records are in the store's facts table, and only `archived_episode/2`
+remembers it.  Records of archived episodes loaded back on demand are
+`archived_(S, P, O, Kind, Scope, Told, Ended, Episode)`, Ended `none`
+while the belief holds; only the views `at(T)` see them (`at(1.0Inf)`,
+the view `latest`, is now with them), so a question about `now` never
+depends on what happens to be loaded, and a snapshot never holds them.
 Subject first keeps first-argument indexing useful for subject lookups;
 SWI-Prolog's JIT indexes cover the other argument patterns.
 */
@@ -60,7 +74,21 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     ontology_loaded/1,               % SHA-256 of an ontology file told
     rule_/5,                         % P, Id, Label, Head, Body (SWRL, from ontology and rule files)
     definition_/2,                   % Class, equivalent class expression
-    defined_/2.                      % IRI, Arity: a head a rule file declares defined
+    defined_/2,                      % IRI, Arity: a head a rule file declares defined
+    archived_episode/2,              % Episode, Told: archived at Told (µs)
+    archived_/8.                     % S, P, O, Kind, Scope, Told, Ended, Episode (loaded on demand)
+
+:- multifile archive_hook/2.
+
+%! archived_episode(?Episode, ?Told) is nondet.
+%
+%  Episode was archived by the transaction at Told (µs) (dynamic).
+
+%! archive_hook(+Tx, +Episode) is det.
+%
+%  Applies the journaled change archive(Episode) at Tx (µs): kb_archive
+%  defines it (multifile, so this module does not depend on the episode
+%  model).
 
 %! ontology_loaded(?Digest) is nondet.
 %
@@ -75,11 +103,20 @@ stored(Kind, S, P, O, Since, Until, Told, now) :-
     current(Kind, S, P, O, Scope, Told),
     scope_bounds(Scope, Since, Until).
 stored(Kind, S, P, O, Since, Until, Told, at(T)) :-
+    !,
     (   current(Kind, S, P, O, Scope, Told),
         Told =< T
     ;   ended(S, P, O, Kind, Scope, Told, Ended),
         Told =< T,
         T < Ended
+    ;   archived_(S, P, O, Kind, Scope, Told, Ended, _),
+        Told =< T,
+        ( Ended == none -> true ; T < Ended )
+    ),
+    scope_bounds(Scope, Since, Until).
+stored(Kind, S, P, O, Since, Until, Told, ever) :-
+    (   current(Kind, S, P, O, Scope, Told)
+    ;   ended(S, P, O, Kind, Scope, Told, _)
     ),
     scope_bounds(Scope, Since, Until).
 
@@ -93,9 +130,10 @@ has_negative(S, now) :-
     !,
     neg(S, _, _, _),
     !.
-has_negative(S, at(_)) :-
+has_negative(S, _) :-
     (   neg(S, _, _, _)
     ;   ended(S, _, _, neg, _, _, _)
+    ;   archived_(S, _, _, neg, _, _, _, _)
     ),
     !.
 
@@ -108,9 +146,10 @@ has_negative_property(P, now) :-
     !,
     neg(_, P, _, _),
     !.
-has_negative_property(P, at(_)) :-
+has_negative_property(P, _) :-
     (   neg(_, P, _, _)
     ;   ended(_, P, _, neg, _, _, _)
+    ;   archived_(_, P, _, neg, _, _, _, _)
     ),
     !.
 
@@ -186,9 +225,11 @@ defined_head(IRI, Arity) :-
 
 %! view(+AsOf, -View) is det.
 %
-%  The view for an as-of time in Unix seconds, or `none` for now.
+%  The view for an as-of time in Unix seconds, `none` for now, or
+%  `latest` for now with the loaded archived episodes.
 
 view(none, now) :- !.
+view(latest, at(1.0Inf)) :- !.
 view(Seconds, at(T)) :-
     micros(Seconds, T).
 
@@ -250,6 +291,10 @@ apply_change(_, definition(Class, Expression)) :-
     assertz(definition_(Class, Expression)).
 apply_change(_, defined(IRI, Arity)) :-
     (   defined_(IRI, Arity) -> true ; assertz(defined_(IRI, Arity)) ).
+apply_change(T, archive(Episode)) :-
+    archive_hook(T, Episode),
+    unload_archived(Episode),
+    assertz(archived_episode(Episode, T)).
 
 %! undo_changes(+TxTime, +Changes) is det.
 %
@@ -283,6 +328,52 @@ undo_change(_, definition(Class, Expression)) :-
     ignore(retract(definition_(Class, Expression))).
 undo_change(_, defined(IRI, Arity)) :-
     ignore(retract(defined_(IRI, Arity))).
+undo_change(_, archive(Episode)) :-
+    %  An archive is applied only after its entry is durable (see
+    %  kb/engine/archive.py), so there is nothing to revert.
+    domain_error(revertible_change, archive(Episode)).
+
+%! subject_records(+S, -Records:list) is det.
+%
+%  Every record with subject S, current or ended, as r(S, P, O, Kind,
+%  Since, Until, Told, Ended), Ended `none` while believed; O is `-` for
+%  a closure.
+
+subject_records(S, Records) :-
+    findall(r(S, P, O, Kind, Since, Until, Told, none),
+            ( current(Kind, S, P, O, Scope, Told), scope_bounds(Scope, Since, Until) ),
+            Current),
+    findall(r(S, P, O, Kind, Since, Until, Told, Ended),
+            ( ended(S, P, O, Kind, Scope, Told, Ended), scope_bounds(Scope, Since, Until) ),
+            Ended),
+    append(Current, Ended, Records).
+
+%! drop_subject(+S) is det.
+%
+%  Removes every record with subject S, current and ended (archiving).
+
+drop_subject(S) :-
+    flag(kb_terminology, G, G + 1),
+    retractall(fact(S, _, _, _)),
+    retractall(neg(S, _, _, _)),
+    retractall(closure(S, _, _)),
+    retractall(ended(S, _, _, _, _, _, _)).
+
+%! load_archived(+Episode, +Records:list) is det.
+%
+%  Loads the records of an archived episode (as subject_records/2 gives
+%  them) for the views `at(T)`, replacing those loaded before.
+
+load_archived(Episode, Records) :-
+    unload_archived(Episode),
+    forall(member(r(S, P, O, Kind, Since, Until, Told, Ended), Records),
+           ( scope(Since, Until, Scope),
+             assertz(archived_(S, P, O, Kind, Scope, Told, Ended, Episode)) )).
+
+%! unload_archived(?Episode) is det.
+
+unload_archived(Episode) :-
+    retractall(archived_(_, _, _, _, _, _, _, Episode)).
 
 %! terminology_generation(-Generation) is det.
 %
@@ -331,11 +422,14 @@ clear_store :-
     retractall(ontology_loaded(_)),
     retractall(rule_(_, _, _, _, _)),
     retractall(definition_(_, _)),
-    retractall(defined_(_, _)).
+    retractall(defined_(_, _)),
+    retractall(archived_episode(_, _)),
+    retractall(archived_(_, _, _, _, _, _, _, _)).
 
 %! save_snapshot(+File, +Position) is det.
 %
-%  Writes every record (history included) and the journal Position to
+%  Writes every record (history included, archived episodes' records
+%  not: they are in the facts table) and the journal Position to
 %  File, atomically: a temporary file is renamed over File.
 
 save_snapshot(File, Position) :-
@@ -357,6 +451,7 @@ write_snapshot(Out, Position) :-
     forall(chunk(rule_(_, _, _, _, _), Chunk), fast_write(Out, Chunk)),
     forall(chunk(definition_(_, _), Chunk), fast_write(Out, Chunk)),
     forall(chunk(defined_(_, _), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(archived_episode(_, _), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
 chunk(Template, Chunk) :-

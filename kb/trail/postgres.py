@@ -31,6 +31,7 @@ from psycopg_pool import ConnectionPool, PoolTimeout
 
 from tracekb.kb.errors import QueryError
 
+from .archive_table import POSTGRES_SCHEMA as ARCHIVE_SCHEMA
 from .store import redact
 
 log = logging.getLogger("tracekb.kb")
@@ -61,10 +62,12 @@ SCHEMA = (
     "DROP TRIGGER IF EXISTS tx_no_truncate ON tx",
     "CREATE TRIGGER tx_append_only BEFORE UPDATE OR DELETE ON tx FOR EACH ROW EXECUTE FUNCTION tracekb_append_only()",
     "CREATE TRIGGER tx_no_truncate BEFORE TRUNCATE ON tx FOR EACH STATEMENT EXECUTE FUNCTION tracekb_append_only()",
+    *ARCHIVE_SCHEMA,
 )
 #: Whether SCHEMA is still to be run: a role that may only use the tables (not create them)
 #: finds them all there and runs none of it.
 INCOMPLETE = ("SELECT to_regclass('tx') IS NULL OR to_regclass('checkpoint') IS NULL OR to_regclass('writer') IS NULL "
+              "OR to_regclass('facts') IS NULL OR to_regclass('archives') IS NULL "
               "OR NOT EXISTS (SELECT 1 FROM pg_trigger WHERE tgrelid = to_regclass('tx') AND tgname = 'tx_append_only')")
 INSERT = ("INSERT INTO tx (seq, time, utc, actor, role, op, reason, query, changes, leaf) "
           "VALUES (%s, %s, %s, %s, %s, %s, %s, %s, %s, %s)")
@@ -205,6 +208,13 @@ class PostgresStore:
             self._relock = True  # the server may have restarted, and dropped the lock with the session
             raise
 
+    def write(self, statements: list[tuple[str, list[tuple[Any, ...]]]]) -> None:
+        assert self._commits is not None, "a read-only store writes nothing"
+        with self._errors("cannot write to"), self._commits.connection() as conn, conn.transaction(), \
+                conn.cursor() as cursor:
+            for sql, params in statements:
+                cursor.executemany(_sql(sql), params)
+
     def load(self, batches: Iterable[list[tuple[Any, ...]]], notes: list[tuple[int, str, str | None]]) -> None:
         with self._errors("cannot fill"), self._pool.connection() as conn, conn.transaction(), conn.cursor() as cursor:
             for rows in batches:
@@ -218,7 +228,7 @@ class PostgresStore:
         assert self._lock_conn is not None, "a read-only store discards nothing"
         try:
             with self._errors("cannot drop the copy in"), self._lock_conn.transaction():
-                self._lock_conn.execute("DROP TABLE IF EXISTS tx, checkpoint, writer")
+                self._lock_conn.execute("DROP TABLE IF EXISTS tx, checkpoint, writer, facts, archives")
                 self._lock_conn.execute("DROP FUNCTION IF EXISTS tracekb_append_only()")
         except StoreError as exc:
             log.error("%s", exc)

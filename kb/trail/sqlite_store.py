@@ -20,6 +20,7 @@ from typing import Any
 from tracekb.kb.errors import QueryError
 from tracekb.kb.files import make_private, write_durably
 
+from .archive_table import SQLITE_SCHEMA as ARCHIVE_SCHEMA
 from .store import MIGRATED_NAME
 
 JOURNAL_NAME = "journal.sqlite"
@@ -148,7 +149,7 @@ class SqliteStore:
         self._db = sqlite3.connect(path, isolation_level=None, check_same_thread=False)
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=FULL")
-        self._db.executescript(SCHEMA)
+        self._db.executescript(SCHEMA + ARCHIVE_SCHEMA)
 
     def columns(self) -> set[str]:
         return {row[1] for row in self._db.execute("PRAGMA table_info(tx)")}
@@ -186,6 +187,18 @@ class SqliteStore:
             self._db.execute("BEGIN IMMEDIATE")
             try:
                 self._db.executemany(INSERT, rows)
+                self._db.execute("COMMIT")
+            except BaseException:
+                if self._db.in_transaction:
+                    self._db.execute("ROLLBACK")
+                raise
+
+    def write(self, statements: list[tuple[str, list[tuple[Any, ...]]]]) -> None:
+        with self._lock:
+            self._db.execute("BEGIN IMMEDIATE")
+            try:
+                for sql, params in statements:
+                    self._db.executemany(sql, params)
                 self._db.execute("COMMIT")
             except BaseException:
                 if self._db.in_transaction:

@@ -83,6 +83,10 @@ class Store(Protocol):
         """Commits rows (`seq, time, utc, actor, role, op, reason, query, changes, leaf`) in one
         transaction; returns only once they are durable."""
 
+    def write(self, statements: list[tuple[str, list[tuple[Any, ...]]]]) -> None:
+        """Runs each statement once per parameter tuple, all in one transaction; returns once it is
+        durable.  For the derived tables (`tracekb.kb.trail.archive_table`), never for `tx`."""
+
     def load(self, batches: Iterable[list[tuple[Any, ...]]], notes: list[tuple[int, str, str | None]]) -> None:
         """Fills an empty store in one transaction: rows as `insert` takes them, and checkpoint
         records (size, note, frontier JSON).  A failure leaves it empty."""

@@ -1,0 +1,181 @@
+"""The archive in the store: the facts of archived episodes, in one indexed bitemporal table.
+
+Two tables beside `tx`, in `journal.sqlite` or in the PostgreSQL database, the same for both:
+
+- `facts (episode, n, s, p, o, o_iri, kind, valid_since, valid_until, told, ended)`: every record
+  an archive moved out of memory, current and ended, `n` its place in the order the store
+  enumerated them (so they load back in that order). `o` is the object's IRI (`o_iri` true) or
+  its Prolog term text (a literal; `-` for a closure), `kind` `pos`, `neg` or `closed`; valid
+  time in Unix seconds (`valid_until` infinite when open), transaction time in microseconds
+  (`ended` NULL while believed). Indexed by subject and property, by object, by episode.
+- `archives (episode, seq, time, rows, digest, summary)`: one row per archived episode: the
+  journal entry that archived it, its row count and digest (`digest`), and its entry in the
+  list of episodes at that moment (JSON).
+
+Both are derived from the journal: the archive entry (`op` `archive`, its query the JSON
+`{"episode", "rows", "sha256", "summary"}`) is in the Merkle tree, so `verify` checks the
+table against it (`problems`), and a replay of the journal can write them again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import sqlite3
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from .store import Store
+
+#: op of the journal entry that archives an episode
+OP = "archive"
+
+SQLITE_SCHEMA = """
+CREATE TABLE IF NOT EXISTS facts (
+    episode     TEXT    NOT NULL,
+    n           INTEGER NOT NULL,
+    s           TEXT    NOT NULL,
+    p           TEXT    NOT NULL,
+    o           TEXT    NOT NULL,
+    o_iri       INTEGER NOT NULL,
+    kind        TEXT    NOT NULL,
+    valid_since REAL    NOT NULL,
+    valid_until REAL    NOT NULL,
+    told        INTEGER NOT NULL,
+    ended       INTEGER
+);
+CREATE INDEX IF NOT EXISTS facts_sp ON facts (s, p);
+CREATE INDEX IF NOT EXISTS facts_o ON facts (o);
+CREATE INDEX IF NOT EXISTS facts_episode ON facts (episode, n);
+CREATE TABLE IF NOT EXISTS archives (
+    episode TEXT PRIMARY KEY,
+    seq     INTEGER NOT NULL,
+    time    REAL    NOT NULL,
+    rows    INTEGER NOT NULL,
+    digest  TEXT    NOT NULL,
+    summary TEXT    NOT NULL
+);
+"""
+
+POSTGRES_SCHEMA = (
+    """CREATE TABLE IF NOT EXISTS facts (
+        episode TEXT NOT NULL, n BIGINT NOT NULL, s TEXT NOT NULL, p TEXT NOT NULL, o TEXT NOT NULL, o_iri BOOLEAN NOT NULL,
+        kind TEXT NOT NULL, valid_since DOUBLE PRECISION NOT NULL, valid_until DOUBLE PRECISION NOT NULL,
+        told BIGINT NOT NULL, ended BIGINT)""",
+    "CREATE INDEX IF NOT EXISTS facts_sp ON facts (s, p)",
+    "CREATE INDEX IF NOT EXISTS facts_o ON facts (o)",
+    "CREATE INDEX IF NOT EXISTS facts_episode ON facts (episode, n)",
+    """CREATE TABLE IF NOT EXISTS archives (
+        episode TEXT PRIMARY KEY, seq BIGINT NOT NULL, time DOUBLE PRECISION NOT NULL, rows BIGINT NOT NULL,
+        digest TEXT NOT NULL, summary TEXT NOT NULL)""",
+)
+
+_COLUMNS = "s, p, o, o_iri, kind, valid_since, valid_until, told, ended"
+
+
+@dataclass(frozen=True)
+class Archived:
+    """An archived episode's row of `archives`."""
+
+    episode: str
+    seq: int
+    time: float
+    rows: int
+    digest: str
+    summary: dict[str, Any]
+
+
+def row(values: Iterable[Any]) -> tuple[Any, ...]:
+    """A fact row (`s, p, o, o_iri, kind, valid_since, valid_until, told, ended`) in its one form:
+    times as floats (`"inf"` read as infinity), `o_iri` a bool."""
+    s, p, o, o_iri, kind, since, until, told, ended = values
+    return (s, p, o, bool(o_iri), kind, _seconds(since), _seconds(until), int(told),
+            None if ended is None else int(ended))
+
+
+def _seconds(value: Any) -> float:
+    return math.inf if value == "inf" else float(value)
+
+
+def digest(rows: Iterable[tuple[Any, ...]]) -> str:
+    """SHA-256 (hex) of fact rows (`row` form) in their order: of their JSON texts, one a line."""
+    texts = (json.dumps([*r[:5], _time_text(r[5]), _time_text(r[6]), r[7], r[8]],
+                        separators=(",", ":"), ensure_ascii=False) for r in rows)
+    return hashlib.sha256("\n".join(texts).encode("utf-8")).hexdigest()
+
+
+def _time_text(value: float) -> str:
+    return "inf" if math.isinf(value) else repr(value)
+
+
+def detail(episode: str, rows: list[tuple[Any, ...]], summary: dict[str, Any]) -> str:
+    """The query text of the archive entry: what `verify` checks the table against."""
+    return json.dumps({"episode": episode, "rows": len(rows), "sha256": digest(rows), "summary": summary},
+                      sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+
+
+def write(store: Store, episode: str, seq: int, time: float, rows: list[tuple[Any, ...]],
+          summary: dict[str, Any]) -> None:
+    """Replaces the episode's rows of both tables, in one transaction, durably."""
+    store.write([
+        ("DELETE FROM facts WHERE episode = ?", [(episode,)]),
+        ("DELETE FROM archives WHERE episode = ?", [(episode,)]),
+        ("INSERT INTO archives (episode, seq, time, rows, digest, summary) VALUES (?, ?, ?, ?, ?, ?)",
+         [(episode, seq, time, len(rows), digest(rows), json.dumps(summary, sort_keys=True))]),
+        (f"INSERT INTO facts (episode, n, {_COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         [(episode, n, *r) for n, r in enumerate(rows)]),
+    ])
+
+
+def rows(store: Store, episode: str) -> list[tuple[Any, ...]]:
+    """The fact rows of an archived episode (`row` form)."""
+    return [row(r) for batch in store.query(f"SELECT {_COLUMNS} FROM facts WHERE episode = ? ORDER BY n",
+                                            (episode,)) for r in batch]
+
+
+def archived(store: Store) -> dict[str, Archived]:
+    """Every archived episode by IRI; {} for a journal from before archiving (no tables)."""
+    try:
+        return {r[0]: Archived(r[0], int(r[1]), float(r[2]), int(r[3]), r[4], json.loads(r[5]))
+                for batch in store.query("SELECT episode, seq, time, rows, digest, summary FROM archives")
+                for r in batch}
+    except (sqlite3.OperationalError, OSError):
+        return {}
+
+
+def episodes_naming(store: Store, iris: list[str]) -> set[str]:
+    """The archived episodes with a fact whose subject or IRI object is one of `iris`, or which
+    are one of them (the indexes on `s` and `o` answer)."""
+    found: set[str] = set()
+    for start in range(0, len(iris), 500):
+        chunk = iris[start:start + 500]
+        marks = ", ".join("?" * len(chunk))
+        sql = (f"SELECT DISTINCT episode FROM facts WHERE s IN ({marks}) "
+               f"UNION SELECT DISTINCT episode FROM facts WHERE o IN ({marks}) AND o_iri = ?")
+        for batch in store.query(sql, (*chunk, *chunk, True)):
+            found.update(r[0] for r in batch)
+    return found
+
+
+def problems(store: Store, entries: list[tuple[int, str]]) -> list[str]:
+    """What in the tables does not match the archive entries `(seq, query text)`: rows edited,
+    added or removed since (their digest), an episode's row missing.  One text each."""
+    out = []
+    for seq, text in entries:
+        try:
+            claimed = json.loads(text)
+            episode, count, expected = claimed["episode"], int(claimed["rows"]), claimed["sha256"]
+        except (ValueError, KeyError, TypeError):
+            out.append(f"archive entry {seq}: its detail is not an archive's")
+            continue
+        try:
+            found = rows(store, episode)
+        except (sqlite3.OperationalError, OSError) as exc:
+            out.append(f"archive entry {seq}: the facts table cannot be read: {exc}")
+            continue
+        if len(found) != count or digest(found) != expected:
+            out.append(f"archive entry {seq}: the facts table's {len(found)} rows of {episode} do not match "
+                       f"the {count} rows it archived (digest {expected[:16]}…): edited, added or removed")
+    return out
