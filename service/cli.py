@@ -41,6 +41,21 @@ def _journal_store(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--store", metavar="URL", default=os.environ.get("TRACEKB_STORE") or None, help=STORE_HELP)
 
 
+_UNITS = {"s": 1.0, "m": 60.0, "h": 3600.0, "d": 86400.0}
+
+
+def duration(text: str) -> float:
+    """`--archive-after`: seconds, or a number with a unit `s`, `m`, `h` or `d` (`7d`, `12h`, `0`)."""
+    number, unit = (text[:-1], text[-1]) if text[-1:] in _UNITS else (text, "s")
+    try:
+        seconds = float(number) * _UNITS[unit]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a duration: {text!r} (e.g. 7d, 12h, 30m, 90s, 0)") from None
+    if not seconds >= 0 or seconds == float("inf"):
+        raise argparse.ArgumentTypeError(f"not a duration: {text!r} (a finite number of seconds >= 0)")
+    return seconds
+
+
 def _store_options(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--data", default="data", help="data directory (default: ./data)")
@@ -138,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="sign a checkpoint every N journal entries (default 1000)")
     serve.add_argument("--checkpoint-interval", type=float, default=60.0, metavar="S",
                        help="or after S seconds with entries not yet covered (default 60)")
+    serve.add_argument("--archive-after", type=duration, default=None, metavar="DURATION",
+                       help="archive an episode this long after its end (e.g. 7d, 12h, 30m, 0): its facts leave "
+                            "memory for the journal store's facts table; NEEM reads still answer (default never)")
 
     verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures)")
     verify.add_argument("--data", help="data directory (default ./data unless --export is given)")
@@ -266,7 +284,8 @@ def main(argv: list[str] | None = None) -> int:
                                args.rules, args.max_body_bytes, args.time_limit, gmp=args.gmp,
                                witness=args.witness, checkpoint_every=args.checkpoint_every,
                                checkpoint_interval=args.checkpoint_interval,
-                               max_answer_bytes=args.max_answer_bytes, store=args.store)
+                               max_answer_bytes=args.max_answer_bytes, store=args.store,
+                               archive_after=args.archive_after)
         except (QueryError, OSError) as exc:
             print(f"tracekb: {exc}", file=sys.stderr)
             return 1

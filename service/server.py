@@ -79,6 +79,7 @@ def serve(
     checkpoint_interval: float = 60.0,
     max_answer_bytes: int = 64 << 20,
     store: str | None = None,
+    archive_after: float | None = None,
 ) -> int:
     """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
 
@@ -99,7 +100,7 @@ def serve(
         kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
                            rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
                            checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
-                           max_answer_bytes=max_answer_bytes, store=store)
+                           max_answer_bytes=max_answer_bytes, store=store, archive_after=archive_after)
         try:
             tokens, where, created = admin_tokens(data_dir)
             if created is not None:

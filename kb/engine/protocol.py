@@ -59,7 +59,6 @@ from collections.abc import Iterable, Sequence
 
 from tracekb.kb import prolog_text
 
-
 #: The as-of of a read that sees now and the loaded archived episodes (`kb_store:view/2`).
 LATEST = "latest"
 

@@ -163,8 +163,10 @@ def _because(explanation: dict[str, Any] | None, rules: set[str] | None, limit: 
                          f"{utc(item['believed_since'])}{rule}")
         elif "missing" in item:
             lines.append(f"missing {item['missing']}{rule}")
+        elif set(item) == {"rule"}:  # a rule that applied (kb_api:item_json(rule(Label), ...))
+            lines.append(f"rule {item['rule']} applied")
         else:
-            kind = next(iter(k for k in item if k != "rule"), "item")
+            kind = next(iter(k for k in item if k != "rule"))
             lines.append(f"{kind.replace('_', ' ')} {_show(item[kind])}{rule}")
         if len(lines) == limit:
             break

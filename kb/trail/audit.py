@@ -46,6 +46,10 @@ JSON object `{"digest", "episode", "iris", "meaning", "name", "role",
 and `"printed_name"`, the person who re-authenticated to sign (`name` is the API token's).  It is valid when the
 digest matches and the covered entries are older than it, each mentions one
 of `iris`, and one mentions the episode itself.
+
+An archive entry (op `archive`, `tracekb.kb.trail.archive_table`) names the row count and
+digest of the facts it moved to the store's facts table; verify reads the table's rows of
+each archived episode and reports a row edited, added or removed.
 """
 
 from __future__ import annotations
@@ -65,7 +69,7 @@ from typing import Any
 from tracekb.kb.errors import AuditError, CheckpointError, QueryError
 from tracekb.kb.files import fsync_path
 
-from . import merkle
+from . import archive_table, merkle
 from .checkpoints import (
     DIRECTORY,
     OPEN_MARKER,
@@ -235,8 +239,9 @@ def _verify(data: Path, store: Store, extra_checkpoints: Iterable[str | os.PathL
 
     leaves = _Leaves()
     signatures: list[tuple[int, str]] = []
+    archives: list[tuple[int, str]] = []
     try:
-        _scan(store, report, leaves, by_size, signatures)
+        _scan(store, report, leaves, by_size, signatures, archives)
     except (sqlite3.DatabaseError, OSError) as exc:
         report.problem(f"the journal cannot be read: {exc}")
         return report
@@ -282,6 +287,10 @@ def _verify(data: Path, store: Store, extra_checkpoints: Iterable[str | os.PathL
                                   lambda s: _texts(store, s))
         if problem:
             report.problem(f"signature entry {seq}: {problem}")
+    # The facts table of archived episodes is derived from the journal: each archive entry
+    # names the count and digest of the rows it moved there.
+    for problem in archive_table.problems(store, archives):
+        report.problem(problem)
     return report
 
 
@@ -299,7 +308,7 @@ def _columns(store: Store) -> str:
 
 
 def _scan(store: Store, report: Report, leaves: _Leaves, by_size: dict[int, list[tuple[str, Checkpoint]]],
-          signatures: list[tuple[int, str]]) -> None:
+          signatures: list[tuple[int, str]], archives: list[tuple[int, str]]) -> None:
     """Recomputes every leaf and the root at every checkpoint's size."""
     frontier = merkle.Frontier()
     previous = float("-inf")
@@ -335,6 +344,8 @@ def _scan(store: Store, report: Report, leaves: _Leaves, by_size: dict[int, list
                 report.warnings.append(f"entry {seq}: integrity alert: {row[7]}")
             elif row[5] == "signature":
                 signatures.append((seq, row[7]))
+            elif row[5] == archive_table.OP:
+                archives.append((seq, row[7]))
             if frontier.size in by_size:
                 root = frontier.root()
                 for name, cp in by_size[frontier.size]:

@@ -1,0 +1,259 @@
+"""Closed episodes leave memory (issue 20, items 2 and 3): the same questions against an
+all-in-memory store and one whose episodes are archived, on SQLite and on PostgreSQL; the
+archive entry and `verify`; a restart and a replay that do not bring archived episodes back."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import sqlite3
+import subprocess
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pytest
+
+from tracekb.client import neem
+from tracekb.client.values import IRI, atom
+from tracekb.kb import KnowledgeBase
+from tracekb.kb.engine import snapshots
+from tracekb.kb.errors import QueryError
+from tracekb.kb.neem import episodes, exports, report
+from tracekb.kb.trail import audit
+
+ROOT = Path(__file__).resolve().parents[1]
+ONTOLOGY = ROOT / "ontology" / "tracebot-process.ttl"
+RULES = ROOT / "rules" / "tracebot-process.swrl"
+
+
+@dataclass
+class Run:
+    """An episode's IRIs and the tell texts that record it."""
+
+    episode: IRI
+    grasp: IRI
+    verify: IRI
+    tells: list[tuple[str, str | None]] = field(default_factory=list)  # (text, untell reason or None)
+
+
+def run(name: str, begin: float, end: float | None) -> Run:
+    """A run: its own world state with a fluent that changes, a grasp (a plan step) with a
+    parameter, a verification of it with evidence, an input retracted (an ended belief), and its end."""
+    e, s = neem.mint("Episode"), neem.mint("WorldState")
+    grasp, task, force = neem.mint("Grasping"), neem.mint("Grasping"), neem.mint("Parameter")
+    check, check_task = neem.mint("Verify"), neem.mint("Checking")
+    r = Run(e, grasp, check)
+    r.tells.append((neem.episode_start(e, name, begin, s, {"batch": "B-7", "operator": "ana"}), None))
+    r.tells.append((neem.fluent_change(s, "Free_graspable", "tracebot:canister_1", True, begin + 0.5), None))
+    r.tells.append((neem.action_start(grasp, task, "soma:Grasping", e, "grasp", ["tracebot:canister_1"],
+                                      [(force, "force", 3.0)], begin + 1, types=["tracebot:PlanStep"],
+                                      objects=["tracebot:canister_1"]), None))
+    r.tells.append((f"kb_project(triple({atom(grasp)}, tracebot:hasNote, \"first try\"))", None))
+    r.tells.append((f"triple({atom(grasp)}, tracebot:hasNote, \"first try\")", "the note was wrong"))
+    r.tells.append((neem.verification(check, check_task, "tracebot:Checking", grasp, "canister_grasped", True, 0.97,
+                                      ["sha256:" + "a" * 64], ["tracebot:canister_1"], [], begin + 1.5,
+                                      begin + 1.9, verifies=grasp), None))
+    r.tells.append((neem.action_end(grasp, [], begin + 2), None))
+    r.tells.append((neem.fluent_change(s, "Free_graspable", "tracebot:canister_1", False, begin + 3,
+                                       previous=True, new=False), None))
+    if end is not None:
+        r.tells.append((neem.episode_end(e, end), None))
+    return r
+
+
+WORLD = ("kb_project([has_type(tracebot:canister_1, tracebot:'Canister'), "
+         "triple(tracebot:canister_1, rdfs:label, \"canister 1\"), "
+         "has_type(tracebot:pump_1, tracebot:'Pump'), triple(tracebot:pump_1, tracebot:hasSerial, \"P-11\")])")
+
+
+def history() -> list[Run]:
+    return [run("sterility-test-1", 1000.0, 1010.0), run("sterility-test-2", 2000.0, 2010.0),
+            run("sterility-test-3 (open)", 3000.0, None)]
+
+
+def build(kb: KnowledgeBase, runs: list[Run]) -> dict[str, float]:
+    """Tells the history; the transaction times of the moments the questions ask about."""
+    kb.tell(WORLD)
+    moments = {}
+    for i, r in enumerate(runs):
+        for n, (text, reason) in enumerate(r.tells):
+            tx = (kb.untell(text, reason=reason) if reason else kb.tell(text))["tx"]
+            if n == 3:  # the note is told, not yet untold
+                moments[f"note {i}"] = kb.entry(tx)["time"]
+        moments[f"after {i}"] = kb.entry(kb.tx)["time"]
+    return moments
+
+
+def unsealed(content: bytes, fmt: str) -> str:
+    """An export without its audit bundle (the journals differ: one has the archive entries)."""
+    text = content.decode()
+    if fmt == "jsonld":
+        doc = json.loads(text)
+        doc["audit"] = None
+        return json.dumps(doc, sort_keys=True)
+    return re.sub(r"\n#[^\n]*", "", text)
+
+
+def page(html: str) -> str:
+    """The report without what comes from the journal rather than the facts: when it was made,
+    its integrity section and transaction times (each store has its own journal)."""
+    html = re.sub(r"<tr><td>Generated</td>.*?</tr>", "", html, flags=re.S)
+    html = re.sub(r'<h2 id="integrity">.*', "", html, flags=re.S)
+    return re.sub(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?Z?", "T", html)
+
+
+def answers(kb: KnowledgeBase, runs: list[Run], moments: dict[str, float]) -> dict[str, object]:
+    """The list of questions, each answer by name."""
+    out: dict[str, object] = {"list now": episodes.list_episodes(kb),
+                              "list as of note 1": episodes.list_episodes(kb, moments["note 1"])}
+    for i, r in enumerate(runs):
+        e = atom(r.episode)
+        out[f"tree {i}"] = episodes.tree(episodes.facts(kb, r.episode))
+        out[f"tree {i} as of note"] = episodes.tree(episodes.facts(kb, r.episode, moments[f"note {i}"]))
+        out[f"facts {i}"] = episodes.facts(kb, r.episode).facts
+        for fmt in ("turtle", "jsonld"):
+            out[f"{fmt} {i}"] = unsealed(exports.export(kb, r.episode.local_name, fmt).content, fmt)
+        out[f"turtle {i} as of note"] = unsealed(
+            exports.export(kb, r.episode.local_name, "turtle", moments[f"note {i}"]).content, "turtle")
+        out[f"report {i}"] = page(report.render(kb, r.episode.local_name))
+        for when in ("note", "after"):
+            as_of = moments[f"{when} {i}"]
+            for q in (f"has_subevent({e}, A), executes_task(A, T), instance_of(T, soma:'Grasping')",
+                      f"triple({atom(r.grasp)}, tracebot:hasNote, N)",
+                      f"triple({atom(r.grasp)}, dul:hasParticipant, P), has_type(P, C)",
+                      f"is_successful({atom(r.grasp)})",
+                      f"triple({e}, tracebot:hasWorldState, S), has_fluent(S, F), "
+                      f"triple(F, tracebot:has_truth_value, V)"):
+                out[f"as of {when} {i}: {q}"] = kb.ask(q, limit=1000, as_of=as_of)
+    for q in ("has_type(tracebot:canister_1, C)", "triple(tracebot:pump_1, tracebot:hasSerial, S)",
+              f"has_subevent({atom(runs[2].episode)}, A), event_interval(A, B, U)"):
+        out[f"now: {q}"] = kb.ask(q, limit=1000)
+    return out
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def store(request: pytest.FixtureRequest) -> str | None:
+    return None if request.param == "sqlite" else request.getfixturevalue("pg_url")
+
+
+def test_the_same_questions_get_the_same_answers_with_the_episodes_archived(tmp_path: Path, store: str | None
+                                                                             ) -> None:
+    # One history (the same IRIs, the same transaction times), two stores: a copy of the data
+    # directory (on PostgreSQL, migrated there) is the one whose episodes are archived.
+    runs = history()
+    with KnowledgeBase(tmp_path / "memory", [ONTOLOGY], [RULES]) as kb:
+        moments = build(kb, runs)
+    shutil.copytree(tmp_path / "memory", tmp_path / "archived")
+    if store is not None:
+        assert audit.migrate(tmp_path / "archived", store).ok
+    with KnowledgeBase(tmp_path / "memory", [ONTOLOGY], [RULES]) as kb:
+        expected = answers(kb, runs, moments)
+        everything = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000)
+    with KnowledgeBase(tmp_path / "archived", [ONTOLOGY], [RULES], store=store, archive_after=0) as kb:
+        before = kb.statistics()
+        assert kb.archive() == 2  # the two ended runs; the open one stays
+        after = kb.statistics()
+        assert after["archived_episodes"] == 2 and after["facts"] < before["facts"]
+        got = answers(kb, runs, moments)
+        # Questions about now see the working set: the verifications of the archived runs are gone
+        # from it, that of the open run is there.
+        now = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000)
+        assert kb.integrity()["ok"]
+    assert got.keys() == expected.keys()
+    for name in expected:
+        assert got[name] == expected[name], name
+    assert len(everything["solutions"]) == 3
+    assert now["solutions"] == [{"A": {"@id": str(runs[2].verify)}}]
+
+
+def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_path: Path) -> None:
+    runs = history()
+    data = tmp_path / "data"
+    with KnowledgeBase(data, archive_after=0) as kb:
+        build(kb, runs)
+        resident = kb.statistics()["facts"]
+        tree = episodes.tree(episodes.facts(kb, runs[0].episode))
+        assert kb.archive() == 2
+        working = kb.statistics()["facts"]
+    with KnowledgeBase(data, archive_after=0) as kb:  # from the snapshot
+        assert kb.statistics()["facts"] == working < resident
+        assert kb.statistics()["archived_episodes"] == 2
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+    (data / snapshots.SNAPSHOT_NAME).unlink()
+    with KnowledgeBase(data, archive_after=0) as kb:  # the whole journal replayed
+        assert kb.statistics()["facts"] == working
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+
+
+def test_a_replay_writes_the_facts_table_again_from_the_journal(tmp_path: Path) -> None:
+    runs = history()
+    data = tmp_path / "data"
+    with KnowledgeBase(data, archive_after=0) as kb:
+        build(kb, runs)
+        tree = episodes.tree(episodes.facts(kb, runs[1].episode))
+        kb.archive()
+    (data / snapshots.SNAPSHOT_NAME).unlink()
+    with sqlite3.connect(data / "journal.sqlite") as db:
+        db.execute("DELETE FROM facts")
+        db.execute("DELETE FROM archives")
+    assert not audit.verify_store(data).ok  # the table no longer matches the archive entries
+    with KnowledgeBase(data, archive_after=0) as kb:
+        assert episodes.tree(episodes.facts(kb, runs[1].episode)) == tree
+    assert audit.verify_store(data).ok
+
+
+def test_verify_fails_when_a_row_of_the_facts_table_is_edited(tmp_path: Path) -> None:
+    runs = history()
+    data = tmp_path / "data"
+    with KnowledgeBase(data, archive_after=0) as kb:
+        build(kb, runs)
+        kb.archive()
+    assert audit.verify_store(data).ok
+    with sqlite3.connect(data / "journal.sqlite") as db:
+        db.execute("UPDATE facts SET o = '\"second try\"' WHERE o = '\"first try\"' "
+                   "AND rowid = (SELECT min(rowid) FROM facts WHERE o = '\"first try\"')")
+    report = audit.verify_store(data)
+    assert not report.ok
+    assert any("facts table" in p and "do not match" in p for p in report.problems), report.problems
+    done = subprocess.run([sys.executable, "-m", "tracekb.service.cli", "verify", "--data", str(data)],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0 and "facts table" in done.stdout + done.stderr
+
+
+def test_verify_fails_when_a_postgresql_facts_row_is_edited(tmp_path: Path, pg_url: str) -> None:
+    import psycopg
+
+    data = tmp_path / "data"
+    with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:
+        build(kb, history())
+        assert kb.archive() == 2
+    assert audit.verify_store(data, store=pg_url).ok
+    with psycopg.connect(pg_url, autocommit=True) as conn:
+        conn.execute("DELETE FROM facts WHERE ctid = (SELECT min(ctid) FROM facts)")
+    assert not audit.verify_store(data, store=pg_url).ok
+
+
+def test_archiving_waits_for_the_window_and_never_takes_an_open_episode(tmp_path: Path) -> None:
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=3600) as kb:
+        build(kb, runs)
+        assert kb.archive(now=1010.0 + 3599) == 0  # the first run ended 3599 s before
+        assert kb.archive(now=1010.0 + 3600) == 1
+        assert kb.archive(now=1e12) == 1  # the second; the third is open
+        assert set(kb.archived()) == {str(runs[0].episode), str(runs[1].episode)}
+    with KnowledgeBase(tmp_path / "never") as kb:  # archive_after None: never
+        build(kb, runs)
+        assert kb.archive(now=1e12) == 0
+
+
+def test_bad_archive_settings_are_refused_with_one_clear_error(tmp_path: Path) -> None:
+    with pytest.raises(QueryError, match="needs a data directory"):
+        KnowledgeBase(archive_after=0)
+    for bad in (-1, "7d", True):
+        with pytest.raises(QueryError, match="archive_after must be"):
+            KnowledgeBase(tmp_path / "data", archive_after=bad)
+    done = subprocess.run([sys.executable, "-m", "tracekb.service.cli", "serve", "--data", str(tmp_path / "d"),
+                           "--archive-after", "7w"], capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2 and "not a duration: '7w'" in done.stderr and "Traceback" not in done.stderr
