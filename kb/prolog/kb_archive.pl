@@ -11,7 +11,6 @@
 :- use_module(library(ordsets)).
 :- use_module(library(pairs)).
 :- use_module(library(occurs)).
-:- use_module(library(yall)).
 :- use_module(kb_model, [iri/2]).
 :- use_module(kb_terms).
 :- use_module(kb_store).
@@ -117,8 +116,12 @@ time_json(T, T).
 
 query_iris(Goal, IRIs) :-
     term_atoms(Goal, Atoms),
-    include([A]>>sub_atom(A, _, _, _, ':'), Atoms, IRIs0),
+    include(has_colon, Atoms, IRIs0),
     sort(IRIs0, IRIs).
+
+has_colon(A) :-
+    sub_atom(A, _, _, _, ':'),
+    !.
 
 term_atoms(T, Atoms) :-
     findall(A, ( sub_term(A, T), atom(A) ), Atoms).
