@@ -58,16 +58,20 @@ def recover(bridge: PrologBridge, journal: Journal, data_dir: Path,
         bridge.request(protocol.clear())
         position = 0
     replayed = 0
+    # The position is the last entry replayed: a read-only open may see entries that another
+    # process's writer commits meanwhile, which its `catch_up` must not apply again.
+    seq = position
     for rows in journal.entries(after=position):
         start = 0
-        for i, (seq, _, changes) in enumerate(rows):
+        for i, (entry_seq, _, changes) in enumerate(rows):
             if before_archive is not None and changes.startswith("[archive("):
                 replayed += _replay(bridge, rows[start:i])
                 start = i
-                entry = journal.row(seq)
-                before_archive(seq, json.loads(entry[7])["episode"] if entry else "")
+                entry = journal.row(entry_seq)
+                before_archive(entry_seq, json.loads(entry[7])["episode"] if entry else "")
         replayed += _replay(bridge, rows[start:])
-    return Recovered(last_seq, last_time, replayed)
+        seq, last_time = rows[-1][0], max(last_time, rows[-1][1])
+    return Recovered(seq, last_time, replayed)
 
 
 def _replay(bridge: PrologBridge, rows: list[tuple[int, float, str]]) -> int:
