@@ -109,6 +109,12 @@ def current_tells(count: int) -> list[str]:
     return ["kb_project([" + ", ".join(facts[i:i + 1000]) + "])" for i in range(0, count, 1000)]
 
 
+def told_facts(kb: Any) -> int:
+    """The facts told so far: those in memory and the rows of the archived episodes."""
+    archived = kb.archived() if has_archive() else {}
+    return kb.statistics()["facts"] + sum(a.rows for a in archived.values())
+
+
 def has_archive() -> bool:
     from tracekb.kb import KnowledgeBase
 
@@ -136,7 +142,7 @@ def child_build(data: str, store: str | None, history: int, current: int, per_te
     # store; the others get as many actions as make `history` facts in all.
     units, counts = 1, []
     start = time.perf_counter()
-    tells = 0
+    tells = archived = 0
     for e in range(EPISODES):
         if e in (1, 2):
             counts.append(kb.statistics()["facts"])
@@ -152,26 +158,25 @@ def child_build(data: str, store: str | None, history: int, current: int, per_te
         if e == EPISODES // 2:
             as_of_archived = time.time()  # a transaction time at which the episode was all told
         if e % 100 == 99:
-            log(f"  {e + 1} episodes, {kb.statistics()['facts']} facts, {time.perf_counter() - start:.0f} s")
+            if archive:  # as the archive timer would: the history never all in memory at once
+                archived += kb.archive()
+            log(f"  {e + 1} episodes, {kb.statistics()['facts']} facts in memory, {time.perf_counter() - start:.0f} s")
     history_s = time.perf_counter() - start
-    history_facts = kb.statistics()["facts"]
+    history_facts = told_facts(kb)
     for text in current_tells(current) + episode_tells("open", "resident", time.time() - 600, OPEN_ACTIONS, per_tell,
                                                        False):
         kb.tell(text, reason="bench current")
         tells += 1
     as_of_resident = time.time()
-    archived = None
     if archive:
-        start = time.perf_counter()
-        archived = kb.archive(now=time.time() + 7200)
-        archive_s = time.perf_counter() - start
-    facts = kb.statistics()["facts"]
+        archived += kb.archive()
+    facts = told_facts(kb)
     start = time.perf_counter()
     kb.close()
     print(json.dumps({"history_facts": history_facts, "facts": facts, "tells": tells, "entries": kb.tx,
                       "actions_per_episode": units, "as_of_archived": as_of_archived,
                       "as_of_resident": as_of_resident, "history_facts_per_s": rate(history_facts, history_s),
-                      "archived_facts": archived, "archive_s": round(archive_s, 2) if archive else None,
+                      "archived_episodes": archived if archive else None,
                       "close_s": round(time.perf_counter() - start, 2)}), flush=True)
 
 
@@ -222,13 +227,66 @@ def child_measure(data: str, store: str | None, current: int, tells: int, as_of_
             kb.tell(f"kb_project(triple('http://example.org/new/s{k}', 'http://example.org/new/p', 'http://example.org/new/o'))")
         tells_s = time.perf_counter() - start
         facts = kb.statistics()["facts"]
+        lag = replica_lag(kb, data, store, tells) if has_replicas() else None
     finally:
         kb.close()
     print(json.dumps({"startup_s": round(startup_s, 3), "rows_read_at_start": rows_read,
                       "rss_mb": round(rss / 2**20, 1), "facts_at_start": facts - tells,
                       "ask_p50_us": ask.p50_us, "ask_p99_us": ask.p99_us,
                       "archived": archived, "resident": resident,
-                      "durable_tells_per_s": rate(tells, tells_s)}), flush=True)
+                      "durable_tells_per_s": rate(tells, tells_s), "replica_lag": lag}), flush=True)
+
+
+def replica_lag(kb: Any, data: str, store: str | None, tells: int) -> dict[str, Any]:
+    """Seconds from a tell's acknowledgement to a replica process having applied it, while
+    `kb` tells `tells` single facts one after another (the load)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        seen = Path(tmp) / "seen"
+        replica = subprocess.Popen([sys.executable, "-c", "from bench.history import child_replica; "
+                                    f"child_replica({data!r}, {store!r}, {str(seen)!r})"], cwd=ROOT,
+                                   stdout=subprocess.PIPE, text=True)
+        assert replica.stdout is not None
+        ready = replica.stdout.readline()  # the replica has started (its own startup is not lag)
+        if not ready.startswith("ready"):
+            raise SystemExit(f"bench.history: the replica did not start: {ready}")
+        acked = []
+        for k in range(tells):
+            told = kb.tell(f"kb_project(triple('http://example.org/lag/s{k}', 'http://example.org/lag/p', "
+                           "'http://example.org/lag/o'))")
+            acked.append((told["tx"], time.time()))
+        (Path(tmp) / "stop").write_text(str(acked[-1][0]))
+        replica.wait(timeout=600)
+        positions = [tuple(map(float, line.split())) for line in seen.read_text().split("\n") if line]
+    lags = []
+    for tx, at in acked:
+        applied = next((when for position, when in positions if position >= tx), None)
+        if applied is not None:
+            lags.append(max(0.0, applied - at))
+    lags.sort()
+    return {"p50_s": round(lags[len(lags) // 2], 3), "p99_s": round(lags[min(len(lags) - 1, int(0.99 * len(lags)))], 3),
+            "tells": tells, "seen": len(lags)}
+
+
+def child_replica(data: str, store: str | None, seen: str) -> None:
+    """A replica process: opens the data directory read-only, then catches up in a loop and
+    writes (position, time) each time its position moves, until the writer's last tell is in."""
+    from tracekb.kb import KnowledgeBase
+
+    kb = KnowledgeBase(data_dir=data, store=store, read_only=True)
+    print("ready", flush=True)
+    stop = Path(seen).with_name("stop")
+    position = kb.position
+    with open(seen, "w") as out:
+        deadline = time.monotonic() + 600
+        while time.monotonic() < deadline:
+            moved = kb.catch_up()
+            if moved != position:
+                position = moved
+                out.write(f"{position} {time.time()}\n")
+            if stop.exists() and position >= int(stop.read_text() or 0):
+                break
+            time.sleep(0.005)
+    kb.close()
 
 
 def run_child(call: str) -> dict[str, Any]:
@@ -265,9 +323,9 @@ def table(results: list[dict[str, Any]]) -> str:
     """The figures side by side: a column per store and history size, then the ratios."""
     rows = [
         ("facts of history (stored)", lambda r: f"{r['history_facts']:,}"),
-        ("facts at start", lambda r: f"{r['facts_at_start']:,}"),
+        ("facts in memory at start", lambda r: f"{r['facts_at_start']:,}"),
         ("journal entries", lambda r: f"{r['entries']:,}"),
-        ("archived facts", lambda r: "no archive" if r["archived_facts"] is None else f"{r['archived_facts']:,}"),
+        ("archived episodes", lambda r: "no archive" if r["archived_episodes"] is None else f"{r['archived_episodes']:,}"),
         ("generation, facts/s (durable)", lambda r: f"{r['history_facts_per_s']:,.0f}"),
         ("startup, s", lambda r: f"{r['startup_s']:.2f}"),
         ("rows read at start", lambda r: f"{r['rows_read_at_start']:,}"),
@@ -279,7 +337,8 @@ def table(results: list[dict[str, Any]]) -> str:
         ("export archived · resident, ms",
          lambda r: f"{r['archived']['export_ms']:.0f} · {r['resident']['export_ms']:.0f}"),
         ("durable single tells/s", lambda r: f"{r['durable_tells_per_s']:,.0f}"),
-        ("replica lag p50 · p99, s", lambda r: r.get("replica_lag", "n/a (no replicas in this build)")),
+        ("replica lag under load p50 · p99, s", lambda r: "no replicas" if r["replica_lag"] is None
+         else f"{r['replica_lag']['p50_s']:.3f} · {r['replica_lag']['p99_s']:.3f}"),
     ]
     head = ["figure", *(f"{r['store']} {r['history'] / 1e6:g}M" for r in results)]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -301,7 +360,7 @@ def main() -> None:
     parser.add_argument("--history", default="1000000,10000000", help="facts of history, comma-separated sizes")
     parser.add_argument("--current", type=int, default=100_000, help="current facts beside the history")
     parser.add_argument("--stores", default="sqlite,postgresql", help="sqlite, postgresql or both")
-    parser.add_argument("--units-per-tell", type=int, default=10, help="actions (with verifications) a tell")
+    parser.add_argument("--units-per-tell", type=int, default=25, help="actions (with verifications) a tell")
     parser.add_argument("--tells", type=int, default=500, help="single-fact durable tells timed")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     args = parser.parse_args()
