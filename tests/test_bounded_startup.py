@@ -208,3 +208,31 @@ def test_a_knowledge_base_on_postgresql_starts_from_the_tail(tmp_path: Path, pg_
         assert kb.audit_bundle([1, kb.tx])["entries"][1]["seq"] == kb.tx
     finally:
         kb.close()
+
+
+def test_a_reader_uses_the_index_and_creates_no_file(tmp_path: Path) -> None:
+    rng = random.Random(5)
+    writer = Journal(open_store(tmp_path), cache_dir=tmp_path)
+    writer.append(entries(1, 2500, rng))
+    assert writer.index_mentions() == 2500
+    writer.append(entries(2501, 30, rng))
+    checkpointed(tmp_path, writer)
+    writer.close()
+    files = sorted(p.name for p in tmp_path.rglob("*"))
+    reader = Journal(open_store(tmp_path, read_only=True), read_only=True, cache_dir=tmp_path)
+    wanted = {IRIS[5]}
+    found = reader.mentioning(wanted)
+    assert reader.rows_read <= 30 + len(found) + 2  # the index's, then the 30 entries after it
+    assert found == scanned(reader, wanted)
+    seqs = [1, 2048, 2530]
+    assert reader.inclusion_proofs(seqs, 2530) == fresh_proofs(reader, seqs, 2530)
+    reader.close()
+    assert sorted(p.name for p in tmp_path.rglob("*")) == files
+    # without an index file a reader keeps one in memory: a second call reads nothing more
+    (tmp_path / MENTIONS_NAME).unlink()
+    reader = Journal(open_store(tmp_path, read_only=True), read_only=True, cache_dir=tmp_path)
+    assert reader.mentioning(wanted) == found
+    before = reader.rows_read
+    assert reader.mentioning(wanted) == found and reader.rows_read - before <= len(found) + 2
+    reader.close()
+    assert not (tmp_path / MENTIONS_NAME).exists()

@@ -310,8 +310,12 @@ class Journal:
             path = None if self._cache_dir is None else self._cache_dir / MENTIONS_NAME
             if path is not None and self.read_only and not path.exists():
                 path = None  # a reader keeps its own index in memory
-            index = self._mentions = MentionIndex(path, writable=not self.read_only)
+            index = MentionIndex(path, writable=not self.read_only)
             index.open()
+            if not index.usable:  # a reader that cannot read the file keeps its own index
+                index = MentionIndex(None, writable=True)
+                index.open()
+            self._mentions = index
             if index.seq and (index.seq > committed or index.leaf != self._leaf(index.seq)):
                 index.restart()  # another journal's (or a restored one's)
         elif not index.writable:

@@ -17,6 +17,8 @@ import sqlite3
 from collections.abc import Iterable
 from pathlib import Path
 
+from .sqlite_store import connect_read_only
+
 MENTIONS_NAME = "mentions.sqlite"
 
 _SCHEMA = """
@@ -66,7 +68,7 @@ class MentionIndex:
             self._db.execute("PRAGMA synchronous=OFF")  # a cache: a lost write is indexed again
             self._db.executescript(_SCHEMA)
         elif self.path.exists():
-            self._db = sqlite3.connect(f"file:{self.path}?mode=ro", uri=True, check_same_thread=False)
+            self._db = connect_read_only(self.path, check_same_thread=False)  # creates no file
         else:
             return
         self.refresh()
@@ -77,6 +79,11 @@ class MentionIndex:
             return
         row = self._db.execute("SELECT seq, leaf FROM covered WHERE id = 1").fetchone()
         self.seq, self.leaf = (row[0], bytes(row[1]) if row[1] is not None else None) if row else (0, None)
+
+    @property
+    def usable(self) -> bool:
+        """Whether the index could be opened (a reader's file may not be readable)."""
+        return self._db is not None
 
     def restart(self) -> None:
         """Forgets everything indexed (the index belonged to other entries)."""
