@@ -236,3 +236,17 @@ def test_a_reader_uses_the_index_and_creates_no_file(tmp_path: Path) -> None:
     assert reader.mentioning(wanted) == found and reader.rows_read - before <= len(found) + 2
     reader.close()
     assert not (tmp_path / MENTIONS_NAME).exists()
+
+
+def test_iris_that_share_a_key_are_told_apart(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A key is 8 bytes of a digest: two IRIs may share one.  Made to share it always here, the
+    index names every entry as a candidate and the journal keeps only those quoting the IRI."""
+    from tracekb.kb.trail import journal as journal_module
+
+    monkeypatch.setattr(journal_module, "key", lambda iri: 7)
+    rng = random.Random(9)
+    journal = Journal(open_store(tmp_path), cache_dir=tmp_path)
+    journal.append(entries(1, 300, rng))
+    for wanted in ({IRIS[0]}, {IRIS[1], IRIS[2]}, {"http://example.org/ns#never"}):
+        assert journal.mentioning(wanted) == scanned(journal, wanted)
+    journal.close()
