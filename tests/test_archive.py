@@ -257,3 +257,18 @@ def test_bad_archive_settings_are_refused_with_one_clear_error(tmp_path: Path) -
     done = subprocess.run([sys.executable, "-m", "tracekb.service.cli", "serve", "--data", str(tmp_path / "d"),
                            "--archive-after", "7w"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "not a duration: '7w'" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_an_object_the_bridge_would_turn_into_a_value_loads_back(tmp_path: Path) -> None:
+    # The atoms true, false and null become Python values on the bridge: archived as term text,
+    # not as IRIs, or the rows read back would not match their digest.
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        build(kb, runs)
+        g = atom(runs[0].grasp)
+        kb.tell(f"kb_project([triple({g}, tracebot:reviewed, true), triple({g}, tracebot:flagged, false), "
+                f"triple({g}, tracebot:remark, null)])")
+        moment = kb.entry(kb.tx)["time"]
+        expected = kb.ask(f"triple({g}, P, O)", limit=1000, as_of=moment)
+        assert kb.archive() == 2
+        assert kb.ask(f"triple({g}, P, O)", limit=1000, as_of=moment) == expected

@@ -76,7 +76,8 @@ archived_subjects(E, Subjects) :-
 %
 %  The facts-table rows of archiving Episode, each
 %  [S, P, O, IRI, Kind, Since, Until, Told, Ended]: O the object's IRI
-%  (IRI true) or its term text (IRI false; `-` for a closure), Since and
+%  (IRI true; `-` for a closure) or its term text (IRI false: a literal,
+%  or an atom the bridge would turn into a value, such as `true`), Since and
 %  Until Unix seconds (`"inf"` open), Told and Ended microseconds (Ended
 %  null while believed).  Summary is its entry in the list of episodes
 %  now.  The rows are in the order the store enumerates them (per
@@ -98,13 +99,19 @@ add_records(S, Records, Tail) :-
 
 row(r(S, P, O, Kind, Since, Until, Told, Ended0),
     [S, P, OText, IRI, Kind, SinceJ, UntilJ, Told, Ended]) :-
-    (   atom(O)
+    (   atom(O), \+ bridge_word(O)
     ->  OText = O, IRI = true
     ;   format(string(OText), "~k", [O]), IRI = false
     ),
     time_json(Since, SinceJ),
     time_json(Until, UntilJ),
     ( Ended0 == none -> Ended = null ; Ended = Ended0 ).
+
+%  Atoms the bridge turns into Python values, so they cross as text.
+
+bridge_word(true).
+bridge_word(false).
+bridge_word(null).
 
 time_json(T, "inf") :- number(T), T =:= inf, !.
 time_json(T, T).
