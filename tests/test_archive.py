@@ -10,6 +10,7 @@ import shutil
 import sqlite3
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,9 +69,15 @@ WORLD = ("kb_project([has_type(tracebot:canister_1, tracebot:'Canister'), "
          "has_type(tracebot:pump_1, tracebot:'Pump'), triple(tracebot:pump_1, tracebot:hasSerial, \"P-11\")])")
 
 
+#: The runs take place in 2033, so the archive timer (which archives by the clock) finds none
+#: due while a test runs; the tests archive with an explicit `now` after them.
+T0 = 2_000_000_000.0
+LATER = T0 + 10**6
+
+
 def history() -> list[Run]:
-    return [run("sterility-test-1", 1000.0, 1010.0), run("sterility-test-2", 2000.0, 2010.0),
-            run("sterility-test-3 (open)", 3000.0, None)]
+    return [run("sterility-test-1", T0 + 1000, T0 + 1010), run("sterility-test-2", T0 + 2000, T0 + 2010),
+            run("sterility-test-3 (open)", T0 + 3000, None)]
 
 
 def build(kb: KnowledgeBase, runs: list[Run]) -> dict[str, float]:
@@ -153,7 +160,7 @@ def test_the_same_questions_get_the_same_answers_with_the_episodes_archived(tmp_
         everything = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000)
     with KnowledgeBase(tmp_path / "archived", [ONTOLOGY], [RULES], store=store, archive_after=0) as kb:
         before = kb.statistics()
-        assert kb.archive() == 2  # the two ended runs; the open one stays
+        assert kb.archive(LATER) == 2  # the two ended runs; the open one stays
         after = kb.statistics()
         assert after["archived_episodes"] == 2 and after["facts"] < before["facts"]
         got = answers(kb, runs, moments)
@@ -175,7 +182,7 @@ def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_pa
         build(kb, runs)
         resident = kb.statistics()["facts"]
         tree = episodes.tree(episodes.facts(kb, runs[0].episode))
-        assert kb.archive() == 2
+        assert kb.archive(LATER) == 2
         working = kb.statistics()["facts"]
     with KnowledgeBase(data, archive_after=0) as kb:  # from the snapshot
         assert kb.statistics()["facts"] == working < resident
@@ -193,7 +200,7 @@ def test_a_replay_writes_the_facts_table_again_from_the_journal(tmp_path: Path) 
     with KnowledgeBase(data, archive_after=0) as kb:
         build(kb, runs)
         tree = episodes.tree(episodes.facts(kb, runs[1].episode))
-        kb.archive()
+        kb.archive(LATER)
     (data / snapshots.SNAPSHOT_NAME).unlink()
     with sqlite3.connect(data / "journal.sqlite") as db:
         db.execute("DELETE FROM facts")
@@ -209,7 +216,7 @@ def test_verify_fails_when_a_row_of_the_facts_table_is_edited(tmp_path: Path) ->
     data = tmp_path / "data"
     with KnowledgeBase(data, archive_after=0) as kb:
         build(kb, runs)
-        kb.archive()
+        kb.archive(LATER)
     assert audit.verify_store(data).ok
     with sqlite3.connect(data / "journal.sqlite") as db:
         db.execute("UPDATE facts SET o = '\"second try\"' WHERE o = '\"first try\"' "
@@ -228,7 +235,7 @@ def test_verify_fails_when_a_postgresql_facts_row_is_edited(tmp_path: Path, pg_u
     data = tmp_path / "data"
     with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:
         build(kb, history())
-        assert kb.archive() == 2
+        assert kb.archive(LATER) == 2
     assert audit.verify_store(data, store=pg_url).ok
     with psycopg.connect(pg_url, autocommit=True) as conn:
         conn.execute("DELETE FROM facts WHERE ctid = (SELECT min(ctid) FROM facts)")
@@ -239,13 +246,13 @@ def test_archiving_waits_for_the_window_and_never_takes_an_open_episode(tmp_path
     runs = history()
     with KnowledgeBase(tmp_path / "data", archive_after=3600) as kb:
         build(kb, runs)
-        assert kb.archive(now=1010.0 + 3599) == 0  # the first run ended 3599 s before
-        assert kb.archive(now=1010.0 + 3600) == 1
-        assert kb.archive(now=1e12) == 1  # the second; the third is open
+        assert kb.archive(now=T0 + 1010 + 3599) == 0  # the first run ended 3599 s before
+        assert kb.archive(now=T0 + 1010 + 3600) == 1
+        assert kb.archive(now=LATER) == 1  # the second; the third is open
         assert set(kb.archived()) == {str(runs[0].episode), str(runs[1].episode)}
     with KnowledgeBase(tmp_path / "never") as kb:  # archive_after None: never
         build(kb, runs)
-        assert kb.archive(now=1e12) == 0
+        assert kb.archive(now=LATER) == 0
 
 
 def test_bad_archive_settings_are_refused_with_one_clear_error(tmp_path: Path) -> None:
@@ -270,5 +277,51 @@ def test_an_object_the_bridge_would_turn_into_a_value_loads_back(tmp_path: Path)
                 f"triple({g}, tracebot:remark, null)])")
         moment = kb.entry(kb.tx)["time"]
         expected = kb.ask(f"triple({g}, P, O)", limit=1000, as_of=moment)
-        assert kb.archive() == 2
+        assert kb.archive(LATER) == 2
         assert kb.ask(f"triple({g}, P, O)", limit=1000, as_of=moment) == expected
+
+
+def test_the_timer_archives_an_episode_once_its_window_has_passed(tmp_path: Path) -> None:
+    ended = run("ended a moment ago", time.time() - 20, time.time() - 10)
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        for text, reason in ended.tells:
+            (kb.untell(text, reason=reason) if reason else kb.tell(text))
+        deadline = time.monotonic() + 60  # the timer's round is a second; a loaded machine is slower
+        while str(ended.episode) not in kb.archived() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert str(ended.episode) in kb.archived()
+        assert [e["iri"] for e in episodes.list_episodes(kb)] == [str(ended.episode)]
+
+
+def test_the_service_serves_an_archived_neem_its_export_and_report(tmp_path: Path) -> None:
+    import httpx
+    import neem_data
+    from server import Server
+
+    from tracekb.kb.trail.sqlite_store import connect_read_only
+
+    srv = Server("--data", str(tmp_path / "data"), "--archive-after", "0", admin="archive-admin").start()
+    try:
+        rec = neem_data.record(srv.url, "archive-admin", tmp_path / "outbox.sqlite")
+        deadline = time.monotonic() + 60
+        archived: list[tuple[str]] = []
+        while not archived and time.monotonic() < deadline:
+            time.sleep(0.2)
+            with connect_read_only(tmp_path / "data" / "journal.sqlite") as db:
+                archived = db.execute("SELECT episode FROM archives").fetchall()
+        assert archived == [(rec.episode,)]
+
+        def get(path: str) -> httpx.Response:
+            return httpx.get(srv.url + path, headers={"Authorization": "Bearer archive-admin"}, timeout=60)
+
+        listed = {n["id"]: n for n in get("/neems").json()["neems"]}
+        assert (listed[rec.id]["actions"], listed[rec.id]["failed"]) == (4, 1)
+        tree = get(f"/neems/{rec.id}").json()
+        assert [c["iri"] for c in tree["children"]] == [rec.grasp, rec.pour, rec.seal]
+        assert tree["children"][0]["children"][0]["verification"]["verdict"] == "passed"
+        turtle = get(f"/neems/{rec.id}/export?format=turtle")
+        assert turtle.status_code == 200 and rec.grasp.split("#")[1] in turtle.text
+        page = get(f"/neems/{rec.id}/report")
+        assert page.status_code == 200 and 'id="integrity-status">VERIFIED' in page.text
+    finally:
+        srv.stop()
