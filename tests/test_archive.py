@@ -158,6 +158,7 @@ def test_the_same_questions_get_the_same_answers_with_the_episodes_archived(tmp_
     with KnowledgeBase(tmp_path / "memory", [ONTOLOGY], [RULES]) as kb:
         expected = answers(kb, runs, moments)
         everything = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000)
+        everything_then = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000, as_of=moments["after 2"])
     with KnowledgeBase(tmp_path / "archived", [ONTOLOGY], [RULES], store=store, archive_after=0) as kb:
         before = kb.statistics()
         assert kb.archive(LATER) == 2  # the two ended runs; the open one stays
@@ -167,12 +168,15 @@ def test_the_same_questions_get_the_same_answers_with_the_episodes_archived(tmp_
         # Questions about now see the working set: the verifications of the archived runs are gone
         # from it, that of the open run is there.
         now = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000)
+        # As of a time too, when the question names no node of an archived run (a class is
+        # shared knowledge): the archived runs are read by naming them, or as NEEMs.
+        then = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000, as_of=moments["after 2"])
         assert kb.integrity()["ok"]
     assert got.keys() == expected.keys()
     for name in expected:
         assert got[name] == expected[name], name
-    assert len(everything["solutions"]) == 3
-    assert now["solutions"] == [{"A": {"@id": str(runs[2].verify)}}]
+    assert len(everything["solutions"]) == len(everything_then["solutions"]) == 3
+    assert now["solutions"] == then["solutions"] == [{"A": {"@id": str(runs[2].verify)}}]
 
 
 def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_path: Path) -> None:

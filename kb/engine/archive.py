@@ -142,13 +142,15 @@ class Archive:
         self._loaded.pop(episode, None)
 
     def named(self, query: str) -> list[str]:
-        """The archived episodes whose facts name an IRI of `query` (subject or object)."""
+        """The archived episodes of which `query` names a node (the subject of one of their
+        facts: the episode, an action, a task, an interval, a parameter, a world state, a
+        fluent).  Shared knowledge a query names (a class, a canister) leads to none."""
         if not self.archived or self._kb._journal is None:
             return []
         iris = self._iris(query)
         if not iris:
             return []
-        found = archive_table.episodes_naming(self._kb._journal.store, iris) | (set(iris) & set(self.archived))
+        found = archive_table.episodes_naming(self._kb._journal.store, iris)
         return sorted(e for e in found if e in self.archived)
 
     def _iris(self, query: str) -> list[str]:

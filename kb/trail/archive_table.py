@@ -146,15 +146,13 @@ def archived(store: Store) -> dict[str, Archived]:
 
 
 def episodes_naming(store: Store, iris: list[str]) -> set[str]:
-    """The archived episodes with a fact whose subject or IRI object is one of `iris`, or which
-    are one of them (the indexes on `s` and `o` answer)."""
+    """The archived episodes with a fact about one of `iris` (its subject: a node the episode
+    owns, which is the episode's alone), by the index on `s`."""
     found: set[str] = set()
     for start in range(0, len(iris), 500):
         chunk = iris[start:start + 500]
         marks = ", ".join("?" * len(chunk))
-        sql = (f"SELECT DISTINCT episode FROM facts WHERE s IN ({marks}) "
-               f"UNION SELECT DISTINCT episode FROM facts WHERE o IN ({marks}) AND o_iri = ?")
-        for batch in store.query(sql, (*chunk, *chunk, True)):
+        for batch in store.query(f"SELECT DISTINCT episode FROM facts WHERE s IN ({marks})", tuple(chunk)):
             found.update(r[0] for r in batch)
     return found
 
