@@ -6,8 +6,9 @@ then the journal entry `archive` (with their count and digest) is committed, the
 them (the journaled change `archive(Episode)`, which a replay applies the same way).  A
 question about now sees the working set only.  Reads of an archived episode (NEEM reads,
 exports, the report, asks as of a time that name its IRIs) load its rows back into Prolog
-first, where only the views as of a time (and `latest`, now with them) see them, so the same
-evaluator answers them as it would have with everything in memory.  At most `cache` episodes
+first, where only the views as of a time (and `latest`, now with them) see them, and only
+during the read that named them, so the same evaluator answers them as it would have with
+everything in memory, whatever else the cache holds.  At most `cache` episodes
 stay loaded (least recently used first out).
 """
 
@@ -135,7 +136,12 @@ class Archive:
                 while len(self._loaded) > max(self.cache, len(needed)):
                     old, _ = self._loaded.popitem(last=False)
                     kb._bridge.request(protocol.unload_archived(old))
-                return read()
+                # Only these are seen, for this read only: what else the cache holds changes no answer.
+                kb._reply(kb._bridge.request(protocol.show_archived(needed)))
+                try:
+                    return read()
+                finally:
+                    kb._bridge.request(protocol.show_archived([]))
 
     def forget(self, episode: str) -> None:
         """Prolog unloaded `episode` (it was archived again, or the store cleared)."""

@@ -43,6 +43,7 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
     load_archived(Episode)                      payload: [r(S,P,O,Kind,Since,Until,Told,Ended), ...]
         Loads an archived episode's rows for the views as of a time; replies `{loaded}`
     unload_archived(Episode)                    replies `{unloaded}`
+    show_archived(Episodes)                     the loaded archived episodes the next requests see; `{shown}`
     query_iris                                  payload: query text; replies `{iris}` it names
     configure(StackLimit)                       a thread's engine flags, set once per thread
     gmp(Flag)                                   GMP mode on or off for the process (kb_validation)
@@ -197,6 +198,11 @@ def load_archived(episode: str) -> str:
 def unload_archived(episode: str) -> str:
     """`unload_archived/1`: drops the loaded rows of `episode`."""
     return f"unload_archived({prolog_text.atom(episode)})"
+
+
+def show_archived(episodes: Sequence[str]) -> str:
+    """`show_archived/1`: the loaded archived `episodes` the next requests see (none: [])."""
+    return "show_archived([" + ", ".join(prolog_text.atom(e) for e in episodes) + "])"
 
 
 def query_iris() -> str:

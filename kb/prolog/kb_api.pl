@@ -152,6 +152,8 @@ handle(load_archived(Episode), Text, _{loaded: N}) :-
     length(Records, N).
 handle(archived_episodes, _, _{episodes: Episodes}) :-
     findall(E, archived_episode(E, _), Episodes).
+handle(show_archived(Episodes), _, _{shown: true}) :-
+    show_archived(Episodes).
 handle(unload_archived(Episode), _, _{unloaded: true}) :-
     unload_archived(Episode).
 handle(query_iris, Text, _{iris: IRIs}) :-

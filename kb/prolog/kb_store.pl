@@ -23,7 +23,8 @@
             drop_subject/1,           % +S
             archived_episode/2,       % ?Episode, ?Told
             load_archived/2,          % +Episode, +Records
-            unload_archived/1         % ?Episode
+            unload_archived/1,        % ?Episode
+            show_archived/1           % +Episodes
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -60,8 +61,9 @@ records are in the store's facts table, and only `archived_episode/2`
 remembers it.  Records of archived episodes loaded back on demand are
 `archived_(S, P, O, Kind, Scope, Told, Ended, Episode)`, Ended `none`
 while the belief holds; only the views `at(T)` see them (`at(1.0Inf)`,
-the view `latest`, is now with them), so a question about `now` never
-depends on what happens to be loaded, and a snapshot never holds them.
+the view `latest`, is now with them), and only those of the episodes
+shown (show_archived/1) for the request running: an answer never depends
+on what happens to be loaded, and a snapshot never holds them.
 Subject first keeps first-argument indexing useful for subject lookups;
 SWI-Prolog's JIT indexes cover the other argument patterns.
 */
@@ -76,7 +78,8 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     definition_/2,                   % Class, equivalent class expression
     defined_/2,                      % IRI, Arity: a head a rule file declares defined
     archived_episode/2,              % Episode, Told: archived at Told (µs)
-    archived_/8.                     % S, P, O, Kind, Scope, Told, Ended, Episode (loaded on demand)
+    archived_/8,                     % S, P, O, Kind, Scope, Told, Ended, Episode (loaded on demand)
+    shown_/1.                        % Episode: its loaded records are seen by the request running
 
 :- multifile archive_hook/2.
 
@@ -109,7 +112,8 @@ stored(Kind, S, P, O, Since, Until, Told, at(T)) :-
     ;   ended(S, P, O, Kind, Scope, Told, Ended),
         Told =< T,
         T < Ended
-    ;   archived_(S, P, O, Kind, Scope, Told, Ended, _),
+    ;   shown_(E),
+        archived_(S, P, O, Kind, Scope, Told, Ended, E),
         Told =< T,
         ( Ended == none -> true ; T < Ended )
     ),
@@ -133,7 +137,7 @@ has_negative(S, now) :-
 has_negative(S, _) :-
     (   neg(S, _, _, _)
     ;   ended(S, _, _, neg, _, _, _)
-    ;   archived_(S, _, _, neg, _, _, _, _)
+    ;   shown_(E), archived_(S, _, _, neg, _, _, _, E)
     ),
     !.
 
@@ -149,7 +153,7 @@ has_negative_property(P, now) :-
 has_negative_property(P, _) :-
     (   neg(_, P, _, _)
     ;   ended(_, P, _, neg, _, _, _)
-    ;   archived_(_, P, _, neg, _, _, _, _)
+    ;   shown_(E), archived_(_, P, _, neg, _, _, _, E)
     ),
     !.
 
@@ -373,7 +377,19 @@ load_archived(Episode, Records) :-
 %! unload_archived(?Episode) is det.
 
 unload_archived(Episode) :-
-    retractall(archived_(_, _, _, _, _, _, _, Episode)).
+    retractall(archived_(_, _, _, _, _, _, _, Episode)),
+    retractall(shown_(Episode)).
+
+%! show_archived(+Episodes:list) is det.
+%
+%  The loaded archived episodes the next requests see (in the views
+%  `at(T)`), none when Episodes is [].  Which episodes happen to be loaded
+%  (a cache) must not change an answer: the caller shows those a request
+%  names, for that request only, holding the bridge meanwhile.
+
+show_archived(Episodes) :-
+    retractall(shown_(_)),
+    forall(member(E, Episodes), assertz(shown_(E))).
 
 %! terminology_generation(-Generation) is det.
 %
@@ -424,7 +440,8 @@ clear_store :-
     retractall(definition_(_, _)),
     retractall(defined_(_, _)),
     retractall(archived_episode(_, _)),
-    retractall(archived_(_, _, _, _, _, _, _, _)).
+    retractall(archived_(_, _, _, _, _, _, _, _)),
+    retractall(shown_(_)).
 
 %! save_snapshot(+File, +Position) is det.
 %
