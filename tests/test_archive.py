@@ -329,3 +329,16 @@ def test_the_service_serves_an_archived_neem_its_export_and_report(tmp_path: Pat
         assert page.status_code == 200 and 'id="integrity-status">VERIFIED' in page.text
     finally:
         srv.stop()
+
+
+def test_an_untell_naming_an_archived_node_is_refused_not_silently_void(tmp_path: Path) -> None:
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        build(kb, runs)
+        kb.archive(LATER)
+        tx = kb.tx
+        with pytest.raises(QueryError, match="archived episode") as refused:
+            kb.untell(f"triple({atom(runs[0].grasp)}, rdfs:label, _)", reason="relabel")
+        assert refused.value.type == "permission_error" and kb.tx == tx
+        kb.untell(f"triple({atom(runs[2].grasp)}, rdfs:label, _)", reason="relabel")  # in memory: ended
+        assert kb.tx > tx

@@ -433,6 +433,10 @@ class KnowledgeBase:
             check_reason(reason)
         if self.gmp and op == "unproject" and not (reason and reason.strip()):
             raise QueryError("domain_error", "an untell needs a reason (the service runs with --gmp)")
+        if op == "unproject" and self._archive.archived and (named := self._archive.named(query)):
+            # Its records are not in memory: the untell would end nothing and say it succeeded.
+            raise QueryError("permission_error", f"the untell names a node of the archived episode {named[0]}, "
+                                                 f"whose beliefs are in the archive and cannot be ended")
         job = self._writer.write(Write(op, query, reason, actor, role))
         if job.error is not None:
             raise job.error
