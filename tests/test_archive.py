@@ -188,6 +188,10 @@ def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_pa
         tree = episodes.tree(episodes.facts(kb, runs[0].episode))
         assert kb.archive(LATER) == 2
         working = kb.statistics()["facts"]
+        shutil.copytree(data, tmp_path / "crashed")  # the directory as a crash would leave it
+    with KnowledgeBase(tmp_path / "crashed") as kb:
+        # The archive wrote a snapshot of the working set: a start after a crash replays nothing.
+        assert kb._writer.changes_since_snapshot == 0 and kb.statistics()["facts"] == working
     with KnowledgeBase(data, archive_after=0) as kb:  # from the snapshot
         assert kb.statistics()["facts"] == working < resident
         assert kb.statistics()["archived_episodes"] == 2

@@ -70,6 +70,10 @@ class Archive:
         for episode in due:
             if kb._writer.archive(episode, f"ended more than {self.after:g} s before {cutoff + self.after:.6f}"):
                 done += 1
+        if done:
+            # The working set just shrank: a snapshot of it now, so a start after a crash replays
+            # the entries since this archive, not the history since the last clean stop.
+            kb.snapshot()
         return done
 
     def periodically(self, stopping: threading.Event) -> None:
