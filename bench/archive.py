@@ -15,13 +15,16 @@ Measured, each start in a fresh process (so resident memory is the process's own
 - **start-up**: seconds to open the data directory (snapshot load and journal replay after it)
   and the **resident memory** it adds (VmRSS after the open minus before), with the number of
   records in memory, for each history size: all in memory beside archived;
-- **reading an archived episode** (the largest history), the choice of the decision record:
+- **reading an archived episode** (the largest history), the choice of the decision record
+  (each archived read is first checked equal to the all-in-memory one):
   ``GET /neems/{id}``'s read (`episodes.facts` and `episodes.tree`) of an episode in memory,
   of an archived one loaded on demand (cold: its rows read from the facts table and loaded;
   warm: in the cache), and the SQL a push-down would issue for the same read: one indexed
   lookup per owned node for its facts and one per event and owned property for the tree
   walk (a lower bound: the sub-class and sub-property closure and the participants' facts,
-  which a push-down would also need, are left out).  Medians of ``--rounds``.
+  which a push-down would also need, are left out); an ask as of a time that names the
+  episode, in memory, cold and warm; and the list of episodes (`GET /neems`), whose archived
+  entries come from the `archives` table.  Medians of ``--rounds``.
 """
 
 from __future__ import annotations
@@ -126,28 +129,42 @@ def measure_reads(memory: Path, archived: Path, iri: str, others: list[str], rou
     from tracekb.kb.neem import episodes
     from tracekb.kb.trail import archive_table
 
-    out: dict[str, list[float]] = {"memory": [], "cold": [], "warm": [], "push-down SQL": []}
+    out: dict[str, list[float]] = {"memory": [], "cold": [], "warm": [], "push-down SQL": [],
+                                   "ask memory": [], "ask cold": [], "ask warm": [],
+                                   "list memory": [], "list archived": []}
+    question = f"has_subevent({atom(iri)}, A), executes_task(A, T), instance_of(T, soma:'Grasping')"
 
     def read(kb: KnowledgeBase) -> Any:
         return episodes.tree(episodes.facts(kb, iri))
 
+    def timed(name: str, fn: Any) -> Any:
+        t = time.perf_counter()
+        value = fn()
+        out[name].append(time.perf_counter() - t)
+        return value
+
     with KnowledgeBase(memory, checkpoint_every=100_000) as kb:
         expected = read(kb)
+        as_of = time.time()
+        answer = kb.ask(question, limit=1000, as_of=as_of)
+        listed = episodes.list_episodes(kb)
         for _ in range(rounds):
-            t = time.perf_counter()
-            read(kb)
-            out["memory"].append(time.perf_counter() - t)
+            timed("memory", lambda: read(kb))
+            timed("ask memory", lambda: kb.ask(question, limit=1000, as_of=as_of))
+            timed("list memory", lambda: episodes.list_episodes(kb))
     with KnowledgeBase(archived, checkpoint_every=100_000, archive_cache=1) as kb:
         assert read(kb) == expected, "an archived read differs from the all-in-memory one"
+        assert kb.ask(question, limit=1000, as_of=as_of) == answer, "an archived ask differs"
+        assert episodes.list_episodes(kb) == listed, "the archived list differs"
         store = kb._journal.store
         for r in range(rounds):
             episodes.facts(kb, others[r % len(others)])  # evicts `iri` (a cache of one)
-            t = time.perf_counter()
-            read(kb)
-            out["cold"].append(time.perf_counter() - t)
-            t = time.perf_counter()
-            read(kb)
-            out["warm"].append(time.perf_counter() - t)
+            timed("cold", lambda: read(kb))
+            timed("warm", lambda: read(kb))
+            episodes.facts(kb, others[r % len(others)])
+            timed("ask cold", lambda: kb.ask(question, limit=1000, as_of=as_of))
+            timed("ask warm", lambda: kb.ask(question, limit=1000, as_of=as_of))
+            timed("list archived", lambda: episodes.list_episodes(kb))
         rows = archive_table.rows(store, iri)
         nodes = sorted({r[0] for r in rows})
         events = sorted({r[0] for r in rows if r[1].endswith("#hasConstituent")} | {iri})
@@ -210,6 +227,11 @@ def main(argv: list[str] | None = None) -> int:
                   f"({s['cold'] / s['memory']:.2f}x), warm {s['warm'] * 1e3:.1f} ms "
                   f"({s['warm'] / s['memory']:.2f}x); push-down SQL alone {s['push-down SQL'] * 1e3:.1f} ms "
                   f"({s['push-down SQL'] / s['memory']:.2f}x)")
+            print(f"ask as of a time naming the episode: in memory {s['ask memory'] * 1e3:.1f} ms; archived cold "
+                  f"{s['ask cold'] * 1e3:.1f} ms ({s['ask cold'] / s['ask memory']:.2f}x), warm "
+                  f"{s['ask warm'] * 1e3:.1f} ms ({s['ask warm'] / s['ask memory']:.2f}x)")
+            print(f"GET /neems's list: in memory {s['list memory'] * 1e3:.1f} ms, archived "
+                  f"{s['list archived'] * 1e3:.1f} ms ({s['list archived'] / s['list memory']:.2f}x)")
         else:
             print(json.dumps(results, indent=1))
     finally:

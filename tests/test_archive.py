@@ -202,14 +202,16 @@ def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_pa
         assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
 
 
-def test_a_replay_writes_the_facts_table_again_from_the_journal(tmp_path: Path) -> None:
+@pytest.mark.parametrize("snapshot", [True, False])
+def test_a_replay_writes_the_facts_table_again_from_the_journal(tmp_path: Path, snapshot: bool) -> None:
     runs = history()
     data = tmp_path / "data"
     with KnowledgeBase(data, archive_after=0) as kb:
         build(kb, runs)
         tree = episodes.tree(episodes.facts(kb, runs[1].episode))
         kb.archive(LATER)
-    (data / snapshots.SNAPSHOT_NAME).unlink()
+    if not snapshot:
+        (data / snapshots.SNAPSHOT_NAME).unlink()
     with sqlite3.connect(data / "journal.sqlite") as db:
         db.execute("DELETE FROM facts")
         db.execute("DELETE FROM archives")
@@ -346,3 +348,19 @@ def test_an_untell_naming_an_archived_node_is_refused_not_silently_void(tmp_path
         assert refused.value.type == "permission_error" and kb.tx == tx
         kb.untell(f"triple({atom(runs[2].grasp)}, rdfs:label, _)", reason="relabel")  # in memory: ended
         assert kb.tx > tx
+
+
+def test_a_journal_migrated_to_postgresql_after_archiving_gets_its_facts_table_again(tmp_path: Path,
+                                                                                    pg_url: str) -> None:
+    runs = history()
+    data = tmp_path / "data"
+    with KnowledgeBase(data, archive_after=0) as kb:
+        build(kb, runs)
+        kb.archive(LATER)
+        tree = episodes.tree(episodes.facts(kb, runs[0].episode))
+        listed = episodes.list_episodes(kb)
+    assert audit.migrate(data, pg_url).ok  # the journal's rows only
+    with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+        assert episodes.list_episodes(kb) == listed
+    assert audit.verify_store(data, store=pg_url).ok

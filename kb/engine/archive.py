@@ -89,17 +89,17 @@ class Archive:
         """Seconds between two rounds of the timer: a tenth of the window, within [1, 60]."""
         return min(60.0, max(1.0, (self.after or 0.0) / 10))
 
-    def recovered(self) -> None:
-        """After recovery: the archived episodes, those Prolog knows, with their row of `archives`."""
+    def recovered(self) -> list[str]:
+        """After recovery: the archived episodes, those Prolog knows, with their row of
+        `archives`; the IRIs of those the table lacks (a journal migrated or restored into
+        PostgreSQL brings the journal's rows only: the table is rebuilt from them)."""
         kb = self._kb
         assert kb._journal is not None
+        self._loaded.clear()
         known = kb.read(protocol.archived_episodes())["episodes"]
         table = archive_table.archived(kb._journal.store)
         self.archived = {e: table[e] for e in known if e in table}
-        missing = [e for e in known if e not in table]
-        if missing:
-            log.error("the facts table lacks %d archived episodes (%s…); reads of them fail until it is "
-                      "rebuilt from the journal (remove the snapshot and start again)", len(missing), missing[0])
+        return [e for e in known if e not in table]
 
     def before_replay(self, seq: int, episode: str) -> None:
         """Recovery is about to replay the archive entry `seq` of `episode`: the facts table gets

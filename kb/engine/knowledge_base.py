@@ -450,7 +450,18 @@ class KnowledgeBase:
     def _recover(self) -> None:
         assert self._journal is not None and self.data_dir is not None
         recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay)
-        self._archive.recovered()
+        missing = self._archive.recovered()
+        if missing and not self.read_only:
+            # The facts table is derived from the journal: a replay of the whole journal writes
+            # the rows of every archive entry again (checked against its digest).
+            log.warning("the facts table lacks %d archived episodes (%s, ...): replaying the journal to "
+                        "write them again", len(missing), missing[0])
+            recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay,
+                                         snapshot=False)
+            missing = self._archive.recovered()
+        if missing:
+            log.error("the facts table lacks %d archived episodes (%s, ...): reads of them fail until a "
+                      "writer opens the store", len(missing), missing[0])
         self._writer.seq = recovered.seq
         self._writer.clock.resume(recovered.last_time)
         self._writer.changes_since_snapshot = recovered.replayed

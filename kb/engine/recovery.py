@@ -41,14 +41,19 @@ def open_journal(data_dir: Path, read_only: bool, store: str | None = None) -> J
 
 
 def recover(bridge: PrologBridge, journal: Journal, data_dir: Path,
-            before_archive: Callable[[int, str], None] | None = None) -> Recovered:
+            before_archive: Callable[[int, str], None] | None = None, snapshot: bool = True) -> Recovered:
     """Loads the snapshot, if intact and not ahead of the journal, then replays the entries after it.
 
     The snapshot holds the working set only (archived episodes are not in it), and the replay
     starts after it, so a start reads what is in memory and the entries since the snapshot,
     not the archived history.  `before_archive(seq, episode)` is called before an archive
-    entry is replayed (the facts table is derived from the journal: it may write it again)."""
-    position = snapshots.load(bridge, data_dir)
+    entry is replayed (the facts table is derived from the journal: it may write it again).
+    `snapshot=False` replays the whole journal into an empty store."""
+    if snapshot:
+        position = snapshots.load(bridge, data_dir)
+    else:
+        bridge.request(protocol.clear())
+        position = 0
     last_seq, last_time = journal.last()
     if position > last_seq:
         # A snapshot ahead of the journal cannot be trusted: rebuild.

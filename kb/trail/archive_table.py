@@ -129,6 +129,13 @@ def write(store: Store, episode: str, seq: int, time: float, rows: list[tuple[An
     ])
 
 
+def copy(source: Store, target: Store) -> None:
+    """Copies both tables into a store that has none of their rows (a migration, a backup),
+    episode by episode; `verify` of the target checks them against its archive entries."""
+    for info in archived(source).values():
+        write(target, info.episode, info.seq, info.time, rows(source, info.episode), info.summary)
+
+
 def rows(store: Store, episode: str) -> list[tuple[Any, ...]]:
     """The fact rows of an archived episode (`row` form)."""
     return [row(r) for batch in store.query(f"SELECT {_COLUMNS} FROM facts WHERE episode = ? ORDER BY n",

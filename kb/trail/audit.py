@@ -615,6 +615,7 @@ def _copy_journal(source: Store, target: Store) -> None:
     rows = source.query(f"SELECT {_columns(source)} FROM tx ORDER BY seq", (), 5000)
     target.load(([(*r[:9], bytes(r[9]) if isinstance(r[9], memoryview) else r[9]) for r in batch] for batch in rows),
                 notes)
+    archive_table.copy(source, target)
 
 
 def _checkpoint_tail(data_dir: Path, store: Store, report: Report) -> None:
