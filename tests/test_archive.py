@@ -196,6 +196,8 @@ def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_pa
         assert kb.statistics()["facts"] == working < resident
         assert kb.statistics()["archived_episodes"] == 2
         assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+    with KnowledgeBase(data, read_only=True) as kb:  # an auditor's session reads the table too
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
     (data / snapshots.SNAPSHOT_NAME).unlink()
     with KnowledgeBase(data, archive_after=0) as kb:  # the whole journal replayed
         assert kb.statistics()["facts"] == working
