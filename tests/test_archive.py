@@ -366,3 +366,20 @@ def test_a_journal_migrated_to_postgresql_after_archiving_gets_its_facts_table_a
         assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
         assert episodes.list_episodes(kb) == listed
     assert audit.verify_store(data, store=pg_url).ok
+
+
+def test_an_as_of_answer_does_not_depend_on_the_asks_batched_with_it(tmp_path: Path) -> None:
+    from tracekb.kb.engine.knowledge_base import Ask
+
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        moments = build(kb, runs)
+        kb.archive(LATER)
+        when = moments["after 2"]
+        verifications = Ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000, as_of=when)
+        alone = kb.ask_each([verifications])
+        naming = Ask(f"triple({atom(runs[0].verify)}, rdf:type, C)", limit=1000, as_of=when)
+        together = kb.ask_each([verifications, naming])
+        assert together[0] == alone[0]  # the second ask loads run 0; the first does not see it
+        assert together[1] == kb.ask(naming.query, limit=1000, as_of=when)
+        assert together[1]["solutions"]

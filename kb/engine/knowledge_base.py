@@ -8,6 +8,7 @@ text of every request to Prolog, `checks` the arguments refused before they reac
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import threading
@@ -224,14 +225,22 @@ class KnowledgeBase:
                 requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit))
             except QueryError as error:
                 requests.append(error)
-        sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
+        # An ask as of a time that names archived episodes crosses alone, with them loaded: in
+        # the batch, the others would see them too, and an answer would depend on its batch.
+        alone: dict[int, dict[str, Any] | QueryError] = {}
+        for i, (request, ask) in enumerate(zip(requests, asks)):
+            if isinstance(request, str) and ask.as_of is not None and self._archive.archived:
+                named = self._archive.named(ask.query)
+                if named:
+                    alone[i] = _answer(self._archive.with_loaded(named, functools.partial(
+                        self._bridge.request, request, ask.query, self.max_answer_bytes)))
+        sent = [(request, ask.query) for i, (request, ask) in enumerate(zip(requests, asks))
+                if isinstance(request, str) and i not in alone]
         header = protocol.ask_each([request for request, _ in sent])
         texts = protocol.ask_each_payload(query for _, query in sent)
-        needed = [e for request, ask in zip(requests, asks) if isinstance(request, str) and ask.as_of is not None
-                  and self._archive.archived for e in self._archive.named(ask.query)]
-        replies = iter(self._archive.with_loaded(needed, lambda: self._bridge.request(
-            header, texts, self.max_answer_bytes)) if sent else ())
-        return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
+        replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
+        return [alone[i] if i in alone else request if isinstance(request, QueryError) else _answer(next(replies))
+                for i, request in enumerate(requests)]
 
     def try_ask(self, ask: Ask) -> dict[str, Any] | None:
         """`ask` answered at once on the calling thread, as `ask` answers it, or None when
