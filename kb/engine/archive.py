@@ -25,6 +25,7 @@ from tracekb.kb import prolog_text
 from tracekb.kb.errors import QueryError
 from tracekb.kb.trail import archive_table
 from tracekb.kb.trail.archive_table import Archived
+from tracekb.kb.trail.journal import rfc3339
 
 from . import protocol
 
@@ -64,11 +65,11 @@ class Archive:
         kb = self._kb
         if kb._journal is None:
             raise QueryError("domain_error", "archiving needs a data directory (the facts table is in its store)")
-        cutoff = (time.time() if now is None else float(now)) - self.after
-        due = kb.read(protocol.archive_due(cutoff))["episodes"]
+        moment = time.time() if now is None else float(now)
+        due = kb.read(protocol.archive_due(moment - self.after))["episodes"]
         done = 0
         for episode in due:
-            if kb._writer.archive(episode, f"ended more than {self.after:g} s before {cutoff + self.after:.6f}"):
+            if kb._writer.archive(episode, f"ended {self.after:g} s or more before {rfc3339(moment)}"):
                 done += 1
         if done:
             # The working set just shrank: a snapshot of it now, so a start after a crash replays
