@@ -383,3 +383,52 @@ def test_an_as_of_answer_does_not_depend_on_the_asks_batched_with_it(tmp_path: P
         assert together[0] == alone[0]  # the second ask loads run 0; the first does not see it
         assert together[1] == kb.ask(naming.query, limit=1000, as_of=when)
         assert together[1]["solutions"]
+
+
+def test_an_archive_that_cannot_commit_changes_nothing_and_is_done_later(tmp_path: Path, pg_url: str,
+                                                                         postgres_server) -> None:
+    runs = history()
+    data = tmp_path / "data"
+    with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:
+        build(kb, runs)
+        before = kb.statistics()
+        tree = episodes.tree(episodes.facts(kb, runs[0].episode))
+        postgres_server.stop()
+        try:
+            with pytest.raises(QueryError) as failed:
+                kb.archive(LATER)
+            assert failed.value.type == "system_error"
+            assert kb.statistics() == before  # nothing left memory
+            assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+        finally:
+            postgres_server.start()
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                assert kb.archive(LATER) == 2
+                break
+            except QueryError:
+                assert time.monotonic() < deadline
+                time.sleep(0.2)
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+    assert audit.verify_store(data, store=pg_url).ok
+
+
+def test_rows_of_an_archive_whose_entry_failed_are_replaced_not_mixed_in(tmp_path: Path) -> None:
+    from tracekb.kb.trail import archive_table
+    from tracekb.kb.trail.sqlite_store import SqliteStore
+
+    store = SqliteStore(tmp_path / "journal.sqlite")
+    try:
+        def rows(tag: str) -> list[tuple]:
+            return [archive_table.row((f"urn:{tag}:{i}", "urn:p", "urn:o", True, "pos", 0.0, "inf", i, None))
+                    for i in range(3)]
+
+        archive_table.write(store, "urn:x", 7, 1.0, rows("x"), {})  # its entry 7 then failed to commit
+        archive_table.write(store, "urn:e", 7, 2.0, rows("e"), {})  # entry 7 archived e instead
+        archive_table.write(store, "urn:x", 9, 3.0, rows("x2"), {})  # and entry 9 archived x
+        assert archive_table.rows(store, "urn:e") == rows("e")
+        assert archive_table.rows(store, "urn:x") == rows("x2")
+        assert {e: a.seq for e, a in archive_table.archived(store).items()} == {"urn:e": 7, "urn:x": 9}
+    finally:
+        store.close()

@@ -2,12 +2,14 @@
 
 Two tables beside `tx`, in `journal.sqlite` or in the PostgreSQL database, the same for both:
 
-- `facts (episode, n, s, p, o, o_iri, kind, valid_since, valid_until, told, ended)`: every record
-  an archive moved out of memory, current and ended, `n` its place in the order the store
-  enumerated them (so they load back in that order). `o` is the object's IRI (`o_iri` true) or
+- `facts (archive, n, s, p, o, o_iri, kind, valid_since, valid_until, told, ended)`: every record
+  an archive moved out of memory, current and ended: `archive` the number of the journal entry
+  that archived it (its episode's row of `archives`: an integer, not the IRI again in every
+  row), `n` its place in the order the store enumerated them (so they load back in that order). `o` is the object's IRI (`o_iri` true) or
   its Prolog term text (a literal; `-` for a closure), `kind` `pos`, `neg` or `closed`; valid
   time in Unix seconds (`valid_until` infinite when open), transaction time in microseconds
-  (`ended` NULL while believed). Indexed by subject and property, by object, by episode.
+  (`ended` NULL while believed). Indexed by subject (a node belongs to one episode) and by
+  archive and place.
 - `archives (episode, seq, time, rows, digest, summary)`: one row per archived episode: the
   journal entry that archived it, its row count and digest (`digest`), and its entry in the
   list of episodes at that moment (JSON).
@@ -34,7 +36,7 @@ OP = "archive"
 
 SQLITE_SCHEMA = """
 CREATE TABLE IF NOT EXISTS facts (
-    episode     TEXT    NOT NULL,
+    archive     INTEGER NOT NULL,
     n           INTEGER NOT NULL,
     s           TEXT    NOT NULL,
     p           TEXT    NOT NULL,
@@ -46,9 +48,8 @@ CREATE TABLE IF NOT EXISTS facts (
     told        INTEGER NOT NULL,
     ended       INTEGER
 );
-CREATE INDEX IF NOT EXISTS facts_sp ON facts (s, p);
-CREATE INDEX IF NOT EXISTS facts_o ON facts (o);
-CREATE INDEX IF NOT EXISTS facts_episode ON facts (episode, n);
+CREATE INDEX IF NOT EXISTS facts_s ON facts (s);
+CREATE INDEX IF NOT EXISTS facts_archive ON facts (archive, n);
 CREATE TABLE IF NOT EXISTS archives (
     episode TEXT PRIMARY KEY,
     seq     INTEGER NOT NULL,
@@ -61,12 +62,11 @@ CREATE TABLE IF NOT EXISTS archives (
 
 POSTGRES_SCHEMA = (
     """CREATE TABLE IF NOT EXISTS facts (
-        episode TEXT NOT NULL, n BIGINT NOT NULL, s TEXT NOT NULL, p TEXT NOT NULL, o TEXT NOT NULL, o_iri BOOLEAN NOT NULL,
+        archive BIGINT NOT NULL, n BIGINT NOT NULL, s TEXT NOT NULL, p TEXT NOT NULL, o TEXT NOT NULL, o_iri BOOLEAN NOT NULL,
         kind TEXT NOT NULL, valid_since DOUBLE PRECISION NOT NULL, valid_until DOUBLE PRECISION NOT NULL,
         told BIGINT NOT NULL, ended BIGINT)""",
-    "CREATE INDEX IF NOT EXISTS facts_sp ON facts (s, p)",
-    "CREATE INDEX IF NOT EXISTS facts_o ON facts (o)",
-    "CREATE INDEX IF NOT EXISTS facts_episode ON facts (episode, n)",
+    "CREATE INDEX IF NOT EXISTS facts_s ON facts (s)",
+    "CREATE INDEX IF NOT EXISTS facts_archive ON facts (archive, n)",
     """CREATE TABLE IF NOT EXISTS archives (
         episode TEXT PRIMARY KEY, seq BIGINT NOT NULL, time DOUBLE PRECISION NOT NULL, rows BIGINT NOT NULL,
         digest TEXT NOT NULL, summary TEXT NOT NULL)""",
@@ -118,14 +118,16 @@ def detail(episode: str, rows: list[tuple[Any, ...]], summary: dict[str, Any]) -
 
 def write(store: Store, episode: str, seq: int, time: float, rows: list[tuple[Any, ...]],
           summary: dict[str, Any]) -> None:
-    """Replaces the episode's rows of both tables, in one transaction, durably."""
+    """Replaces the episode's rows of both tables, in one transaction, durably.  Rows left by an
+    archive whose entry failed to commit (of this episode, or of another at this `seq`) go too."""
     store.write([
-        ("DELETE FROM facts WHERE episode = ?", [(episode,)]),
-        ("DELETE FROM archives WHERE episode = ?", [(episode,)]),
+        ("DELETE FROM facts WHERE archive IN (SELECT seq FROM archives WHERE episode = ?) OR archive = ?",
+         [(episode, seq)]),
+        ("DELETE FROM archives WHERE episode = ? OR seq = ?", [(episode, seq)]),
         ("INSERT INTO archives (episode, seq, time, rows, digest, summary) VALUES (?, ?, ?, ?, ?, ?)",
          [(episode, seq, time, len(rows), digest(rows), json.dumps(summary, sort_keys=True))]),
-        (f"INSERT INTO facts (episode, n, {_COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-         [(episode, n, *r) for n, r in enumerate(rows)]),
+        (f"INSERT INTO facts (archive, n, {_COLUMNS}) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
+         [(seq, n, *r) for n, r in enumerate(rows)]),
     ])
 
 
@@ -138,8 +140,8 @@ def copy(source: Store, target: Store) -> None:
 
 def rows(store: Store, episode: str) -> list[tuple[Any, ...]]:
     """The fact rows of an archived episode (`row` form)."""
-    return [row(r) for batch in store.query(f"SELECT {_COLUMNS} FROM facts WHERE episode = ? ORDER BY n",
-                                            (episode,)) for r in batch]
+    sql = f"SELECT {_COLUMNS} FROM facts WHERE archive = (SELECT seq FROM archives WHERE episode = ?) ORDER BY n"
+    return [row(r) for batch in store.query(sql, (episode,)) for r in batch]
 
 
 def archived(store: Store) -> dict[str, Archived]:
@@ -159,7 +161,8 @@ def episodes_naming(store: Store, iris: list[str]) -> set[str]:
     for start in range(0, len(iris), 500):
         chunk = iris[start:start + 500]
         marks = ", ".join("?" * len(chunk))
-        for batch in store.query(f"SELECT DISTINCT episode FROM facts WHERE s IN ({marks})", tuple(chunk)):
+        sql = f"SELECT DISTINCT a.episode FROM facts f JOIN archives a ON a.seq = f.archive WHERE f.s IN ({marks})"
+        for batch in store.query(sql, tuple(chunk)):
             found.update(r[0] for r in batch)
     return found
 
