@@ -157,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="archive an episode this long after its end (e.g. 7d, 12h, 30m, 0): its facts leave "
                             "memory for the journal store's facts table; NEEM reads still answer (default never)")
 
-    verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures)")
+    verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures, "
+                                                "the facts table of archived episodes)")
     verify.add_argument("--data", help="data directory (default ./data unless --export is given)")
     verify.add_argument("--checkpoint", action="append", default=[], metavar="FILE",
                         help="also prove consistency with this checkpoint note (or directory of notes, e.g. a witness copy)")
