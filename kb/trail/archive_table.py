@@ -161,7 +161,8 @@ def episodes_naming(store: Store, iris: list[str]) -> set[str]:
     for start in range(0, len(iris), 500):
         chunk = iris[start:start + 500]
         marks = ", ".join("?" * len(chunk))
-        sql = f"SELECT DISTINCT a.episode FROM facts f JOIN archives a ON a.seq = f.archive WHERE f.s IN ({marks})"
+        # The subject index first (a join may make the planner scan every archive's rows).
+        sql = f"SELECT episode FROM archives WHERE seq IN (SELECT archive FROM facts WHERE s IN ({marks}))"
         for batch in store.query(sql, tuple(chunk)):
             found.update(r[0] for r in batch)
     return found
