@@ -10,6 +10,7 @@ import shutil
 import sqlite3
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -68,9 +69,15 @@ WORLD = ("kb_project([has_type(tracebot:canister_1, tracebot:'Canister'), "
          "has_type(tracebot:pump_1, tracebot:'Pump'), triple(tracebot:pump_1, tracebot:hasSerial, \"P-11\")])")
 
 
+#: The runs take place in 2033, so the archive timer (which archives by the clock) finds none
+#: due while a test runs; the tests archive with an explicit `now` after them.
+T0 = 2_000_000_000.0
+LATER = T0 + 10**6
+
+
 def history() -> list[Run]:
-    return [run("sterility-test-1", 1000.0, 1010.0), run("sterility-test-2", 2000.0, 2010.0),
-            run("sterility-test-3 (open)", 3000.0, None)]
+    return [run("sterility-test-1", T0 + 1000, T0 + 1010), run("sterility-test-2", T0 + 2000, T0 + 2010),
+            run("sterility-test-3 (open)", T0 + 3000, None)]
 
 
 def build(kb: KnowledgeBase, runs: list[Run]) -> dict[str, float]:
@@ -151,21 +158,25 @@ def test_the_same_questions_get_the_same_answers_with_the_episodes_archived(tmp_
     with KnowledgeBase(tmp_path / "memory", [ONTOLOGY], [RULES]) as kb:
         expected = answers(kb, runs, moments)
         everything = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000)
+        everything_then = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000, as_of=moments["after 2"])
     with KnowledgeBase(tmp_path / "archived", [ONTOLOGY], [RULES], store=store, archive_after=0) as kb:
         before = kb.statistics()
-        assert kb.archive() == 2  # the two ended runs; the open one stays
+        assert kb.archive(LATER) == 2  # the two ended runs; the open one stays
         after = kb.statistics()
         assert after["archived_episodes"] == 2 and after["facts"] < before["facts"]
         got = answers(kb, runs, moments)
         # Questions about now see the working set: the verifications of the archived runs are gone
         # from it, that of the open run is there.
         now = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000)
+        # As of a time too, when the question names no node of an archived run (a class is
+        # shared knowledge): the archived runs are read by naming them, or as NEEMs.
+        then = kb.ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000, as_of=moments["after 2"])
         assert kb.integrity()["ok"]
     assert got.keys() == expected.keys()
     for name in expected:
         assert got[name] == expected[name], name
-    assert len(everything["solutions"]) == 3
-    assert now["solutions"] == [{"A": {"@id": str(runs[2].verify)}}]
+    assert len(everything["solutions"]) == len(everything_then["solutions"]) == 3
+    assert now["solutions"] == then["solutions"] == [{"A": {"@id": str(runs[2].verify)}}]
 
 
 def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_path: Path) -> None:
@@ -175,11 +186,17 @@ def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_pa
         build(kb, runs)
         resident = kb.statistics()["facts"]
         tree = episodes.tree(episodes.facts(kb, runs[0].episode))
-        assert kb.archive() == 2
+        assert kb.archive(LATER) == 2
         working = kb.statistics()["facts"]
+        shutil.copytree(data, tmp_path / "crashed")  # the directory as a crash would leave it
+    with KnowledgeBase(tmp_path / "crashed") as kb:
+        # The archive wrote a snapshot of the working set: a start after a crash replays nothing.
+        assert kb._writer.changes_since_snapshot == 0 and kb.statistics()["facts"] == working
     with KnowledgeBase(data, archive_after=0) as kb:  # from the snapshot
         assert kb.statistics()["facts"] == working < resident
         assert kb.statistics()["archived_episodes"] == 2
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+    with KnowledgeBase(data, read_only=True) as kb:  # an auditor's session reads the table too
         assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
     (data / snapshots.SNAPSHOT_NAME).unlink()
     with KnowledgeBase(data, archive_after=0) as kb:  # the whole journal replayed
@@ -187,14 +204,16 @@ def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_pa
         assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
 
 
-def test_a_replay_writes_the_facts_table_again_from_the_journal(tmp_path: Path) -> None:
+@pytest.mark.parametrize("snapshot", [True, False])
+def test_a_replay_writes_the_facts_table_again_from_the_journal(tmp_path: Path, snapshot: bool) -> None:
     runs = history()
     data = tmp_path / "data"
     with KnowledgeBase(data, archive_after=0) as kb:
         build(kb, runs)
         tree = episodes.tree(episodes.facts(kb, runs[1].episode))
-        kb.archive()
-    (data / snapshots.SNAPSHOT_NAME).unlink()
+        kb.archive(LATER)
+    if not snapshot:
+        (data / snapshots.SNAPSHOT_NAME).unlink()
     with sqlite3.connect(data / "journal.sqlite") as db:
         db.execute("DELETE FROM facts")
         db.execute("DELETE FROM archives")
@@ -209,7 +228,7 @@ def test_verify_fails_when_a_row_of_the_facts_table_is_edited(tmp_path: Path) ->
     data = tmp_path / "data"
     with KnowledgeBase(data, archive_after=0) as kb:
         build(kb, runs)
-        kb.archive()
+        kb.archive(LATER)
     assert audit.verify_store(data).ok
     with sqlite3.connect(data / "journal.sqlite") as db:
         db.execute("UPDATE facts SET o = '\"second try\"' WHERE o = '\"first try\"' "
@@ -228,7 +247,7 @@ def test_verify_fails_when_a_postgresql_facts_row_is_edited(tmp_path: Path, pg_u
     data = tmp_path / "data"
     with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:
         build(kb, history())
-        assert kb.archive() == 2
+        assert kb.archive(LATER) == 2
     assert audit.verify_store(data, store=pg_url).ok
     with psycopg.connect(pg_url, autocommit=True) as conn:
         conn.execute("DELETE FROM facts WHERE ctid = (SELECT min(ctid) FROM facts)")
@@ -239,13 +258,13 @@ def test_archiving_waits_for_the_window_and_never_takes_an_open_episode(tmp_path
     runs = history()
     with KnowledgeBase(tmp_path / "data", archive_after=3600) as kb:
         build(kb, runs)
-        assert kb.archive(now=1010.0 + 3599) == 0  # the first run ended 3599 s before
-        assert kb.archive(now=1010.0 + 3600) == 1
-        assert kb.archive(now=1e12) == 1  # the second; the third is open
+        assert kb.archive(now=T0 + 1010 + 3599) == 0  # the first run ended 3599 s before
+        assert kb.archive(now=T0 + 1010 + 3600) == 1
+        assert kb.archive(now=LATER) == 1  # the second; the third is open
         assert set(kb.archived()) == {str(runs[0].episode), str(runs[1].episode)}
     with KnowledgeBase(tmp_path / "never") as kb:  # archive_after None: never
         build(kb, runs)
-        assert kb.archive(now=1e12) == 0
+        assert kb.archive(now=LATER) == 0
 
 
 def test_bad_archive_settings_are_refused_with_one_clear_error(tmp_path: Path) -> None:
@@ -257,3 +276,159 @@ def test_bad_archive_settings_are_refused_with_one_clear_error(tmp_path: Path) -
     done = subprocess.run([sys.executable, "-m", "tracekb.service.cli", "serve", "--data", str(tmp_path / "d"),
                            "--archive-after", "7w"], capture_output=True, text=True, timeout=60)
     assert done.returncode == 2 and "not a duration: '7w'" in done.stderr and "Traceback" not in done.stderr
+
+
+def test_an_object_the_bridge_would_turn_into_a_value_loads_back(tmp_path: Path) -> None:
+    # The atoms true, false and null become Python values on the bridge: archived as term text,
+    # not as IRIs, or the rows read back would not match their digest.
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        build(kb, runs)
+        g = atom(runs[0].grasp)
+        kb.tell(f"kb_project([triple({g}, tracebot:reviewed, true), triple({g}, tracebot:flagged, false), "
+                f"triple({g}, tracebot:remark, null)])")
+        moment = kb.entry(kb.tx)["time"]
+        expected = kb.ask(f"triple({g}, P, O)", limit=1000, as_of=moment)
+        assert kb.archive(LATER) == 2
+        assert kb.ask(f"triple({g}, P, O)", limit=1000, as_of=moment) == expected
+
+
+def test_the_timer_archives_an_episode_once_its_window_has_passed(tmp_path: Path) -> None:
+    ended = run("ended a moment ago", time.time() - 20, time.time() - 10)
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        for text, reason in ended.tells:
+            (kb.untell(text, reason=reason) if reason else kb.tell(text))
+        deadline = time.monotonic() + 60  # the timer's round is a second; a loaded machine is slower
+        while str(ended.episode) not in kb.archived() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert str(ended.episode) in kb.archived()
+        assert [e["iri"] for e in episodes.list_episodes(kb)] == [str(ended.episode)]
+
+
+def test_the_service_serves_an_archived_neem_its_export_and_report(tmp_path: Path) -> None:
+    import httpx
+    import neem_data
+    from server import Server
+
+    from tracekb.kb.trail.sqlite_store import connect_read_only
+
+    srv = Server("--data", str(tmp_path / "data"), "--archive-after", "0", admin="archive-admin").start()
+    try:
+        rec = neem_data.record(srv.url, "archive-admin", tmp_path / "outbox.sqlite")
+        deadline = time.monotonic() + 60
+        archived: list[tuple[str]] = []
+        while not archived and time.monotonic() < deadline:
+            time.sleep(0.2)
+            with connect_read_only(tmp_path / "data" / "journal.sqlite") as db:
+                archived = db.execute("SELECT episode FROM archives").fetchall()
+        assert archived == [(rec.episode,)]
+
+        def get(path: str) -> httpx.Response:
+            return httpx.get(srv.url + path, headers={"Authorization": "Bearer archive-admin"}, timeout=60)
+
+        listed = {n["id"]: n for n in get("/neems").json()["neems"]}
+        assert (listed[rec.id]["actions"], listed[rec.id]["failed"]) == (4, 1)
+        tree = get(f"/neems/{rec.id}").json()
+        assert [c["iri"] for c in tree["children"]] == [rec.grasp, rec.pour, rec.seal]
+        assert tree["children"][0]["children"][0]["verification"]["verdict"] == "passed"
+        turtle = get(f"/neems/{rec.id}/export?format=turtle")
+        assert turtle.status_code == 200 and rec.grasp.split("#")[1] in turtle.text
+        page = get(f"/neems/{rec.id}/report")
+        assert page.status_code == 200 and 'id="integrity-status">VERIFIED' in page.text
+    finally:
+        srv.stop()
+
+
+def test_an_untell_naming_an_archived_node_is_refused_not_silently_void(tmp_path: Path) -> None:
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        build(kb, runs)
+        kb.archive(LATER)
+        tx = kb.tx
+        with pytest.raises(QueryError, match="archived episode") as refused:
+            kb.untell(f"triple({atom(runs[0].grasp)}, rdfs:label, _)", reason="relabel")
+        assert refused.value.type == "permission_error" and kb.tx == tx
+        kb.untell(f"triple({atom(runs[2].grasp)}, rdfs:label, _)", reason="relabel")  # in memory: ended
+        assert kb.tx > tx
+
+
+def test_a_journal_migrated_to_postgresql_after_archiving_gets_its_facts_table_again(tmp_path: Path,
+                                                                                    pg_url: str) -> None:
+    runs = history()
+    data = tmp_path / "data"
+    with KnowledgeBase(data, archive_after=0) as kb:
+        build(kb, runs)
+        kb.archive(LATER)
+        tree = episodes.tree(episodes.facts(kb, runs[0].episode))
+        listed = episodes.list_episodes(kb)
+    assert audit.migrate(data, pg_url).ok  # the journal's rows only
+    with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+        assert episodes.list_episodes(kb) == listed
+    assert audit.verify_store(data, store=pg_url).ok
+
+
+def test_an_as_of_answer_does_not_depend_on_the_asks_batched_with_it(tmp_path: Path) -> None:
+    from tracekb.kb.engine.knowledge_base import Ask
+
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=0) as kb:
+        moments = build(kb, runs)
+        kb.archive(LATER)
+        when = moments["after 2"]
+        verifications = Ask("triple(A, rdf:type, tracebot:'Verify')", limit=1000, as_of=when)
+        alone = kb.ask_each([verifications])
+        naming = Ask(f"triple({atom(runs[0].verify)}, rdf:type, C)", limit=1000, as_of=when)
+        together = kb.ask_each([verifications, naming])
+        assert together[0] == alone[0]  # the second ask loads run 0; the first does not see it
+        assert together[1] == kb.ask(naming.query, limit=1000, as_of=when)
+        assert together[1]["solutions"]
+
+
+def test_an_archive_that_cannot_commit_changes_nothing_and_is_done_later(tmp_path: Path, pg_url: str,
+                                                                         postgres_server) -> None:
+    runs = history()
+    data = tmp_path / "data"
+    with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:
+        build(kb, runs)
+        before = kb.statistics()
+        tree = episodes.tree(episodes.facts(kb, runs[0].episode))
+        postgres_server.stop()
+        try:
+            with pytest.raises(QueryError) as failed:
+                kb.archive(LATER)
+            assert failed.value.type == "system_error"
+            assert kb.statistics() == before  # nothing left memory
+            assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+        finally:
+            postgres_server.start()
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                assert kb.archive(LATER) == 2
+                break
+            except QueryError:
+                assert time.monotonic() < deadline
+                time.sleep(0.2)
+        assert episodes.tree(episodes.facts(kb, runs[0].episode)) == tree
+    assert audit.verify_store(data, store=pg_url).ok
+
+
+def test_rows_of_an_archive_whose_entry_failed_are_replaced_not_mixed_in(tmp_path: Path) -> None:
+    from tracekb.kb.trail import archive_table
+    from tracekb.kb.trail.sqlite_store import SqliteStore
+
+    store = SqliteStore(tmp_path / "journal.sqlite")
+    try:
+        def rows(tag: str) -> list[tuple]:
+            return [archive_table.row((f"urn:{tag}:{i}", "urn:p", "urn:o", True, "pos", 0.0, "inf", i, None))
+                    for i in range(3)]
+
+        archive_table.write(store, "urn:x", 7, 1.0, rows("x"), {})  # its entry 7 then failed to commit
+        archive_table.write(store, "urn:e", 7, 2.0, rows("e"), {})  # entry 7 archived e instead
+        archive_table.write(store, "urn:x", 9, 3.0, rows("x2"), {})  # and entry 9 archived x
+        assert archive_table.rows(store, "urn:e") == rows("e")
+        assert archive_table.rows(store, "urn:x") == rows("x2")
+        assert {e: a.seq for e, a in archive_table.archived(store).items()} == {"urn:e": 7, "urn:x": 9}
+    finally:
+        store.close()

@@ -6,8 +6,9 @@ then the journal entry `archive` (with their count and digest) is committed, the
 them (the journaled change `archive(Episode)`, which a replay applies the same way).  A
 question about now sees the working set only.  Reads of an archived episode (NEEM reads,
 exports, the report, asks as of a time that name its IRIs) load its rows back into Prolog
-first, where only the views as of a time (and `latest`, now with them) see them, so the same
-evaluator answers them as it would have with everything in memory.  At most `cache` episodes
+first, where only the views as of a time (and `latest`, now with them) see them, and only
+during the read that named them, so the same evaluator answers them as it would have with
+everything in memory, whatever else the cache holds.  At most `cache` episodes
 stay loaded (least recently used first out).
 """
 
@@ -24,6 +25,7 @@ from tracekb.kb import prolog_text
 from tracekb.kb.errors import QueryError
 from tracekb.kb.trail import archive_table
 from tracekb.kb.trail.archive_table import Archived
+from tracekb.kb.trail.journal import rfc3339
 
 from . import protocol
 
@@ -63,12 +65,16 @@ class Archive:
         kb = self._kb
         if kb._journal is None:
             raise QueryError("domain_error", "archiving needs a data directory (the facts table is in its store)")
-        cutoff = (time.time() if now is None else float(now)) - self.after
-        due = kb.read(protocol.archive_due(cutoff))["episodes"]
+        moment = time.time() if now is None else float(now)
+        due = kb.read(protocol.archive_due(moment - self.after))["episodes"]
         done = 0
         for episode in due:
-            if kb._writer.archive(episode, f"ended more than {self.after:g} s before {cutoff + self.after:.6f}"):
+            if kb._writer.archive(episode, f"ended {self.after:g} s or more before {rfc3339(moment)}"):
                 done += 1
+        if done:
+            # The working set just shrank: a snapshot of it now, so a start after a crash replays
+            # the entries since this archive, not the history since the last clean stop.
+            kb.snapshot()
         return done
 
     def periodically(self, stopping: threading.Event) -> None:
@@ -84,17 +90,17 @@ class Archive:
         """Seconds between two rounds of the timer: a tenth of the window, within [1, 60]."""
         return min(60.0, max(1.0, (self.after or 0.0) / 10))
 
-    def recovered(self) -> None:
-        """After recovery: the archived episodes, those Prolog knows, with their row of `archives`."""
+    def recovered(self) -> list[str]:
+        """After recovery: the archived episodes, those Prolog knows, with their row of
+        `archives`; the IRIs of those the table lacks (a journal migrated or restored into
+        PostgreSQL brings the journal's rows only: the table is rebuilt from them)."""
         kb = self._kb
         assert kb._journal is not None
+        self._loaded.clear()
         known = kb.read(protocol.archived_episodes())["episodes"]
         table = archive_table.archived(kb._journal.store)
         self.archived = {e: table[e] for e in known if e in table}
-        missing = [e for e in known if e not in table]
-        if missing:
-            log.error("the facts table lacks %d archived episodes (%s…); reads of them fail until it is "
-                      "rebuilt from the journal (remove the snapshot and start again)", len(missing), missing[0])
+        return [e for e in known if e not in table]
 
     def before_replay(self, seq: int, episode: str) -> None:
         """Recovery is about to replay the archive entry `seq` of `episode`: the facts table gets
@@ -135,20 +141,27 @@ class Archive:
                 while len(self._loaded) > max(self.cache, len(needed)):
                     old, _ = self._loaded.popitem(last=False)
                     kb._bridge.request(protocol.unload_archived(old))
-                return read()
+                # Only these are seen, for this read only: what else the cache holds changes no answer.
+                kb._reply(kb._bridge.request(protocol.show_archived(needed)))
+                try:
+                    return read()
+                finally:
+                    kb._bridge.request(protocol.show_archived([]))
 
     def forget(self, episode: str) -> None:
         """Prolog unloaded `episode` (it was archived again, or the store cleared)."""
         self._loaded.pop(episode, None)
 
     def named(self, query: str) -> list[str]:
-        """The archived episodes whose facts name an IRI of `query` (subject or object)."""
+        """The archived episodes of which `query` names a node (the subject of one of their
+        facts: the episode, an action, a task, an interval, a parameter, a world state, a
+        fluent).  Shared knowledge a query names (a class, a canister) leads to none."""
         if not self.archived or self._kb._journal is None:
             return []
         iris = self._iris(query)
         if not iris:
             return []
-        found = archive_table.episodes_naming(self._kb._journal.store, iris) | (set(iris) & set(self.archived))
+        found = archive_table.episodes_naming(self._kb._journal.store, iris)
         return sorted(e for e in found if e in self.archived)
 
     def _iris(self, query: str) -> list[str]:

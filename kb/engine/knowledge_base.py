@@ -8,6 +8,7 @@ text of every request to Prolog, `checks` the arguments refused before they reac
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import threading
@@ -226,14 +227,22 @@ class KnowledgeBase:
                 requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit))
             except QueryError as error:
                 requests.append(error)
-        sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
+        # An ask as of a time that names archived episodes crosses alone, with them loaded: in
+        # the batch, the others would see them too, and an answer would depend on its batch.
+        alone: dict[int, dict[str, Any] | QueryError] = {}
+        for i, (request, ask) in enumerate(zip(requests, asks)):
+            if isinstance(request, str) and ask.as_of is not None and self._archive.archived:
+                named = self._archive.named(ask.query)
+                if named:
+                    alone[i] = _answer(self._archive.with_loaded(named, functools.partial(
+                        self._bridge.request, request, ask.query, self.max_answer_bytes)))
+        sent = [(request, ask.query) for i, (request, ask) in enumerate(zip(requests, asks))
+                if isinstance(request, str) and i not in alone]
         header = protocol.ask_each([request for request, _ in sent])
         texts = protocol.ask_each_payload(query for _, query in sent)
-        needed = [e for request, ask in zip(requests, asks) if isinstance(request, str) and ask.as_of is not None
-                  and self._archive.archived for e in self._archive.named(ask.query)]
-        replies = iter(self._archive.with_loaded(needed, lambda: self._bridge.request(
-            header, texts, self.max_answer_bytes)) if sent else ())
-        return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
+        replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
+        return [alone[i] if i in alone else request if isinstance(request, QueryError) else _answer(next(replies))
+                for i, request in enumerate(requests)]
 
     def try_ask(self, ask: Ask) -> dict[str, Any] | None:
         """`ask` answered at once on the calling thread, as `ask` answers it, or None when
@@ -465,6 +474,10 @@ class KnowledgeBase:
             check_reason(reason)
         if self.gmp and op == "unproject" and not (reason and reason.strip()):
             raise QueryError("domain_error", "an untell needs a reason (the service runs with --gmp)")
+        if op == "unproject" and self._archive.archived and (named := self._archive.named(query)):
+            # Its records are not in memory: the untell would end nothing and say it succeeded.
+            raise QueryError("permission_error", f"the untell names a node of the archived episode {named[0]}, "
+                                                 f"whose beliefs are in the archive and cannot be ended")
         job = self._writer.write(Write(op, query, reason, actor, role))
         if job.error is not None:
             raise job.error
@@ -478,7 +491,18 @@ class KnowledgeBase:
     def _recover(self) -> None:
         assert self._journal is not None and self.data_dir is not None
         recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay)
-        self._archive.recovered()
+        missing = self._archive.recovered()
+        if missing and not self.read_only:
+            # The facts table is derived from the journal: a replay of the whole journal writes
+            # the rows of every archive entry again (checked against its digest).
+            log.warning("the facts table lacks %d archived episodes (%s, ...): replaying the journal to "
+                        "write them again", len(missing), missing[0])
+            recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay,
+                                         snapshot=False)
+            missing = self._archive.recovered()
+        if missing:
+            log.error("the facts table lacks %d archived episodes (%s, ...): reads of them fail until a "
+                      "writer opens the store", len(missing), missing[0])
         self._writer.seq = recovered.seq
         self._writer.clock.resume(recovered.last_time)
         self._writer.changes_since_snapshot = recovered.replayed
