@@ -250,3 +250,34 @@ def test_iris_that_share_a_key_are_told_apart(tmp_path: Path, monkeypatch: pytes
     for wanted in ({IRIS[0]}, {IRIS[1], IRIS[2]}, {"http://example.org/ns#never"}):
         assert journal.mentioning(wanted) == scanned(journal, wanted)
     journal.close()
+
+
+class Recording:
+    """A store that records the SQL of each query it is given (and otherwise is the store)."""
+
+    def __init__(self, store) -> None:
+        self._store = store
+        self.queries: list[str] = []
+
+    def __getattr__(self, name: str):
+        return getattr(self._store, name)
+
+    def query(self, sql: str, params: tuple = (), batch: int = 2000):
+        self.queries.append(sql)
+        return self._store.query(sql, params, batch)
+
+
+def test_a_start_reads_leaves_not_the_entries_content(tmp_path: Path) -> None:
+    """The entries after the checkpoint and the last tile's are read for their leaf hashes only:
+    an entry can hold a tell of a thousand facts, which a start must not pull into memory."""
+    rng = random.Random(2)
+    journal = Journal(open_store(tmp_path), cache_dir=tmp_path)
+    journal.append(entries(1, TILE + 500, rng))
+    checkpointed(tmp_path, journal)
+    journal.append(entries(TILE + 501, 20, rng))
+    journal.close()
+    store = Recording(open_store(tmp_path))
+    reopened = Journal(store, frontier=load_frontier(store.notes), cache_dir=tmp_path)
+    assert reopened.rows_read == 20 + 520 and store.queries  # after the checkpoint; the last tile
+    assert not [sql for sql in store.queries if "changes" in sql or "query" in sql], store.queries
+    reopened.close()

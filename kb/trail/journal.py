@@ -246,14 +246,22 @@ class Journal:
         """Yields the leaf hashes of the entries in (after, upto], in order.
 
         A row without a stored leaf hash (older, or written outside TraceKB)
-        gets one computed from its content."""
+        gets one computed from its content.  Only the leaves are read otherwise: an entry's
+        query and changes can be large (a tell of a thousand facts), and the tail of the tree
+        read at each start must not pull them into memory."""
         if not self._has_leaf:
             for rows in self.rows(after, upto, batch=batch):
                 yield [leaf_hash(canonical(r)) for r in rows]
             return
-        sql = self._select.replace(" FROM tx", ", leaf FROM tx") + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
+        sql = "SELECT seq, leaf FROM tx WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
         for rows in self._query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch):
-            yield [_stored_leaf(r[9]) or leaf_hash(canonical(r[:9])) for r in rows]
+            yield [_stored_leaf(leaf) or self._leaf_of_row(seq) for seq, leaf in rows]
+
+    def _leaf_of_row(self, seq: int) -> bytes:
+        """The leaf hash computed from entry `seq`'s content (its stored one is missing or malformed)."""
+        row = self.row(seq)
+        assert row is not None
+        return leaf_hash(canonical(row))
 
     def inclusion_proofs(self, seqs: Iterable[int], size: int) -> list[list[bytes]]:
         """The audit path of each entry `seqs` (1-based) in the tree of the first `size` entries.
@@ -325,17 +333,24 @@ class Journal:
                 index.add(mentions, seq, self._leaf(seq))
         return index
 
-    def _mentions_after(self, after: int, upto: int, batch: int = 5000) -> Iterator[tuple[int, list[tuple[int, int]]]]:
-        """(last seq, its (key, seq) rows) for each batch of the entries in (after, upto]."""
+    def _mentions_after(self, after: int, upto: int, batch: int = 50_000
+                        ) -> Iterator[tuple[int, list[tuple[int, int]]]]:
+        """(last seq, its (key, seq) rows) for the entries in (after, upto], about `batch` rows at a time."""
         mentions: list[tuple[int, int]] = []
-        last = after
+        keys: dict[str, int] = {}  # an IRI's key, computed once a batch: predicates and classes recur
+        last = yielded = after
         for seq, pieces in self._pieces(after, upto):
-            mentions.extend((key(piece), seq) for piece in pieces if ":" in piece)
+            for piece in pieces:
+                if ":" in piece:
+                    k = keys.get(piece)
+                    if k is None:
+                        k = keys[piece] = key(piece)
+                    mentions.append((k, seq))
             last = seq
-            if seq % batch == 0:
+            if len(mentions) >= batch:
                 yield last, mentions
-                mentions = []
-        if last > after and (mentions or last % batch):
+                mentions, keys, yielded = [], {}, last
+        if last > yielded:
             yield last, mentions
 
     def _leaf(self, seq: int) -> bytes | None:
@@ -354,7 +369,8 @@ class Journal:
     def _pieces(self, after: int, upto: int | None) -> Iterator[tuple[int, set[str]]]:
         """(seq, the pieces of its query and changes between quotes) of the entries in (after, upto]."""
         sql = "SELECT seq, query, changes FROM tx WHERE seq > ?" + ("" if upto is None else " AND seq <= ?")
-        for rows in self._query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), 5000):
+        # a few hundred entries a batch: one can hold a tell of a thousand facts
+        for rows in self._query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), 200):
             for seq, query, changes in rows:
                 yield seq, set(changes.split("'")).union(query.split("'"))
 
