@@ -66,7 +66,7 @@ def recover(bridge: PrologBridge, journal: Journal, data_dir: Path,
     # The position is the last entry replayed: a read-only open may see entries that another
     # process's writer commits meanwhile, which its `catch_up` must not apply again.
     seq = position
-    for rows in journal.entries(after=position):
+    for rows in journal.entries(after=position, batch=200):  # an entry can be a tell of 1000 facts
         start = 0
         for i, (entry_seq, _, changes) in enumerate(rows):
             if before_archive is not None and changes.startswith("[archive("):
