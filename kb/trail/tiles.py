@@ -63,9 +63,9 @@ class ProofTree:
         complete = frontier.size >> TILE_HEIGHT
         data = self._read()
         kept = min(len(data) // 32, complete)
-        roots = data[:32 * kept] + b"".join(tile_roots(self._leaves_of(kept * TILE, complete * TILE)))
+        roots = data[:32 * kept] + self._roots(kept, complete)
         if not _fits(roots, frontier):
-            roots = b"".join(tile_roots(self._leaves_of(0, complete * TILE)))
+            roots = self._roots(0, complete)
             kept = 0
         self._tiles = Tree(roots)
         if len(data) != len(roots) or kept < complete:
@@ -138,7 +138,13 @@ class ProofTree:
         the ones it lacks from the store; a writer's has them all)."""
         complete = size >> TILE_HEIGHT
         if complete > self._tiles.size:
-            self._tiles.extend(b"".join(tile_roots(self._leaves_of(self._tiles.size * TILE, complete * TILE))))
+            self._tiles.extend(self._roots(self._tiles.size, complete))
+
+    def _roots(self, first: int, end: int, chunk: int = 64) -> bytes:
+        """The packed roots of tiles [first, end), from the store's leaves, `chunk` tiles at a time
+        (so a rebuild holds 2 MB of leaves, not the whole journal's)."""
+        return b"".join(b"".join(tile_roots(self._leaves_of(start * TILE, min(start + chunk, end) * TILE)))
+                        for start in range(first, end, chunk))
 
     def _leaves(self, after: int, upto: int) -> bytes:
         """Packed leaves (after, upto]: from the kept tail when it holds them, else from the store."""
