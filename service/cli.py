@@ -41,6 +41,21 @@ def _journal_store(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--store", metavar="URL", default=os.environ.get("TRACEKB_STORE") or None, help=STORE_HELP)
 
 
+_UNITS = {"s": 1.0, "m": 60.0, "h": 3600.0, "d": 86400.0}
+
+
+def duration(text: str) -> float:
+    """`--archive-after`: seconds, or a number with a unit `s`, `m`, `h` or `d` (`7d`, `12h`, `0`)."""
+    number, unit = (text[:-1], text[-1]) if text[-1:] in _UNITS else (text, "s")
+    try:
+        seconds = float(number) * _UNITS[unit]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a duration: {text!r} (e.g. 7d, 12h, 30m, 90s, 0)") from None
+    if not seconds >= 0 or seconds == float("inf"):
+        raise argparse.ArgumentTypeError(f"not a duration: {text!r} (a finite number of seconds >= 0)")
+    return seconds
+
+
 def _store_options(parser: argparse.ArgumentParser) -> None:
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--data", default="data", help="data directory (default: ./data)")
@@ -138,6 +153,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="sign a checkpoint every N journal entries (default 1000)")
     serve.add_argument("--checkpoint-interval", type=float, default=60.0, metavar="S",
                        help="or after S seconds with entries not yet covered (default 60)")
+    serve.add_argument("--archive-after", type=duration, default=None, metavar="DURATION",
+                       help="archive an episode this long after its end (e.g. 7d, 12h, 30m, 0): its facts leave "
+                            "memory for the journal store's facts table; NEEM reads still answer (default never)")
     serve.add_argument("--replica-of", metavar="URL",
                        help="serve a read replica of the journal in this PostgreSQL database (the primary's, or a "
                             "hot standby of it): asks only, --data holds its tokens and the primary's audit.pub")
@@ -149,7 +167,8 @@ def main(argv: list[str] | None = None) -> int:
                        help="N processes on the port: one writes, the others answer asks from its journal "
                             "(default 1; needs --data)")
 
-    verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures)")
+    verify = commands.add_parser("verify", help="verify the audit trail offline (journal, checkpoints, signatures, "
+                                                "the facts table of archived episodes)")
     verify.add_argument("--data", help="data directory (default ./data unless --export is given)")
     verify.add_argument("--checkpoint", action="append", default=[], metavar="FILE",
                         help="also prove consistency with this checkpoint note (or directory of notes, e.g. a witness copy)")
@@ -204,6 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     ros_source.add_argument("--memory", action="store_true", help="keep everything in memory")
     ros_source.add_argument("--url", help="or a running service, e.g. http://127.0.0.1:8000")
     ros.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"), help="bearer token for --url (or TRACEKB_TOKEN)")
+    _journal_store(ros)
     ros.add_argument("--namespace", default="/rosprolog", help="of the rosprolog services (default /rosprolog)")
     ros.add_argument("--ontology", action="append", default=[], metavar="FILE", help="load an ontology file")
     ros.add_argument("--rules", action="append", default=[], metavar="FILE", help="add a SWRL rule file")
@@ -225,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("--token", default=os.environ.get("TRACEKB_TOKEN"),
                        help="a controller's bearer token for --url (or TRACEKB_TOKEN)")
     check.add_argument("--junit", metavar="FILE", help="also write the results as JUnit XML")
+    _journal_store(check)
     check.add_argument("--time-limit", type=float, default=5.0, help="seconds per query (default 5)")
 
     _tokens_parser(commands, "http://127.0.0.1:8000", os.environ.get("TRACEKB_TOKEN"))
@@ -312,7 +333,7 @@ def _serve_command(args: argparse.Namespace) -> int:
                    rules=args.rules, max_body_bytes=args.max_body_bytes, time_limit=args.time_limit, gmp=args.gmp,
                    witness=args.witness, checkpoint_every=args.checkpoint_every,
                    checkpoint_interval=args.checkpoint_interval, max_answer_bytes=args.max_answer_bytes,
-                   store=None if args.replica_of else args.store)
+                   store=None if args.replica_of else args.store, archive_after=args.archive_after)
     try:
         if args.workers > 1:
             from .workers import serve_workers
@@ -469,6 +490,9 @@ def _ros_command(args: argparse.Namespace) -> int:
     if args.url and not args.token:
         print("tracekb: ros --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
         return 2
+    if args.url and args.store:
+        print("tracekb: ros --url: --store (or TRACEKB_STORE) belongs to the service (tracekb serve)", file=sys.stderr)
+        return 2
     if args.url and (args.ontology or args.rules):
         print("tracekb: ros --url: --ontology and --rules belong to the service (tracekb serve)", file=sys.stderr)
         return 2
@@ -521,7 +545,7 @@ def _ros_command(args: argparse.Namespace) -> int:
         else:
             backend = LocalBackend(None if args.memory else (args.data or "data"), args.ontology, args.rules,
                                    actor=f"ros:{args.name}", role=role, read_only=args.read_only,
-                                   time_limit=args.time_limit)
+                                   time_limit=args.time_limit, store=args.store)
     except (BackendError, OSError) as exc:
         print(f"tracekb: ros: {exc}", file=sys.stderr)
         return 1
@@ -544,6 +568,10 @@ def _check_command(args: argparse.Namespace) -> int:
     if args.url and not args.token:
         print("tracekb: check --url needs --token (or TRACEKB_TOKEN)", file=sys.stderr)
         return 2
+    if args.store and not args.data:
+        print("tracekb: check: --store (or TRACEKB_STORE) keeps a journal beside a data directory: give --data",
+              file=sys.stderr)
+        return 2
     try:
         scenarios = [load(path) for path in args.scenarios]
     except ScenarioError as exc:
@@ -560,7 +588,7 @@ def _check_command(args: argparse.Namespace) -> int:
             return RemoteBackend(args.url, args.token, args.time_limit), note if files else None
         return LocalBackend(args.data, [str(f) for f in scenario.ontologies], [str(f) for f in scenario.rules],
                             actor="tracekb check", role="controller", read_only=False,
-                            time_limit=args.time_limit), None
+                            time_limit=args.time_limit, store=args.store), None
 
     try:
         results = check.run_all(scenarios, open_backend)

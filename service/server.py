@@ -141,6 +141,7 @@ def serve(
     checkpoint_interval: float = 60.0,
     max_answer_bytes: int = 64 << 20,
     store: str | None = None,
+    archive_after: float | None = None,
     worker: Worker | None = None,
     replica_of: str | None = None,
     follow_interval: float = 1.0,
@@ -179,7 +180,8 @@ def serve(
             kb = KnowledgeBase(data_dir=data_dir, ontologies=[*BUNDLED_ONTOLOGIES, *ontologies],
                                rules=[*BUNDLED_RULES, *rules], time_limit=time_limit, gmp=gmp, witness_dir=witness,
                                checkpoint_every=checkpoint_every, checkpoint_interval=checkpoint_interval,
-                               max_answer_bytes=max_answer_bytes, store=store)
+                               max_answer_bytes=max_answer_bytes, store=store,
+                               archive_after=archive_after)
         try:
             replica = None
             tokens: TokenStore | None = None

@@ -8,6 +8,7 @@ text of every request to Prolog, `checks` the arguments refused before they reac
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 import threading
@@ -23,6 +24,7 @@ from tracekb.kb.trail.journal import Journal, rfc3339
 from tracekb.kb.trail.lock import WriterLock
 
 from . import protocol, recovery, snapshots
+from .archive import CACHE, Archive
 from .audit_view import AuditTrail
 from .bridge import BUSY, PrologBridge
 from .checks import Explain, check_explain, check_query, check_reason, parse_time
@@ -75,6 +77,12 @@ class KnowledgeBase:
     `max_answer_bytes` large (8 bytes a value plus the UTF-8 bytes of its texts,
     about its JSON size); a larger one is refused with `resource_error`.
 
+    `archive_after` (seconds, None never: the default) archives an episode that long after its
+    end: its facts leave memory for the store's facts table (`tracekb.kb.engine.archive`); a
+    timer calls `archive()`.  A question about now then sees the working set only; NEEM reads,
+    exports, the report (`read_with`, `ask_about`) and asks as of a time that name an archived
+    episode's IRIs load it back, at most `archive_cache` episodes at a time.
+
     The audit methods (`checkpoint` to `integrity`) are `AuditTrail`'s (`audit_view`).
     """
 
@@ -94,6 +102,8 @@ class KnowledgeBase:
         checkpoint_interval: float = 60.0,
         witness_dir: str | os.PathLike[str] | None = None,
         store: str | None = None,
+        archive_after: float | None = None,
+        archive_cache: int = CACHE,
     ) -> None:
         global _open_instance
         with _open_lock:
@@ -108,6 +118,7 @@ class KnowledgeBase:
         self.gmp = gmp
         self._checkpoints: Checkpoints | None = None
         self._checkpoint_timer: threading.Thread | None = None
+        self._archive_timer: threading.Thread | None = None
         self._stopping = threading.Event()
         self._bridge = PrologBridge()
         # Held for every journal commit, checkpoint and snapshot: each sees a whole transaction.
@@ -124,6 +135,10 @@ class KnowledgeBase:
         self._sources = Sources(self)
         self._follower = Follower(self) if read_only else None
         try:
+            self._archive = Archive(self, archive_after, archive_cache)
+            if archive_after is not None and self.data_dir is None:
+                raise QueryError("domain_error", "archive_after needs a data directory (the facts table is in "
+                                                 "its journal store)")
             if store is not None and self.data_dir is None:
                 raise QueryError("domain_error", "a journal store needs a data directory beside it (its key, "
                                                  "tokens and snapshot)")
@@ -144,6 +159,10 @@ class KnowledgeBase:
                                                               args=(self._stopping,),
                                                               name="tracekb-checkpoints", daemon=True)
                     self._checkpoint_timer.start()
+                if archive_after is not None and not read_only:
+                    self._archive_timer = threading.Thread(target=self._archive.periodically, args=(self._stopping,),
+                                                           name="tracekb-archive", daemon=True)
+                    self._archive_timer.start()
             for path in ontologies:
                 self.load_ontology(path)
             for path in rules:
@@ -176,7 +195,27 @@ class KnowledgeBase:
         explains with the decisive atoms, `explain="all"` with every missing atom."""
         self._check_open()
         request = self._ask_request(query, limit, as_of, explain)
-        return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
+        if as_of is None or not self._archive.archived:
+            return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
+        return self._archive.with_loaded(self._archive.named(query), lambda: self._reply(
+            self._bridge.request(request, query, self.max_answer_bytes)))
+
+    def ask_about(self, episodes: Iterable[str], query: str, limit: int = 100,
+                  as_of: float | int | str | None = None, explain: Explain = False) -> dict[str, Any]:
+        """`ask` as the store answered it before `episodes` were archived: now (with them) or
+        as of a time, their archived facts loaded.  The report asks about an episode's actions so."""
+        self._check_open()
+        check_query(query, self.max_query_bytes)
+        check_explain(explain)
+        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
+            raise QueryError("type_error", "limit must be a non-negative integer")
+        episodes = [e for e in episodes if e in self._archive.archived]
+        if not episodes:
+            return self.ask(query, limit, as_of, explain)
+        moment = protocol.LATEST if as_of is None else parse_time(as_of)
+        request = protocol.ask(limit, moment, None if as_of is None else moment, explain, self.time_limit)
+        return self._archive.with_loaded(episodes, lambda: self._reply(
+            self._bridge.request(request, query, self.max_answer_bytes)))
 
     def ask_each(self, asks: Sequence[Ask], as_json: bool = False) -> list[dict[str, Any] | bytes | QueryError]:
         """Each ask as `ask` answers it, in one crossing of the bridge; a refused ask has its
@@ -189,11 +228,22 @@ class KnowledgeBase:
                 requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit))
             except QueryError as error:
                 requests.append(error)
-        sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
+        # An ask as of a time that names archived episodes crosses alone, with them loaded: in
+        # the batch, the others would see them too, and an answer would depend on its batch.
+        alone: dict[int, dict[str, Any] | QueryError] = {}
+        for i, (request, ask) in enumerate(zip(requests, asks)):
+            if isinstance(request, str) and ask.as_of is not None and self._archive.archived:
+                named = self._archive.named(ask.query)
+                if named:
+                    alone[i] = _answer(self._archive.with_loaded(named, functools.partial(
+                        self._bridge.request, request, ask.query, self.max_answer_bytes)))
+        sent = [(request, ask.query) for i, (request, ask) in enumerate(zip(requests, asks))
+                if isinstance(request, str) and i not in alone]
         header = protocol.ask_each([request for request, _ in sent])
         texts = protocol.ask_each_payload(query for _, query in sent)
         replies = iter(self._bridge.request(header, texts, self.max_answer_bytes, as_json=as_json) if sent else ())
-        return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
+        return [alone[i] if i in alone else request if isinstance(request, QueryError) else _answer(next(replies))
+                for i, request in enumerate(requests)]
 
     def try_ask(self, ask: Ask, time_limit: float | None = None, as_json: bool = False) -> dict[str, Any] | bytes | None:
         """`ask` answered at once on the calling thread, as `ask` answers it, or None when
@@ -203,6 +253,8 @@ class KnowledgeBase:
         self._check_open()
         request = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain,
                                     ask.time_limit if time_limit is None else time_limit)
+        if ask.as_of is not None and self._archive.archived:
+            return None  # it may load archived episodes first: the ask thread's work
         reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False, as_json=as_json)
         return None if reply is BUSY else self._reply(reply)
 
@@ -347,6 +399,7 @@ class KnowledgeBase:
         self._check_open()
         stats = self._reply(self._bridge.request(protocol.statistics()))
         stats["tx"] = self._writer.seq
+        stats.update(self._archive.statistics())
         return stats
 
     def read(self, request: str) -> dict[str, Any]:
@@ -355,6 +408,23 @@ class KnowledgeBase:
         `request` is built by `tracekb.kb.engine.protocol` (e.g. `protocol.neem_facts`)."""
         self._check_open()
         return self._reply(self._bridge.request(request))
+
+    def read_with(self, episodes: Iterable[str], request: str) -> dict[str, Any]:
+        """`read(request)` with the archived ones of `episodes` loaded (a NEEM read of them, as of a
+        time or `protocol.LATEST`)."""
+        self._check_open()
+        return self._archive.with_loaded(episodes, lambda: self._reply(self._bridge.request(request)))
+
+    def archived(self) -> dict[str, Any]:
+        """The archived episodes by IRI (`tracekb.kb.trail.archive_table.Archived`)."""
+        return dict(self._archive.archived)
+
+    def archive(self, now: float | None = None) -> int:
+        """Archives every episode whose end is `archive_after` seconds before `now` (default the
+        clock's time); how many.  None are without `archive_after`."""
+        self._check_open()
+        self._check_writable()
+        return self._archive.run(now)
 
     def snapshot(self) -> None:
         """Writes a snapshot of the store so the next start skips the journal."""
@@ -373,6 +443,8 @@ class KnowledgeBase:
             self._stopping.set()
             if self._checkpoint_timer is not None:
                 self._checkpoint_timer.join()
+            if self._archive_timer is not None:
+                self._archive_timer.join()
             if self._checkpoints is not None and self._journal is not None:
                 try:
                     with self._commit_lock:
@@ -405,6 +477,10 @@ class KnowledgeBase:
             check_reason(reason)
         if self.gmp and op == "unproject" and not (reason and reason.strip()):
             raise QueryError("domain_error", "an untell needs a reason (the service runs with --gmp)")
+        if op == "unproject" and self._archive.archived and (named := self._archive.named(query)):
+            # Its records are not in memory: the untell would end nothing and say it succeeded.
+            raise QueryError("permission_error", f"the untell names a node of the archived episode {named[0]}, "
+                                                 f"whose beliefs are in the archive and cannot be ended")
         job = self._writer.write(Write(op, query, reason, actor, role))
         if job.error is not None:
             raise job.error
@@ -417,7 +493,19 @@ class KnowledgeBase:
 
     def _recover(self) -> None:
         assert self._journal is not None and self.data_dir is not None
-        recovered = recovery.recover(self._bridge, self._journal, self.data_dir)
+        recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay)
+        missing = self._archive.recovered()
+        if missing and not self.read_only:
+            # The facts table is derived from the journal: a replay of the whole journal writes
+            # the rows of every archive entry again (checked against its digest).
+            log.warning("the facts table lacks %d archived episodes (%s, ...): replaying the journal to "
+                        "write them again", len(missing), missing[0])
+            recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay,
+                                         snapshot=False)
+            missing = self._archive.recovered()
+        if missing:
+            log.error("the facts table lacks %d archived episodes (%s, ...): reads of them fail until a "
+                      "writer opens the store", len(missing), missing[0])
         self._writer.seq = recovered.seq
         self._writer.clock.resume(recovered.last_time)
         self._writer.changes_since_snapshot = recovered.replayed
