@@ -21,13 +21,13 @@ from typing import TYPE_CHECKING, Any
 from .errors import QueryError
 
 if TYPE_CHECKING:
-    from .engine.knowledge_base import Ask, KnowledgeBase
+    from .engine.knowledge_base import Ask, KnowledgeBase, PreparedAsk
 
-__all__ = ["Ask", "KnowledgeBase", "QueryError"]
+__all__ = ["Ask", "KnowledgeBase", "PreparedAsk", "QueryError"]
 
 
 def __getattr__(name: str) -> Any:
-    if name in ("Ask", "KnowledgeBase"):
+    if name in ("Ask", "KnowledgeBase", "PreparedAsk"):
         from .engine import knowledge_base
 
         return getattr(knowledge_base, name)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from tracekb.client.values import IRI
 from tracekb.kb import KnowledgeBase
 from tracekb.kb.engine import protocol
 from tracekb.kb.engine.bridge import PROLOG_DIR, PrologBridge
@@ -18,7 +19,7 @@ from tracekb.kb.trail.checkpoints import note_files
 ROOT = Path(__file__).resolve().parents[1]
 EX = "http://example.org/"
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
-PAYLOADS = {"ask_each_payload", "replay_payload"}
+PAYLOADS = {"ask_each_payload", "ask_bound_payload", "replay_payload"}
 
 
 def clause_names(file: str, head: str) -> set[str]:
@@ -68,6 +69,10 @@ def test_every_protocol_request_is_accepted_by_the_dispatcher(bridge: PrologBrid
     each = accepted(bridge, protocol.ask_each([protocol.ask(1, None, None, False, 5.0)] * 2),
                     protocol.ask_each_payload([f"triple('{EX}s', '{EX}p', X)", "nonsense("]))
     assert each[0]["truth"] == "true" and each[1]["error"]["type"] == "syntax_error"
+    assert accepted(bridge, protocol.prepare(5.0), f"triple(S, '{EX}p', X)") == {"variables": ["S", "X"]}
+    bound = accepted(bridge, protocol.ask_bound(10, None, None, False, 5.0, f"triple(S, '{EX}p', X)"),
+                     protocol.ask_bound_payload({"S": IRI(f"{EX}s")}))
+    assert bound == {"truth": "true", "solutions": [{"X": {"@id": f"{EX}o"}}]}
     assert accepted(bridge, protocol.statistics())
     snapshot = tmp_path / "store.kbs"
     assert accepted(bridge, protocol.save_snapshot(str(snapshot), 7)) == {"saved": True}

@@ -12,7 +12,7 @@ import logging
 import os
 import threading
 import time  # noqa: F401 -- the time module TxClock reads; tests step the clock through `knowledge_base.time`
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,6 +45,31 @@ class Ask:
     explain: Explain = False
     #: Seconds the ask may run; None is the knowledge base's `time_limit`.
     time_limit: float | None = None
+    #: Values for some of the query's variables (`KnowledgeBase.ask`), None for none.
+    bindings: Mapping[str, Any] | None = None
+
+
+class PreparedAsk:
+    """A query text compiled once (`KnowledgeBase.prepare`), asked with values for its variables.
+
+    The engine keeps the compiled query in its memo of query texts (`kb_prepared.pl`); `ask`
+    binds the values as terms, never as text (`KnowledgeBase.ask`, `bindings`)."""
+
+    def __init__(self, kb: "KnowledgeBase", query: str, variables: Sequence[str]) -> None:
+        self._kb = kb
+        #: The query text.
+        self.query = query
+        #: The names of the query's variables, in their order in the text.
+        self.variables: tuple[str, ...] = tuple(variables)
+
+    def ask(self, bindings: Mapping[str, Any] | None = None, *, limit: int = 100,
+            as_of: float | int | str | None = None, explain: Explain = False) -> dict[str, Any]:
+        """`KnowledgeBase.ask` of the query with `bindings`: the same answer as the query with
+        those values written in its text, the bound variables left out of the solutions."""
+        return self._kb.ask(self.query, limit, as_of, explain, bindings=bindings)
+
+    def __repr__(self) -> str:
+        return f"PreparedAsk({self.query!r})"
 
 
 class KnowledgeBase:
@@ -169,26 +194,44 @@ class KnowledgeBase:
         limit: int = 100,
         as_of: float | int | str | None = None,
         explain: Explain = False,
+        *,
+        bindings: Mapping[str, Any] | None = None,
     ) -> dict[str, Any]:
         """`kb_call(query)`; returns `{"truth", "solutions"[, "explanation"]}`.  `explain=True`
-        explains with the decisive atoms, `explain="all"` with every missing atom."""
+        explains with the decisive atoms, `explain="all"` with every missing atom.
+
+        `bindings` maps some of the query's variable names to values (`IRI`, `str` for a string
+        literal, numbers, bools, `TypedLiteral`, lists of them; `tracekb.client.values`): they
+        are bound as terms, so the answer is that of the query with the values in its text,
+        and the bound variables are not in the solutions.  A name the query has not is an
+        `existence_error`, a value of another type a `type_error`."""
         self._check_open()
-        request = self._ask_request(query, limit, as_of, explain)
-        return self._reply(self._bridge.request(request, query, self.max_answer_bytes))
+        request, payload = self._ask_request(query, limit, as_of, explain, None, bindings)
+        return self._reply(self._bridge.request(request, payload, self.max_answer_bytes))
+
+    def prepare(self, query: str) -> PreparedAsk:
+        """The query compiled once (read, its prefixes expanded, checked against the whitelist),
+        for asks with values bound to its variables (`PreparedAsk.ask`).  Raises the query's
+        error now, as an ask of it would."""
+        self._check_open()
+        check_query(query, self.max_query_bytes)
+        reply = self._reply(self._bridge.request(protocol.prepare(self.time_limit), query))
+        return PreparedAsk(self, query, reply["variables"])
 
     def ask_each(self, asks: Sequence[Ask]) -> list[dict[str, Any] | QueryError]:
         """Each ask as `ask` answers it, in one crossing of the bridge; a refused ask has its
         `QueryError` in its place.  Each has its own time limit."""
         self._check_open()
-        requests: list[str | QueryError] = []
+        requests: list[tuple[str, str] | QueryError] = []
         for ask in asks:
             try:
-                requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit))
+                requests.append(self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit,
+                                                  ask.bindings))
             except QueryError as error:
                 requests.append(error)
-        sent = [(request, ask.query) for request, ask in zip(requests, asks) if isinstance(request, str)]
+        sent = [request for request in requests if not isinstance(request, QueryError)]
         header = protocol.ask_each([request for request, _ in sent])
-        texts = protocol.ask_each_payload(query for _, query in sent)
+        texts = protocol.ask_each_payload(payload for _, payload in sent)
         replies = iter(self._bridge.request(header, texts, self.max_answer_bytes) if sent else ())
         return [request if isinstance(request, QueryError) else _answer(next(replies)) for request in requests]
 
@@ -197,19 +240,28 @@ class KnowledgeBase:
         another thread's request holds the bridge (the caller then waits its turn elsewhere:
         the service's event loop hands such an ask to its ask thread)."""
         self._check_open()
-        request = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit)
-        reply = self._bridge.request(request, ask.query, self.max_answer_bytes, wait=False)
+        request, payload = self._ask_request(ask.query, ask.limit, ask.as_of, ask.explain, ask.time_limit,
+                                             ask.bindings)
+        reply = self._bridge.request(request, payload, self.max_answer_bytes, wait=False)
         return None if reply is BUSY else self._reply(reply)
 
     def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: Explain,
-                     time_limit: float | None = None) -> str:
-        """The bridge request for an ask, its arguments checked."""
+                     time_limit: float | None = None,
+                     bindings: Mapping[str, Any] | None = None) -> tuple[str, str]:
+        """The bridge request for an ask and its payload, its arguments checked."""
         check_query(query, self.max_query_bytes)
         check_explain(explain)
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
         moment = None if as_of is None else parse_time(as_of)
-        return protocol.ask(limit, moment, moment, explain, self.time_limit if time_limit is None else time_limit)
+        seconds = self.time_limit if time_limit is None else time_limit
+        if not bindings:
+            return protocol.ask(limit, moment, moment, explain, seconds), query
+        if not isinstance(bindings, Mapping):
+            raise QueryError("type_error", "bindings must map variable names to values")
+        payload = protocol.ask_bound_payload(bindings)
+        check_query(payload, self.max_query_bytes)
+        return protocol.ask_bound(limit, moment, moment, explain, seconds, query), payload
 
     def load_ontology(self, path: str | os.PathLike[str], actor: str = "local",
                       _importing: frozenset[Path] = frozenset()) -> dict[str, Any]:

@@ -14,9 +14,17 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
     ask(Limit, AsOf, Now, Explain, TimeLimit)   payload: query text
         kb_call of the payload.  AsOf is `none` or a transaction time, Now a time or `now`
         (the clock's time when the ask starts).  Replies `{truth, solutions[, explanation]}`.
-    ask_each(Asks)                              payload: [QueryString, ...]
-        Asks is a list of ask/5 requests, the payload the list of their query texts as
-        Prolog strings; replies the list of their replies, errors in their places.
+    ask_bound(Limit, AsOf, Now, Explain, TimeLimit, Query)
+                                                payload: [Name = Value, ...]
+        As `ask` of the query text Query (a Prolog string) with the payload's values bound
+        to the query's variables of those names (`ask_bound_payload`), which leave its
+        solutions (kb_prepared.pl).
+    prepare(TimeLimit)                          payload: query text
+        Compiles the query text into the memo; replies `{variables}`, its variables' names.
+    ask_each(Asks)                              payload: [PayloadString, ...]
+        Asks is a list of ask/5 and ask_bound/6 requests, the payload the list of their
+        payloads (query texts, bindings) as Prolog strings; replies the list of their
+        replies, errors in their places.
     tell(Op, Tx, TimeLimit)                     payload: query text
         Op is `project` or `unproject`.  Replies `{bindings, changes, count, ends_belief,
         ended_intervals}`: the concrete changes as term text for the journal, their number,
@@ -47,9 +55,15 @@ string object without formatting it again.
 from __future__ import annotations
 
 import functools
-from collections.abc import Iterable, Sequence
+import re
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
+from tracekb.client.values import IRI, XSD, TypedLiteral, resource
 from tracekb.kb import prolog_text
+from tracekb.kb.errors import QueryError
+
+_VARIABLE = re.compile(r"[A-Z_][A-Za-z0-9_]*\Z")
 
 
 def _time(value: float | None, absent: str) -> str:
@@ -65,6 +79,53 @@ def ask(limit: int, as_of: float | None, now: float | None, explain: bool | str,
     mode = {False: "false", True: "true", "all": "all"}[explain]
     return (f"ask({limit}, {_time(as_of, 'none')}, {_time(now, 'now')}, {mode}, "
             f"{prolog_text.number(time_limit)})")
+
+
+@functools.lru_cache(maxsize=256)
+def ask_bound(limit: int, as_of: float | None, now: float | None, explain: bool | str, time_limit: float,
+              query: str) -> str:
+    """`ask_bound/6`: `ask` of `query` with the payload's values (`ask_bound_payload`) bound."""
+    return "ask_bound" + ask(limit, as_of, now, explain, time_limit)[3:-1] + ", " + prolog_text.string(query) + ")"
+
+
+def ask_bound_payload(bindings: Mapping[str, Any]) -> str:
+    """The payload of `ask_bound`: each name (a variable name) with its value as a term.
+
+    A value is an `IRI`, a `str` (a string literal), a bool, an int or a float, a `TypedLiteral`
+    or a list or tuple of values: the client's encoding (`tracekb.client.values`) without `Var`
+    and `Term`, so a value is data and never query text.  Refuses anything else with
+    `type_error`, a name that is not a variable name with `domain_error`."""
+    items = []
+    for name, value in bindings.items():
+        if not isinstance(name, str) or not _VARIABLE.match(name):
+            raise QueryError("domain_error", f"not a variable name: {name!r}")
+        items.append(f"{prolog_text.atom(name)}={_value(value)}")
+    return "[" + ",".join(items) + "]"
+
+
+def _value(value: Any) -> str:
+    """A binding's value as term text (see `ask_bound_payload`)."""
+    if isinstance(value, IRI):
+        return prolog_text.atom(value)
+    if isinstance(value, str):
+        return prolog_text.string(value)
+    if isinstance(value, bool):
+        return "'true'^^xsd:boolean" if value else "'false'^^xsd:boolean"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return prolog_text.number(value)
+    if isinstance(value, TypedLiteral):
+        return f"{prolog_text.atom(value.value)}^^{resource(value.datatype, XSD)}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ",".join(_value(item) for item in value) + "]"
+    raise QueryError("type_error", f"a binding's value must be an IRI, a string, a number, a bool, a typed "
+                                   f"literal or a list of them, not {type(value).__name__}")
+
+
+def prepare(time_limit: float) -> str:
+    """`prepare/1`: compiles the payload's query text into the memo; replies its variables' names."""
+    return f"prepare({prolog_text.number(time_limit)})"
 
 
 def ask_each(asks: Sequence[str]) -> str:

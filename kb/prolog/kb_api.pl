@@ -15,6 +15,7 @@
 :- use_module(kb_eval, [eval/3]).
 :- use_module(kb_whitelist, [check_goal/1]).
 :- use_module(kb_memo, [memoised/1]).
+:- use_module(kb_prepared).
 :- use_module(kb_project).
 :- use_module(kb_neem).
 %  The term files plug into kb_eval through its hooks: loaded, not imported.
@@ -89,10 +90,20 @@ each_answer(Ask, Query, Reply) :-
 
 handle(ask(Limit, AsOf, Now0, Explain, TimeLimit), Text, converted(Index)) :-
     (   Now0 == now -> get_time(Now) ; Now = Now0 ),
-    read_query(Text, Query, Bindings),
     call_with_deadline(TimeLimit,
-                       memoised(( ask(Query, Bindings, Limit, AsOf, Now, Explain, Answer),
+                       memoised(( compiled_query(Text, Compiled),
+                                  ask_compiled(Compiled, Limit, AsOf, Now, Explain, Answer),
                                   python_answer(Answer, Index) ))).
+handle(ask_bound(Limit, AsOf, Now0, Explain, TimeLimit, Text), Values, converted(Index)) :-
+    (   Now0 == now -> get_time(Now) ; Now = Now0 ),
+    call_with_deadline(TimeLimit,
+                       memoised(( compiled_query(Text, Compiled0),
+                                  bind_values(Compiled0, Values, Compiled),
+                                  ask_compiled(Compiled, Limit, AsOf, Now, Explain, Answer),
+                                  python_answer(Answer, Index) ))).
+handle(prepare(TimeLimit), Text, _{variables: Names}) :-
+    call_with_deadline(TimeLimit, compiled_query(Text, compiled(_, Bindings, _))),
+    maplist(binding_name, Bindings, Names).
 handle(ask_each(Asks), Texts, Reply) :-
     term_string(Queries, Texts),
     must_be(list(string), Queries),
@@ -133,7 +144,8 @@ handle(shutdown, _, _{stopped: true}) :-
     stop_watchdog.
 handle(clear, _, _{cleared: true}) :-
     clear_store,
-    clear_prefixes.
+    clear_prefixes,
+    forget_compiled.
 handle(statistics, _, Stats) :-
     store_statistics(Stats).
 handle(neem(Request), _, Reply) :-
@@ -144,6 +156,8 @@ handle(configure(StackLimit), _, _{configured: true}) :-
     set_prolog_flag(stack_limit, StackLimit),
     set_prolog_flag(float_overflow, infinity),
     set_prolog_flag(float_undefined, nan).
+
+binding_name(Name = _, Name).
 
 %  A file's prefix that is taken already is not an error: the file's
 %  IRIs are full IRIs anyway.
@@ -180,33 +194,18 @@ replay_tx(tx(Tx, Changes), N0, N) :-
 
 %  ASK
 
-ask(Query0, Bindings, Limit, AsOf, Now, Explain, Reply) :-
-    unwrap(kb_call, Query0, Query1, QScope, FScope),
-    expand_term_iris(Query1, Query2),
-    scoped_query(Query2, QScope, Query),
-    check_goal(Query),
+ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply) :-
+    compile_term(Query, Bindings, Compiled),
+    ask_compiled(Compiled, Limit, AsOf, Now, Explain, Reply).
+
+%  ask_compiled(+Compiled, +Limit, +AsOf, +Now, +Explain, -Reply): the
+%  answer to a compiled query (kb_prepared).
+
+ask_compiled(compiled(Query, Bindings, FScope), Limit, AsOf, Now, Explain, Reply) :-
     view(AsOf, View),
     new_ctx(View, Now, cover(Now, Now), Explain, Ctx),
     collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State),
     answer(Solutions, State, Explain, Limit, Reply).
-
-%  kb_call(G), kb_call(G, QueryScope), kb_call(G, QueryScope, FactScope)
-%  and the bare G are all accepted.  A scope is an interval [Since,Until].
-
-unwrap(Wrapper, Query, G, QScope, FScope) :-
-    (   compound(Query), compound_name_arguments(Query, Wrapper, Args)
-    ->  (   Args = [G] -> true
-        ;   Args = [G, QScope] -> true
-        ;   Args = [G, QScope, FScope] -> true
-        ;   length(Args, N), existence_error(procedure, Wrapper/N)
-        )
-    ;   G = Query
-    ).
-
-scoped_query(G, QScope, G) :-
-    var(QScope),
-    !.
-scoped_query(G, QScope, G during QScope).
 
 %! collect(+Query, +Ctx, +Bindings, +Limit, ?FScope, +Explain, -Solutions, -State)
 %
@@ -456,6 +455,9 @@ error_message(error(existence_error(procedure, PI), _), Message) :-
     compact(PI, C),
     format(string(Message), "Unknown procedure: ~q is not a TraceKB query predicate", [C]).
 error_message(time_limit_exceeded, "Time limit exceeded") :- !.
+error_message(error(existence_error(variable, Name), _), Message) :-
+    !,
+    format(string(Message), "The query has no variable ~w to bind", [Name]).
 error_message(error(syntax_error(What), Context), Message) :-
     !,
     (   atom(What) -> atomic_list_concat(Words, '_', What), atomic_list_concat(Words, ' ', Text)

@@ -5,6 +5,7 @@
             add_prefix/2,             % +Prefix, +Namespace
             added_prefixes/1,         % -List
             clear_prefixes/0,
+            prefix_generation/1,      % -Generation
             expand_term_iris/2,       % +QueryTerm, -Expanded
             expand_resource/2,        % +Term, -IRI
             literal_value/2,          % +Literal, -Number
@@ -65,7 +66,8 @@ add_prefix(Prefix, NS) :-
         ->  true
         ;   permission_error(redefine, prefix, Prefix)
         )
-    ;   assertz(prefix_(Prefix, NS))
+    ;   assertz(prefix_(Prefix, NS)),
+        flag(kb_prefixes, G, G + 1)
     ).
 
 %! added_prefixes(-List) is det.
@@ -78,7 +80,17 @@ added_prefixes(List) :-
 %! clear_prefixes is det.
 
 clear_prefixes :-
-    retractall(prefix_(_, _)).
+    retractall(prefix_(_, _)),
+    flag(kb_prefixes, G, G + 1).
+
+%! prefix_generation(-Generation) is det.
+%
+%  A number that changes whenever a prefix is added or the prefixes are
+%  cleared, so that what was expanded under them can be kept until then
+%  (kb_prepared).
+
+prefix_generation(G) :-
+    get_flag(kb_prefixes, G).
 
 %! xsd(?Local, ?IRI) is det.
 %

@@ -1,0 +1,204 @@
+/*  TraceKB: query texts compiled once, and parameters bound as terms.
+*/
+:- module(kb_prepared,
+          [ compiled_query/2,         % +Text, -Compiled
+            compile_term/3,           % +Query, +Bindings, -Compiled
+            bind_values/3,            % +Compiled0, +ValuesText, -Compiled
+            forget_compiled/0,
+            unwrap/5,                 % +Wrapper, +Query, -Goal, -QScope, -FScope
+            scoped_query/3            % +Goal, ?QScope, -Scoped
+          ]).
+:- use_module(library(apply)).
+:- use_module(library(error)).
+:- use_module(library(lists)).
+:- use_module(kb_syntax).
+:- use_module(kb_terms, [expand_term_iris/2, prefix_generation/1]).
+:- use_module(kb_store, [terminology_generation/1]).
+:- use_module(kb_whitelist, [check_goal/1]).
+
+/** <module> Compiled queries: the parse memo and bound parameters
+
+An ask's text is read (kb_syntax), taken out of its kb_call wrapper, its
+prefixed names expanded (kb_terms) and checked against the whitelist
+(kb_whitelist) before it is evaluated.  That is a third of a short ask.
+compiled_query/2 does it once per text and keeps the result, the
+`compiled(Query, Bindings, FactScope)` term, in a memo keyed by the exact
+text.  The memo is bounded: two epochs of at most 512 texts each; a text
+found in the older epoch moves to the current one, and when the current
+one is full the older is dropped, so the texts asked in the last 512
+new ones stay (a cheap approximation of least-recently-used).  A memo is
+valid for the prefixes and the rules it was compiled under: each entry
+notes the prefix generation (kb_terms) and the terminology generation
+(kb_store, which a rule file's load changes), and an entry of another
+generation is compiled anew.
+
+A prepared ask (QUERY_LANGUAGE.md, section "Prepared asks") is the
+compiled text with values bound to some of its variables by bind_values/3.
+The values are read as one term of their own, a list `Name = Value`, and
+each must be a value (an IRI, a string, a number, a typed literal, a
+prefixed name or a list of these): they are unified with the variables of
+the compiled query, never written into its text, so no value can become a
+goal.  The query is checked against the whitelist again once bound.
+*/
+
+:- dynamic compiled_/5.               % Hash, Text, Generation, Epoch, Compiled
+
+memo_capacity(512).
+
+%! compiled_query(+Text, -Compiled) is det.
+%
+%  Compiled is the compiled form of the query text Text (see the module
+%  header), from the memo when it holds Text for the current generation.
+%  @error as read_query/3, expand_term_iris/2 and check_goal/1.
+
+compiled_query(Text, Compiled) :-
+    term_hash(Text, Hash),
+    generation(Generation),
+    (   compiled_(Hash, Text, Generation, Epoch, Compiled0)
+    ->  Compiled = Compiled0,
+        get_flag(kb_compiled_epoch, Current),
+        (   Epoch == Current
+        ->  true
+        ;   remember(Hash, Text, Generation, Compiled0)
+        )
+    ;   read_query(Text, Query, Bindings),
+        compile_term(Query, Bindings, Compiled),
+        remember(Hash, Text, Generation, Compiled)
+    ).
+
+generation(g(Prefixes, Terminology)) :-
+    prefix_generation(Prefixes),
+    terminology_generation(Terminology).
+
+remember(Hash, Text, Generation, Compiled) :-
+    memo_capacity(Capacity),
+    flag(kb_compiled_count, Count, Count + 1),
+    (   Count >= Capacity
+    ->  flag(kb_compiled_epoch, Epoch0, Epoch0 + 1),
+        Older is Epoch0 - 1,
+        retractall(compiled_(_, _, _, Older, _)),
+        set_flag(kb_compiled_count, 1)
+    ;   true
+    ),
+    get_flag(kb_compiled_epoch, Epoch),
+    assertz(compiled_(Hash, Text, Generation, Epoch, Compiled)).
+
+%! forget_compiled is det.
+%
+%  Empties the memo (a store cleared, a knowledge base opened anew).
+
+forget_compiled :-
+    retractall(compiled_(_, _, _, _, _)),
+    set_flag(kb_compiled_count, 0).
+
+%! compile_term(+Query, +Bindings, -Compiled) is det.
+%
+%  Compiled is `compiled(Goal, Bindings, FactScope)`: Query (as read, with
+%  the variables Bindings names) out of its kb_call wrapper, its IRIs
+%  expanded, its query scope applied, checked against the whitelist.
+
+compile_term(Query0, Bindings, compiled(Query, Bindings, FScope)) :-
+    unwrap(kb_call, Query0, Query1, QScope, FScope),
+    expand_term_iris(Query1, Query2),
+    scoped_query(Query2, QScope, Query),
+    check_goal(Query).
+
+%! unwrap(+Wrapper, +Query, -Goal, -QScope, -FScope) is det.
+%
+%  kb_call(G), kb_call(G, QueryScope), kb_call(G, QueryScope, FactScope)
+%  and the bare G are all accepted (Wrapper is kb_call, kb_project or
+%  kb_unproject).  A scope is an interval [Since,Until].
+
+unwrap(Wrapper, Query, G, QScope, FScope) :-
+    (   compound(Query), compound_name_arguments(Query, Wrapper, Args)
+    ->  (   Args = [G] -> true
+        ;   Args = [G, QScope] -> true
+        ;   Args = [G, QScope, FScope] -> true
+        ;   length(Args, N), existence_error(procedure, Wrapper/N)
+        )
+    ;   G = Query
+    ).
+
+%! scoped_query(+Goal, ?QScope, -Scoped) is det.
+
+scoped_query(G, QScope, G) :-
+    var(QScope),
+    !.
+scoped_query(G, QScope, G during QScope).
+
+%! bind_values(+Compiled0, +ValuesText, -Compiled) is det.
+%
+%  Compiled is Compiled0 with the values of ValuesText, the text of a
+%  list `Name = Value`, bound to the query's variables of those names,
+%  which leave its solutions.
+%  @error syntax_error when ValuesText is not one term
+%  @error type_error(bindings, T) when it is not such a list
+%  @error type_error(binding_value, V) for a value that is not a value
+%  @error existence_error(variable, Name) for a name the query has not
+%  @error permission_error(bind, variable, Name) for a name bound twice
+
+bind_values(compiled(Query, Bindings0, FScope), ValuesText, compiled(Query, Bindings, FScope)) :-
+    read_values(ValuesText, Values),
+    maplist(bind_value(Bindings0), Values),
+    exclude(bound_binding, Bindings0, Bindings),
+    check_goal(Query).
+
+read_values(Text, Values) :-
+    must_be(string, Text),
+    read_term_from_atom(Text, Values,
+                        [ variable_names(Vars),
+                          syntax_errors(error),
+                          double_quotes(string),
+                          backquoted_string(false),
+                          module(kb_syntax),
+                          cycles(false),
+                          dotlists(false)
+                        ]),
+    (   Vars == [], is_list(Values)
+    ->  true
+    ;   type_error(bindings, Values)
+    ).
+
+bind_value(Bindings, Binding) :-
+    (   Binding = (Name = Value0), atom(Name)
+    ->  true
+    ;   type_error(binding, Binding)
+    ),
+    (   value_term(Value0)
+    ->  expand_term_iris(Value0, Value)
+    ;   type_error(binding_value, Value0)
+    ),
+    (   memberchk(Name = Var, Bindings)
+    ->  true
+    ;   existence_error(variable, Name)
+    ),
+    (   var(Var)
+    ->  Var = Value
+    ;   permission_error(bind, variable, Name)
+    ).
+
+bound_binding(_ = Value) :-
+    nonvar(Value).
+
+%  value_term(@Term): Term is a value a parameter may take; nothing that
+%  could be a goal but an atom, which is an IRI.
+
+value_term(V) :-
+    var(V), !, fail.
+value_term(V) :-
+    atomic(V), !.
+value_term(Lexical ^^ Type) :- !,
+    atomic(Lexical),
+    resource_term(Type).
+value_term(Prefix : Local) :- !,
+    atom(Prefix),
+    atomic(Local).
+value_term(List) :-
+    is_list(List),
+    maplist(value_term, List).
+
+resource_term(T) :-
+    atom(T), !.
+resource_term(Prefix : Local) :-
+    atom(Prefix),
+    atomic(Local).
