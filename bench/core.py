@@ -13,9 +13,17 @@ What is measured
    a warm-up, with the garbage collector paused as ``timeit`` does):
    (a) *ground*: ``triple(s, p0, o)`` that is stored, answer ``true``;
    (b) *subject pattern*: ``triple(s, p0, X)``, exactly 10 solutions.
-   Query texts are built before timing.
+   Each in three forms: full IRIs in the text (``ground``, ``subject``), prefixed
+   names (``ex:s1``, the prefix ``ex`` declared by a loaded file: ``*_prefixed``),
+   and a prepared ask with IRIs bound to its variables (``kb.prepare``,
+   ``*_prepared``); and the ground ask of 100 texts asked over and over
+   (``ground_repeated``, the engine's memo of compiled query texts).
+   Query texts are built before timing; the texts of the first two forms are
+   new in every round (``Rounds``), so that no round finds them in the memo.
 3. **The same two queries** against pyoxigraph (in-memory ``Store``:
-   ``quads_for_pattern`` and SPARQL ``ASK`` / ``SELECT`` via ``store.query``)
+   ``quads_for_pattern`` and SPARQL ``ASK`` / ``SELECT`` via ``store.query``,
+   with full IRIs, with ``PREFIX ex:`` and prefixed names, and with the IRIs
+   given as ``substitutions`` of the variables)
    and rdflib (``Graph.triples``, SPARQL prepared with ``prepareQuery`` plus
    ``initBindings``, and unprepared query strings).  rdflib holds
    ``min(N, 200_000)`` triples (the first ones of the same layout, so every
@@ -92,6 +100,11 @@ TARGETS: dict[str, tuple[str, str, float]] = {
     "ground_p50_us": ("ground ask p50 (µs)", "<=", 50.0),
     "subject_p50_us": ("subject-pattern ask p50 (µs)", "<=", 100.0),
     "subject_vs_oxigraph_sparql": ("subject p50 / pyoxigraph SPARQL p50", "<=", 1.0),
+    # Issue 21: at most 0.8x pyoxigraph's SPARQL, also as a new user writes the query.
+    "ground_vs_oxigraph_sparql": ("ground p50 / pyoxigraph SPARQL ASK p50", "<=", 0.8),
+    "subject_vs_oxigraph_sparql_08": ("subject p50 / pyoxigraph SPARQL SELECT p50", "<=", 0.8),
+    "ground_prefixed_vs_oxigraph": ("prefixed ground / pyoxigraph prefixed ASK", "<=", 0.8),
+    "subject_prefixed_vs_oxigraph": ("prefixed subject / pyoxigraph prefixed SELECT", "<=", 0.8),
     # "≥ 10× faster than rdflib's SPARQL (305 µs prepared, 1.8 ms unprepared)" is read as
     # rdflib's SPARQL strings: the issue's own design figure for this ask (54 µs) and its
     # 100 µs bound are 10× only against those.  Prepared queries are in COMPARISONS.
@@ -222,6 +235,11 @@ def latency(samples: list[int]) -> Latency:
     )
 
 
+class Rounds(list):
+    """Arguments of their own for each round (a list of sequences), where a timer's calls must
+    not repeat from one round to the next: TraceKB remembers compiled query texts."""
+
+
 Timer = tuple[Callable[[Any], object], Sequence[Any]]
 
 
@@ -232,9 +250,9 @@ def time_in_turns(timers: dict[str, Timer], rounds: int) -> dict[str, Latency]:
     engine gets its share of the slow and the fast spells, so their ratios hold.
     """
     samples: dict[str, list[int]] = {name: [] for name in timers}
-    for _ in range(rounds):
+    for turn in range(rounds):
         for name, (call, args) in timers.items():
-            samples[name] += call_samples(call, args)
+            samples[name] += call_samples(call, args[turn] if isinstance(args, Rounds) else args)
     return {name: latency(found) for name, found in samples.items()}
 
 
@@ -263,19 +281,50 @@ def tell_all(kb: "KnowledgeBase", n: int) -> float:
     return time.perf_counter() - start
 
 
-def prepare_tracekb(kb: "KnowledgeBase", n: int, work: Workload) -> tuple[dict[str, Any], dict[str, Timer]]:
-    """Tells the n triples to kb; returns the load rate and the two asks to time."""
+def prefix_file(directory: Path) -> Path:
+    """A Turtle file that declares the prefix `ex` for BASE and states nothing."""
+    path = directory / "bench-prefix.ttl"
+    path.write_text(f"@prefix ex: <{BASE}> .\n")
+    return path
+
+
+def prepare_tracekb(kb: "KnowledgeBase", n: int, work: Workload, rounds: int,
+                    tmp: Path) -> tuple[dict[str, Any], dict[str, Timer]]:
+    """Tells the n triples to kb; returns the load rate and the asks to time."""
+    from tracekb.client.values import IRI
+
     seconds = tell_all(kb, n)
+    kb.load_ontology(prefix_file(tmp))
     facts = kb.statistics()["facts"]
     check(facts == n, f"statistics() reports {facts} facts after telling {n}")
-    ground = [f"triple('{iri('s', s)}','{iri('p', 0)}','{iri('o', o)}')" for s, o in work.ground]
-    pattern = [f"triple('{iri('s', s)}','{iri('p', 0)}',X)" for s in work.subjects]
-    reply = kb.ask(ground[0])
-    check(reply["truth"] == "true" and reply["solutions"] == [{}], f"{ground[0]} -> {reply}")
-    reply = kb.ask(pattern[0])
-    check(len(reply["solutions"]) == OBJECTS_PER_SUBJECT, f"{pattern[0]} -> {reply}")
+    turns = [Workload.make(n, len(work.subjects), seed) for seed in range(1000, 1000 + rounds)]
+    ground = Rounds([f"triple('{iri('s', s)}','{iri('p', 0)}','{iri('o', o)}')" for s, o in w.ground] for w in turns)
+    pattern = Rounds([f"triple('{iri('s', s)}','{iri('p', 0)}',X)" for s in w.subjects] for w in turns)
+    ground_ex = Rounds([f"triple(ex:s{s}, ex:p0, ex:o{o})" for s, o in w.ground] for w in turns)
+    pattern_ex = Rounds([f"triple(ex:s{s}, ex:p0, X)" for s in w.subjects] for w in turns)
+    repeated = [ground[0][k % 100] for k in range(len(work.ground))]
+    timers: dict[str, Timer] = {
+        "ground": (kb.ask, ground), "subject": (kb.ask, pattern),
+        "ground_prefixed": (kb.ask, ground_ex), "subject_prefixed": (kb.ask, pattern_ex),
+        "ground_repeated": (kb.ask, repeated)}
+    for text in (ground[0][0], ground_ex[0][0]):
+        reply = kb.ask(text)
+        check(reply["truth"] == "true" and reply["solutions"] == [{}], f"{text} -> {reply}")
+    for text in (pattern[0][0], pattern_ex[0][0]):
+        reply = kb.ask(text)
+        check(len(reply["solutions"]) == OBJECTS_PER_SUBJECT, f"{text} -> {reply}")
     info = {"load_seconds": round(seconds, 2), "load_facts_per_s": rate(n, seconds)}
-    return info, {"ground": (kb.ask, ground), "subject": (kb.ask, pattern)}
+    if not hasattr(kb, "prepare"):  # an older engine, in an A/B
+        return info, timers
+    prepared = kb.prepare(f"triple(S, '{iri('p', 0)}', O)")
+    ground_bound = [{"S": IRI(iri("s", s)), "O": IRI(iri("o", o))} for s, o in work.ground]
+    pattern_bound = [{"S": IRI(iri("s", s))} for s in work.subjects]
+    reply = prepared.ask(ground_bound[0])
+    check(reply["truth"] == "true" and reply["solutions"] == [{}], f"prepared {ground_bound[0]} -> {reply}")
+    reply = prepared.ask(pattern_bound[0])
+    check(len(reply["solutions"]) == OBJECTS_PER_SUBJECT, f"prepared {pattern_bound[0]} -> {reply}")
+    timers |= {"ground_prepared": (prepared.ask, ground_bound), "subject_prepared": (prepared.ask, pattern_bound)}
+    return info, timers
 
 
 # -- pyoxigraph --------------------------------------------------------------
@@ -309,8 +358,24 @@ def prepare_oxigraph(n: int, work: Workload) -> tuple[dict[str, Any], dict[str, 
     def sparql_select(q: str) -> list[Any]:
         return [row[0] for row in store.query(q)]
 
-    check(quad_ground(ground[0]) and sparql_ask(ask[0]), "pyoxigraph ground pattern is not true")
-    check(len(quad_subject(subjects[0])) == len(sparql_select(select[0])) == OBJECTS_PER_SUBJECT,
+    prefix = f"PREFIX ex: <{BASE}> "
+    ask_ex = [f"{prefix}ASK {{ ex:s{s} ex:p0 ex:o{o} }}" for s, o in work.ground]
+    select_ex = [f"{prefix}SELECT ?o WHERE {{ ex:s{s} ex:p0 ?o }}" for s in work.subjects]
+    vs, vo = ox.Variable("s"), ox.Variable("o")
+    ask_vars = f"ASK {{ ?s <{iri('p', 0)}> ?o }}"
+    select_vars = f"SELECT ?s ?o WHERE {{ ?s <{iri('p', 0)}> ?o }}"  # SEP-0007: ?s must be projected
+
+    def bound_ask(so: tuple[Any, Any]) -> bool:
+        return bool(store.query(ask_vars, substitutions={vs: so[0], vo: so[1]}))
+
+    def bound_select(s: Any) -> list[Any]:
+        return [row[1] for row in store.query(select_vars, substitutions={vs: s})]
+
+    check(quad_ground(ground[0]) and sparql_ask(ask[0]) and sparql_ask(ask_ex[0]) and bound_ask(ground[0]),
+          "pyoxigraph ground pattern is not true")
+    check(not bound_ask((ground[0][0], ox.NamedNode(iri("o", -1)))), "pyoxigraph bound ASK is true for a missing triple")
+    check(len(quad_subject(subjects[0])) == len(sparql_select(select[0])) == len(sparql_select(select_ex[0]))
+          == len(bound_select(subjects[0])) == OBJECTS_PER_SUBJECT,
           "pyoxigraph subject pattern does not have 10 solutions")
     info = {"triples": n, "load_seconds": round(seconds, 2)}
     return info, {
@@ -318,6 +383,10 @@ def prepare_oxigraph(n: int, work: Workload) -> tuple[dict[str, Any], dict[str, 
         "pattern_subject": (quad_subject, subjects),
         "sparql_ground": (sparql_ask, ask),
         "sparql_subject": (sparql_select, select),
+        "sparql_ground_prefixed": (sparql_ask, ask_ex),
+        "sparql_subject_prefixed": (sparql_select, select_ex),
+        "sparql_ground_bound": (bound_ask, ground),
+        "sparql_subject_bound": (bound_select, subjects),
     }
 
 
@@ -574,6 +643,14 @@ def ratios(tracekb: dict[str, Any], alt: dict[str, Any], keys: dict[str, str]) -
     return out
 
 
+def prepared_ratios(tracekb: dict[str, Any], oxigraph: dict[str, Any]) -> dict[str, float]:
+    """TraceKB's prepared asks against pyoxigraph's SPARQL with substitutions, when it has them."""
+    if "ground_prepared" not in tracekb:
+        return {}
+    return ratios(tracekb, oxigraph, {"sparql_ground_bound": "ground_prepared",
+                                      "sparql_subject_bound": "subject_prepared"})
+
+
 def summary_values(r: dict[str, Any]) -> dict[str, float]:
     """The values of TARGETS and COMPARISONS."""
     kb, rl = r["tracekb"], r["rdflib"]
@@ -581,6 +658,10 @@ def summary_values(r: dict[str, Any]) -> dict[str, float]:
         "ground_p50_us": kb["ground"]["p50_us"],
         "subject_p50_us": kb["subject"]["p50_us"],
         "subject_vs_oxigraph_sparql": r["ratios"]["pyoxigraph"]["sparql_subject"],
+        "ground_vs_oxigraph_sparql": r["ratios"]["pyoxigraph"]["sparql_ground"],
+        "subject_vs_oxigraph_sparql_08": r["ratios"]["pyoxigraph"]["sparql_subject"],
+        "ground_prefixed_vs_oxigraph": r["ratios"]["pyoxigraph"]["sparql_ground_prefixed"],
+        "subject_prefixed_vs_oxigraph": r["ratios"]["pyoxigraph"]["sparql_subject_prefixed"],
         "speedup_vs_rdflib_prepared_ground": round(rl["sparql_prepared_ground"]["p50_us"] / kb["ground"]["p50_us"], 1),
         "speedup_vs_rdflib_prepared_subject": round(rl["sparql_prepared_subject"]["p50_us"] / kb["subject"]["p50_us"], 1),
         "speedup_vs_rdflib_string_ground": round(rl["sparql_string_ground"]["p50_us"] / kb["ground"]["p50_us"], 1),
@@ -624,13 +705,24 @@ def print_table(r: dict[str, Any]) -> None:
           f"rdflib Graph.add of {rl['triples']:,} triples {rl['load_seconds']} s")
     print(f"\n{'ask latency (µs)':<52}{'p50':>10}{'p99':>10}{'TraceKB/alt p50':>18}")
     rows: list[tuple[str, dict[str, Any], float | None]] = [
-        ("TraceKB ground  kb.ask", kb["ground"], None),
-        ("TraceKB subject kb.ask (10 solutions)", kb["subject"], None),
+        (f"TraceKB {label}", kb[key], None)
+        for key, label in [("ground", "ground  kb.ask"), ("subject", "subject kb.ask (10 solutions)"),
+                           ("ground_prefixed", "ground  kb.ask, prefixed names"),
+                           ("subject_prefixed", "subject kb.ask, prefixed names"),
+                           ("ground_prepared", "ground  prepared ask, IRIs bound"),
+                           ("subject_prepared", "subject prepared ask, IRIs bound"),
+                           ("ground_repeated", "ground  kb.ask, 100 texts repeated")]
+        if key in kb
     ]
     size = f"{ox['triples']:,}"
+    both = r["ratios"]["pyoxigraph"] | r["ratios"]["prepared_to_pyoxigraph_substitutions"]
     for key, label in [("pattern_ground", "quads_for_pattern ground"), ("pattern_subject", "quads_for_pattern subject"),
-                       ("sparql_ground", "SPARQL ASK"), ("sparql_subject", "SPARQL SELECT subject")]:
-        rows.append((f"pyoxigraph [{size}] {label}", ox[key], r["ratios"]["pyoxigraph"][key]))
+                       ("sparql_ground", "SPARQL ASK"), ("sparql_subject", "SPARQL SELECT subject"),
+                       ("sparql_ground_prefixed", "SPARQL ASK, PREFIX ex:"),
+                       ("sparql_subject_prefixed", "SPARQL SELECT, PREFIX ex:"),
+                       ("sparql_ground_bound", "SPARQL ASK, substitutions"),
+                       ("sparql_subject_bound", "SPARQL SELECT, substitutions")]:
+        rows.append((f"pyoxigraph [{size}] {label}", ox[key], both.get(key)))
     size = f"{rl['triples']:,}"
     for key, label in [("pattern_ground", "triples() ground"), ("pattern_subject", "triples() subject"),
                        ("sparql_prepared_ground", "prepared ASK"), ("sparql_prepared_subject", "prepared SELECT"),
@@ -661,14 +753,14 @@ def print_table(r: dict[str, Any]) -> None:
         print(f"{c['label']:<56}{number(c['value']):>12}  (no target)")
 
 
-def bench_queries(n: int, work: Workload, iterations: int, seed: int, rounds: int) -> dict[str, Any]:
+def bench_queries(n: int, work: Workload, iterations: int, seed: int, rounds: int, tmp: Path) -> dict[str, Any]:
     """Loads the three engines side by side and times their queries in turns."""
     from tracekb.kb import KnowledgeBase
 
     kb = KnowledgeBase()
     try:
         log(f"TraceKB: loading {n:,} triples in memory")
-        tracekb, tracekb_timers = prepare_tracekb(kb, n, work)
+        tracekb, tracekb_timers = prepare_tracekb(kb, n, work, rounds, tmp)
         log("pyoxigraph: loading")
         oxigraph, oxigraph_timers = prepare_oxigraph(n, work)
         rdflib_n = min(n, RDFLIB_MAX_TRIPLES)
@@ -696,15 +788,17 @@ def run(n: int, iterations: int, seed: int, tmp: Path, startup_runs: int, rounds
         "cpus": os.cpu_count(),
         "layout": "subject s{i} has 10 p0 objects + 10 facts over p1..p99; see module docstring",
     }
-    result.update(bench_queries(n, work, iterations, seed, rounds))
+    result.update(bench_queries(n, work, iterations, seed, rounds, tmp))
     result["ratios"] = {
         "pyoxigraph": ratios(result["tracekb"], result["pyoxigraph"], {
             "pattern_ground": "ground", "pattern_subject": "subject",
-            "sparql_ground": "ground", "sparql_subject": "subject"}),
+            "sparql_ground": "ground", "sparql_subject": "subject",
+            "sparql_ground_prefixed": "ground_prefixed", "sparql_subject_prefixed": "subject_prefixed"}),
         "rdflib": ratios(result["tracekb"], result["rdflib"], {
             "pattern_ground": "ground", "pattern_subject": "subject",
             "sparql_prepared_ground": "ground", "sparql_prepared_subject": "subject",
             "sparql_string_ground": "ground", "sparql_string_subject": "subject"}),
+        "prepared_to_pyoxigraph_substitutions": prepared_ratios(result["tracekb"], result["pyoxigraph"]),
     }
     log("durable tells")
     result["durable_tells"] = bench_durable_tells(tmp, single=2000, batched=200)

@@ -94,7 +94,12 @@ class Var:
             raise ValueError(f"not a variable name: {self.name!r}")
 
 
+_PLAIN = re.compile(r"[^'\"\\\x00-\x1f\x7f]*\Z")
+
+
 def _escape(text: str, quote: str) -> str:
+    if _PLAIN.match(text):  # most IRIs and texts: nothing to escape
+        return text
     out = text.replace("\\", "\\\\").replace(quote, "\\" + quote)
     out = out.replace("\n", "\\n").replace("\t", "\\t").replace("\r", "\\r")
     return _CONTROL.sub(lambda m: "\\x%x\\" % ord(m.group()), out)

@@ -77,7 +77,7 @@ def test_a_prepared_ask_as_of_a_time_sees_the_store_of_that_time(kb: KnowledgeBa
 
 def test_values_of_every_kind_bind_as_written_in_the_text(facts: KnowledgeBase) -> None:
     prepared = facts.prepare("triple(S, P, O)")
-    for value in (f"{INJECTION}", 5, 5.0, True, TypedLiteral("5", "xsd:integer")):
+    for value in (f"{INJECTION}", f"{INJECTION}\x1f'\x1f", 5, 5.0, True, TypedLiteral("5", "xsd:integer")):
         bindings = {"S": IRI(f"{EX}s1"), "O": value}
         assert prepared.ask(bindings) == plain(facts, "triple(S, P, O)", bindings)
     assert prepared.ask({"S": IRI(f"{EX}s1"), "O": 5})["solutions"] == [{"P": {"@id": f"{EX}size"}}]
@@ -107,10 +107,13 @@ def test_bindings_name_variables_of_the_query(facts: KnowledgeBase) -> None:
     with pytest.raises(QueryError) as refused:
         prepared.ask({"Q": 1})
     assert refused.value.type == "existence_error" and "no variable Q" in refused.value.message
-    for name in ("s", "X), halt, (Y", ""):
+    for name in ("s", "X), halt, (Y", ""):  # a name is never read: only a variable's name binds
         with pytest.raises(QueryError) as refused:
             prepared.ask({name: 1})
-        assert refused.value.type == "domain_error"
+        assert refused.value.type == "existence_error"
+    with pytest.raises(QueryError) as refused:
+        prepared.ask({"S\x1fi": 1})
+    assert refused.value.type == "domain_error"
     with pytest.raises(QueryError) as refused:
         facts.ask("triple(S, P, O)", bindings=[("S", 1)])  # type: ignore[arg-type]
     assert refused.value.type == "type_error"

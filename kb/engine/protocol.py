@@ -15,7 +15,7 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
         kb_call of the payload.  AsOf is `none` or a transaction time, Now a time or `now`
         (the clock's time when the ask starts).  Replies `{truth, solutions[, explanation]}`.
     ask_bound(Limit, AsOf, Now, Explain, TimeLimit, Query)
-                                                payload: [Name = Value, ...]
+                                                payload: Name, Kind, Value fields (`ask_bound_payload`)
         As `ask` of the query text Query (a Prolog string) with the payload's values bound
         to the query's variables of those names (`ask_bound_payload`), which leave its
         solutions (kb_prepared.pl).
@@ -55,15 +55,12 @@ string object without formatting it again.
 from __future__ import annotations
 
 import functools
-import re
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from tracekb.client.values import IRI, XSD, TypedLiteral, resource
 from tracekb.kb import prolog_text
 from tracekb.kb.errors import QueryError
-
-_VARIABLE = re.compile(r"[A-Z_][A-Za-z0-9_]*\Z")
 
 
 def _time(value: float | None, absent: str) -> str:
@@ -88,19 +85,28 @@ def ask_bound(limit: int, as_of: float | None, now: float | None, explain: bool 
     return "ask_bound" + ask(limit, as_of, now, explain, time_limit)[3:-1] + ", " + prolog_text.string(query) + ")"
 
 
-def ask_bound_payload(bindings: Mapping[str, Any]) -> str:
-    """The payload of `ask_bound`: each name (a variable name) with its value as a term.
+_FIELD = "\x1f"
 
-    A value is an `IRI`, a `str` (a string literal), a bool, an int or a float, a `TypedLiteral`
-    or a list or tuple of values: the client's encoding (`tracekb.client.values`) without `Var`
-    and `Term`, so a value is data and never query text.  Refuses anything else with
-    `type_error`, a name that is not a variable name with `domain_error`."""
-    items = []
+
+def ask_bound_payload(bindings: Mapping[str, Any]) -> str:
+    """The payload of `ask_bound`: three fields per value, separated by U+001F: the variable's
+    name, a kind and the value's text (`kb_prepared:bind_values/3`).
+
+    An `IRI` (kind `i`) and a `str`, a string literal (kind `s`), go as they are and Prolog makes
+    them an atom or a string without reading them; a bool, an int, a float, a `TypedLiteral`
+    or a list or tuple of values (kind `t`) go as term text (`tracekb.client.values`' encoding
+    without `Var` and `Term`), which Prolog reads as one term and refuses unless it is a value.
+    A value is data and never query text.  Refuses another type with `type_error`, a name that
+    holds U+001F with `domain_error`; Prolog refuses a name the query has not."""
+    fields = []
     for name, value in bindings.items():
-        if not isinstance(name, str) or not _VARIABLE.match(name):
+        if not isinstance(name, str) or _FIELD in name:
             raise QueryError("domain_error", f"not a variable name: {name!r}")
-        items.append(f"{prolog_text.atom(name)}={_value(value)}")
-    return "[" + ",".join(items) + "]"
+        if isinstance(value, str) and _FIELD not in value:
+            fields += (name, "i" if isinstance(value, IRI) else "s", value)
+        else:
+            fields += (name, "t", _value(value))
+    return _FIELD.join(fields)
 
 
 def _value(value: Any) -> str:

@@ -102,7 +102,7 @@ handle(ask_bound(Limit, AsOf, Now0, Explain, TimeLimit, Text), Values, converted
                                   ask_compiled(Compiled, Limit, AsOf, Now, Explain, Answer),
                                   python_answer(Answer, Index) ))).
 handle(prepare(TimeLimit), Text, _{variables: Names}) :-
-    call_with_deadline(TimeLimit, compiled_query(Text, compiled(_, Bindings, _))),
+    call_with_deadline(TimeLimit, prepared_query(Text, compiled(_, Bindings, _))),
     maplist(binding_name, Bindings, Names).
 handle(ask_each(Asks), Texts, Reply) :-
     term_string(Queries, Texts),

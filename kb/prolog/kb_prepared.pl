@@ -2,6 +2,7 @@
 */
 :- module(kb_prepared,
           [ compiled_query/2,         % +Text, -Compiled
+            prepared_query/2,         % +Text, -Compiled
             compile_term/3,           % +Query, +Bindings, -Compiled
             bind_values/3,            % +Compiled0, +ValuesText, -Compiled
             forget_compiled/0,
@@ -23,10 +24,11 @@ prefixed names expanded (kb_terms) and checked against the whitelist
 (kb_whitelist) before it is evaluated.  That is a third of a short ask.
 compiled_query/2 does it once per text and keeps the result, the
 `compiled(Query, Bindings, FactScope)` term, in a memo keyed by the exact
-text.  The memo is bounded: two epochs of at most 512 texts each; a text
-found in the older epoch moves to the current one, and when the current
-one is full the older is dropped, so the texts asked in the last 512
-new ones stay (a cheap approximation of least-recently-used).  A memo is
+text, from the second time the text is compiled on.  The memo is
+bounded: two epochs of at most 2048 texts each; a text found in the older
+epoch moves to the current one, and when the current one is full the
+older is dropped, so the texts asked in the last 2048 new ones stay (a
+cheap approximation of least-recently-used).  A memo is
 valid for the prefixes and the rules it was compiled under: each entry
 notes the prefix generation (kb_terms) and the terminology generation
 (kb_store, which a rule file's load changes), and an entry of another
@@ -34,24 +36,37 @@ generation is compiled anew.
 
 A prepared ask (QUERY_LANGUAGE.md, section "Prepared asks") is the
 compiled text with values bound to some of its variables by bind_values/3.
-The values are read as one term of their own, a list `Name = Value`, and
-each must be a value (an IRI, a string, a number, a typed literal, a
-prefixed name or a list of these): they are unified with the variables of
-the compiled query, never written into its text, so no value can become a
-goal.  The query is checked against the whitelist again once bound.
+An IRI or a string value is made an atom or a string as it is, without
+reading it; any other is read as a term of its own and must be a value (a
+number, a typed literal, a prefixed name or a list of values).  They are
+unified with the variables of the compiled query, never written into its
+text, so no value can become query text; the query is checked against the
+whitelist again once bound, for a value in a goal's place.
 */
 
 :- dynamic compiled_/5.               % Hash, Text, Generation, Epoch, Compiled
 
-memo_capacity(512).
+memo_capacity(2048).
 
 %! compiled_query(+Text, -Compiled) is det.
 %
 %  Compiled is the compiled form of the query text Text (see the module
 %  header), from the memo when it holds Text for the current generation.
+%  A text is remembered the second time it is compiled: most texts that
+%  are asked once are never asked again, and remembering costs an assert.
 %  @error as read_query/3, expand_term_iris/2 and check_goal/1.
 
 compiled_query(Text, Compiled) :-
+    compiled_query(Text, Compiled, second).
+
+%! prepared_query(+Text, -Compiled) is det.
+%
+%  As compiled_query/2, remembering Text at once: it is to be asked again.
+
+prepared_query(Text, Compiled) :-
+    compiled_query(Text, Compiled, first).
+
+compiled_query(Text, Compiled, Admit) :-
     term_hash(Text, Hash),
     generation(Generation),
     (   compiled_(Hash, Text, Generation, Epoch, Compiled0)
@@ -63,12 +78,34 @@ compiled_query(Text, Compiled) :-
         )
     ;   read_query(Text, Query, Bindings),
         compile_term(Query, Bindings, Compiled),
-        remember(Hash, Text, Generation, Compiled)
+        (   ( Admit == first ; seen_before(Hash) )
+        ->  remember(Hash, Text, Generation, Compiled)
+        ;   true
+        )
     ).
 
 generation(g(Prefixes, Terminology)) :-
     prefix_generation(Prefixes),
     terminology_generation(Terminology).
+
+%  seen_before(+Hash): a text of this hash was compiled before, as far as
+%  a table of the last hash in each of 4096 slots (one per thread, in a
+%  global variable, changed in place) remembers; else Hash is noted.
+
+seen_before(Hash) :-
+    (   nb_current(kb_seen_texts, Table)
+    ->  true
+    ;   functor(Table0, seen, 4096),
+        nb_setval(kb_seen_texts, Table0),
+        nb_getval(kb_seen_texts, Table)
+    ),
+    Slot is Hash mod 4096 + 1,
+    arg(Slot, Table, Seen),
+    (   Seen == Hash
+    ->  true
+    ;   nb_setarg(Slot, Table, Hash),
+        fail
+    ).
 
 remember(Hash, Text, Generation, Compiled) :-
     memo_capacity(Capacity),
@@ -126,26 +163,54 @@ scoped_query(G, QScope, G) :-
     !.
 scoped_query(G, QScope, G during QScope).
 
-%! bind_values(+Compiled0, +ValuesText, -Compiled) is det.
+%! bind_values(+Compiled0, +Values, -Compiled) is det.
 %
-%  Compiled is Compiled0 with the values of ValuesText, the text of a
-%  list `Name = Value`, bound to the query's variables of those names,
-%  which leave its solutions.
-%  @error syntax_error when ValuesText is not one term
-%  @error type_error(bindings, T) when it is not such a list
-%  @error type_error(binding_value, V) for a value that is not a value
+%  Compiled is Compiled0 with the values of Values bound to the query's
+%  variables of those names, which leave its solutions.  Values is a
+%  string of fields separated by the character 0x1F, three per value:
+%  the variable's name, a kind and the value's text.  Kind `i` makes the
+%  text an atom (an IRI), `s` a string, and `t` reads the text as a term,
+%  which must be a value (value_term/1): a number, a typed literal, a
+%  list of values.  No text of kind `i` or `s` is read at all.
+%  @error domain_error(bindings, Values) when the fields are not so
+%  @error syntax_error when a text of kind `t` is not one term
+%  @error type_error(binding_value, V) for a term that is not a value
 %  @error existence_error(variable, Name) for a name the query has not
 %  @error permission_error(bind, variable, Name) for a name bound twice
 
-bind_values(compiled(Query, Bindings0, FScope), ValuesText, compiled(Query, Bindings, FScope)) :-
-    read_values(ValuesText, Values),
-    maplist(bind_value(Bindings0), Values),
+bind_values(compiled(Query, Bindings0, FScope), Values, compiled(Query, Bindings, FScope)) :-
+    must_be(string, Values),
+    (   Values == ""
+    ->  Fields = []
+    ;   split_string(Values, "\x1F\", "", Fields)
+    ),
+    bind_fields(Fields, Values, Bindings0),
     exclude(bound_binding, Bindings0, Bindings),
     check_goal(Query).
 
-read_values(Text, Values) :-
-    must_be(string, Text),
-    read_term_from_atom(Text, Values,
+bind_fields([], _, _) :-
+    !.
+bind_fields([Name, Kind, Text|Fields], Values, Bindings) :-
+    !,
+    field_value(Kind, Text, Value),
+    atom_string(Var0, Name),
+    (   memberchk(Var0 = Var, Bindings)
+    ->  true
+    ;   existence_error(variable, Var0)
+    ),
+    (   var(Var)
+    ->  Var = Value
+    ;   permission_error(bind, variable, Var0)
+    ),
+    bind_fields(Fields, Values, Bindings).
+bind_fields(_, Values, _) :-
+    domain_error(bindings, Values).
+
+field_value("i", Text, IRI) :- !,
+    atom_string(IRI, Text).
+field_value("s", Text, Text) :- !.
+field_value("t", Text, Value) :- !,
+    read_term_from_atom(Text, Value0,
                         [ variable_names(Vars),
                           syntax_errors(error),
                           double_quotes(string),
@@ -154,28 +219,12 @@ read_values(Text, Values) :-
                           cycles(false),
                           dotlists(false)
                         ]),
-    (   Vars == [], is_list(Values)
-    ->  true
-    ;   type_error(bindings, Values)
-    ).
-
-bind_value(Bindings, Binding) :-
-    (   Binding = (Name = Value0), atom(Name)
-    ->  true
-    ;   type_error(binding, Binding)
-    ),
-    (   value_term(Value0)
+    (   Vars == [], value_term(Value0)
     ->  expand_term_iris(Value0, Value)
     ;   type_error(binding_value, Value0)
-    ),
-    (   memberchk(Name = Var, Bindings)
-    ->  true
-    ;   existence_error(variable, Name)
-    ),
-    (   var(Var)
-    ->  Var = Value
-    ;   permission_error(bind, variable, Name)
     ).
+field_value(Kind, _, _) :-
+    domain_error(binding_kind, Kind).
 
 bound_binding(_ = Value) :-
     nonvar(Value).
