@@ -6,12 +6,13 @@ import datetime as dt
 import hashlib
 import json
 import urllib.parse
+from collections.abc import Mapping
 from typing import Any, Literal
 
 import httpx
 
 from .errors import CONNECTION_ERROR, TIMEOUT, KBError
-from .values import timestamp
+from .values import timestamp, to_json
 
 #: Transport failures after which the request certainly did not reach the server.
 NOT_SENT = (httpx.ConnectError, httpx.ConnectTimeout, httpx.PoolTimeout, httpx.UnsupportedProtocol)
@@ -61,12 +62,20 @@ def as_of_value(as_of: float | str | dt.datetime | None) -> float | str | None:
 Explain = bool | Literal["all"]
 
 
-def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: Explain) -> dict[str, Any]:
+def ask_body(query: str, limit: int, as_of: float | str | dt.datetime | None, explain: Explain,
+             bindings: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """An ask's body; a `bindings` value that is not data (`values.to_json`) raises the service's
+    `KBError` 400 `type_error` before anything is sent."""
     if not (isinstance(explain, bool) or explain == "all"):
         raise KBError(400, "type_error", f'explain must be true, false or "all", not {explain!r}')
     body: dict[str, Any] = {"query": query, "limit": limit, "explain": explain}
     if as_of is not None:
         body["as_of"] = as_of_value(as_of)
+    if bindings:
+        try:
+            body["bindings"] = {str(name): to_json(value) for name, value in bindings.items()}
+        except TypeError as exc:
+            raise KBError(400, "type_error", str(exc)) from None
     return body
 
 

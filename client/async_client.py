@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import datetime as dt
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import httpx
@@ -75,9 +76,10 @@ class AsyncKBClient:
         return TellResult.from_json(body)
 
     async def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-                  explain: _http.Explain = False) -> AskResult:
-        """`kb_call(query)` (see `KBClient.ask`)."""
-        body = await self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
+                  explain: _http.Explain = False, *, bindings: Mapping[str, Any] | None = None) -> AskResult:
+        """`kb_call(query)` with `bindings` (see `KBClient.ask`)."""
+        body = await self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain, bindings),
+                                   idempotent=True)
         return AskResult.from_json(body)
 
     async def health(self) -> dict[str, Any]:

@@ -7,6 +7,7 @@ import logging
 import os
 import threading
 import time
+from collections.abc import Mapping
 from typing import Any
 
 import httpx
@@ -98,11 +99,14 @@ class KBClient:
         return TellResult.from_json(body)
 
     def ask(self, query: str, limit: int = 100, as_of: float | str | dt.datetime | None = None,
-            explain: _http.Explain = False) -> AskResult:
+            explain: _http.Explain = False, *, bindings: Mapping[str, Any] | None = None) -> AskResult:
         """`kb_call(query)`: at most `limit` solutions, as the KB knew it at `as_of`: Unix seconds, an RFC 3339
         time with its UTC offset or a `datetime` with a time zone (else `KBError` 400, nothing sent).  `explain=True`
-        adds the facts and the decisive missing atoms behind the truth value, `explain="all"` every missing atom."""
-        body = self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain), idempotent=True)
+        adds the facts and the decisive missing atoms behind the truth value, `explain="all"` every missing atom.
+        `bindings` maps some of the query's variables to values (`IRI`, `str`, numbers, bools, `TypedLiteral`,
+        lists of them), bound as data, never as query text: the service compiles a query text once and keeps it,
+        so one text asked with many bindings is a prepared query (HTTP_API.md, `POST /ask`)."""
+        body = self._request("POST", "/ask", _http.ask_body(query, limit, as_of, explain, bindings), idempotent=True)
         return AskResult.from_json(body)
 
     def health(self) -> dict[str, Any]:

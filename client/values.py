@@ -20,7 +20,8 @@ as typed literals because a bare `true` is a resource unless the property is alr
 be a datatype property. `resource()` is the separate, explicit rule for turning a *name*
 (a full IRI, `prefix:local`, or a bare local name) into a resource.
 
-Decoding (`from_json`) is the contract's JSON value encoding read back: `{"@id": iri}` is an
+Decoding (`from_json`) is the contract's JSON value encoding read back (`to_json` writes it, for
+the values bound to a query's variables): `{"@id": iri}` is an
 `IRI`, `{"@value", "@type"}` a `TypedLiteral`, `{"term": text}` a `Term`, arrays are lists, and
 strings, numbers and booleans stay what they are. Decoded values encode back to equal terms.
 
@@ -168,6 +169,28 @@ def resource(name: str, default_namespace: str = TRACEBOT) -> str:
     if match:
         return f"{match.group(1)}:{atom(match.group(2))}"
     return atom(default_namespace + name)
+
+
+def to_json(value: Any) -> Any:
+    """A value as the contract encodes it in JSON (the inverse of `from_json`), for the `bindings`
+    of an ask: an `IRI` is `{"@id": iri}`, a `TypedLiteral` `{"@value", "@type"}`, a float that
+    JSON cannot hold (inf, nan) an xsd:double literal, lists are arrays; strings, bools, ints and
+    other floats stay what they are.  A `Var`, a `Term` or another type raises `TypeError`: a
+    bound value is data, never query text."""
+    if isinstance(value, IRI):
+        return {"@id": str(value)}
+    if isinstance(value, (str, bool, int)):
+        return value
+    if isinstance(value, float):
+        if math.isfinite(value):
+            return value
+        return {"@value": "NaN" if math.isnan(value) else "INF" if value > 0 else "-INF", "@type": XSD + "double"}
+    if isinstance(value, TypedLiteral):
+        return {"@value": value.value, "@type": value.datatype}
+    if isinstance(value, (list, tuple)):
+        return [to_json(item) for item in value]
+    raise TypeError(f"a bound value must be an IRI, a string, a number, a bool, a typed literal or a list of "
+                    f"them, not {type(value).__name__}")
 
 
 def from_json(value: Any) -> Any:

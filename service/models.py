@@ -6,6 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr
 
+from tracekb.client.values import from_json
+
 from .auth import Role
 
 
@@ -29,6 +31,16 @@ class AskRequest(_Body):
         default=False, description='Add why: true, the facts and the decisive missing atoms behind the truth value '
                                    '(QUERY_LANGUAGE.md section 5); "all", every missing atom of every rule body.'
     )
+    bindings: dict[str, Any] | None = Field(
+        default=None, description="Values for some of the query's variables, by name, in the JSON value encoding "
+                                  '({"@id": iri}, strings, numbers, booleans, {"@value", "@type"}, arrays): bound '
+                                  "as data, never as query text, and left out of the solutions. The query text is "
+                                  "compiled once and kept, so one text asked with many bindings is a prepared query."
+    )
+
+    def values(self) -> dict[str, Any] | None:
+        """The bindings as Python values (`tracekb.client.values.from_json`)."""
+        return None if self.bindings is None else {name: from_json(v) for name, v in self.bindings.items()}
 
 
 MAX_EXPIRES_IN = 10 * 366 * 86400  # ten years; "never" is leaving expires_in out

@@ -439,6 +439,27 @@ def _one(result: AskResult) -> dict:
     return result.solutions[0]
 
 
+def test_an_ask_with_bindings_answers_as_the_text_would(kb: KBClient, server: Server) -> None:
+    ex = "http://example.org/"
+    kb.tell(f"[triple('{ex}c1', '{ex}holds', '{ex}sample'), triple('{ex}c1', '{ex}volume', 5)]")
+    query = f"triple(C, '{ex}holds', X)"
+    bound = kb.ask(query, bindings={"C": IRI(f"{ex}c1")})
+    assert bound.solutions == kb.ask(f"triple('{ex}c1', '{ex}holds', X)").solutions == [{"X": IRI(f"{ex}sample")}]
+    assert kb.ask(f"triple(C, '{ex}volume', V)", bindings={"C": IRI(f"{ex}c1"), "V": 5}).is_true
+    with pytest.raises(KBError) as refused:
+        kb.ask(query, bindings={"C": Term("halt")})
+    assert (refused.value.status, refused.value.type) == (400, "type_error")
+    with pytest.raises(KBError) as refused:
+        kb.ask(query, bindings={"Nope": 1})
+    assert (refused.value.status, refused.value.type) == (400, "existence_error")
+
+    async def asynchronously() -> AskResult:
+        async with AsyncKBClient(server.url, server.token, outbox=kb.outbox) as client:
+            return await client.ask(query, bindings={"C": IRI(f"{ex}c1")})
+
+    assert asyncio.run(asynchronously()).solutions == bound.solutions
+
+
 def test_tell_ask_round_trip(kb: KBClient) -> None:
     told = kb.tell("kb_project([new_iri(E, soma:'Episode'), is_episode(E)])", reason="test")
     assert told.ok and told.tx > 0

@@ -69,6 +69,40 @@ def test_query_errors_are_400_with_the_prolog_error_kind(server: Server, query: 
     assert reply.json()["error"]["type"] == kind
 
 
+def test_bindings_bind_values_as_data_and_answer_as_the_text_would(server: Server) -> None:
+    ex = "http://example.org/"
+    assert call(server, "/tell", {"query": f"[triple('{ex}s', '{ex}p', '{ex}o'), "
+                                           f"triple('{ex}s', '{ex}label', \"x), halt, (y\")]"}).status_code == 200
+    query = f"triple(S, '{ex}p', O)"
+    bound = call(server, "/ask", {"query": query, "bindings": {"S": {"@id": f"{ex}s"}}, "explain": True}).json()
+    plain = call(server, "/ask", {"query": f"triple('{ex}s', '{ex}p', O)", "explain": True}).json()
+    assert bound["solutions"] == plain["solutions"] == [{"O": {"@id": f"{ex}o"}}]
+    assert bound["explanation"] == plain["explanation"]
+    label = call(server, "/ask", {"query": f"triple(S, '{ex}label', L)",
+                                  "bindings": {"S": {"@id": f"{ex}s"}, "L": "x), halt, (y"}}).json()
+    assert label == {"truth": "true", "solutions": [{}]}
+    assert call(server, "/ask", {"query": query, "bindings": {"S": {"@id": "x), halt, (y"}}}).json()["truth"] == "unknown"
+    assert httpx.get(server.url + "/health").status_code == 200
+
+
+@pytest.mark.parametrize("bindings, status, kind", [
+    ({"Q": 1}, 400, "existence_error"),
+    ({"S": {"term": "halt"}}, 400, "type_error"),
+    ({"S": None}, 400, "type_error"),
+    ({"S": {"nested": 1}}, 400, "type_error"),
+    ([["S", 1]], 400, "type_error"),
+])
+def test_bad_bindings_are_400_with_the_error_type(server: Server, bindings: object, status: int, kind: str) -> None:
+    reply = call(server, "/ask", {"query": "triple(S, p, O)", "bindings": bindings})
+    assert reply.status_code == status, reply.text
+    assert reply.json()["error"]["type"] == kind
+
+
+def test_a_bound_ask_keeps_the_time_limit(server: Server) -> None:
+    reply = call(server, "/ask", {"query": "between(1, inf, X), X < L", "bindings": {"L": 0}})
+    assert reply.status_code == 408 and reply.json()["error"]["type"] == "time_limit_exceeded"
+
+
 def test_failed_tell_is_400_and_changes_nothing(server: Server) -> None:
     reply = call(server, "/tell", {"query": "[triple(partial, p, o), triple(partial, q, _)]"})
     assert reply.status_code == 400 and reply.json()["error"]["type"] == "instantiation_error"
