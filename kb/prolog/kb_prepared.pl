@@ -68,29 +68,35 @@ prepared_query(Text, Compiled) :-
 
 compiled_query(Text, Compiled, Admit) :-
     term_hash(Text, Hash),
-    generation(Generation),
-    (   compiled_(Hash, Text, Generation, Epoch, Compiled0)
-    ->  Compiled = Compiled0,
-        get_flag(kb_compiled_epoch, Current),
-        (   Epoch == Current
-        ->  true
-        ;   remember(Hash, Text, Generation, Compiled0)
+    (   ( Admit == first ; seen_before(Hash) )
+    ->  generation(Generation),
+        (   compiled_(Hash, Text, Generation, Epoch, Compiled0)
+        ->  Compiled = Compiled0,
+            get_flag(kb_compiled_epoch, Current),
+            (   Epoch == Current
+            ->  true
+            ;   remember(Hash, Text, Generation, Compiled0)
+            )
+        ;   compile_text(Text, Compiled),
+            remember(Hash, Text, Generation, Compiled)
         )
-    ;   read_query(Text, Query, Bindings),
-        compile_term(Query, Bindings, Compiled),
-        (   ( Admit == first ; seen_before(Hash) )
-        ->  remember(Hash, Text, Generation, Compiled)
-        ;   true
-        )
+    ;   compile_text(Text, Compiled)
     ).
+
+compile_text(Text, Compiled) :-
+    read_query(Text, Query, Bindings),
+    compile_term(Query, Bindings, Compiled).
 
 generation(g(Prefixes, Terminology)) :-
     prefix_generation(Prefixes),
     terminology_generation(Terminology).
 
-%  seen_before(+Hash): a text of this hash was compiled before, as far as
-%  a table of the last hash in each of 4096 slots (one per thread, in a
-%  global variable, changed in place) remembers; else Hash is noted.
+%  seen_before(+Hash): a text of this hash was asked before, as far as a
+%  table of the last hash in each of 4096 slots (one per thread, in a
+%  global variable, changed in place) remembers; else Hash is noted.  A
+%  text not seen before is not looked up in the memo either: it can be
+%  there only if its slot was taken since, and then it is compiled once
+%  more.
 
 seen_before(Hash) :-
     (   nb_current(kb_seen_texts, Table)

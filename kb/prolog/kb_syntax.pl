@@ -31,20 +31,25 @@ read_query(Text, Term, Bindings) :-
     ),
     exclude(underscore_binding, Vars, Bindings).
 
-%  Most query texts are one term and nothing after it: read_term_from_atom/3
-%  reads them in C without a stream, a third faster than the stream and the
-%  second read that proves nothing follows.  It reads the first term only,
+%  Most query texts are short, one term and nothing after it:
+%  read_term_from_atom/3 reads them in C without a stream, a third faster
+%  than the stream and the second read that proves nothing follows (2.0
+%  against 3.0 µs for a ground triple of three IRIs).  The term positions
+%  it needs cost more than that saves in long texts (a tell of 1000 facts
+%  reads 10% slower), which take the stream.  It reads the first term only,
 %  so a text it reads is taken when only layout follows the term's end;
 %  anything else (a full stop, a comment, a second term, a syntax error)
 %  takes the stream, which decides, and whose errors say where.
 
 read_whole_text(Text, Term, Vars) :-
+    string_length(Text, Length),
+    Length =< 2000,
     read_options(Vars, Options),
     catch(read_term_from_atom(Text, Term, [subterm_positions(Position)|Options]),
           error(syntax_error(_), _), fail),
     Term \== end_of_file,
     arg(2, Position, End),
-    (   string_length(Text, End)
+    (   End =:= Length
     ->  true
     ;   sub_string(Text, End, _, 0, Rest),
         split_string(Rest, "", " \t\r\n", [""])
