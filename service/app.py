@@ -332,7 +332,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             return await invalid_body(request, RequestValidationError(exc.errors()))
         try:
             return JSONBytes(await queued(asker.ask(Ask(body.query, body.limit, body.as_of, body.explain,
-                                                        bindings=body.values()))))
+                                                        bindings=body.binding_values()))))
         except QueryError as exc:
             return await query_error(request, exc)
         except Exception as exc:

@@ -38,7 +38,7 @@ class AskRequest(_Body):
                                   "compiled once and kept, so one text asked with many bindings is a prepared query."
     )
 
-    def values(self) -> dict[str, Any] | None:
+    def binding_values(self) -> dict[str, Any] | None:
         """The bindings as Python values (`tracekb.client.values.from_json`)."""
         return None if self.bindings is None else {name: from_json(v) for name, v in self.bindings.items()}
 
