@@ -99,6 +99,10 @@ def test_a_value_cannot_inject_query_text(facts: KnowledgeBase) -> None:
         with pytest.raises(QueryError) as refused:
             facts.prepare("triple(S, P, O)").ask({"S": value})
         assert refused.value.type == "type_error"
+    for text in ("a\x00b", "a\ud800b"):  # text Prolog's C interface cannot take
+        with pytest.raises(QueryError) as refused:
+            facts.prepare("triple(S, P, O)").ask({"O": text})
+        assert refused.value.type == "syntax_error"
     assert facts.ask("true")["truth"] == "true"  # the engine is still there
 
 
