@@ -24,7 +24,7 @@ prefixed names expanded (kb_terms) and checked against the whitelist
 (kb_whitelist) before it is evaluated.  That is a third of a short ask.
 compiled_query/2 does it once per text and keeps the result, the
 `compiled(Query, Bindings, FactScope)` term, in a memo keyed by the exact
-text, from the second time the text is compiled on.  The memo is
+text, from the third time the text is asked on.  The memo is
 bounded: two epochs of at most 2048 texts each; a text found in the older
 epoch moves to the current one, and when the current one is full the
 older is dropped, so the texts asked in the last 2048 new ones stay (a
@@ -52,23 +52,24 @@ memo_capacity(2048).
 %
 %  Compiled is the compiled form of the query text Text (see the module
 %  header), from the memo when it holds Text for the current generation.
-%  A text is remembered the second time it is compiled: most texts that
-%  are asked once are never asked again, and remembering costs an assert.
+%  A text is remembered the third time it is asked: remembering costs an
+%  assert, which most texts, asked once or twice (an action's feasibility
+%  before it runs), would pay for nothing.
 %  @error as read_query/3, expand_term_iris/2 and check_goal/1.
 
 compiled_query(Text, Compiled) :-
-    compiled_query(Text, Compiled, second).
+    compiled_query(Text, Compiled, repeated).
 
 %! prepared_query(+Text, -Compiled) is det.
 %
 %  As compiled_query/2, remembering Text at once: it is to be asked again.
 
 prepared_query(Text, Compiled) :-
-    compiled_query(Text, Compiled, first).
+    compiled_query(Text, Compiled, at_once).
 
 compiled_query(Text, Compiled, Admit) :-
     term_hash(Text, Hash),
-    (   ( Admit == first ; seen_before(Hash) )
+    (   ( Admit == at_once ; asked_before(Hash) )
     ->  generation(Generation),
         (   compiled_(Hash, Text, Generation, Epoch, Compiled0)
         ->  Compiled = Compiled0,
@@ -91,14 +92,15 @@ generation(g(Prefixes, Terminology)) :-
     prefix_generation(Prefixes),
     terminology_generation(Terminology).
 
-%  seen_before(+Hash): a text of this hash was asked before, as far as a
-%  table of the last hash in each of 4096 slots (one per thread, in a
-%  global variable, changed in place) remembers; else Hash is noted.  A
-%  text not seen before is not looked up in the memo either: it can be
-%  there only if its slot was taken since, and then it is compiled once
-%  more.
+%  asked_before(+Hash): a text of this hash was asked twice before, as far
+%  as a table of 4096 slots (one per thread, in a global variable, changed
+%  in place) remembers: a slot holds the last hash asked once, or -1-Hash
+%  for one asked twice; else the ask is noted.  A text not asked twice
+%  before is not looked up in the memo either: it can be there only if its
+%  slot was taken since, and then it is compiled again until it is noted
+%  twice once more.
 
-seen_before(Hash) :-
+asked_before(Hash) :-
     (   nb_current(kb_seen_texts, Table)
     ->  true
     ;   functor(Table0, seen, 4096),
@@ -107,8 +109,12 @@ seen_before(Hash) :-
     ),
     Slot is Hash mod 4096 + 1,
     arg(Slot, Table, Seen),
-    (   Seen == Hash
+    Twice is -1 - Hash,
+    (   Seen == Twice
     ->  true
+    ;   Seen == Hash
+    ->  nb_setarg(Slot, Table, Twice),
+        fail
     ;   nb_setarg(Slot, Table, Hash),
         fail
     ).
