@@ -411,7 +411,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
                 return behind
             time_limit = max(kb.time_limit - (time.monotonic() - waited), 0.001)  # the wait is part of the ask's
         try:
-            ask = Ask(body.query, body.limit, body.as_of, body.explain, time_limit)
+            ask = Ask(body.query, body.limit, body.as_of, body.explain, time_limit, bindings=body.binding_values())
             return JSONBytes(await queued(asker.ask(ask)))
         except QueryError as exc:
             return await query_error(request, exc)

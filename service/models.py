@@ -6,6 +6,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, SecretStr
 
+from tracekb.client.values import from_json
+
 from .auth import Role
 
 
@@ -34,6 +36,16 @@ class AskRequest(_Body):
         description="Read your writes: answer only once transaction min_tx (a tell's `tx`) is applied.  A replica "
                     "waits for it within the ask's time limit, else 503 replica_behind; the primary refuses one "
                     "it has not committed (400 domain_error).")
+    bindings: dict[str, Any] | None = Field(
+        default=None, description="Values for some of the query's variables, by name, in the JSON value encoding "
+                                  '({"@id": iri}, strings, numbers, booleans, {"@value", "@type"}, arrays): bound '
+                                  "as data, never as query text, and left out of the solutions. The query text is "
+                                  "compiled once and kept, so one text asked with many bindings is a prepared query."
+    )
+
+    def binding_values(self) -> dict[str, Any] | None:
+        """The bindings as Python values (`tracekb.client.values.from_json`)."""
+        return None if self.bindings is None else {name: from_json(v) for name, v in self.bindings.items()}
 
 
 MAX_EXPIRES_IN = 10 * 366 * 86400  # ten years; "never" is leaving expires_in out
