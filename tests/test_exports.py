@@ -324,3 +324,25 @@ def test_exports_as_of_a_past_time_hold_what_was_known_then(source) -> None:
     assert (URIRef(rec.seal), comment, Literal("reviewed again later")) in now
     assert (URIRef(rec.seal), comment, None) not in then
     assert len(now) == len(then) + 1
+
+
+def test_objects_named_true_false_or_null_are_exported_as_the_resources_asks_give(tmp_path: Path) -> None:
+    # The bridge gives the atoms true, false and null as JSON constants; an export named them
+    # through an IRI table and failed on a bool.  Asks give them as resources, as for `fred`.
+    kb = KnowledgeBase(tmp_path / "kb")
+    try:
+        told = kb.tell("new_iri(E), is_episode(E), triple(E, 'http://example.org/flag', true), "
+                       "triple(E, 'http://example.org/off', false), triple(E, 'http://example.org/who', fred), "
+                       "triple(E, 'http://example.org/none', null)")
+        iri = told["bindings"]["E"]["@id"]
+        asked = kb.ask(f"triple('{iri}', 'http://example.org/flag', X)")
+        assert asked["solutions"] == [{"X": {"@id": "true"}}]
+        graph = Graph().parse(data=exports.export(kb, iri.rsplit("#", 1)[1], "turtle").content, format="turtle")
+        ex = Namespace("http://example.org/")
+        for p, name in (("flag", "true"), ("off", "false"), ("who", "fred"), ("none", "null")):
+            [value] = graph.objects(URIRef(iri), ex[p])
+            assert isinstance(value, URIRef) and str(value).endswith(name), (p, value)
+        for format in FORMATS:
+            assert exports.export(kb, iri.rsplit("#", 1)[1], format).content
+    finally:
+        kb.close()

@@ -155,12 +155,16 @@ class EpisodeFacts:
         return episode_id(self.iri)
 
 
+#: The atoms the bridge gives as JSON's constants; in the IRI table they are resource names.
+_CONSTANT_ATOMS = {True: "true", False: "false", None: "null"}
+
+
 def facts(kb: KnowledgeBase, iri: str, as_of: float | str | None = None) -> EpisodeFacts:
     """The facts of the episode `iri` (now, or as of a past time); `NotFound` if none."""
     reply = _read(kb, iri, protocol.neem_facts, _view(as_of))
     if not reply["found"]:
         raise NotFound(f"no episode {iri}")
-    names = reply["iris"]
+    names = [n if isinstance(n, str) else _CONSTANT_ATOMS[n] for n in reply["iris"]]
     rows = []
     for row in reply["facts"]:  # see kb_neem:fact_row/3
         o = row[2]
