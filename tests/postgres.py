@@ -71,8 +71,10 @@ class PostgresServer:
     def _base_backup(self, primary: PostgresServer) -> None:
         """The cluster as a base backup of `primary`, set up to stream from it (PostgreSQL's own
         replication: initdb allows replication connections from 127.0.0.1 by password)."""
+        # --checkpoint=fast: a spread checkpoint, the default, makes the backup wait up to
+        # checkpoint_timeout × checkpoint_completion_target (4.5 min) on an idle server.
         subprocess.run([*self._as, str(self.bin / "pg_basebackup"), "-h", "127.0.0.1", "-p", str(primary.port),
-                        "-U", USER, "-D", str(self.data), "-X", "stream", "-R", "--no-sync"],
+                        "-U", USER, "-D", str(self.data), "-X", "stream", "-R", "--no-sync", "--checkpoint=fast"],
                        check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=self.root,
                        env={**os.environ, "PGPASSWORD": self.password})
         with (self.data / "postgresql.auto.conf").open("a") as conf:  # the last setting of a name counts
