@@ -53,10 +53,13 @@ class AuditTrail:
         return checkpoints.write(size, root, subtrees)
 
     def checkpoint_periodically(self, stopping: threading.Event) -> None:
-        """Signs a checkpoint whenever one is due, and each second extends the index of IRIs
-        with the entries committed since, until the event `stopping` is set (a thread's body)."""
+        """Signs a checkpoint whenever one is due, until the event `stopping` is set (a thread's
+        body).  After each checkpoint (this thread's, an episode end's, an explicit one) it
+        extends the journal's index of IRIs, and once more when stopping, so that a start finds
+        the index covering all but the entries since the last checkpoint."""
         checkpoints = self._kb._checkpoints
         assert checkpoints is not None
+        indexed = checkpoints.size
         while not stopping.wait(min(checkpoints.interval, 1.0)):
             if checkpoints.due(self._kb.tx):
                 with self._kb._commit_lock:
@@ -64,11 +67,14 @@ class AuditTrail:
                         self.write_checkpoint()
                     except OSError as exc:
                         log.error("cannot write a checkpoint: %s", exc)
-            self._index_mentions()
+            if checkpoints.size != indexed:
+                indexed = checkpoints.size
+                self._index_mentions()
+        self._index_mentions()
 
     def _index_mentions(self) -> None:
-        """Extends the journal's index of IRIs, outside the commit lock, so that the first
-        export after a start reads only the entries of its last second or so."""
+        """Extends the journal's index of IRIs, outside the commit lock (a checkpoint's pace: the
+        data directory changes only when a checkpoint is written anyway)."""
         journal = self._kb._journal
         if journal is None:
             return
