@@ -346,8 +346,11 @@ def table(results: list[dict[str, Any]]) -> str:
     sizes = sorted({r["history"] for r in results})
     if len(sizes) > 1:
         for store in dict.fromkeys(r["store"] for r in results):
-            small, large = (next(r for r in results if r["store"] == store and r["history"] == s)
-                            for s in (sizes[0], sizes[-1]))
+            ends = [next((r for r in results if r["store"] == store and r["history"] == s), None)
+                    for s in (sizes[0], sizes[-1])]
+            if None in ends:
+                continue
+            small, large = ends
             lines.append(f"\n{store}: {sizes[-1] / sizes[0]:g}× the history gives "
                          f"{large['rss_mb'] / small['rss_mb']:.2f}× the resident memory, "
                          f"{large['startup_s'] / small['startup_s']:.2f}× the startup, "
