@@ -340,7 +340,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         problem = await run(kb.journal_problem)
         if problem is not None:
             return error_response(503, "system_error", problem)
-        return {"status": "ok", "gmp": kb.gmp}  # traced clients refuse unknown classes under --gmp
+        return {"status": "ok", "gmp": kb.gmp,  # traced clients refuse unknown classes under --gmp
+                "replayed_at_start": kb.replayed_at_start if kb.data_dir is not None else None}
 
     async def replica_health() -> Any:
         assert replica is not None
@@ -353,7 +354,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             return error_response(503, "system_error", f"this replica cannot read the journal in {replica.name}: "
                                                        f"{exc.message}")
         return {"status": "ok", "gmp": kb.gmp, "replica_of": replica.name, "position": lag.position,
-                "lag_entries": lag.entries, "lag_seconds": round(lag.seconds, 3), "listening": replica.listening}
+                "lag_entries": lag.entries, "lag_seconds": round(lag.seconds, 3), "listening": replica.listening,
+                "replayed_at_start": kb.replayed_at_start}
 
     # TELL, UNTELL and ASK authorize the caller, then read their body: resolving FastAPI
     # dependencies and body parameters took a third of the time an ask spent in the app

@@ -163,6 +163,9 @@ def main(argv: list[str] | None = None) -> int:
                        help="a replica reads the journal at least every S seconds (default 1; at once when the "
                             "primary's notifications reach it)")
     serve.add_argument("--primary", metavar="URL", help="a replica: the primary service's URL, named in refusals")
+    serve.add_argument("--cache", metavar="DIR",
+                       help="a replica keeps its own snapshot here (mode 0700), so that a restart replays only the "
+                            "entries after it (default a per-user cache directory, ~/.cache/tracekb/replica-...)")
     serve.add_argument("--workers", type=int, default=1, metavar="N",
                        help="N processes on the port: one writes, the others answer asks from its journal "
                             "(default 1; needs --data)")
@@ -342,7 +345,7 @@ def _serve_command(args: argparse.Namespace) -> int:
         from .server import serve as run_service
 
         return run_service(**options, replica_of=args.replica_of, follow_interval=args.follow_interval,
-                           primary=args.primary)
+                           primary=args.primary, cache=args.cache)
     except (TraceKBError, OSError) as exc:
         print(f"tracekb: {exc}", file=sys.stderr)
         return 1
@@ -353,8 +356,8 @@ def _replica_problem(args: argparse.Namespace) -> str | None:
     from tracekb.kb.trail.store import is_url
 
     if args.replica_of is None:
-        return "--follow-interval and --primary belong to --replica-of" if (
-            args.follow_interval != 1.0 or args.primary) else None
+        return "--follow-interval, --primary and --cache belong to --replica-of" if (
+            args.follow_interval != 1.0 or args.primary or args.cache) else None
     if not is_url(args.replica_of):
         return "--replica-of takes the primary's postgresql:// URL"
     if args.memory:
@@ -367,6 +370,8 @@ def _replica_problem(args: argparse.Namespace) -> str | None:
         return "a replica signs no checkpoint: --witness belongs to the primary"
     if not args.follow_interval > 0:
         return "--follow-interval must be positive"
+    if args.cache and Path(args.cache).resolve().is_relative_to(Path(args.data).resolve()):
+        return "--cache must be outside --data: a replica writes nothing in its data directory"
     return None
 
 

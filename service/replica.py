@@ -16,9 +16,12 @@ journal that does not verify stops following for good; `/health` then says which
 from __future__ import annotations
 
 import asyncio
+import hashlib
 import logging
+import os
 import threading
 import time
+from pathlib import Path
 
 import psycopg
 from fastapi.responses import JSONResponse
@@ -198,6 +201,15 @@ class Replica:
             return None
         self.listening = True
         return conn
+
+
+def default_cache(url: str, data_dir: Path) -> Path:
+    """A replica's snapshot cache when `--cache` is not given: a per-user directory
+    (`$XDG_CACHE_HOME`, else `~/.cache`) keyed by the journal's redacted URL and the replica's
+    data directory, so two replicas on one host never share one."""
+    base = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    key = hashlib.sha256(f"{redact(url)}\n{data_dir.resolve()}".encode()).hexdigest()[:16]
+    return base / "tracekb" / f"replica-{key}"
 
 
 def _one_line(exc: Exception) -> str:

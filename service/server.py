@@ -21,7 +21,7 @@ from tracekb.kb.trail.store import redact
 from . import worker_roles
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
-from .replica import Replica
+from .replica import Replica, default_cache
 from .signers import SignerStore
 
 if TYPE_CHECKING:
@@ -146,6 +146,7 @@ def serve(
     replica_of: str | None = None,
     follow_interval: float = 1.0,
     primary: str | None = None,
+    cache: str | None = None,
 ) -> int:
     """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
 
@@ -155,7 +156,8 @@ def serve(
 
     With `replica_of`, a PostgreSQL URL, it is a read replica of that journal
     (`service.replica`): `data` holds its tokens and the primary's `audit.pub`; it loads no
-    files of its own (the journal has the primary's), and makes no admin token.
+    files of its own (the journal has the primary's), and makes no admin token.  It keeps its
+    own snapshot in `cache` (default `replica.default_cache`), never in `data`.
     With `worker`, this is one worker of `tracekb serve --workers` (`service.workers`),
     which says on stdout when it listens."""
     import uvicorn
@@ -170,10 +172,13 @@ def serve(
     previous = {sig: signal.signal(sig, stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         if replica_of is not None:
+            assert data_dir is not None
             kb = KnowledgeBase(data_dir=data_dir, time_limit=time_limit, gmp=gmp, max_answer_bytes=max_answer_bytes,
-                               store=replica_of, read_only=True)
+                               store=replica_of, read_only=True,
+                               snapshot_cache=cache if cache is not None else default_cache(replica_of, data_dir))
         elif worker is not None and not worker.writer:
-            # A reader: its facts, ontologies and rules all come from the writer's journal.
+            # A reader: its facts, ontologies and rules all come from the writer's journal, from
+            # the writer's snapshot on (checked against the journal; it writes none).
             kb = KnowledgeBase(data_dir=data_dir, read_only=True, time_limit=time_limit, gmp=gmp,
                                max_answer_bytes=max_answer_bytes, store=store)
         else:

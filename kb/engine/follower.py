@@ -41,7 +41,7 @@ from tracekb.kb.trail.checkpoints import load_frontier, open_note, public_key_of
 from tracekb.kb.trail.journal import Journal, canonical
 from tracekb.kb.trail.merkle import Frontier, leaf_hash
 
-from . import protocol
+from . import protocol, recovery
 
 if TYPE_CHECKING:
     from .knowledge_base import KnowledgeBase
@@ -103,6 +103,7 @@ class Follower:
                     self._apply(batch)
                     self._frontier = frontier
                     self._last_leaf = leaf_hash(canonical(batch[-1][0]))
+                    kb._snapshot_followed()  # its own snapshot, when it keeps one and enough changed
                 if not read:
                     self._check(journal, self._frontier, [])
             except IntegrityError as exc:
@@ -112,6 +113,11 @@ class Follower:
             except (OSError, sqlite3.Error) as exc:
                 raise QueryError("system_error", f"cannot read the journal: {exc}") from None
             return kb.tx
+
+    def applied_leaf(self) -> bytes | None:
+        """The leaf hash of the entry at the position as it was applied, once the first catch-up
+        ran (None before, or at position 0)."""
+        return self._last_leaf if self._frontier is not None else None
 
     def lag(self) -> Lag:
         """How far the store is behind the journal now (two reads of the journal)."""
@@ -154,22 +160,15 @@ class Follower:
         if frontier.size != kb.tx:
             raise IntegrityError(kb.tx, f"the journal ends at {frontier.size}, below the {kb.tx} entries "
                                         f"this store holds")
-        self._last_leaf = self._leaf_at(journal, kb.tx)
+        self._last_leaf = recovery.leaf_at(journal, kb.tx)
         return frontier
-
-    def _leaf_at(self, journal: Journal, seq: int) -> bytes | None:
-        """The leaf hash of entry `seq`'s content now (None for 0, or when it is gone)."""
-        if seq == 0:
-            return None
-        rows = [row for batch in journal.stored(after=seq - 1, upto=seq) for row, _ in batch]
-        return leaf_hash(canonical(rows[0])) if rows else None
 
     def _check_unchanged(self, journal: Journal) -> None:
         """The entry at the position is still the one applied: a journal rolled back (a restore to
         an earlier time, a failover to a standby that lacked the newest commits) and written on
         would otherwise be followed from a seq whose predecessors differ from those applied."""
         position = self._kb.tx
-        if position == 0 or self._leaf_at(journal, position) == self._last_leaf:
+        if position == 0 or recovery.leaf_at(journal, position) == self._last_leaf:
             return
         raise IntegrityError(position, f"entry {position} is no longer the one this store applied: the journal "
                                        f"was rolled back or rewritten (a restore, or a failover to a standby "
@@ -223,3 +222,4 @@ class Follower:
             if "error" in reply:
                 raise QueryError(reply["error"]["type"], reply["error"]["message"])
             kb._writer.seq = batch[-1][0][0]
+            kb._writer.changes_since_snapshot += int(reply["replayed"])

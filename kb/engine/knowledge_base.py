@@ -11,6 +11,7 @@ from __future__ import annotations
 import functools
 import logging
 import os
+import sqlite3
 import threading
 import time  # noqa: F401 -- the time module TxClock reads; tests step the clock through `knowledge_base.time`
 from collections.abc import Iterable, Mapping, Sequence
@@ -108,6 +109,15 @@ class KnowledgeBase:
     exports, the report (`read_with`, `ask_about`) and asks as of a time that name an archived
     episode's IRIs load it back, at most `archive_cache` episodes at a time.
 
+    A read-only store writes nothing in its data directory, which may be a writer's or a copy
+    of one: it starts from the data directory's snapshot when that fits the journal (a reader
+    beside the writer, `tracekb serve --workers`), and with `snapshot_cache`, a directory of its
+    own (made mode 0700), also keeps its own snapshot there, written after `snapshot_every`
+    changes followed and at `close()`, so that its next start replays only the entries after
+    it (`tracekb serve --replica-of --cache`).  A snapshot is used only when the journal's entry
+    at its position is still the one it was made after (`recovery.recover`).
+    `replayed_at_start` is the number of journal entries the start replayed after its snapshot.
+
     The audit methods (`checkpoint` to `integrity`) are `AuditTrail`'s (`audit_view`).
     """
 
@@ -129,6 +139,7 @@ class KnowledgeBase:
         store: str | None = None,
         archive_after: float | None = None,
         archive_cache: int = CACHE,
+        snapshot_cache: str | os.PathLike[str] | None = None,
     ) -> None:
         global _open_instance
         with _open_lock:
@@ -153,6 +164,11 @@ class KnowledgeBase:
         self._bridge.request(protocol.gmp(gmp))
         self.data_dir = Path(data_dir) if data_dir is not None else None
         self.store = store
+        #: the journal entries the start replayed after the snapshot it loaded
+        self.replayed_at_start = 0
+        #: where this store writes its snapshots: the data directory, a read-only one's cache, or None
+        self._snapshot_dir = self.data_dir if not read_only else (
+            Path(snapshot_cache) if snapshot_cache is not None else None)
         self._journal: Journal | None = None
         self._lock: WriterLock | None = None
         self._writer = Writer(self)
@@ -164,6 +180,9 @@ class KnowledgeBase:
             if archive_after is not None and self.data_dir is None:
                 raise QueryError("domain_error", "archive_after needs a data directory (the facts table is in "
                                                  "its journal store)")
+            if snapshot_cache is not None and not (read_only and self.data_dir is not None):
+                raise QueryError("domain_error", "snapshot_cache is a read-only store's with a data directory: a "
+                                                 "writer keeps its snapshot in its data directory")
             if store is not None and self.data_dir is None:
                 raise QueryError("domain_error", "a journal store needs a data directory beside it (its key, "
                                                  "tokens and snapshot)")
@@ -172,6 +191,8 @@ class KnowledgeBase:
                     self.data_dir.mkdir(parents=True, exist_ok=True)
                     self._lock = WriterLock(self.data_dir)
                 self._journal = recovery.open_journal(self.data_dir, read_only, store)
+                if self._snapshot_dir is not None and read_only:
+                    snapshots.private_directory(self._snapshot_dir)
                 if not read_only:
                     self._checkpoints = Checkpoints(self.data_dir, checkpoint_every, checkpoint_interval,
                                                     Path(witness_dir) if witness_dir is not None else None,
@@ -508,9 +529,15 @@ class KnowledgeBase:
                 except OSError as exc:
                     # writer.open stays: verify then reads the tail as an unclean stop's.
                     log.error("cannot write the closing checkpoint: %s", exc)
-            if self.data_dir is not None and self._writer.changes_since_snapshot and not self.read_only:
-                with self._commit_lock:
-                    self._save_snapshot()
+            if (self._snapshot_dir is not None and self._journal is not None and self._writer.changes_since_snapshot
+                    and self.follow_failure is None):  # a journal that did not verify: no snapshot of it
+                try:
+                    with self._commit_lock:
+                        self._save_snapshot()
+                except (OSError, sqlite3.Error, QueryError) as exc:
+                    if not self.read_only:
+                        raise
+                    log.warning("cannot write the snapshot cache in %s: %s", self._snapshot_dir, exc)
         finally:
             self._release()
 
@@ -548,15 +575,16 @@ class KnowledgeBase:
 
     def _recover(self) -> None:
         assert self._journal is not None and self.data_dir is not None
-        recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay)
+        places = [self.data_dir] + ([self._snapshot_dir] if self.read_only and self._snapshot_dir else [])
+        recovered = recovery.recover(self._bridge, self._journal, places, self._archive.before_replay,
+                                     trust_unrecorded=not self.read_only)
         missing = self._archive.recovered()
         if missing and not self.read_only:
             # The facts table is derived from the journal: a replay of the whole journal writes
             # the rows of every archive entry again (checked against its digest).
             log.warning("the facts table lacks %d archived episodes (%s, ...): replaying the journal to "
                         "write them again", len(missing), missing[0])
-            recovered = recovery.recover(self._bridge, self._journal, self.data_dir, self._archive.before_replay,
-                                         snapshot=False)
+            recovered = recovery.recover(self._bridge, self._journal, (), self._archive.before_replay)
             missing = self._archive.recovered()
         if missing:
             log.error("the facts table lacks %d archived episodes (%s, ...): reads of them fail until a "
@@ -564,14 +592,31 @@ class KnowledgeBase:
         self._writer.seq = recovered.seq
         self._writer.clock.resume(recovered.last_time)
         self._writer.changes_since_snapshot = recovered.replayed
+        self.replayed_at_start = recovered.entries
+        if recovered.snapshot or recovered.entries:
+            log.info("started from %s, then replayed %d journal entries", f"the snapshot at entry {recovered.snapshot}"
+                     if recovered.snapshot else "an empty store", recovered.entries)
         if recovered.replayed >= self.snapshot_every and not self.read_only:
             self._save_snapshot()
 
     def _save_snapshot(self) -> None:
-        """Writes the snapshot (caller holds the commit lock, or is still opening)."""
-        assert self.data_dir is not None
-        snapshots.save(self._bridge, self.data_dir, self._writer.seq)
+        """Writes the snapshot where this store keeps it (caller holds the commit lock, or is still
+        opening), with the leaf hash of the entry at its position."""
+        assert self._snapshot_dir is not None and self._journal is not None
+        seq = self._writer.seq
+        leaf = self._follower.applied_leaf() if self._follower is not None else None
+        snapshots.save(self._bridge, self._snapshot_dir, seq, leaf or recovery.leaf_at(self._journal, seq))
         self._writer.changes_since_snapshot = 0
+
+    def _snapshot_followed(self) -> None:
+        """After a follower's batch: its own snapshot, once `snapshot_every` changes were followed."""
+        if self._snapshot_dir is None or self._writer.changes_since_snapshot < self.snapshot_every:
+            return
+        try:
+            with self._commit_lock:
+                self._save_snapshot()
+        except (OSError, sqlite3.Error, QueryError) as exc:  # a cache: following goes on without it
+            log.warning("cannot write the snapshot cache in %s: %s", self._snapshot_dir, exc)
 
     # -- helpers --------------------------------------------------------------
 
