@@ -68,6 +68,13 @@ def replica_dir(tmp_path: Path, primary_data: Path) -> Path:
     return folder
 
 
+@pytest.fixture(autouse=True)
+def user_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """The per-user cache directory a replica keeps its snapshot in by default (not the runner's)."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "user-cache"))
+    return tmp_path / "user-cache"
+
+
 @pytest.fixture
 def primary(tmp_path: Path, pg_url: str) -> Iterator[Server]:
     with Server("--data", str(tmp_path / "primary"), "--store", pg_url, "--checkpoint-every", "5",
@@ -151,6 +158,9 @@ def test_a_replica_uses_the_primarys_tokens_and_writes_no_file(tmp_path: Path, p
     finally:
         log = replica.stop()
     assert sorted((p.name, p.read_bytes()) for p in folder.iterdir()) == before, "nothing written in --data"
+    cached = list((tmp_path / "user-cache" / "tracekb").glob("replica-*/snapshot.kbs"))
+    assert len(cached) == 1, "its snapshot went to the per-user cache instead"
+    assert cached[0].parent.stat().st_mode & 0o777 == 0o700
     assert "auth_failure" in log and "not journaled" in log, "a replica logs what a primary journals"
 
 
@@ -223,6 +233,8 @@ def test_a_tampered_primary_stops_the_replica(tmp_path: Path, pg_url: str, prima
     (["--replica-of", "postgresql://u@127.0.0.1/db", "--memory"], "needs --data"),
     (["--replica-of", "postgresql://u@127.0.0.1/db", "--ontology", "x.ttl"], "loads no --ontology"),
     (["--follow-interval", "2"], "belong to --replica-of"),
+    (["--cache", "/tmp/somewhere"], "belong to --replica-of"),
+    (["--replica-of", "postgresql://u@127.0.0.1/db", "--data", "d", "--cache", "d/cache"], "outside --data"),
 ])
 def test_replica_options_that_do_not_go_together(args: list[str], problem: str) -> None:
     import subprocess
