@@ -10,7 +10,8 @@ start is a fresh Python process that opens the replica's store as ``tracekb serv
 catches up once: the seconds of that, and the entries it replayed (``replayed_at_start``).
 ``without`` has no cache (the whole journal is replayed, as every replica start was before);
 ``with`` loads the cache made at the end of the first ``--facts`` and replays the tail.  The
-two alternate for ``--rounds`` rounds (medians).  A replica's start without the cache grows
+two alternate for ``--rounds`` rounds (medians), with the floor of a start (a fresh process's
+imports and Prolog, an in-memory store) measured in the same rounds.  A replica's start without the cache grows
 with the journal; with it, with the working set and the entries since its last stop.
 """
 
@@ -47,6 +48,22 @@ if keep:
 print(json.dumps(report), flush=True)
 import os; os._exit(0)  # without a close, the cache is left as it was
 """
+
+
+#: The floor of a start in a fresh process: the interpreter, the imports and Prolog, no store.
+FLOOR = r"""
+import json, time
+start = time.perf_counter()
+from tracekb.kb import KnowledgeBase
+kb = KnowledgeBase()
+print(json.dumps({"seconds": time.perf_counter() - start}), flush=True)
+import os; os._exit(0)
+"""
+
+
+def floor() -> float:
+    done = subprocess.run([sys.executable, "-c", FLOOR], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    return json.loads(done.stdout.splitlines()[-1])["seconds"]
 
 
 def start(data: Path, url: str, cache: Path | None, keep: bool = False) -> dict[str, Any]:
@@ -95,15 +112,18 @@ def main(argv: list[str] | None = None) -> int:
         tell_facts(kb, args.facts, args.tail, total)
         kb.close()
         runs: dict[str, list[dict[str, Any]]] = {"without": [], "with": []}
+        floors = []
         for _ in range(args.rounds):
             runs["without"].append(start(replica, url, None))
             runs["with"].append(start(replica, url, cache))
+            floors.append(floor())
         figures = {"facts": args.facts, "tail": args.tail, "cache_made_at_entry": made["position"],
                    "rounds": args.rounds}
         for name, reports in runs.items():
             figures[name] = {"seconds": round(statistics.median(r["seconds"] for r in reports), 2),
                              "replayed_entries": reports[0]["replayed"], "position": reports[0]["position"],
                              "records": reports[0]["records"]}
+        figures["floor_seconds"] = round(statistics.median(floors), 2)
         figures["ratio"] = round(figures["with"]["seconds"] / figures["without"]["seconds"], 3)
     finally:
         cluster.remove()
@@ -117,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
             f = figures[name]
             print(f"  {name:7} cache: {f['seconds']:7.2f} s, {f['replayed_entries']} entries replayed "
                   f"(position {f['position']}, {f['records']} records)")
+        print(f"  floor (a fresh process's imports and Prolog, no store): {figures['floor_seconds']:.2f} s")
         print(f"  with / without: {figures['ratio']:.3f}x")
     return 0
 
