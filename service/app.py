@@ -209,6 +209,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     # the GIL once an answer on the ask thread (kb/engine/_swipl.c).
     asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit), as_json=True)
     metrics = Metrics(replica=replica is not None)
+    metrics.replayed_at_start.set(kb.replayed_at_start)
 
     async def queued(call: Awaitable[T]) -> T:
         """Awaits an engine call, counted in the engine queue depth meanwhile."""
@@ -340,8 +341,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         problem = await run(kb.journal_problem)
         if problem is not None:
             return error_response(503, "system_error", problem)
-        return {"status": "ok", "gmp": kb.gmp,  # traced clients refuse unknown classes under --gmp
-                "replayed_at_start": kb.replayed_at_start if kb.data_dir is not None else None}
+        return {"status": "ok", "gmp": kb.gmp}  # traced clients refuse unknown classes under --gmp
 
     async def replica_health() -> Any:
         assert replica is not None

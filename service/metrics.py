@@ -38,6 +38,9 @@ class Metrics:
                                      registry=self.registry)
         self.journal_entries = Gauge("tracekb_journal_entries", "Transactions in the journal (a replica: "
                                      "those it has applied).", registry=self.registry, multiprocess_mode="max")
+        self.replayed_at_start = Gauge("tracekb_replayed_at_start", "Journal entries the start replayed after the "
+                                       "snapshot it loaded (--workers: one a process, by pid).",
+                                       registry=self.registry, multiprocess_mode="liveall")
         if replica:  # tracekb serve --replica-of: read from the journal at each scrape
             self.replica_lag_entries = Gauge("tracekb_replica_lag_entries", "Journal entries committed on the "
                                              "primary and not yet applied here.", registry=self.registry)

@@ -113,9 +113,9 @@ class Health(BaseModel):
     status: Literal["ok"]
     gmp: bool = Field(description="Whether the service runs with --gmp; the client's traced actions then refuse "
                                   "a class the loaded ontology does not define.")
-    replayed_at_start: int | None = Field(default=None, description="With a data directory: the journal entries "
-                                                                    "the start replayed after the snapshot it "
-                                                                    "loaded (all of them without one).")
+    replayed_at_start: int | None = Field(default=None, description="A replica: the journal entries its start "
+                                                                    "replayed after its snapshot cache (all "
+                                                                    "without one).")
     # A replica's only (tracekb serve --replica-of):
     replica_of: str | None = Field(default=None, description="A replica: the primary's database, password redacted.")
     position: int | None = Field(default=None, description="A replica: the last transaction it has applied.")

@@ -185,7 +185,7 @@ def test_a_second_writer_is_refused_with_the_holders_pid(tmp_path: Path) -> None
 
         tx = tell(srv.url, "triple(served, p, o)")
         with httpx.Client(base_url=srv.url, headers=AUTH, timeout=30) as client:
-            assert client.get("/health").json() == {"status": "ok", "gmp": False, "replayed_at_start": 0}
+            assert client.get("/health").json() == {"status": "ok", "gmp": False}
             assert client.post("/ask", json={"query": "triple(intruder, p, o)"}).json()["truth"] == "unknown"
             assert httpx.get(srv.url + "/metrics").status_code == 401, "its failed login is journaled"
             assert client.post("/tell", json={"query": "triple(next, p, o)"}).json()["tx"] == tx + 2

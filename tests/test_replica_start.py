@@ -12,6 +12,7 @@ in this process.  Counts of entries replayed are asserted, never times.
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -20,7 +21,7 @@ import psycopg
 import pytest
 from server import Server
 from test_follow import Writer
-from test_workers import call, journal_ops, started, worker
+from test_workers import call, journal_ops, pids, started, worker
 
 from tracekb.kb import KnowledgeBase
 from tracekb.kb.engine import snapshots
@@ -179,15 +180,12 @@ def test_a_workers_reader_starts_from_the_writers_snapshot(tmp_path: Path) -> No
     before = sorted(p.name for p in data.iterdir())
     srv = started(data)
     try:
-        replies = {}
-        for _ in range(200):  # the kernel picks the worker of each fresh connection
-            reply = call(srv, "GET", "/health")
-            replies[worker(reply)] = reply.json()
-            if "1" in replies:
-                break
-        assert "1" in replies, "the reader answered"
+        reader = pids(srv.log.read_text(), "reader")[-1]
+        metrics = call(srv, "GET", "/metrics").text
+        found = re.search(rf'^tracekb_replayed_at_start{{pid="{reader}"}} (\d+)', metrics, re.M)
+        assert found, metrics
         entries = len(journal_ops(data))
-        assert replies["1"]["replayed_at_start"] <= entries - position < len(told), \
+        assert int(found.group(1)) <= entries - position < len(told), \
             "the reader replayed the entries after the writer's snapshot, not the journal"
         on_reader = [r for r in (call(srv, "POST", "/ask", {"query": "triple(w19, p, o)"}) for _ in range(200))
                      if worker(r) == "1"]
