@@ -209,6 +209,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     # the GIL once an answer on the ask thread (kb/engine/_swipl.c).
     asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit), as_json=True)
     metrics = Metrics(replica=replica is not None)
+    metrics.replayed_at_start.set(kb.replayed_at_start)
 
     async def queued(call: Awaitable[T]) -> T:
         """Awaits an engine call, counted in the engine queue depth meanwhile."""
@@ -353,7 +354,8 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
             return error_response(503, "system_error", f"this replica cannot read the journal in {replica.name}: "
                                                        f"{exc.message}")
         return {"status": "ok", "gmp": kb.gmp, "replica_of": replica.name, "position": lag.position,
-                "lag_entries": lag.entries, "lag_seconds": round(lag.seconds, 3), "listening": replica.listening}
+                "lag_entries": lag.entries, "lag_seconds": round(lag.seconds, 3), "listening": replica.listening,
+                "replayed_at_start": kb.replayed_at_start}
 
     # TELL, UNTELL and ASK authorize the caller, then read their body: resolving FastAPI
     # dependencies and body parameters took a third of the time an ask spent in the app
