@@ -241,7 +241,12 @@ ask_compiled(compiled(Query, Bindings, FScope), Limit, AsOf, Now, Explain, Reply
 %  Solutions are the distinct true solutions, at most Limit, as
 %  Values-Support pairs.  State is `state(UnknownSeen, OtherSupport)`,
 %  updated by the results that are not true.  With Limit 0 only the
-%  truth value is computed.
+%  truth value is computed.  A query that names no variable has at most
+%  one distinct solution, the first true one (its later ones are
+%  duplicates, and once one is true the rest of State goes unused), so
+%  only that one is looked for (0.8 µs of a ground ask's 7 µs in Prolog,
+%  issue 21); findall/3 undoes what the evaluation left behind, as it
+%  does for the other asks.
 
 collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
     State = state(false, []),
@@ -250,6 +255,10 @@ collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
         ->  Solutions = [[]-Support]
         ;   Solutions = []
         )
+    ;   Bindings == []
+    ->  findall([]-Support,
+                once(true_solution(Query, Ctx, Bindings, FScope, Explain, State, _, Support)),
+                Solutions)
     ;   findall(Values-Support,
                 limit(Limit, true_solution(Query, Ctx, Bindings, FScope, Explain,
                                            State, Values, Support)),
@@ -267,8 +276,12 @@ collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
 
 %  Most answers have no duplicate solutions; only those that do are
 %  evaluated again with distinct/2, which costs a hash per solution.
-%  sort/4 on the keys drops pairs whose key came before.
+%  sort/4 on the keys drops pairs whose key came before.  No solution or
+%  one, as a ground ask has, is distinct without the sort (0.5 µs of a
+%  ground ask's 7 µs in Prolog, issue 21).
 
+distinct_keys([]) :- !.
+distinct_keys([_]) :- !.
 distinct_keys(Pairs) :-
     sort(1, @<, Pairs, Set),
     length(Pairs, N),

@@ -115,14 +115,21 @@ expand_resource(Prefix:Local, IRI) :-
     ->  true
     ;   type_error(local_name, Local)
     ),
-    (   kb_prefix(Prefix, NS)
-    ->  atomic_concat_iri(NS, Local, IRI)
-    ;   existence_error(prefix, Prefix)
-    ).
+    prefixed_iri(Prefix, Local, IRI).
 expand_resource(IRI, IRI).
 
-atomic_concat_iri(NS, Local, IRI) :-
-    atomic_list_concat([NS, Local], IRI).
+%  prefixed_iri(+Prefix, +Local, -IRI): a prefixed name's IRI.  The
+%  lookup is kb_prefix/2 without its choice point: asks with prefixed
+%  names paid about 1 µs more than with full IRIs (issue 21).
+
+prefixed_iri(Prefix, Local, IRI) :-
+    (   builtin_prefix(Prefix, NS)
+    ->  true
+    ;   prefix_(Prefix, NS)
+    ->  true
+    ;   existence_error(prefix, Prefix)
+    ),
+    atom_concat(NS, Local, IRI).
 
 %! expand_term_iris(+Term, -Expanded) is det.
 %
@@ -130,31 +137,34 @@ atomic_concat_iri(NS, Local, IRI) :-
 %  typed literals and turns `holds(p(S,O))` into `holds(S,p,O)`.
 %  Variables are left alone, so bindings are shared with the original.
 
-expand_term_iris(T, T) :-
-    var(T),
-    !.
-expand_term_iris(T, T) :-
-    atomic(T),
-    !.
-expand_term_iris(Lex^^Type0, Literal) :-
+expand_term_iris(T, E) :-
+    (   compound(T)
+    ->  expand_compound(T, E)
+    ;   E = T
+    ).
+
+%  expand_compound(+Term, -Expanded): the compound cases, indexed on the
+%  functor; atoms and variables are themselves without a clause each.
+
+expand_compound(Lex^^Type0, Literal) :-
     !,
     expand_term_iris(Type0, Type),
     typed_literal(Lex, Type, Literal).
-expand_term_iris(P:L, IRI) :-
+expand_compound(P:L, IRI) :-
     atom(P),
     atomic(L),
     !,
-    expand_resource(P:L, IRI).
-expand_term_iris(holds(Pred), holds(S, P, O)) :-
+    prefixed_iri(P, L, IRI).
+expand_compound(holds(Pred), holds(S, P, O)) :-
     nonvar(Pred),
     holds_term(Pred, P0, S0, O0),
     !,
     expand_resource(P0, P),
     expand_term_iris(S0, S),
     expand_term_iris(O0, O).
-expand_term_iris(term(T), term(T)) :-
+expand_compound(term(T), term(T)) :-
     !.
-expand_term_iris(T, E) :-
+expand_compound(T, E) :-
     compound_name_arguments(T, Name, Args),
     maplist(expand_term_iris, Args, EArgs),
     compound_name_arguments(E, Name, EArgs).
