@@ -129,7 +129,7 @@ prefixed_iri(Prefix, Local, IRI) :-
     ->  true
     ;   existence_error(prefix, Prefix)
     ),
-    atom_concat(NS, Local, IRI).
+    atomic_list_concat([NS, Local], IRI).  % fails, not throws, when IRI is bound to a non-atom
 
 %! expand_term_iris(+Term, -Expanded) is det.
 %
