@@ -250,12 +250,7 @@ ask_compiled(compiled(Query, Bindings, FScope), Limit, AsOf, Now, Explain, Reply
 
 collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
     State = state(false, []),
-    (   Limit =:= 0
-    ->  (   once(true_solution(Query, Ctx, Bindings, FScope, Explain, State, _, Support))
-        ->  Solutions = [[]-Support]
-        ;   Solutions = []
-        )
-    ;   Bindings == []
+    (   ( Limit =:= 0 ; Bindings == [] )
     ->  findall([]-Support,
                 once(true_solution(Query, Ctx, Bindings, FScope, Explain, State, _, Support)),
                 Solutions)

@@ -20,6 +20,15 @@ test(a_rule_head_is_derived) :-
     reach,
     ask("triple(a, tracebot:reaches, b)", true),
     ask("holds(a, tracebot:reaches, b)", true).
+test(an_ask_of_no_solutions_leaves_no_derivation_open) :-
+    % limit 0: the truth alone; what its evaluation marked as being derived must not stay
+    % marked for the next ask of this process
+    reach,
+    kb_syntax:read_query("holds(a, tracebot:reaches, b)", Query, Bindings),
+    get_time(Now),
+    once(kb_api:memoised(kb_api:ask(Query, Bindings, 0, none, Now, false, Reply))),
+    assertion(Reply.truth == "true"),
+    ask("holds(a, tracebot:reaches, b)", true).
 test(recursive_rules_terminate_on_cycles) :-
     reach,
     ask("triple(a, tracebot:reaches, c)", true),
