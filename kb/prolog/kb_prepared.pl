@@ -222,15 +222,8 @@ field_value("i", Text, IRI) :- !,
     atom_string(IRI, Text).
 field_value("s", Text, Text) :- !.
 field_value("t", Text, Value) :- !,
-    read_term_from_atom(Text, Value0,
-                        [ variable_names(Vars),
-                          syntax_errors(error),
-                          double_quotes(string),
-                          backquoted_string(false),
-                          module(kb_syntax),
-                          cycles(false),
-                          dotlists(false)
-                        ]),
+    read_options(Vars, Options),
+    read_term_from_atom(Text, Value0, Options),
     (   Vars == [], value_term(Value0)
     ->  expand_term_iris(Value0, Value)
     ;   type_error(binding_value, Value0)

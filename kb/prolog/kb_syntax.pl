@@ -2,6 +2,7 @@
 */
 :- module(kb_syntax,
           [ read_query/3,             % +Text, -Term, -Bindings
+            read_options/2,           % -Vars, -Options
             op(800, xfx, during),
             op(800, xfx, since),
             op(800, xfx, until),
@@ -61,6 +62,12 @@ read_query_clause(Text, Term, Vars) :-
     open_string(Clause, In),
     catch(read_query_stream(In, Term, Vars), Error, ( close(In), throw(Error) )),
     close(In).
+
+%! read_options(-Vars, -Options) is det.
+%
+%  The read_term/2 options of query text: its variable names as Vars,
+%  strings for double quotes, no cycles or dotted lists, this module's
+%  operators.
 
 read_options(Vars, [ variable_names(Vars),
                      syntax_errors(error),
