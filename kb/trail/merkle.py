@@ -11,7 +11,7 @@ sequence of leaf hashes and verified with the RFC's algorithms (sections
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from hashlib import sha256
 
 EMPTY_ROOT = sha256(b"").digest()
@@ -126,18 +126,7 @@ class Tree:
         size = self.size if size is None else size
         if not 0 <= index < size <= self.size:
             raise ValueError(f"no leaf {index} in a tree of {size}")
-        path: list[bytes] = []
-        start, end = 0, size
-        while end - start > 1:
-            k = split(end - start)
-            if index < start + k:
-                path.append(self.subtree(start + k, end))
-                end = start + k
-            else:
-                path.append(self.subtree(start, start + k))
-                start += k
-        path.reverse()
-        return path
+        return audit_path(index, size, self.subtree)
 
     def consistency_proof(self, old_size: int, size: int | None = None) -> list[bytes]:
         """PROOF(old_size, D[:size]) of RFC 9162 section 2.1.4.1."""
@@ -154,6 +143,23 @@ class Tree:
             return subproof(m - k, start + k, end, False) + [self.subtree(start, start + k)]
 
         return subproof(old_size, 0, size, True)
+
+
+def audit_path(index: int, size: int, subtree: Callable[[int, int], bytes]) -> list[bytes]:
+    """PATH(index, D[:size]) of RFC 9162 section 2.1.3.1, with MTH(D[start:end]) from `subtree`
+    (a whole tree's, or one read from persisted tiles); `index` is within `size`."""
+    path: list[bytes] = []
+    start, end = 0, size
+    while end - start > 1:
+        k = split(end - start)
+        if index < start + k:
+            path.append(subtree(start + k, end))
+            end = start + k
+        else:
+            path.append(subtree(start, start + k))
+            start += k
+    path.reverse()
+    return path
 
 
 def verify_inclusion(leaf: bytes, index: int, size: int, path: Sequence[bytes], root_hash: bytes) -> bool:

@@ -18,7 +18,7 @@ import os
 from collections.abc import Callable, Iterable
 from pathlib import Path
 
-from .merkle import Frontier, Tree, node_hash, split
+from .merkle import Frontier, Tree, audit_path, node_hash, split
 
 TILE_HEIGHT = 10
 TILE = 1 << TILE_HEIGHT
@@ -119,18 +119,7 @@ class ProofTree:
         for index in indexes:
             if not 0 <= index < size:
                 raise ValueError(f"no leaf {index} in a tree of {size}")
-            path: list[bytes] = []
-            start, end = 0, size
-            while end - start > 1:
-                k = split(end - start)
-                if index < start + k:
-                    path.append(subtree(start + k, end))
-                    end = start + k
-                else:
-                    path.append(subtree(start, start + k))
-                    start += k
-            path.reverse()
-            proofs.append(path)
+            proofs.append(audit_path(index, size, subtree))
         return proofs
 
     def _cover(self, size: int) -> None:
