@@ -275,7 +275,7 @@ def child_replica(data: str, store: str | None, seen: str) -> None:
     kb = KnowledgeBase(data_dir=data, store=store, read_only=True)
     print("ready", flush=True)
     stop = Path(seen).with_name("stop")
-    position = kb.position
+    position = kb.tx
     with open(seen, "w") as out:
         deadline = time.monotonic() + 600
         while time.monotonic() < deadline:

@@ -41,7 +41,7 @@ data, url, cache, keep = sys.argv[1], sys.argv[2], sys.argv[3] or None, sys.argv
 kb = KnowledgeBase(data_dir=data, store=url, read_only=True, snapshot_cache=cache)
 kb.catch_up()
 seconds = time.perf_counter() - start
-report = {"seconds": seconds, "replayed": kb.replayed_at_start, "position": kb.position,
+report = {"seconds": seconds, "replayed": kb.replayed_at_start, "position": kb.tx,
           "records": kb.statistics().get("facts")}
 if keep:
     kb.close()

@@ -347,7 +347,7 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
         assert replica is not None
         failure = kb.follow_failure
         if failure is not None:
-            return error_response(503, "integrity_error", f"following stopped at entry {kb.position}: {failure}")
+            return error_response(503, "integrity_error", f"following stopped at entry {kb.tx}: {failure}")
         try:
             lag = await run(kb.lag)
         except QueryError as exc:

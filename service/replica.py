@@ -92,13 +92,13 @@ class Replica:
     async def wait_for(self, tx: int, timeout: float) -> bool:
         """Whether the store has applied transaction `tx` within `timeout` seconds (at once
         when it has); False also when following stopped before it."""
-        if self.kb.position >= tx:
+        if self.kb.tx >= tx:
             return True
         if self.kb.follow_failure is not None:
             return False
         future: asyncio.Future[None] = asyncio.get_running_loop().create_future()
         self._waiters.append((tx, future))
-        if self.kb.position >= tx:  # applied after the check above, before the follow thread saw a waiter
+        if self.kb.tx >= tx:  # applied after the check above, before the follow thread saw a waiter
             self._waiters.remove((tx, future))
             return True
         try:
@@ -107,11 +107,11 @@ class Replica:
             pass
         finally:
             self._waiters = [w for w in self._waiters if w[1] is not future]
-        return self.kb.position >= tx
+        return self.kb.tx >= tx
 
     def _woken(self) -> None:
         """On the loop: settles the waiters whose transaction is applied (all, once following stopped)."""
-        position, stopped = self.kb.position, self.kb.follow_failure is not None
+        position, stopped = self.kb.tx, self.kb.follow_failure is not None
         for tx, future in self._waiters:
             if (tx <= position or stopped) and not future.done():
                 future.set_result(None)

@@ -195,7 +195,7 @@ def serve(
                 replica = Replica(kb, replica_of, follow_interval, primary)
                 kb.catch_up()  # checks the key and the journal before it serves
                 tokens, where = replica_tokens(data_dir)
-                held = f"a read replica of {redact(replica_of)} at entry {kb.position}, tokens in {data_dir}"
+                held = f"a read replica of {redact(replica_of)} at entry {kb.tx}, tokens in {data_dir}"
             elif worker is None or worker.writer:
                 tokens, where, created = admin_tokens(data_dir)
                 if created is not None:

@@ -302,14 +302,14 @@ class Reader:
         writer published when it was called; `system_error` when it cannot."""
         target = self._position.read()
         for _ in range(2):  # a catch-up already running may have read the journal before `target`
-            if self._kb.position >= target:
+            if self._kb.tx >= target:
                 return
             try:
                 await asyncio.shield(self._catch_up())
             except IntegrityError as exc:  # following stopped for good: not the asker's fault, a 503
                 raise QueryError("system_error", f"this worker stopped following the journal: {exc.message}") from None
-        if self._kb.position < target:
-            raise QueryError("system_error", f"this worker's engine is at journal entry {self._kb.position}, "
+        if self._kb.tx < target:
+            raise QueryError("system_error", f"this worker's engine is at journal entry {self._kb.tx}, "
                                              f"behind the {target} the writer committed")
 
     def _catch_up(self) -> asyncio.Future[int]:
@@ -324,7 +324,7 @@ class Reader:
         reported = None
         while True:
             await asyncio.sleep(every)
-            if self._kb.position < self._position.read():
+            if self._kb.tx < self._position.read():
                 try:
                     await self.caught_up()
                 except Exception as exc:  # the next ask reports it; the next turn tries again

@@ -81,13 +81,13 @@ def test_a_follower_applies_what_another_process_commits(tmp_path: Path, store: 
         assert writer.tell("triple(a, p, o)") == 1
         follower = KnowledgeBase(data_dir=data, store=store, read_only=True)
         try:
-            assert follower.position == 1 and follower.ask("triple(a, p, o)")["truth"] == "true"
+            assert follower.tx == 1 and follower.ask("triple(a, p, o)")["truth"] == "true"
             assert follower.catch_up() == 1, "nothing new"
             last = [writer.tell(f"triple(s{i}, p, o)") for i in range(7)][-1]
-            assert follower.position == 1, "nothing is applied before catch_up"
+            assert follower.tx == 1, "nothing is applied before catch_up"
             assert follower.ask("triple(s6, p, o)")["truth"] != "true"
             assert follower.lag().entries == last - 1
-            assert follower.catch_up() == last == follower.position
+            assert follower.catch_up() == last == follower.tx
             assert follower.ask("triple(s0, p, o), triple(s6, p, o)")["truth"] == "true"
             assert follower.lag().entries == 0 and follower.lag().seconds == 0.0
             untold = writer.send("tell triple(a, p, o)")  # a second tell of the same: no change
@@ -111,7 +111,7 @@ def test_a_follower_opened_before_the_writer_sees_it_once_it_runs(tmp_path: Path
     first.close()
     follower = KnowledgeBase(data_dir=data, store=store, read_only=True)
     try:
-        assert follower.position == first_tx
+        assert follower.tx == first_tx
         again = Writer(data, store)
         try:
             told = again.tell("triple(b, p, o)")
@@ -141,7 +141,7 @@ def test_an_entry_changed_before_it_is_followed_stops_following(tmp_path: Path, 
         writer.tell("triple(a, p, o)")
         follower = KnowledgeBase(data_dir=data, store=pg_url, read_only=True)
         try:
-            start = follower.position
+            start = follower.tx
             told = writer.tell("triple(b, p, o)")
             with psycopg.connect(pg_url, autocommit=True) as conn:
                 conn.execute("ALTER TABLE tx DISABLE TRIGGER USER")  # what the owner can do first
@@ -149,7 +149,7 @@ def test_an_entry_changed_before_it_is_followed_stops_following(tmp_path: Path, 
             with pytest.raises(IntegrityError) as stopped:
                 follower.catch_up()
             assert stopped.value.seq == told and f"entry {told} does not match its stored leaf hash" in str(stopped.value)
-            assert follower.position == start, "nothing of the batch was applied"
+            assert follower.tx == start, "nothing of the batch was applied"
             assert follower.follow_failure == stopped.value.message
             with pytest.raises(IntegrityError):
                 follower.catch_up()  # stopped for good

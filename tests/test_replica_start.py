@@ -138,7 +138,7 @@ def test_a_follower_writes_its_cache_as_it_follows_and_ignores_a_tampered_one(tm
             writer.send(f"tell triple(s{i}, p, o)")
         follower = KnowledgeBase(data_dir=data, read_only=True, snapshot_cache=cache, snapshot_every=3)
         try:
-            assert follower.replayed_at_start == follower.position >= 5
+            assert follower.replayed_at_start == follower.tx >= 5
             for i in range(5, 9):
                 last = writer.send(f"tell triple(s{i}, p, o)")["tx"]
             assert follower.catch_up() == last

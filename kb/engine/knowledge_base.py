@@ -268,10 +268,7 @@ class KnowledgeBase:
         """`ask` as the store answered it before `episodes` were archived: now (with them) or
         as of a time, their archived facts loaded.  The report asks about an episode's actions so."""
         self._check_open()
-        check_query(query, self.max_query_bytes)
-        check_explain(explain)
-        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
-            raise QueryError("type_error", "limit must be a non-negative integer")
+        self._check_ask(query, limit, explain)
         episodes = [e for e in episodes if e in self._archive.archived]
         if not episodes:
             return self.ask(query, limit, as_of, explain)
@@ -326,14 +323,18 @@ class KnowledgeBase:
         named = self._archive.named(query)
         return named if payload is query else sorted({*named, *self._archive.named(payload)})
 
-    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: Explain,
-                     time_limit: float | None = None,
-                     bindings: Mapping[str, Any] | None = None) -> tuple[str, str]:
-        """The bridge request for an ask and its payload, its arguments checked."""
+    def _check_ask(self, query: str, limit: int, explain: Explain) -> None:
+        """Refuses an ask's text, limit or explain before it reaches Prolog (QueryError)."""
         check_query(query, self.max_query_bytes)
         check_explain(explain)
         if isinstance(limit, bool) or not isinstance(limit, int) or limit < 0:
             raise QueryError("type_error", "limit must be a non-negative integer")
+
+    def _ask_request(self, query: str, limit: int, as_of: float | int | str | None, explain: Explain,
+                     time_limit: float | None = None,
+                     bindings: Mapping[str, Any] | None = None) -> tuple[str, str]:
+        """The bridge request for an ask and its payload, its arguments checked."""
+        self._check_ask(query, limit, explain)
         moment = None if as_of is None else parse_time(as_of)
         seconds = self.time_limit if time_limit is None else time_limit
         if not bindings:
@@ -437,16 +438,12 @@ class KnowledgeBase:
 
     @property
     def tx(self) -> int:
-        """The number of the newest transaction (0 before the first)."""
-        return self._writer.seq
-
-    @property
-    def position(self) -> int:
-        """The journal seq the store has applied (`tx`; a follower's grows with `catch_up`)."""
+        """The number of the newest transaction applied (0 before the first): the journal seq
+        this store is at, which a read-only store's `catch_up` advances."""
         return self._writer.seq
 
     def catch_up(self) -> int:
-        """Applies, in order, every journal entry committed after `position` (by another process:
+        """Applies, in order, every journal entry committed after `tx` (by another process:
         this one is read-only) and returns the new position; see `tracekb.kb.engine.follower`.
 
         Each entry is checked against its stored leaf hash, each new checkpoint against the
@@ -531,13 +528,7 @@ class KnowledgeBase:
                     log.error("cannot write the closing checkpoint: %s", exc)
             if (self._snapshot_dir is not None and self._journal is not None and self._writer.changes_since_snapshot
                     and self.follow_failure is None):  # a journal that did not verify: no snapshot of it
-                try:
-                    with self._commit_lock:
-                        self._save_snapshot()
-                except (OSError, sqlite3.Error, QueryError) as exc:
-                    if not self.read_only:
-                        raise
-                    log.warning("cannot write the snapshot cache in %s: %s", self._snapshot_dir, exc)
+                self._save_snapshot_locked()
         finally:
             self._release()
 
@@ -610,12 +601,18 @@ class KnowledgeBase:
 
     def _snapshot_followed(self) -> None:
         """After a follower's batch: its own snapshot, once `snapshot_every` changes were followed."""
-        if self._snapshot_dir is None or self._writer.changes_since_snapshot < self.snapshot_every:
-            return
+        if self._snapshot_dir is not None and self._writer.changes_since_snapshot >= self.snapshot_every:
+            self._save_snapshot_locked()
+
+    def _save_snapshot_locked(self) -> None:
+        """`_save_snapshot` under the commit lock.  A read-only store's snapshot is a cache: one
+        that cannot be written is logged, and following goes on without it."""
         try:
             with self._commit_lock:
                 self._save_snapshot()
-        except (OSError, sqlite3.Error, QueryError) as exc:  # a cache: following goes on without it
+        except (OSError, sqlite3.Error, QueryError) as exc:
+            if not self.read_only:
+                raise
             log.warning("cannot write the snapshot cache in %s: %s", self._snapshot_dir, exc)
 
     # -- helpers --------------------------------------------------------------
