@@ -42,8 +42,7 @@ class Asker:
     def __init__(self, kb: KnowledgeBase, max_batch: int = 64, inline_limit: float = 0.0,
                  as_json: bool = False) -> None:
         self._kb = kb
-        # Passed only when set, so that a stand-in ask_each of the tests' takes the asks alone.
-        self._format: dict[str, bool] = {"as_json": True} if as_json else {}
+        self._as_json = as_json
         self._max_batch = max_batch
         self._inline_limit = inline_limit
         self._waiting = 0  # asks handed to the ask thread and not answered yet
@@ -78,10 +77,10 @@ class Asker:
         was busy."""
         limit = self._kb.time_limit if ask.time_limit is None else ask.time_limit
         if limit <= self._inline_limit:
-            return self._kb.try_ask(ask, **self._format), ask
+            return self._kb.try_ask(ask, as_json=self._as_json), ask
         start = time.monotonic()
         try:
-            return self._kb.try_ask(ask, time_limit=self._inline_limit, **self._format), ask
+            return self._kb.try_ask(ask, time_limit=self._inline_limit, as_json=self._as_json), ask
         except QueryError as error:
             left = limit - (time.monotonic() - start)
             if error.type != "time_limit_exceeded" or left <= 0:
@@ -112,7 +111,7 @@ class Asker:
 
     def _answer(self, batch: list[_Item]) -> None:
         try:
-            results: list[Result] = list(self._kb.ask_each([ask for ask, _, _ in batch], **self._format))
+            results: list[Result] = list(self._kb.ask_each([ask for ask, _, _ in batch], as_json=self._as_json))
         except BaseException as exc:  # the whole batch failed (e.g. the store was closed)
             results = [exc] * len(batch)
         loop = batch[0][1]

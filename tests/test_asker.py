@@ -71,10 +71,10 @@ def test_the_ask_thread_batches_concurrent_asks_and_answers_each(kb: KnowledgeBa
     batches: list[int] = []
     real = kb.ask_each
 
-    def slow_ask_each(asks: list[Ask]) -> list:
+    def slow_ask_each(asks: list[Ask], as_json: bool = False) -> list:
         batches.append(len(asks))
         time.sleep(0.02)  # the bridge is busy: the asks sent meanwhile queue behind it
-        return real(asks)
+        return real(asks, as_json=as_json)
 
     monkeypatch.setattr(kb, "ask_each", slow_ask_each)
     asker = Asker(kb)
@@ -92,7 +92,7 @@ def test_the_ask_thread_batches_concurrent_asks_and_answers_each(kb: KnowledgeBa
 
 
 def test_a_failing_batch_fails_each_of_its_asks(kb: KnowledgeBase, monkeypatch: pytest.MonkeyPatch) -> None:
-    def closed(asks: list[Ask]) -> list:
+    def closed(asks: list[Ask], as_json: bool = False) -> list:
         raise QueryError("permission_error", "the knowledge base is closed")
 
     monkeypatch.setattr(kb, "ask_each", closed)
@@ -130,7 +130,7 @@ def test_inline_asks_answer_as_ask_does_without_the_ask_thread(kb: KnowledgeBase
     expected = [one_by_one(kb, ask) for ask in ASKS]
     crossed: list[Ask] = []
     real = kb.ask_each
-    monkeypatch.setattr(kb, "ask_each", lambda asks: crossed.extend(asks) or real(asks))
+    monkeypatch.setattr(kb, "ask_each", lambda asks, as_json=False: crossed.extend(asks) or real(asks, as_json=as_json))
     assert run_asks(Asker(kb, inline_limit=0.2), ASKS) == expected
     assert crossed == []  # each was answered on the loop's thread
 
@@ -141,7 +141,7 @@ def test_an_ask_longer_than_the_inline_limit_goes_on_on_the_ask_thread(kb: Knowl
     slow = Ask("between(1, 20000, X), X < 0", time_limit=20.0)
     crossed: list[Ask] = []
     real = kb.ask_each
-    monkeypatch.setattr(kb, "ask_each", lambda asks: crossed.extend(asks) or real(asks))
+    monkeypatch.setattr(kb, "ask_each", lambda asks, as_json=False: crossed.extend(asks) or real(asks, as_json=as_json))
     forever = Ask("between(1, inf, X), X < 0")
     results = run_asks(Asker(kb, inline_limit=0.001), [slow, forever, Ask("triple(s1, p, X)")])
     assert results[0] == {"truth": "false", "solutions": []}
@@ -155,7 +155,7 @@ def test_an_ask_waits_for_the_ask_thread_while_another_request_holds_the_bridge(
         kb: KnowledgeBase, monkeypatch: pytest.MonkeyPatch) -> None:
     crossed: list[Ask] = []
     real = kb.ask_each
-    monkeypatch.setattr(kb, "ask_each", lambda asks: crossed.extend(asks) or real(asks))
+    monkeypatch.setattr(kb, "ask_each", lambda asks, as_json=False: crossed.extend(asks) or real(asks, as_json=as_json))
     asker = Asker(kb, inline_limit=0.2)
 
     async def ask_while_busy() -> dict:
@@ -187,7 +187,7 @@ def test_asks_that_arrive_together_go_to_the_ask_thread_after_the_first(kb: Know
     asks = [Ask(f"triple(s{i}, p, X)") for i in range(5)]
     crossed: list[Ask] = []
     real = kb.ask_each
-    monkeypatch.setattr(kb, "ask_each", lambda batch: crossed.extend(batch) or real(batch))
+    monkeypatch.setattr(kb, "ask_each", lambda batch, as_json=False: crossed.extend(batch) or real(batch, as_json=as_json))
     asker = Asker(kb, inline_limit=0.2)
 
     async def together_then_alone() -> list:
