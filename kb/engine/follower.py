@@ -41,7 +41,7 @@ from tracekb.kb.trail.checkpoints import load_frontier, open_note, public_key_of
 from tracekb.kb.trail.journal import Journal, canonical
 from tracekb.kb.trail.merkle import Frontier, leaf_hash
 
-from . import protocol, recovery
+from . import recovery
 
 if TYPE_CHECKING:
     from .knowledge_base import KnowledgeBase
@@ -216,10 +216,8 @@ class Follower:
     def _apply(self, batch: Batch) -> None:
         """Replays `batch` in one request, as recovery does, and moves the position past it."""
         kb = self._kb
-        payload = protocol.replay_payload((row[1], row[8]) for row, _ in batch)
+        rows = [(row[0], row[1], row[8]) for row, _ in batch]
         with kb._commit_lock, kb._bridge.exclusive():
-            reply = kb._bridge.request(protocol.replay(), payload)
-            if "error" in reply:
-                raise QueryError(reply["error"]["type"], reply["error"]["message"])
+            replayed = recovery.replay(kb._bridge, rows)
             kb._writer.seq = batch[-1][0][0]
-            kb._writer.changes_since_snapshot += int(reply["replayed"])
+            kb._writer.changes_since_snapshot += replayed

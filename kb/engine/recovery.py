@@ -85,11 +85,11 @@ def recover(bridge: PrologBridge, journal: Journal, snapshot_dirs: Sequence[Path
         start = 0
         for i, (entry_seq, _, changes) in enumerate(rows):
             if before_archive is not None and changes.startswith("[archive("):
-                replayed += _replay(bridge, rows[start:i])
+                replayed += replay(bridge, rows[start:i])
                 start = i
                 entry = journal.row(entry_seq)
                 before_archive(entry_seq, json.loads(entry[7])["episode"] if entry else "")
-        replayed += _replay(bridge, rows[start:])
+        replayed += replay(bridge, rows[start:])
         entries += len(rows)
         seq, last_time = rows[-1][0], max(last_time, rows[-1][1])
     return Recovered(seq, last_time, replayed, started_from, entries)
@@ -123,8 +123,9 @@ def _usable(journal: Journal, directories: Sequence[Path], last_seq: int,
     return usable
 
 
-def _replay(bridge: PrologBridge, rows: list[tuple[int, float, str]]) -> int:
-    """Applies journal rows (seq, time, changes) in Prolog; the number of changes."""
+def replay(bridge: PrologBridge, rows: list[tuple[int, float, str]]) -> int:
+    """Applies journal rows (seq, time, changes) in Prolog in one request; the number of
+    changes.  A start's replay and a follower's (`follower.Follower`) are this one."""
     if not rows:
         return 0
     reply = bridge.request(protocol.replay(), protocol.replay_payload((t, changes) for _, t, changes in rows))
