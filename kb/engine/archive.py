@@ -107,8 +107,10 @@ class Archive:
         its rows when it lacks them (it is derived from the journal; a read-only open writes nothing)."""
         kb = self._kb
         assert kb._journal is not None
-        have = archive_table.archived(kb._journal.store).get(episode)
-        if have is not None and have.seq == seq or kb.read_only:
+        if kb.read_only:
+            return
+        have = archive_table.archived(kb._journal.store, episode).get(episode)
+        if have is not None and have.seq == seq:
             return
         reply = kb.read(protocol.archive_rows(episode))
         entry = kb._journal.row(seq)

@@ -144,11 +144,14 @@ def rows(store: Store, episode: str) -> list[tuple[Any, ...]]:
     return [row(r) for batch in store.query(sql, (episode,)) for r in batch]
 
 
-def archived(store: Store) -> dict[str, Archived]:
-    """Every archived episode by IRI; {} for a journal from before archiving (no tables)."""
+def archived(store: Store, episode: str | None = None) -> dict[str, Archived]:
+    """Every archived episode by IRI, or only `episode`; {} for a journal from before archiving
+    (no tables)."""
+    where, params = ("WHERE episode = ?", (episode,)) if episode is not None else ("", ())
     try:
         return {r[0]: Archived(r[0], int(r[1]), float(r[2]), int(r[3]), r[4], json.loads(r[5]))
-                for batch in store.query("SELECT episode, seq, time, rows, digest, summary FROM archives")
+                for batch in store.query(f"SELECT episode, seq, time, rows, digest, summary FROM archives {where}",
+                                         params)
                 for r in batch}
     except (sqlite3.OperationalError, OSError):
         return {}
