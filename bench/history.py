@@ -26,7 +26,11 @@ process measures:
 - **startup**: ``KnowledgeBase(data_dir)`` from the snapshot, and the rows the journal read;
 - **resident memory**: RSS after the open minus RSS before it (psutil), in MB and bytes a fact
   of history;
-- **ask about now**: ``triple(s, p0, o)`` over current subjects, p50/p99 in µs;
+- **ask about now**: ``triple(s, p0, o)`` over current subjects, p50/p99 in µs, taken once
+  every data directory is built, in ``ASK_ROUNDS`` rounds of a fresh process each that take
+  turns across all of them (the order reversed every other round), and the median of the
+  rounds: a machine's busy spell then falls on every column alike, not on the one measured in
+  it;
 - **as_of** and **export**: an ask ``as_of`` the middle of an archived (the 500th) episode
   about one of its actions against the same about the resident episode, and the first
   ``prov-json`` NEEM export after the start of each, then the median of three more, in ms;
@@ -55,6 +59,7 @@ from bench.core import call_samples, latency, log, rate
 ROOT = Path(__file__).resolve().parents[1]
 EPISODES = 1000
 OPEN_ACTIONS = 20
+ASK_ROUNDS = 7
 DAY = 86_400.0
 
 
@@ -198,11 +203,6 @@ def child_measure(data: str, store: str | None, current: int, tells: int, as_of_
     rss = proc.memory_info().rss - before
     rows_read = kb._journal.rows_read if kb._journal is not None else None
     try:
-        queries = [f"triple('http://example.org/cur/s{i}', 'http://example.org/cur/p0', "
-                   f"'http://example.org/cur/o{i * 20 + 3}')" for i in range(0, current // 20, 2)]
-        assert kb.ask(queries[1], limit=1)["truth"] == "true", "the current facts are not there"
-        ask = latency(call_samples(lambda q: kb.ask(q, limit=1), queries))
-
         def episode_figures(e: str, as_of: float) -> dict[str, Any]:
             action = f"'http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#Action_{e}_0'"
             query = f"triple({action}, rdfs:label, L)"
@@ -232,9 +232,25 @@ def child_measure(data: str, store: str | None, current: int, tells: int, as_of_
         kb.close()
     print(json.dumps({"startup_s": round(startup_s, 3), "rows_read_at_start": rows_read,
                       "rss_mb": round(rss / 2**20, 1), "facts_at_start": facts - tells,
-                      "ask_p50_us": ask.p50_us, "ask_p99_us": ask.p99_us,
                       "archived": archived, "resident": resident,
                       "durable_tells_per_s": rate(tells, tells_s), "replica_lag": lag}), flush=True)
+
+
+def now_asks(kb: Any, current: int) -> Any:
+    """The latency of asks about now, `triple(s, p0, o)` over current subjects."""
+    queries = [f"triple('http://example.org/cur/s{i}', 'http://example.org/cur/p0', "
+               f"'http://example.org/cur/o{i * 20 + 3}')" for i in range(0, current // 20, 2)]
+    assert kb.ask(queries[1], limit=1)["truth"] == "true", "the current facts are not there"
+    return latency(call_samples(lambda q: kb.ask(q, limit=1), queries))
+
+
+def child_asks(data: str, store: str | None, current: int) -> None:
+    """Starts the data directory and times asks about now; one JSON line."""
+    from tracekb.kb import KnowledgeBase
+
+    with KnowledgeBase(data_dir=data, store=store, checkpoint_interval=3600) as kb:
+        ask = now_asks(kb, current)
+    print(json.dumps({"p50_us": ask.p50_us, "p99_us": ask.p99_us}), flush=True)
 
 
 def replica_lag(kb: Any, data: str, store: str | None, tells: int) -> dict[str, Any]:
@@ -291,7 +307,7 @@ def child_replica(data: str, store: str | None, seen: str) -> None:
 
 def run_child(call: str) -> dict[str, Any]:
     """Runs `from bench.history import ...; <call>` in a fresh, niced Python; its JSON line."""
-    code = f"from bench.history import child_build, child_measure; {call}"
+    code = f"from bench.history import child_asks, child_build, child_measure; {call}"
     proc = subprocess.run(["nice", "-n", "10", sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     sys.stderr.write(proc.stderr)
@@ -313,10 +329,26 @@ def one(store: str, url: str | None, history: int, args: argparse.Namespace, tmp
     measured = run_child(f"child_measure({str(data)!r}, {url!r}, {args.current}, {args.tells}, {built['as_of_archived']!r}, "
                          f"{built['as_of_resident']!r})")
     measured["rss_bytes_per_history_fact"] = round(measured["rss_mb"] * 2**20 / built["history_facts"], 1)
-    shutil.rmtree(data.parent, ignore_errors=True)
-    result = {"store": store, "history": history, **built, **measured}
+    result = {"store": store, "history": history, "data": str(data), "url": url, **built, **measured}
     log(json.dumps(result))
     return result
+
+
+def asks_in_turns(results: list[dict[str, Any]], current: int) -> None:
+    """Adds `ask_p50_us`/`ask_p99_us` to each result: medians of `ASK_ROUNDS` rounds taking turns
+    across the data directories, a fresh process each."""
+    rounds: list[list[dict[str, Any]]] = [[] for _ in results]
+    for k in range(ASK_ROUNDS):
+        order = list(range(len(results)))[::(-1 if k % 2 else 1)]
+        for i in order:
+            r = results[i]
+            rounds[i].append(run_child(f"child_asks({r['data']!r}, {r['url']!r}, {current})"))
+        log(f"asks about now, round {k + 1}: " + ", ".join(
+            f"{r['store']} {r['history']:,} {rounds[i][-1]['p50_us']} µs" for i, r in enumerate(results)))
+    for r, taken in zip(results, rounds):
+        r["ask_rounds_p50_us"] = [t["p50_us"] for t in taken]
+        r["ask_p50_us"] = sorted(t["p50_us"] for t in taken)[len(taken) // 2]
+        r["ask_p99_us"] = sorted(t["p99_us"] for t in taken)[len(taken) // 2]
 
 
 def table(results: list[dict[str, Any]]) -> str:
@@ -330,7 +362,9 @@ def table(results: list[dict[str, Any]]) -> str:
         ("startup, s", lambda r: f"{r['startup_s']:.2f}"),
         ("rows read at start", lambda r: f"{r['rows_read_at_start']:,}"),
         ("resident memory, MB", lambda r: f"{r['rss_mb']:.0f}"),
-        ("ask about now p50 · p99, µs", lambda r: f"{r['ask_p50_us']:.0f} · {r['ask_p99_us']:.0f}"),
+        ("ask about now p50 · p99, µs (medians of rounds in turns)",
+         lambda r: f"{r['ask_p50_us']:.0f} · {r['ask_p99_us']:.0f}"),
+        ("ask about now p50 per round, µs", lambda r: " ".join(f"{v:.0f}" for v in r["ask_rounds_p50_us"])),
         ("as_of archived · resident, ms", lambda r: f"{r['archived']['as_of_ms']:.1f} · {r['resident']['as_of_ms']:.1f}"),
         ("first export archived · resident, ms",
          lambda r: f"{r['archived']['export_first_ms']:.0f} · {r['resident']['export_first_ms']:.0f}"),
@@ -384,6 +418,7 @@ def main() -> None:
             for store in stores:
                 url = server.new_database() if store == "postgresql" and server is not None else None
                 results.append(one(store, url, history, args, tmp))
+        asks_in_turns(results, args.current)
     finally:
         if server is not None:
             server.remove()
