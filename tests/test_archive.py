@@ -179,6 +179,73 @@ def test_the_same_questions_get_the_same_answers_with_the_episodes_archived(tmp_
     assert now["solutions"] == then["solutions"] == [{"A": {"@id": str(runs[2].verify)}}]
 
 
+def later(r: Run, begin: float) -> list[str]:
+    """Tells about an archived run after its archive: a failed step added to its episode (with its
+    interval named, not minted by the tell: both stores must get the same IRIs), a note on its
+    grasp (a subject with archived facts and facts told later)."""
+    step, interval = atom(neem.mint("Grasping")), atom(neem.mint("TimeInterval"))
+    return [f"kb_project([has_type({step}, soma:'Grasping'), triple({atom(r.episode)}, dul:hasConstituent, {step}), "
+            f"triple({step}, rdfs:label, \"grasp again\"), triple({step}, dul:hasTimeInterval, {interval}), "
+            f"has_type({interval}, dul:'TimeInterval'), triple({interval}, soma:hasIntervalBegin, {begin!r}), "
+            f"triple({interval}, soma:hasIntervalEnd, {begin + 1!r})])",
+            f"kb_project(triple({step}, soma:hasExecutionState, soma:'ExecutionState_Failed'))",
+            f"kb_project(triple({atom(r.grasp)}, tracebot:hasNote, \"reviewed later\"))"]
+
+
+def later_answers(kb: KnowledgeBase, r: Run, between: float, after: float) -> dict[str, object]:
+    """The questions about an archived run that later tells changed, as of both moments and now."""
+    e, g = atom(r.episode), atom(r.grasp)
+    out: dict[str, object] = {"list now": episodes.list_episodes(kb),
+                              "list between": episodes.list_episodes(kb, between),
+                              "list after": episodes.list_episodes(kb, after),
+                              "tree": episodes.tree(episodes.facts(kb, r.episode)),
+                              "facts": episodes.facts(kb, r.episode).facts,
+                              "tree between": episodes.tree(episodes.facts(kb, r.episode, between)),
+                              "turtle": unsealed(exports.export(kb, r.episode.local_name, "turtle").content, "turtle"),
+                              "jsonld": unsealed(exports.export(kb, r.episode.local_name, "jsonld").content, "jsonld"),
+                              "report": page(report.render(kb, r.episode.local_name))}
+    for name, as_of in (("between", between), ("after", after)):
+        for q in (f"triple({e}, P, O)", f"triple({g}, P, O)", f"triple({g}, tracebot:hasNote, N)",
+                  f"has_subevent({e}, A)",
+                  f"triple(A, rdf:type, soma:'Grasping'), has_subevent({e}, A)",
+                  f"has_subevent({e}, A), triple(A, soma:hasExecutionState, S)"):
+            out[f"{name}: {q}"] = kb.ask(q, limit=1000, as_of=as_of)
+        out[f"{name}: explained"] = kb.ask(f"is_successful({g})", limit=10, as_of=as_of, explain=True)
+    return out
+
+
+def test_facts_told_about_an_archived_episode_later_answer_as_with_everything_in_memory(tmp_path: Path,
+                                                                                       store: str | None) -> None:
+    # The same history in both stores, then one archives its ended runs, then both are told the
+    # same about the first run: an archived subject gets facts told later (loaded back, its
+    # archived records must be enumerated before them, as the in-memory store does), and the
+    # list of episodes must count the action added to it.
+    runs = history()
+    with KnowledgeBase(tmp_path / "memory", [ONTOLOGY], [RULES]) as kb:
+        build(kb, runs)
+    shutil.copytree(tmp_path / "memory", tmp_path / "archived")
+    if store is not None:
+        assert audit.migrate(tmp_path / "archived", store).ok
+    told_later, results = later(runs[0], T0 + 5000), {}
+    for name, options in (("memory", {}), ("archived", {"store": store, "archive_after": 0})):
+        with KnowledgeBase(tmp_path / name, [ONTOLOGY], [RULES], **options) as kb:
+            if name == "archived":
+                assert kb.archive(LATER) == 2
+            between = kb.entry(kb.tx)["time"]
+            for text in told_later:
+                kb.tell(text)
+            results[name] = later_answers(kb, runs[0], between, kb.entry(kb.tx)["time"])
+        if name == "archived":  # and after a restart, from the snapshot
+            with KnowledgeBase(tmp_path / name, [ONTOLOGY], [RULES], **options) as kb:
+                assert episodes.list_episodes(kb) == results[name]["list now"]
+    expected, got = results["memory"], results["archived"]
+    first, second = expected["list now"][:2]
+    assert (first["actions"], first["failed"]) == (second["actions"] + 1, 1)  # the step told later
+    assert got.keys() == expected.keys()
+    differ = [name for name in expected if got[name] != expected[name]]
+    assert not differ, "; ".join(differ)
+
+
 def test_an_archived_episode_is_not_in_the_snapshot_nor_replayed_at_start(tmp_path: Path) -> None:
     runs = history()
     data = tmp_path / "data"

@@ -150,6 +150,24 @@ class Archive:
                 finally:
                     kb._bridge.request(protocol.show_archived([]))
 
+    def changed(self) -> set[str]:
+        """The archived episodes of which a node has records in memory (told about after the
+        archive, or one shared with an episode in memory when archived): their entry in the list
+        of episodes is computed from their rows and memory, not the one archived.  The subjects
+        Prolog saw arrive since the last call are looked up in the facts table first (one indexed
+        query per 500 of them: most are new nodes, of no archive)."""
+        kb = self._kb
+        if not self.archived or kb._journal is None:
+            return set()
+        with self._lock:
+            arrived = kb.read(protocol.arrived_subjects())["subjects"]
+            if arrived:
+                by_seq = {a.seq: e for e, a in self.archived.items()}
+                found = archive_table.archives_of(kb._journal.store, arrived)
+                pairs = [(s, by_seq[seq]) for s, seq in found.items() if seq in by_seq]
+                kb._reply(kb._bridge.request(protocol.note_returned(), protocol.returned(pairs, arrived)))
+            return set(kb.read(protocol.returned_episodes())["episodes"]) & self.archived.keys()
+
     def forget(self, episode: str) -> None:
         """Prolog unloaded `episode` (it was archived again, or the store cleared)."""
         self._loaded.pop(episode, None)

@@ -492,6 +492,12 @@ class KnowledgeBase:
         """The archived episodes by IRI (`tracekb.kb.trail.archive_table.Archived`)."""
         return dict(self._archive.archived)
 
+    def archived_changed(self) -> set[str]:
+        """The archived episodes whose facts changed in memory after their archive (a fact told
+        about one of their nodes): their entry in the list of episodes is not the archived one."""
+        self._check_open()
+        return self._archive.changed()
+
     def archive(self, now: float | None = None) -> int:
         """Archives every episode whose end is `archive_after` seconds before `now` (default the
         clock's time); how many.  None are without `archive_after`."""

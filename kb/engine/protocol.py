@@ -53,6 +53,11 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
     unload_archived(Episode)                    replies `{unloaded}`
     show_archived(Episodes)                     the loaded archived episodes the next requests see; `{shown}`
     query_iris                                  payload: query text; replies `{iris}` it names
+    arrived_subjects                            replies `{subjects}`: those with no record in memory when
+        told (once an episode is archived), not yet looked up in the facts table
+    note_returned                               payload: returned([S-Episode, ...], Seen): nodes of archived
+        episodes with records in memory; the arrived subjects Seen were looked up
+    returned_episodes                           replies `{episodes}`: the archived ones with a node in memory
     configure(StackLimit)                       a thread's engine flags, set once per thread
     gmp(Flag)                                   GMP mode on or off for the process (kb_validation)
 
@@ -270,6 +275,28 @@ def unload_archived(episode: str) -> str:
 def show_archived(episodes: Sequence[str]) -> str:
     """`show_archived/1`: the loaded archived `episodes` the next requests see (none: [])."""
     return "show_archived([" + ", ".join(prolog_text.atom(e) for e in episodes) + "])"
+
+
+def arrived_subjects() -> str:
+    """`arrived_subjects`: the subjects that got a record while they had none in memory, not yet looked up."""
+    return "arrived_subjects"
+
+
+def note_returned() -> str:
+    """`note_returned`: the payload `returned(Pairs, Seen)`: each `S-Episode` of Pairs is a node of an
+    archived episode with records in memory; the arrived subjects Seen were looked up."""
+    return "note_returned"
+
+
+def returned(pairs: Iterable[tuple[str, str]], seen: Iterable[str]) -> str:
+    """The payload of `note_returned`."""
+    return ("returned([" + ",".join(f"{prolog_text.atom(s)}-{prolog_text.atom(e)}" for s, e in pairs) + "],["
+            + ",".join(prolog_text.atom(s) for s in seen) + "])")
+
+
+def returned_episodes() -> str:
+    """`returned_episodes`: the archived episodes of which a node has records in memory."""
+    return "returned_episodes"
 
 
 def query_iris() -> str:

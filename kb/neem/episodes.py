@@ -8,8 +8,10 @@ name, the oldest). `kb/prolog/kb_neem.pl` says which facts belong to an episode.
 
 An archived episode (`tracekb.kb.engine.archive`) is read the same way: its facts are loaded
 back for the read (`KnowledgeBase.read_with`), and read in the view `latest` for now.  The list
-of episodes gives an archived one's summary as it was archived, or, as of a time before that,
-as it was then.
+of episodes gives an archived one's summary as it was archived (a row of `archives`: the list
+stays fast whatever the history), unless a fact was told since about one of its nodes
+(`KnowledgeBase.archived_changed`) or the list is as of a time before its archive: then its
+summary is computed with its facts loaded, as the read of it would be.
 
 Values in facts and trees use the HTTP contract's JSON encoding (`{"@id": iri}` for an IRI,
 strings, numbers, booleans, `{"@value", "@type"}`); node IRIs in trees are plain strings.
@@ -90,11 +92,12 @@ def list_episodes(kb: KnowledgeBase, as_of: float | str | None = None) -> list[d
     moment = _view(as_of)
     reply = kb.read(protocol.neem_episodes(moment))
     found = list(reply["episodes"])
+    changed = kb.archived_changed()
     for iri, archived in sorted(kb.archived().items()):
-        if moment is None or moment >= archived.time:
-            found.append(dict(archived.summary))  # nothing of it changes in memory after its archive
+        if iri not in changed and (moment is None or moment >= archived.time):
+            found.append(dict(archived.summary))  # nothing of it is in memory: as it was archived
         else:
-            then = kb.read_with([iri], protocol.neem_summary(iri, moment))
+            then = kb.read_with([iri], protocol.neem_summary(iri, protocol.LATEST if moment is None else moment))
             if then["found"]:
                 found.append(then["summary"])
     out = []

@@ -174,6 +174,13 @@ handle(show_archived(Episodes), _, _{shown: true}) :-
     show_archived(Episodes).
 handle(unload_archived(Episode), _, _{unloaded: true}) :-
     unload_archived(Episode).
+handle(arrived_subjects, _, _{subjects: Subjects}) :-
+    arrived_subjects(Subjects).
+handle(note_returned, Text, _{noted: true}) :-
+    term_string(returned(Pairs, Seen), Text),
+    note_returned(Pairs, Seen).
+handle(returned_episodes, _, _{episodes: Episodes}) :-
+    returned_episodes(Episodes).
 handle(query_iris, Text, _{iris: IRIs}) :-
     read_query(Text, Query0, _),
     unwrap(kb_call, Query0, Query1, _, _),

@@ -38,8 +38,12 @@ the archive entry); kb/engine/archive.py writes them before the entry.
 :- multifile kb_store:archive_hook/2.
 
 kb_store:archive_hook(_, Episode) :-
+    owned_nodes(Episode, ever, Nodes),
     archived_subjects(Episode, Subjects),
-    maplist(drop_subject, Subjects).
+    maplist(drop_subject, Subjects),
+    ord_subtract(Nodes, Subjects, Staying),  % shared: the list of episodes computes its entry
+    findall(S-Episode, member(S, Staying), Pairs),
+    note_returned(Pairs, []).
 
 %! archive_due(+Cutoff, -Episodes:list) is det.
 %
@@ -80,22 +84,18 @@ archived_subjects(E, Subjects) :-
 %  or an atom the bridge would turn into a value, such as `true`), Since and
 %  Until Unix seconds (`"inf"` open), Told and Ended microseconds (Ended
 %  null while believed).  Summary is its entry in the list of episodes
-%  now.  The rows are in the order the store enumerates them (per
-%  subject, current records then ended ones, each in the order told), so
-%  that loaded back they are enumerated as before.  Fails when Episode is
-%  not an episode in memory.
+%  now.  The rows are in the order the store enumerates them (current
+%  records as told, then ended ones as ended: records_of/2), so that
+%  loaded back they are enumerated among the others as before.  Fails
+%  when Episode is not an episode in memory.
 
 archive_rows(E, Rows, Summary) :-
     episode(E, now),
     !,
     episode_summary(now, E, Summary),
     archived_subjects(E, Subjects),
-    foldl(add_records, Subjects, Records, []),
+    records_of(Subjects, Records),
     maplist(row, Records, Rows).
-
-add_records(S, Records, Tail) :-
-    subject_records(S, Own),
-    append(Own, Tail, Records).
 
 row(r(S, P, O, Kind, Since, Until, Told, Ended0),
     [S, P, OText, IRI, Kind, SinceJ, UntilJ, Told, Ended]) :-

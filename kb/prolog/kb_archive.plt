@@ -59,13 +59,7 @@ test(archived_rows_loaded_back_are_seen_as_of_a_time_not_now) :-
     memberchk([A1, Note, _, false, pos, _, _, _, Ended], Rows),
     integer(Ended),
     archive(e1),
-    findall(r(S, P, O, K, Si, Un, T, En),
-            ( member([S, P, O0, IsIRI, K, Si0, Un0, T, En0], Rows),
-              ( IsIRI == true -> O = O0 ; term_string(O, O0) ),
-              ( Si0 == "inf" -> Si = inf ; Si = Si0 ),
-              ( Un0 == "inf" -> Un = inf ; Un = Un0 ),
-              ( En0 == null -> En = none ; En = En0 ) ),
-            Records),
+    records(Rows, Records),
     kb_store:load_archived(E1, Records),
     ask_at("has_type(a1, dul:'Action')", latest, Hidden),
     Hidden \== true,
@@ -86,5 +80,59 @@ test(a_query_names_its_iris_expanded) :-
     kb_archive:query_iris(Q, IRIs),
     memberchk(X, IRIs),
     memberchk(G, IRIs).
+
+test(archived_records_come_where_the_store_in_memory_has_them) :-
+    % A subject with archived records and records told later, and a
+    % pattern of any subject: loaded back, the archived ones are
+    % enumerated among the others in the order they were told.  (Within
+    % one transaction, archived records come before those in memory.)
+    iri(e1, E1), iri(a1, A1), iri(dul:hasConstituent, Type),
+    runs,
+    later,
+    findall(P-O, kb_store:stored(pos, A1, P, O, _, _, _, at(inf)), Expected),
+    findall(S-O, kb_store:stored(pos, S, Type, O, _, _, _, at(inf)), ExpectedAll),
+    runs,
+    kb_archive:archive_rows(E1, Rows, _),
+    archive(e1),
+    later,
+    records(Rows, Records),
+    kb_store:load_archived(E1, Records),
+    kb_store:show_archived([E1]),
+    findall(P-O, kb_store:stored(pos, A1, P, O, _, _, _, at(inf)), Got),
+    findall(S-O, kb_store:stored(pos, S, Type, O, _, _, _, at(inf)), GotAll),
+    kb_store:show_archived([]),
+    assertion(Got == Expected),
+    assertion(GotAll == ExpectedAll),
+    length(GotAll, 6).
+test(a_node_told_about_after_its_archive_is_noted_as_returned) :-
+    iri(e1, E1), iri(a1, A1), iri(a9, A9), iri(shared, Shared),
+    runs,
+    archive(e1),
+    kb_store:returned_episodes([E1]),  % its node `shared` stays in memory, owned by e2 too
+    kb_store:arrived_subjects([]),
+    later,
+    kb_store:arrived_subjects(Arrived),
+    assertion(msort(Arrived, [A1, A9])),
+    kb_store:note_returned([A1-E1], Arrived),
+    kb_store:arrived_subjects([]),
+    archive(e2),  % drops `shared`: e1's entry is still computed, for a1
+    assertion(\+ kb_store:returned_(Shared, _)),
+    kb_store:returned_episodes(Episodes),
+    assertion(Episodes == [E1]).
+
+%  Told after the archive of e1: a note on its action a1, a new action
+%  a9 of e2 with a type (a subject no archived episode has).
+
+later :-
+    tell("[triple(a1, tracebot:hasNote, \"later\"), has_type(a9, dul:'Action'), has_subevent(e2, a9)]").
+
+records(Rows, Records) :-
+    findall(r(S, P, O, K, Si, Un, T, En),
+            ( member([S, P, O0, IsIRI, K, Si0, Un0, T, En0], Rows),
+              ( IsIRI == true -> O = O0 ; term_string(O, O0) ),
+              ( Si0 == "inf" -> Si = inf ; Si = Si0 ),
+              ( Un0 == "inf" -> Un = inf ; Un = Un0 ),
+              ( En0 == null -> En = none ; En = En0 ) ),
+            Records).
 
 :- end_tests(kb_archive).

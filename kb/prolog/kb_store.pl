@@ -19,12 +19,15 @@
             class_definition/2,       % ?Class, ?Expression
             defined_head/2,           % ?IRI, ?Arity
             store_statistics/1,       % -Dict
-            subject_records/2,        % +S, -Records
+            records_of/2,             % +Subjects, -Records
             drop_subject/1,           % +S
             archived_episode/2,       % ?Episode, ?Told
             load_archived/2,          % +Episode, +Records
             unload_archived/1,        % ?Episode
-            show_archived/1           % +Episodes
+            show_archived/1,          % +Episodes
+            arrived_subjects/1,       % -Subjects
+            note_returned/2,          % +Pairs, +Seen
+            returned_episodes/1       % -Episodes
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -66,6 +69,15 @@ while the belief holds; only the views `at(T)` see them (`at(1.0Inf)`,
 the view `latest`, is now with them), and only those of the episodes
 shown (show_archived/1) for the request running: an answer never depends
 on what happens to be loaded, and a snapshot never holds them.
+
+Once an episode is archived, a subject that gets a record while it has
+none in memory is noted (`arrived_/1`): it may be a node of an archived
+episode told about again.  kb/engine/archive.py takes these
+(arrived_subjects/1), looks them up in the facts table, and notes those of
+archived episodes (note_returned/2; archiving notes the episode's nodes
+that stay in memory the same way): such an episode's entry in the list
+of episodes is computed from its rows and memory, not the one archived.
+Both are in the snapshot, and a replay notes the same arrivals again.
 Subject first keeps first-argument indexing useful for subject lookups;
 SWI-Prolog's JIT indexes cover the other argument patterns.
 */
@@ -81,7 +93,10 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     defined_/2,                      % IRI, Arity: a head a rule file declares defined
     archived_episode/2,              % Episode, Told: archived at Told (µs)
     archived_/8,                     % S, P, O, Kind, Scope, Told, Ended, Episode (loaded on demand)
-    shown_/1.                        % Episode: its loaded records are seen by the request running
+    shown_/1,                        % Episode: its loaded records are seen by the request running
+    arrived_/1,                      % S: had no record in memory when one was added (episodes archived)
+    returned_/2,                     % S, Episode: S, a node of the archived Episode, has records in memory
+    selected_/1.                     % S: a subject records_of/2 is collecting
 
 :- multifile archive_hook/2.
 
@@ -109,15 +124,13 @@ stored(Kind, S, P, O, Since, Until, Told, now) :-
     scope_bounds(Scope, Since, Until).
 stored(Kind, S, P, O, Since, Until, Told, at(T)) :-
     !,
-    (   current(Kind, S, P, O, Scope, Told),
+    (   shown_(_)
+    ->  with_archived(Kind, S, P, O, Scope, Told, T)
+    ;   current(Kind, S, P, O, Scope, Told),
         Told =< T
     ;   ended(S, P, O, Kind, Scope, Told, Ended),
         Told =< T,
         T < Ended
-    ;   shown_(E),
-        archived_(S, P, O, Kind, Scope, Told, Ended, E),
-        Told =< T,
-        ( Ended == none -> true ; T < Ended )
     ),
     scope_bounds(Scope, Since, Until).
 stored(Kind, S, P, O, Since, Until, Told, ever) :-
@@ -125,6 +138,50 @@ stored(Kind, S, P, O, Since, Until, Told, ever) :-
     ;   ended(S, P, O, Kind, Scope, Told, _)
     ),
     scope_bounds(Scope, Since, Until).
+
+%  The records believed at T with the shown archived ones among them,
+%  each where the all-in-memory store would enumerate it: the current
+%  records in the order told (Told), then the ended ones in the order
+%  ended (Ended), as the clauses of fact/4 and ended/7 are asserted.  The
+%  archived records matching are few (those of the episodes a request
+%  names); the ones in memory are enumerated lazily between them.
+
+with_archived(Kind, S, P, O, Scope, Told, T) :-
+    R = r(S, P, O, Scope, Told),
+    findall(Told-R, ( shown_(E), archived_(S, P, O, Kind, Scope, Told, none, E), Told =< T ), Current0),
+    keysort(Current0, Current),
+    findall(Ended-R, ( shown_(E), archived_(S, P, O, Kind, Scope, Told, Ended, E),
+                       Ended \== none, Told =< T, T < Ended ),
+            Ended0),
+    keysort(Ended0, Ended),
+    (   interleaved(Current, Told-R, ( current(Kind, S, P, O, Scope, Told), Told =< T ), R)
+    ;   interleaved(Ended, K-R, ( ended(S, P, O, Kind, Scope, Told, K), Told =< T, T < K ), R)
+    ).
+
+%  interleaved(+Pending, +Key-Template, :Goal, -Item): the Templates of
+%  Goal's solutions, in order, with the Key-Item pairs of Pending (sorted
+%  by key) each before the first solution of a larger key.  Goal runs on
+%  a copy, so that an Item can bind what a solution would have.
+
+interleaved(Pending, KeyTemplate, Goal, Item) :-
+    copy_term(KeyTemplate-Goal, Key-Template-Copy),
+    State = pending(Pending),
+    (   call(Copy),
+        arg(1, State, Left0),
+        pending_before(Left0, Key, Before, Left),
+        nb_setarg(1, State, Left),
+        (   member(_-Item, Before)
+        ;   Item = Template
+        )
+    ;   arg(1, State, Left),
+        member(_-Item, Left)
+    ).
+
+pending_before([K-I|Ps], Key, [K-I|Before], Left) :-
+    K @=< Key,
+    !,
+    pending_before(Ps, Key, Before, Left).
+pending_before(Ps, _, [], Ps).
 
 %! has_negative(+S, +View) is semidet.
 %
@@ -275,6 +332,7 @@ apply_change(T, add(Kind, S, P, O, Si, Un)) :-
     scope(Si, Un, Scope),
     current_clause(Kind, S, P, O, Scope, T, Clause),
     note_terminology(P, O),
+    note_arrival(S),
     assertz(Clause).
 apply_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
     scope(Si, Un, Scope),
@@ -301,6 +359,47 @@ apply_change(T, archive(Episode)) :-
     archive_hook(T, Episode),
     unload_archived(Episode),
     assertz(archived_episode(Episode, T)).
+
+%  A subject without a record in memory once an episode is archived: it
+%  may be an archived node again (first-argument lookups; nothing without
+%  an archive).
+
+note_arrival(S) :-
+    (   archived_episode(_, _),
+        \+ fact(S, _, _, _),
+        \+ arrived_(S),
+        \+ neg(S, _, _, _),
+        \+ closure(S, _, _),
+        \+ ended(S, _, _, _, _, _, _)
+    ->  assertz(arrived_(S))
+    ;   true
+    ).
+
+%! arrived_subjects(-Subjects:list) is det.
+%
+%  The subjects noted as arrived and not yet looked up (see the module
+%  header).
+
+arrived_subjects(Subjects) :-
+    findall(S, arrived_(S), Subjects).
+
+%! note_returned(+Pairs:list, +Seen:list) is det.
+%
+%  Each S-Episode of Pairs: S, a node of the archived Episode, has
+%  records in memory.  The arrived subjects Seen have been looked up.
+
+note_returned(Pairs, Seen) :-
+    forall(member(S-E, Pairs),
+           (   returned_(S, E) -> true ; assertz(returned_(S, E)) )),
+    forall(member(S, Seen), retractall(arrived_(S))).
+
+%! returned_episodes(-Episodes:list) is det.
+%
+%  The archived episodes of which a node has records in memory, sorted.
+
+returned_episodes(Episodes) :-
+    findall(E, returned_(_, E), Es),
+    sort(Es, Episodes).
 
 %! undo_changes(+TxTime, +Changes) is det.
 %
@@ -339,20 +438,25 @@ undo_change(_, archive(Episode)) :-
     %  kb/engine/archive.py), so there is nothing to revert.
     domain_error(revertible_change, archive(Episode)).
 
-%! subject_records(+S, -Records:list) is det.
+%! records_of(+Subjects:list, -Records:list) is det.
 %
-%  Every record with subject S, current or ended, as r(S, P, O, Kind,
-%  Since, Until, Told, Ended), Ended `none` while believed; O is `-` for
-%  a closure.
+%  Every record with a subject in Subjects, as r(S, P, O, Kind, Since,
+%  Until, Told, Ended), Ended `none` while believed and O `-` for a
+%  closure, in the order the store enumerates them: current records as told,
+%  then ended ones as ended, whatever their subject (one pass over the
+%  store), so that loaded back they interleave with the rest as they did.
 
-subject_records(S, Records) :-
-    findall(r(S, P, O, Kind, Since, Until, Told, none),
-            ( current(Kind, S, P, O, Scope, Told), scope_bounds(Scope, Since, Until) ),
-            Current),
-    findall(r(S, P, O, Kind, Since, Until, Told, Ended),
-            ( ended(S, P, O, Kind, Scope, Told, Ended), scope_bounds(Scope, Since, Until) ),
-            Ended),
-    append(Current, Ended, Records).
+records_of(Subjects, Records) :-
+    setup_call_cleanup(
+        forall(member(S, Subjects), assertz(selected_(S))),
+        ( findall(r(S, P, O, Kind, Since, Until, Told, none),
+                  ( current(Kind, S, P, O, Scope, Told), selected_(S), scope_bounds(Scope, Since, Until) ),
+                  Current),
+          findall(r(S, P, O, Kind, Since, Until, Told, Ended),
+                  ( ended(S, P, O, Kind, Scope, Told, Ended), selected_(S), scope_bounds(Scope, Since, Until) ),
+                  Ended),
+          append(Current, Ended, Records) ),
+        retractall(selected_(_))).
 
 %! drop_subject(+S) is det.
 %
@@ -363,11 +467,13 @@ drop_subject(S) :-
     retractall(fact(S, _, _, _)),
     retractall(neg(S, _, _, _)),
     retractall(closure(S, _, _)),
-    retractall(ended(S, _, _, _, _, _, _)).
+    retractall(ended(S, _, _, _, _, _, _)),
+    retractall(arrived_(S)),
+    retractall(returned_(S, _)).
 
 %! load_archived(+Episode, +Records:list) is det.
 %
-%  Loads the records of an archived episode (as subject_records/2 gives
+%  Loads the records of an archived episode (as records_of/2 gives
 %  them) for the views `at(T)`, replacing those loaded before.
 
 load_archived(Episode, Records) :-
@@ -443,7 +549,9 @@ clear_store :-
     retractall(defined_(_, _)),
     retractall(archived_episode(_, _)),
     retractall(archived_(_, _, _, _, _, _, _, _)),
-    retractall(shown_(_)).
+    retractall(shown_(_)),
+    retractall(arrived_(_)),
+    retractall(returned_(_, _)).
 
 %! save_snapshot(+File, +Position) is det.
 %
@@ -471,6 +579,8 @@ write_snapshot(Out, Position) :-
     forall(chunk(definition_(_, _), Chunk), fast_write(Out, Chunk)),
     forall(chunk(defined_(_, _), Chunk), fast_write(Out, Chunk)),
     forall(chunk(archived_episode(_, _), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(arrived_(_), Chunk), fast_write(Out, Chunk)),
+    forall(chunk(returned_(_, _), Chunk), fast_write(Out, Chunk)),
     fast_write(Out, end_of_snapshot).
 
 chunk(Template, Chunk) :-

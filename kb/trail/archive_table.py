@@ -157,6 +157,18 @@ def archived(store: Store, episode: str | None = None) -> dict[str, Archived]:
         return {}
 
 
+def archives_of(store: Store, subjects: list[str]) -> dict[str, int]:
+    """The archive (its entry's seq) that has facts about each of `subjects` that one has, by the
+    index on `s`: a node belongs to one episode."""
+    found: dict[str, int] = {}
+    for start in range(0, len(subjects), 500):
+        chunk = subjects[start:start + 500]
+        sql = f"SELECT DISTINCT s, archive FROM facts WHERE s IN ({', '.join('?' * len(chunk))})"
+        for batch in store.query(sql, tuple(chunk)):
+            found.update((s, int(archive)) for s, archive in batch)
+    return found
+
+
 def episodes_naming(store: Store, iris: list[str]) -> set[str]:
     """The archived episodes with a fact about one of `iris` (its subject: a node the episode
     owns, which is the episode's alone), by the index on `s`."""
