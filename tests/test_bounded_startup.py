@@ -171,6 +171,9 @@ def test_a_restart_reads_the_tail_and_the_first_export_has_the_same_bundle(tmp_p
         assert journal is not None
         # the snapshot holds the store; the tree's tail is the last tile's leaves
         assert journal.rows_read <= kb.tx % TILE < kb.tx // 2
+        # one checkpoint an episode end: the newest is read, the 150 others are not even listed
+        assert journal.store.notes.listed == 0 and len(journal.store.notes.sizes()) >= 150
+        journal.store.notes.listed = 0
         before = journal.rows_read
         again = exports.export(kb, episodes[7], "prov-json").content
         assert again == first  # byte for byte
@@ -178,6 +181,7 @@ def test_a_restart_reads_the_tail_and_the_first_export_has_the_same_bundle(tmp_p
         entries_in_bundle = len(json.loads(bundle)["entries"])
         # the bundle's entries twice (confirmed, then read for the bundle) and the tiles they sit in
         assert journal.rows_read - before <= 2 * entries_in_bundle + 2 * TILE
+        assert journal.store.notes.listed == 0
         other = exports.export(kb, episodes[120], "prov-json").content
         assert other != first
     finally:
@@ -203,6 +207,8 @@ def test_a_knowledge_base_on_postgresql_starts_from_the_tail(tmp_path: Path, pg_
         assert journal is not None
         # the crash's entries are replayed and added to the frontier (twice), and the last tile's read
         assert journal.rows_read <= 2 * tail + (kb.tx % TILE) + 1
+        # one checkpoint an episode end, 140 and more: none listed, the newest read
+        assert journal.store.notes.listed == 0 and len(journal.store.notes.sizes()) >= 140
         if not tail:
             assert exports.export(kb, episodes[3], "turtle").content == first
         assert kb.audit_bundle([1, kb.tx])["entries"][1]["seq"] == kb.tx
@@ -281,3 +287,14 @@ def test_a_start_reads_leaves_not_the_entries_content(tmp_path: Path) -> None:
     assert reopened.rows_read == 20 + 520 and store.queries  # after the checkpoint; the last tile
     assert not [sql for sql in store.queries if "changes" in sql or "query" in sql], store.queries
     reopened.close()
+
+
+def test_a_follower_reads_the_entries_it_checks_a_few_hundred_at_a_time(tmp_path: Path) -> None:
+    """A long catch-up reads whole rows (their leaf is checked against them): in batches of a few
+    hundred, as recovery's replay does, since an entry can hold a tell of a thousand facts."""
+    rng = random.Random(4)
+    journal = Journal(open_store(tmp_path), cache_dir=tmp_path)
+    journal.append(entries(1, 1500, rng))
+    batches = [len(batch) for batch in journal.stored(after=10)]
+    assert sum(batches) == 1490 and max(batches) <= 200
+    journal.close()

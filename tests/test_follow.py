@@ -251,3 +251,35 @@ def test_a_journal_rolled_back_under_a_follower_stops_it(tmp_path: Path, pg_url:
             follower.close()
     finally:
         writer.close()
+
+
+def test_a_follower_reads_the_newest_checkpoint_and_lists_only_those_after_it(tmp_path: Path,
+                                                                              store: str | None) -> None:
+    data = tmp_path / "data"
+    writer = Writer(data, store)  # a checkpoint every 3 entries
+    try:
+        for i in range(30):
+            writer.tell(f"triple(s{i}, p, o)")
+        writer.send("checkpoint")
+        follower = KnowledgeBase(data_dir=data, store=store, read_only=True)
+        try:
+            notes = follower._journal.store.notes
+            assert notes.listed == 0  # its start opened the newest alone
+            assert len(notes.sizes()) >= 10
+            notes.listed = 0
+            writer.tell("triple(t0, p, o)")
+            last = writer.tell("triple(t1, p, o)")
+            assert follower.catch_up() == last
+            newer = writer.send("checkpoint")["size"]
+            if store is not None:  # PostgreSQL lists the range; a directory is listed whole
+                assert notes.listed <= 2, "only the checkpoints after the position are listed"
+            for i in range(6):
+                writer.tell(f"triple(u{i}, p, o)")
+            assert follower.catch_up() >= newer
+            if store is not None:
+                assert notes.listed <= 5
+            assert follower.ask("triple(u5, p, o)")["truth"] == "true"
+        finally:
+            follower.close()
+    finally:
+        writer.close()

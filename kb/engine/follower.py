@@ -178,7 +178,8 @@ class Follower:
         """The tree extended by `batch`, each entry and each checkpoint in its range checked;
         `frontier` itself is left as it was."""
         notes = journal.store.notes
-        sizes = [size for size in notes.sizes() if size > self._checked]  # listed after the batch was read
+        # Listed after the batch was read; only those above what is checked, and only when there are.
+        sizes = notes.sizes(after=self._checked) if notes.newest() > self._checked else []
         start = frontier.size
         tree = Frontier(frontier.size, list(frontier.subtrees))
         if start in sizes:

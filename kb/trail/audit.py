@@ -221,7 +221,7 @@ def _verify(data: Path, store: Store, extra_checkpoints: Iterable[str | os.PathL
         public_key: bytes | None = public_key_of(data)
     except CheckpointError as exc:
         public_key = None
-        if store.notes.sizes():
+        if store.notes.newest():
             report.problem(str(exc))
     # Checkpoints first: a running writer only adds entries after them.
     writer_open = store.notes.left_open()
@@ -436,11 +436,11 @@ def bundle(data: str | os.PathLike[str], seqs: Iterable[int], journal: Journal |
     own = journal is None
     journal = Journal(data / JOURNAL_NAME, read_only=True) if journal is None else journal
     try:
-        sizes = journal.store.notes.sizes()
-        if not sizes:
+        newest = journal.store.notes.newest()
+        if not newest:
             raise QueryError("existence_error", f"no checkpoint in {data}")
         public_key = public_key_of(data)
-        cp = open_note(journal.store.notes.read(sizes[-1]), public_key)
+        cp = open_note(journal.store.notes.read(newest), public_key)
         return bundle_of(journal, cp.note, cp.size, public_key, wanted)
     finally:
         if own:
@@ -630,7 +630,7 @@ def _checkpoint_tail(data_dir: Path, store: Store, report: Report) -> None:
 
 def _is_empty_store(store: Store) -> bool:
     row = store.one("SELECT count(*) FROM tx")
-    return not (row and row[0]) and not store.notes.sizes()
+    return not (row and row[0]) and not store.notes.newest()
 
 
 def backup(data_dir: str | os.PathLike[str], target: str | os.PathLike[str], store: str | None = None) -> Report:

@@ -207,10 +207,9 @@ class Checkpoints:
             pub = witness / PUBLIC_KEY_NAME
             if not pub.exists():
                 write_durably(pub, (verifier_key(self.signer.public_key) + "\n").encode(), exclusive=True)
-        sizes = self.notes.sizes()
-        self.size = sizes[-1] if sizes else 0
+        self.size = self.notes.newest()
         self.newest: Checkpoint | None = None
-        if sizes:
+        if self.size:
             try:
                 self.newest = open_note(self.notes.read(self.size), self.signer.public_key)
             except (OSError, UnicodeDecodeError, CheckpointError):

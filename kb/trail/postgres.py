@@ -260,12 +260,20 @@ class TableNotes:
 
     def __init__(self, store: PostgresStore) -> None:
         self._store = store
+        self.listed = 0
 
     def name(self, size: int) -> str:
         return f"{size:012d}.note"
 
-    def sizes(self) -> list[int]:
-        return [row[0] for rows in self._store.query("SELECT size FROM checkpoint ORDER BY size") for row in rows]
+    def sizes(self, after: int = 0) -> list[int]:
+        sizes = [row[0] for rows in self._store.query("SELECT size FROM checkpoint WHERE size > ? ORDER BY size",
+                                                      (after,)) for row in rows]
+        self.listed += len(sizes)
+        return sizes
+
+    def newest(self) -> int:
+        row = self._store.one("SELECT max(size) FROM checkpoint")  # the primary key's last entry
+        return int(row[0]) if row and row[0] is not None else 0
 
     def read(self, size: int) -> str:
         row = self._store.one("SELECT note FROM checkpoint WHERE size = ?", (size,))

@@ -84,14 +84,27 @@ class FileNotes:
 
     def __init__(self, directory: Path, read_only: bool = False) -> None:
         self.directory = directory
+        self.listed = 0
         if not read_only:
             directory.mkdir(exist_ok=True)
 
     def name(self, size: int) -> str:
         return f"{size:012d}.note"
 
-    def sizes(self) -> list[int]:
-        return [int(p.name[:12]) for p in note_files(self.directory)]
+    def sizes(self, after: int = 0) -> list[int]:
+        # A directory is listed whole: callers that need only the newest ask `newest` first.
+        files = note_files(self.directory)
+        self.listed += len(files)
+        return [size for size in (int(p.name[:12]) for p in files) if size > after]
+
+    def newest(self) -> int:
+        # The frontier file is written with the newest record, after it (a crash between the two
+        # leaves the one before named: the next checkpoint replaces it).
+        saved = self.frontier()
+        if saved is not None and (self.directory / self.name(saved[0])).is_file():
+            return saved[0]
+        sizes = self.sizes()  # a directory from before the frontier file, or one damaged
+        return sizes[-1] if sizes else 0
 
     def read(self, size: int) -> str:
         return (self.directory / self.name(size)).read_text(encoding="utf-8")

@@ -42,8 +42,14 @@ class Notes(Protocol):
     def name(self, size: int) -> str:
         """How messages call the record of `size` (`000000000012.note`)."""
 
-    def sizes(self) -> list[int]:
-        """The sizes of the records, ascending."""
+    #: how many record sizes listing them has read so far (what the tests of bounded start-up count)
+    listed: int
+
+    def sizes(self, after: int = 0) -> list[int]:
+        """The sizes of the records above `after`, ascending (every one by default: `verify`)."""
+
+    def newest(self) -> int:
+        """The size of the newest record, 0 when there is none, without listing the others."""
 
     def read(self, size: int) -> str:
         """The note of `size`; OSError (or UnicodeDecodeError) when it cannot be read."""
