@@ -226,11 +226,13 @@ class Journal:
         sql = self._select + " WHERE seq > ?" + ("" if upto is None else " AND seq <= ?") + (f" AND {where}" if where else "")
         yield from self._query(sql + " ORDER BY seq", (after,) if upto is None else (after, upto), batch)
 
-    def stored(self, after: int = 0, upto: int | None = None, batch: int = 2000
+    def stored(self, after: int = 0, upto: int | None = None, batch: int = 200
                ) -> Iterator[list[tuple[tuple[Any, ...], bytes | None]]]:
         """Yields (whole row in `FIELDS` order, its stored leaf hash) with seq in (after, upto], in
         order, in batches: what a follower checks before it applies them.  The leaf is None when the
-        journal has no leaf column (an older one), b"" when the row's is missing or malformed."""
+        journal has no leaf column (an older one), b"" when the row's is missing or malformed.
+        A few hundred a batch, as recovery's replay reads them: the whole row is needed (its leaf is
+        checked against it), and an entry can be a tell of a thousand facts."""
         if not self._has_leaf:
             for rows in self.rows(after, upto, batch=batch):
                 yield [(r, None) for r in rows]
