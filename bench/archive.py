@@ -24,7 +24,8 @@ Measured, each start in a fresh process (so resident memory is the process's own
   walk (a lower bound: the sub-class and sub-property closure and the participants' facts,
   which a push-down would also need, are left out); an ask as of a time that names the
   episode, in memory, cold and warm; and the list of episodes (`GET /neems`), whose archived
-  entries come from the `archives` table.  Medians of ``--rounds``.
+  entries come from the `archives` table, and again once a fact is told about one archived
+  episode (its entry then computed with it loaded).  Medians of ``--rounds``.
 """
 
 from __future__ import annotations
@@ -131,7 +132,7 @@ def measure_reads(memory: Path, archived: Path, iri: str, others: list[str], rou
 
     out: dict[str, list[float]] = {"memory": [], "cold": [], "warm": [], "push-down SQL": [],
                                    "ask memory": [], "ask cold": [], "ask warm": [],
-                                   "list memory": [], "list archived": []}
+                                   "list memory": [], "list archived": [], "list one changed": []}
     question = f"has_subevent({atom(iri)}, A), executes_task(A, T), instance_of(T, soma:'Grasping')"
 
     def read(kb: KnowledgeBase) -> Any:
@@ -165,6 +166,13 @@ def measure_reads(memory: Path, archived: Path, iri: str, others: list[str], rou
             timed("ask cold", lambda: kb.ask(question, limit=1000, as_of=as_of))
             timed("ask warm", lambda: kb.ask(question, limit=1000, as_of=as_of))
             timed("list archived", lambda: episodes.list_episodes(kb))
+        # A fact told about the archived episode since: the list computes its entry (loading it,
+        # cold: the cache of one holds another), the others' stay rows of `archives`.
+        kb.tell(f"kb_project(triple({atom(iri)}, tracebot:hasNote, \"reviewed later\"))")
+        for r in range(rounds):
+            kb.tell(f"kb_project(triple(tracebot:bench_node_{r}, tracebot:hasNote, \"new\"))")  # a new node to look up
+            episodes.facts(kb, others[r % len(others)])
+            timed("list one changed", lambda: episodes.list_episodes(kb))
         rows = archive_table.rows(store, iri)
         nodes = sorted({r[0] for r in rows})
         events = sorted({r[0] for r in rows if r[1].endswith("#hasConstituent")} | {iri})
@@ -231,7 +239,9 @@ def main(argv: list[str] | None = None) -> int:
                   f"{s['ask cold'] * 1e3:.1f} ms ({s['ask cold'] / s['ask memory']:.2f}x), warm "
                   f"{s['ask warm'] * 1e3:.1f} ms ({s['ask warm'] / s['ask memory']:.2f}x)")
             print(f"GET /neems's list: in memory {s['list memory'] * 1e3:.1f} ms, archived "
-                  f"{s['list archived'] * 1e3:.1f} ms ({s['list archived'] / s['list memory']:.2f}x)")
+                  f"{s['list archived'] * 1e3:.1f} ms ({s['list archived'] / s['list memory']:.2f}x), archived with "
+                  f"one told about since {s['list one changed'] * 1e3:.1f} ms "
+                  f"({s['list one changed'] / s['list memory']:.2f}x)")
         else:
             print(json.dumps(results, indent=1))
     finally:

@@ -499,3 +499,30 @@ def test_rows_of_an_archive_whose_entry_failed_are_replaced_not_mixed_in(tmp_pat
         assert {e: a.seq for e, a in archive_table.archived(store).items()} == {"urn:e": 7, "urn:x": 9}
     finally:
         store.close()
+
+
+def test_the_list_computes_a_changed_archived_entry_again_only_once_it_changes_again(tmp_path: Path) -> None:
+    # The archived entry is a row of `archives` until a fact is told about the episode; then it
+    # is computed with the episode loaded, and kept (not loaded again) until its nodes in memory
+    # change, a step added to it since included.
+    runs = history()
+    with KnowledgeBase(tmp_path / "data", archive_after=0, archive_cache=1) as kb:
+        build(kb, runs)
+        assert kb.archive(LATER) == 2
+        first = str(runs[0].episode)
+
+        def entry() -> dict:
+            return next(e for e in episodes.list_episodes(kb) if e["iri"] == first)
+
+        archived = entry()
+        assert not kb._archive._loaded  # rows of `archives`, nothing loaded
+        step, failed, note = later(runs[0], T0 + 5000)
+        kb.tell(step)
+        added = entry()
+        assert added["actions"] == archived["actions"] + 1 and first in kb._archive._loaded
+        episodes.facts(kb, runs[1].episode)  # evicts the first: a cache of one
+        assert entry() == added and first not in kb._archive._loaded  # kept, not computed again
+        kb.tell(failed)  # about the step, a node in memory, not archived
+        assert entry()["failed"] == added["failed"] + 1
+        kb.tell(note)
+        assert entry()["failed"] == added["failed"] + 1

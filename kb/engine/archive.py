@@ -53,6 +53,8 @@ class Archive:
         self.cache = cache
         self.archived: dict[str, Archived] = {}
         self._loaded: OrderedDict[str, int] = OrderedDict()
+        #: summaries computed now of the episodes with nodes in memory, with the count they hold at
+        self._summaries: dict[str, tuple[int, dict[str, Any]]] = {}
         self._lock = threading.Lock()
 
     # -- archiving ------------------------------------------------------------
@@ -75,6 +77,7 @@ class Archive:
             # The working set just shrank: a snapshot of it now, so a start after a crash replays
             # the entries since this archive, not the history since the last clean stop.
             kb.snapshot()
+        self.changed()  # looks up the subjects told since, so that few wait for the next list
         return done
 
     def periodically(self, stopping: threading.Event) -> None:
@@ -97,6 +100,7 @@ class Archive:
         kb = self._kb
         assert kb._journal is not None
         self._loaded.clear()
+        self._summaries.clear()  # the counts they hold at are Prolog's, started again
         known = kb.read(protocol.archived_episodes())["episodes"]
         table = archive_table.archived(kb._journal.store)
         self.archived = {e: table[e] for e in known if e in table}
@@ -117,6 +121,10 @@ class Archive:
         if not reply.get("found") or entry is None:
             raise QueryError("system_error", f"journal entry {seq} archives {episode}, which the replay does not have")
         rows = [archive_table.row(r) for r in reply["rows"]]
+        if archive_table.detail(episode, rows, reply["summary"]) != entry[7]:
+            # An archive made before the rows came in the store's order had them subject by subject
+            # (sorted; current then ended records of each, as told): the same rows, regrouped.
+            rows = sorted(rows, key=lambda r: (r[0], r[8] is not None))
         if archive_table.detail(episode, rows, reply["summary"]) != entry[7]:
             raise QueryError("system_error", f"journal entry {seq}: the replay's rows of {episode} do not match "
                                              f"the digest it archived")
@@ -150,15 +158,37 @@ class Archive:
                 finally:
                     kb._bridge.request(protocol.show_archived([]))
 
-    def changed(self) -> set[str]:
+    def summaries(self) -> dict[str, dict[str, Any]]:
+        """Each archived episode's entry in the list of episodes now: its row of `archives`, or, for
+        one in `changed`, computed with its rows loaded, as its NEEM read would be, and kept until
+        a change touches its nodes in memory again."""
+        kb = self._kb
+        changed = self.changed()
+        out = {}
+        for episode, info in sorted(self.archived.items()):
+            if episode not in changed:
+                out[episode] = dict(info.summary)
+                continue
+            kept = self._summaries.get(episode)
+            if kept is None or kept[0] != changed[episode]:
+                request = protocol.archived_summary(episode)
+                reply = self.with_loaded([episode], lambda: kb._reply(kb._bridge.request(request)))
+                if not reply["found"]:
+                    continue
+                kept = self._summaries[episode] = (reply["count"], reply["summary"])
+            out[episode] = dict(kept[1])
+        return out
+
+    def changed(self) -> dict[str, int]:
         """The archived episodes of which a node has records in memory (told about after the
-        archive, or one shared with an episode in memory when archived): their entry in the list
-        of episodes is computed from their rows and memory, not the one archived.  The subjects
-        Prolog saw arrive since the last call are looked up in the facts table first (one indexed
-        query per 500 of them: most are new nodes, of no archive)."""
+        archive, or one shared with an episode in memory when archived), each with the count of
+        changes to those nodes: their entry in the list of episodes is computed from their rows
+        and memory, not the one archived.  The subjects Prolog saw arrive since the last call are
+        looked up in the facts table first (one indexed query per 500 of them: most are new
+        nodes, of no archive)."""
         kb = self._kb
         if not self.archived or kb._journal is None:
-            return set()
+            return {}
         with self._lock:
             arrived = kb.read(protocol.arrived_subjects())["subjects"]
             if arrived:
@@ -166,11 +196,12 @@ class Archive:
                 found = archive_table.archives_of(kb._journal.store, arrived)
                 pairs = [(s, by_seq[seq]) for s, seq in found.items() if seq in by_seq]
                 kb._reply(kb._bridge.request(protocol.note_returned(), protocol.returned(pairs, arrived)))
-            return set(kb.read(protocol.returned_episodes())["episodes"]) & self.archived.keys()
+            return {e: n for e, n in kb.read(protocol.returned_episodes())["episodes"] if e in self.archived}
 
     def forget(self, episode: str) -> None:
         """Prolog unloaded `episode` (it was archived again, or the store cleared)."""
         self._loaded.pop(episode, None)
+        self._summaries.pop(episode, None)
 
     def named(self, query: str) -> list[str]:
         """The archived episodes of which `query` names a node (the subject of one of their

@@ -496,7 +496,13 @@ class KnowledgeBase:
         """The archived episodes whose facts changed in memory after their archive (a fact told
         about one of their nodes): their entry in the list of episodes is not the archived one."""
         self._check_open()
-        return self._archive.changed()
+        return set(self._archive.changed())
+
+    def archived_summaries(self) -> dict[str, dict[str, Any]]:
+        """Each archived episode's entry in the list of episodes now, by IRI (`archived_changed`
+        ones computed, the others as archived)."""
+        self._check_open()
+        return self._archive.summaries()
 
     def archive(self, now: float | None = None) -> int:
         """Archives every episode whose end is `archive_after` seconds before `now` (default the

@@ -57,7 +57,10 @@ The grammar (Tx and times are Unix seconds, whole microseconds; a reply `{...}` 
         told (once an episode is archived), not yet looked up in the facts table
     note_returned                               payload: returned([S-Episode, ...], Seen): nodes of archived
         episodes with records in memory; the arrived subjects Seen were looked up
-    returned_episodes                           replies `{episodes}`: the archived ones with a node in memory
+    archived_summary(Episode)                   replies `{found, summary, count}`: its entry in the list of
+        episodes now (loaded and shown), its nodes in memory noted; it holds while `count` does
+    returned_episodes                           replies `{episodes: [[Episode, N], ...]}`: the archived ones
+        with a node in memory, and the count of changes to those nodes
     configure(StackLimit)                       a thread's engine flags, set once per thread
     gmp(Flag)                                   GMP mode on or off for the process (kb_validation)
 
@@ -294,8 +297,14 @@ def returned(pairs: Iterable[tuple[str, str]], seen: Iterable[str]) -> str:
             + ",".join(prolog_text.atom(s) for s in seen) + "])")
 
 
+def archived_summary(episode: str) -> str:
+    """`archived_summary/1`: the loaded archived episode's entry in the list of episodes now."""
+    return f"archived_summary({prolog_text.atom(episode)})"
+
+
 def returned_episodes() -> str:
-    """`returned_episodes`: the archived episodes of which a node has records in memory."""
+    """`returned_episodes`: the archived episodes of which a node has records in memory, with the
+    count of changes to those nodes (`[[episode, n], ...]`)."""
     return "returned_episodes"
 
 

@@ -92,14 +92,17 @@ def list_episodes(kb: KnowledgeBase, as_of: float | str | None = None) -> list[d
     moment = _view(as_of)
     reply = kb.read(protocol.neem_episodes(moment))
     found = list(reply["episodes"])
-    changed = kb.archived_changed()
-    for iri, archived in sorted(kb.archived().items()):
-        if iri not in changed and (moment is None or moment >= archived.time):
-            found.append(dict(archived.summary))  # nothing of it is in memory: as it was archived
-        else:
-            then = kb.read_with([iri], protocol.neem_summary(iri, protocol.LATEST if moment is None else moment))
-            if then["found"]:
-                found.append(then["summary"])
+    if moment is None:
+        found.extend(kb.archived_summaries().values())
+    else:
+        changed = kb.archived_changed()
+        for iri, archived in sorted(kb.archived().items()):
+            if iri not in changed and moment >= archived.time:
+                found.append(dict(archived.summary))  # nothing of it is in memory: as it was archived
+            else:
+                then = kb.read_with([iri], protocol.neem_summary(iri, moment))
+                if then["found"]:
+                    found.append(then["summary"])
     out = []
     for e in found:
         e["id"] = episode_id(e["iri"])

@@ -179,8 +179,14 @@ handle(arrived_subjects, _, _{subjects: Subjects}) :-
 handle(note_returned, Text, _{noted: true}) :-
     term_string(returned(Pairs, Seen), Text),
     note_returned(Pairs, Seen).
-handle(returned_episodes, _, _{episodes: Episodes}) :-
-    returned_episodes(Episodes).
+handle(archived_summary(Episode), _, Reply) :-
+    (   archived_summary(Episode, Summary, Count)
+    ->  Reply = _{found: true, summary: Summary, count: Count}
+    ;   Reply = _{found: false}
+    ).
+handle(returned_episodes, _, _{episodes: Rows}) :-
+    returned_episodes(Pairs),
+    findall([E, N], member(E-N, Pairs), Rows).
 handle(query_iris, Text, _{iris: IRIs}) :-
     read_query(Text, Query0, _),
     unwrap(kb_call, Query0, Query1, _, _),

@@ -3,6 +3,7 @@
 :- module(kb_archive,
           [ archive_due/2,            % +Cutoff, -Episodes
             archive_rows/3,           % +Episode, -Rows, -Summary
+            archived_summary/3,       % +Episode, -Summary, -Count
             archived_subjects/2,      % +Episode, -Subjects
             query_iris/2              % +Goal, -IRIs
           ]).
@@ -115,6 +116,28 @@ bridge_word(null).
 
 time_json(T, "inf") :- number(T), T =:= inf, !.
 time_json(T, T).
+
+%! archived_summary(+Episode, -Summary:dict, -Count:integer) is semidet.
+%
+%  The entry in the list of episodes of the archived Episode now, its
+%  rows loaded and shown (view `latest`), as its NEEM read has it.  Its
+%  owned nodes with records in memory (told about since its archive,
+%  new actions added to it) are noted as returned, so that a change to
+%  any of them counts: the summary holds while Count, the count of
+%  changes returned_episodes/1 gives, stays.  Fails when Episode is no
+%  episode.
+
+archived_summary(E, Summary, Count) :-
+    view(latest, View),
+    episode(E, View),
+    !,
+    episode_summary(View, E, Summary),
+    owned_nodes(E, View, Nodes),
+    include(in_memory, Nodes, Here),
+    findall(S-E, member(S, Here), Pairs),
+    note_returned(Pairs, []),
+    returned_episodes(Counts),
+    ( memberchk(E-Count, Counts) -> true ; Count = 0 ).
 
 %! query_iris(+Goal, -IRIs:list) is det.
 %

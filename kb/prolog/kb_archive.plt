@@ -108,17 +108,18 @@ test(a_node_told_about_after_its_archive_is_noted_as_returned) :-
     iri(e1, E1), iri(a1, A1), iri(a9, A9), iri(shared, Shared),
     runs,
     archive(e1),
-    kb_store:returned_episodes([E1]),  % its node `shared` stays in memory, owned by e2 too
+    kb_store:returned_episodes([E1-1]),  % its node `shared` stays in memory, owned by e2 too
     kb_store:arrived_subjects([]),
     later,
     kb_store:arrived_subjects(Arrived),
     assertion(msort(Arrived, [A1, A9])),
     kb_store:note_returned([A1-E1], Arrived),
     kb_store:arrived_subjects([]),
+    tell("triple(a1, tracebot:hasNote, \"again\")"),
     archive(e2),  % drops `shared`: e1's entry is still computed, for a1
     assertion(\+ kb_store:returned_(Shared, _)),
     kb_store:returned_episodes(Episodes),
-    assertion(Episodes == [E1]).
+    assertion(Episodes == [E1-4]).  % `shared`; a1 noted, told about; `shared` gone
 
 %  Told after the archive of e1: a note on its action a1, a new action
 %  a9 of e2 with a type (a subject no archived episode has).

@@ -27,7 +27,8 @@
             show_archived/1,          % +Episodes
             arrived_subjects/1,       % -Subjects
             note_returned/2,          % +Pairs, +Seen
-            returned_episodes/1       % -Episodes
+            returned_episodes/1,      % -Pairs
+            in_memory/1               % +S
           ]).
 :- use_module(library(lists)).
 :- use_module(library(apply)).
@@ -76,8 +77,11 @@ episode told about again.  kb/engine/archive.py takes these
 (arrived_subjects/1), looks them up in the facts table, and notes those of
 archived episodes (note_returned/2; archiving notes the episode's nodes
 that stay in memory the same way): such an episode's entry in the list
-of episodes is computed from its rows and memory, not the one archived.
-Both are in the snapshot, and a replay notes the same arrivals again.
+of episodes is computed from its rows and memory, not the one archived,
+and computed again only once a change has touched one of those nodes
+(`touched_/2` counts them).  Arrivals and returned nodes are in the
+snapshot, and a replay notes the same arrivals again; the counts are the
+process's own.
 Subject first keeps first-argument indexing useful for subject lookups;
 SWI-Prolog's JIT indexes cover the other argument patterns.
 */
@@ -96,7 +100,8 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
     shown_/1,                        % Episode: its loaded records are seen by the request running
     arrived_/1,                      % S: had no record in memory when one was added (episodes archived)
     returned_/2,                     % S, Episode: S, a node of the archived Episode, has records in memory
-    selected_/1.                     % S: a subject records_of/2 is collecting
+    selected_/1,                     % S: a subject records_of/2 is collecting
+    touched_/2.                      % Episode, N: changes to its returned nodes (this process only)
 
 :- multifile archive_hook/2.
 
@@ -161,8 +166,12 @@ with_archived(Kind, S, P, O, Scope, Told, T) :-
 %  interleaved(+Pending, +Key-Template, :Goal, -Item): the Templates of
 %  Goal's solutions, in order, with the Key-Item pairs of Pending (sorted
 %  by key) each before the first solution of a larger key.  Goal runs on
-%  a copy, so that an Item can bind what a solution would have.
+%  a copy, so that an Item can bind what a solution would have.  Item is
+%  Template (the caller's term).
 
+interleaved([], _-Item, Goal, Item) :-
+    !,
+    call(Goal).                      % none archived: memory alone, as without any shown
 interleaved(Pending, KeyTemplate, Goal, Item) :-
     copy_term(KeyTemplate-Goal, Key-Template-Copy),
     State = pending(Pending),
@@ -333,11 +342,13 @@ apply_change(T, add(Kind, S, P, O, Si, Un)) :-
     current_clause(Kind, S, P, O, Scope, T, Clause),
     note_terminology(P, O),
     note_arrival(S),
+    note_touch(S),
     assertz(Clause).
 apply_change(T, end(Kind, S, P, O, Si, Un, Told)) :-
     scope(Si, Un, Scope),
     current_clause(Kind, S, P, O, Scope, Told, Clause),
     note_terminology(P, O),
+    note_touch(S),
     (   retract(Clause)
     ->  assertz(ended(S, P, O, Kind, Scope, Told, T))
     ;   existence_error(record, Clause)
@@ -368,9 +379,7 @@ note_arrival(S) :-
     (   archived_episode(_, _),
         \+ fact(S, _, _, _),
         \+ arrived_(S),
-        \+ neg(S, _, _, _),
-        \+ closure(S, _, _),
-        \+ ended(S, _, _, _, _, _, _)
+        \+ in_memory(S)
     ->  assertz(arrived_(S))
     ;   true
     ).
@@ -390,16 +399,40 @@ arrived_subjects(Subjects) :-
 
 note_returned(Pairs, Seen) :-
     forall(member(S-E, Pairs),
-           (   returned_(S, E) -> true ; assertz(returned_(S, E)) )),
+           (   returned_(S, E) -> true ; assertz(returned_(S, E)), touch(E) )),
     forall(member(S, Seen), retractall(arrived_(S))).
 
-%! returned_episodes(-Episodes:list) is det.
+%! in_memory(+S) is semidet.
 %
-%  The archived episodes of which a node has records in memory, sorted.
+%  S has a record in memory, current or ended.
 
-returned_episodes(Episodes) :-
+in_memory(S) :-
+    (   fact(S, _, _, _) ; neg(S, _, _, _) ; closure(S, _, _) ; ended(S, _, _, _, _, _, _) ),
+    !.
+
+%  A change to S: the archived episodes it is a returned node of have
+%  another summary (a first-argument lookup).
+
+note_touch(S) :-
+    (   returned_(S, _)
+    ->  forall(returned_(S, E), touch(E))
+    ;   true
+    ).
+
+touch(E) :-
+    (   retract(touched_(E, N0)) -> N is N0 + 1 ; N = 1 ),
+    assertz(touched_(E, N)).
+
+%! returned_episodes(-Pairs:list) is det.
+%
+%  Episode-N for each archived episode of which a node has records in
+%  memory, sorted: N counts the changes to those nodes in this process
+%  (a summary computed at N holds until N changes).
+
+returned_episodes(Pairs) :-
     findall(E, returned_(_, E), Es),
-    sort(Es, Episodes).
+    sort(Es, Episodes),
+    findall(E-N, ( member(E, Episodes), ( touched_(E, N) -> true ; N = 0 ) ), Pairs).
 
 %! undo_changes(+TxTime, +Changes) is det.
 %
@@ -469,7 +502,7 @@ drop_subject(S) :-
     retractall(closure(S, _, _)),
     retractall(ended(S, _, _, _, _, _, _)),
     retractall(arrived_(S)),
-    retractall(returned_(S, _)).
+    forall(retract(returned_(S, E)), touch(E)).
 
 %! load_archived(+Episode, +Records:list) is det.
 %
@@ -551,7 +584,8 @@ clear_store :-
     retractall(archived_(_, _, _, _, _, _, _, _)),
     retractall(shown_(_)),
     retractall(arrived_(_)),
-    retractall(returned_(_, _)).
+    retractall(returned_(_, _)),
+    retractall(touched_(_, _)).
 
 %! save_snapshot(+File, +Position) is det.
 %
