@@ -298,3 +298,25 @@ def test_a_follower_reads_the_entries_it_checks_a_few_hundred_at_a_time(tmp_path
     batches = [len(batch) for batch in journal.stored(after=10)]
     assert sum(batches) == 1490 and max(batches) <= 200
     journal.close()
+
+
+def test_the_newest_checkpoint_of_a_directory_is_found_without_listing_it(tmp_path: Path) -> None:
+    from tracekb.kb.trail.sqlite_store import FRONTIER_NAME
+
+    rng = random.Random(6)
+    journal = Journal(open_store(tmp_path), cache_dir=tmp_path)
+    for first in range(1, 51, 10):
+        journal.append(entries(first, 10, rng))
+        checkpointed(tmp_path, journal)
+    journal.close()
+    store = open_store(tmp_path)
+    try:
+        notes = store.notes
+        assert notes.newest() == 50 and notes.listed == 0  # the frontier file names it
+        assert notes.sizes(after=30) == [40, 50]
+        assert notes.sizes() == [10, 20, 30, 40, 50]  # verify's: every one
+        notes.listed = 0
+        next(tmp_path.rglob(FRONTIER_NAME)).unlink()  # a directory from before that file
+        assert notes.newest() == 50 and notes.listed == 5
+    finally:
+        store.close()
