@@ -129,13 +129,10 @@ stored(Kind, S, P, O, Since, Until, Told, now) :-
     scope_bounds(Scope, Since, Until).
 stored(Kind, S, P, O, Since, Until, Told, at(T)) :-
     !,
-    (   shown_(_)
+    (   shown_(_),
+        \+ \+ ( shown_(E), archived_(S, P, O, Kind, _, _, _, E) )
     ->  with_archived(Kind, S, P, O, Scope, Told, T)
-    ;   current(Kind, S, P, O, Scope, Told),
-        Told =< T
-    ;   ended(S, P, O, Kind, Scope, Told, Ended),
-        Told =< T,
-        T < Ended
+    ;   in_memory_at(Kind, S, P, O, Scope, Told, T)
     ),
     scope_bounds(Scope, Since, Until).
 stored(Kind, S, P, O, Since, Until, Told, ever) :-
@@ -151,6 +148,27 @@ stored(Kind, S, P, O, Since, Until, Told, ever) :-
 %  archived records matching are few (those of the episodes a request
 %  names); the ones in memory are enumerated lazily between them.
 
+in_memory_at(Kind, S, P, O, Scope, Told, T) :-
+    (   current(Kind, S, P, O, Scope, Told),
+        Told =< T
+    ;   ended(S, P, O, Kind, Scope, Told, Ended),
+        Told =< T,
+        T < Ended
+    ).
+
+%  Most patterns that match archived records (the nodes of the episode
+%  read) match none in memory: the archived ones alone, in the order
+%  they were loaded, which is the store's when one episode is shown.
+
+with_archived(Kind, S, P, O, Scope, Told, T) :-
+    \+ ( shown_(E1), shown_(E2), E1 \== E2 ),
+    \+ current(Kind, S, P, O, _, _),
+    \+ ended(S, P, O, Kind, _, _, _),
+    !,
+    shown_(E),
+    archived_(S, P, O, Kind, Scope, Told, Ended, E),
+    Told =< T,
+    ( Ended == none -> true ; T < Ended ).
 with_archived(Kind, S, P, O, Scope, Told, T) :-
     R = r(S, P, O, Scope, Told),
     findall(Told-R, ( shown_(E), archived_(S, P, O, Kind, Scope, Told, none, E), Told =< T ), Current0),
