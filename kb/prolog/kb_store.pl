@@ -141,12 +141,9 @@ stored(Kind, S, P, O, Since, Until, Told, ever) :-
     ),
     scope_bounds(Scope, Since, Until).
 
-%  The records believed at T with the shown archived ones among them,
-%  each where the all-in-memory store would enumerate it: the current
-%  records in the order told (Told), then the ended ones in the order
-%  ended (Ended), as the clauses of fact/4 and ended/7 are asserted.  The
-%  archived records matching are few (those of the episodes a request
-%  names); the ones in memory are enumerated lazily between them.
+%  The records in memory believed at T: the current ones in the order
+%  told, then the ended ones in the order ended (as the clauses of fact/4
+%  and ended/7 are asserted).
 
 in_memory_at(Kind, S, P, O, Scope, Told, T) :-
     (   current(Kind, S, P, O, Scope, Told),
@@ -156,9 +153,14 @@ in_memory_at(Kind, S, P, O, Scope, Told, T) :-
         T < Ended
     ).
 
-%  Most patterns that match archived records (the nodes of the episode
-%  read) match none in memory: the archived ones alone, in the order
-%  they were loaded, which is the store's when one episode is shown.
+%  The records believed at T with the shown archived ones that match,
+%  each where the all-in-memory store would enumerate it.  Most patterns
+%  that match archived records (the nodes of the episode read) match none
+%  in memory: the archived ones alone, in the order they were loaded,
+%  which is the store's when one episode is shown.  Otherwise the
+%  archived ones (few: those of the episodes a request names) are sorted
+%  by Told (current) or Ended (ended) and given among the ones in memory,
+%  which are enumerated lazily; within one transaction, archived first.
 
 with_archived(Kind, S, P, O, Scope, Told, T) :-
     \+ ( shown_(E1), shown_(E2), E1 \== E2 ),
