@@ -167,6 +167,22 @@ async def read_body(receive: Receive, max_bytes: int) -> bytes | None:
             return b"".join(chunks)
 
 
+def plain_query(raw: bytes) -> str | None:
+    """The query of an ask's body that holds a non-empty `query` string and nothing else, the
+    common ask, read by orjson; None for any other body, which `AskRequest` validates and
+    refuses with its errors.  Validating the model took 10-15 µs of a cold ask, a quarter of
+    what the service added to it over HTTP (bench/RESULTS.md, session 10)."""
+    try:
+        body = orjson.loads(raw)
+    except orjson.JSONDecodeError:
+        return None
+    if type(body) is dict and len(body) == 1:
+        query = body.get("query")
+        if type(query) is str and query:
+            return query
+    return None
+
+
 def source_of(scope: Scope) -> str:
     """The client address of a request, as journaled for failed authentications."""
     client = scope.get("client")
@@ -207,8 +223,11 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     # loop instead: the hand-off to the thread costs more than the ask.
     # Answers come as JSON text made by the bridge, without building Python values or taking
     # the GIL once an answer on the ask thread (kb/engine/_swipl.c).
-    asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit), as_json=True)
     metrics = Metrics(replica=replica is not None)
+    # An ask counts in the engine queue gauge only once handed to the ask thread: one answered
+    # inline holds the loop, so no scrape could see it counted.
+    asker = Asker(kb, inline_limit=min(INLINE_ASK_SECONDS, kb.time_limit), as_json=True,
+                  queue_depth=metrics.engine_queue)
     metrics.replayed_at_start.set(kb.replayed_at_start)
 
     async def queued(call: Awaitable[T]) -> T:
@@ -396,25 +415,33 @@ def create_app(kb: KnowledgeBase, tokens: TokenStore, *, max_body_bytes: int = 1
     async def answer(request: Request, raw: bytes) -> Response:
         """The reply to an authorized ask of body `raw`: 400 for a refused body, else the
         answer or its error."""
-        try:
-            body = AskRequest.model_validate_json(raw)
-        except ValidationError as exc:
-            return await invalid_body(request, RequestValidationError(exc.errors()))
+        query = plain_query(raw)
+        if query is None:
+            try:
+                body: AskRequest | None = AskRequest.model_validate_json(raw)
+            except ValidationError as exc:
+                return await invalid_body(request, RequestValidationError(exc.errors()))
+            min_tx = body.min_tx
+        else:
+            body, min_tx = None, None
         if reader is not None:
             try:
                 await reader.caught_up()  # read-your-writes: what the writer acknowledged so far
             except QueryError as exc:
                 return await query_error(request, exc)
         time_limit = None
-        if body.min_tx is not None and body.min_tx > kb.tx:
+        if min_tx is not None and min_tx > kb.tx:
             waited = time.monotonic()
-            behind = await read_your_writes(body.min_tx)
+            behind = await read_your_writes(min_tx)
             if behind is not None:
                 return behind
             time_limit = max(kb.time_limit - (time.monotonic() - waited), 0.001)  # the wait is part of the ask's
         try:
-            ask = Ask(body.query, body.limit, body.as_of, body.explain, time_limit, bindings=body.binding_values())
-            return JSONBytes(await queued(asker.ask(ask)))
+            if body is None:
+                ask = Ask(query)
+            else:
+                ask = Ask(body.query, body.limit, body.as_of, body.explain, time_limit, bindings=body.binding_values())
+            return JSONBytes(await asker.ask(ask))
         except QueryError as exc:
             return await query_error(request, exc)
         except Exception as exc:

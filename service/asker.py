@@ -25,9 +25,12 @@ import dataclasses
 import queue
 import threading
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from tracekb.kb import Ask, KnowledgeBase, QueryError
+
+if TYPE_CHECKING:
+    from prometheus_client import Gauge
 
 Answer = dict[str, Any] | bytes  # bytes: JSON text (as_json)
 Result = Answer | BaseException
@@ -37,11 +40,13 @@ _Item = tuple[Ask, asyncio.AbstractEventLoop, "asyncio.Future[Answer]"]
 class Asker:
     """Answers asks on a thread of its own, at most `max_batch` per crossing of the bridge;
     first inline for at most `inline_limit` seconds when the bridge is free (0: never).
-    With `as_json`, answers are mostly their JSON text (`KnowledgeBase.ask_each`)."""
+    With `as_json`, answers are mostly their JSON text (`KnowledgeBase.ask_each`).
+    `queue_depth`, when given, counts the asks handed to the thread until they are answered."""
 
     def __init__(self, kb: KnowledgeBase, max_batch: int = 64, inline_limit: float = 0.0,
-                 as_json: bool = False) -> None:
+                 as_json: bool = False, queue_depth: Gauge | None = None) -> None:
         self._kb = kb
+        self._queue_depth = queue_depth
         self._as_json = as_json
         self._max_batch = max_batch
         self._inline_limit = inline_limit
@@ -62,11 +67,15 @@ class Asker:
                 return answered
         future: asyncio.Future[Answer] = loop.create_future()
         self._waiting += 1
+        if self._queue_depth is not None:
+            self._queue_depth.inc()
         try:
             self._queue.put((ask, loop, future))
             return await future
         finally:
             self._waiting -= 1
+            if self._queue_depth is not None:
+                self._queue_depth.dec()
 
     def _next_turn(self) -> None:
         self._inline_turn = True

@@ -184,6 +184,31 @@ def test_malformed_bodies_are_400(server: Server) -> None:
     assert wrong.status_code == 400
 
 
+def test_a_body_of_only_a_query_is_answered_as_the_model_answers_it(server: Server) -> None:
+    """A body holding only a `query` string skips the model's validation (service/app.py,
+    plain_query); any other body is validated by it: the same replies either way."""
+    from tracekb.service.app import plain_query
+
+    assert plain_query(b'{"query": "true"}') == "true"
+    assert plain_query(b' {"query":"a", "query": "b"}\n') == "b"  # the last of a repeated key, as pydantic
+    for other in (b'{"query": ""}', b'{"query": 5}', b'{"query": null}', b'{"query": "true", "limit": 1}',
+                  b'{"Query": "true"}', b'["true"]', b'"true"', b'{"query": "\\ud800"}', b'{"query": "t', b""):
+        assert plain_query(other) is None, other
+    headers = {"Authorization": f"Bearer {server.admin}", "content-type": "application/json"}
+
+    def ask(raw: bytes) -> httpx.Response:
+        return httpx.post(server.url + "/ask", content=raw, headers=headers, timeout=10)
+
+    query = "triple(X, rdf:type, owl:'Class')"
+    plain, validated = ask(json.dumps({"query": query}).encode()), ask(json.dumps({"query": query, "limit": 100}).encode())
+    assert plain.status_code == validated.status_code == 200 and plain.content == validated.content
+    assert plain.headers["content-type"] == validated.headers["content-type"] == "application/json"
+    for refused in (b'{"query": ""}', b'{"query": 5}', b'{"query": "true", "extra": 1}', b'["true"]'):
+        reply = ask(refused)
+        assert reply.status_code == 400 and reply.json()["error"]["type"] == "type_error", refused
+    assert ask(b'{"query": "true", "limit": 0}').json() == {"truth": "true", "solutions": []}
+
+
 def test_missing_or_unknown_token_is_401(server: Server) -> None:
     assert httpx.post(server.url + "/ask", json={"query": "true"}).status_code == 401
     reply = call(server, "/ask", {"query": "true"}, token="not-a-token")
