@@ -84,6 +84,11 @@ def test_every_protocol_request_is_accepted_by_the_dispatcher(bridge: PrologBrid
     assert accepted(bridge, protocol.shutdown()) == {"stopped": True}
     # the watchdog that shutdown stopped starts again with the next time-limited request
     assert accepted(bridge, protocol.ask(0, None, None, False, 5.0), "true")["truth"] == "true"
+    slow = bridge.request(protocol.ask(0, None, None, False, 0.05), "between(1, 5000000, X), X < 0")
+    assert slow["error"]["type"] == "time_limit_exceeded", slow  # seconds when not stopped
+    for limit, kind in (("0", "domain_error"), ("-1", "domain_error"), ("a", "type_error")):
+        refused = bridge.request(protocol.ask(0, None, None, False, 5.0).replace("5.0", limit), "true")
+        assert refused["error"]["type"] == kind, (limit, refused)
 
 
 def test_a_tell_reply_flags_ended_beliefs_and_intervals_and_keeps_the_change_text(kb: KnowledgeBase) -> None:

@@ -28,8 +28,12 @@ next request.  Limits are thus enforced to within about 10 ms.
 %  Seconds of wall-clock time.
 
 call_with_deadline(Seconds, Goal) :-
-    must_be(number, Seconds),
-    (   Seconds > 0 -> true ; domain_error(positive_time_limit, Seconds) ),
+    (   number(Seconds),
+        Seconds > 0
+    ->  true
+    ;   must_be(number, Seconds),
+        domain_error(positive_time_limit, Seconds)
+    ),
     ensure_watchdog,
     deadline_flag(Flag),
     get_flag(Flag, Outer),
@@ -55,6 +59,14 @@ deadline_flag(Flag) :-
     assertz(engine_(Me, Flag)),
     nb_setval(kb_deadline_flag, Flag).
 
+%  Every request checks that the watchdog runs.  The watchdog keeps the
+%  flag kb_watchdog_up at 1 while it runs, so that the check reads a flag
+%  instead of looking the thread up (with must_be/2 gone from the common
+%  path, 2 µs of a ground ask run cold: bench/RESULTS.md, session 10).
+
+ensure_watchdog :-
+    get_flag(kb_watchdog_up, 1),
+    !.
 ensure_watchdog :-
     catch(thread_property(kb_watchdog, status(running)), _, fail),
     !.
@@ -76,7 +88,9 @@ stop_watchdog :-
     ).
 
 watch :-
-    catch(watch_loop, stop, true).
+    setup_call_cleanup(set_flag(kb_watchdog_up, 1),
+                       catch(watch_loop, stop, true),
+                       set_flag(kb_watchdog_up, 0)).
 
 watch_loop :-
     repeat,
