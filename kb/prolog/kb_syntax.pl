@@ -31,22 +31,39 @@ read_query(Text, Term, Bindings) :-
     ->  Term = Term0
     ;   read_query_clause(Text, Term, Vars)
     ),
-    exclude(underscore_binding, Vars, Bindings).
+    (   Vars == []
+    ->  Bindings = []
+    ;   exclude(underscore_binding, Vars, Bindings)
+    ).
 
 %  Most query texts are short, one term and nothing after it:
 %  read_term_from_atom/3 reads them in C without a stream, a third faster
 %  than the stream and the second read that proves nothing follows (2.0
-%  against 3.0 µs for a ground triple of three IRIs).  The term positions
-%  it needs cost more than that saves in long texts (a tell of 1000 facts
-%  reads 10% slower), which take the stream.  It reads the first term only,
-%  so a text it reads is taken when only layout follows the term's end;
-%  anything else (a full stop, a comment, a second term, a syntax error)
-%  takes the stream, which decides, and whose errors say where.
+%  against 3.0 µs for a ground triple of three IRIs).  It reads the first
+%  term only, up to a full stop (a `.` before layout, `%` or the end) or
+%  the end of the text.  A text with neither a `.` nor a `%` (a query of
+%  prefixed names) is therefore one term if it reads at all, and is read
+%  without term positions, which cost a quarter of the read (0.7 of 2.6
+%  µs for `triple(ex:s12, ex:p0, X)`, issue 21).  Another short text (the
+%  dots of IRIs) is taken when only layout follows the term's end, which
+%  its positions tell.  The positions cost more than the stream saves in
+%  long texts (a tell of 1000 facts reads 10% slower), which take the
+%  stream.  Anything else (a full stop, a comment, a second term, a
+%  syntax error) takes the stream, which decides, and whose errors say
+%  where.
 
 read_whole_text(Text, Term, Vars) :-
     string_length(Text, Length),
     Length =< 2000,
     read_options(Vars, Options),
+    (   no_stop(Text)
+    ->  catch(read_term_from_atom(Text, Term, Options),
+              error(syntax_error(_), _), fail),
+        Term \== end_of_file
+    ;   read_first_term(Text, Length, Options, Term)
+    ).
+
+read_first_term(Text, Length, Options, Term) :-
     catch(read_term_from_atom(Text, Term, [subterm_positions(Position)|Options]),
           error(syntax_error(_), _), fail),
     Term \== end_of_file,
@@ -56,6 +73,18 @@ read_whole_text(Text, Term, Vars) :-
     ;   sub_string(Text, End, _, 0, Rest),
         split_string(Rest, "", " \t\r\n", [""])
     ).
+
+%  no_stop(+Text): Text has no `.`, so no full stop, and no `%`, so no
+%  line comment (which the stream's appended full stop would be part of:
+%  `a % note` is a syntax error there, and stays one).
+%  sub_atom_icasechk/3 finds a character in C (0.06 µs in a text of 25);
+%  split_string/4 or sub_string/5, to look at the character after each dot
+%  as well, took 0.8 µs in a text of three IRIs, more than their positions
+%  cost.
+
+no_stop(Text) :-
+    \+ sub_atom_icasechk(Text, _, '.'),
+    \+ sub_atom_icasechk(Text, _, '%').
 
 read_query_clause(Text, Term, Vars) :-
     terminated(Text, Clause),
