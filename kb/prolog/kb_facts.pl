@@ -48,7 +48,7 @@ triple_true(S, P, O, C, r(true, Si-Un, [fact(S, P1, O1, Si, Un, TF)])) :-
     lookup_property(P, P1, View),
     lookup_object(P1, O, O1, Test, View),
     stored(pos, S, P1, O1, Si, Un, TF, View),
-    object_test(Test, O1),
+    (   Test == true -> true ; object_test(Test, O1) ),   % a call a solution less
     in_scope(Si, Un, Scope).
 
 lookup_property(P, P, _) :-

@@ -101,8 +101,14 @@ SWI-Prolog's JIT indexes cover the other argument patterns.
 
 %! stored(+Kind, ?S, ?P, ?O, -Since, -Until, -Told, +View) is nondet.
 %
-%  Enumerates the records of Kind believed in View.
+%  Enumerates the records of Kind believed in View.  The facts of now, what
+%  most asks read, once per solution, are read straight from fact/4: two
+%  calls a solution fewer than through current/6 and scope_bounds/3.
 
+stored(pos, S, P, O, Since, Until, Told, now) :-
+    !,
+    fact(S, P, O, When),
+    when_bounds(When, Since, Until, Told).
 stored(Kind, S, P, O, Since, Until, Told, now) :-
     !,
     current(Kind, S, P, O, Scope, Told),
@@ -182,6 +188,14 @@ current_clause(Kind, S, P, O, Scope, Told, Clause) :-
 kind_clause(pos, S, P, O, When, fact(S, P, O, When)).
 kind_clause(neg, S, P, O, When, neg(S, P, O, When)).
 kind_clause(closed, S, P, -, When, closure(S, P, When)).
+
+%  when_bounds(+When, -Since, -Until, -Told): when_parts/3 and
+%  scope_bounds/3 in one.
+
+when_bounds(Told, 0.0, 1.0Inf, Told) :-
+    integer(Told),
+    !.
+when_bounds(s(Since, Until, Told), Since, Until, Told).
 
 scope_bounds(u, 0.0, 1.0Inf) :- !.
 scope_bounds(Since-Until, Since, Until).
