@@ -434,6 +434,16 @@ def test_solution_limit_and_distinct_solutions(kb: KnowledgeBase) -> None:
     assert kb.ask("triple(s, p, X)", limit=0) == {"truth": "true", "solutions": []}
 
 
+@pytest.mark.parametrize("explain", [False, True])
+def test_a_solution_found_twice_is_answered_once_in_its_first_place(kb: KnowledgeBase, explain) -> None:
+    # o1 is told for p and for its sub-property q; without explanations the solutions are
+    # collected as value lists, with them as pairs with their support: the same answer.
+    kb.tell("[triple(q, rdfs:subPropertyOf, p), triple(s, p, o1), triple(s, q, o1), triple(s, p, o2)]")
+    reply = kb.ask("(member(X, [o2, o2]) ; triple(s, p, X))", explain=explain)
+    assert reply["solutions"] == [{"X": {"@id": "o2"}}, {"X": {"@id": "o1"}}]
+    assert kb.ask("triple(s, p, X)", limit=1, explain=explain)["solutions"] == [{"X": {"@id": "o1"}}]
+
+
 def test_an_ask_stops_evaluating_at_its_limit() -> None:
     with KnowledgeBase(time_limit=0.5) as kb:
         stops_at_its_limit(kb)

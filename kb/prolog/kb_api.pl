@@ -233,27 +233,46 @@ ask(Query, Bindings, Limit, AsOf, Now, Explain, Reply) :-
 ask_compiled(compiled(Query, Bindings, FScope), Limit, AsOf, Now, Explain, Reply) :-
     view(AsOf, View),
     new_ctx(View, Now, cover(Now, Now), Explain, Ctx),
-    collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State),
-    answer(Solutions, State, Explain, Limit, Reply).
+    collect(Query, Ctx, Bindings, Limit, FScope, Explain, ValueLists, Supports, State),
+    answer(ValueLists, Supports, State, Explain, Limit, Reply).
 
-%! collect(+Query, +Ctx, +Bindings, +Limit, ?FScope, +Explain, -Solutions, -State)
+%! collect(+Query, +Ctx, +Bindings, +Limit, ?FScope, +Explain, -ValueLists, -Supports, -State)
 %
-%  Solutions are the distinct true solutions, at most Limit, as
-%  Values-Support pairs.  State is `state(UnknownSeen, OtherSupport)`,
-%  updated by the results that are not true.  With Limit 0 only the
-%  truth value is computed.  A query that names no variable has at most
-%  one distinct solution, the first true one (its later ones are
-%  duplicates, and once one is true the rest of State goes unused), so
-%  only that one is looked for (0.8 µs of a ground ask's 7 µs in Prolog,
-%  issue 21); findall/3 undoes what the evaluation left behind, as it
-%  does for the other asks.
+%  ValueLists are the distinct true solutions, at most Limit, each the
+%  list Bindings with its values; Supports are their supports when
+%  explaining, in the same order ([] when not).  State is
+%  `state(UnknownSeen, OtherSupport)`, updated by the results that are not
+%  true.  With Limit 0 only the truth value is computed.  A query that
+%  names no variable has at most one distinct solution, the first true one
+%  (its later ones are duplicates, and once one is true the rest of State
+%  goes unused), so only that one is looked for (0.8 µs of a ground ask's
+%  7 µs in Prolog, issue 21); findall/3 undoes what the evaluation left
+%  behind, as it does for the other asks.  Without explanations the
+%  solutions are collected without a support each: a smaller copy per
+%  solution, and no pairs to split.
 
-collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
+collect(Query, Ctx, Bindings, Limit, FScope, Explain, ValueLists, Supports, State) :-
     State = state(false, []),
     (   ( Limit =:= 0 ; Bindings == [] )
-    ->  findall([]-Support,
+    ->  findall(Support,
                 once(true_solution(Query, Ctx, Bindings, FScope, Explain, State, _, Support)),
-                Solutions)
+                Supports),
+        (   Supports == [] -> ValueLists = [] ; ValueLists = [[]] )
+    ;   Explain == false
+    ->  Supports = [],
+        findall(Values,
+                limit(Limit, true_solution(Query, Ctx, Bindings, FScope, Explain,
+                                           State, Values, _)),
+                Raw),
+        (   distinct_list(Raw)
+        ->  ValueLists = Raw
+        ;   findall(Values,
+                    limit(Limit,
+                          distinct(Values,
+                                   true_solution(Query, Ctx, Bindings, FScope, Explain,
+                                                 State, Values, _))),
+                    ValueLists)
+        )
     ;   findall(Values-Support,
                 limit(Limit, true_solution(Query, Ctx, Bindings, FScope, Explain,
                                            State, Values, Support)),
@@ -266,14 +285,23 @@ collect(Query, Ctx, Bindings, Limit, FScope, Explain, Solutions, State) :-
                                    true_solution(Query, Ctx, Bindings, FScope, Explain,
                                                  State, Values, Support))),
                     Solutions)
-        )
+        ),
+        pairs_keys_values(Solutions, ValueLists, Supports)
     ).
 
 %  Most answers have no duplicate solutions; only those that do are
 %  evaluated again with distinct/2, which costs a hash per solution.
-%  sort/4 on the keys drops pairs whose key came before.  No solution or
-%  one, as a ground ask has, is distinct without the sort (0.5 µs of a
-%  ground ask's 7 µs in Prolog, issue 21).
+%  sort/2 drops the duplicates of a list, sort/4 on the keys the pairs
+%  whose key came before.  No solution or one, as a ground ask has, is
+%  distinct without the sort (0.5 µs of a ground ask's 7 µs in Prolog,
+%  issue 21).
+
+distinct_list([]) :- !.
+distinct_list([_]) :- !.
+distinct_list(List) :-
+    sort(List, Set),
+    length(List, N),
+    length(Set, N).
 
 distinct_keys([]) :- !.
 distinct_keys([_]) :- !.
@@ -282,18 +310,24 @@ distinct_keys(Pairs) :-
     length(Pairs, N),
     length(Set, N).
 
+%  A true result is noted here, not by note_result/4: a call a solution
+%  less.
+
 true_solution(Query, Ctx, Bindings, FScope, Explain, State, Values, Support) :-
     eval(Query, Ctx, R),
-    note_result(R, Ctx, Explain, Bindings, State),
-    R = r(true, Si-Un, Support0),
+    (   R = r(true, Si-Un, Support0)
+    ->  (   found(Ctx) -> true ; set_found(Ctx) )
+    ;   note_result(R, Explain, Bindings, State),
+        fail
+    ),
     (   var(FScope) -> FScope = [Si, Un] ; true ),
     Values = Bindings,
     (   Explain \== false -> named_support(Bindings, Support0, Support) ; Support = [] ).
 
-note_result(r(true, _, _), Ctx, _, _, _) :-
-    !,
-    (   found(Ctx) -> true ; set_found(Ctx) ).
-note_result(r(Truth, _, Support), _, Explain, Bindings, State) :-
+%  note_result(+Result, +Explain, +Bindings, !State): a result that is not
+%  true noted in State.
+
+note_result(r(Truth, _, Support), Explain, Bindings, State) :-
     (   Truth == unknown -> nb_setarg(1, State, true) ; true ),
     (   Explain \== false
     ->  arg(2, State, Old),
@@ -316,12 +350,11 @@ named_support(Bindings, Support0, Support) :-
 name_variable(Name=Var) :-
     (   var(Var) -> Var = '$VAR'(Name) ; true ).
 
-answer(Solutions, state(Unknown, OtherSup), Explain, Limit, Reply) :-
-    (   Solutions \== [] -> Truth = true
+answer(ValueLists, Supports, state(Unknown, OtherSup), Explain, Limit, Reply) :-
+    (   ValueLists \== [] -> Truth = true
     ;   Unknown == true -> Truth = unknown
     ;   Truth = false
     ),
-    pairs_keys_values(Solutions, ValueLists, Supports),
     (   Limit =:= 0 -> SolutionsJSON = []
     ;   ValueLists = [[]|_] -> SolutionsJSON = [_{}]   % the query names no variable
     ;   SolutionsJSON = rows(ValueLists)
