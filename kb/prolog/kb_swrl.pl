@@ -49,12 +49,16 @@ completed, is kb_term_verification.pl's.
 %! derived(?S, +P, ?O, +Ctx, -Label, -Result) is nondet.
 %
 %  A result of a rule (labelled Label) or of a class definition (Label
-%  `definition(Class)`) for triple(S, P, O), one per body result.
+%  `definition(Class)`) for triple(S, P, O), one per body result.  An
+%  atom no rule or definition can conclude (derivable/3) opens no table:
+%  most atoms of a query (0.6 µs of an ask of a triple pattern's 4 µs in
+%  its evaluation, issue 21).
 
 derived(S, P, O, C, Label, R) :-
     (   ground(S-O)
     ->  derivation(S, P, O, C, Label, R)
-    ;   tabled(S-P-O, Label-R, derivation(S, P, O, C, Label, R))
+    ;   derivable(P, O, C)
+    ->  tabled(S-P-O, Label-R, derivation(S, P, O, C, Label, R))
     ).
 
 derivation(S, P, O, C, Label, R) :-
