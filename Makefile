@@ -60,8 +60,13 @@ $(ROS_STAMP): $(STAMP) service/ros/install.py $(wildcard service/ros/interfaces/
 run: install
 	$(VENV)/bin/tracekb serve --data $(DATA) --host $(HOST) --port $(PORT)
 
+# The suite in parallel (pytest-xdist), one worker per core; a test file stays on one worker
+# (--dist loadfile), so its module-scoped servers and knowledge bases are built once.
+# TEST_WORKERS=0 runs it in this one process.
+TEST_WORKERS ?= auto
+
 test: install chromium poppler postgresql
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 wrk:
 	@$(call apt-install,wrk,wrk)
