@@ -10,6 +10,17 @@ import pytest
 from tracekb.kb import KnowledgeBase
 
 
+@pytest.fixture(scope="session", autouse=True)
+def user_data_home(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """$XDG_DATA_HOME in a folder of this test process: a client's default outbox is named after
+    the server's URL, and a free port comes round again, in a later run or in another worker
+    (pytest-xdist), whose server would then receive the tells an earlier test left queued."""
+    folder = tmp_path_factory.mktemp("xdg-data")
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_DATA_HOME", str(folder))
+        yield folder
+
+
 @pytest.fixture
 def kb() -> Iterator[KnowledgeBase]:
     base = KnowledgeBase()
