@@ -125,15 +125,17 @@ def test_floats_in_json_answers_are_written_as_orjson_writes_them(kb: KnowledgeB
 
 
 def test_json_answers_of_a_batch_keep_their_errors_and_limits() -> None:
-    base = KnowledgeBase(time_limit=0.5, max_answer_bytes=1 << 20)
+    # An answer of 20000 numbers (108 kB) passes the 64 KiB limit in a few ms: well inside the
+    # time limit on a loaded machine, where 200000 numbers against 1 MiB took more than 0.5 s.
+    base = KnowledgeBase(time_limit=0.5, max_answer_bytes=1 << 16)
     try:
-        replies = base.ask_each([Ask("X = 1"), Ask("triple(a, p"), Ask("numlist(1, 200000, L)"),
+        replies = base.ask_each([Ask("X = 1"), Ask("triple(a, p"), Ask("numlist(1, 20000, L)"),
                                  Ask("X = " + "[" * 900 + "a" + "]" * 900), Ask("length(L, 3000000)"),
                                  Ask("X = \"last\"")], as_json=True)
         assert replies[0] == b'{"solutions":[{"X":1}],"truth":"true"}'
         assert [r.type for r in replies[1:5]] == ["syntax_error", "resource_error", "resource_error",
                                                   "time_limit_exceeded"]
-        assert "1048576 bytes" in replies[2].message and "deeper" in replies[3].message
+        assert "65536 bytes" in replies[2].message and "deeper" in replies[3].message
         assert replies[5] == b'{"solutions":[{"X":"last"}],"truth":"true"}'
     finally:
         base.close()
