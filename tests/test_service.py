@@ -319,9 +319,9 @@ def test_anonymous_requests_add_a_bounded_number_of_entries(tmp_path: Path) -> N
     try:
         before = len(journal(data))
         # The first failure opens a window of 60 s, which the 120 requests take a few seconds of.
-        for _ in range(100):
-            assert httpx.post(srv.url + "/ask", json={"query": "true"},
-                              headers={"Authorization": "Bearer wrong"}).status_code == 401
+        with httpx.Client(base_url=srv.url, headers={"Authorization": "Bearer wrong"}) as wrong:
+            for _ in range(100):  # one client: a new one each time loads the CA bundle again
+                assert wrong.post("/ask", json={"query": "true"}).status_code == 401
         # 20 more sources (all of 127.0.0.0/8 is this host): beyond the first 16 of the window,
         # they are only counted.
         for host in range(2, 22):
