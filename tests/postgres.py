@@ -102,11 +102,12 @@ class PostgresServer:
                 time.sleep(0.1)
         raise RuntimeError(f"postgres did not accept connections in {READY_WITHIN:.0f} s")
 
-    def stop(self) -> None:
-        """A fast shutdown (SIGINT): sessions are ended, committed data stays."""
+    def stop(self, mode: signal.Signals = signal.SIGINT) -> None:
+        """A fast shutdown (SIGINT): sessions are ended, committed data stays.  SIGQUIT, an
+        immediate shutdown, skips the shutdown checkpoint (WAL replay would redo it)."""
         if self.process is None:
             return
-        self.process.send_signal(signal.SIGINT)
+        self.process.send_signal(mode)
         try:
             self.process.wait(timeout=READY_WITHIN)
         except subprocess.TimeoutExpired:
@@ -123,5 +124,7 @@ class PostgresServer:
         return self.url(name)
 
     def remove(self) -> None:
-        self.stop()
+        # Immediate: the cluster is deleted, and a session's server that made tens of databases
+        # would spend tens of seconds writing them out at a fast shutdown.
+        self.stop(signal.SIGQUIT)
         shutil.rmtree(self.root, ignore_errors=True)
