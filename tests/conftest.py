@@ -51,3 +51,17 @@ def postgres_server():
 def pg_url(postgres_server) -> str:
     """The URL (with its password) of a new, empty database on the session's server."""
     return postgres_server.new_database()
+
+
+@pytest.fixture
+def own_postgres():
+    """A PostgreSQL server of the test's own, for a test that stops and starts it again: stopping
+    the session's would make it write out every database the session made so far (its shutdown
+    checkpoint, tens of seconds), and would restart the server under other tests' feet."""
+    from postgres import PostgresServer
+
+    server = PostgresServer().start()
+    try:
+        yield server
+    finally:
+        server.remove()

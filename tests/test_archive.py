@@ -385,8 +385,8 @@ def test_an_as_of_answer_does_not_depend_on_the_asks_batched_with_it(tmp_path: P
         assert together[1]["solutions"]
 
 
-def test_an_archive_that_cannot_commit_changes_nothing_and_is_done_later(tmp_path: Path, pg_url: str,
-                                                                         postgres_server) -> None:
+def test_an_archive_that_cannot_commit_changes_nothing_and_is_done_later(tmp_path: Path, own_postgres) -> None:
+    postgres_server, pg_url = own_postgres, own_postgres.new_database()
     runs = history()
     data = tmp_path / "data"
     with KnowledgeBase(data, store=pg_url, archive_after=0) as kb:

@@ -495,7 +495,8 @@ def test_sigkill_during_tells_loses_no_acknowledged_tell(tmp_path: Path, pg_url:
     assert audit.verify_store(data, store=pg_url).ok
 
 
-def test_a_postgresql_restart_while_serving(tmp_path: Path, pg_url: str, postgres_server) -> None:
+def test_a_postgresql_restart_while_serving(tmp_path: Path, own_postgres) -> None:
+    postgres_server, pg_url = own_postgres, own_postgres.new_database()
     data = tmp_path / "data"
     srv = Server("--data", str(data), "--store", pg_url, admin=ADMIN).start()
     acked = []

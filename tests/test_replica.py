@@ -77,9 +77,13 @@ def user_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 @pytest.fixture
 def primary(tmp_path: Path, pg_url: str) -> Iterator[Server]:
-    with Server("--data", str(tmp_path / "primary"), "--store", pg_url, "--checkpoint-every", "5",
-                admin=ADMIN) as server:
+    with serve_primary(tmp_path, pg_url) as server:
         yield server
+
+
+def serve_primary(tmp_path: Path, pg_url: str) -> Server:
+    """The writer on pg_url, its data directory under tmp_path (replica_dir copies its key)."""
+    return Server("--data", str(tmp_path / "primary"), "--store", pg_url, "--checkpoint-every", "5", admin=ADMIN)
 
 
 def test_a_replica_started_late_catches_up_then_follows(tmp_path: Path, pg_url: str, primary: Server) -> None:
@@ -164,42 +168,45 @@ def test_a_replica_uses_the_primarys_tokens_and_writes_no_file(tmp_path: Path, p
     assert "auth_failure" in log and "not journaled" in log, "a replica logs what a primary journals"
 
 
-def test_a_replica_on_a_hot_standby_polls_and_reports_its_lag(tmp_path: Path, postgres_server, pg_url: str,
-                                                                primary: Server) -> None:
+def test_a_replica_on_a_hot_standby_polls_and_reports_its_lag(tmp_path: Path, own_postgres) -> None:
     """PostgreSQL's streaming replication carries the journal to a hot standby, which delivers no
     notifications: the replica there polls.  With an hour between polls its lag stays until the
     next one, so it can be read off /health and /metrics, and an ask for a later transaction
     gets 503 replica_behind within its time limit.  The replica reads as a role that may only
-    read the journal."""
+    read the journal.
+
+    On a server of its own: the base backup copies the whole cluster, and checkpoints it."""
     from postgres import PostgresServer
 
-    tell(primary, "triple(a, p, o)")
-    reader = f"reader_{pg_url.rsplit('_', 1)[1]}"  # a role that may only read the journal
-    with psycopg.connect(pg_url, autocommit=True) as conn:
-        conn.execute(f"CREATE ROLE {reader} LOGIN PASSWORD 'reader-secret'")
-        conn.execute(f"GRANT SELECT ON tx, checkpoint, writer TO {reader}")
-    standby = PostgresServer(standby_of=postgres_server).start()
-    try:
-        standby_url = f"postgresql://{reader}:reader-secret@127.0.0.1:{standby.port}/{pg_url.rsplit('/', 1)[1]}"
-        with Server("--data", str(replica_dir(tmp_path, tmp_path / "primary")), "--replica-of", standby_url,
-                    "--follow-interval", "3600", "--time-limit", "1", admin=ADMIN) as replica:
-            start = health(replica).json()
-            assert start["listening"] is False, "a hot standby delivers no notifications"
-            assert start["lag_entries"] == 0 and truth(replica, "triple(a, p, o)") == "true"
-            last = [tell(primary, f"triple(b{i}, p, o)") for i in range(3)][-1]
-            behind = eventually(lambda: (lambda h: h if h["lag_entries"] == last - start["position"]
-                                         and h["lag_seconds"] > 0 else None)(health(replica).json()),
-                                "the standby streamed the tells and the replica sees its lag")
-            assert behind["position"] == start["position"]
-            metrics = httpx.get(replica.url + "/metrics", headers=AUTH, timeout=WITHIN).text
-            assert f"tracekb_replica_lag_entries {float(last - start['position'])}" in metrics
-            assert "tracekb_replica_lag_seconds 0.0" not in metrics
-            late = post(replica, "/ask", {"query": "triple(b0, p, o)", "min_tx": last})
-            assert late.status_code == 503 and late.json()["error"]["type"] == "replica_behind"
-            assert f"up to transaction {start['position']}, not yet {last}" in late.json()["error"]["message"]
-            assert truth(replica, "triple(b0, p, o)") != "true", "without min_tx: the replica's state, as it is"
-    finally:
-        standby.remove()
+    pg_url = own_postgres.new_database()
+    with serve_primary(tmp_path, pg_url) as primary:
+        tell(primary, "triple(a, p, o)")
+        reader = f"reader_{pg_url.rsplit('_', 1)[1]}"  # a role that may only read the journal
+        with psycopg.connect(pg_url, autocommit=True) as conn:
+            conn.execute(f"CREATE ROLE {reader} LOGIN PASSWORD 'reader-secret'")
+            conn.execute(f"GRANT SELECT ON tx, checkpoint, writer TO {reader}")
+        standby = PostgresServer(standby_of=own_postgres).start()
+        try:
+            standby_url = f"postgresql://{reader}:reader-secret@127.0.0.1:{standby.port}/{pg_url.rsplit('/', 1)[1]}"
+            with Server("--data", str(replica_dir(tmp_path, tmp_path / "primary")), "--replica-of", standby_url,
+                        "--follow-interval", "3600", "--time-limit", "1", admin=ADMIN) as replica:
+                start = health(replica).json()
+                assert start["listening"] is False, "a hot standby delivers no notifications"
+                assert start["lag_entries"] == 0 and truth(replica, "triple(a, p, o)") == "true"
+                last = [tell(primary, f"triple(b{i}, p, o)") for i in range(3)][-1]
+                behind = eventually(lambda: (lambda h: h if h["lag_entries"] == last - start["position"]
+                                             and h["lag_seconds"] > 0 else None)(health(replica).json()),
+                                    "the standby streamed the tells and the replica sees its lag")
+                assert behind["position"] == start["position"]
+                metrics = httpx.get(replica.url + "/metrics", headers=AUTH, timeout=WITHIN).text
+                assert f"tracekb_replica_lag_entries {float(last - start['position'])}" in metrics
+                assert "tracekb_replica_lag_seconds 0.0" not in metrics
+                late = post(replica, "/ask", {"query": "triple(b0, p, o)", "min_tx": last})
+                assert late.status_code == 503 and late.json()["error"]["type"] == "replica_behind"
+                assert f"up to transaction {start['position']}, not yet {last}" in late.json()["error"]["message"]
+                assert truth(replica, "triple(b0, p, o)") != "true", "without min_tx: the replica's state, as it is"
+        finally:
+            standby.remove()
 
 
 def test_a_tampered_primary_stops_the_replica(tmp_path: Path, pg_url: str, primary: Server) -> None:
