@@ -61,8 +61,9 @@ run: install
 	$(VENV)/bin/tracekb serve --data $(DATA) --host $(HOST) --port $(PORT)
 
 # The suite in parallel (pytest-xdist), one worker per logical CPU (`auto` counts physical
-# cores, which a 2-vCPU machine may have one of); a test file stays on one worker (--dist loadfile), so its
-# module-scoped servers and knowledge bases are built once.  TEST_WORKERS=0: in one process.
+# cores, which a 2-vCPU machine may have one of); a test file stays on one worker
+# (--dist loadfile), so its module-scoped servers and knowledge bases are built once.
+# TEST_WORKERS=0 runs it in one process.
 TEST_WORKERS ?= logical
 
 test: install chromium poppler postgresql
