@@ -6,6 +6,8 @@ import math
 import random
 import re
 import struct
+import subprocess
+import sys
 import threading
 
 import orjson
@@ -139,3 +141,26 @@ def test_json_answers_of_a_batch_keep_their_errors_and_limits() -> None:
         assert replies[5] == b'{"solutions":[{"X":"last"}],"truth":"true"}'
     finally:
         base.close()
+
+
+# The autoload/2 declarations of every module loaded, whose files are not loaded yet: each would
+# load inside the first ask that calls it, under that ask's time limit.
+PENDING_AUTOLOADS = """
+from tracekb.kb import KnowledgeBase
+from pyswip import Prolog
+with KnowledgeBase() as kb:
+    assert kb.ask("true")["truth"] == "true"
+    pending = list(Prolog.query(
+        "findall(M-F, (current_module(M), current_predicate(M:'$autoload'/3), M:'$autoload'(F, _, _), "
+        "\\\\+ (absolute_file_name(F, P, [file_type(prolog), access(read), file_errors(fail)]), "
+        "source_file(P))), L), length(L, N)"))
+    print(pending[0]["N"])
+"""
+
+
+def test_no_library_helper_is_left_to_load_inside_an_ask() -> None:
+    # A time limit's signal during such a load left solution_sequences:empty_nb_set/1 undefined
+    # for the life of a server: every plan question failed with existence_error after it.
+    run = subprocess.run([sys.executable, "-c", PENDING_AUTOLOADS], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.split()[-1] == "0"

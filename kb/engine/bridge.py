@@ -43,7 +43,14 @@ class _Runtime:
         from pyswip import Prolog
 
         prolog = Prolog()
+        # Libraries declare their own helpers with autoload/2, loaded at their first call: in
+        # an ask, under its time limit, whose signal can stop the load half-way and leave the
+        # helper undefined for the life of the process (seen under load: the plan questions
+        # failed with solution_sequences:empty_nb_set/1 unknown).  With the flag off while the
+        # Prolog side loads, autoload/2 loads at once, as use_module/2 does.
+        list(prolog.query("set_prolog_flag(autoload, false)"))
         prolog.consult(str(ENTRY_MODULE).replace("\\", "/"))
+        list(prolog.query("set_prolog_flag(autoload, true)"))
         self.local = threading.local()
         self.lock = threading.RLock()
         self.stack_limit = 1 << 30
