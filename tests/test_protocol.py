@@ -19,7 +19,7 @@ from tracekb.kb.trail.checkpoints import note_files
 ROOT = Path(__file__).resolve().parents[1]
 EX = "http://example.org/"
 TB = "http://www.semanticweb.org/smile/ontologies/2022/2/TraceBot#"
-PAYLOADS = {"ask_each_payload", "ask_bound_payload", "replay_payload"}
+PAYLOADS = {"ask_each_payload", "ask_bound_payload", "replay_payload", "returned_payload"}
 
 
 def clause_names(file: str, head: str) -> set[str]:

@@ -195,7 +195,7 @@ class Archive:
                 by_seq = {a.seq: e for e, a in self.archived.items()}
                 found = archive_table.archives_of(kb._journal.store, arrived)
                 pairs = [(s, by_seq[seq]) for s, seq in found.items() if seq in by_seq]
-                kb._reply(kb._bridge.request(protocol.note_returned(), protocol.returned(pairs, arrived)))
+                kb._reply(kb._bridge.request(protocol.note_returned(), protocol.returned_payload(pairs, arrived)))
             return {e: n for e, n in kb.read(protocol.returned_episodes())["episodes"] if e in self.archived}
 
     def forget(self, episode: str) -> None:

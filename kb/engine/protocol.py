@@ -291,7 +291,7 @@ def note_returned() -> str:
     return "note_returned"
 
 
-def returned(pairs: Iterable[tuple[str, str]], seen: Iterable[str]) -> str:
+def returned_payload(pairs: Iterable[tuple[str, str]], seen: Iterable[str]) -> str:
     """The payload of `note_returned`."""
     return ("returned([" + ",".join(f"{prolog_text.atom(s)}-{prolog_text.atom(e)}" for s, e in pairs) + "],["
             + ",".join(prolog_text.atom(s) for s in seen) + "])")
