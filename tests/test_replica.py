@@ -8,6 +8,7 @@ generous time limits for a loaded machine.
 
 from __future__ import annotations
 
+import re
 import shutil
 import time
 from collections.abc import Callable, Iterator
@@ -200,7 +201,8 @@ def test_a_replica_on_a_hot_standby_polls_and_reports_its_lag(tmp_path: Path, ow
                 assert behind["position"] == start["position"]
                 metrics = httpx.get(replica.url + "/metrics", headers=AUTH, timeout=WITHIN).text
                 assert f"tracekb_replica_lag_entries {float(last - start['position'])}" in metrics
-                assert "tracekb_replica_lag_seconds 0.0" not in metrics
+                lag_seconds = re.search(r"^tracekb_replica_lag_seconds (\S+)$", metrics, re.MULTILINE)
+                assert lag_seconds is not None and float(lag_seconds.group(1)) > 0, metrics
                 late = post(replica, "/ask", {"query": "triple(b0, p, o)", "min_tx": last})
                 assert late.status_code == 503 and late.json()["error"]["type"] == "replica_behind"
                 assert f"up to transaction {start['position']}, not yet {last}" in late.json()["error"]["message"]
