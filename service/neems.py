@@ -20,6 +20,7 @@ the service's engine threads.
 
 from __future__ import annotations
 
+import shutil
 import tempfile
 from collections.abc import Awaitable, Callable
 from pathlib import Path
@@ -64,6 +65,8 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check) -> A
     The signature routes are `service.signing`'s."""
     api = APIRouter(tags=["neems"], responses=ERRORS)
     store = blob_store(kb)
+    if kb.data_dir is None:  # a store in memory: its blobs end with the service, as its facts do
+        api.add_event_handler("shutdown", lambda: shutil.rmtree(store.root, ignore_errors=True))
 
     async def engine(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         """`run`, with a missing episode or blob as 404 (`existence_error`) rather than 400."""

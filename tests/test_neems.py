@@ -221,3 +221,18 @@ def test_openapi_documents_the_neem_endpoints(served) -> None:
         assert path in schema["paths"], path
     assert "NeemNode" in schema["components"]["schemas"]
     assert schema["paths"]["/neems"]["get"]["responses"]["200"]["content"]["application/json"]["schema"]["$ref"].endswith("NeemList")
+
+
+def test_a_service_in_memory_removes_its_blobs_when_it_stops(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # Each `tracekb serve --memory` left a tracekb-blobs-* directory, with every blob sent to it,
+    # in the temporary directory for good.
+    monkeypatch.setenv("TMPDIR", str(tmp_path))  # the server's; this process's tempfile has its own already
+    server = Server("--memory", admin="admin-secret").start()
+    try:
+        [root] = list(tmp_path.glob("tracekb-blobs-*"))
+        sent = httpx.post(server.url + "/blobs", content=b"evidence", headers={"Authorization": "Bearer admin-secret"})
+        assert sent.status_code in (200, 201), sent.text
+        assert hashlib.sha256(b"evidence").hexdigest() in {p.name for p in root.iterdir()}
+    finally:
+        server.stop()
+    assert not root.exists()
