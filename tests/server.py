@@ -8,6 +8,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import weakref
 from pathlib import Path
 
 import httpx
@@ -37,6 +38,7 @@ class Server:
         self.url = f"http://127.0.0.1:{self.port}"
         self.process: subprocess.Popen[bytes] | None = None
         self.log = Path(tempfile.mkstemp(prefix="tracekb-serve-", suffix=".log")[1])
+        weakref.finalize(self, self.log.unlink, missing_ok=True)  # a run left thousands in /tmp
 
     def start(self) -> Server:
         env = {k: v for k, v in os.environ.items() if k != "TRACEKB_ADMIN_TOKEN"}
