@@ -25,7 +25,7 @@ import hashlib
 import json
 import math
 import sqlite3
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -160,27 +160,24 @@ def archived(store: Store, episode: str | None = None) -> dict[str, Archived]:
 def archives_of(store: Store, subjects: list[str]) -> dict[str, int]:
     """The archive (its entry's seq) that has facts about each of `subjects` that one has, by the
     index on `s`: a node belongs to one episode."""
-    found: dict[str, int] = {}
-    for start in range(0, len(subjects), 500):
-        chunk = subjects[start:start + 500]
-        sql = f"SELECT DISTINCT s, archive FROM facts WHERE s IN ({', '.join('?' * len(chunk))})"
-        for batch in store.query(sql, tuple(chunk)):
-            found.update((s, int(archive)) for s, archive in batch)
-    return found
+    rows = _by_subjects(store, "SELECT DISTINCT s, archive FROM facts WHERE s IN ({marks})", subjects)
+    return {s: int(archive) for s, archive in rows}
 
 
 def episodes_naming(store: Store, iris: list[str]) -> set[str]:
     """The archived episodes with a fact about one of `iris` (its subject: a node the episode
     owns, which is the episode's alone), by the index on `s`."""
-    found: set[str] = set()
-    for start in range(0, len(iris), 500):
-        chunk = iris[start:start + 500]
-        marks = ", ".join("?" * len(chunk))
-        # The subject index first (a join may make the planner scan every archive's rows).
-        sql = f"SELECT episode FROM archives WHERE seq IN (SELECT archive FROM facts WHERE s IN ({marks}))"
-        for batch in store.query(sql, tuple(chunk)):
-            found.update(r[0] for r in batch)
-    return found
+    # The subject index first (a join may make the planner scan every archive's rows).
+    sql = "SELECT episode FROM archives WHERE seq IN (SELECT archive FROM facts WHERE s IN ({marks}))"
+    return {r[0] for r in _by_subjects(store, sql, iris)}
+
+
+def _by_subjects(store: Store, sql: str, subjects: list[str]) -> Iterator[tuple[Any, ...]]:
+    """The rows of `sql` for `subjects`, 500 a query, each query's `{marks}` its placeholders."""
+    for start in range(0, len(subjects), 500):
+        chunk = subjects[start:start + 500]
+        for batch in store.query(sql.format(marks=", ".join("?" * len(chunk))), tuple(chunk)):
+            yield from batch
 
 
 def problems(store: Store, entries: list[tuple[int, str]]) -> list[str]:
