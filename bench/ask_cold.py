@@ -1,13 +1,15 @@
 """A lone ask, cold, in process: the service's app, a floor app and the engine's ask alone, in turns.
 
-`python -m bench.ask_cold [--asks N] [--gap-us G]` loads `bench.http`'s 10,000 facts
+`python -m bench.ask_cold [--asks N] [--gap-us G] [--spin]` loads `bench.http`'s 10,000 facts
 `triple(s{i}, p, o{i})` with the bundled ontology and rules, builds the service's ASGI app
 (`create_app`) and a floor app (Starlette, the constant reply of `bench.http`'s floor), and
 times, on uvloop without a network, N random ground asks `POST /ask {"query": "triple(sI, p,
 oI)"}` through each app and N through `KnowledgeBase.try_ask` alone, the three in a shuffled
 order each time, after sleeping G µs (default 200, 0 for a hot loop). Asleep, the thread's
 caches go to the machine's other work, as between the requests of one HTTP connection: the
-hot in-process ask of `bench.http` is 13 µs, the same ask cold takes several times that. It
+hot in-process ask of `bench.http` is 13 µs, the same ask cold takes several times that. With
+`--spin` the thread busy-waits the G µs instead of sleeping, as `tracekb serve` polls between
+a client's requests (`service.busy_poll`): the figures are then those of a hot loop. It
 prints the p50 and p25 of each, and the app's time above the floor app and above the ask.
 To compare two worktrees, run it with each one's `.venv/bin/python` in turns.
 """
@@ -20,6 +22,7 @@ import gc
 import random
 import sys
 import time
+from collections.abc import Callable
 from typing import Any
 
 FACTS = 10_000
@@ -74,7 +77,15 @@ async def through(app: Any, i: int) -> float:
     return seconds
 
 
-async def run(kb: Any, app: Any, floor: Any, asks: int, gap: float) -> dict[str, list[float]]:
+def spin(seconds: float) -> None:
+    """Keeps the thread on its core for `seconds`."""
+    end = time.perf_counter() + seconds
+    while time.perf_counter() < end:
+        pass
+
+
+async def run(kb: Any, app: Any, floor: Any, asks: int, gap: float,
+              wait: Callable[[float], None]) -> dict[str, list[float]]:
     from tracekb.kb import Ask
 
     gc.collect()
@@ -93,7 +104,7 @@ async def run(kb: Any, app: Any, floor: Any, asks: int, gap: float) -> dict[str,
         for name in names:
             await asyncio.sleep(0)  # the loop's turn: the next ask may be answered inline again
             if gap:
-                time.sleep(gap)
+                wait(gap)
             i = rng.randrange(FACTS)
             times[name].append(alone(i) if name == "try_ask" else await through(app if name == "app" else floor, i))
     return times
@@ -105,11 +116,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.ask_cold", description=__doc__.splitlines()[0])
     parser.add_argument("--asks", type=int, default=2000)
     parser.add_argument("--gap-us", type=float, default=200.0)
+    parser.add_argument("--spin", action="store_true", help="busy-wait the gap instead of sleeping")
     args = parser.parse_args()
     sys.setswitchinterval(1e-4)  # as `tracekb serve`
     kb, app, floor = build()
     try:
-        times = uvloop.run(run(kb, app, floor, args.asks, args.gap_us / 1e6))
+        times = uvloop.run(run(kb, app, floor, args.asks, args.gap_us / 1e6, spin if args.spin else time.sleep))
     finally:
         kb.close()
     p50 = {}
@@ -118,7 +130,8 @@ def main() -> None:
         p50[name] = values[len(values) // 2] * 1e6
         print(f"{name:8} p50 {p50[name]:6.1f} us  p25 {values[len(values) // 4] * 1e6:6.1f} us")
     print(f"app above the floor app {p50['app'] - p50['floor']:.1f} us, above the ask alone "
-          f"{p50['app'] - p50['try_ask']:.1f} us ({args.asks} asks each, {args.gap_us:g} us asleep before each)")
+          f"{p50['app'] - p50['try_ask']:.1f} us ({args.asks} asks each, {args.gap_us:g} us "
+          f"{'spinning' if args.spin else 'asleep'} before each)")
 
 
 if __name__ == "__main__":

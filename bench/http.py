@@ -6,7 +6,10 @@ same uvicorn settings, a constant JSON reply), and drives each with wrk
 (bench/load.lua), a C load generator, so that the client costs little of the
 2-core machine's CPU:
 
-- single connection for S seconds: ask p50/p99 for a ground pattern;
+- single connection for S seconds: ask p50/p99 for a ground pattern, driven by wrk and then
+  by a Python client (httpx, one ask after the other), each with the server's CPU time per
+  request; also for `tracekb serve --busy-poll-us 0` and for the floor polling as the service
+  does (`service.busy_poll`), since busy polling changes what a lone connection waits;
 - C concurrent connections for S seconds: asks/s, errors, p99;
 - mixed 90 % ask / 10 % tell of fresh facts: requests/s, errors, and, for
   TraceKB, that the facts present afterwards are at least the acknowledged
@@ -32,6 +35,7 @@ wrk comes from Debian (`make bench` installs it when missing).
 from __future__ import annotations
 
 import argparse
+import atexit
 import json
 import os
 import secrets
@@ -40,6 +44,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -65,6 +70,9 @@ sock = socket.socket()
 sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)  # a process of several on the port, as workers are
 sock.bind(("127.0.0.1", int(sys.argv[1])))
 sock.listen(2048)
+if len(sys.argv) > 2:  # the service's busy polling, microseconds
+    from tracekb.service.busy_poll import BusyPolling
+    app = BusyPolling(app, int(sys.argv[2]) / 1e6)
 uvicorn.Server(uvicorn.Config(app, loop="uvloop", http="httptools", log_level="warning",
                               access_log=False)).run(sockets=[sock])
 """
@@ -94,6 +102,7 @@ def start_tracekb(token: str, *where: str) -> tuple[str, subprocess.Popen]:
     port = free_port()
     env = {**os.environ, "TRACEKB_ADMIN_TOKEN": token}
     log = tempfile.NamedTemporaryFile(prefix="bench-http-", suffix=".log", delete=False)
+    atexit.register(Path(log.name).unlink, missing_ok=True)  # read while it runs; runs had left 106 in /tmp
     process = subprocess.Popen([str(TRACEKB), "serve", *(where or ["--memory"]), "--port", str(port)], env=env,
                                stdout=subprocess.DEVNULL, stderr=log)
     url = f"http://127.0.0.1:{port}"
@@ -112,11 +121,13 @@ def start_tracekb(token: str, *where: str) -> tuple[str, subprocess.Popen]:
     return url, process
 
 
-def start_floor(processes: int = 1) -> tuple[str, subprocess.Popen]:
+def start_floor(processes: int = 1, busy_poll_us: int | None = None) -> tuple[str, subprocess.Popen]:
     """The floor server in `processes` processes on one port; the first process is returned,
-    and the others stop with it (they are in its process group)."""
+    and the others stop with it (they are in its process group).  With `busy_poll_us`, it
+    polls after each reply as `tracekb serve --busy-poll-us` does."""
     port = free_port()
-    first = subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)], stdout=subprocess.DEVNULL,
+    poll = [] if busy_poll_us is None else [str(busy_poll_us)]
+    first = subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port), *poll], stdout=subprocess.DEVNULL,
                              stderr=subprocess.DEVNULL, process_group=0)
     for _ in range(processes - 1):
         subprocess.Popen([sys.executable, "-c", FLOOR_APP, str(port)], stdout=subprocess.DEVNULL,
@@ -176,18 +187,50 @@ def in_process_p50_ms() -> float:
         return latency(call_samples(kb.ask, asks)).p50_us / 1000
 
 
+def python_client(url: str, token: str, seconds: float) -> dict[str, Any]:
+    """Asks one after the other on one kept-alive httpx connection for `seconds`: what a Python
+    client (`tracekb.client`'s transport) waits for each, p50, and how many it sent."""
+    import random
+
+    rng = random.Random(21)
+    times, errors = [], 0
+    headers = {"Authorization": f"Bearer {token}", "Content-Type": "application/json"}
+    with httpx.Client(base_url=url, headers=headers, timeout=10) as client:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            i = rng.randrange(FACTS)
+            body = b'{"query": "triple(s%d, p, o%d)"}' % (i, i)
+            start = time.perf_counter()
+            reply = client.post("/ask", content=body)
+            times.append(time.perf_counter() - start)
+            errors += reply.status_code != 200
+    times.sort()
+    return {"requests": len(times), "errors": errors, "p50_ms": round(times[len(times) // 2] * 1000, 4)}
+
+
 def run(seconds: float, connections: int) -> dict[str, Any]:
+    """Each server's figures: TraceKB with and without busy polling, and the floor, under the
+    three loads; the floor polling as the service does (`service.busy_poll`) under one
+    connection only.  A single connection is driven twice, by wrk and by a Python client, each
+    with the server's CPU per request."""
+    from tracekb.service.busy_poll import DEFAULT_WINDOW_US
+
     token = secrets.token_urlsafe(16)
-    results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS}
-    for name, starter in (("tracekb", lambda: start_tracekb(token)), ("floor", start_floor)):
+    results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS,
+                               "busy_poll_us": DEFAULT_WINDOW_US}
+    servers = (("tracekb", lambda: start_tracekb(token), True),
+               ("tracekb_no_busy_poll", lambda: start_tracekb(token, "--memory", "--busy-poll-us", "0"), True),
+               ("floor", start_floor, True),
+               ("floor_busy_poll", lambda: start_floor(busy_poll_us=DEFAULT_WINDOW_US), False))
+    for name, starter, every_load in servers:
         url, process = starter()
         try:
-            row = {
-                "single": wrk(url, token, 1, seconds, 0),
-                "concurrent_ask": wrk(url, token, connections, seconds, 0),
-                "mixed": wrk(url, token, connections, seconds, 10),
-            }
-            if name == "tracekb":
+            row = {"single": with_cpu([process.pid], lambda: wrk(url, token, 1, seconds, 0)),
+                   "python_client": with_cpu([process.pid], lambda: python_client(url, token, seconds))}
+            if every_load:
+                row["concurrent_ask"] = wrk(url, token, connections, seconds, 0)
+                row["mixed"] = wrk(url, token, connections, seconds, 10)
+            if name.startswith("tracekb"):
                 row["mixed"]["facts_present"] = facts_present(url, token)
             results[name] = row
         finally:
@@ -212,12 +255,14 @@ def cpu_seconds(pid: int) -> float:
     return total
 
 
-def wrk_with_cpu(url: str, token: str, pids: list[int], connections: int, seconds: float,
-                 tell_every: int) -> dict[str, Any]:
-    """`wrk`, with the CPU seconds the server's processes (`pids` and their children) spent meanwhile."""
+def with_cpu(pids: list[int], load: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """The figures of `load`, with the CPU seconds the server's processes (`pids` and their
+    children) spent meanwhile and the CPU microseconds per request."""
     before = sum(cpu_seconds(pid) for pid in pids)
-    figures = wrk(url, token, connections, seconds, tell_every)
-    figures["server_cpu_seconds"] = round(sum(cpu_seconds(pid) for pid in pids) - before, 3)
+    figures = load()
+    spent = sum(cpu_seconds(pid) for pid in pids) - before
+    figures["server_cpu_seconds"] = round(spent, 3)
+    figures["server_cpu_us_per_request"] = round(1e6 * spent / max(figures["requests"], 1), 1)
     return figures
 
 
@@ -238,8 +283,8 @@ def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str
         url, process = start()
         try:
             pids = [process.pid, *(p.pid for p in _group(process))]
-            row = {"concurrent_ask": wrk_with_cpu(url, token, pids, connections, seconds, 0),
-                   "mixed": wrk_with_cpu(url, token, pids, connections, seconds, 10)}
+            row = {"concurrent_ask": with_cpu(pids, lambda: wrk(url, token, connections, seconds, 0)),
+                   "mixed": with_cpu(pids, lambda: wrk(url, token, connections, seconds, 10))}
             if name.startswith("tracekb"):
                 row["mixed"]["facts_present"] = facts_present(url, token)
             if name.startswith("tracekb") and not name.endswith(" 1"):
@@ -328,30 +373,42 @@ def report_workers(r: dict[str, Any]) -> str:
 
 
 def report(r: dict[str, Any]) -> str:
+    names = ("tracekb", "tracekb_no_busy_poll", "floor", "floor_busy_poll")
+    heads = ("TraceKB", "TraceKB, no poll", "floor (constant)", "floor, polling")
     kb, floor = r["tracekb"], r["floor"]
-    lines = [f"TraceKB HTTP benchmark: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load",
-             "", f"{'':34}{'TraceKB':>22}{'floor (constant)':>22}"]
+    lines = [f"TraceKB HTTP benchmark: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load; "
+             f"busy polling {r['busy_poll_us']} us after each reply (tracekb serve's default) unless 'no poll'",
+             "", f"{'':36}" + "".join(f"{h:>19}" for h in heads)]
 
-    def row(label: str, key: str, part: str, unit: str) -> None:
-        lines.append(f"{label:34}{kb[key][part]:>18,.3f} {unit:<3}{floor[key][part]:>18,.3f} {unit}")
+    def row(label: str, key: str, part: str, unit: str, digits: int = 3) -> None:
+        cells = [r[n][key][part] if key in r[n] else None for n in names]
+        lines.append(f"{label:36}" + "".join(f"{'-':>15}    " if c is None else f"{c:>15,.{digits}f} {unit:<3}"
+                                              for c in cells))
 
-    row("single connection ask p50", "single", "p50_ms", "ms")
-    row("single connection ask p99", "single", "p99_ms", "ms")
-    row("concurrent asks/s", "concurrent_ask", "per_second", "/s")
+    row("single connection (wrk) ask p50", "single", "p50_ms", "ms")
+    row("single connection (wrk) ask p99", "single", "p99_ms", "ms")
+    row("  server CPU per request", "single", "server_cpu_us_per_request", "us", 1)
+    row("single connection (httpx) p50", "python_client", "p50_ms", "ms")
+    row("  server CPU per request", "python_client", "server_cpu_us_per_request", "us", 1)
+    row("concurrent asks/s", "concurrent_ask", "per_second", "/s", 0)
     row("concurrent ask p99", "concurrent_ask", "p99_ms", "ms")
-    row("mixed 90/10 requests/s", "mixed", "per_second", "/s")
+    row("mixed 90/10 requests/s", "mixed", "per_second", "/s", 0)
     row("mixed p99", "mixed", "p99_ms", "ms")
-    mixed = kb["mixed"]
-    lost = max(0, mixed["tells_acknowledged"] - mixed["facts_present"])
-    lines.append(f"TraceKB errors: ask {kb['concurrent_ask']['errors']}, mixed {mixed['errors']}; tells sent "
-                 f"{mixed['tells_sent']}, acknowledged {mixed['tells_acknowledged']}, facts present "
-                 f"{mixed['facts_present']} (acknowledged but missing: {lost})")
+    errors = {n: sum(r[n][k]["errors"] for k in ("single", "python_client", "concurrent_ask", "mixed") if k in r[n])
+              for n in names}
+    lines.append(f"errors: {errors}")
+    for name, head in zip(names[:2], heads[:2]):
+        mixed = r[name]["mixed"]
+        lost = max(0, mixed["tells_acknowledged"] - mixed["facts_present"])
+        lines.append(f"{head}: tells sent {mixed['tells_sent']}, acknowledged {mixed['tells_acknowledged']}, facts "
+                     f"present {mixed['facts_present']} (acknowledged but missing: {lost})")
     share = kb["concurrent_ask"]["per_second"] / floor["concurrent_ask"]["per_second"]
     bound = floor["single"]["p50_ms"] + 2 * r["in_process_p50_ms"]
     lines += [f"in-process ask p50 {r['in_process_p50_ms']:.3f} ms; asks/s {share:.3f} of the floor's "
               f"(issue 21: >= 0.5, {'met' if share >= 0.5 else 'NOT met'}); single p50 "
               f"{kb['single']['p50_ms']:.3f} ms against the floor's plus twice in process, {bound:.3f} ms "
-              f"({'met' if kb['single']['p50_ms'] <= bound else 'NOT met'})"]
+              f"({'met' if kb['single']['p50_ms'] <= bound else 'NOT met'}; without polling "
+              f"{r['tracekb_no_busy_poll']['single']['p50_ms']:.3f} ms)"]
     lines += ["", "targets: single p50 <= 1 ms; >= 2,000 asks/s with p99 <= 50 ms and 0 errors; "
               "mixed >= 1,000 req/s, 0 errors, no acknowledged tell missing"]
     return "\n".join(lines)

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from tracekb.kb.errors import QueryError, TraceKBError
 
 from .auth import ROLES
+from .busy_poll import DEFAULT_WINDOW_US
 
 if TYPE_CHECKING:
     from tracekb.client.repl import Backend
@@ -166,6 +167,10 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--cache", metavar="DIR",
                        help="a replica keeps its own snapshot here (mode 0700), so that a restart replays only the "
                             "entries after it (default a per-user cache directory, ~/.cache/tracekb/replica-...)")
+    serve.add_argument("--busy-poll-us", type=int, default=DEFAULT_WINDOW_US, metavar="US",
+                       help="after a reply, poll for the next request this many microseconds before sleeping: "
+                            "a client that asks again within it is answered sooner; stops by itself for slower "
+                            f"clients (default {DEFAULT_WINDOW_US}; 0: sleep at once)")
     serve.add_argument("--workers", type=int, default=1, metavar="N",
                        help="N processes on the port: one writes, the others answer asks from its journal "
                             "(default 1; needs --data)")
@@ -325,6 +330,9 @@ def _serve_command(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print("tracekb: serve: --workers must be at least 1", file=sys.stderr)
         return 2
+    if args.busy_poll_us < 0:
+        print("tracekb: serve: --busy-poll-us must be at least 0", file=sys.stderr)
+        return 2
     if args.workers > 1 and args.memory:
         print("tracekb: serve: --workers needs --data, not --memory: the readers follow the writer's journal",
               file=sys.stderr)
@@ -336,7 +344,8 @@ def _serve_command(args: argparse.Namespace) -> int:
                    rules=args.rules, max_body_bytes=args.max_body_bytes, time_limit=args.time_limit, gmp=args.gmp,
                    witness=args.witness, checkpoint_every=args.checkpoint_every,
                    checkpoint_interval=args.checkpoint_interval, max_answer_bytes=args.max_answer_bytes,
-                   store=None if args.replica_of else args.store, archive_after=args.archive_after)
+                   store=None if args.replica_of else args.store, archive_after=args.archive_after,
+                   busy_poll=args.busy_poll_us / 1e6)
     try:
         if args.workers > 1:
             from .workers import serve_workers

@@ -21,6 +21,7 @@ from tracekb.kb.trail.store import redact
 from . import worker_roles
 from .app import create_app
 from .auth import ENV_ADMIN_NAME, TokenStore, write_private
+from .busy_poll import DEFAULT_WINDOW_US, BusyPolling
 from .replica import Replica, default_cache
 from .signers import SignerStore
 
@@ -147,6 +148,7 @@ def serve(
     follow_interval: float = 1.0,
     primary: str | None = None,
     cache: str | None = None,
+    busy_poll: float = DEFAULT_WINDOW_US / 1e6,
 ) -> int:
     """Runs the service in the foreground until SIGINT or SIGTERM; returns the exit code.
 
@@ -159,7 +161,8 @@ def serve(
     files of its own (the journal has the primary's), and makes no admin token.  It keeps its
     own snapshot in `cache` (default `replica.default_cache`), never in `data`.
     With `worker`, this is one worker of `tracekb serve --workers` (`service.workers`),
-    which says on stdout when it listens."""
+    which says on stdout when it listens.  After each reply the event loop polls for the next
+    request for up to `busy_poll` seconds (`service.busy_poll`; 0: it sleeps at once)."""
     import uvicorn
 
     # An engine thread comes back from Prolog needing the GIL while the event loop holds it;
@@ -218,8 +221,8 @@ def serve(
                 assert data_dir is not None  # service.workers refuses --memory
                 app, sockets = _worker_app(kb, worker, tokens, data_dir, max_body_bytes, host, port)
             server = stop.server = uvicorn.Server(uvicorn.Config(
-                app, host=host, port=port, loop="uvloop", http="httptools", log_level="info", access_log=False,
-                server_header=False))
+                BusyPolling(app, busy_poll), host=host, port=port, loop="uvloop", http="httptools", log_level="info",
+                access_log=False, server_header=False))
             server.should_exit = stop.requested
             if worker is not None:
                 print("ready", flush=True)  # to the parent; connections wait in the backlog meanwhile
