@@ -1,10 +1,11 @@
 """HTTP load benchmark of the service, on loopback, bounded in time.
 
-`python -m bench.http [--seconds S] [--connections C] [--json]` starts, in the
-same run, `tracekb serve --memory` with 10,000 facts and a floor server (the
+`python -m bench.http [--seconds S] [--connections C] [--rounds R] [--json]` starts, in
+the same run, `tracekb serve --memory` with 10,000 facts and a floor server (the
 same uvicorn settings, a constant JSON reply), and drives each with wrk
 (bench/load.lua), a C load generator, so that the client costs little of the
-2-core machine's CPU:
+2-core machine's CPU; the servers are up at once, and each load takes turns over
+them in R rounds (default 3) of S/R seconds, the medians printed:
 
 - single connection for S seconds: ask p50/p99 for a ground pattern, driven by wrk and then
   by a Python client (httpx, one ask after the other), each with the server's CPU time per
@@ -149,12 +150,13 @@ def stop_group(process: subprocess.Popen) -> None:
     process.wait(timeout=120)
 
 
-def wrk(url: str, token: str, connections: int, seconds: float, tell_every: int) -> dict[str, Any]:
-    """One wrk run; its figures as printed by bench/load.lua."""
+def wrk(url: str, token: str, connections: int, seconds: float, tell_every: int, run: str = "") -> dict[str, Any]:
+    """One wrk run; its figures as printed by bench/load.lua.  The facts its tells add are named
+    after `run`, so that those of several runs against one server are all distinct."""
     threads = min(2, connections)
     out = subprocess.run(
         ["wrk", "-t", str(threads), "-c", str(connections), "-d", f"{max(1, round(seconds))}s", "--timeout", "10s",
-         "-s", str(LUA), url, "--", token, str(FACTS), str(tell_every)],
+         "-s", str(LUA), url, "--", token, str(FACTS), str(tell_every), run],
         capture_output=True, text=True, timeout=seconds + 60, check=True).stdout
     line = next(l for l in out.splitlines() if l.startswith("WRK "))
     figures = json.loads(line[4:])
@@ -208,36 +210,65 @@ def python_client(url: str, token: str, seconds: float) -> dict[str, Any]:
     return {"requests": len(times), "errors": errors, "p50_ms": round(times[len(times) // 2] * 1000, 4)}
 
 
-def run(seconds: float, connections: int) -> dict[str, Any]:
+LOADS = ("single", "python_client", "concurrent_ask", "mixed")
+
+
+def run(seconds: float, connections: int, rounds: int) -> dict[str, Any]:
     """Each server's figures: TraceKB with and without busy polling, and the floor, under the
     three loads; the floor polling as the service does (`service.busy_poll`) under one
     connection only.  A single connection is driven twice, by wrk and by a Python client, each
-    with the server's CPU per request."""
+    with the server's CPU per request.  The servers are up at once and each load takes turns
+    over them, `rounds` times for `seconds / rounds` each (the order reversed every other
+    round), so that a busy spell of the machine hits every server of a round; the figures are
+    the rounds' medians and sums (`combined`)."""
     from tracekb.service.busy_poll import DEFAULT_WINDOW_US
 
     token = secrets.token_urlsafe(16)
-    results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS,
+    results: dict[str, Any] = {"seconds": seconds, "connections": connections, "facts": FACTS, "rounds": rounds,
                                "busy_poll_us": DEFAULT_WINDOW_US}
-    servers = (("tracekb", lambda: start_tracekb(token), True),
-               ("tracekb_no_busy_poll", lambda: start_tracekb(token, "--memory", "--busy-poll-us", "0"), True),
-               ("floor", start_floor, True),
-               ("floor_busy_poll", lambda: start_floor(busy_poll_us=DEFAULT_WINDOW_US), False))
-    for name, starter, every_load in servers:
-        url, process = starter()
-        try:
-            row = {"single": with_cpu([process.pid], lambda: wrk(url, token, 1, seconds, 0)),
-                   "python_client": with_cpu([process.pid], lambda: python_client(url, token, seconds))}
-            if every_load:
-                row["concurrent_ask"] = wrk(url, token, connections, seconds, 0)
-                row["mixed"] = wrk(url, token, connections, seconds, 10)
+    starters = {"tracekb": (lambda: start_tracekb(token), LOADS),
+                "tracekb_no_busy_poll": (lambda: start_tracekb(token, "--memory", "--busy-poll-us", "0"), LOADS),
+                "floor": (start_floor, LOADS),
+                "floor_busy_poll": (lambda: start_floor(busy_poll_us=DEFAULT_WINDOW_US), LOADS[:2])}
+    servers: dict[str, tuple[str, subprocess.Popen]] = {}
+    share = seconds / rounds
+    try:
+        for name, (starter, _) in starters.items():
+            servers[name] = starter()
+        figures: dict[str, dict[str, list[dict[str, Any]]]] = {name: {} for name in servers}
+        for r in range(rounds):
+            order = list(servers) if r % 2 == 0 else list(servers)[::-1]
+            for load in LOADS:
+                for name in order:
+                    if load not in starters[name][1]:
+                        continue
+                    url, process = servers[name]
+                    if load == "single":
+                        got = with_cpu([process.pid], lambda: wrk(url, token, 1, share, 0))
+                    elif load == "python_client":
+                        got = with_cpu([process.pid], lambda: python_client(url, token, share))
+                    else:
+                        got = wrk(url, token, connections, share, 10 if load == "mixed" else 0, run=f"r{r}")
+                    figures[name].setdefault(load, []).append(got)
+        for name, row in figures.items():
+            results[name] = {load: combined(runs) for load, runs in row.items()}
             if name.startswith("tracekb"):
-                row["mixed"]["facts_present"] = facts_present(url, token)
-            results[name] = row
-        finally:
+                results[name]["mixed"]["facts_present"] = facts_present(servers[name][0], token)
+    finally:
+        for _, process in servers.values():
             process.terminate()
             process.wait(timeout=30)
     results["in_process_p50_ms"] = round(in_process_p50_ms(), 4)
     return results
+
+
+def combined(runs: list[dict[str, Any]]) -> dict[str, Any]:
+    """One load's rounds as one: counts summed, rates and latencies their medians."""
+    import statistics
+
+    summed = ("requests", "errors", "tells_sent", "tells_acknowledged", "server_cpu_seconds")
+    return {key: sum(run[key] for run in runs) if key in summed else statistics.median(run[key] for run in runs)
+            for key in runs[0]}
 
 
 def cpu_seconds(pid: int) -> float:
@@ -376,8 +407,9 @@ def report(r: dict[str, Any]) -> str:
     names = ("tracekb", "tracekb_no_busy_poll", "floor", "floor_busy_poll")
     heads = ("TraceKB", "TraceKB, no poll", "floor (constant)", "floor, polling")
     kb, floor = r["tracekb"], r["floor"]
-    lines = [f"TraceKB HTTP benchmark: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load; "
-             f"busy polling {r['busy_poll_us']} us after each reply (tracekb serve's default) unless 'no poll'",
+    lines = [f"TraceKB HTTP benchmark: {r['facts']:,} facts, {r['connections']} connections, {r['seconds']} s per load "
+             f"in {r['rounds']} rounds taken in turns (medians); busy polling {r['busy_poll_us']} us after each reply "
+             f"(tracekb serve's default) unless 'no poll'",
              "", f"{'':36}" + "".join(f"{h:>19}" for h in heads)]
 
     def row(label: str, key: str, part: str, unit: str, digits: int = 3) -> None:
@@ -418,6 +450,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m bench.http", description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--connections", type=int, default=32)
+    parser.add_argument("--rounds", type=int, default=3, help="turns each load takes over the servers (default 3)")
     parser.add_argument("--workers", metavar="N,M", help="compare tracekb serve --workers N, M, ... instead")
     parser.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args()
@@ -425,7 +458,7 @@ def main() -> None:
         result = run_workers([int(n) for n in args.workers.split(",")], args.seconds, args.connections)
         print(json.dumps(result) if args.json else report_workers(result))
         return
-    result = run(args.seconds, args.connections)
+    result = run(args.seconds, args.connections, args.rounds)
     print(json.dumps(result) if args.json else report(result))
 
 

@@ -11,6 +11,7 @@ function init(args)
   token = args[1]
   facts = tonumber(args[2])
   tell_every = tonumber(args[3])
+  run_name = args[4] or ""
   counter, tells, acked = 0, 0, 0
   headers = { ["Authorization"] = "Bearer " .. token, ["Content-Type"] = "application/json" }
 end
@@ -19,7 +20,7 @@ function request()
   counter = counter + 1
   if tell_every > 0 and counter % tell_every == 0 then
     tells = tells + 1
-    local body = string.format('{"query": "triple(load%d_%d, loadp, o)"}', id, tells)
+    local body = string.format('{"query": "triple(load%s_%d_%d, loadp, o)"}', run_name, id, tells)
     return wrk.format("POST", "/tell", headers, body)
   end
   local i = math.random(0, facts - 1)
