@@ -25,6 +25,8 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 # On loopback, wrk asks again 39 µs (p50) after a reply the loop polled behind, 44 µs (p90 88 µs)
 # after one it slept behind; a Python client (httpx) after 360-500 µs (the decision record).
 DEFAULT_WINDOW_US = 100
+# A longer window would catch clients that think for milliseconds, and keep a core busy for them.
+MAX_WINDOW_US = 10_000
 
 
 class BusyPolling:

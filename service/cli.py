@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from tracekb.kb.errors import QueryError, TraceKBError
 
 from .auth import ROLES
-from .busy_poll import DEFAULT_WINDOW_US
+from .busy_poll import DEFAULT_WINDOW_US, MAX_WINDOW_US
 
 if TYPE_CHECKING:
     from tracekb.client.repl import Backend
@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     serve.add_argument("--busy-poll-us", type=int, default=DEFAULT_WINDOW_US, metavar="US",
                        help="after a reply, poll for the next request this many microseconds before sleeping: "
                             "a client that asks again within it is answered sooner; stops by itself for slower "
-                            f"clients (default {DEFAULT_WINDOW_US}; 0: sleep at once)")
+                            f"clients (default {DEFAULT_WINDOW_US}, at most {MAX_WINDOW_US}; 0: sleep at once)")
     serve.add_argument("--workers", type=int, default=1, metavar="N",
                        help="N processes on the port: one writes, the others answer asks from its journal "
                             "(default 1; needs --data)")
@@ -330,8 +330,8 @@ def _serve_command(args: argparse.Namespace) -> int:
     if args.workers < 1:
         print("tracekb: serve: --workers must be at least 1", file=sys.stderr)
         return 2
-    if args.busy_poll_us < 0:
-        print("tracekb: serve: --busy-poll-us must be at least 0", file=sys.stderr)
+    if not 0 <= args.busy_poll_us <= MAX_WINDOW_US:
+        print(f"tracekb: serve: --busy-poll-us must be from 0 to {MAX_WINDOW_US} (10 ms)", file=sys.stderr)
         return 2
     if args.workers > 1 and args.memory:
         print("tracekb: serve: --workers needs --data, not --memory: the readers follow the writer's journal",

@@ -171,8 +171,9 @@ def test_a_served_connection_left_idle_costs_no_cpu() -> None:
         assert used < 0.25 * (time.monotonic() - wall), used
 
 
-def test_a_negative_window_is_refused_in_one_line() -> None:
-    done = subprocess.run([str(TRACEKB), "serve", "--memory", "--busy-poll-us", "-5"], capture_output=True,
-                          text=True, timeout=120)
-    assert done.returncode == 2
-    assert done.stderr.strip() == "tracekb: serve: --busy-poll-us must be at least 0"
+def test_a_window_out_of_bounds_is_refused_in_one_line() -> None:
+    for value in ("-5", "10001"):
+        done = subprocess.run([str(TRACEKB), "serve", "--memory", "--busy-poll-us", value], capture_output=True,
+                              text=True, timeout=120)
+        assert done.returncode == 2
+        assert done.stderr.strip() == "tracekb: serve: --busy-poll-us must be from 0 to 10000 (10 ms)"
