@@ -4,7 +4,9 @@ real event loop with a clock the test moves, and in a real `tracekb serve`."""
 from __future__ import annotations
 
 import asyncio
+import os
 import subprocess
+import sys
 import time
 from typing import Any
 
@@ -12,7 +14,7 @@ import httpx
 import psutil
 
 from tests.server import TRACEKB, Server
-from tracekb.service.busy_poll import BusyPolling
+from tracekb.service.busy_poll import CHECK_EVERY, BusyPolling, cores_wanted
 
 WINDOW = 100e-6
 
@@ -23,6 +25,18 @@ class Clock:
 
     def __call__(self) -> float:
         return self.now
+
+
+class Machine:
+    """What `cores_wanted` would say, as the test sets it; and how often it was asked."""
+
+    def __init__(self) -> None:
+        self.busy = False
+        self.asked = 0
+
+    def __call__(self) -> bool:
+        self.asked += 1
+        return self.busy
 
 
 class Replying:
@@ -40,10 +54,12 @@ class Replying:
             await self.release.wait()
 
 
-def polling_app(window: float = WINDOW, misses: int = 4) -> tuple[BusyPolling, Replying, Clock]:
+def polling_app(window: float = WINDOW, misses: int = 4,
+                machine: Machine | None = None) -> tuple[BusyPolling, Replying, Clock]:
     clock = Clock()
     inner = Replying()
-    poller = inner.poller = BusyPolling(inner, window, misses=misses, clock=clock)
+    poller = inner.poller = BusyPolling(inner, window, misses=misses, clock=clock,
+                                        contended=machine if machine is not None else Machine())
     return poller, inner, clock
 
 
@@ -141,6 +157,41 @@ def test_a_caught_request_resets_the_misses() -> None:
         assert poller.polling
 
     asyncio.run(main())
+
+
+def test_no_window_while_other_work_wants_the_cores() -> None:
+    async def main() -> None:
+        machine = Machine()
+        poller, _, clock = polling_app(machine=machine)
+        machine.busy = True
+        await request(poller)
+        assert not poller.polling
+        machine.busy = False
+        clock.now += CHECK_EVERY / 2
+        await request(poller)
+        assert not poller.polling  # the machine was read less than CHECK_EVERY ago: busy still
+        assert machine.asked == 1
+        clock.now += CHECK_EVERY
+        await request(poller)
+        assert poller.polling
+        assert machine.asked == 2
+
+    asyncio.run(main())
+
+
+def test_cores_wanted_reads_the_machine() -> None:
+    assert isinstance(cores_wanted(), bool)
+    cores = len(os.sched_getaffinity(0))
+    spinners = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(cores + 2)]
+    try:
+        deadline = time.monotonic() + 60
+        while not cores_wanted():  # once the spinners run, more threads are runnable than there are cores
+            assert time.monotonic() < deadline, "cores_wanted() never saw the spinners"
+            time.sleep(0.05)
+    finally:
+        for spinner in spinners:
+            spinner.kill()
+            spinner.wait()
 
 
 def test_no_window_at_zero_nor_for_the_lifespan() -> None:
