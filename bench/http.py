@@ -214,8 +214,8 @@ LOADS = ("single", "python_client", "concurrent_ask", "mixed")
 
 
 def run(seconds: float, connections: int, rounds: int) -> dict[str, Any]:
-    """Each server's figures: TraceKB with and without busy polling, and the floor, under the
-    three loads; the floor polling as the service does (`service.busy_poll`) under one
+    """Each server's figures: TraceKB with and without busy polling, and the floor, under every
+    load (`LOADS`); the floor polling as the service does (`service.busy_poll`) under one
     connection only.  A single connection is driven twice, by wrk and by a Python client, each
     with the server's CPU per request.  The servers are up at once and each load takes turns
     over them, `rounds` times for `seconds / rounds` each (the order reversed every other
