@@ -40,6 +40,7 @@ import atexit
 import json
 import os
 import secrets
+import shutil
 import socket
 import subprocess
 import sys
@@ -306,8 +307,9 @@ def run_workers(counts: list[int], seconds: float, connections: int) -> dict[str
     starters = [(f"floor x{n}", lambda n=n: start_floor(n)) for n in floors]
     for count in counts:
         def starter(count: int = count) -> tuple[str, subprocess.Popen]:
-            data = Path(tempfile.mkdtemp(prefix="bench-http-")) / "data"
-            return start_tracekb(token, "--data", str(data), "--workers", str(count))
+            scratch = tempfile.mkdtemp(prefix="bench-http-")
+            atexit.register(shutil.rmtree, scratch, ignore_errors=True)  # runs had left 21 in /tmp
+            return start_tracekb(token, "--data", str(Path(scratch) / "data"), "--workers", str(count))
 
         starters.append((f"tracekb --workers {count}", starter))
     for name, start in starters:
