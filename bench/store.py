@@ -50,13 +50,14 @@ def journal_of(rev: str) -> type:
     package (its relative imports resolve to this checkout's merkle and files)."""
     source = subprocess.run(["git", "-C", str(ROOT), "show", f"{rev}:kb/trail/journal.py"], check=True,
                             capture_output=True, text=True).stdout
-    path = Path(tempfile.mkdtemp(prefix="tracekb-journal-")) / "journal_before.py"
-    path.write_text(source)
-    spec = importlib.util.spec_from_file_location("tracekb.kb.trail.journal_before", path)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = module
-    spec.loader.exec_module(module)
+    with tempfile.TemporaryDirectory(prefix="tracekb-journal-") as scratch:  # runs had left 13 in /tmp
+        path = Path(scratch) / "journal_before.py"
+        path.write_text(source)
+        spec = importlib.util.spec_from_file_location("tracekb.kb.trail.journal_before", path)
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[spec.name] = module
+        spec.loader.exec_module(module)
 
     class Before(module.Journal):  # type: ignore[name-defined,misc]
         store = None

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import shutil
 import tempfile
+import weakref
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 from typing import Any, Literal, TypeVar
@@ -67,6 +68,8 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check) -> A
     store = blob_store(kb)
     if kb.data_dir is None:  # a store in memory: its blobs end with the service, as its facts do
         api.add_event_handler("shutdown", lambda: shutil.rmtree(store.root, ignore_errors=True))
+        # and at the latest with the process, for an app whose lifespan never ran (bench.ask_cold left 12)
+        weakref.finalize(store, shutil.rmtree, store.root, ignore_errors=True)
 
     async def engine(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         """`run`, with a missing episode or blob as 404 (`existence_error`) rather than 400."""

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import asyncio
 import hashlib
+import os
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -236,3 +239,16 @@ def test_a_service_in_memory_removes_its_blobs_when_it_stops(tmp_path: Path, mon
     finally:
         server.stop()
     assert not root.exists()
+
+
+def test_an_app_in_memory_whose_lifespan_never_ran_removes_its_blobs_at_exit(tmp_path: Path) -> None:
+    # bench.ask_cold builds the app and calls it without its lifespan: each run left a directory.
+    code = ("from tracekb.kb import KnowledgeBase; from tracekb.service.app import create_app; "
+            "from tracekb.service.auth import TokenStore; import glob, sys; "
+            "app = create_app(KnowledgeBase(), TokenStore(None)); "
+            "print(len(glob.glob(sys.argv[1] + '/tracekb-blobs-*')))")
+    done = subprocess.run([sys.executable, "-c", code, str(tmp_path)], env={**os.environ, "TMPDIR": str(tmp_path)},
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "1"  # made while it ran
+    assert not list(tmp_path.glob("tracekb-blobs-*"))
