@@ -40,7 +40,8 @@ def wait(predicate, what: str, process: subprocess.Popen | None = None, log: Pat
         if predicate():
             return
         time.sleep(0.1)
-    raise RuntimeError(f"{what} was not ready within {READY_WITHIN:.0f} s")
+    tail = f"; its log: {log.read_text()[-4000:]}" if log else ""
+    raise RuntimeError(f"{what} was not ready within {READY_WITHIN:.0f} s{tail}")
 
 
 def stop(process: subprocess.Popen) -> None:

@@ -437,9 +437,10 @@ def test_traced_into_an_embedded_store(pick: Any, tmp_path: Path) -> None:
         done = ("has_participant(A, tracebot:jar_1), action_succeeded(A), triple(A, rdfs:label, \"/pick_local\"), "
                 "triple(A, tracebot:hasInputParameter, P), triple(P, tracebot:has_param_id, \"force\"), "
                 "triple(P, dul:hasDataValue, 1.5)")
-        wait(lambda: node.answer(done)[0] == "true", "the succeeded goal in the store")
+        # With the node's log: once in a parallel run the aborted goal never arrived (session 11).
+        wait(lambda: node.answer(done)[0] == "true", "the succeeded goal in the store", node.process, node.log)
         failed = "has_participant(A, tracebot:jar_2), action_failed(A), triple(A, tracebot:hasException, E)"
-        wait(lambda: node.answer(failed)[0] == "true", "the aborted goal in the store")
+        wait(lambda: node.answer(failed)[0] == "true", "the aborted goal in the store", node.process, node.log)
         assert [s["E"] for s in node.answer(failed)[1]] == ["aborted: force must be positive"]
     finally:
         server.server.stop()
