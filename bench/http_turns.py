@@ -7,10 +7,9 @@ the 10,000 facts of `bench.http`, and `bench.http`'s floor server, then gives ea
 single-connection wrk load and then a C-connection one, S seconds each, the order reversed
 every other round. On a machine shared with other work, a busy spell thus hits every variant
 of a round, where `bench.http` run in two worktrees one after the other puts minutes between
-them. It prints, per variant, the medians
-of the single-connection p50, of its excess over the floor's in the same round, and of the
-asks/s at C connections and their ratio to the floor's in the same round, with each round's
-ratio.
+them. It prints, per variant, the medians of the single-connection p50, of its excess over the
+floor's in the same round, and of the asks/s at C connections and their ratio to the floor's in
+the same round, with each round's ratio.
 """
 
 from __future__ import annotations

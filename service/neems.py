@@ -66,10 +66,10 @@ def router(kb: KnowledgeBase, run: Runner, *, writer: Check, reader: Check) -> A
     The signature routes are `service.signing`'s."""
     api = APIRouter(tags=["neems"], responses=ERRORS)
     store = blob_store(kb)
-    if kb.data_dir is None:  # a store in memory: its blobs end with the service, as its facts do
-        api.add_event_handler("shutdown", lambda: shutil.rmtree(store.root, ignore_errors=True))
+    if kb.data_dir is None:  # a store in memory: its blobs end with the service, as its facts do,
         # and at the latest with the process, for an app whose lifespan never ran (bench.ask_cold left 12)
-        weakref.finalize(store, shutil.rmtree, store.root, ignore_errors=True)
+        remove = weakref.finalize(store, shutil.rmtree, store.root, ignore_errors=True)
+        api.add_event_handler("shutdown", remove)
 
     async def engine(fn: Callable[..., T], *args: Any, **kwargs: Any) -> T:
         """`run`, with a missing episode or blob as 404 (`existence_error`) rather than 400."""
